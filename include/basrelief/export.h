@@ -1,0 +1,52 @@
+#pragma once
+/// \file export.h
+/// What leaves basrelief: meshes in real units, closed printable solids, CAM heightmaps and a
+/// shaded picture. Every writer goes through a temporary file that is renamed when complete.
+
+#include <cstddef>
+#include <string>
+
+#include "basrelief/types.h"
+
+namespace basrelief {
+
+/// Output units. Zero means "leave as is".
+struct OutputScale {
+  /// Rescale z so the highest point is at this height (in mm when width_mm is set, else pixels).
+  double height = 0;
+  /// Scale x, y and z uniformly so the mesh's x extent is this many millimetres.
+  double width_mm = 0;
+};
+
+/// Applies `scale` to a relief (in pixel units). Returns the uniform factor applied to x and y.
+/// \throw InvalidInputError for a non-positive size, or a target height on a flat relief.
+double apply_output_scale(ReliefMesh& relief, const OutputScale& scale);
+
+/// Closes a height-field relief into a solid: walls down from every boundary edge and a flat
+/// bottom (a constrained Delaunay triangulation of the outline) at min(z) - base. The result is
+/// closed, edge-manifold and consistently oriented outward.
+/// \throw InvalidInputError if base <= 0 or the relief is not a height field with a boundary.
+ReliefMesh make_solid(const ReliefMesh& relief, double base);
+
+/// Writes a mesh by extension: .stl (binary), .ply (binary little-endian), .obj (text).
+/// Returns the bytes written. \throw InvalidInputError for another extension; IOError on failure.
+std::size_t write_mesh(const std::string& path, const ReliefMesh& mesh);
+
+/// True when write_mesh knows the extension of `path`.
+bool is_mesh_extension(const std::string& path);
+
+/// Writes a 16-bit greyscale PNG heightmap of a width x height image: each pixel is the height at
+/// its centre, black = 0, white = the highest point (values below 0 clamp to black). The relief
+/// must be in pixel units. Returns the highest height (the white level).
+/// \throw InvalidInputError unless the path ends in .png; IOError on failure.
+double write_heightmap(const std::string& path, const ReliefMesh& relief, int width, int height);
+
+/// Shaded top view of a relief (in pixel units) as an 8-bit PNG of width x height, lit from the
+/// upper left, heights exaggerated by `exaggeration` for the shading only.
+void write_shaded_preview(const std::string& path, const ReliefMesh& relief, int width,
+                          int height, double exaggeration = 1.0);
+
+/// Writes text (a report) through a temporary file. \throw IOError on failure.
+void write_text_file(const std::string& path, const std::string& text);
+
+}  // namespace basrelief

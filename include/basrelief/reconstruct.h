@@ -1,0 +1,93 @@
+#pragma once
+/// \file reconstruct.h
+/// Local shaping and global blending (paper Sec. 4, METHOD.md stages 5-6): heights for a planar
+/// mesh whose facets follow their target normals, pulled toward delta with strength beta, with
+/// background vertices held at 0. The whole method is one sparse linear least-squares solve.
+
+#include <memory>
+#include <string>
+
+#include "basrelief/types.h"
+
+namespace basrelief {
+
+/// The facet energy.
+enum class Energy {
+  /// Eq. 5: |R z_f - R p_f|^2 per facet (mean-subtracted projection). Anisotropic on the grid.
+  Paper,
+  /// (4/3) A_f |grad z_f - g_f|^2 per facet (P1 gradient): isotropic, consistent on any mesh.
+  Gradient,
+};
+
+/// How the normal equations are solved.
+enum class SolverKind {
+  Auto,    ///< Conjugate gradients with the DCT preconditioner on pixel grids, else Direct.
+  CG,      ///< Conjugate gradients, DCT-Poisson preconditioner (Jacobi when not on a grid).
+  Direct,  ///< Sparse LDL^T factorisation (Eigen SimplicialLDLT).
+};
+
+/// The parameters of the relief (Eq. 5) and of its solve.
+struct ReliefParams {
+  double beta = 0.1;    ///< Style: weight pulling heights toward delta, per square pixel.
+  double delta = 15.0;  ///< Height the relief is pulled toward, in pixels.
+  Energy energy = Energy::Paper;
+  /// Largest target slope |g| = |(n_x, n_y)| / n_z; steeper (silhouette) normals are clamped.
+  double max_slope = 5.0;
+  SolverKind solver = SolverKind::Auto;
+  double tolerance = 1e-7;  ///< CG: relative residual to reach.
+  int max_iterations = 2000;  ///< CG: give up (SolverError) after this many iterations.
+};
+
+/// Target slope g_f = (-n_x, -n_y) / n_z of every facet, from the normalised average of its three
+/// vertex normals, clamped to |g| <= max_slope. #F by 2.
+Points2 facet_target_slopes(const PlanarMesh& mesh, double max_slope);
+
+/// Timings and figures of one solve.
+struct SolveReport {
+  std::string solver;        ///< "cg-dct", "cg-jacobi", "ldlt".
+  std::size_t unknowns = 0;  ///< Free (non-background) vertices.
+  std::size_t nonzeros = 0;  ///< In the (upper and lower) normal matrix.
+  int iterations = 0;        ///< CG iterations (0 for a direct solve).
+  double relative_residual = 0;
+  double assemble_seconds = 0;
+  double factor_seconds = 0;  ///< Factorisation or preconditioner set-up.
+  double solve_seconds = 0;
+};
+
+/// The global blending system of a mesh, assembled and factorised (or preconditioned) once.
+/// The matrix depends on the mesh, the energy and beta only, so heights for other normals or
+/// another delta come from solve() without refactoring.
+class BlendingSolver {
+ public:
+  /// Assembles and factorises. Uses params.beta, energy, solver, tolerance, max_iterations.
+  /// \throw InvalidInputError for a mesh without triangles or with negative beta.
+  BlendingSolver(const PlanarMesh& mesh, const ReliefParams& params);
+  ~BlendingSolver();
+  BlendingSolver(BlendingSolver&&) noexcept;
+  BlendingSolver& operator=(BlendingSolver&&) noexcept;
+
+  /// Heights of all #V vertices (fixed ones exactly 0) for facet slopes (#F by 2) and delta.
+  /// When nothing is fixed and beta = 0 the gauge is free: the lowest point is put at 0.
+  /// \throw SolverError if CG does not converge or the result is not finite.
+  Eigen::VectorXd solve(const Points2& facet_slopes, double delta) const;
+
+  /// Figures of construction and of the last solve.
+  [[nodiscard]] const SolveReport& report() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// One-shot: target slopes, assembly, solve. Returns #V heights.
+Eigen::VectorXd reconstruct_heights(const PlanarMesh& mesh, const ReliefParams& params,
+                                    SolveReport* report = nullptr);
+
+/// The relief mesh: the planar mesh's vertices lifted to `heights`, same triangles.
+ReliefMesh lift(const PlanarMesh& mesh, const Eigen::VectorXd& heights);
+
+/// The energy of Eq. 5 (or the gradient energy) of given heights, for tests and diagnostics.
+double blending_energy(const PlanarMesh& mesh, const ReliefParams& params,
+                       const Eigen::VectorXd& heights);
+
+}  // namespace basrelief

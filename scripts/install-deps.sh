@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Installs the Debian packages basrelief builds with, when they are missing.
+# Safe to run again: it only calls apt-get when a package is not installed.
+set -euo pipefail
+
+packages=(
+  build-essential cmake pkg-config
+  libeigen3-dev        # dense/sparse linear algebra, SimplicialLDLT
+  libopencv-dev        # image codecs (PNG/TIFF/EXR), Canny, distance transform
+  libcgal-dev libgmp-dev libmpfr-dev  # Delaunay / constrained triangulation
+  libfftw3-dev         # DCT for the fast Poisson preconditioner
+  libassimp-dev        # reading meshes (OBJ, PLY, STL, OFF, glTF)
+  libembree-dev        # ray casting for rendering models (issue 4)
+  libsuitesparse-dev   # CHOLMOD, for solver comparisons
+  libcli11-dev nlohmann-json3-dev libspdlog-dev
+  libgtest-dev libbenchmark-dev
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  status=$(dpkg-query -W -f='${Status}' "$p" 2>/dev/null || true)
+  [[ "$status" == "install ok installed" ]] || missing+=("$p")
+done
+[[ ${#missing[@]} -eq 0 ]] && exit 0
+
+echo "install-deps: installing ${missing[*]}" >&2
+sudo_cmd=()
+if [[ $(id -u) -ne 0 ]]; then
+  if command -v sudo >/dev/null; then sudo_cmd=(sudo); else
+    echo "install-deps: missing packages (${missing[*]}) and not root; install them with apt-get" >&2
+    exit 1
+  fi
+fi
+export DEBIAN_FRONTEND=noninteractive
+"${sudo_cmd[@]}" apt-get update -qq
+"${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null

@@ -1,0 +1,50 @@
+#include "core/atomic_file.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cctype>
+#include <filesystem>
+#include <fstream>
+
+#include "basrelief/types.h"
+
+namespace basrelief::detail {
+
+namespace fs = std::filesystem;
+
+std::string lower_extension(const std::string& path) {
+  std::string ext = fs::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return ext;
+}
+
+void write_file_atomically(const std::string& path,
+                           const std::function<void(std::ostream&)>& write) {
+  const fs::path target(path);
+  const fs::path folder = target.has_parent_path() ? target.parent_path() : fs::path(".");
+  std::error_code ec;
+  if (!fs::is_directory(folder, ec))
+    throw IOError("cannot write '" + path + "': folder '" + folder.string() + "' does not exist");
+  static std::atomic<int> counter{0};
+  const fs::path temp = folder / ("." + target.filename().string() + ".tmp" +
+                                  std::to_string(::getpid()) + "-" + std::to_string(counter++));
+  try {
+    {
+      std::ofstream out(temp, std::ios::binary | std::ios::trunc);
+      if (!out) throw IOError("cannot write '" + path + "': permission denied or invalid path");
+      write(out);
+      out.flush();
+      if (!out) throw IOError("cannot write '" + path + "': write failed (disk full?)");
+    }
+    fs::rename(temp, target, ec);
+    if (ec) throw IOError("cannot write '" + path + "': " + ec.message());
+  } catch (...) {
+    fs::remove(temp, ec);
+    throw;
+  }
+}
+
+}  // namespace basrelief::detail

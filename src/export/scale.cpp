@@ -1,0 +1,32 @@
+#include <algorithm>
+#include <ostream>
+
+#include "basrelief/export.h"
+#include "core/atomic_file.h"
+
+namespace basrelief {
+
+double apply_output_scale(ReliefMesh& relief, const OutputScale& scale) {
+  if (scale.height < 0) throw InvalidInputError("--height must be > 0");
+  if (scale.width_mm < 0) throw InvalidInputError("--width-mm must be > 0");
+  double factor = 1.0;
+  if (scale.width_mm > 0) {
+    const double extent = relief.vertices.col(0).maxCoeff() - relief.vertices.col(0).minCoeff();
+    if (!(extent > 0)) throw InvalidInputError("the relief has no width to scale");
+    factor = scale.width_mm / extent;
+    relief.vertices *= factor;
+  }
+  if (scale.height > 0) {
+    const double top = relief.vertices.col(2).maxCoeff();
+    if (!(top > 1e-12 * std::max(1.0, factor)))
+      throw InvalidInputError("the relief is flat (highest point at 0): cannot scale it to --height");
+    relief.vertices.col(2) *= scale.height / top;
+  }
+  return factor;
+}
+
+void write_text_file(const std::string& path, const std::string& text) {
+  detail::write_file_atomically(path, [&](std::ostream& out) { out << text; });
+}
+
+}  // namespace basrelief

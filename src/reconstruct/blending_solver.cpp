@@ -1,0 +1,177 @@
+#include <Eigen/SparseCholesky>
+#include <Eigen/SparseCore>
+#include <chrono>
+#include <cmath>
+#include <optional>
+
+#include "basrelief/reconstruct.h"
+#include "reconstruct/assembly.h"
+#include "reconstruct/dct_preconditioner.h"
+
+namespace basrelief {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
+
+// Below this many unknowns a direct factorisation is as fast as CG and needs no tolerance.
+constexpr int kDirectBelow = 20000;
+
+}  // namespace
+
+struct BlendingSolver::Impl {
+  ReliefParams params;
+  detail::NormalMatrix matrix;
+  PlanarMesh mesh_copy;              // planar geometry, for right-hand sides of later solves
+  bool gauge_free = false;           // nothing fixed and beta = 0: heights known up to a constant
+  std::unique_ptr<detail::DctPreconditioner> dct;
+  Eigen::VectorXd inverse_diagonal;  // Jacobi, when not on a lattice
+  std::unique_ptr<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>> ldlt;
+  mutable SolveReport report;
+
+  void apply_preconditioner(const Eigen::VectorXd& r, Eigen::VectorXd& z) const {
+    if (dct)
+      dct->apply(r, z);
+    else
+      z = inverse_diagonal.cwiseProduct(r);
+    if (gauge_free) z.array() -= z.mean();
+  }
+
+  Eigen::VectorXd conjugate_gradients(const Eigen::VectorXd& b) const {
+    const double b_norm = b.norm();
+    Eigen::VectorXd x = Eigen::VectorXd::Zero(b.size());
+    report.iterations = 0;
+    report.relative_residual = 0;
+    if (b_norm == 0) return x;
+    Eigen::VectorXd r = b, z, p, q;
+    apply_preconditioner(r, z);
+    p = z;
+    double rz = r.dot(z);
+    for (int it = 1; it <= params.max_iterations; ++it) {
+      detail::multiply(matrix, p, q);
+      const double pq = p.dot(q);
+      if (!(pq > 0)) throw SolverError("conjugate gradients broke down (matrix not positive definite)");
+      const double alpha = rz / pq;
+      x += alpha * p;
+      r -= alpha * q;
+      report.iterations = it;
+      report.relative_residual = r.norm() / b_norm;
+      if (!std::isfinite(report.relative_residual))
+        throw SolverError("conjugate gradients produced non-finite values");
+      if (report.relative_residual < params.tolerance) return x;
+      apply_preconditioner(r, z);
+      const double rz_next = r.dot(z);
+      p = z + (rz_next / rz) * p;
+      rz = rz_next;
+    }
+    throw SolverError("conjugate gradients did not converge in " +
+                      std::to_string(params.max_iterations) + " iterations (relative residual " +
+                      std::to_string(report.relative_residual) + ")");
+  }
+};
+
+BlendingSolver::BlendingSolver(const PlanarMesh& mesh, const ReliefParams& params)
+    : impl_(std::make_unique<Impl>()) {
+  Impl& m = *impl_;
+  if (mesh.triangles.rows() == 0) throw InvalidInputError("the mesh has no triangles");
+  if (!(params.beta >= 0)) throw InvalidInputError("beta must be >= 0");
+  if (static_cast<Eigen::Index>(mesh.fixed.size()) != mesh.vertices.rows())
+    throw InvalidInputError("the mesh's fixed flags do not match its vertices");
+  m.params = params;
+  m.mesh_copy.vertices = mesh.vertices;
+  m.mesh_copy.triangles = mesh.triangles;
+  m.mesh_copy.fixed = mesh.fixed;
+
+  auto t = Clock::now();
+  m.matrix = detail::assemble_normal_matrix(mesh, params.energy, params.beta);
+  m.report.assemble_seconds = seconds_since(t);
+  m.report.unknowns = static_cast<std::size_t>(m.matrix.size);
+  m.report.nonzeros = m.matrix.nonzeros();
+  m.gauge_free = params.beta == 0 && m.matrix.size == static_cast<int>(mesh.vertices.rows());
+  if (m.matrix.size == 0) {
+    m.report.solver = "none";
+    return;
+  }
+
+  t = Clock::now();
+  const std::optional<detail::LatticeLayout> layout = detail::lattice_layout(mesh.vertices);
+  SolverKind kind = params.solver;
+  if (kind == SolverKind::Auto)
+    kind = (layout && m.matrix.size >= kDirectBelow) ? SolverKind::CG : SolverKind::Direct;
+  if (kind == SolverKind::CG) {
+    if (layout) {
+      // The stencil of each energy on the grid (METHOD.md): Eq. 5 gives edge weights 2/3 on the
+      // axes and on one diagonal, the gradient energy 4/3 on the axes only.
+      const bool paper = params.energy == Energy::Paper;
+      m.dct = std::make_unique<detail::DctPreconditioner>(
+          *layout, m.matrix.free_to_vertex, paper ? 2.0 / 3.0 : 4.0 / 3.0, paper ? 2.0 / 3.0 : 0.0,
+          params.beta);
+      m.report.solver = "cg-dct";
+    } else {
+      m.inverse_diagonal.resize(m.matrix.size);
+      for (int i = 0; i < m.matrix.size; ++i) {
+        double d = 0;
+        for (int k = m.matrix.row_start[i]; k < m.matrix.row_start[i + 1]; ++k)
+          if (m.matrix.columns[k] == i) d = m.matrix.values[k];
+        m.inverse_diagonal[i] = d > 0 ? 1.0 / d : 1.0;
+      }
+      m.report.solver = "cg-jacobi";
+    }
+  } else {
+    // Symmetric with full storage: the compressed rows are also valid compressed columns.
+    Eigen::Map<const Eigen::SparseMatrix<double>> a(m.matrix.size, m.matrix.size,
+                                                    static_cast<Eigen::Index>(m.matrix.nonzeros()),
+                                                    m.matrix.row_start.data(), m.matrix.columns.data(),
+                                                    m.matrix.values.data());
+    Eigen::SparseMatrix<double> copy = a;
+    if (m.gauge_free) {
+      // Singular (constants are a null vector). Adding e0 e0^T makes it definite, and for a
+      // right-hand side orthogonal to the constants the solution still solves the original
+      // system, with z_0 = 0.
+      copy.coeffRef(0, 0) += copy.coeff(0, 0) > 0 ? copy.coeff(0, 0) : 1.0;
+    }
+    m.ldlt = std::make_unique<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>>();
+    m.ldlt->compute(copy);
+    if (m.ldlt->info() != Eigen::Success)
+      throw SolverError("the sparse factorisation failed (matrix not positive definite)");
+    m.report.solver = "ldlt";
+  }
+  m.report.factor_seconds = seconds_since(t);
+}
+
+BlendingSolver::~BlendingSolver() = default;
+BlendingSolver::BlendingSolver(BlendingSolver&&) noexcept = default;
+BlendingSolver& BlendingSolver::operator=(BlendingSolver&&) noexcept = default;
+
+const SolveReport& BlendingSolver::report() const { return impl_->report; }
+
+Eigen::VectorXd BlendingSolver::solve(const Points2& facet_slopes, double delta) const {
+  const Impl& m = *impl_;
+  if (facet_slopes.rows() != m.mesh_copy.triangles.rows())
+    throw InvalidInputError("facet slopes do not match the mesh's facets");
+  const auto t = Clock::now();
+  Eigen::VectorXd heights = Eigen::VectorXd::Zero(m.mesh_copy.vertices.rows());
+  if (m.matrix.size == 0) return heights;
+
+  Eigen::VectorXd b = detail::assemble_rhs(m.matrix, m.mesh_copy, m.params.energy, facet_slopes,
+                                           m.params.beta, delta);
+  if (m.gauge_free) b.array() -= b.mean();  // exact rhs is orthogonal to constants; drop round-off
+  Eigen::VectorXd x;
+  if (m.ldlt) {
+    x = m.ldlt->solve(b);
+    m.report.iterations = 0;
+    m.report.relative_residual = 0;
+  } else {
+    x = m.conjugate_gradients(b);
+  }
+  if (!x.allFinite()) throw SolverError("the solve produced non-finite heights");
+  if (m.gauge_free) x.array() -= x.minCoeff();
+  for (int i = 0; i < m.matrix.size; ++i) heights[m.matrix.free_to_vertex[i]] = x[i];
+  m.report.solve_seconds = seconds_since(t);
+  return heights;
+}
+
+}  // namespace basrelief
