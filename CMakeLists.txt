@@ -33,6 +33,7 @@ add_library(basrelief
   src/sampling/grid_mesh.cpp
   src/reconstruct/assembly.cpp
   src/reconstruct/dct_preconditioner.cpp
+  src/reconstruct/multigrid.cpp
   src/reconstruct/blending_solver.cpp
   src/reconstruct/reconstruct.cpp
   src/export/mesh_writer.cpp

@@ -2,6 +2,7 @@
 // No algorithm lives here. Errors become one line on stderr and an exit code:
 // 0 done, 2 bad input or unwritable output, 3 the solver failed, 1 anything unexpected.
 
+#include <malloc.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
@@ -139,9 +140,11 @@ int run_relief(const ReliefCommand& cmd) {
   params.delta = cmd.delta;
   params.max_slope = cmd.max_slope;
   params.energy = cmd.energy == "gradient" ? br::Energy::Gradient : br::Energy::Paper;
-  params.solver = cmd.solver == "cg"       ? br::SolverKind::CG
-                  : cmd.solver == "direct" ? br::SolverKind::Direct
-                                           : br::SolverKind::Auto;
+  const std::map<std::string, br::SolverKind> solvers = {{"auto", br::SolverKind::Auto},
+                                                        {"mg", br::SolverKind::Multigrid},
+                                                        {"dct", br::SolverKind::Dct},
+                                                        {"direct", br::SolverKind::Direct}};
+  params.solver = solvers.at(cmd.solver);
   progress.begin("assemble + factor");
   const br::BlendingSolver solver(planar, params);
   progress.end();
@@ -224,6 +227,11 @@ int run_relief(const ReliefCommand& cmd) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Page faults are the largest single cost of a million-pixel run on the VMs we measured
+  // (a third of all cycles): glibc hands big blocks back to the kernel on free and faults
+  // them in again on the next allocation. Keeping freed memory in the heap avoids that.
+  mallopt(M_MMAP_THRESHOLD, 1 << 30);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
   CLI::App app{"basrelief: bas-relief meshes from normal images"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "basrelief 0.1.0");
@@ -252,8 +260,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   relief->add_option("--max-slope", cmd.max_slope, "Largest target slope (silhouettes are clamped)")
       ->capture_default_str();
-  relief->add_option("--solver", cmd.solver, "auto, cg (DCT-preconditioned) or direct (LDL^T)")
-      ->check(CLI::IsMember({"auto", "cg", "direct"}))
+  relief->add_option("--solver", cmd.solver,
+                     "auto, mg (multigrid CG), dct (DCT-preconditioned CG) or direct (LDL^T)")
+      ->check(CLI::IsMember({"auto", "mg", "dct", "direct"}))
       ->capture_default_str();
   relief->add_option("--height", cmd.height, "Rescale so the highest point is H (mm with --width-mm)");
   relief->add_option("--width-mm", cmd.width_mm, "Scale the whole relief to this width in mm");

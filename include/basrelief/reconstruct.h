@@ -21,9 +21,10 @@ enum class Energy {
 
 /// How the normal equations are solved.
 enum class SolverKind {
-  Auto,    ///< Conjugate gradients with the DCT preconditioner on pixel grids, else Direct.
-  CG,      ///< Conjugate gradients, DCT-Poisson preconditioner (Jacobi when not on a grid).
-  Direct,  ///< Sparse LDL^T factorisation (Eigen SimplicialLDLT).
+  Auto,       ///< Multigrid on large pixel grids, else Direct.
+  Multigrid,  ///< Conjugate gradients preconditioned by a geometric multigrid V-cycle (grids).
+  Dct,        ///< Conjugate gradients preconditioned by a DCT Poisson solve (grids).
+  Direct,     ///< Sparse LDL^T factorisation (Eigen SimplicialLDLT), for any mesh.
 };
 
 /// The parameters of the relief (Eq. 5) and of its solve.
@@ -44,7 +45,7 @@ Points2 facet_target_slopes(const PlanarMesh& mesh, double max_slope);
 
 /// Timings and figures of one solve.
 struct SolveReport {
-  std::string solver;        ///< "cg-dct", "cg-jacobi", "ldlt".
+  std::string solver;        ///< "cg-multigrid", "cg-dct", "cg-jacobi", "ldlt".
   std::size_t unknowns = 0;  ///< Free (non-background) vertices.
   std::size_t nonzeros = 0;  ///< In the (upper and lower) normal matrix.
   int iterations = 0;        ///< CG iterations (0 for a direct solve).

@@ -7,6 +7,7 @@
 #include "basrelief/reconstruct.h"
 #include "reconstruct/assembly.h"
 #include "reconstruct/dct_preconditioner.h"
+#include "reconstruct/multigrid.h"
 
 namespace basrelief {
 
@@ -28,12 +29,15 @@ struct BlendingSolver::Impl {
   PlanarMesh mesh_copy;              // planar geometry, for right-hand sides of later solves
   bool gauge_free = false;           // nothing fixed and beta = 0: heights known up to a constant
   std::unique_ptr<detail::DctPreconditioner> dct;
+  std::unique_ptr<detail::MultigridPreconditioner> multigrid;
   Eigen::VectorXd inverse_diagonal;  // Jacobi, when not on a lattice
   std::unique_ptr<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>> ldlt;
   mutable SolveReport report;
 
   void apply_preconditioner(const Eigen::VectorXd& r, Eigen::VectorXd& z) const {
-    if (dct)
+    if (multigrid)
+      multigrid->apply(r, z);
+    else if (dct)
       dct->apply(r, z);
     else
       z = inverse_diagonal.cwiseProduct(r);
@@ -100,8 +104,20 @@ BlendingSolver::BlendingSolver(const PlanarMesh& mesh, const ReliefParams& param
   const std::optional<detail::LatticeLayout> layout = detail::lattice_layout(mesh.vertices);
   SolverKind kind = params.solver;
   if (kind == SolverKind::Auto)
-    kind = (layout && m.matrix.size >= kDirectBelow) ? SolverKind::CG : SolverKind::Direct;
-  if (kind == SolverKind::CG) {
+    kind = (layout && m.matrix.size >= kDirectBelow) ? SolverKind::Multigrid : SolverKind::Direct;
+  if ((kind == SolverKind::Multigrid || kind == SolverKind::Dct) && !layout) {
+    kind = SolverKind::Dct;  // falls back to Jacobi below: neither needs more than a mesh
+  }
+  if (kind == SolverKind::Multigrid) {
+    std::vector<int> site(static_cast<std::size_t>(m.matrix.size));
+    for (int i = 0; i < m.matrix.size; ++i) site[i] = layout->site[m.matrix.free_to_vertex[i]];
+    m.multigrid = std::make_unique<detail::MultigridPreconditioner>(
+        Eigen::Map<const detail::MultigridPreconditioner::Matrix>(
+            m.matrix.size, m.matrix.size, static_cast<Eigen::Index>(m.matrix.nonzeros()),
+            m.matrix.row_start.data(), m.matrix.columns.data(), m.matrix.values.data()),
+        site, layout->width, layout->height);
+    m.report.solver = "cg-multigrid";
+  } else if (kind == SolverKind::Dct) {
     if (layout) {
       // The stencil of each energy on the grid (METHOD.md): Eq. 5 gives edge weights 2/3 on the
       // axes and on one diagonal, the gradient energy 4/3 on the axes only.
