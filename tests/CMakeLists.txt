@@ -10,7 +10,7 @@ add_executable(basrelief_tests
   test_export.cpp
   test_geometry.cpp
 )
-target_link_libraries(basrelief_tests PRIVATE basrelief GTest::gtest_main)
+target_link_libraries(basrelief_tests PRIVATE basrelief GTest::gtest_main ${OpenCV_LIBS} z)
 target_compile_definitions(basrelief_tests PRIVATE
   BASRELIEF_DATA_DIR="${BASRELIEF_DATA_DIR}")
 gtest_discover_tests(basrelief_tests DISCOVERY_TIMEOUT 60)

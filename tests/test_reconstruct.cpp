@@ -1,1 +1,282 @@
+// Local shaping + global blending on analytic normal images with known heights.
 #include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <iostream>
+
+#include "basrelief/reconstruct.h"
+#include "basrelief/render.h"
+#include "basrelief/sampling.h"
+#include "test_helpers.h"
+
+namespace br = basrelief;
+using br::testing::range_of;
+using br::testing::rms_difference;
+
+namespace {
+
+std::vector<double> to_vector(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
+
+// Heights at the pixel centres (plaque grid mesh: vertex i is pixel i).
+std::vector<double> solve_grid(const br::NormalImage& image, const br::ReliefParams& params,
+                               br::GridDiagonal diagonal = br::GridDiagonal::Rising,
+                               br::SolveReport* report = nullptr) {
+  br::GridMeshOptions options;
+  options.diagonal = diagonal;
+  const br::PlanarMesh mesh = br::full_grid_mesh(image, options);
+  return to_vector(br::reconstruct_heights(mesh, params, report));
+}
+
+br::ReliefParams integration(br::Energy energy = br::Energy::Paper) {
+  br::ReliefParams p;
+  p.beta = 0;
+  p.delta = 0;
+  p.energy = energy;
+  return p;
+}
+
+// Relative RMS error of a beta = 0 reconstruction against the analytic heights. Without any
+// background the gauge is free, so the mean difference is removed first.
+double integration_error(const br::AnalyticSurface& surface, int size, br::Energy energy) {
+  const br::NormalImage image = br::render_analytic_normals(surface, size, size);
+  std::vector<double> z = solve_grid(image, integration(energy));
+  const std::vector<double> truth = br::analytic_heights(surface, size, size);
+  const bool any_background =
+      std::find(image.foreground.begin(), image.foreground.end(), 0) != image.foreground.end();
+  if (!any_background) {
+    double shift = 0;
+    for (std::size_t i = 0; i < z.size(); ++i) shift += truth[i] - z[i];
+    shift /= static_cast<double>(z.size());
+    for (double& v : z) v += shift;
+  }
+  return rms_difference(z, truth) / range_of(truth);
+}
+
+struct Scene {
+  const char* name;
+  br::AnalyticSurface (*make)();
+};
+
+const Scene kScenes[] = {
+    {"sine", [] { return br::sine_patch(); }},
+    {"cap", [] { return br::spherical_cap(); }},
+    {"gaussian", [] { return br::gaussian_bump(); }},
+    {"pyramid", [] { return br::pyramid(); }},
+};
+
+}  // namespace
+
+TEST(Reconstruct, IntegrationRecoversAnalyticHeightsWithinOnePercent) {
+  for (const Scene& scene : kScenes) {
+    for (br::Energy energy : {br::Energy::Paper, br::Energy::Gradient}) {
+      const double error = integration_error(scene.make(), 256, energy);
+      std::cout << scene.name << (energy == br::Energy::Paper ? " paper" : " gradient")
+                << ": RMS error " << 100 * error << "% of the height range\n";
+      EXPECT_LT(error, 0.01) << scene.name << " energy " << static_cast<int>(energy);
+    }
+  }
+}
+
+TEST(Reconstruct, IntegrationErrorShrinksUnderRefinement) {
+  for (const Scene& scene : kScenes) {
+    const double coarse = integration_error(scene.make(), 64, br::Energy::Paper);
+    const double medium = integration_error(scene.make(), 128, br::Energy::Paper);
+    const double fine = integration_error(scene.make(), 256, br::Energy::Paper);
+    EXPECT_LT(medium, coarse) << scene.name;
+    EXPECT_LT(fine, medium) << scene.name;
+  }
+}
+
+TEST(Reconstruct, BackgroundVerticesAreExactlyZero) {
+  const br::NormalImage image = br::render_analytic_normals(br::spherical_cap(), 64, 64);
+  br::ReliefParams params;  // beta 0.1, delta 15: heights pulled up, background must stay
+  const std::vector<double> z = solve_grid(image, params);
+  for (std::size_t i = 0; i < z.size(); ++i)
+    if (!image.foreground[i]) ASSERT_EQ(z[i], 0.0);
+}
+
+// The solve must minimise the energy as written in METHOD.md. The energy is quadratic, so its
+// exact Hessian and gradient come from central differences of blending_energy(), which is coded
+// from the definition and not from the assembly. A dense solve of that system is the reference.
+TEST(Reconstruct, MatchesIndependentDenseSolveOnTinyGrid) {
+  br::NormalImage image = br::render_analytic_normals(br::spherical_cap(0.5, 0.42), 7, 6);
+  image.normals[image.index(3, 2)] = Eigen::Vector3f(0.3f, -0.2f, 0.93f).normalized();
+  for (br::Energy energy : {br::Energy::Paper, br::Energy::Gradient}) {
+    br::ReliefParams params;
+    params.beta = 0.3;
+    params.delta = 2.0;
+    params.energy = energy;
+    const br::PlanarMesh mesh = br::full_grid_mesh(image);
+    const Eigen::VectorXd z = br::reconstruct_heights(mesh, params);
+
+    std::vector<int> free;
+    for (std::size_t v = 0; v < mesh.fixed.size(); ++v)
+      if (!mesh.fixed[v]) free.push_back(static_cast<int>(v));
+    const int n = static_cast<int>(free.size());
+    ASSERT_GT(n, 4);
+    auto energy_at = [&](const Eigen::VectorXd& x) {
+      Eigen::VectorXd full = Eigen::VectorXd::Zero(mesh.vertices.rows());
+      for (int i = 0; i < n; ++i) full[free[i]] = x[i];
+      return br::blending_energy(mesh, params, full);
+    };
+    const double h = 0.5;
+    const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(n);
+    Eigen::MatrixXd hessian(n, n);
+    Eigen::VectorXd gradient(n);
+    for (int i = 0; i < n; ++i) {
+      Eigen::VectorXd ei = Eigen::VectorXd::Zero(n);
+      ei[i] = h;
+      gradient[i] = (energy_at(x0 + ei) - energy_at(x0 - ei)) / (2 * h);
+      for (int j = 0; j < n; ++j) {
+        Eigen::VectorXd ej = Eigen::VectorXd::Zero(n);
+        ej[j] = h;
+        hessian(i, j) = (energy_at(x0 + ei + ej) - energy_at(x0 + ei - ej) - energy_at(x0 - ei + ej) +
+                         energy_at(x0 - ei - ej)) / (4 * h * h);
+      }
+    }
+    const Eigen::VectorXd reference = hessian.ldlt().solve(-gradient);
+    for (int i = 0; i < n; ++i)
+      EXPECT_NEAR(z[free[i]], reference[i], 1e-6 * (1 + reference.cwiseAbs().maxCoeff()))
+          << "energy " << static_cast<int>(energy) << " vertex " << free[i];
+  }
+}
+
+TEST(Reconstruct, RaisingDeltaRaisesTheRelief) {
+  const br::NormalImage image = br::render_analytic_normals(br::gaussian_bump(0.1, 0.1), 96, 96);
+  br::NormalImage masked = image;
+  for (int r = 0; r < 96; ++r)
+    for (int c = 0; c < 96; ++c)
+      if (std::hypot(c - 47.5, r - 47.5) > 40) masked.foreground[masked.index(c, r)] = 0;
+  double previous = -1;
+  for (double delta : {1.0, 6.0, 11.0, 16.0}) {
+    br::ReliefParams params;
+    params.beta = 0.1;
+    params.delta = delta;
+    const std::vector<double> z = solve_grid(masked, params);
+    const double top = *std::max_element(z.begin(), z.end());
+    EXPECT_GT(top, previous + 1.0) << "delta " << delta;
+    previous = top;
+  }
+}
+
+TEST(Reconstruct, RaisingBetaFlattensTheRelief) {
+  // Flatness: spread of the heights over the object's interior (5+ px from the background).
+  const int size = 128;
+  const br::NormalImage image = br::render_analytic_normals(br::spherical_cap(), size, size);
+  std::vector<std::uint8_t> interior(image.pixel_count(), 0);
+  for (int r = 0; r < size; ++r)
+    for (int c = 0; c < size; ++c)
+      interior[image.index(c, r)] = std::hypot(c + 0.5 - 64, r + 0.5 - 64) < 0.35 * size - 5;
+  double previous = 1e300;
+  for (double beta : {0.001, 0.01, 0.1, 1.0}) {
+    br::ReliefParams params;
+    params.beta = beta;
+    params.delta = 15;
+    const std::vector<double> z = solve_grid(image, params);
+    double lo = 1e300, hi = -1e300;
+    for (std::size_t i = 0; i < z.size(); ++i)
+      if (interior[i]) {
+        lo = std::min(lo, z[i]);
+        hi = std::max(hi, z[i]);
+      }
+    EXPECT_LT(hi - lo, 0.8 * previous) << "beta " << beta;
+    previous = hi - lo;
+  }
+}
+
+TEST(Reconstruct, GradientEnergyIsIsotropicPaperEnergyIsNot) {
+  const int size = 128;
+  const auto surface = br::union_of({br::spherical_cap(), br::sine_patch(0.08, 0.05)});
+  const br::NormalImage image = br::render_analytic_normals(surface, size, size);
+  for (br::Energy energy : {br::Energy::Gradient, br::Energy::Paper}) {
+    br::ReliefParams params;
+    params.beta = 0.1;
+    params.energy = energy;
+    const std::vector<double> rising = solve_grid(image, params, br::GridDiagonal::Rising);
+    const std::vector<double> falling = solve_grid(image, params, br::GridDiagonal::Falling);
+    const double change = rms_difference(rising, falling) / range_of(rising);
+    std::cout << (energy == br::Energy::Paper ? "paper" : "gradient")
+              << ": flipping the diagonals changes the relief by " << 100 * change << "% RMS\n";
+    if (energy == br::Energy::Gradient)
+      EXPECT_LT(change, 0.001);
+    else
+      EXPECT_GT(change, 0.005);  // METHOD.md measured 4-7% on smooth scenes at 256 x 256
+  }
+}
+
+TEST(Reconstruct, SolversAgree) {
+  const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 160, 160);
+  for (double beta : {0.0, 0.1}) {
+    br::ReliefParams params;
+    params.beta = beta;
+    params.tolerance = 1e-10;
+    std::vector<std::vector<double>> results;
+    for (br::SolverKind kind : {br::SolverKind::Direct, br::SolverKind::Multigrid, br::SolverKind::Dct}) {
+      params.solver = kind;
+      br::SolveReport report;
+      results.push_back(solve_grid(image, params, br::GridDiagonal::Rising, &report));
+      EXPECT_FALSE(report.solver.empty());
+    }
+    const double range = range_of(results[0]);
+    EXPECT_LT(rms_difference(results[0], results[1]), 1e-6 * range) << "multigrid, beta " << beta;
+    EXPECT_LT(rms_difference(results[0], results[2]), 1e-6 * range) << "dct, beta " << beta;
+  }
+}
+
+TEST(Reconstruct, NoBackgroundAndNoBetaFixesTheGauge) {
+  const br::NormalImage image = br::render_analytic_normals(br::gaussian_bump(), 100, 100);
+  ASSERT_TRUE(std::all_of(image.foreground.begin(), image.foreground.end(), [](auto f) { return f; }));
+  for (br::SolverKind kind : {br::SolverKind::Direct, br::SolverKind::Multigrid}) {
+    br::ReliefParams params = integration();
+    params.solver = kind;
+    const std::vector<double> z = solve_grid(image, params);
+    EXPECT_NEAR(*std::min_element(z.begin(), z.end()), 0.0, 1e-9);
+    const std::vector<double> truth = br::analytic_heights(br::gaussian_bump(), 100, 100);
+    EXPECT_NEAR(range_of(z), range_of(truth), 0.02 * range_of(truth));
+  }
+}
+
+TEST(Reconstruct, ResolveWithNewDeltaMatchesFreshSolve) {
+  const br::NormalImage image = br::render_analytic_normals(br::spherical_cap(), 64, 64);
+  const br::PlanarMesh mesh = br::full_grid_mesh(image);
+  br::ReliefParams params;
+  params.tolerance = 1e-11;
+  const br::BlendingSolver solver(mesh, params);
+  const br::Points2 slopes = br::facet_target_slopes(mesh, params.max_slope);
+  const Eigen::VectorXd first = solver.solve(slopes, 5.0);
+  const Eigen::VectorXd second = solver.solve(slopes, 20.0);
+  params.delta = 20.0;
+  const Eigen::VectorXd fresh = br::reconstruct_heights(mesh, params);
+  EXPECT_LT((second - fresh).cwiseAbs().maxCoeff(), 1e-8 * fresh.cwiseAbs().maxCoeff());
+  EXPECT_GT(second.maxCoeff(), first.maxCoeff() + 1.0);
+}
+
+TEST(Reconstruct, NonConvergenceIsAnErrorNotNaN) {
+  const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 200, 200);
+  br::ReliefParams params;
+  params.solver = br::SolverKind::Dct;
+  params.beta = 0;
+  params.max_iterations = 2;
+  params.tolerance = 1e-14;
+  EXPECT_THROW(solve_grid(image, params), br::SolverError);
+}
+
+TEST(Reconstruct, SlopesAreClampedAtSilhouettes) {
+  br::NormalImage image = br::render_analytic_normals(br::spherical_cap(), 32, 32);
+  for (int r = 12; r < 20; ++r)
+    for (int c = 12; c < 20; ++c)
+      image.normals[image.index(c, r)] = Eigen::Vector3f(0.9999f, 0.0f, 0.0141f).normalized();
+  const br::PlanarMesh mesh = br::full_grid_mesh(image);
+  const br::Points2 slopes = br::facet_target_slopes(mesh, 3.0);
+  EXPECT_LE(slopes.rowwise().norm().maxCoeff(), 3.0 + 1e-12);
+  EXPECT_GT(slopes.rowwise().norm().maxCoeff(), 2.9);
+}
+
+TEST(Reconstruct, InvalidParametersAreRejected) {
+  const br::NormalImage image = br::render_analytic_normals(br::spherical_cap(), 16, 16);
+  const br::PlanarMesh mesh = br::full_grid_mesh(image);
+  br::ReliefParams params;
+  params.beta = -1;
+  EXPECT_THROW(br::BlendingSolver(mesh, params), br::InvalidInputError);
+  EXPECT_THROW(br::facet_target_slopes(mesh, 0.0), br::InvalidInputError);
+}

@@ -3,6 +3,7 @@
 /// Making normal images: from analytic height fields (test patterns with known answers, the
 /// shipped example). Rendering 3D models comes with issue 4.
 
+#include <cmath>
 #include <functional>
 #include <vector>
 
@@ -25,6 +26,12 @@ AnalyticSurface sine_patch(double amplitude = 0.1, double margin = 0.1);
 AnalyticSurface spherical_cap(double radius = 0.45, double rim = 0.35);
 /// z = amplitude * exp(-r^2 / (2 sigma^2)) around (0.5, 0.5), over the whole square.
 AnalyticSurface gaussian_bump(double amplitude = 0.15, double sigma = 0.15);
+/// An elongated Gaussian exp(-(u^2/su^2 + v^2/sv^2)/2) with axes (u, v) turned by `angle` from
+/// (x, y), inside the disc of radius `rim` around (0.5, 0.5). Unlike the other shapes it has no
+/// mirror symmetry in y (for angle not a multiple of 90 degrees), so it tells the y conventions
+/// apart.
+AnalyticSurface elliptic_bump(double amplitude = 0.12, double sigma_u = 0.2, double sigma_v = 0.07,
+                              double angle = M_PI / 6, double rim = 0.45);
 /// A square pyramid (creases along its diagonals and its base edges) of slope `slope`.
 AnalyticSurface pyramid(double half_width = 0.35, double slope = 0.5);
 /// The upper envelope of several surfaces: creases where they meet; inside where any is.

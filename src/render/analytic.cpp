@@ -56,6 +56,25 @@ AnalyticSurface gaussian_bump(double amplitude, double sigma) {
   return s;
 }
 
+AnalyticSurface elliptic_bump(double amplitude, double sigma_u, double sigma_v, double angle,
+                              double rim) {
+  const Eigen::Vector2d u(std::cos(angle), std::sin(angle)), v(-std::sin(angle), std::cos(angle));
+  AnalyticSurface s;
+  s.inside = [=](double x, double y) { return (Eigen::Vector2d(x, y) - kCentre).norm() < rim; };
+  auto value = [=](double x, double y) {
+    const Eigen::Vector2d d = Eigen::Vector2d(x, y) - kCentre;
+    const double a = d.dot(u) / sigma_u, b = d.dot(v) / sigma_v;
+    return amplitude * std::exp(-0.5 * (a * a + b * b));
+  };
+  s.height = value;
+  s.gradient = [=](double x, double y) {
+    const Eigen::Vector2d d = Eigen::Vector2d(x, y) - kCentre;
+    const double z = value(x, y);
+    return Eigen::Vector2d(-z * (d.dot(u) / (sigma_u * sigma_u) * u + d.dot(v) / (sigma_v * sigma_v) * v));
+  };
+  return s;
+}
+
 AnalyticSurface pyramid(double half_width, double slope) {
   AnalyticSurface s;
   s.inside = [=](double x, double y) {
