@@ -44,7 +44,7 @@ add_library(basrelief
 target_include_directories(basrelief PUBLIC include PRIVATE src)
 target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
-  PRIVATE ${OpenCV_LIBS} CGAL::CGAL assimp::assimp PkgConfig::FFTW3 OpenMP::OpenMP_CXX)
+  PRIVATE ${OpenCV_LIBS} z CGAL::CGAL assimp::assimp PkgConfig::FFTW3 OpenMP::OpenMP_CXX)
 # CGAL's headers are noisy under -Wpedantic; keep warnings for our own code.
 set_source_files_properties(src/export/solid.cpp PROPERTIES COMPILE_OPTIONS "-Wno-pedantic")
 

@@ -8,6 +8,7 @@ packages=(
   libeigen3-dev        # dense/sparse linear algebra, SimplicialLDLT
   libopencv-dev        # image codecs (PNG/TIFF/EXR), Canny, distance transform
   libcgal-dev libgmp-dev libmpfr-dev  # Delaunay / constrained triangulation
+  zlib1g-dev           # PNG chunk checks before decoding
   libfftw3-dev         # DCT for the fast Poisson preconditioner
   libassimp-dev        # reading meshes (OBJ, PLY, STL, OFF, glTF)
   libembree-dev        # ray casting for rendering models (issue 4)

@@ -1,1 +1,173 @@
+// End-to-end: the basrelief command as a user runs it.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <sstream>
+
+#include "basrelief/geometry.h"
+#include "basrelief/io.h"
+#include "basrelief/render.h"
+#include "test_helpers.h"
+
+namespace br = basrelief;
+using br::testing::TempDir;
+
+namespace {
+
+struct CliRun {
+  int exit_code = -1;
+  std::string err;
+};
+
+// Runs the CLI with stderr captured to a file (so stderr is not a terminal, as when piped).
+CliRun run(const std::string& args, const TempDir& logs) {
+  const std::string err_path = logs.file("stderr.txt");
+  const std::string command = std::string(BASRELIEF_CLI) + " " + args + " 2> " + err_path + " > /dev/null";
+  const int status = std::system(command.c_str());
+  CliRun r;
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  std::ifstream in(err_path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  r.err = ss.str();
+  std::filesystem::remove(err_path);
+  return r;
+}
+
+CliRun relief(const std::string& args, const TempDir& logs) { return run("relief " + args, logs); }
+
+std::size_t lines(const std::string& s) { return static_cast<std::size_t>(std::count(s.begin(), s.end(), '\n')); }
+
+nlohmann::json read_json(const std::string& path) {
+  std::ifstream in(path);
+  return nlohmann::json::parse(in);
+}
+
+}  // namespace
+
+TEST(Cli, ExampleBecomesAPrintableSolidWithReport) {
+  TempDir out, logs;
+  const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.stl") +
+                        " --width-mm 80 --height 4 --solid --base 2 --heightmap " + out.file("h.png") +
+                        " --preview " + out.file("p.png") + " --report " + out.file("r.json"),
+                    logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json report = read_json(out.file("r.json"));
+  EXPECT_EQ(report["input"]["width"], 256);
+  EXPECT_EQ(report["mesh"]["vertices"], 256 * 256);
+  EXPECT_EQ(report["mesh"]["facets"], 2 * 255 * 255);
+  EXPECT_NEAR(report["heights"]["max"].get<double>(), 4.0, 1e-9);
+  EXPECT_EQ(report["heights"]["units"], "mm");
+  for (const char* stage : {"load", "mesh", "assemble", "factor", "solve", "write", "total"})
+    EXPECT_TRUE(report["seconds"].contains(stage)) << stage;
+  EXPECT_EQ(report["bytes_written"]["mesh"].get<std::size_t>(), std::filesystem::file_size(out.file("m.stl")));
+
+  const br::ReliefMesh solid = br::read_mesh(out.file("m.stl"));
+  EXPECT_TRUE(br::count_edge_uses(solid.triangles).closed_manifold());
+  EXPECT_NEAR(solid.vertices.col(0).maxCoeff() - solid.vertices.col(0).minCoeff(), 80.0, 1e-4);
+  EXPECT_NEAR(solid.vertices.col(2).maxCoeff(), 4.0, 1e-5);
+  EXPECT_NEAR(solid.vertices.col(2).minCoeff(), -2.0, 1e-5);
+  EXPECT_EQ(cv::imread(out.file("h.png"), cv::IMREAD_UNCHANGED).type(), CV_16UC1);
+  EXPECT_EQ(cv::imread(out.file("p.png"), cv::IMREAD_UNCHANGED).cols, 256);
+}
+
+TEST(Cli, SaysWhatItDecidedAboutYAndStaysQuietWhenAsked) {
+  TempDir out, logs;
+  const br::NormalImage image = br::render_analytic_normals(br::elliptic_bump(), 96, 96);
+  br::NormalImage directx = image;
+  for (auto& n : directx.normals) n.y() = -n.y();
+  br::save_normal_image(out.file("dx.png"), directx, 16);
+  CliRun r = relief(out.file("dx.png") + " -o " + out.file("m.ply") + " --report " + out.file("r.json"), logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("normal y: auto: down"), std::string::npos) << r.err;
+  EXPECT_EQ(read_json(out.file("r.json"))["input"]["normal_y"], "down");
+  r = relief(out.file("dx.png") + " -o " + out.file("m.obj") + " --quiet", logs);
+  ASSERT_EQ(r.exit_code, 0);
+  EXPECT_EQ(r.err, "");
+  r = relief(out.file("dx.png") + " -o " + out.file("m.obj") + " --normal-y up --quiet --report " + out.file("r.json"), logs);
+  EXPECT_EQ(read_json(out.file("r.json"))["input"]["normal_y"], "up");
+}
+
+TEST(Cli, DiagonalAndEnergyOptionsReachTheSolver) {
+  TempDir out, logs;
+  std::vector<double> tops;
+  for (const char* opts : {"--energy paper --diagonal rising", "--energy paper --diagonal falling",
+                           "--energy gradient --diagonal rising"}) {
+    const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.ply") + " -q " + opts +
+                          " --report " + out.file("r.json"), logs);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    tops.push_back(read_json(out.file("r.json"))["heights"]["max"].get<double>());
+  }
+  EXPECT_NE(tops[0], tops[1]);
+  EXPECT_NE(tops[0], tops[2]);
+}
+
+// Every bad input: exit code 2, one line on stderr, and nothing written.
+TEST(Cli, BadInputGetsOneLineExitTwoAndNoOutput) {
+  TempDir in, logs;
+  const std::string good = in.file("good.png");
+  br::save_normal_image(good, br::render_analytic_normals(br::spherical_cap(), 64, 64), 16);
+  std::ofstream(in.file("empty.png")).close();
+  std::ofstream(in.file("text.png")) << "not an image\n";
+  {
+    std::ifstream g(good, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(g)), std::istreambuf_iterator<char>());
+    std::ofstream(in.file("truncated.png"), std::ios::binary) << bytes.substr(0, bytes.size() / 3);
+  }
+  cv::imwrite(in.file("grey.png"), cv::Mat(16, 16, CV_8UC1, cv::Scalar(90)));
+  br::testing::write_grey_alpha_png(in.file("grey-alpha.png"), 16, 16);
+  cv::imwrite(in.file("black.png"), cv::Mat(16, 16, CV_8UC3, cv::Scalar(0, 0, 0)));
+  ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0);
+  cv::Mat nan_image(16, 16, CV_32FC3, cv::Scalar(0.5, 0.5, 1.0));
+  nan_image.at<cv::Vec3f>(4, 4)[0] = std::numeric_limits<float>::quiet_NaN();
+  cv::imwrite(in.file("nan.exr"), nan_image);
+  cv::imwrite(in.file("mask-small.png"), cv::Mat(8, 8, CV_8UC1, cv::Scalar(255)));
+
+  TempDir out;
+  const std::string o = " -o " + out.file("out.stl");
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"missing file", in.file("missing.png") + o},
+      {"empty file", in.file("empty.png") + o},
+      {"not an image", in.file("text.png") + o},
+      {"truncated PNG", in.file("truncated.png") + o},
+      {"1 channel", in.file("grey.png") + o},
+      {"2 channels", in.file("grey-alpha.png") + o},
+      {"all background", in.file("black.png") + o},
+      {"NaN in EXR", in.file("nan.exr") + o},
+      {"too many pixels", good + o + " --max-pixels 1000"},
+      {"mask of another size", good + o + " --mask " + in.file("mask-small.png")},
+      {"missing mask", good + o + " --mask " + in.file("nope.png")},
+      {"output folder missing", good + " -o " + out.file("nowhere/out.stl")},
+      {"unknown output extension", good + " -o " + out.file("out.xyz")},
+      {"output without extension", good + " -o " + out.file("out")},
+      {"heightmap not PNG", good + o + " --heightmap " + out.file("h.jpg")},
+      {"base without solid", good + o + " --base 2"},
+      {"negative height", good + o + " --height -1"},
+      {"zero width", good + o + " --width-mm 0"},
+      {"negative beta", good + o + " --beta -0.5"},
+      {"bad normal-y", good + o + " --normal-y sideways"},
+      {"unknown option", good + o + " --frobnicate"},
+      {"missing output", good},
+      {"input is a folder", in.path().string() + o},
+      {"output overwrites input", good + " -o " + good + " --heightmap " + good},
+  };
+  for (const auto& [what, args] : cases) {
+    const CliRun r = relief(args, logs);
+    EXPECT_EQ(r.exit_code, 2) << what << ": " << r.err;
+    EXPECT_EQ(lines(r.err), 1u) << what << ": " << r.err;
+    EXPECT_EQ(r.err.rfind("basrelief: ", 0), 0u) << what << ": " << r.err;
+    EXPECT_EQ(r.err.find("subcommand"), std::string::npos) << what << ": " << r.err;
+    EXPECT_EQ(out.entries(), 0u) << what << " left a file behind";
+  }
+}
+
+TEST(Cli, HelpAndVersionExitZero) {
+  TempDir logs;
+  EXPECT_EQ(run("relief --help", logs).exit_code, 0);
+  EXPECT_EQ(run("--version", logs).exit_code, 0);
+  EXPECT_EQ(run("", logs).exit_code, 2);
+}

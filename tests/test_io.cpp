@@ -1,8 +1,6 @@
 // Reading normal images: encodings, conventions, background, repairs and every bad input.
 #include <gtest/gtest.h>
 
-#include <zlib.h>
-
 #include <fstream>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -16,6 +14,7 @@
 
 namespace br = basrelief;
 using br::testing::TempDir;
+using br::testing::write_grey_alpha_png;
 
 namespace {
 
@@ -24,37 +23,6 @@ namespace {
 // apart.
 br::NormalImage asymmetric_scene(int size) {
   return br::render_analytic_normals(br::elliptic_bump(), size, size);
-}
-
-// A minimal valid PNG of 8-bit grey + alpha (colour type 4), which OpenCV cannot write.
-void write_grey_alpha_png(const std::string& path, int w, int h) {
-  auto be32 = [](std::string& s, std::uint32_t v) {
-    for (int k = 3; k >= 0; --k) s.push_back(static_cast<char>((v >> (8 * k)) & 0xff));
-  };
-  auto chunk = [&](std::string& out, const char* type, const std::string& data) {
-    be32(out, static_cast<std::uint32_t>(data.size()));
-    std::string body = std::string(type, 4) + data;
-    out += body;
-    be32(out, static_cast<std::uint32_t>(crc32(0, reinterpret_cast<const Bytef*>(body.data()),
-                                               static_cast<uInt>(body.size()))));
-  };
-  std::string ihdr;
-  be32(ihdr, static_cast<std::uint32_t>(w));
-  be32(ihdr, static_cast<std::uint32_t>(h));
-  ihdr += std::string("\x08\x04\x00\x00\x00", 5);
-  std::string raw;
-  for (int r = 0; r < h; ++r) {
-    raw.push_back(0);  // filter: none
-    for (int c = 0; c < w; ++c) raw += std::string("\x80\xff", 2);
-  }
-  std::vector<Bytef> packed(compressBound(static_cast<uLong>(raw.size())));
-  uLongf packed_size = static_cast<uLongf>(packed.size());
-  compress(packed.data(), &packed_size, reinterpret_cast<const Bytef*>(raw.data()), static_cast<uLong>(raw.size()));
-  std::string png("\x89PNG\r\n\x1a\n", 8);
-  chunk(png, "IHDR", ihdr);
-  chunk(png, "IDAT", std::string(reinterpret_cast<const char*>(packed.data()), packed_size));
-  chunk(png, "IEND", "");
-  std::ofstream(path, std::ios::binary) << png;
 }
 
 br::NormalImage flipped_y(br::NormalImage image) {

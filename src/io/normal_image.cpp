@@ -1,3 +1,5 @@
+#include <zlib.h>
+
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -64,6 +66,22 @@ void check_png_header(const std::string& path, const std::vector<uchar>& bytes,
   if (w * h > max_pixels)
     throw InvalidInputError("'" + path + "' is " + std::to_string(w) + " x " + std::to_string(h) +
                             " pixels, more than --max-pixels " + std::to_string(max_pixels));
+  // libpng prints its own complaint on stderr before failing on a damaged file; walking the
+  // chunks (length, type, data, CRC) up to IEND catches truncation and corruption first.
+  std::size_t at = 8;
+  while (true) {
+    if (at + 12 > bytes.size()) throw IOError("cannot read '" + path + "': truncated PNG");
+    const std::uint32_t length = big_endian_u32(bytes, at);
+    if (length > bytes.size() || at + 12 + length > bytes.size())
+      throw IOError("cannot read '" + path + "': truncated PNG");
+    const uLong crc = crc32(0, bytes.data() + at + 4, static_cast<uInt>(length + 4));
+    if (crc != big_endian_u32(bytes, at + 8 + length))
+      throw IOError("cannot read '" + path + "': corrupt PNG (bad checksum)");
+    const bool end = std::equal(bytes.begin() + static_cast<std::ptrdiff_t>(at + 4),
+                                bytes.begin() + static_cast<std::ptrdiff_t>(at + 8), "IEND");
+    at += 12 + length;
+    if (end) break;
+  }
 }
 
 cv::Mat decode_image(const std::string& path, const std::vector<uchar>& bytes, int flags) {
