@@ -1,1 +1,167 @@
-int main(){}
+// Full-resolution benchmark (issue 2): for synthetic normal images of 512^2, 1024^2 and 2048^2
+// pixels and beta = 0, 0.1, 1, runs the basrelief command end to end (as a user would, in a child
+// process so that its peak memory is its own) and prints the median time of each stage over the
+// repeats and the peak resident memory. A second table compares the solvers.
+//
+//   bench_full [--repeats N] [--sizes 512,1024,2048] [--no-solvers]
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "basrelief/io.h"
+#include "basrelief/render.h"
+
+namespace {
+
+struct Sample {
+  std::map<std::string, double> seconds;
+  double wall = 0;
+  long peak_kb = 0;
+  long facets = 0;
+  int iterations = 0;
+  std::string solver;
+};
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+// Runs the CLI, waits with wait4 to get the child's own peak RSS.
+Sample run_cli(const std::vector<std::string>& args, const std::string& report) {
+  std::vector<char*> argv;
+  std::string cli = BASRELIEF_CLI;
+  argv.push_back(cli.data());
+  std::vector<std::string> copy = args;
+  for (auto& a : copy) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  const auto start = std::chrono::steady_clock::now();
+  const pid_t pid = fork();
+  if (pid == 0) {
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  int status = 0;
+  rusage usage{};
+  wait4(pid, &status, 0, &usage);
+  Sample s;
+  s.wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+    std::fprintf(stderr, "bench: basrelief failed (status %d)\n", status);
+    std::exit(1);
+  }
+  s.peak_kb = usage.ru_maxrss;
+  std::ifstream in(report);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  for (const auto& [k, v] : j["seconds"].items()) s.seconds[k] = v.get<double>();
+  s.facets = j["mesh"]["facets"].get<long>();
+  s.iterations = j["solve"]["iterations"].get<int>();
+  s.solver = j["solve"]["solver"].get<std::string>();
+  return s;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  int repeats = 3;
+  std::vector<int> sizes = {512, 1024, 2048};
+  bool solvers = true;
+  for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--repeats") && i + 1 < argc) {
+      repeats = std::max(1, std::atoi(argv[++i]));
+    } else if (!std::strcmp(argv[i], "--sizes") && i + 1 < argc) {
+      sizes.clear();
+      std::stringstream ss(argv[++i]);
+      std::string part;
+      while (std::getline(ss, part, ',')) sizes.push_back(std::stoi(part));
+    } else if (!std::strcmp(argv[i], "--no-solvers")) {
+      solvers = false;
+    } else {
+      std::fprintf(stderr, "usage: bench_full [--repeats N] [--sizes 512,1024] [--no-solvers]\n");
+      return 2;
+    }
+  }
+  const auto dir = std::filesystem::temp_directory_path() / ("basrelief-bench-" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string report = (dir / "report.json").string();
+  const std::string mesh = (dir / "relief.ply").string();
+
+  std::printf("basrelief full-resolution benchmark: %d repeats, medians; synthetic medallion scene\n"
+              "(8-bit RGBA PNG), plaque mesh, --energy paper, output binary PLY; machine: %ld cores\n\n",
+              repeats, sysconf(_SC_NPROCESSORS_ONLN));
+  std::printf("| size | beta | facets | solver | iters | load | mesh | assemble | factor | solve | write | total | wall | peak MB |\n");
+  std::printf("|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+  std::map<int, std::string> inputs;
+  for (int size : sizes) {
+    const std::string input = (dir / ("scene-" + std::to_string(size) + ".png")).string();
+    basrelief::save_normal_image(input, basrelief::render_analytic_normals(basrelief::medallion_scene(), size, size), 8);
+    inputs[size] = input;
+    for (double beta : {0.0, 0.1, 1.0}) {
+      std::vector<Sample> runs;
+      for (int r = 0; r < repeats; ++r)
+        runs.push_back(run_cli({"relief", input, "-o", mesh, "--quiet", "--beta", std::to_string(beta),
+                                "--report", report},
+                               report));
+      auto med = [&](const std::string& stage) {
+        std::vector<double> v;
+        for (const auto& s : runs) v.push_back(s.seconds.at(stage));
+        return median(v);
+      };
+      std::vector<double> wall, peak;
+      for (const auto& s : runs) {
+        wall.push_back(s.wall);
+        peak.push_back(static_cast<double>(s.peak_kb) / 1024.0);
+      }
+      std::printf("| %d | %g | %ld | %s | %d | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.0f |\n",
+                  size, beta, runs[0].facets, runs[0].solver.c_str(), runs[0].iterations, med("load"),
+                  med("mesh"), med("assemble"), med("factor"), med("solve"), med("write"), med("total"),
+                  median(wall), median(peak));
+      std::fflush(stdout);
+    }
+  }
+
+  if (solvers) {
+    std::printf("\nSolvers on the same systems (factor = set-up; medians of %d):\n\n", repeats);
+    std::printf("| size | beta | solver | iters | assemble | factor | solve | factor+solve | peak MB |\n");
+    std::printf("|---:|---:|---|---:|---:|---:|---:|---:|---:|\n");
+    for (int size : sizes) {
+      if (size > 1024) continue;  // the direct factorisation takes minutes beyond this
+      for (double beta : {0.0, 0.1}) {
+        for (const char* solver : {"mg", "dct", "direct"}) {
+          std::vector<Sample> runs;
+          for (int r = 0; r < repeats; ++r)
+            runs.push_back(run_cli({"relief", inputs[size], "-o", mesh, "--quiet", "--beta",
+                                    std::to_string(beta), "--solver", solver, "--report", report},
+                                   report));
+          std::vector<double> a, f, s, fs, peak;
+          for (const auto& x : runs) {
+            a.push_back(x.seconds.at("assemble"));
+            f.push_back(x.seconds.at("factor"));
+            s.push_back(x.seconds.at("solve"));
+            fs.push_back(x.seconds.at("factor") + x.seconds.at("solve"));
+            peak.push_back(static_cast<double>(x.peak_kb) / 1024.0);
+          }
+          std::printf("| %d | %g | %s | %d | %.3f | %.3f | %.3f | %.3f | %.0f |\n", size, beta,
+                      runs[0].solver.c_str(), runs[0].iterations, median(a), median(f), median(s),
+                      median(fs), median(peak));
+          std::fflush(stdout);
+        }
+      }
+    }
+  }
+  std::filesystem::remove_all(dir);
+  return 0;
+}

@@ -165,6 +165,9 @@ MultigridPreconditioner::MultigridPreconditioner(Matrix a, const std::vector<int
     : impl_(std::make_unique<Impl>()) {
   std::vector<int> current_site = site;
   int w = width, h = height;
+  // Levels hold Eigen sparse matrices, whose moves are not noexcept: growing the vector would
+  // copy every level.
+  impl_->levels.reserve(kMaxLevels);
   impl_->levels.emplace_back();
   impl_->levels.back().a = std::move(a);
   while (impl_->levels.back().a.rows() > kCoarsest &&
