@@ -139,6 +139,15 @@ Eigen::VectorXd assemble_rhs(const NormalMatrix& system, const PlanarMesh& mesh,
   return b;
 }
 
+Eigen::SparseMatrix<double, Eigen::RowMajor, int> to_eigen(const NormalMatrix& a) {
+  Eigen::SparseMatrix<double, Eigen::RowMajor, int> m(a.size, a.size);
+  m.resizeNonZeros(static_cast<Eigen::Index>(a.nonzeros()));
+  std::copy(a.row_start.begin(), a.row_start.end(), m.outerIndexPtr());
+  std::copy(a.columns.begin(), a.columns.end(), m.innerIndexPtr());
+  std::copy(a.values.begin(), a.values.end(), m.valuePtr());
+  return m;
+}
+
 void multiply(const NormalMatrix& a, const Eigen::VectorXd& x, Eigen::VectorXd& y) {
   y.resize(a.size);
 #pragma omp parallel for schedule(static)

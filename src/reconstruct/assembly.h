@@ -4,6 +4,7 @@
 // (issue 2's measurements), and the pattern is known from the triangles alone.
 
 #include <Eigen/Core>
+#include <Eigen/SparseCore>
 #include <vector>
 
 #include "basrelief/reconstruct.h"
@@ -41,6 +42,10 @@ NormalMatrix assemble_normal_matrix(const PlanarMesh& mesh, Energy energy, doubl
 /// Right-hand side for the free vertices, given facet slopes (#F by 2) and delta.
 Eigen::VectorXd assemble_rhs(const NormalMatrix& system, const PlanarMesh& mesh, Energy energy,
                              const Points2& facet_slopes, double beta, double delta);
+
+/// The same matrix as an Eigen row-major sparse matrix (a straight copy of the arrays; Eigen's
+/// generic sparse assignment from a Map is several times slower).
+Eigen::SparseMatrix<double, Eigen::RowMajor, int> to_eigen(const NormalMatrix& a);
 
 /// y = A x, parallel over rows.
 void multiply(const NormalMatrix& a, const Eigen::VectorXd& x, Eigen::VectorXd& y);

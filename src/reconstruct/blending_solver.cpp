@@ -112,10 +112,7 @@ BlendingSolver::BlendingSolver(const PlanarMesh& mesh, const ReliefParams& param
     std::vector<int> site(static_cast<std::size_t>(m.matrix.size));
     for (int i = 0; i < m.matrix.size; ++i) site[i] = layout->site[m.matrix.free_to_vertex[i]];
     m.multigrid = std::make_unique<detail::MultigridPreconditioner>(
-        Eigen::Map<const detail::MultigridPreconditioner::Matrix>(
-            m.matrix.size, m.matrix.size, static_cast<Eigen::Index>(m.matrix.nonzeros()),
-            m.matrix.row_start.data(), m.matrix.columns.data(), m.matrix.values.data()),
-        site, layout->width, layout->height);
+        detail::to_eigen(m.matrix), site, layout->width, layout->height);
     m.report.solver = "cg-multigrid";
   } else if (kind == SolverKind::Dct) {
     if (layout) {

@@ -28,8 +28,9 @@ PlanarMesh full_grid_mesh(const NormalImage& image, const GridMeshOptions& optio
 
   const std::size_t n = image.pixel_count();
   std::vector<int> keep_vertex(n, options.cutout ? 0 : 1);
-  std::vector<std::array<int, 3>> triangles;
-  triangles.reserve(2 * static_cast<std::size_t>(w - 1) * (h - 1));
+  // Triangles in pixel indices; at most two per quad, compacted in place for a cut-out.
+  Triangles triangles(2 * static_cast<Eigen::Index>(w - 1) * (h - 1), 3);
+  Eigen::Index count_triangles = 0;
   for (int r = 0; r + 1 < h; ++r) {
     for (int c = 0; c + 1 < w; ++c) {
       int t[2][3];
@@ -38,7 +39,7 @@ PlanarMesh full_grid_mesh(const NormalImage& image, const GridMeshOptions& optio
         if (options.cutout && !(image.foreground[tri[0]] || image.foreground[tri[1]] ||
                                 image.foreground[tri[2]]))
           continue;
-        triangles.push_back({tri[0], tri[1], tri[2]});
+        triangles.row(count_triangles++) << tri[0], tri[1], tri[2];
         if (options.cutout) keep_vertex[tri[0]] = keep_vertex[tri[1]] = keep_vertex[tri[2]] = 1;
       }
     }
@@ -63,10 +64,11 @@ PlanarMesh full_grid_mesh(const NormalImage& image, const GridMeshOptions& optio
       mesh.fixed[static_cast<std::size_t>(v)] = image.foreground[i] ? 0 : 1;
     }
   }
-  mesh.triangles.resize(static_cast<Eigen::Index>(triangles.size()), 3);
-  for (std::size_t f = 0; f < triangles.size(); ++f)
-    for (int k = 0; k < 3; ++k)
-      mesh.triangles(static_cast<Eigen::Index>(f), k) = new_index[triangles[f][k]];
+  triangles.conservativeResize(count_triangles, 3);
+  if (options.cutout)
+    for (Eigen::Index f = 0; f < count_triangles; ++f)
+      for (int k = 0; k < 3; ++k) triangles(f, k) = new_index[triangles(f, k)];
+  mesh.triangles = std::move(triangles);
   return mesh;
 }
 
