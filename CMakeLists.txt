@@ -30,7 +30,10 @@ add_library(basrelief
   src/io/normal_image.cpp
   src/io/mesh_reader.cpp
   src/render/analytic.cpp
+  src/features/features.cpp
   src/sampling/grid_mesh.cpp
+  src/sampling/cvt.cpp
+  src/sampling/adaptive_mesh.cpp
   src/reconstruct/assembly.cpp
   src/reconstruct/dct_preconditioner.cpp
   src/reconstruct/multigrid.cpp
@@ -40,13 +43,16 @@ add_library(basrelief
   src/export/solid.cpp
   src/export/heightmap.cpp
   src/export/scale.cpp
+  src/export/pictures.cpp
+  src/metrics/height_error.cpp
 )
 target_include_directories(basrelief PUBLIC include PRIVATE src)
 target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
   PRIVATE ${OpenCV_LIBS} z CGAL::CGAL assimp::assimp PkgConfig::FFTW3 OpenMP::OpenMP_CXX)
 # CGAL's headers are noisy under -Wpedantic; keep warnings for our own code.
-set_source_files_properties(src/export/solid.cpp PROPERTIES COMPILE_OPTIONS "-Wno-pedantic")
+set_source_files_properties(src/export/solid.cpp src/sampling/adaptive_mesh.cpp
+  PROPERTIES COMPILE_OPTIONS "-Wno-pedantic")
 
 add_executable(basrelief_cli app/main.cpp)
 set_target_properties(basrelief_cli PROPERTIES OUTPUT_NAME basrelief)

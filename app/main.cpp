@@ -13,9 +13,13 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <sstream>
 #include <string>
+#include <vector>
 
 #include "basrelief/export.h"
+#include "basrelief/features.h"
+#include "basrelief/metrics.h"
 #include "basrelief/io.h"
 #include "basrelief/reconstruct.h"
 #include "basrelief/sampling.h"
@@ -54,9 +58,15 @@ class Progress {
 
 struct ReliefCommand {
   std::string input, output, mask, heightmap, preview, report;
-  std::string normal_y = "auto", energy = "paper", solver = "auto", diagonal = "rising";
-  bool full = false, cutout = false, solid = false, quiet = false;
+  std::string save_features, save_density, save_triangulation;
+  std::string normal_y = "auto", energy = "gradient", solver = "auto", diagonal = "rising";
+  std::string mesh = "adaptive", k = "5/9";
+  bool full = false, cutout = false, solid = false, quiet = false, compare_full = false;
   double beta = 0.1, delta = 15.0, max_slope = 5.0;
+  double density_scale = 1.0, canny_low = -1, canny_high = -1;
+  int cvt_iterations = 6;
+  std::uint64_t seed = 1;
+  std::optional<long> triangles;
   std::optional<double> height, width_mm, base;
   std::size_t max_pixels = std::size_t{1} << 24;
 };
@@ -77,25 +87,39 @@ std::string lower_ext(const std::string& path) {
   return e;
 }
 
+std::vector<std::string> split_list(const std::string& text) {
+  std::vector<std::string> out;
+  std::stringstream ss(text);
+  std::string part;
+  while (std::getline(ss, part, ',')) out.push_back(part);
+  return out;
+}
+
+// "out.stl" -> "out-k5_9.stl" when several levels are written.
+std::string with_suffix(const std::string& path, const std::string& suffix) {
+  if (path.empty() || suffix.empty()) return path;
+  const fs::path p(path);
+  return (p.parent_path() / (p.stem().string() + suffix + p.extension().string())).string();
+}
+
 // Everything that can be known wrong before any work is done.
 void validate(const ReliefCommand& cmd) {
   if (!br::is_mesh_extension(cmd.output))
     throw br::InvalidInputError("output '" + cmd.output +
                                 "' has no known mesh extension (use .stl, .ply or .obj)");
   require_writable(cmd.output, "mesh");
-  if (!cmd.heightmap.empty()) {
-    if (lower_ext(cmd.heightmap) != ".png")
-      throw br::InvalidInputError("--heightmap '" + cmd.heightmap + "' must end in .png");
-    require_writable(cmd.heightmap, "heightmap");
-  }
-  if (!cmd.preview.empty()) {
-    if (lower_ext(cmd.preview) != ".png")
-      throw br::InvalidInputError("--preview '" + cmd.preview + "' must end in .png");
-    require_writable(cmd.preview, "preview");
+  for (const auto& [path, what] : {std::pair{&cmd.heightmap, "--heightmap"}, {&cmd.preview, "--preview"},
+                                   {&cmd.save_features, "--save-features"}, {&cmd.save_density, "--save-density"},
+                                   {&cmd.save_triangulation, "--save-triangulation"}}) {
+    if (path->empty()) continue;
+    if (lower_ext(*path) != ".png")
+      throw br::InvalidInputError(std::string(what) + " '" + *path + "' must end in .png");
+    require_writable(*path, what);
   }
   if (!cmd.report.empty()) require_writable(cmd.report, "report");
   std::error_code ec;
-  for (const std::string* out : {&cmd.output, &cmd.heightmap, &cmd.preview, &cmd.report})
+  for (const std::string* out : {&cmd.output, &cmd.heightmap, &cmd.preview, &cmd.report, &cmd.save_features,
+                                 &cmd.save_density, &cmd.save_triangulation})
     if (!out->empty() && fs::exists(cmd.input, ec) && fs::equivalent(cmd.input, *out, ec))
       throw br::InvalidInputError("output '" + *out + "' would overwrite the input");
   if (cmd.base && !cmd.solid) throw br::InvalidInputError("--base only makes sense with --solid");
@@ -106,13 +130,119 @@ void validate(const ReliefCommand& cmd) {
   if (!(cmd.max_slope > 0)) throw br::InvalidInputError("--max-slope must be > 0");
   if (!std::isfinite(cmd.delta)) throw br::InvalidInputError("--delta must be a number");
   if (cmd.max_pixels == 0) throw br::InvalidInputError("--max-pixels must be > 0");
+  const bool full = cmd.full || cmd.mesh == "full";
+  if (cmd.full && cmd.mesh != "adaptive" && cmd.mesh != "full")
+    throw br::InvalidInputError("--full contradicts --mesh " + cmd.mesh);
+  if (full && (cmd.triangles || !cmd.save_features.empty() || !cmd.save_density.empty()))
+    throw br::InvalidInputError("--triangles, --save-features and --save-density need --mesh adaptive");
+  if (cmd.triangles && *cmd.triangles < 2) throw br::InvalidInputError("--triangles must be at least 2");
+  if (!(cmd.density_scale > 0)) throw br::InvalidInputError("--density-scale must be > 0");
+  if (cmd.cvt_iterations < 0) throw br::InvalidInputError("--cvt-iterations must be >= 0");
+  for (const std::string& k : split_list(cmd.k))
+    if (!(br::parse_fraction(k) >= 0)) throw br::InvalidInputError("--k values must be >= 0");
+  if (split_list(cmd.k).empty()) throw br::InvalidInputError("--k needs at least one value");
+}
+
+br::ReliefParams relief_params(const ReliefCommand& cmd) {
+  br::ReliefParams params;
+  params.beta = cmd.beta;
+  params.delta = cmd.delta;
+  params.max_slope = cmd.max_slope;
+  params.energy = cmd.energy == "gradient" ? br::Energy::Gradient : br::Energy::Paper;
+  const std::map<std::string, br::SolverKind> solvers = {{"auto", br::SolverKind::Auto},
+                                                        {"mg", br::SolverKind::Multigrid},
+                                                        {"dct", br::SolverKind::Dct},
+                                                        {"direct", br::SolverKind::Direct}};
+  params.solver = solvers.at(cmd.solver);
+  return params;
+}
+
+// One planar mesh -> solve -> outputs (with `suffix` on every output name) -> report.
+void solve_and_write(const ReliefCommand& cmd, const br::NormalImage& image, const br::PlanarMesh& planar,
+                     const std::string& suffix, Progress& progress, nlohmann::ordered_json report,
+                     nlohmann::ordered_json times, const Clock::time_point start,
+                     const std::vector<double>* full_heights) {
+  const br::ReliefParams params = relief_params(cmd);
+  progress.begin("assemble + factor");
+  const br::BlendingSolver solver(planar, params);
+  progress.end();
+  progress.begin("solve");
+  const Eigen::VectorXd heights = solver.solve(br::facet_target_slopes(planar, params.max_slope), params.delta);
+  progress.end();
+  const br::SolveReport& solved = solver.report();
+  times["assemble"] = solved.assemble_seconds;
+  times["factor"] = solved.factor_seconds;
+  times["solve"] = solved.solve_seconds;
+
+  progress.begin("write");
+  const auto write_start = Clock::now();
+  br::ReliefMesh relief = br::lift(planar, heights);
+  nlohmann::ordered_json bytes;
+  if (full_heights) {
+    const br::HeightError e = br::height_error(relief, *full_heights, image.foreground, image.width, image.height);
+    report["error_vs_full"] = {{"rms", e.rms}, {"max", e.max}, {"p99", e.p99},
+                               {"rms_within_5px_of_outline", e.rms_near_outline},
+                               {"rms_interior", e.rms_interior}, {"full_height_range_px", e.reference_range},
+                               {"units", "fraction of the full-resolution relief's height range"}};
+  }
+  const std::string heightmap = with_suffix(cmd.heightmap, suffix), preview = with_suffix(cmd.preview, suffix);
+  const std::string triangulation = with_suffix(cmd.save_triangulation, suffix);
+  if (!heightmap.empty()) {
+    br::write_heightmap(heightmap, relief, image.width, image.height);
+    bytes["heightmap"] = fs::file_size(heightmap);
+  }
+  if (!preview.empty()) {
+    br::write_shaded_preview(preview, relief, image.width, image.height);
+    bytes["preview"] = fs::file_size(preview);
+  }
+  if (!triangulation.empty()) br::write_triangulation_picture(triangulation, image, planar);
+  br::OutputScale scale;
+  scale.height = cmd.height.value_or(0.0);
+  scale.width_mm = cmd.width_mm.value_or(0.0);
+  const double xy_scale = br::apply_output_scale(relief, scale);
+  const double z_min = relief.vertices.col(2).minCoeff(), z_max = relief.vertices.col(2).maxCoeff();
+  report["mesh"]["vertices"] = relief.vertices.rows();
+  report["mesh"]["facets"] = relief.triangles.rows();
+  if (cmd.solid) {
+    // Default base: a twentieth of the width, enough to hold a plaque together.
+    const double width = relief.vertices.col(0).maxCoeff() - relief.vertices.col(0).minCoeff();
+    relief = br::make_solid(relief, cmd.base.value_or(0.05 * width));
+    report["mesh"]["solid_vertices"] = relief.vertices.rows();
+    report["mesh"]["solid_facets"] = relief.triangles.rows();
+  }
+  const std::string output = with_suffix(cmd.output, suffix);
+  bytes["mesh"] = br::write_mesh(output, relief);
+  times["write"] = std::chrono::duration<double>(Clock::now() - write_start).count();
+  progress.end();
+  times["total"] = std::chrono::duration<double>(Clock::now() - start).count();
+  if (!cmd.report.empty()) {
+    report["params"] = {{"beta", params.beta}, {"delta", params.delta}, {"energy", cmd.energy},
+                        {"max_slope", params.max_slope}};
+    report["solve"] = {{"solver", solved.solver},
+                       {"unknowns", solved.unknowns},
+                       {"nonzeros", solved.nonzeros},
+                       {"iterations", solved.iterations},
+                       {"relative_residual", solved.relative_residual}};
+    report["heights"] = {{"min", z_min}, {"max", z_max}, {"units", cmd.width_mm ? "mm" : "px"}, {"xy_scale", xy_scale}};
+    report["output"] = output;
+    report["bytes_written"] = bytes;
+    report["seconds"] = times;
+    br::write_text_file(with_suffix(cmd.report, suffix), report.dump(2) + "\n");
+  }
+}
+
+std::size_t full_grid_facets(const br::NormalImage& image, bool cutout) {
+  if (!cutout) return 2 * static_cast<std::size_t>(image.width - 1) * (image.height - 1);
+  br::GridMeshOptions grid;
+  grid.cutout = true;
+  return static_cast<std::size_t>(br::full_grid_mesh(image, grid).triangles.rows());
 }
 
 int run_relief(const ReliefCommand& cmd) {
   validate(cmd);
   Progress progress(cmd.quiet);
-  nlohmann::ordered_json report, times;
   const auto start = Clock::now();
+  nlohmann::ordered_json times;
 
   br::LoadOptions load;
   load.normal_y = cmd.normal_y == "up" ? br::NormalY::Up
@@ -128,98 +258,115 @@ int run_relief(const ReliefCommand& cmd) {
   if (loaded.repaired_pixels > 0)
     progress.note("repaired " + std::to_string(loaded.repaired_pixels) + " invalid normals");
 
-  progress.begin("mesh");
-  br::GridMeshOptions grid;
-  grid.cutout = cmd.cutout;
-  grid.diagonal = cmd.diagonal == "falling" ? br::GridDiagonal::Falling : br::GridDiagonal::Rising;
-  const br::PlanarMesh planar = br::full_grid_mesh(image, grid);
-  times["mesh"] = progress.end();
+  nlohmann::ordered_json report;
+  report["input"] = {{"path", cmd.input},
+                     {"width", image.width},
+                     {"height", image.height},
+                     {"channels", loaded.channels},
+                     {"bits", loaded.bits},
+                     {"background_from", loaded.background_from},
+                     {"foreground_pixels", loaded.foreground_pixels},
+                     {"repaired_pixels", loaded.repaired_pixels},
+                     {"normal_y", loaded.flipped_y ? "down" : "up"},
+                     {"normal_y_decision", loaded.normal_y_decision}};
 
-  br::ReliefParams params;
-  params.beta = cmd.beta;
-  params.delta = cmd.delta;
-  params.max_slope = cmd.max_slope;
-  params.energy = cmd.energy == "gradient" ? br::Energy::Gradient : br::Energy::Paper;
-  const std::map<std::string, br::SolverKind> solvers = {{"auto", br::SolverKind::Auto},
-                                                        {"mg", br::SolverKind::Multigrid},
-                                                        {"dct", br::SolverKind::Dct},
-                                                        {"direct", br::SolverKind::Direct}};
-  params.solver = solvers.at(cmd.solver);
-  progress.begin("assemble + factor");
-  const br::BlendingSolver solver(planar, params);
-  progress.end();
-  progress.begin("solve");
-  const Eigen::VectorXd heights =
-      solver.solve(br::facet_target_slopes(planar, params.max_slope), params.delta);
-  progress.end();
-  const br::SolveReport& solved = solver.report();
-  times["assemble"] = solved.assemble_seconds;
-  times["factor"] = solved.factor_seconds;
-  times["solve"] = solved.solve_seconds;
+  const bool full = cmd.full || cmd.mesh == "full";
+  std::vector<double> full_heights;
+  if (cmd.compare_full && !full) {
+    progress.begin("full-resolution reference");
+    br::GridMeshOptions grid;
+    grid.diagonal = cmd.diagonal == "falling" ? br::GridDiagonal::Falling : br::GridDiagonal::Rising;
+    const Eigen::VectorXd z = br::reconstruct_heights(br::full_grid_mesh(image, grid), relief_params(cmd));
+    full_heights.assign(z.data(), z.data() + z.size());
+    times["full_reference"] = progress.end();
+  }
+  const std::vector<double>* reference = full_heights.empty() ? nullptr : &full_heights;
 
-  progress.begin("write");
-  const auto write_start = Clock::now();
-  br::ReliefMesh relief = br::lift(planar, heights);
-  nlohmann::ordered_json bytes;
-  if (!cmd.heightmap.empty()) {
-    br::write_heightmap(cmd.heightmap, relief, image.width, image.height);
-    bytes["heightmap"] = fs::file_size(cmd.heightmap);
+  if (full) {
+    progress.begin("mesh");
+    br::GridMeshOptions grid;
+    grid.cutout = cmd.cutout;
+    grid.diagonal = cmd.diagonal == "falling" ? br::GridDiagonal::Falling : br::GridDiagonal::Rising;
+    const br::PlanarMesh planar = br::full_grid_mesh(image, grid);
+    times["mesh"] = progress.end();
+    report["mesh"] = {{"mode", "full"}, {"cutout", cmd.cutout}, {"diagonal", cmd.diagonal}};
+    solve_and_write(cmd, image, planar, "", progress, report, times, start, nullptr);
+    return 0;
   }
-  if (!cmd.preview.empty()) {
-    br::write_shaded_preview(cmd.preview, relief, image.width, image.height);
-    bytes["preview"] = fs::file_size(cmd.preview);
-  }
-  br::OutputScale scale;
-  scale.height = cmd.height.value_or(0.0);
-  scale.width_mm = cmd.width_mm.value_or(0.0);
-  const double xy_scale = br::apply_output_scale(relief, scale);
-  const double z_min = relief.vertices.col(2).minCoeff(), z_max = relief.vertices.col(2).maxCoeff();
-  const std::size_t relief_vertices = static_cast<std::size_t>(relief.vertices.rows());
-  const std::size_t relief_facets = static_cast<std::size_t>(relief.triangles.rows());
-  if (cmd.solid) {
-    // Default base: a twentieth of the width, enough to hold a plaque together.
-    const double width = relief.vertices.col(0).maxCoeff() - relief.vertices.col(0).minCoeff();
-    relief = br::make_solid(relief, cmd.base.value_or(0.05 * width));
-  }
-  bytes["mesh"] = br::write_mesh(cmd.output, relief);
-  times["write"] = std::chrono::duration<double>(Clock::now() - write_start).count();
-  progress.end();
-  times["total"] = std::chrono::duration<double>(Clock::now() - start).count();
 
-  if (!cmd.report.empty()) {
-    report["input"] = {{"path", cmd.input},
-                       {"width", image.width},
-                       {"height", image.height},
-                       {"channels", loaded.channels},
-                       {"bits", loaded.bits},
-                       {"background_from", loaded.background_from},
-                       {"foreground_pixels", loaded.foreground_pixels},
-                       {"repaired_pixels", loaded.repaired_pixels},
-                       {"normal_y", loaded.flipped_y ? "down" : "up"},
-                       {"normal_y_decision", loaded.normal_y_decision}};
-    report["mesh"] = {{"mode", "full"},
-                      {"cutout", cmd.cutout},
-                      {"diagonal", cmd.diagonal},
-                      {"vertices", relief_vertices},
-                      {"facets", relief_facets},
-                      {"solid_vertices", cmd.solid ? static_cast<std::size_t>(relief.vertices.rows()) : 0},
-                      {"solid_facets", cmd.solid ? static_cast<std::size_t>(relief.triangles.rows()) : 0}};
-    report["params"] = {{"beta", params.beta},
-                        {"delta", params.delta},
-                        {"energy", cmd.energy},
-                        {"max_slope", params.max_slope}};
-    report["solve"] = {{"solver", solved.solver},
-                       {"unknowns", solved.unknowns},
-                       {"nonzeros", solved.nonzeros},
-                       {"iterations", solved.iterations},
-                       {"relative_residual", solved.relative_residual}};
-    report["heights"] = {{"min", z_min},
-                         {"max", z_max},
-                         {"units", cmd.width_mm ? "mm" : "px"},
-                         {"xy_scale", xy_scale}};
-    report["bytes_written"] = bytes;
-    report["seconds"] = times;
-    br::write_text_file(cmd.report, report.dump(2) + "\n");
+  // Adaptive: features and distances once, then one mesh per k (levels of detail).
+  br::FeatureOptions feature_options;
+  feature_options.canny_low = cmd.canny_low;
+  feature_options.canny_high = cmd.canny_high;
+  progress.begin("features");
+  const br::FeatureMap features = br::detect_features(image, feature_options);
+  times["features"] = progress.end();
+  progress.begin("distance");
+  const std::vector<float> distance = br::feature_distance(features);
+  times["distance"] = progress.end();
+  if (!cmd.save_features.empty()) br::write_mask_picture(cmd.save_features, image.width, image.height, features.feature);
+  report["features"] = {{"pixels", features.count}, {"canny_low", features.canny_low}, {"canny_high", features.canny_high}};
+  const std::size_t full_facets = full_grid_facets(image, cmd.cutout);
+
+  const std::vector<std::string> ks = split_list(cmd.k);
+  for (const std::string& k_text : ks) {
+    const double k = br::parse_fraction(k_text);
+    std::string suffix;
+    if (ks.size() > 1) {
+      suffix = "-k" + k_text;
+      std::replace(suffix.begin(), suffix.end(), '/', '_');
+    }
+    nlohmann::ordered_json level_times = times;
+    const auto level_start = Clock::now();
+    const std::vector<float> rho = br::density_from_distance(distance, k);
+    if (!cmd.save_density.empty())
+      br::write_field_picture(with_suffix(cmd.save_density, suffix), image.width, image.height, rho);
+    br::AdaptiveMeshOptions options;
+    options.density_scale = cmd.density_scale;
+    options.cvt_iterations = cmd.cvt_iterations;
+    options.seed = cmd.seed;
+    options.cutout = cmd.cutout;
+    br::AdaptiveMeshReport meshed;
+    progress.begin("resample (k = " + k_text + ")");
+    br::PlanarMesh planar = br::adaptive_mesh(image, rho, options, &meshed);
+    int rounds = 1;
+    if (cmd.triangles) {
+      // The facet count grows about linearly with the density scale: a few secant steps on
+      // log(facets) against log(scale) land within 5%.
+      const double target = static_cast<double>(*cmd.triangles);
+      double s0 = options.density_scale, f0 = static_cast<double>(planar.triangles.rows());
+      double slope = 1.0;
+      while (std::abs(f0 - target) > 0.02 * target && rounds < 8) {
+        const double s1 = s0 * std::pow(target / f0, 1.0 / slope);
+        options.density_scale = s1;
+        planar = br::adaptive_mesh(image, rho, options, &meshed);
+        const double f1 = static_cast<double>(planar.triangles.rows());
+        ++rounds;
+        if (f1 != f0 && s1 != s0) slope = std::clamp(std::log(f1 / f0) / std::log(s1 / s0), 0.3, 3.0);
+        s0 = s1;
+        f0 = f1;
+      }
+    }
+    level_times["resample"] = progress.end();
+    level_times["seeding"] = meshed.seconds_seeding;
+    level_times["cvt"] = meshed.seconds_cvt;
+    level_times["delaunay"] = meshed.seconds_delaunay;
+    nlohmann::ordered_json level = report;
+    level["mesh"] = {{"mode", "adaptive"},
+                     {"cutout", cmd.cutout},
+                     {"k", k},
+                     {"density_scale", options.density_scale},
+                     {"sites", meshed.sites},
+                     {"anchored_sites", meshed.anchors},
+                     {"predicted_sites", meshed.predicted_sites},
+                     {"cvt_iterations", meshed.cvt_iterations},
+                     {"cvt_energy", meshed.cvt_energy},
+                     {"resample_rounds", rounds},
+                     {"full_resolution_facets", full_facets},
+                     {"facet_ratio", static_cast<double>(planar.triangles.rows()) / static_cast<double>(full_facets)}};
+    if (cmd.triangles) level["mesh"]["triangle_target"] = *cmd.triangles;
+    solve_and_write(cmd, image, planar, suffix, progress, level, level_times,
+                    ks.size() > 1 ? level_start : start, reference);
   }
   return 0;
 }
@@ -246,7 +393,23 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"up", "down", "auto"}))
       ->capture_default_str();
   relief->add_option("--mask", cmd.mask, "Mask image: nonzero = object (overrides alpha)");
-  relief->add_flag("--full", cmd.full, "Reconstruct on the full pixel grid (the only mode for now)");
+  relief->add_option("--mesh", cmd.mesh, "adaptive (the paper's feature-aware resampling) or full (pixel grid)")
+      ->check(CLI::IsMember({"adaptive", "full"}))
+      ->capture_default_str();
+  relief->add_flag("--full", cmd.full, "Same as --mesh full");
+  relief->add_option("--k", cmd.k, "Density exponent(s): rho = 1/d^k; a list such as 1/2,5/9,5/7 writes one relief each")
+      ->capture_default_str();
+  relief->add_option("--density-scale", cmd.density_scale, "Multiplies the number of sites")->capture_default_str();
+  relief->add_option("--triangles", cmd.triangles, "Choose the density scale to get about N triangles (within 5%)");
+  relief->add_option("--cvt-iterations", cmd.cvt_iterations, "Lloyd iterations at most")->capture_default_str();
+  relief->add_option("--seed", cmd.seed, "Seed of the site sampling (same seed, same mesh)")->capture_default_str();
+  relief->add_option("--canny-low", cmd.canny_low, "Canny low threshold (default: automatic)");
+  relief->add_option("--canny-high", cmd.canny_high, "Canny high threshold (default: automatic)");
+  relief->add_option("--save-features", cmd.save_features, "Write the feature lines as a PNG");
+  relief->add_option("--save-density", cmd.save_density, "Write the density rho as a PNG");
+  relief->add_option("--save-triangulation", cmd.save_triangulation, "Write the planar mesh over the image as a PNG");
+  relief->add_flag("--compare-full", cmd.compare_full,
+                   "Also solve at full resolution and report the adaptive relief's error against it");
   relief->add_flag("--cutout", cmd.cutout, "Keep only the object and a one-pixel rim, not the plaque");
   relief->add_option("--diagonal", cmd.diagonal, "Pixel-quad split of the grid: rising (/) or falling (\\)")
       ->check(CLI::IsMember({"rising", "falling"}))

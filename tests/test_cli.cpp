@@ -52,7 +52,7 @@ nlohmann::json read_json(const std::string& path) {
 TEST(Cli, ExampleBecomesAPrintableSolidWithReport) {
   TempDir out, logs;
   const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.stl") +
-                        " --width-mm 80 --height 4 --solid --base 2 --heightmap " + out.file("h.png") +
+                        " --mesh full --width-mm 80 --height 4 --solid --base 2 --heightmap " + out.file("h.png") +
                         " --preview " + out.file("p.png") + " --report " + out.file("r.json"),
                     logs);
   ASSERT_EQ(r.exit_code, 0) << r.err;
@@ -97,7 +97,7 @@ TEST(Cli, DiagonalAndEnergyOptionsReachTheSolver) {
   std::vector<double> tops;
   for (const char* opts : {"--energy paper --diagonal rising", "--energy paper --diagonal falling",
                            "--energy gradient --diagonal rising"}) {
-    const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.ply") + " -q " + opts +
+    const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.ply") + " -q --mesh full " + opts +
                           " --report " + out.file("r.json"), logs);
     ASSERT_EQ(r.exit_code, 0) << r.err;
     tops.push_back(read_json(out.file("r.json"))["heights"]["max"].get<double>());

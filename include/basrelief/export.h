@@ -5,6 +5,7 @@
 
 #include <cstddef>
 #include <string>
+#include <vector>
 
 #include "basrelief/types.h"
 
@@ -45,6 +46,19 @@ double write_heightmap(const std::string& path, const ReliefMesh& relief, int wi
 /// upper left, heights exaggerated by `exaggeration` for the shading only.
 void write_shaded_preview(const std::string& path, const ReliefMesh& relief, int width,
                           int height, double exaggeration = 1.0);
+
+/// The planar mesh drawn over the normal image (as in the paper's Fig. 3): edges between object
+/// vertices dark, the rest light. PNG.
+void write_triangulation_picture(const std::string& path, const NormalImage& image,
+                                 const PlanarMesh& mesh);
+
+/// A per-pixel mask (1 = set) as a black-on-white PNG, e.g. feature lines.
+void write_mask_picture(const std::string& path, int width, int height,
+                        const std::vector<std::uint8_t>& mask);
+
+/// A per-pixel scalar field in [0, 1] (e.g. the density rho) as a greyscale PNG, 1 = black.
+void write_field_picture(const std::string& path, int width, int height,
+                         const std::vector<float>& values);
 
 /// Writes text (a report) through a temporary file. \throw IOError on failure.
 void write_text_file(const std::string& path, const std::string& text);

@@ -31,7 +31,9 @@ enum class SolverKind {
 struct ReliefParams {
   double beta = 0.1;    ///< Style: weight pulling heights toward delta, per square pixel.
   double delta = 15.0;  ///< Height the relief is pulled toward, in pixels.
-  Energy energy = Energy::Paper;
+  /// Gradient by default: measured, it keeps adaptive reliefs within 0.5% of the full-resolution
+  /// one where Eq. 5 lands 2% away (its grid anisotropy is not reproducible on other meshes).
+  Energy energy = Energy::Gradient;
   /// Largest target slope |g| = |(n_x, n_y)| / n_z; steeper (silhouette) normals are clamped.
   double max_slope = 5.0;
   SolverKind solver = SolverKind::Auto;

@@ -26,4 +26,41 @@ struct GridMeshOptions {
 /// \throw InvalidInputError if the image has no foreground.
 PlanarMesh full_grid_mesh(const NormalImage& image, const GridMeshOptions& options = {});
 
+/// Options of the feature-aware adaptive mesh (paper Sec. 3, METHOD.md stage 3).
+struct AdaptiveMeshOptions {
+  /// Sites per unit of density: the mesh gets about density_scale * sum(rho) vertices.
+  double density_scale = 1.0;
+  /// Lloyd iterations at most; they stop earlier once the CVT energy falls by less than 0.5%.
+  /// (Measured on the owl map: the relief stops changing after 4.)
+  int cvt_iterations = 6;
+  std::uint64_t seed = 1;  ///< Seeding is deterministic for a given seed.
+  /// Keep only the object and the fixed rim around it (else the whole image, a plaque).
+  bool cutout = false;
+};
+
+/// What adaptive_mesh did.
+struct AdaptiveMeshReport {
+  std::size_t sites = 0;           ///< Vertices of the mesh.
+  std::size_t anchors = 0;         ///< Sites fixed in place: the outline's pixels, image border.
+  double predicted_sites = 0;      ///< density_scale * sum(rho) over the meshed region.
+  int cvt_iterations = 0;          ///< Lloyd iterations done.
+  std::vector<double> cvt_energy;  ///< sum rho |p - site(p)|^2 before each iteration and after.
+  double seconds_seeding = 0, seconds_cvt = 0, seconds_delaunay = 0;
+};
+
+/// The feature-aware planar mesh: sites seeded from the density `rho` (width * height values, as
+/// from density_from_distance), moved by weighted Lloyd iterations (object and background sites
+/// each within their own region), then Delaunay-triangulated (CGAL). Every pixel on either side
+/// of the outline is a site fixed in place (object pixels free in height, background ones held
+/// at 0), so no triangle crosses the outline and the mesh covers every object pixel centre.
+/// Vertex normals are bilinear samples of the image.
+/// 	hrow InvalidInputError for an image without object pixels or a density of the wrong size.
+PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& rho,
+                         const AdaptiveMeshOptions& options = {},
+                         AdaptiveMeshReport* report = nullptr);
+
+/// Unit normal at (x, y) by bilinear interpolation of the image's pixel normals (METHOD.md
+/// stage 4), renormalised; clamped to the image.
+Eigen::Vector3d sample_normal(const NormalImage& image, double x, double y);
+
 }  // namespace basrelief

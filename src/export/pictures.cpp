@@ -1,0 +1,69 @@
+#include <algorithm>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <ostream>
+
+#include "basrelief/export.h"
+#include "core/atomic_file.h"
+
+namespace basrelief {
+
+namespace {
+
+void write_png(const std::string& path, const cv::Mat& image) {
+  if (detail::lower_extension(path) != ".png")
+    throw InvalidInputError("cannot write '" + path + "': pictures are written as .png");
+  std::vector<uchar> buf;
+  if (!cv::imencode(".png", image, buf)) throw IOError("cannot encode '" + path + "'");
+  detail::write_file_atomically(path, [&](std::ostream& out) {
+    out.write(reinterpret_cast<const char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
+  });
+}
+
+}  // namespace
+
+void write_triangulation_picture(const std::string& path, const NormalImage& image, const PlanarMesh& mesh) {
+  cv::Mat picture(image.height, image.width, CV_8UC3);
+  for (int r = 0; r < image.height; ++r)
+    for (int c = 0; c < image.width; ++c) {
+      const std::size_t i = image.index(c, r);
+      const Eigen::Vector3f e = image.foreground[i] ? Eigen::Vector3f((image.normals[i].array() + 1) * 0.5f)
+                                                    : Eigen::Vector3f(1, 1, 1);
+      // Faded so the edges stand out.
+      picture.at<cv::Vec3b>(r, c) = cv::Vec3b(cv::saturate_cast<uchar>(255 * (0.5 + 0.5 * e.z())),
+                                              cv::saturate_cast<uchar>(255 * (0.5 + 0.5 * e.y())),
+                                              cv::saturate_cast<uchar>(255 * (0.5 + 0.5 * e.x())));
+    }
+  // Sub-pixel line positions (4 fractional bits) so that the drawing matches the mesh.
+  auto to_image = [&](int v) {
+    const double x = mesh.vertices(v, 0) - 0.5, y = image.height - mesh.vertices(v, 1) - 0.5;
+    return cv::Point(static_cast<int>(std::lround(x * 16)), static_cast<int>(std::lround(y * 16)));
+  };
+  for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const int a = mesh.triangles(f, k), b = mesh.triangles(f, (k + 1) % 3);
+      const bool object = !mesh.fixed[static_cast<std::size_t>(a)] || !mesh.fixed[static_cast<std::size_t>(b)];
+      cv::line(picture, to_image(a), to_image(b), object ? cv::Scalar(60, 30, 30) : cv::Scalar(170, 170, 170), 1,
+               cv::LINE_AA, 4);
+    }
+  write_png(path, picture);
+}
+
+void write_mask_picture(const std::string& path, int width, int height, const std::vector<std::uint8_t>& mask) {
+  cv::Mat picture(height, width, CV_8UC1);
+  for (int r = 0; r < height; ++r)
+    for (int c = 0; c < width; ++c)
+      picture.at<uchar>(r, c) = mask[static_cast<std::size_t>(r) * width + c] ? 0 : 255;
+  write_png(path, picture);
+}
+
+void write_field_picture(const std::string& path, int width, int height, const std::vector<float>& values) {
+  cv::Mat picture(height, width, CV_8UC1);
+  for (int r = 0; r < height; ++r)
+    for (int c = 0; c < width; ++c)
+      picture.at<uchar>(r, c) = cv::saturate_cast<uchar>(255.0f * (1.0f - std::clamp(values[static_cast<std::size_t>(r) * width + c], 0.0f, 1.0f)));
+  write_png(path, picture);
+}
+
+}  // namespace basrelief

@@ -1,0 +1,130 @@
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "basrelief/features.h"
+
+namespace basrelief {
+
+namespace {
+
+// Sobel derivatives of the normal image are at most 8 in magnitude (unit normals); scaled by
+// this they fit the 16-bit integers cv::Canny takes for precomputed gradients.
+constexpr float kGradientScale = 1000.0f;
+
+double percentile(std::vector<float> values, double p) {
+  if (values.empty()) return 0;
+  const std::size_t i = std::min(values.size() - 1, static_cast<std::size_t>(p / 100.0 * values.size()));
+  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(i), values.end());
+  return values[i];
+}
+
+}  // namespace
+
+FeatureMap detect_features(const NormalImage& image, const FeatureOptions& options) {
+  const int w = image.width, h = image.height;
+  cv::Mat channels[3];
+  for (auto& c : channels) c.create(h, w, CV_32F);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const Eigen::Vector3f& n = image.normals[image.index(c, r)];
+      for (int k = 0; k < 3; ++k) channels[k].at<float>(r, c) = n[k];
+    }
+  cv::Mat dx[3], dy[3];
+  for (int k = 0; k < 3; ++k) {
+    cv::Sobel(channels[k], dx[k], CV_32F, 1, 0, 3, 1, 0, cv::BORDER_REPLICATE);
+    cv::Sobel(channels[k], dy[k], CV_32F, 0, 1, 3, 1, 0, cv::BORDER_REPLICATE);
+  }
+  // Per pixel, the channel with the strongest gradient (METHOD.md stage 1).
+  cv::Mat gx(h, w, CV_16S), gy(h, w, CV_16S);
+  std::vector<float> magnitudes;
+  magnitudes.reserve(image.pixel_count());
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      int best = 0;
+      float best_m = -1;
+      for (int k = 0; k < 3; ++k) {
+        const float m = dx[k].at<float>(r, c) * dx[k].at<float>(r, c) + dy[k].at<float>(r, c) * dy[k].at<float>(r, c);
+        if (m > best_m) {
+          best_m = m;
+          best = k;
+        }
+      }
+      const float sx = dx[best].at<float>(r, c) * kGradientScale, sy = dy[best].at<float>(r, c) * kGradientScale;
+      gx.at<std::int16_t>(r, c) = cv::saturate_cast<std::int16_t>(sx);
+      gy.at<std::int16_t>(r, c) = cv::saturate_cast<std::int16_t>(sy);
+      if (image.foreground[image.index(c, r)]) magnitudes.push_back(std::sqrt(best_m));
+    }
+  FeatureMap out;
+  out.width = w;
+  out.height = h;
+  out.canny_high = options.canny_high >= 0 ? options.canny_high : percentile(magnitudes, options.auto_high_percentile);
+  out.canny_low = options.canny_low >= 0 ? options.canny_low : percentile(magnitudes, options.auto_low_percentile);
+  if (out.canny_low > out.canny_high) std::swap(out.canny_low, out.canny_high);
+  cv::Mat edges;
+  if (out.canny_high > 0)
+    cv::Canny(gx, gy, edges, out.canny_low * kGradientScale, out.canny_high * kGradientScale, true);
+  else
+    edges = cv::Mat::zeros(h, w, CV_8U);
+  out.feature.assign(image.pixel_count(), 0);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const std::size_t i = image.index(c, r);
+      bool f = edges.at<std::uint8_t>(r, c) != 0 && image.foreground[i];
+      if (options.include_mask_boundary && image.foreground[i]) {
+        const bool edge_of_mask = (c > 0 && !image.foreground[i - 1]) || (c + 1 < w && !image.foreground[i + 1]) ||
+                                  (r > 0 && !image.foreground[i - w]) || (r + 1 < h && !image.foreground[i + w]);
+        f = f || edge_of_mask;
+      }
+      out.feature[i] = f ? 1 : 0;
+      out.count += f ? 1 : 0;
+    }
+  return out;
+}
+
+std::vector<float> feature_distance(const FeatureMap& features) {
+  cv::Mat not_feature(features.height, features.width, CV_8U);
+  for (int r = 0; r < features.height; ++r)
+    for (int c = 0; c < features.width; ++c)
+      not_feature.at<std::uint8_t>(r, c) = features.feature[static_cast<std::size_t>(r) * features.width + c] ? 0 : 255;
+  std::vector<float> out(features.feature.size());
+  if (features.count == 0) {
+    // No feature at all: every pixel is "far".
+    std::fill(out.begin(), out.end(), static_cast<float>(features.width + features.height));
+    return out;
+  }
+  cv::Mat distance;
+  cv::distanceTransform(not_feature, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+  for (int r = 0; r < features.height; ++r)
+    std::copy_n(distance.ptr<float>(r), features.width, out.begin() + static_cast<std::ptrdiff_t>(r) * features.width);
+  return out;
+}
+
+std::vector<float> density_from_distance(const std::vector<float>& distance, double k, double unit) {
+  if (!(k >= 0) || !std::isfinite(k)) throw InvalidInputError("k must be a number >= 0");
+  if (!(unit > 0)) throw InvalidInputError("the distance unit must be > 0");
+  std::vector<float> rho(distance.size());
+  const float inv_unit = static_cast<float>(1.0 / unit), kf = static_cast<float>(k);
+  for (std::size_t i = 0; i < distance.size(); ++i)
+    rho[i] = std::pow(std::max(distance[i] * inv_unit, 1.0f), -kf);
+  return rho;
+}
+
+double parse_fraction(const std::string& text) {
+  auto parse = [&](const std::string& s) {
+    double v = 0;
+    const auto [ptr, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
+    if (ec != std::errc() || ptr != s.data() + s.size() || s.empty())
+      throw InvalidInputError("'" + text + "' is not a number or a fraction such as 5/9");
+    return v;
+  };
+  const auto slash = text.find('/');
+  if (slash == std::string::npos) return parse(text);
+  const double den = parse(text.substr(slash + 1));
+  if (den == 0) throw InvalidInputError("'" + text + "' divides by zero");
+  return parse(text.substr(0, slash)) / den;
+}
+
+}  // namespace basrelief

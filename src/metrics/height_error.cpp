@@ -1,0 +1,66 @@
+#include <algorithm>
+#include <cmath>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "basrelief/geometry.h"
+#include "basrelief/metrics.h"
+
+namespace basrelief {
+
+HeightError height_error(const ReliefMesh& relief, const std::vector<double>& reference,
+                         const std::vector<std::uint8_t>& foreground, int width, int height) {
+  const std::size_t n = static_cast<std::size_t>(width) * height;
+  if (reference.size() != n || foreground.size() != n)
+    throw InvalidInputError("height_error: reference and mask must have width * height values");
+  const std::vector<double> z = sample_heights_at_pixels(relief, width, height, std::nan(""));
+  // Distance of each object pixel to the background, for the outline / interior split.
+  cv::Mat object(height, width, CV_8U);
+  for (int r = 0; r < height; ++r)
+    for (int c = 0; c < width; ++c) object.at<uchar>(r, c) = foreground[static_cast<std::size_t>(r) * width + c] ? 255 : 0;
+  cv::Mat distance;
+  cv::distanceTransform(object, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+
+  HeightError e;
+  double lo = 1e300, hi = -1e300;
+  for (std::size_t i = 0; i < n; ++i)
+    if (foreground[i]) {
+      lo = std::min(lo, reference[i]);
+      hi = std::max(hi, reference[i]);
+    }
+  e.reference_range = hi > lo ? hi - lo : 0;
+  const double scale = e.reference_range > 0 ? 1.0 / e.reference_range : 1.0;
+  std::vector<double> errors;
+  double sum = 0, sum_near = 0, sum_in = 0;
+  std::size_t near = 0, in = 0;
+  for (int r = 0; r < height; ++r)
+    for (int c = 0; c < width; ++c) {
+      const std::size_t i = static_cast<std::size_t>(r) * width + c;
+      if (!foreground[i]) continue;
+      // An uncovered object pixel counts as height 0 (a hole in the relief).
+      const double value = std::isnan(z[i]) ? 0.0 : z[i];
+      const double d = std::abs(value - reference[i]) * scale;
+      errors.push_back(d);
+      sum += d * d;
+      // Distance transforms measure to the nearest zero pixel's centre: 1 next to background.
+      if (distance.at<float>(r, c) <= 5.0f) {
+        sum_near += d * d;
+        ++near;
+      } else {
+        sum_in += d * d;
+        ++in;
+      }
+    }
+  e.pixels = errors.size();
+  if (errors.empty()) return e;
+  e.rms = std::sqrt(sum / static_cast<double>(errors.size()));
+  e.rms_near_outline = near ? std::sqrt(sum_near / static_cast<double>(near)) : 0;
+  e.rms_interior = in ? std::sqrt(sum_in / static_cast<double>(in)) : 0;
+  e.max = *std::max_element(errors.begin(), errors.end());
+  const std::size_t k = std::min(errors.size() - 1, static_cast<std::size_t>(0.99 * errors.size()));
+  std::nth_element(errors.begin(), errors.begin() + static_cast<std::ptrdiff_t>(k), errors.end());
+  e.p99 = errors[k];
+  return e;
+}
+
+}  // namespace basrelief

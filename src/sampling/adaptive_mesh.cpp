@@ -1,0 +1,215 @@
+// The feature-aware adaptive planar mesh: anchors on the outline and the image border, sites
+// seeded from rho, Lloyd relaxation, Delaunay triangulation.
+#include <CGAL/Delaunay_triangulation_2.h>
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Triangulation_vertex_base_with_info_2.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <random>
+
+#include "basrelief/sampling.h"
+#include "sampling/cvt.h"
+
+namespace basrelief {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using VertexBase = CGAL::Triangulation_vertex_base_with_info_2<int, Kernel>;
+using Tds = CGAL::Triangulation_data_structure_2<VertexBase>;
+using Delaunay = CGAL::Delaunay_triangulation_2<Kernel, Tds>;
+
+// A double in [0, 1) from 53 random bits; std::uniform_real_distribution is
+// implementation-defined, and the same seed must give the same mesh everywhere.
+double unit_random(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
+
+enum : std::uint8_t { kBackground = 0, kObject = 1 };
+
+}  // namespace
+
+Eigen::Vector3d sample_normal(const NormalImage& image, double x, double y) {
+  // Continuous pixel coordinates: pixel (c, r) has its centre at (c + 0.5, H - r - 0.5).
+  const double u = std::clamp(x - 0.5, 0.0, image.width - 1.0);
+  const double v = std::clamp(image.height - y - 0.5, 0.0, image.height - 1.0);
+  const int c0 = std::min(static_cast<int>(u), image.width - 2), r0 = std::min(static_cast<int>(v), image.height - 2);
+  const double fu = u - c0, fv = v - r0;
+  const Eigen::Vector3d n00 = image.normals[image.index(c0, r0)].cast<double>();
+  const Eigen::Vector3d n10 = image.normals[image.index(c0 + 1, r0)].cast<double>();
+  const Eigen::Vector3d n01 = image.normals[image.index(c0, r0 + 1)].cast<double>();
+  const Eigen::Vector3d n11 = image.normals[image.index(c0 + 1, r0 + 1)].cast<double>();
+  const Eigen::Vector3d n = (1 - fv) * ((1 - fu) * n00 + fu * n10) + fv * ((1 - fu) * n01 + fu * n11);
+  const double len = n.norm();
+  return len > 1e-12 ? Eigen::Vector3d(n / len) : Eigen::Vector3d::UnitZ();
+}
+
+PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& rho,
+                         const AdaptiveMeshOptions& options, AdaptiveMeshReport* report) {
+  const int w = image.width, h = image.height;
+  const std::size_t n = image.pixel_count();
+  if (rho.size() != n) throw InvalidInputError("the density does not match the image");
+  if (std::find(image.foreground.begin(), image.foreground.end(), 1) == image.foreground.end())
+    throw InvalidInputError("the image has no foreground pixels");
+  if (!(options.density_scale > 0)) throw InvalidInputError("the density scale must be > 0");
+  AdaptiveMeshReport local;
+  AdaptiveMeshReport& rep = report ? *report : local;
+  rep = AdaptiveMeshReport{};
+  auto t = Clock::now();
+
+  const std::uint8_t* fg = image.foreground.data();
+  auto at = [&](int c, int r) { return fg[static_cast<std::size_t>(r) * w + c]; };
+  // Pixels on either side of the outline (8-neighbourhood), and object pixels on the image
+  // border, become anchored sites: the triangulation then follows the outline pixel by pixel,
+  // as the full-resolution grid does, and holds the background side at 0.
+  std::vector<std::uint8_t> anchor(n, 0), active(n, 0), region(n, 0);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const std::size_t i = static_cast<std::size_t>(r) * w + c;
+      region[i] = fg[i] ? kObject : kBackground;
+      bool next_to_other = false;
+      for (int dr = -1; dr <= 1 && !next_to_other; ++dr)
+        for (int dc = -1; dc <= 1; ++dc) {
+          const int cc = c + dc, rr = r + dr;
+          if (cc < 0 || rr < 0 || cc >= w || rr >= h) continue;
+          if (at(cc, rr) != fg[i]) {
+            next_to_other = true;
+            break;
+          }
+        }
+      const bool on_border = c == 0 || r == 0 || c == w - 1 || r == h - 1;
+      anchor[i] = next_to_other || (fg[i] && on_border);
+      active[i] = options.cutout ? (fg[i] || next_to_other) : 1;
+    }
+
+  detail::CvtSites sites;
+  auto add_site = [&](double x, double y, std::uint8_t reg, bool movable) {
+    sites.position.emplace_back(x, y);
+    sites.region.push_back(reg);
+    sites.movable.push_back(movable ? 1 : 0);
+  };
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c)
+      if (anchor[static_cast<std::size_t>(r) * w + c]) add_site(c + 0.5, h - r - 0.5, fg[static_cast<std::size_t>(r) * w + c], false);
+  if (!options.cutout) {
+    // The plaque's border: its corners, and background border pixels spaced as the density asks
+    // (local spacing 1 / sqrt(scale * rho)).
+    auto walk = [&](int c0, int r0, int dc, int dr, int steps) {
+      double travelled = 1e9;  // place the first one
+      for (int k = 0; k < steps; ++k) {
+        const int c = c0 + k * dc, r = r0 + k * dr;
+        const std::size_t i = static_cast<std::size_t>(r) * w + c;
+        const double spacing = 1.0 / std::sqrt(options.density_scale * std::max(rho[i], 1e-12f));
+        if (!anchor[i] && !fg[i] && travelled >= spacing) {
+          add_site(c + 0.5, h - r - 0.5, kBackground, false);
+          anchor[i] = 1;
+          travelled = 0;
+        }
+        travelled += 1;
+      }
+    };
+    walk(0, 0, 1, 0, w);
+    walk(w - 1, 0, 0, 1, h);
+    walk(w - 1, h - 1, -1, 0, w);
+    walk(0, h - 1, 0, -1, h);
+    for (auto [c, r] : {std::pair{0, 0}, {w - 1, 0}, {0, h - 1}, {w - 1, h - 1}}) {
+      const std::size_t i = static_cast<std::size_t>(r) * w + c;
+      if (!anchor[i]) {
+        add_site(c + 0.5, h - r - 0.5, fg[i], false);
+        anchor[i] = 1;
+      }
+    }
+  }
+  rep.anchors = sites.position.size();
+
+  // Seed the remaining sites by sampling rho over the free pixels of each region.
+  double total = 0;
+  std::vector<double> cumulative;
+  std::vector<std::size_t> candidates;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!active[i]) continue;
+    total += rho[i];
+    if (anchor[i]) continue;
+    candidates.push_back(i);
+    cumulative.push_back((cumulative.empty() ? 0.0 : cumulative.back()) + rho[i]);
+  }
+  rep.predicted_sites = options.density_scale * total;
+  const long wanted = std::lround(rep.predicted_sites) - static_cast<long>(rep.anchors);
+  std::mt19937_64 rng(options.seed);
+  if (wanted > 0 && !cumulative.empty()) {
+    for (long k = 0; k < wanted; ++k) {
+      const double u = unit_random(rng) * cumulative.back();
+      const std::size_t j = static_cast<std::size_t>(std::upper_bound(cumulative.begin(), cumulative.end(), u) - cumulative.begin());
+      const std::size_t i = candidates[std::min(j, candidates.size() - 1)];
+      const int c = static_cast<int>(i % w), r = static_cast<int>(i / w);
+      // Jitter inside the pixel, away from its edges so no two sites coincide exactly.
+      add_site(c + 0.05 + 0.9 * unit_random(rng), h - r - 1 + 0.05 + 0.9 * unit_random(rng), region[i], true);
+    }
+  }
+  rep.seconds_seeding = seconds_since(t);
+
+  t = Clock::now();
+  detail::CvtDomain domain{w, h, rho.data(), region.data(), active.data()};
+  rep.cvt_energy = detail::lloyd_relaxation(domain, sites, options.cvt_iterations, 5e-3);
+  rep.cvt_iterations = static_cast<int>(rep.cvt_energy.size()) - 1;
+  rep.seconds_cvt = seconds_since(t);
+
+  t = Clock::now();
+  std::vector<std::pair<Kernel::Point_2, int>> points;
+  points.reserve(sites.position.size());
+  for (std::size_t s = 0; s < sites.position.size(); ++s)
+    points.emplace_back(Kernel::Point_2(sites.position[s].x(), sites.position[s].y()), static_cast<int>(s));
+  Delaunay dt(points.begin(), points.end());
+
+  // Sites the triangulation kept (two sites at one position merge into one vertex).
+  std::vector<int> vertex_of(sites.position.size(), -1);
+  int count = 0;
+  for (auto v = dt.finite_vertices_begin(); v != dt.finite_vertices_end(); ++v) vertex_of[v->info()] = 0;
+  for (std::size_t s = 0; s < sites.position.size(); ++s)
+    if (vertex_of[s] == 0) vertex_of[s] = count++;
+  std::vector<std::array<int, 3>> faces;
+  faces.reserve(2 * sites.position.size());
+  for (auto f = dt.finite_faces_begin(); f != dt.finite_faces_end(); ++f) {
+    const int a = f->vertex(0)->info(), b = f->vertex(1)->info(), c = f->vertex(2)->info();
+    if (options.cutout && sites.region[a] == kBackground && sites.region[b] == kBackground &&
+        sites.region[c] == kBackground)
+      continue;
+    faces.push_back({a, b, c});
+  }
+  // Deterministic order: CGAL's face order depends on its internal memory layout.
+  for (auto& f : faces) std::rotate(f.begin(), std::min_element(f.begin(), f.end()), f.end());
+  std::sort(faces.begin(), faces.end());
+
+  std::vector<int> used(sites.position.size(), 0);
+  for (const auto& f : faces)
+    for (int s : f) used[s] = 1;
+  std::vector<int> index(sites.position.size(), -1);
+  count = 0;
+  for (std::size_t s = 0; s < sites.position.size(); ++s)
+    if (used[s] && vertex_of[s] >= 0) index[s] = count++;
+
+  PlanarMesh mesh;
+  mesh.vertices.resize(count, 2);
+  mesh.normals.resize(count, 3);
+  mesh.fixed.resize(static_cast<std::size_t>(count));
+  for (std::size_t s = 0; s < sites.position.size(); ++s) {
+    const int v = index[s];
+    if (v < 0) continue;
+    mesh.vertices.row(v) = sites.position[s].transpose();
+    const bool object = sites.region[s] == kObject;
+    mesh.normals.row(v) = object ? sample_normal(image, sites.position[s].x(), sites.position[s].y()).transpose()
+                                 : Eigen::RowVector3d(0, 0, 1);
+    mesh.fixed[static_cast<std::size_t>(v)] = object ? 0 : 1;
+  }
+  mesh.triangles.resize(static_cast<Eigen::Index>(faces.size()), 3);
+  for (std::size_t f = 0; f < faces.size(); ++f)
+    for (int k = 0; k < 3; ++k) mesh.triangles(static_cast<Eigen::Index>(f), k) = index[faces[f][k]];
+  rep.sites = static_cast<std::size_t>(count);
+  rep.seconds_delaunay = seconds_since(t);
+  return mesh;
+}
+
+}  // namespace basrelief

@@ -1,0 +1,163 @@
+#include "sampling/cvt.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace basrelief::detail {
+
+namespace {
+
+// Sites bucketed by a square cell size, stored cell by cell (structure of arrays, floats) so the
+// distance loop over a cell runs on contiguous memory and vectorises.
+class SiteGrid {
+ public:
+  SiteGrid(const std::vector<Eigen::Vector2d>& sites, int width, int height, double cell)
+      : cell_(cell), inv_cell_(1.0 / cell) {
+    cols_ = static_cast<int>(std::ceil(width / cell)) + 1;
+    rows_ = static_cast<int>(std::ceil(height / cell)) + 1;
+    start_.assign(static_cast<std::size_t>(cols_) * rows_ + 1, 0);
+    for (const auto& p : sites) ++start_[cell_of(p) + 1];
+    for (std::size_t i = 1; i < start_.size(); ++i) start_[i] += start_[i - 1];
+    x_.resize(sites.size());
+    y_.resize(sites.size());
+    id_.resize(sites.size());
+    std::vector<int> fill(start_.begin(), start_.end() - 1);
+    for (std::size_t s = 0; s < sites.size(); ++s) {
+      const int k = fill[cell_of(sites[s])]++;
+      x_[k] = static_cast<float>(sites[s].x());
+      y_[k] = static_cast<float>(sites[s].y());
+      id_[k] = static_cast<int>(s);
+    }
+  }
+
+  [[nodiscard]] double cell() const { return cell_; }
+
+  // Some site close to p (from the nearest non-empty ring of cells), as a search start.
+  [[nodiscard]] int any_near(float px, float py) const {
+    const int c = std::clamp(static_cast<int>(px * inv_cell_), 0, cols_ - 1);
+    const int r = std::clamp(static_cast<int>(py * inv_cell_), 0, rows_ - 1);
+    for (int ring = 0; ring < std::max(cols_, rows_); ++ring)
+      for (int gr = std::max(0, r - ring); gr <= std::min(rows_ - 1, r + ring); ++gr)
+        for (int gc = std::max(0, c - ring); gc <= std::min(cols_ - 1, c + ring); ++gc) {
+          const std::size_t g = static_cast<std::size_t>(gr) * cols_ + gc;
+          if (start_[g + 1] > start_[g]) return id_[start_[g]];
+        }
+    return 0;
+  }
+
+  // Nearest site to p among those within sqrt(best_d2) of it; updates best and best_d2.
+  void refine(float px, float py, int& best, float& best_d2) const {
+    const float r = std::sqrt(best_d2);
+    const int c0 = std::clamp(static_cast<int>((px - r) * inv_cell_), 0, cols_ - 1);
+    const int c1 = std::clamp(static_cast<int>((px + r) * inv_cell_), 0, cols_ - 1);
+    const int r0 = std::clamp(static_cast<int>((py - r) * inv_cell_), 0, rows_ - 1);
+    const int r1 = std::clamp(static_cast<int>((py + r) * inv_cell_), 0, rows_ - 1);
+    for (int gr = r0; gr <= r1; ++gr) {
+      // Cells of one grid row are contiguous: one run from c0 to c1.
+      const std::size_t g0 = static_cast<std::size_t>(gr) * cols_ + c0, g1 = static_cast<std::size_t>(gr) * cols_ + c1;
+      for (int k = start_[g0]; k < start_[g1 + 1]; ++k) {
+        const float dx = x_[k] - px, dy = y_[k] - py;
+        const float d2 = dx * dx + dy * dy;
+        // Ties go to the lower index, so the result does not depend on the search order.
+        if (d2 < best_d2 || (d2 == best_d2 && id_[k] < best)) {
+          best_d2 = d2;
+          best = id_[k];
+        }
+      }
+    }
+  }
+
+ private:
+  std::size_t cell_of(const Eigen::Vector2d& p) const {
+    const int c = std::clamp(static_cast<int>(p.x() * inv_cell_), 0, cols_ - 1);
+    const int r = std::clamp(static_cast<int>(p.y() * inv_cell_), 0, rows_ - 1);
+    return static_cast<std::size_t>(r) * cols_ + c;
+  }
+  double cell_, inv_cell_;
+  int cols_ = 0, rows_ = 0;
+  std::vector<int> start_;
+  std::vector<float> x_, y_;
+  std::vector<int> id_;
+};
+
+struct Accumulator {
+  std::vector<double> mass, sx, sy;
+  double energy = 0;
+  void reset(std::size_t n) {
+    mass.assign(n, 0);
+    sx.assign(n, 0);
+    sy.assign(n, 0);
+    energy = 0;
+  }
+};
+
+}  // namespace
+
+std::vector<double> lloyd_relaxation(const CvtDomain& domain, CvtSites& sites, int iterations,
+                                     double min_relative_decrease) {
+  const int w = domain.width, h = domain.height;
+  const std::size_t n = sites.position.size();
+  std::vector<double> energies;
+  if (n == 0) return energies;
+  const int threads = std::max(1, omp_get_max_threads());
+  std::vector<Accumulator> acc(static_cast<std::size_t>(threads));
+
+  for (int it = 0; it <= iterations; ++it) {
+    const SiteGrid fine(sites.position, w, h, 2.0), coarse(sites.position, w, h, 16.0);
+#pragma omp parallel num_threads(threads)
+    {
+      Accumulator& a = acc[static_cast<std::size_t>(omp_get_thread_num())];
+      a.reset(n);
+#pragma omp for schedule(static)
+      for (int r = 0; r < h; ++r) {
+        const double y = h - r - 0.5;
+        int hint = coarse.any_near(0.5f, static_cast<float>(y));
+        for (int c = 0; c < w; ++c) {
+          const std::size_t i = static_cast<std::size_t>(r) * w + c;
+          if (!domain.active[i]) continue;
+          const float px = static_cast<float>(c + 0.5), py = static_cast<float>(y);
+          int best = hint;
+          const float hx = static_cast<float>(sites.position[hint].x()) - px;
+          const float hy = static_cast<float>(sites.position[hint].y()) - py;
+          float best_d2 = (hx * hx + hy * hy) * (1 + 1e-6f) + 1e-6f;
+          (best_d2 <= 16 * fine.cell() * fine.cell() ? fine : coarse).refine(px, py, best, best_d2);
+          hint = best;
+          const double weight = domain.rho[i];
+          a.energy += weight * static_cast<double>(best_d2);
+          const Eigen::Vector2d p(c + 0.5, y);
+          if (sites.movable[best] && sites.region[best] == domain.region[i]) {
+            a.mass[best] += weight;
+            a.sx[best] += weight * p.x();
+            a.sy[best] += weight * p.y();
+          }
+        }
+      }
+    }
+    for (int t = 1; t < threads; ++t) {
+      for (std::size_t s = 0; s < n; ++s) {
+        acc[0].mass[s] += acc[t].mass[s];
+        acc[0].sx[s] += acc[t].sx[s];
+        acc[0].sy[s] += acc[t].sy[s];
+      }
+      acc[0].energy += acc[t].energy;
+    }
+    energies.push_back(acc[0].energy);
+    const std::size_t m = energies.size();
+    if (it == iterations || (m >= 2 && energies[m - 2] - energies[m - 1] < min_relative_decrease * energies[m - 2]))
+      break;
+    for (std::size_t s = 0; s < n; ++s) {
+      if (!sites.movable[s] || acc[0].mass[s] <= 0) continue;
+      const Eigen::Vector2d centroid(acc[0].sx[s] / acc[0].mass[s], acc[0].sy[s] / acc[0].mass[s]);
+      // A centroid of a non-convex cell can fall outside the site's region: stay then.
+      const int c = std::clamp(static_cast<int>(centroid.x()), 0, w - 1);
+      const int r = std::clamp(static_cast<int>(h - centroid.y()), 0, h - 1);
+      const std::size_t i = static_cast<std::size_t>(r) * w + c;
+      if (domain.active[i] && domain.region[i] == sites.region[s]) sites.position[s] = centroid;
+    }
+  }
+  return energies;
+}
+
+}  // namespace basrelief::detail
