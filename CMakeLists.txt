@@ -16,6 +16,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 find_package(CGAL REQUIRED)
 find_package(assimp REQUIRED)
+find_package(embree 3 REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(OpenMP REQUIRED)
@@ -30,6 +31,7 @@ add_library(basrelief
   src/io/normal_image.cpp
   src/io/mesh_reader.cpp
   src/render/analytic.cpp
+  src/render/render_model.cpp
   src/features/features.cpp
   src/sampling/grid_mesh.cpp
   src/sampling/cvt.cpp
@@ -49,7 +51,7 @@ add_library(basrelief
 target_include_directories(basrelief PUBLIC include PRIVATE src)
 target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
-  PRIVATE ${OpenCV_LIBS} z CGAL::CGAL assimp::assimp PkgConfig::FFTW3 OpenMP::OpenMP_CXX)
+  PRIVATE ${OpenCV_LIBS} z embree CGAL::CGAL assimp::assimp PkgConfig::FFTW3 OpenMP::OpenMP_CXX)
 # CGAL's headers are noisy under -Wpedantic; keep warnings for our own code.
 set_source_files_properties(src/export/solid.cpp src/sampling/adaptive_mesh.cpp
   PROPERTIES COMPILE_OPTIONS "-Wno-pedantic")

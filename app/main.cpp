@@ -22,6 +22,7 @@
 #include "basrelief/metrics.h"
 #include "basrelief/io.h"
 #include "basrelief/reconstruct.h"
+#include "basrelief/render.h"
 #include "basrelief/sampling.h"
 
 namespace br = basrelief;
@@ -69,7 +70,31 @@ struct ReliefCommand {
   std::optional<long> triangles;
   std::optional<double> height, width_mm, base;
   std::size_t max_pixels = std::size_t{1} << 24;
+  // Rendering, when INPUT is a 3D model.
+  int size = 1024;
+  std::string view = "front";
+  std::optional<double> azimuth, elevation;
+  bool flat = false;
 };
+
+struct RenderCommand {
+  std::string input, output, depth, mask;
+  int bits = 16;
+  bool quiet = false;
+};
+
+br::RenderOptions render_options(const ReliefCommand& cmd) {
+  br::RenderOptions o;
+  o.size = cmd.size;
+  o.view = cmd.view;
+  o.flat = cmd.flat;
+  if (cmd.azimuth || cmd.elevation) {
+    o.use_angles = true;
+    o.azimuth_deg = cmd.azimuth.value_or(0.0);
+    o.elevation_deg = cmd.elevation.value_or(0.0);
+  }
+  return o;
+}
 
 void require_writable(const std::string& path, const std::string& what) {
   const fs::path p(path);
@@ -251,10 +276,21 @@ int run_relief(const ReliefCommand& cmd) {
   load.mask_path = cmd.mask;
   load.max_pixels = cmd.max_pixels;
   br::LoadReport loaded;
-  progress.begin("load");
-  const br::NormalImage image = br::load_normal_image(cmd.input, load, &loaded);
-  times["load"] = progress.end();
-  progress.note("normal y: " + loaded.normal_y_decision);
+  br::NormalImage image;
+  if (br::is_model_path(cmd.input)) {
+    progress.begin("render");
+    image = br::render_model(br::read_mesh(cmd.input), render_options(cmd)).image;
+    times["load"] = progress.end();
+    loaded.background_from = "render";
+    loaded.normal_y_decision = "up (rendered from the model)";
+    loaded.foreground_pixels = static_cast<std::size_t>(std::count(image.foreground.begin(), image.foreground.end(), 1));
+    if (loaded.foreground_pixels == 0) throw br::InvalidInputError("the model is not in view");
+  } else {
+    progress.begin("load");
+    image = br::load_normal_image(cmd.input, load, &loaded);
+    times["load"] = progress.end();
+    progress.note("normal y: " + loaded.normal_y_decision);
+  }
   if (loaded.repaired_pixels > 0)
     progress.note("repaired " + std::to_string(loaded.repaired_pixels) + " invalid normals");
 
@@ -371,6 +407,43 @@ int run_relief(const ReliefCommand& cmd) {
   return 0;
 }
 
+int run_render(const RenderCommand& cmd, const ReliefCommand& view) {
+  const std::string ext = lower_ext(cmd.output);
+  if (ext != ".png" && ext != ".exr" && ext != ".tif" && ext != ".tiff")
+    throw br::InvalidInputError("output '" + cmd.output + "' must end in .png, .tif or .exr");
+  require_writable(cmd.output, "normal image");
+  if (!cmd.depth.empty()) {
+    const std::string d = lower_ext(cmd.depth);
+    if (d != ".png" && d != ".exr") throw br::InvalidInputError("--depth '" + cmd.depth + "' must end in .png or .exr");
+    require_writable(cmd.depth, "depth image");
+  }
+  if (!cmd.mask.empty()) {
+    if (lower_ext(cmd.mask) != ".png") throw br::InvalidInputError("--mask '" + cmd.mask + "' must end in .png");
+    require_writable(cmd.mask, "mask");
+  }
+  if (cmd.bits != 8 && cmd.bits != 16) throw br::InvalidInputError("--bits must be 8 or 16");
+  Progress progress(cmd.quiet);
+  progress.begin("read");
+  const br::ReliefMesh model = br::read_mesh(cmd.input);
+  progress.end();
+  progress.begin("render");
+  const br::RenderedModel rendered = br::render_model(model, render_options(view));
+  progress.end();
+  if (std::count(rendered.image.foreground.begin(), rendered.image.foreground.end(), 1) == 0)
+    throw br::InvalidInputError("the model is not in view");
+  br::save_normal_image(cmd.output, rendered.image, cmd.bits);
+  if (!cmd.depth.empty())
+    br::write_depth_image(cmd.depth, rendered.image.width, rendered.image.height, rendered.depth, rendered.image.foreground);
+  if (!cmd.mask.empty())
+    br::write_mask_picture(cmd.mask, rendered.image.width, rendered.image.height,
+                           [&] {
+                             std::vector<std::uint8_t> background(rendered.image.foreground.size());
+                             for (std::size_t i = 0; i < background.size(); ++i) background[i] = !rendered.image.foreground[i];
+                             return background;  // write_mask_picture draws set pixels black
+                           }());
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -435,6 +508,25 @@ int main(int argc, char** argv) {
   relief->add_option("--preview", cmd.preview, "Also write a shaded PNG picture of the relief");
   relief->add_option("--report", cmd.report, "Write figures and stage times as JSON");
   relief->add_option("--max-pixels", cmd.max_pixels, "Refuse larger images")->capture_default_str();
+  auto add_view_options = [&](CLI::App* sub) {
+    sub->add_option("--size", cmd.size, "Model input: pixels of the rendered image's longest side")->capture_default_str();
+    sub->add_option("--view", cmd.view, "Model input: front, back, left, right, top or bottom")
+        ->check(CLI::IsMember({"front", "back", "left", "right", "top", "bottom"}))
+        ->capture_default_str();
+    sub->add_option("--azimuth", cmd.azimuth, "Model input: degrees around the up axis (0 = front, 90 = right)");
+    sub->add_option("--elevation", cmd.elevation, "Model input: degrees above the horizon");
+    sub->add_flag("--flat", cmd.flat, "Model input: facet normals instead of smooth vertex normals");
+  };
+  add_view_options(relief);
+  RenderCommand render_cmd;
+  CLI::App* render = app.add_subcommand("render", "Render a 3D model's camera-space normal image");
+  render->add_option("MODEL", render_cmd.input, "Model: OBJ, PLY, STL, OFF, glTF/GLB")->required();
+  render->add_option("-o,--output", render_cmd.output, "Normal image: .png (8/16-bit), .tif or .exr")->required();
+  render->add_option("--depth", render_cmd.depth, "Also write depth: .png (16-bit, nearest = white) or .exr");
+  render->add_option("--mask", render_cmd.mask, "Also write the silhouette mask as a PNG (object white)");
+  render->add_option("--bits", render_cmd.bits, "Bits per channel of a PNG normal image")->capture_default_str();
+  render->add_flag("-q,--quiet", render_cmd.quiet, "No progress on stderr");
+  add_view_options(render);
   relief->add_flag("-q,--quiet", cmd.quiet, "No progress or notes on stderr");
 
   try {
@@ -450,6 +542,7 @@ int main(int argc, char** argv) {
 
   try {
     if (relief->parsed()) return run_relief(cmd);
+    if (render->parsed()) return run_render(render_cmd, cmd);
   } catch (const br::SolverError& e) {
     std::fprintf(stderr, "basrelief: solver failed: %s\n", e.what());
     return 3;

@@ -60,6 +60,11 @@ void write_mask_picture(const std::string& path, int width, int height,
 void write_field_picture(const std::string& path, int width, int height,
                          const std::vector<float>& values);
 
+/// A depth image: .exr keeps the float values; .png stores them as 16 bits, 0 = background or the
+/// farthest point, 65535 = the nearest.
+void write_depth_image(const std::string& path, int width, int height, const std::vector<float>& depth,
+                       const std::vector<std::uint8_t>& mask);
+
 /// Writes text (a report) through a temporary file. \throw IOError on failure.
 void write_text_file(const std::string& path, const std::string& text);
 

@@ -1,10 +1,11 @@
 #pragma once
 /// \file render.h
-/// Making normal images: from analytic height fields (test patterns with known answers, the
-/// shipped example). Rendering 3D models comes with issue 4.
+/// Making normal images: from 3D models (ray casting with Embree) and from analytic height
+/// fields (test patterns with known answers, the shipped example).
 
 #include <cmath>
 #include <functional>
+#include <string>
 #include <vector>
 
 #include "basrelief/types.h"
@@ -47,5 +48,33 @@ NormalImage render_analytic_normals(const AnalyticSurface& surface, int width, i
 /// Heights in pixels at the pixel centres (0 outside), with the scaling of
 /// render_analytic_normals; width * height values, row-major from the top row.
 std::vector<double> analytic_heights(const AnalyticSurface& surface, int width, int height);
+
+/// How to look at a model.
+struct RenderOptions {
+  int size = 1024;             ///< Pixels of the image's longest side.
+  std::string view = "front";  ///< front, back, left, right, top, bottom (ignored with angles).
+  bool use_angles = false;     ///< Use azimuth/elevation instead of view.
+  double azimuth_deg = 0;      ///< Around the up axis, 0 = front (camera on +z), 90 = right.
+  double elevation_deg = 0;    ///< Above the horizon.
+  Eigen::Vector3d up = Eigen::Vector3d::UnitY();  ///< Model up (top/bottom views use -z/+z).
+  double margin = 0.05;        ///< Empty border, a fraction of the longest side, each side.
+  bool flat = false;           ///< Facet normals instead of angle-weighted vertex normals.
+};
+
+/// A rendered model: camera-space normals (METHOD.md convention) with its mask, and depth.
+struct RenderedModel {
+  NormalImage image;
+  /// Distance toward the viewer from the farthest hit point, in model units, per pixel (0 outside).
+  std::vector<float> depth;
+  double pixel_size = 0;  ///< Model units per pixel.
+};
+
+/// Orthographic render of a triangle mesh, fitted to the frame with the margin.
+/// 	hrow InvalidInputError for an empty model, a non-finite or flat (zero-size) one, a view
+/// along the up vector, or an absurd size.
+RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options = {});
+
+/// True for the extensions read_mesh reads (obj, ply, stl, off, gltf, glb).
+bool is_model_path(const std::string& path);
 
 }  // namespace basrelief

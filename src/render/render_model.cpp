@@ -1,0 +1,186 @@
+// Orthographic ray casting of a triangle mesh with Embree: one ray per pixel centre.
+#include <embree3/rtcore.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <memory>
+
+#include "basrelief/render.h"
+
+namespace basrelief {
+
+namespace {
+
+struct Camera {
+  Eigen::Vector3d right, up, back;  // back points toward the viewer
+};
+
+Camera camera_for(const RenderOptions& o) {
+  Eigen::Vector3d up = o.up.normalized();
+  Eigen::Vector3d back;  // from the model toward the camera
+  if (o.use_angles) {
+    const double az = o.azimuth_deg * M_PI / 180, el = o.elevation_deg * M_PI / 180;
+    // Frame around the up axis: up = y maps "front" to +z and "right" to +x.
+    const Eigen::Vector3d any = std::abs(up.z()) < 0.9 ? Eigen::Vector3d::UnitZ() : Eigen::Vector3d::UnitX();
+    const Eigen::Vector3d front = (any - any.dot(up) * up).normalized();
+    const Eigen::Vector3d side = up.cross(front);
+    back = std::cos(el) * (std::cos(az) * front + std::sin(az) * side) + std::sin(el) * up;
+  } else if (o.view == "front") {
+    back = Eigen::Vector3d::UnitZ();
+  } else if (o.view == "back") {
+    back = -Eigen::Vector3d::UnitZ();
+  } else if (o.view == "right") {
+    back = Eigen::Vector3d::UnitX();
+  } else if (o.view == "left") {
+    back = -Eigen::Vector3d::UnitX();
+  } else if (o.view == "top") {
+    back = Eigen::Vector3d::UnitY();
+    up = -Eigen::Vector3d::UnitZ();
+  } else if (o.view == "bottom") {
+    back = -Eigen::Vector3d::UnitY();
+    up = Eigen::Vector3d::UnitZ();
+  } else {
+    throw InvalidInputError("unknown view '" + o.view + "' (front, back, left, right, top, bottom)");
+  }
+  Camera cam;
+  cam.back = back.normalized();
+  const Eigen::Vector3d r = up.cross(cam.back);
+  if (r.norm() < 1e-6) throw InvalidInputError("the view looks along the up vector; choose another --up");
+  cam.right = r.normalized();
+  cam.up = cam.back.cross(cam.right);
+  return cam;
+}
+
+struct DeviceDeleter {
+  void operator()(RTCDeviceTy* d) const { rtcReleaseDevice(d); }
+};
+struct SceneDeleter {
+  void operator()(RTCSceneTy* s) const { rtcReleaseScene(s); }
+};
+
+}  // namespace
+
+bool is_model_path(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (auto& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext == ".obj" || ext == ".ply" || ext == ".stl" || ext == ".off" || ext == ".gltf" || ext == ".glb";
+}
+
+RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options) {
+  if (options.size < 8 || options.size > 16384) throw InvalidInputError("--size must be between 8 and 16384");
+  if (model.triangles.rows() == 0 || model.vertices.rows() == 0) throw InvalidInputError("the model has no triangles");
+  if (!model.vertices.allFinite()) throw InvalidInputError("the model has NaN or infinite coordinates");
+  if (!(options.margin >= 0 && options.margin < 0.45)) throw InvalidInputError("the margin must be in [0, 0.45)");
+  const Camera cam = camera_for(options);
+
+  // Camera-space coordinates of the vertices.
+  const Eigen::Index nv = model.vertices.rows();
+  Points3 local(nv, 3);
+  for (Eigen::Index v = 0; v < nv; ++v) {
+    const Eigen::Vector3d p = model.vertices.row(v).transpose();
+    local.row(v) << p.dot(cam.right), p.dot(cam.up), p.dot(cam.back);
+  }
+  const Eigen::RowVector3d lo = local.colwise().minCoeff(), hi = local.colwise().maxCoeff();
+  const double extent = std::max(hi.x() - lo.x(), hi.y() - lo.y());
+  if (!(extent > 0)) throw InvalidInputError("the model has zero size in this view");
+  const double span = extent / (1.0 - 2.0 * options.margin);  // model units across the longest side
+  const double pixel = span / options.size;
+  auto pixels = [&](double length) {
+    return std::clamp(static_cast<int>(std::lround(length / pixel + 2 * options.margin * options.size)), 8, options.size);
+  };
+  const int width = pixels(hi.x() - lo.x()), height = pixels(hi.y() - lo.y());
+  const double x0 = 0.5 * (lo.x() + hi.x()) - 0.5 * width * pixel;   // image left edge
+  const double y0 = 0.5 * (lo.y() + hi.y()) - 0.5 * height * pixel;  // image bottom edge
+
+  // Normals in camera space: per facet, and angle-weighted per vertex.
+  const Eigen::Index nf = model.triangles.rows();
+  Points3 facet_normal(nf, 3);
+  Points3 vertex_normal = Points3::Zero(nv, 3);
+  for (Eigen::Index f = 0; f < nf; ++f) {
+    const Eigen::Vector3d a = local.row(model.triangles(f, 0)), b = local.row(model.triangles(f, 1)),
+                          c = local.row(model.triangles(f, 2));
+    const Eigen::Vector3d n = (b - a).cross(c - a);
+    const double len = n.norm();
+    facet_normal.row(f) = len > 0 ? Eigen::RowVector3d((n / len).transpose()) : Eigen::RowVector3d::Zero();
+    if (!(len > 0)) continue;  // degenerate facets add nothing
+    const Eigen::Vector3d p[3] = {a, b, c};
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector3d e1 = (p[(k + 1) % 3] - p[k]).normalized(), e2 = (p[(k + 2) % 3] - p[k]).normalized();
+      const double angle = std::acos(std::clamp(e1.dot(e2), -1.0, 1.0));
+      vertex_normal.row(model.triangles(f, k)) += angle * facet_normal.row(f);
+    }
+  }
+  for (Eigen::Index v = 0; v < nv; ++v) {
+    const double len = vertex_normal.row(v).norm();
+    if (len > 0) vertex_normal.row(v) /= len;
+  }
+
+  std::unique_ptr<RTCDeviceTy, DeviceDeleter> device(rtcNewDevice("threads=0"));
+  if (!device) throw Error("cannot start the ray tracer (Embree)");
+  std::unique_ptr<RTCSceneTy, SceneDeleter> scene(rtcNewScene(device.get()));
+  RTCGeometry geometry = rtcNewGeometry(device.get(), RTC_GEOMETRY_TYPE_TRIANGLE);
+  auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                                          3 * sizeof(float), static_cast<std::size_t>(nv)));
+  auto* ib = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                                             3 * sizeof(unsigned), static_cast<std::size_t>(nf)));
+  for (Eigen::Index v = 0; v < nv; ++v)
+    for (int k = 0; k < 3; ++k) vb[3 * v + k] = static_cast<float>(local(v, k));
+  for (Eigen::Index f = 0; f < nf; ++f)
+    for (int k = 0; k < 3; ++k) ib[3 * f + k] = static_cast<unsigned>(model.triangles(f, k));
+  rtcCommitGeometry(geometry);
+  rtcAttachGeometry(scene.get(), geometry);
+  rtcReleaseGeometry(geometry);
+  rtcCommitScene(scene.get());
+
+  RenderedModel out;
+  out.pixel_size = pixel;
+  NormalImage& image = out.image;
+  image.width = width;
+  image.height = height;
+  image.normals.assign(image.pixel_count(), Eigen::Vector3f::UnitZ());
+  image.foreground.assign(image.pixel_count(), 0);
+  out.depth.assign(image.pixel_count(), 0.0f);
+  const float start_z = static_cast<float>(hi.z() + 1.0 + 0.01 * extent);
+#pragma omp parallel for schedule(dynamic, 8)
+  for (int r = 0; r < height; ++r) {
+    RTCIntersectContext context;
+    rtcInitIntersectContext(&context);
+    for (int c = 0; c < width; ++c) {
+      RTCRayHit hit{};
+      hit.ray.org_x = static_cast<float>(x0 + (c + 0.5) * pixel);
+      hit.ray.org_y = static_cast<float>(y0 + (height - r - 0.5) * pixel);
+      hit.ray.org_z = start_z;
+      hit.ray.dir_x = 0;
+      hit.ray.dir_y = 0;
+      hit.ray.dir_z = -1;
+      hit.ray.tnear = 0;
+      hit.ray.tfar = std::numeric_limits<float>::infinity();
+      hit.ray.mask = ~0u;
+      hit.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+      rtcIntersect1(scene.get(), &context, &hit);
+      if (hit.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
+      const Eigen::Index f = hit.hit.primID;
+      Eigen::Vector3d n;
+      if (options.flat) {
+        n = facet_normal.row(f).transpose();
+      } else {
+        const double u = hit.hit.u, v = hit.hit.v;
+        n = (1 - u - v) * vertex_normal.row(model.triangles(f, 0)).transpose() +
+            u * vertex_normal.row(model.triangles(f, 1)).transpose() + v * vertex_normal.row(model.triangles(f, 2)).transpose();
+      }
+      // Open or inward-oriented meshes: show the side that faces the camera.
+      if (facet_normal(f, 2) < 0) n = -n;
+      const double len = n.norm();
+      if (!(len > 0)) n = facet_normal.row(f).transpose().cwiseAbs();
+      const std::size_t i = image.index(c, r);
+      image.normals[i] = (n / std::max(len, 1e-12)).cast<float>();
+      image.foreground[i] = 1;
+      out.depth[i] = static_cast<float>(start_z - hit.ray.tfar - lo.z());
+    }
+  }
+  return out;
+}
+
+}  // namespace basrelief
