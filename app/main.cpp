@@ -64,7 +64,7 @@ struct ReliefCommand {
   std::string mesh = "adaptive", k = "5/9";
   bool full = false, cutout = false, solid = false, quiet = false, compare_full = false;
   double beta = 0.1, delta = 15.0, max_slope = 5.0;
-  double density_scale = 1.0, canny_low = -1, canny_high = -1;
+  double density_scale = 1.0, canny_low = -1, canny_high = -1;  // density_scale multiplies the default
   int cvt_iterations = 6;
   std::uint64_t seed = 1;
   std::optional<long> triangles;
@@ -182,6 +182,15 @@ br::ReliefParams relief_params(const ReliefCommand& cmd) {
   return params;
 }
 
+// Facets with at least one vertex free to move: the object's part of the mesh.
+std::size_t object_facets(const br::PlanarMesh& mesh) {
+  std::size_t n = 0;
+  for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f)
+    n += !(mesh.fixed[static_cast<std::size_t>(mesh.triangles(f, 0))] && mesh.fixed[static_cast<std::size_t>(mesh.triangles(f, 1))] &&
+           mesh.fixed[static_cast<std::size_t>(mesh.triangles(f, 2))]);
+  return n;
+}
+
 // One planar mesh -> solve -> outputs (with `suffix` on every output name) -> report.
 void solve_and_write(const ReliefCommand& cmd, const br::NormalImage& image, const br::PlanarMesh& planar,
                      const std::string& suffix, Progress& progress, nlohmann::ordered_json report,
@@ -228,6 +237,7 @@ void solve_and_write(const ReliefCommand& cmd, const br::NormalImage& image, con
   const double z_min = relief.vertices.col(2).minCoeff(), z_max = relief.vertices.col(2).maxCoeff();
   report["mesh"]["vertices"] = relief.vertices.rows();
   report["mesh"]["facets"] = relief.triangles.rows();
+  report["mesh"]["object_facets"] = object_facets(planar);
   if (cmd.solid) {
     // Default base: a twentieth of the width, enough to hold a plaque together.
     const double width = relief.vertices.col(0).maxCoeff() - relief.vertices.col(0).minCoeff();
@@ -256,12 +266,6 @@ void solve_and_write(const ReliefCommand& cmd, const br::NormalImage& image, con
   }
 }
 
-std::size_t full_grid_facets(const br::NormalImage& image, bool cutout) {
-  if (!cutout) return 2 * static_cast<std::size_t>(image.width - 1) * (image.height - 1);
-  br::GridMeshOptions grid;
-  grid.cutout = true;
-  return static_cast<std::size_t>(br::full_grid_mesh(image, grid).triangles.rows());
-}
 
 int run_relief(const ReliefCommand& cmd) {
   validate(cmd);
@@ -342,7 +346,10 @@ int run_relief(const ReliefCommand& cmd) {
   times["distance"] = progress.end();
   if (!cmd.save_features.empty()) br::write_mask_picture(cmd.save_features, image.width, image.height, features.feature);
   report["features"] = {{"pixels", features.count}, {"canny_low", features.canny_low}, {"canny_high", features.canny_high}};
-  const std::size_t full_facets = full_grid_facets(image, cmd.cutout);
+  br::GridMeshOptions full_grid;
+  full_grid.cutout = cmd.cutout;
+  const br::GridFacetCount full_count = br::count_grid_facets(image, full_grid);
+  const std::size_t full_facets = full_count.facets, full_object_facets = full_count.object_facets;
 
   const std::vector<std::string> ks = split_list(cmd.k);
   for (const std::string& k_text : ks) {
@@ -358,7 +365,7 @@ int run_relief(const ReliefCommand& cmd) {
     if (!cmd.save_density.empty())
       br::write_field_picture(with_suffix(cmd.save_density, suffix), image.width, image.height, rho);
     br::AdaptiveMeshOptions options;
-    options.density_scale = cmd.density_scale;
+    options.density_scale = br::kDefaultDensityScale * cmd.density_scale;
     options.cvt_iterations = cmd.cvt_iterations;
     options.seed = cmd.seed;
     options.cutout = cmd.cutout;
@@ -399,7 +406,9 @@ int run_relief(const ReliefCommand& cmd) {
                      {"cvt_energy", meshed.cvt_energy},
                      {"resample_rounds", rounds},
                      {"full_resolution_facets", full_facets},
-                     {"facet_ratio", static_cast<double>(planar.triangles.rows()) / static_cast<double>(full_facets)}};
+                     {"facet_ratio", static_cast<double>(planar.triangles.rows()) / static_cast<double>(full_facets)},
+                     {"full_resolution_object_facets", full_object_facets},
+                     {"object_facet_ratio", static_cast<double>(object_facets(planar)) / static_cast<double>(full_object_facets)}};
     if (cmd.triangles) level["mesh"]["triangle_target"] = *cmd.triangles;
     solve_and_write(cmd, image, planar, suffix, progress, level, level_times,
                     ks.size() > 1 ? level_start : start, reference);

@@ -9,6 +9,8 @@ add_executable(basrelief_tests
   test_reconstruct.cpp
   test_export.cpp
   test_geometry.cpp
+  test_features.cpp
+  test_metrics.cpp
 )
 target_link_libraries(basrelief_tests PRIVATE basrelief GTest::gtest_main ${OpenCV_LIBS} z)
 target_compile_definitions(basrelief_tests PRIVATE

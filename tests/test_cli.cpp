@@ -154,6 +154,10 @@ TEST(Cli, BadInputGetsOneLineExitTwoAndNoOutput) {
       {"missing output", good},
       {"input is a folder", in.path().string() + o},
       {"output overwrites input", good + " -o " + good + " --heightmap " + good},
+      {"bad k", good + o + " --k 5/0"},
+      {"k not a number", good + o + " --k fast"},
+      {"triangles with full mesh", good + o + " --mesh full --triangles 1000"},
+      {"picture not PNG", good + o + " --save-triangulation " + out.file("t.jpg")},
   };
   for (const auto& [what, args] : cases) {
     const CliRun r = relief(args, logs);
@@ -163,6 +167,81 @@ TEST(Cli, BadInputGetsOneLineExitTwoAndNoOutput) {
     EXPECT_EQ(r.err.find("subcommand"), std::string::npos) << what << ": " << r.err;
     EXPECT_EQ(out.entries(), 0u) << what << " left a file behind";
   }
+}
+
+std::string file_bytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+TEST(Cli, LevelsOfDetailShareTheInputAndShrinkWithK) {
+  TempDir out, logs;
+  const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.ply") + " -q --k 1/2,5/9,5/7 --report " +
+                              out.file("r.json") + " --save-triangulation " + out.file("tri.png") + " --save-features " +
+                              out.file("f.png") + " --save-density " + out.file("rho.png"),
+                          logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  long previous = 1L << 40;
+  for (const char* suffix : {"-k1_2", "-k5_9", "-k5_7"}) {
+    ASSERT_TRUE(std::filesystem::exists(out.file(std::string("m") + suffix + ".ply"))) << suffix;
+    ASSERT_TRUE(std::filesystem::exists(out.file(std::string("tri") + suffix + ".png"))) << suffix;
+    ASSERT_TRUE(std::filesystem::exists(out.file(std::string("rho") + suffix + ".png"))) << suffix;
+    const nlohmann::json report = read_json(out.file(std::string("r") + suffix + ".json"));
+    const long facets = report["mesh"]["facets"].get<long>();
+    EXPECT_LT(facets, previous) << suffix;
+    previous = facets;
+    EXPECT_EQ(report["mesh"]["mode"], "adaptive");
+    EXPECT_GT(report["features"]["pixels"].get<long>(), 0);
+    EXPECT_LT(report["mesh"]["facet_ratio"].get<double>(), 1.0);
+    for (const char* stage : {"features", "distance", "cvt", "delaunay", "solve", "write", "total"})
+      EXPECT_TRUE(report["seconds"].contains(stage)) << stage;
+  }
+  EXPECT_TRUE(std::filesystem::exists(out.file("f.png")));
+  EXPECT_FALSE(std::filesystem::exists(out.file("m.ply")));
+}
+
+TEST(Cli, TriangleBudgetLandsWithinFivePercent) {
+  TempDir out, logs;
+  for (long target : {20000L, 60000L}) {
+    const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.stl") + " -q --triangles " +
+                                std::to_string(target) + " --report " + out.file("r.json"),
+                            logs);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const long facets = read_json(out.file("r.json"))["mesh"]["facets"].get<long>();
+    EXPECT_NEAR(static_cast<double>(facets), static_cast<double>(target), 0.05 * target);
+    EXPECT_EQ(br::read_mesh(out.file("m.stl")).triangles.rows(), facets);
+  }
+}
+
+TEST(Cli, SameSeedGivesByteIdenticalOutput) {
+  TempDir out, logs;
+  for (const char* name : {"a.stl", "b.stl"})
+    ASSERT_EQ(relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file(name) + " -q --seed 3", logs).exit_code, 0);
+  ASSERT_EQ(relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("c.stl") + " -q --seed 4", logs).exit_code, 0);
+  EXPECT_EQ(file_bytes(out.file("a.stl")), file_bytes(out.file("b.stl")));
+  EXPECT_NE(file_bytes(out.file("a.stl")), file_bytes(out.file("c.stl")));
+}
+
+TEST(Cli, RendersAModelAndBuildsItsRelief) {
+  TempDir out, logs;
+  // A closed octahedron written by the test.
+  std::ofstream(out.file("octa.obj")) << "v 1 0 0\nv -1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nv 0 0 -1\n"
+                                         "f 1 3 5\nf 3 2 5\nf 2 4 5\nf 4 1 5\nf 3 1 6\nf 2 3 6\nf 4 2 6\nf 1 4 6\n";
+  CliRun r = run("render " + out.file("octa.obj") + " -o " + out.file("n.png") + " --size 64 --mask " + out.file("mask.png") +
+                     " --depth " + out.file("d.png"),
+                 logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const br::NormalImage image = br::load_normal_image(out.file("n.png"));
+  EXPECT_EQ(std::max(image.width, image.height), 64);
+  r = relief(out.file("octa.obj") + " --size 64 -o " + out.file("o.ply") + " -q --report " + out.file("r.json"), logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(read_json(out.file("r.json"))["input"]["background_from"], "render");
+  EXPECT_NE(run("render " + out.file("octa.obj") + " -o " + out.file("n.jpg"), logs).exit_code, 0);
+  std::ofstream(out.file("empty.obj")) << "v 0 0 0\n";
+  r = run("render " + out.file("empty.obj") + " -o " + out.file("e.png"), logs);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_EQ(lines(r.err), 1u) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(out.file("e.png")));
 }
 
 TEST(Cli, HelpAndVersionExitZero) {

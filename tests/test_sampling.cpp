@@ -88,3 +88,159 @@ TEST(Sampling, ImagesWithoutObjectAreRejected) {
   std::fill(image.foreground.begin(), image.foreground.end(), 0);
   EXPECT_THROW(br::full_grid_mesh(image), br::InvalidInputError);
 }
+
+// ---- the adaptive mesh (paper Sec. 3) ----
+
+#include <filesystem>
+
+#include "basrelief/features.h"
+#include "basrelief/io.h"
+
+namespace {
+
+struct Adaptive {
+  br::PlanarMesh mesh;
+  br::AdaptiveMeshReport report;
+  std::vector<float> distance;
+};
+
+Adaptive adaptive(const br::NormalImage& image, double k, bool cutout = false, std::uint64_t seed = 1) {
+  Adaptive a;
+  a.distance = br::feature_distance(br::detect_features(image));
+  br::AdaptiveMeshOptions options;
+  options.cutout = cutout;
+  options.seed = seed;
+  a.mesh = br::adaptive_mesh(image, br::density_from_distance(a.distance, k), options, &a.report);
+  return a;
+}
+
+double area_of(const br::PlanarMesh& m, Eigen::Index f) {
+  const Eigen::Vector2d a = m.vertices.row(m.triangles(f, 0)), b = m.vertices.row(m.triangles(f, 1)),
+                        c = m.vertices.row(m.triangles(f, 2));
+  return 0.5 * ((b - a).x() * (c - a).y() - (b - a).y() * (c - a).x());
+}
+
+}  // namespace
+
+TEST(AdaptiveMesh, FacetCountFallsAsKGrowsAndMatchesThePrediction) {
+  const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 256, 256);
+  long previous = 1L << 40;
+  for (double k : {0.5, 5.0 / 9.0, 5.0 / 7.0, 1.0}) {
+    const Adaptive a = adaptive(image, k);
+    const long facets = a.mesh.triangles.rows();
+    EXPECT_LT(facets, previous) << "k " << k;
+    previous = facets;
+    // Sites as the density predicts (seeding tops the anchors up to the prediction), and a
+    // planar triangulation has about two facets per vertex.
+    EXPECT_NEAR(static_cast<double>(a.report.sites), a.report.predicted_sites, 0.02 * a.report.predicted_sites + 5);
+    EXPECT_NEAR(static_cast<double>(facets), 2.0 * static_cast<double>(a.report.sites), 0.02 * facets);
+  }
+}
+
+TEST(AdaptiveMesh, EdgesAreShorterNearFeatures) {
+  const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 256, 256);
+  const Adaptive a = adaptive(image, 5.0 / 9.0);
+  double near_sum = 0, far_sum = 0;
+  int near = 0, far = 0;
+  for (Eigen::Index f = 0; f < a.mesh.triangles.rows(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const int u = a.mesh.triangles(f, k), v = a.mesh.triangles(f, (k + 1) % 3);
+      if (a.mesh.fixed[u] || a.mesh.fixed[v]) continue;  // object edges only
+      const Eigen::Vector2d mid = 0.5 * (a.mesh.vertices.row(u) + a.mesh.vertices.row(v)).transpose();
+      const int c = std::clamp(static_cast<int>(mid.x()), 0, 255), r = std::clamp(static_cast<int>(256 - mid.y()), 0, 255);
+      const float d = a.distance[image.index(c, r)];
+      const double length = (a.mesh.vertices.row(u) - a.mesh.vertices.row(v)).norm();
+      if (d < 2) {
+        near_sum += length;
+        ++near;
+      } else if (d > 8) {
+        far_sum += length;
+        ++far;
+      }
+    }
+  ASSERT_GT(near, 100);
+  ASSERT_GT(far, 100);
+  EXPECT_LT(near_sum / near, 0.8 * (far_sum / far));
+}
+
+TEST(AdaptiveMesh, PlaqueTriangulationIsValidAndCoversTheImage) {
+  const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 200, 160);
+  const Adaptive a = adaptive(image, 5.0 / 9.0);
+  double area = 0;
+  for (Eigen::Index f = 0; f < a.mesh.triangles.rows(); ++f) {
+    const double fa = area_of(a.mesh, f);
+    ASSERT_GT(fa, 0) << "facet " << f << " is not counter-clockwise";
+    area += fa;
+  }
+  // The convex hull is the rectangle of pixel centres: no overlap (areas add up), no gap.
+  EXPECT_NEAR(area, 199.0 * 159.0, 1e-6 * area);
+  const br::EdgeCensus census = br::count_edge_uses(a.mesh.triangles);
+  EXPECT_EQ(census.non_manifold, 0u);
+  EXPECT_EQ(census.inconsistent, 0u);
+  // Fixed exactly where the background is.
+  for (Eigen::Index v = 0; v < a.mesh.vertices.rows(); ++v) {
+    const int c = static_cast<int>(a.mesh.vertices(v, 0)), r = static_cast<int>(160 - a.mesh.vertices(v, 1));
+    ASSERT_EQ(a.mesh.fixed[v], image.foreground[image.index(std::min(c, 199), std::min(r, 159))] ? 0 : 1);
+  }
+}
+
+TEST(AdaptiveMesh, CutoutStaysOnTheObjectAndCoversIt) {
+  const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 200, 200);
+  const Adaptive a = adaptive(image, 5.0 / 9.0, true);
+  double area = 0;
+  for (Eigen::Index f = 0; f < a.mesh.triangles.rows(); ++f) {
+    ASSERT_GT(area_of(a.mesh, f), 0);
+    area += area_of(a.mesh, f);
+    bool touches_object = false;
+    for (int k = 0; k < 3; ++k) touches_object |= !a.mesh.fixed[a.mesh.triangles(f, k)];
+    ASSERT_TRUE(touches_object);
+  }
+  // Every object pixel centre is covered.
+  br::ReliefMesh flat;
+  flat.vertices = Eigen::MatrixXd::Zero(a.mesh.vertices.rows(), 3);
+  flat.vertices.leftCols<2>() = a.mesh.vertices;
+  flat.triangles = a.mesh.triangles;
+  const std::vector<double> covered = br::sample_heights_at_pixels(flat, 200, 200, -1);
+  for (std::size_t i = 0; i < covered.size(); ++i)
+    if (image.foreground[i]) ASSERT_EQ(covered[i], 0.0) << "object pixel " << i << " not covered";
+  // The area is the object's, give or take a pixel per boundary edge (the rim of background
+  // pixel centres around it).
+  const double object = static_cast<double>(std::count(image.foreground.begin(), image.foreground.end(), 1));
+  const double boundary = static_cast<double>(br::count_edge_uses(a.mesh.triangles).boundary);
+  EXPECT_NEAR(area, object, boundary);
+}
+
+TEST(AdaptiveMesh, SameSeedSameMeshOtherSeedAnother) {
+  const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 128, 128);
+  const Adaptive a = adaptive(image, 5.0 / 9.0, false, 7), b = adaptive(image, 5.0 / 9.0, false, 7);
+  const Adaptive c = adaptive(image, 5.0 / 9.0, false, 8);
+  EXPECT_TRUE(a.mesh.vertices == b.mesh.vertices);
+  EXPECT_TRUE(a.mesh.triangles == b.mesh.triangles);
+  EXPECT_FALSE(a.mesh.vertices.rows() == c.mesh.vertices.rows() && a.mesh.vertices == c.mesh.vertices);
+}
+
+TEST(AdaptiveMesh, LloydLowersTheCvtEnergy) {
+  const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 128, 128);
+  const Adaptive a = adaptive(image, 5.0 / 9.0);
+  ASSERT_GE(a.report.cvt_energy.size(), 2u);
+  EXPECT_LT(a.report.cvt_energy.back(), 0.8 * a.report.cvt_energy.front());
+  for (std::size_t i = 1; i < a.report.cvt_energy.size(); ++i)
+    EXPECT_LE(a.report.cvt_energy[i], a.report.cvt_energy[i - 1] * (1 + 1e-9));
+}
+
+TEST(AdaptiveMesh, GridFacetCountMatchesTheGridMesh) {
+  const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 90, 70);
+  for (bool cutout : {false, true})
+    for (br::GridDiagonal d : {br::GridDiagonal::Rising, br::GridDiagonal::Falling}) {
+      br::GridMeshOptions options;
+      options.cutout = cutout;
+      options.diagonal = d;
+      const br::PlanarMesh mesh = br::full_grid_mesh(image, options);
+      const br::GridFacetCount count = br::count_grid_facets(image, options);
+      EXPECT_EQ(count.facets, static_cast<std::size_t>(mesh.triangles.rows()));
+      std::size_t object = 0;
+      for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f)
+        object += !(mesh.fixed[mesh.triangles(f, 0)] && mesh.fixed[mesh.triangles(f, 1)] && mesh.fixed[mesh.triangles(f, 2)]);
+      EXPECT_EQ(count.object_facets, object);
+    }
+}

@@ -15,8 +15,8 @@ struct FeatureOptions {
   /// percentiles of the magnitude over the object's pixels.
   double canny_low = -1;
   double canny_high = -1;
-  double auto_low_percentile = 80;
-  double auto_high_percentile = 95;
+  double auto_low_percentile = 90;
+  double auto_high_percentile = 98;
   /// The object's outline (object pixels next to background) is a feature too.
   bool include_mask_boundary = true;
 };
@@ -37,9 +37,14 @@ FeatureMap detect_features(const NormalImage& image, const FeatureOptions& optio
 /// distance transform); width * height values, 0 on features.
 std::vector<float> feature_distance(const FeatureMap& features);
 
+/// The unit of d in Eq. 1, in pixels, calibrated (with the Canny percentiles above and
+/// AdaptiveMeshOptions::density_scale) on the shared models rendered at 1024 px so that the
+/// facet count depends on k about as in the paper's Fig. 6; see README "Calibration".
+constexpr double kDensityDistanceUnit = 0.2;
+
 /// rho = 1 / max(d / unit, 1)^k for distances d in pixels (Eq. 1 with d measured in `unit` pixels).
 std::vector<float> density_from_distance(const std::vector<float>& distance, double k,
-                                         double unit = 1.0);
+                                         double unit = kDensityDistanceUnit);
 
 /// Parses "5/9", "0.5" or "1" into a number. \throw InvalidInputError if it is not one.
 double parse_fraction(const std::string& text);

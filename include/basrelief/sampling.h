@@ -26,16 +26,32 @@ struct GridMeshOptions {
 /// \throw InvalidInputError if the image has no foreground.
 PlanarMesh full_grid_mesh(const NormalImage& image, const GridMeshOptions& options = {});
 
+/// See AdaptiveMeshOptions::density_scale.
+constexpr double kDefaultDensityScale = 2.87;
+
+/// Facets of full_grid_mesh(image, options) and how many of them touch the object, counted
+/// without building the mesh (for facet ratios against full resolution).
+struct GridFacetCount {
+  std::size_t facets = 0, object_facets = 0;
+};
+GridFacetCount count_grid_facets(const NormalImage& image, const GridMeshOptions& options = {});
+
 /// Options of the feature-aware adaptive mesh (paper Sec. 3, METHOD.md stage 3).
 struct AdaptiveMeshOptions {
-  /// Sites per unit of density: the mesh gets about density_scale * sum(rho) vertices.
-  double density_scale = 1.0;
+  /// Sites per unit of density: the mesh gets about density_scale * sum(rho) vertices. The
+  /// default puts k = 5/9 at the paper's 36% of the full-resolution object facets on average
+  /// over the shared models rendered at 1024 px (README "Calibration").
+  double density_scale = kDefaultDensityScale;
   /// Lloyd iterations at most; they stop earlier once the CVT energy falls by less than 0.5%.
   /// (Measured on the owl map: the relief stops changing after 4.)
   int cvt_iterations = 6;
   std::uint64_t seed = 1;  ///< Seeding is deterministic for a given seed.
   /// Keep only the object and the fixed rim around it (else the whole image, a plaque).
   bool cutout = false;
+  /// Plaque background: site spacing at most this fraction of the distance to the object. The
+  /// background is flat at 0, so it needs triangles only to grade the mesh away from the outline
+  /// (the paper's point: sparse background); rho alone would mesh it nearly as finely as the object.
+  double background_grading = 0.5;
 };
 
 /// What adaptive_mesh did.

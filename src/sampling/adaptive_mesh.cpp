@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 #include <random>
 
 #include "basrelief/sampling.h"
@@ -47,11 +49,11 @@ Eigen::Vector3d sample_normal(const NormalImage& image, double x, double y) {
   return len > 1e-12 ? Eigen::Vector3d(n / len) : Eigen::Vector3d::UnitZ();
 }
 
-PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& rho,
+PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& object_rho,
                          const AdaptiveMeshOptions& options, AdaptiveMeshReport* report) {
   const int w = image.width, h = image.height;
   const std::size_t n = image.pixel_count();
-  if (rho.size() != n) throw InvalidInputError("the density does not match the image");
+  if (object_rho.size() != n) throw InvalidInputError("the density does not match the image");
   if (std::find(image.foreground.begin(), image.foreground.end(), 1) == image.foreground.end())
     throw InvalidInputError("the image has no foreground pixels");
   if (!(options.density_scale > 0)) throw InvalidInputError("the density scale must be > 0");
@@ -61,6 +63,23 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& rho
   auto t = Clock::now();
 
   const std::uint8_t* fg = image.foreground.data();
+  // Background density: spacing <= grading * (distance to the object).
+  std::vector<float> rho = object_rho;
+  if (!options.cutout && options.background_grading > 0) {
+    cv::Mat background(h, w, CV_8U);
+    for (int r = 0; r < h; ++r)
+      for (int c = 0; c < w; ++c) background.at<uchar>(r, c) = fg[static_cast<std::size_t>(r) * w + c] ? 0 : 255;
+    cv::Mat distance;
+    cv::distanceTransform(background, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+    const double g2 = options.background_grading * options.background_grading * options.density_scale;
+    for (int r = 0; r < h; ++r)
+      for (int c = 0; c < w; ++c) {
+        const std::size_t i = static_cast<std::size_t>(r) * w + c;
+        if (fg[i]) continue;
+        const double d = std::max(1.0f, distance.at<float>(r, c));
+        rho[i] = std::min(rho[i], static_cast<float>(1.0 / (g2 * d * d)));
+      }
+  }
   auto at = [&](int c, int r) { return fg[static_cast<std::size_t>(r) * w + c]; };
   // Pixels on either side of the outline (8-neighbourhood), and object pixels on the image
   // border, become anchored sites: the triangulation then follows the outline pixel by pixel,
@@ -145,8 +164,11 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& rho
       const std::size_t j = static_cast<std::size_t>(std::upper_bound(cumulative.begin(), cumulative.end(), u) - cumulative.begin());
       const std::size_t i = candidates[std::min(j, candidates.size() - 1)];
       const int c = static_cast<int>(i % w), r = static_cast<int>(i / w);
-      // Jitter inside the pixel, away from its edges so no two sites coincide exactly.
-      add_site(c + 0.05 + 0.9 * unit_random(rng), h - r - 1 + 0.05 + 0.9 * unit_random(rng), region[i], true);
+      // Jitter inside the pixel, away from its edges so no two sites coincide exactly, and inside
+      // the rectangle of pixel centres that the mesh covers (Lloyd centroids stay in it too).
+      const double x = std::clamp(c + 0.05 + 0.9 * unit_random(rng), 0.5, w - 0.5);
+      const double y = std::clamp(h - r - 1 + 0.05 + 0.9 * unit_random(rng), 0.5, h - 0.5);
+      add_site(x, y, region[i], true);
     }
   }
   rep.seconds_seeding = seconds_since(t);

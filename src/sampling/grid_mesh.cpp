@@ -5,6 +5,24 @@
 
 namespace basrelief {
 
+GridFacetCount count_grid_facets(const NormalImage& image, const GridMeshOptions& options) {
+  const int w = image.width, h = image.height;
+  GridFacetCount count;
+  const std::uint8_t* fg = image.foreground.data();
+  for (int r = 0; r + 1 < h; ++r)
+    for (int c = 0; c + 1 < w; ++c) {
+      const std::size_t a = static_cast<std::size_t>(r) * w + c, b = a + 1, d = a + w, e = d + 1;
+      // The two triangles of the quad share the diagonal; each has one corner of its own.
+      const bool rising = options.diagonal == GridDiagonal::Rising;
+      const bool diagonal_object = rising ? (fg[d] || fg[b]) : (fg[a] || fg[e]);
+      const int touching = rising ? (diagonal_object || fg[a]) + (diagonal_object || fg[e])
+                                  : (diagonal_object || fg[d]) + (diagonal_object || fg[b]);
+      count.object_facets += static_cast<std::size_t>(touching);
+      count.facets += options.cutout ? static_cast<std::size_t>(touching) : 2;
+    }
+  return count;
+}
+
 PlanarMesh full_grid_mesh(const NormalImage& image, const GridMeshOptions& options) {
   const int w = image.width, h = image.height;
   if (w < 2 || h < 2) throw InvalidInputError("the image must be at least 2 x 2 pixels");
