@@ -26,6 +26,8 @@ test: build
 
 bench: build
 	@$(BUILD)/bench/bench_full
+	@echo
+	@$(BUILD)/bench/bench_adaptive
 
 clean:
 	rm -rf $(BUILD) demo

@@ -65,7 +65,7 @@ struct ReliefCommand {
   bool full = false, cutout = false, solid = false, quiet = false, compare_full = false;
   double beta = 0.1, delta = 15.0, max_slope = 5.0;
   double density_scale = 1.0, canny_low = -1, canny_high = -1;  // density_scale multiplies the default
-  int cvt_iterations = 6;
+  int cvt_iterations = 3;
   std::uint64_t seed = 1;
   std::optional<long> triangles;
   std::optional<double> height, width_mm, base;
@@ -75,7 +75,24 @@ struct ReliefCommand {
   std::string view = "front";
   std::optional<double> azimuth, elevation;
   bool flat = false;
+  bool preview_oblique = false;
 };
+
+// The view of a preview: straight on, or oblique from below-left so the height shows (Fig. 8f).
+br::RenderOptions preview_view(bool oblique, int size) {
+  br::RenderOptions view;
+  view.size = size;
+  view.margin = 0.02;
+  // Facet normals: smooth ones would blend the plaque's top with its walls across the large
+  // background triangles; the relief's own triangles are small enough to look smooth.
+  view.flat = true;
+  if (oblique) {
+    view.use_angles = true;
+    view.azimuth_deg = -20;
+    view.elevation_deg = -50;
+  }
+  return view;
+}
 
 struct RenderCommand {
   std::string input, output, depth, mask;
@@ -225,10 +242,6 @@ void solve_and_write(const ReliefCommand& cmd, const br::NormalImage& image, con
     br::write_heightmap(heightmap, relief, image.width, image.height);
     bytes["heightmap"] = fs::file_size(heightmap);
   }
-  if (!preview.empty()) {
-    br::write_shaded_preview(preview, relief, image.width, image.height);
-    bytes["preview"] = fs::file_size(preview);
-  }
   if (!triangulation.empty()) br::write_triangulation_picture(triangulation, image, planar);
   br::OutputScale scale;
   scale.height = cmd.height.value_or(0.0);
@@ -247,6 +260,10 @@ void solve_and_write(const ReliefCommand& cmd, const br::NormalImage& image, con
   }
   const std::string output = with_suffix(cmd.output, suffix);
   bytes["mesh"] = br::write_mesh(output, relief);
+  if (!preview.empty()) {
+    br::write_mesh_preview(preview, relief, preview_view(cmd.preview_oblique, std::max(image.width, image.height)));
+    bytes["preview"] = fs::file_size(preview);
+  }
   times["write"] = std::chrono::duration<double>(Clock::now() - write_start).count();
   progress.end();
   times["total"] = std::chrono::duration<double>(Clock::now() - start).count();
@@ -416,6 +433,21 @@ int run_relief(const ReliefCommand& cmd) {
   return 0;
 }
 
+struct PreviewCommand {
+  std::string input, output;
+  bool oblique = false;
+};
+
+int run_preview(const PreviewCommand& cmd, const ReliefCommand& view) {
+  if (lower_ext(cmd.output) != ".png") throw br::InvalidInputError("output '" + cmd.output + "' must end in .png");
+  require_writable(cmd.output, "preview");
+  br::RenderOptions options = render_options(view);
+  if (cmd.oblique && !options.use_angles) options = preview_view(true, view.size);
+  options.flat = true;
+  br::write_mesh_preview(cmd.output, br::read_mesh(cmd.input), options);
+  return 0;
+}
+
 int run_render(const RenderCommand& cmd, const ReliefCommand& view) {
   const std::string ext = lower_ext(cmd.output);
   if (ext != ".png" && ext != ".exr" && ext != ".tif" && ext != ".tiff")
@@ -514,7 +546,8 @@ int main(int argc, char** argv) {
   relief->add_flag("--solid", cmd.solid, "Close the relief with walls and a flat bottom (printable)");
   relief->add_option("--base", cmd.base, "With --solid: thickness under the lowest point (default 5% of width)");
   relief->add_option("--heightmap", cmd.heightmap, "Also write a 16-bit greyscale PNG heightmap (CAM)");
-  relief->add_option("--preview", cmd.preview, "Also write a shaded PNG picture of the relief");
+  relief->add_option("--preview", cmd.preview, "Also write a shaded PNG picture of the relief (as written: units, solid)");
+  relief->add_flag("--oblique", cmd.preview_oblique, "Preview from an oblique view that shows the height");
   relief->add_option("--report", cmd.report, "Write figures and stage times as JSON");
   relief->add_option("--max-pixels", cmd.max_pixels, "Refuse larger images")->capture_default_str();
   auto add_view_options = [&](CLI::App* sub) {
@@ -536,6 +569,12 @@ int main(int argc, char** argv) {
   render->add_option("--bits", render_cmd.bits, "Bits per channel of a PNG normal image")->capture_default_str();
   render->add_flag("-q,--quiet", render_cmd.quiet, "No progress on stderr");
   add_view_options(render);
+  PreviewCommand preview_cmd;
+  CLI::App* preview = app.add_subcommand("preview", "Shaded picture of a mesh (a relief, or any model)");
+  preview->add_option("MESH", preview_cmd.input, "Mesh: OBJ, PLY, STL, OFF, glTF/GLB")->required();
+  preview->add_option("-o,--output", preview_cmd.output, "Picture: .png")->required();
+  preview->add_flag("--oblique", preview_cmd.oblique, "From below-left at 50 degrees, so the height shows");
+  add_view_options(preview);
   relief->add_flag("-q,--quiet", cmd.quiet, "No progress or notes on stderr");
 
   try {
@@ -552,6 +591,7 @@ int main(int argc, char** argv) {
   try {
     if (relief->parsed()) return run_relief(cmd);
     if (render->parsed()) return run_render(render_cmd, cmd);
+    if (preview->parsed()) return run_preview(preview_cmd, cmd);
   } catch (const br::SolverError& e) {
     std::fprintf(stderr, "basrelief: solver failed: %s\n", e.what());
     return 3;

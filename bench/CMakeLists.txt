@@ -2,3 +2,9 @@ add_executable(bench_full bench_full.cpp)
 target_link_libraries(bench_full PRIVATE basrelief nlohmann_json::nlohmann_json)
 target_compile_definitions(bench_full PRIVATE BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>")
 add_dependencies(bench_full basrelief_cli)
+
+add_executable(bench_adaptive bench_adaptive.cpp)
+target_link_libraries(bench_adaptive PRIVATE basrelief nlohmann_json::nlohmann_json)
+target_compile_definitions(bench_adaptive PRIVATE BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
+  BASRELIEF_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+add_dependencies(bench_adaptive basrelief_cli)

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "basrelief/render.h"
 #include "basrelief/types.h"
 
 namespace basrelief {
@@ -46,6 +47,11 @@ double write_heightmap(const std::string& path, const ReliefMesh& relief, int wi
 /// upper left, heights exaggerated by `exaggeration` for the shading only.
 void write_shaded_preview(const std::string& path, const ReliefMesh& relief, int width,
                           int height, double exaggeration = 1.0);
+
+/// A shaded picture of any mesh from a view (ray cast, see render_model): grey Lambertian
+/// shading lit from the viewer's upper left, white background. PNG.
+/// \throw InvalidInputError for an empty mesh or a bad view; IOError on failure.
+void write_mesh_preview(const std::string& path, const ReliefMesh& mesh, const RenderOptions& view);
 
 /// The planar mesh drawn over the normal image (as in the paper's Fig. 3): edges between object
 /// vertices dark, the rest light. PNG.

@@ -43,8 +43,8 @@ struct AdaptiveMeshOptions {
   /// over the shared models rendered at 1024 px (README "Calibration").
   double density_scale = kDefaultDensityScale;
   /// Lloyd iterations at most; they stop earlier once the CVT energy falls by less than 0.5%.
-  /// (Measured on the owl map: the relief stops changing after 4.)
-  int cvt_iterations = 6;
+  /// (Measured on the owl map and the armadillo: the relief stops changing after 2-3.)
+  int cvt_iterations = 3;
   std::uint64_t seed = 1;  ///< Seeding is deterministic for a given seed.
   /// Keep only the object and the fixed rim around it (else the whole image, a plaque).
   bool cutout = false;

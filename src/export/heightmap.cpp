@@ -64,4 +64,19 @@ void write_shaded_preview(const std::string& path, const ReliefMesh& relief, int
   write_png(path, image);
 }
 
+void write_mesh_preview(const std::string& path, const ReliefMesh& mesh, const RenderOptions& view) {
+  require_png(path);
+  const RenderedModel rendered = render_model(mesh, view);
+  const NormalImage& image = rendered.image;
+  const Eigen::Vector3f light = Eigen::Vector3f(-1.0f, 1.0f, 1.5f).normalized();
+  cv::Mat picture(image.height, image.width, CV_8UC1);
+  for (int r = 0; r < image.height; ++r)
+    for (int c = 0; c < image.width; ++c) {
+      const std::size_t i = image.index(c, r);
+      const float shade = image.foreground[i] ? 0.12f + 0.88f * std::max(0.0f, image.normals[i].dot(light)) : 1.0f;
+      picture.at<std::uint8_t>(r, c) = static_cast<std::uint8_t>(std::lround(255.0f * shade));
+    }
+  write_png(path, picture);
+}
+
 }  // namespace basrelief
