@@ -11,6 +11,7 @@ add_executable(basrelief_tests
   test_geometry.cpp
   test_features.cpp
   test_metrics.cpp
+  test_render.cpp
 )
 target_link_libraries(basrelief_tests PRIVATE basrelief GTest::gtest_main ${OpenCV_LIBS} z)
 target_compile_definitions(basrelief_tests PRIVATE
