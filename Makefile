@@ -28,6 +28,8 @@ bench: build
 	@$(BUILD)/bench/bench_full
 	@echo
 	@$(BUILD)/bench/bench_adaptive
+	@echo
+	@$(BUILD)/bench/bench_render
 
 clean:
 	rm -rf $(BUILD) demo

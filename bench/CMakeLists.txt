@@ -8,3 +8,8 @@ target_link_libraries(bench_adaptive PRIVATE basrelief nlohmann_json::nlohmann_j
 target_compile_definitions(bench_adaptive PRIVATE BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
   BASRELIEF_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 add_dependencies(bench_adaptive basrelief_cli)
+
+add_executable(bench_render bench_render.cpp)
+target_link_libraries(bench_render PRIVATE basrelief nlohmann_json::nlohmann_json)
+target_compile_definitions(bench_render PRIVATE BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
+  BASRELIEF_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")

@@ -97,33 +97,6 @@ cv::Mat decode_image(const std::string& path, const std::vector<uchar>& bytes, i
   return image;
 }
 
-// Channel values as floats; for integer images scaled to [0,1].
-cv::Mat to_float(const std::string& path, const cv::Mat& image, int* bits) {
-  cv::Mat out;
-  switch (image.depth()) {
-    case CV_8U:
-      *bits = 8;
-      image.convertTo(out, CV_32F, 1.0 / 255.0);
-      break;
-    case CV_16U:
-      *bits = 16;
-      image.convertTo(out, CV_32F, 1.0 / 65535.0);
-      break;
-    case CV_32F:
-      *bits = 32;
-      out = image;
-      break;
-    case CV_64F:
-      *bits = 64;
-      image.convertTo(out, CV_32F);
-      break;
-    default:
-      throw InvalidInputError("'" + path +
-                              "' has an unsupported sample type (use 8/16-bit or float)");
-  }
-  return out;
-}
-
 std::vector<std::uint8_t> load_mask(const std::string& path, int width, int height) {
   const cv::Mat mask =
       decode_image(path, read_file_bytes(path), cv::IMREAD_GRAYSCALE | cv::IMREAD_ANYDEPTH);
@@ -245,28 +218,42 @@ NormalImage load_normal_image(const std::string& path, const LoadOptions& option
   if (raw.cols < 2 || raw.rows < 2)
     throw InvalidInputError("'" + path + "' is smaller than 2 x 2 pixels");
 
-  const cv::Mat values = to_float(path, raw, &rep.bits);
-  const int w = values.cols, h = values.rows, ch = values.channels();
-
+  const int w = raw.cols, h = raw.rows, ch = raw.channels();
   NormalImage image;
   image.width = w;
   image.height = h;
   const std::size_t n = image.pixel_count();
   std::vector<Eigen::Vector3f> encoded(n);
   std::vector<float> alpha(ch == 4 ? n : 0);
+  // Channel values in [0,1] (or raw floats), read straight from the decoded samples.
+  auto read = [&](auto sample, float scale) {
+    using T = decltype(sample);
+    for (int r = 0; r < h; ++r) {
+      const T* row = raw.ptr<T>(r);
+      for (int c = 0; c < w; ++c) {
+        const T* px = row + static_cast<std::ptrdiff_t>(c) * ch;
+        const std::size_t i = static_cast<std::size_t>(r) * w + c;
+        // OpenCV stores BGR(A).
+        encoded[i] = Eigen::Vector3f(static_cast<float>(px[2]), static_cast<float>(px[1]), static_cast<float>(px[0])) * scale;
+        if (ch == 4) alpha[i] = static_cast<float>(px[3]) * scale;
+      }
+    }
+  };
+  switch (raw.depth()) {
+    case CV_8U: rep.bits = 8; read(std::uint8_t{}, 1.0f / 255.0f); break;
+    case CV_16U: rep.bits = 16; read(std::uint16_t{}, 1.0f / 65535.0f); break;
+    case CV_32F: rep.bits = 32; read(float{}, 1.0f); break;
+    case CV_64F: rep.bits = 64; read(double{}, 1.0f); break;
+    default:
+      throw InvalidInputError("'" + path + "' has an unsupported sample type (use 8/16-bit or float)");
+  }
   bool any_negative = false;
-  for (int r = 0; r < h; ++r) {
-    const float* row = values.ptr<float>(r);
-    for (int c = 0; c < w; ++c) {
-      const float* px = row + static_cast<std::ptrdiff_t>(c) * ch;
-      const std::size_t i = image.index(c, r);
-      // OpenCV stores BGR(A).
-      encoded[i] = Eigen::Vector3f(px[2], px[1], px[0]);
+  if (rep.bits >= 32) {
+    for (std::size_t i = 0; i < n; ++i) {
       if (!encoded[i].allFinite())
-        throw InvalidInputError("'" + path + "' has NaN or infinite values (pixel " +
-                                std::to_string(c) + ", " + std::to_string(r) + ")");
+        throw InvalidInputError("'" + path + "' has NaN or infinite values (pixel " + std::to_string(i % w) + ", " +
+                                std::to_string(i / w) + ")");
       any_negative = any_negative || encoded[i].minCoeff() < -1e-3f;
-      if (ch == 4) alpha[i] = px[3];
     }
   }
   // Float images are usually stored in [0,1] like integer ones, but some tools write the raw
@@ -274,7 +261,7 @@ NormalImage load_normal_image(const std::string& path, const LoadOptions& option
   const bool raw_components = rep.bits >= 32 && any_negative;
   image.normals.resize(n);
   for (std::size_t i = 0; i < n; ++i)
-    image.normals[i] = raw_components ? encoded[i] : (2.0f * encoded[i]).array() - 1.0f;
+    image.normals[i] = raw_components ? encoded[i] : Eigen::Vector3f((2.0f * encoded[i]).array() - 1.0f);
 
   if (!options.mask_path.empty()) {
     image.foreground = load_mask(options.mask_path, w, h);
