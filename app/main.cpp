@@ -74,6 +74,7 @@ struct ReliefCommand {
   int size = 1024;
   std::string view = "front";
   std::optional<double> azimuth, elevation;
+  std::vector<double> up;
   bool flat = false;
   bool preview_oblique = false;
 };
@@ -105,6 +106,11 @@ br::RenderOptions render_options(const ReliefCommand& cmd) {
   o.size = cmd.size;
   o.view = cmd.view;
   o.flat = cmd.flat;
+  if (!cmd.up.empty()) {
+    if (cmd.up.size() != 3 || !(Eigen::Vector3d(cmd.up[0], cmd.up[1], cmd.up[2]).norm() > 0))
+      throw br::InvalidInputError("--up takes three numbers, not all zero, such as 0,0,1");
+    o.up = Eigen::Vector3d(cmd.up[0], cmd.up[1], cmd.up[2]);
+  }
   if (cmd.azimuth || cmd.elevation) {
     o.use_angles = true;
     o.azimuth_deg = cmd.azimuth.value_or(0.0);
@@ -551,13 +557,14 @@ int main(int argc, char** argv) {
   relief->add_option("--report", cmd.report, "Write figures and stage times as JSON");
   relief->add_option("--max-pixels", cmd.max_pixels, "Refuse larger images")->capture_default_str();
   auto add_view_options = [&](CLI::App* sub) {
-    sub->add_option("--size", cmd.size, "Model input: pixels of the rendered image's longest side")->capture_default_str();
-    sub->add_option("--view", cmd.view, "Model input: front, back, left, right, top or bottom")
+    sub->add_option("--size", cmd.size, "View (model input): pixels of the rendered image's longest side")->capture_default_str();
+    sub->add_option("--view", cmd.view, "View (model input): front, back, left, right, top or bottom")
         ->check(CLI::IsMember({"front", "back", "left", "right", "top", "bottom"}))
         ->capture_default_str();
-    sub->add_option("--azimuth", cmd.azimuth, "Model input: degrees around the up axis (0 = front, 90 = right)");
-    sub->add_option("--elevation", cmd.elevation, "Model input: degrees above the horizon");
-    sub->add_flag("--flat", cmd.flat, "Model input: facet normals instead of smooth vertex normals");
+    sub->add_option("--azimuth", cmd.azimuth, "View (model input): degrees around the up axis (0 = front, 90 = right)");
+    sub->add_option("--elevation", cmd.elevation, "View (model input): degrees above the horizon");
+    sub->add_flag("--flat", cmd.flat, "View (model input): facet normals instead of smooth vertex normals");
+    sub->add_option("--up", cmd.up, "View (model input): the model's up axis, e.g. 0,0,1 (default 0,1,0)")->delimiter(',')->expected(3);
   };
   add_view_options(relief);
   RenderCommand render_cmd;

@@ -22,6 +22,7 @@ add_executable(basrelief_cli_tests test_cli.cpp)
 target_link_libraries(basrelief_cli_tests PRIVATE basrelief GTest::gtest_main nlohmann_json::nlohmann_json ${OpenCV_LIBS} z)
 target_compile_definitions(basrelief_cli_tests PRIVATE
   BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
+  BASRELIEF_DATA_DIR="${BASRELIEF_DATA_DIR}"
   BASRELIEF_EXAMPLE="${PROJECT_SOURCE_DIR}/examples/medallion.png")
 add_dependencies(basrelief_cli_tests basrelief_cli)
 gtest_discover_tests(basrelief_cli_tests DISCOVERY_TIMEOUT 60)

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/core.hpp>
 #include <sstream>
 
 #include "basrelief/geometry.h"
@@ -242,6 +243,26 @@ TEST(Cli, RendersAModelAndBuildsItsRelief) {
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_EQ(lines(r.err), 1u) << r.err;
   EXPECT_FALSE(std::filesystem::exists(out.file("e.png")));
+}
+
+TEST(Cli, SharedModelToReliefAndPreview) {
+  const std::string model = std::string(BASRELIEF_DATA_DIR) + "/models/max-planck-decimated.obj";
+  if (!std::filesystem::exists(model)) GTEST_SKIP() << "../shared/data/models is not there";
+  TempDir out, logs;
+  CliRun r = relief(model + " --view back --size 256 -o " + out.file("r.stl") + " -q --solid --width-mm 60 --height 3 --preview " +
+                        out.file("p.png") + " --oblique",
+                    logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(br::count_edge_uses(br::read_mesh(out.file("r.stl")).triangles).closed_manifold());
+  r = run("preview " + out.file("r.stl") + " -o " + out.file("q.png") + " --size 200", logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const cv::Mat picture = cv::imread(out.file("q.png"), cv::IMREAD_GRAYSCALE);
+  EXPECT_EQ(std::max(picture.cols, picture.rows), 200);
+  // Shaded, not blank: the relief's pixels span many grey levels.
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(picture, &lo, &hi);
+  EXPECT_GT(hi - lo, 100);
+  EXPECT_EQ(run("preview " + out.file("r.stl") + " -o " + out.file("q.png") + " --up 0,0,0", logs).exit_code, 2);
 }
 
 TEST(Cli, HelpAndVersionExitZero) {

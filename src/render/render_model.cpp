@@ -116,6 +116,8 @@ RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options
     const double len = vertex_normal.row(v).norm();
     if (len > 0) vertex_normal.row(v) /= len;
   }
+  if (facet_normal.rowwise().squaredNorm().maxCoeff() == 0)
+    throw InvalidInputError("every face of the model is degenerate (zero area)");
 
   std::unique_ptr<RTCDeviceTy, DeviceDeleter> device(rtcNewDevice("threads=0"));
   if (!device) throw Error("cannot start the ray tracer (Embree)");
