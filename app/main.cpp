@@ -19,8 +19,8 @@
 
 #include "basrelief/export.h"
 #include "basrelief/features.h"
-#include "basrelief/metrics.h"
 #include "basrelief/io.h"
+#include "basrelief/metrics.h"
 #include "basrelief/reconstruct.h"
 #include "basrelief/render.h"
 #include "basrelief/sampling.h"
@@ -64,7 +64,8 @@ struct ReliefCommand {
   std::string mesh = "adaptive", k = "5/9";
   bool full = false, cutout = false, solid = false, quiet = false, compare_full = false;
   double beta = 0.1, delta = 15.0, max_slope = 5.0;
-  double density_scale = 1.0, canny_low = -1, canny_high = -1;  // density_scale multiplies the default
+  double density_scale = 1.0, canny_low = -1,
+         canny_high = -1;  // density_scale multiplies the default
   int cvt_iterations = 3;
   std::uint64_t seed = 1;
   std::optional<long> triangles;
@@ -126,7 +127,8 @@ void require_writable(const std::string& path, const std::string& what) {
   if (!fs::is_directory(folder, ec))
     throw br::IOError("cannot write " + what + " '" + path + "': folder '" + folder.string() +
                       "' does not exist");
-  if (fs::is_directory(p, ec)) throw br::IOError("cannot write " + what + " '" + path + "': it is a folder");
+  if (fs::is_directory(p, ec))
+    throw br::IOError("cannot write " + what + " '" + path + "': it is a folder");
 }
 
 std::string lower_ext(const std::string& path) {
@@ -156,8 +158,10 @@ void validate(const ReliefCommand& cmd) {
     throw br::InvalidInputError("output '" + cmd.output +
                                 "' has no known mesh extension (use .stl, .ply or .obj)");
   require_writable(cmd.output, "mesh");
-  for (const auto& [path, what] : {std::pair{&cmd.heightmap, "--heightmap"}, {&cmd.preview, "--preview"},
-                                   {&cmd.save_features, "--save-features"}, {&cmd.save_density, "--save-density"},
+  for (const auto& [path, what] : {std::pair{&cmd.heightmap, "--heightmap"},
+                                   {&cmd.preview, "--preview"},
+                                   {&cmd.save_features, "--save-features"},
+                                   {&cmd.save_density, "--save-density"},
                                    {&cmd.save_triangulation, "--save-triangulation"}}) {
     if (path->empty()) continue;
     if (lower_ext(*path) != ".png")
@@ -166,8 +170,8 @@ void validate(const ReliefCommand& cmd) {
   }
   if (!cmd.report.empty()) require_writable(cmd.report, "report");
   std::error_code ec;
-  for (const std::string* out : {&cmd.output, &cmd.heightmap, &cmd.preview, &cmd.report, &cmd.save_features,
-                                 &cmd.save_density, &cmd.save_triangulation})
+  for (const std::string* out : {&cmd.output, &cmd.heightmap, &cmd.preview, &cmd.report,
+                                 &cmd.save_features, &cmd.save_density, &cmd.save_triangulation})
     if (!out->empty() && fs::exists(cmd.input, ec) && fs::equivalent(cmd.input, *out, ec))
       throw br::InvalidInputError("output '" + *out + "' would overwrite the input");
   if (cmd.base && !cmd.solid) throw br::InvalidInputError("--base only makes sense with --solid");
@@ -182,8 +186,10 @@ void validate(const ReliefCommand& cmd) {
   if (cmd.full && cmd.mesh != "adaptive" && cmd.mesh != "full")
     throw br::InvalidInputError("--full contradicts --mesh " + cmd.mesh);
   if (full && (cmd.triangles || !cmd.save_features.empty() || !cmd.save_density.empty()))
-    throw br::InvalidInputError("--triangles, --save-features and --save-density need --mesh adaptive");
-  if (cmd.triangles && *cmd.triangles < 2) throw br::InvalidInputError("--triangles must be at least 2");
+    throw br::InvalidInputError(
+        "--triangles, --save-features and --save-density need --mesh adaptive");
+  if (cmd.triangles && *cmd.triangles < 2)
+    throw br::InvalidInputError("--triangles must be at least 2");
   if (!(cmd.density_scale > 0)) throw br::InvalidInputError("--density-scale must be > 0");
   if (cmd.cvt_iterations < 0) throw br::InvalidInputError("--cvt-iterations must be >= 0");
   for (const std::string& k : split_list(cmd.k))
@@ -198,9 +204,9 @@ br::ReliefParams relief_params(const ReliefCommand& cmd) {
   params.max_slope = cmd.max_slope;
   params.energy = cmd.energy == "gradient" ? br::Energy::Gradient : br::Energy::Paper;
   const std::map<std::string, br::SolverKind> solvers = {{"auto", br::SolverKind::Auto},
-                                                        {"mg", br::SolverKind::Multigrid},
-                                                        {"dct", br::SolverKind::Dct},
-                                                        {"direct", br::SolverKind::Direct}};
+                                                         {"mg", br::SolverKind::Multigrid},
+                                                         {"dct", br::SolverKind::Dct},
+                                                         {"direct", br::SolverKind::Direct}};
   params.solver = solvers.at(cmd.solver);
   return params;
 }
@@ -209,22 +215,24 @@ br::ReliefParams relief_params(const ReliefCommand& cmd) {
 std::size_t object_facets(const br::PlanarMesh& mesh) {
   std::size_t n = 0;
   for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f)
-    n += !(mesh.fixed[static_cast<std::size_t>(mesh.triangles(f, 0))] && mesh.fixed[static_cast<std::size_t>(mesh.triangles(f, 1))] &&
+    n += !(mesh.fixed[static_cast<std::size_t>(mesh.triangles(f, 0))] &&
+           mesh.fixed[static_cast<std::size_t>(mesh.triangles(f, 1))] &&
            mesh.fixed[static_cast<std::size_t>(mesh.triangles(f, 2))]);
   return n;
 }
 
 // One planar mesh -> solve -> outputs (with `suffix` on every output name) -> report.
-void solve_and_write(const ReliefCommand& cmd, const br::NormalImage& image, const br::PlanarMesh& planar,
-                     const std::string& suffix, Progress& progress, nlohmann::ordered_json report,
-                     nlohmann::ordered_json times, const Clock::time_point start,
-                     const std::vector<double>* full_heights) {
+void solve_and_write(const ReliefCommand& cmd, const br::NormalImage& image,
+                     const br::PlanarMesh& planar, const std::string& suffix, Progress& progress,
+                     nlohmann::ordered_json report, nlohmann::ordered_json times,
+                     const Clock::time_point start, const std::vector<double>* full_heights) {
   const br::ReliefParams params = relief_params(cmd);
   progress.begin("assemble + factor");
   const br::BlendingSolver solver(planar, params);
   progress.end();
   progress.begin("solve");
-  const Eigen::VectorXd heights = solver.solve(br::facet_target_slopes(planar, params.max_slope), params.delta);
+  const Eigen::VectorXd heights =
+      solver.solve(br::facet_target_slopes(planar, params.max_slope), params.delta);
   progress.end();
   const br::SolveReport& solved = solver.report();
   times["assemble"] = solved.assemble_seconds;
@@ -236,13 +244,18 @@ void solve_and_write(const ReliefCommand& cmd, const br::NormalImage& image, con
   br::ReliefMesh relief = br::lift(planar, heights);
   nlohmann::ordered_json bytes;
   if (full_heights) {
-    const br::HeightError e = br::height_error(relief, *full_heights, image.foreground, image.width, image.height);
-    report["error_vs_full"] = {{"rms", e.rms}, {"max", e.max}, {"p99", e.p99},
+    const br::HeightError e =
+        br::height_error(relief, *full_heights, image.foreground, image.width, image.height);
+    report["error_vs_full"] = {{"rms", e.rms},
+                               {"max", e.max},
+                               {"p99", e.p99},
                                {"rms_within_5px_of_outline", e.rms_near_outline},
-                               {"rms_interior", e.rms_interior}, {"full_height_range_px", e.reference_range},
+                               {"rms_interior", e.rms_interior},
+                               {"full_height_range_px", e.reference_range},
                                {"units", "fraction of the full-resolution relief's height range"}};
   }
-  const std::string heightmap = with_suffix(cmd.heightmap, suffix), preview = with_suffix(cmd.preview, suffix);
+  const std::string heightmap = with_suffix(cmd.heightmap, suffix),
+                    preview = with_suffix(cmd.preview, suffix);
   const std::string triangulation = with_suffix(cmd.save_triangulation, suffix);
   if (!heightmap.empty()) {
     br::write_heightmap(heightmap, relief, image.width, image.height);
@@ -267,28 +280,33 @@ void solve_and_write(const ReliefCommand& cmd, const br::NormalImage& image, con
   const std::string output = with_suffix(cmd.output, suffix);
   bytes["mesh"] = br::write_mesh(output, relief);
   if (!preview.empty()) {
-    br::write_mesh_preview(preview, relief, preview_view(cmd.preview_oblique, std::max(image.width, image.height)));
+    br::write_mesh_preview(preview, relief,
+                           preview_view(cmd.preview_oblique, std::max(image.width, image.height)));
     bytes["preview"] = fs::file_size(preview);
   }
   times["write"] = std::chrono::duration<double>(Clock::now() - write_start).count();
   progress.end();
   times["total"] = std::chrono::duration<double>(Clock::now() - start).count();
   if (!cmd.report.empty()) {
-    report["params"] = {{"beta", params.beta}, {"delta", params.delta}, {"energy", cmd.energy},
+    report["params"] = {{"beta", params.beta},
+                        {"delta", params.delta},
+                        {"energy", cmd.energy},
                         {"max_slope", params.max_slope}};
     report["solve"] = {{"solver", solved.solver},
                        {"unknowns", solved.unknowns},
                        {"nonzeros", solved.nonzeros},
                        {"iterations", solved.iterations},
                        {"relative_residual", solved.relative_residual}};
-    report["heights"] = {{"min", z_min}, {"max", z_max}, {"units", cmd.width_mm ? "mm" : "px"}, {"xy_scale", xy_scale}};
+    report["heights"] = {{"min", z_min},
+                         {"max", z_max},
+                         {"units", cmd.width_mm ? "mm" : "px"},
+                         {"xy_scale", xy_scale}};
     report["output"] = output;
     report["bytes_written"] = bytes;
     report["seconds"] = times;
     br::write_text_file(with_suffix(cmd.report, suffix), report.dump(2) + "\n");
   }
 }
-
 
 int run_relief(const ReliefCommand& cmd) {
   validate(cmd);
@@ -297,7 +315,7 @@ int run_relief(const ReliefCommand& cmd) {
   nlohmann::ordered_json times;
 
   br::LoadOptions load;
-  load.normal_y = cmd.normal_y == "up" ? br::NormalY::Up
+  load.normal_y = cmd.normal_y == "up"     ? br::NormalY::Up
                   : cmd.normal_y == "down" ? br::NormalY::Down
                                            : br::NormalY::Auto;
   load.mask_path = cmd.mask;
@@ -310,7 +328,8 @@ int run_relief(const ReliefCommand& cmd) {
     times["load"] = progress.end();
     loaded.background_from = "render";
     loaded.normal_y_decision = "up (rendered from the model)";
-    loaded.foreground_pixels = static_cast<std::size_t>(std::count(image.foreground.begin(), image.foreground.end(), 1));
+    loaded.foreground_pixels =
+        static_cast<std::size_t>(std::count(image.foreground.begin(), image.foreground.end(), 1));
     if (loaded.foreground_pixels == 0) throw br::InvalidInputError("the model is not in view");
   } else {
     progress.begin("load");
@@ -338,8 +357,10 @@ int run_relief(const ReliefCommand& cmd) {
   if (cmd.compare_full && !full) {
     progress.begin("full-resolution reference");
     br::GridMeshOptions grid;
-    grid.diagonal = cmd.diagonal == "falling" ? br::GridDiagonal::Falling : br::GridDiagonal::Rising;
-    const Eigen::VectorXd z = br::reconstruct_heights(br::full_grid_mesh(image, grid), relief_params(cmd));
+    grid.diagonal =
+        cmd.diagonal == "falling" ? br::GridDiagonal::Falling : br::GridDiagonal::Rising;
+    const Eigen::VectorXd z =
+        br::reconstruct_heights(br::full_grid_mesh(image, grid), relief_params(cmd));
     full_heights.assign(z.data(), z.data() + z.size());
     times["full_reference"] = progress.end();
   }
@@ -349,7 +370,8 @@ int run_relief(const ReliefCommand& cmd) {
     progress.begin("mesh");
     br::GridMeshOptions grid;
     grid.cutout = cmd.cutout;
-    grid.diagonal = cmd.diagonal == "falling" ? br::GridDiagonal::Falling : br::GridDiagonal::Rising;
+    grid.diagonal =
+        cmd.diagonal == "falling" ? br::GridDiagonal::Falling : br::GridDiagonal::Rising;
     const br::PlanarMesh planar = br::full_grid_mesh(image, grid);
     times["mesh"] = progress.end();
     report["mesh"] = {{"mode", "full"}, {"cutout", cmd.cutout}, {"diagonal", cmd.diagonal}};
@@ -367,8 +389,11 @@ int run_relief(const ReliefCommand& cmd) {
   progress.begin("distance");
   const std::vector<float> distance = br::feature_distance(features);
   times["distance"] = progress.end();
-  if (!cmd.save_features.empty()) br::write_mask_picture(cmd.save_features, image.width, image.height, features.feature);
-  report["features"] = {{"pixels", features.count}, {"canny_low", features.canny_low}, {"canny_high", features.canny_high}};
+  if (!cmd.save_features.empty())
+    br::write_mask_picture(cmd.save_features, image.width, image.height, features.feature);
+  report["features"] = {{"pixels", features.count},
+                        {"canny_low", features.canny_low},
+                        {"canny_high", features.canny_high}};
   br::GridMeshOptions full_grid;
   full_grid.cutout = cmd.cutout;
   const br::GridFacetCount full_count = br::count_grid_facets(image, full_grid);
@@ -386,7 +411,8 @@ int run_relief(const ReliefCommand& cmd) {
     const auto level_start = Clock::now();
     const std::vector<float> rho = br::density_from_distance(distance, k);
     if (!cmd.save_density.empty())
-      br::write_field_picture(with_suffix(cmd.save_density, suffix), image.width, image.height, rho);
+      br::write_field_picture(with_suffix(cmd.save_density, suffix), image.width, image.height,
+                              rho);
     br::AdaptiveMeshOptions options;
     options.density_scale = br::kDefaultDensityScale * cmd.density_scale;
     options.cvt_iterations = cmd.cvt_iterations;
@@ -408,7 +434,8 @@ int run_relief(const ReliefCommand& cmd) {
         planar = br::adaptive_mesh(image, rho, options, &meshed);
         const double f1 = static_cast<double>(planar.triangles.rows());
         ++rounds;
-        if (f1 != f0 && s1 != s0) slope = std::clamp(std::log(f1 / f0) / std::log(s1 / s0), 0.3, 3.0);
+        if (f1 != f0 && s1 != s0)
+          slope = std::clamp(std::log(f1 / f0) / std::log(s1 / s0), 0.3, 3.0);
         s0 = s1;
         f0 = f1;
       }
@@ -429,9 +456,11 @@ int run_relief(const ReliefCommand& cmd) {
                      {"cvt_energy", meshed.cvt_energy},
                      {"resample_rounds", rounds},
                      {"full_resolution_facets", full_facets},
-                     {"facet_ratio", static_cast<double>(planar.triangles.rows()) / static_cast<double>(full_facets)},
+                     {"facet_ratio", static_cast<double>(planar.triangles.rows()) /
+                                         static_cast<double>(full_facets)},
                      {"full_resolution_object_facets", full_object_facets},
-                     {"object_facet_ratio", static_cast<double>(object_facets(planar)) / static_cast<double>(full_object_facets)}};
+                     {"object_facet_ratio", static_cast<double>(object_facets(planar)) /
+                                                static_cast<double>(full_object_facets)}};
     if (cmd.triangles) level["mesh"]["triangle_target"] = *cmd.triangles;
     solve_and_write(cmd, image, planar, suffix, progress, level, level_times,
                     ks.size() > 1 ? level_start : start, reference);
@@ -445,7 +474,8 @@ struct PreviewCommand {
 };
 
 int run_preview(const PreviewCommand& cmd, const ReliefCommand& view) {
-  if (lower_ext(cmd.output) != ".png") throw br::InvalidInputError("output '" + cmd.output + "' must end in .png");
+  if (lower_ext(cmd.output) != ".png")
+    throw br::InvalidInputError("output '" + cmd.output + "' must end in .png");
   require_writable(cmd.output, "preview");
   br::RenderOptions options = render_options(view);
   if (cmd.oblique && !options.use_angles) options = preview_view(true, view.size);
@@ -461,11 +491,13 @@ int run_render(const RenderCommand& cmd, const ReliefCommand& view) {
   require_writable(cmd.output, "normal image");
   if (!cmd.depth.empty()) {
     const std::string d = lower_ext(cmd.depth);
-    if (d != ".png" && d != ".exr") throw br::InvalidInputError("--depth '" + cmd.depth + "' must end in .png or .exr");
+    if (d != ".png" && d != ".exr")
+      throw br::InvalidInputError("--depth '" + cmd.depth + "' must end in .png or .exr");
     require_writable(cmd.depth, "depth image");
   }
   if (!cmd.mask.empty()) {
-    if (lower_ext(cmd.mask) != ".png") throw br::InvalidInputError("--mask '" + cmd.mask + "' must end in .png");
+    if (lower_ext(cmd.mask) != ".png")
+      throw br::InvalidInputError("--mask '" + cmd.mask + "' must end in .png");
     require_writable(cmd.mask, "mask");
   }
   if (cmd.bits != 8 && cmd.bits != 16) throw br::InvalidInputError("--bits must be 8 or 16");
@@ -480,14 +512,15 @@ int run_render(const RenderCommand& cmd, const ReliefCommand& view) {
     throw br::InvalidInputError("the model is not in view");
   br::save_normal_image(cmd.output, rendered.image, cmd.bits);
   if (!cmd.depth.empty())
-    br::write_depth_image(cmd.depth, rendered.image.width, rendered.image.height, rendered.depth, rendered.image.foreground);
+    br::write_depth_image(cmd.depth, rendered.image.width, rendered.image.height, rendered.depth,
+                          rendered.image.foreground);
   if (!cmd.mask.empty())
-    br::write_mask_picture(cmd.mask, rendered.image.width, rendered.image.height,
-                           [&] {
-                             std::vector<std::uint8_t> background(rendered.image.foreground.size());
-                             for (std::size_t i = 0; i < background.size(); ++i) background[i] = !rendered.image.foreground[i];
-                             return background;  // write_mask_picture draws set pixels black
-                           }());
+    br::write_mask_picture(cmd.mask, rendered.image.width, rendered.image.height, [&] {
+      std::vector<std::uint8_t> background(rendered.image.foreground.size());
+      for (std::size_t i = 0; i < background.size(); ++i)
+        background[i] = !rendered.image.foreground[i];
+      return background;  // write_mask_picture draws set pixels black
+    }());
   return 0;
 }
 
@@ -505,82 +538,122 @@ int main(int argc, char** argv) {
 
   ReliefCommand cmd;
   CLI::App* relief = app.add_subcommand("relief", "Build a relief mesh from a normal image");
-  relief->add_option("INPUT", cmd.input, "Normal image: PNG (8/16-bit), TIFF or OpenEXR")->required();
+  relief->add_option("INPUT", cmd.input, "Normal image: PNG (8/16-bit), TIFF or OpenEXR")
+      ->required();
   relief->add_option("-o,--output", cmd.output, "Output mesh: .stl (binary), .ply (binary) or .obj")
       ->required();
-  relief->add_option("--normal-y", cmd.normal_y,
-                     "Green channel: up (OpenGL), down (DirectX), auto (decided from the data)")
+  relief
+      ->add_option("--normal-y", cmd.normal_y,
+                   "Green channel: up (OpenGL), down (DirectX), auto (decided from the data)")
       ->check(CLI::IsMember({"up", "down", "auto"}))
       ->capture_default_str();
   relief->add_option("--mask", cmd.mask, "Mask image: nonzero = object (overrides alpha)");
-  relief->add_option("--mesh", cmd.mesh, "adaptive (the paper's feature-aware resampling) or full (pixel grid)")
+  relief
+      ->add_option("--mesh", cmd.mesh,
+                   "adaptive (the paper's feature-aware resampling) or full (pixel grid)")
       ->check(CLI::IsMember({"adaptive", "full"}))
       ->capture_default_str();
   relief->add_flag("--full", cmd.full, "Same as --mesh full");
-  relief->add_option("--k", cmd.k, "Density exponent(s): rho = 1/d^k; a list such as 1/2,5/9,5/7 writes one relief each")
+  relief
+      ->add_option(
+          "--k", cmd.k,
+          "Density exponent(s): rho = 1/d^k; a list such as 1/2,5/9,5/7 writes one relief each")
       ->capture_default_str();
-  relief->add_option("--density-scale", cmd.density_scale, "Multiplies the number of sites")->capture_default_str();
-  relief->add_option("--triangles", cmd.triangles, "Choose the density scale to get about N triangles (within 5%)");
-  relief->add_option("--cvt-iterations", cmd.cvt_iterations, "Lloyd iterations at most")->capture_default_str();
-  relief->add_option("--seed", cmd.seed, "Seed of the site sampling (same seed, same mesh)")->capture_default_str();
+  relief->add_option("--density-scale", cmd.density_scale, "Multiplies the number of sites")
+      ->capture_default_str();
+  relief->add_option("--triangles", cmd.triangles,
+                     "Choose the density scale to get about N triangles (within 5%)");
+  relief->add_option("--cvt-iterations", cmd.cvt_iterations, "Lloyd iterations at most")
+      ->capture_default_str();
+  relief->add_option("--seed", cmd.seed, "Seed of the site sampling (same seed, same mesh)")
+      ->capture_default_str();
   relief->add_option("--canny-low", cmd.canny_low, "Canny low threshold (default: automatic)");
   relief->add_option("--canny-high", cmd.canny_high, "Canny high threshold (default: automatic)");
   relief->add_option("--save-features", cmd.save_features, "Write the feature lines as a PNG");
   relief->add_option("--save-density", cmd.save_density, "Write the density rho as a PNG");
-  relief->add_option("--save-triangulation", cmd.save_triangulation, "Write the planar mesh over the image as a PNG");
-  relief->add_flag("--compare-full", cmd.compare_full,
-                   "Also solve at full resolution and report the adaptive relief's error against it");
-  relief->add_flag("--cutout", cmd.cutout, "Keep only the object and a one-pixel rim, not the plaque");
-  relief->add_option("--diagonal", cmd.diagonal, "Pixel-quad split of the grid: rising (/) or falling (\\)")
+  relief->add_option("--save-triangulation", cmd.save_triangulation,
+                     "Write the planar mesh over the image as a PNG");
+  relief->add_flag(
+      "--compare-full", cmd.compare_full,
+      "Also solve at full resolution and report the adaptive relief's error against it");
+  relief->add_flag("--cutout", cmd.cutout,
+                   "Keep only the object and a one-pixel rim, not the plaque");
+  relief
+      ->add_option("--diagonal", cmd.diagonal,
+                   "Pixel-quad split of the grid: rising (/) or falling (\\)")
       ->check(CLI::IsMember({"rising", "falling"}))
       ->capture_default_str();
-  relief->add_option("--energy", cmd.energy, "Facet energy: paper (Eq. 5) or gradient (isotropic P1)")
+  relief
+      ->add_option("--energy", cmd.energy, "Facet energy: paper (Eq. 5) or gradient (isotropic P1)")
       ->check(CLI::IsMember({"paper", "gradient"}))
       ->capture_default_str();
-  relief->add_option("--beta", cmd.beta, "Style: pull toward delta (0 = pure integration), per px^2")
+  relief
+      ->add_option("--beta", cmd.beta, "Style: pull toward delta (0 = pure integration), per px^2")
       ->capture_default_str();
   relief->add_option("--delta", cmd.delta, "Height the relief is pulled toward, in pixels")
       ->capture_default_str();
   relief->add_option("--max-slope", cmd.max_slope, "Largest target slope (silhouettes are clamped)")
       ->capture_default_str();
-  relief->add_option("--solver", cmd.solver,
-                     "auto, mg (multigrid CG), dct (DCT-preconditioned CG) or direct (LDL^T)")
+  relief
+      ->add_option("--solver", cmd.solver,
+                   "auto, mg (multigrid CG), dct (DCT-preconditioned CG) or direct (LDL^T)")
       ->check(CLI::IsMember({"auto", "mg", "dct", "direct"}))
       ->capture_default_str();
-  relief->add_option("--height", cmd.height, "Rescale so the highest point is H (mm with --width-mm)");
+  relief->add_option("--height", cmd.height,
+                     "Rescale so the highest point is H (mm with --width-mm)");
   relief->add_option("--width-mm", cmd.width_mm, "Scale the whole relief to this width in mm");
-  relief->add_flag("--solid", cmd.solid, "Close the relief with walls and a flat bottom (printable)");
-  relief->add_option("--base", cmd.base, "With --solid: thickness under the lowest point (default 5% of width)");
-  relief->add_option("--heightmap", cmd.heightmap, "Also write a 16-bit greyscale PNG heightmap (CAM)");
-  relief->add_option("--preview", cmd.preview, "Also write a shaded PNG picture of the relief (as written: units, solid)");
-  relief->add_flag("--oblique", cmd.preview_oblique, "Preview from an oblique view that shows the height");
+  relief->add_flag("--solid", cmd.solid,
+                   "Close the relief with walls and a flat bottom (printable)");
+  relief->add_option("--base", cmd.base,
+                     "With --solid: thickness under the lowest point (default 5% of width)");
+  relief->add_option("--heightmap", cmd.heightmap,
+                     "Also write a 16-bit greyscale PNG heightmap (CAM)");
+  relief->add_option("--preview", cmd.preview,
+                     "Also write a shaded PNG picture of the relief (as written: units, solid)");
+  relief->add_flag("--oblique", cmd.preview_oblique,
+                   "Preview from an oblique view that shows the height");
   relief->add_option("--report", cmd.report, "Write figures and stage times as JSON");
   relief->add_option("--max-pixels", cmd.max_pixels, "Refuse larger images")->capture_default_str();
   auto add_view_options = [&](CLI::App* sub) {
-    sub->add_option("--size", cmd.size, "View (model input): pixels of the rendered image's longest side")->capture_default_str();
-    sub->add_option("--view", cmd.view, "View (model input): front, back, left, right, top or bottom")
+    sub->add_option("--size", cmd.size,
+                    "View (model input): pixels of the rendered image's longest side")
+        ->capture_default_str();
+    sub->add_option("--view", cmd.view,
+                    "View (model input): front, back, left, right, top or bottom")
         ->check(CLI::IsMember({"front", "back", "left", "right", "top", "bottom"}))
         ->capture_default_str();
-    sub->add_option("--azimuth", cmd.azimuth, "View (model input): degrees around the up axis (0 = front, 90 = right)");
+    sub->add_option("--azimuth", cmd.azimuth,
+                    "View (model input): degrees around the up axis (0 = front, 90 = right)");
     sub->add_option("--elevation", cmd.elevation, "View (model input): degrees above the horizon");
-    sub->add_flag("--flat", cmd.flat, "View (model input): facet normals instead of smooth vertex normals");
-    sub->add_option("--up", cmd.up, "View (model input): the model's up axis, e.g. 0,0,1 (default 0,1,0)")->delimiter(',')->expected(3);
+    sub->add_flag("--flat", cmd.flat,
+                  "View (model input): facet normals instead of smooth vertex normals");
+    sub->add_option("--up", cmd.up,
+                    "View (model input): the model's up axis, e.g. 0,0,1 (default 0,1,0)")
+        ->delimiter(',')
+        ->expected(3);
   };
   add_view_options(relief);
   RenderCommand render_cmd;
   CLI::App* render = app.add_subcommand("render", "Render a 3D model's camera-space normal image");
   render->add_option("MODEL", render_cmd.input, "Model: OBJ, PLY, STL, OFF, glTF/GLB")->required();
-  render->add_option("-o,--output", render_cmd.output, "Normal image: .png (8/16-bit), .tif or .exr")->required();
-  render->add_option("--depth", render_cmd.depth, "Also write depth: .png (16-bit, nearest = white) or .exr");
-  render->add_option("--mask", render_cmd.mask, "Also write the silhouette mask as a PNG (object white)");
-  render->add_option("--bits", render_cmd.bits, "Bits per channel of a PNG normal image")->capture_default_str();
+  render
+      ->add_option("-o,--output", render_cmd.output, "Normal image: .png (8/16-bit), .tif or .exr")
+      ->required();
+  render->add_option("--depth", render_cmd.depth,
+                     "Also write depth: .png (16-bit, nearest = white) or .exr");
+  render->add_option("--mask", render_cmd.mask,
+                     "Also write the silhouette mask as a PNG (object white)");
+  render->add_option("--bits", render_cmd.bits, "Bits per channel of a PNG normal image")
+      ->capture_default_str();
   render->add_flag("-q,--quiet", render_cmd.quiet, "No progress on stderr");
   add_view_options(render);
   PreviewCommand preview_cmd;
-  CLI::App* preview = app.add_subcommand("preview", "Shaded picture of a mesh (a relief, or any model)");
+  CLI::App* preview =
+      app.add_subcommand("preview", "Shaded picture of a mesh (a relief, or any model)");
   preview->add_option("MESH", preview_cmd.input, "Mesh: OBJ, PLY, STL, OFF, glTF/GLB")->required();
   preview->add_option("-o,--output", preview_cmd.output, "Picture: .png")->required();
-  preview->add_flag("--oblique", preview_cmd.oblique, "From below-left at 50 degrees, so the height shows");
+  preview->add_flag("--oblique", preview_cmd.oblique,
+                    "From below-left at 50 degrees, so the height shows");
   add_view_options(preview);
   relief->add_flag("-q,--quiet", cmd.quiet, "No progress or notes on stderr");
 

@@ -22,7 +22,6 @@
 
 #include "basrelief/io.h"
 #include "basrelief/render.h"
-
 #include "bench_util.h"
 
 using bench::median;
@@ -48,26 +47,31 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  const auto dir = std::filesystem::temp_directory_path() / ("basrelief-bench-" + std::to_string(getpid()));
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("basrelief-bench-" + std::to_string(getpid()));
   std::filesystem::create_directories(dir);
   const std::string report = (dir / "report.json").string();
   const std::string mesh = (dir / "relief.ply").string();
 
-  std::printf("basrelief full-resolution benchmark: %d repeats, medians; synthetic medallion scene\n"
-              "(8-bit RGBA PNG), plaque mesh, --energy paper, output binary PLY; machine: %ld cores\n\n",
-              repeats, sysconf(_SC_NPROCESSORS_ONLN));
-  std::printf("| size | beta | facets | solver | iters | load | mesh | assemble | factor | solve | write | total | wall | peak MB |\n");
+  std::printf(
+      "basrelief full-resolution benchmark: %d repeats, medians; synthetic medallion scene\n"
+      "(8-bit RGBA PNG), plaque mesh, --energy paper, output binary PLY; machine: %ld cores\n\n",
+      repeats, sysconf(_SC_NPROCESSORS_ONLN));
+  std::printf(
+      "| size | beta | facets | solver | iters | load | mesh | assemble | factor | solve | write | "
+      "total | wall | peak MB |\n");
   std::printf("|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
   std::map<int, std::string> inputs;
   for (int size : sizes) {
     const std::string input = (dir / ("scene-" + std::to_string(size) + ".png")).string();
-    basrelief::save_normal_image(input, basrelief::render_analytic_normals(basrelief::medallion_scene(), size, size), 8);
+    basrelief::save_normal_image(
+        input, basrelief::render_analytic_normals(basrelief::medallion_scene(), size, size), 8);
     inputs[size] = input;
     for (double beta : {0.0, 0.1, 1.0}) {
       std::vector<Sample> runs;
       for (int r = 0; r < repeats; ++r)
-        runs.push_back(run_cli({"relief", input, "-o", mesh, "--quiet", "--beta", std::to_string(beta),
-                                "--report", report},
+        runs.push_back(run_cli({"relief", input, "-o", mesh, "--quiet", "--beta",
+                                std::to_string(beta), "--report", report},
                                report));
       auto med = [&](const std::string& stage) {
         std::vector<double> v;
@@ -79,17 +83,20 @@ int main(int argc, char** argv) {
         wall.push_back(s.wall);
         peak.push_back(static_cast<double>(s.peak_kb) / 1024.0);
       }
-      std::printf("| %d | %g | %ld | %s | %d | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.0f |\n",
-                  size, beta, runs[0].facets, runs[0].solver.c_str(), runs[0].iterations, med("load"),
-                  med("mesh"), med("assemble"), med("factor"), med("solve"), med("write"), med("total"),
-                  median(wall), median(peak));
+      std::printf(
+          "| %d | %g | %ld | %s | %d | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | "
+          "%.0f |\n",
+          size, beta, runs[0].facets, runs[0].solver.c_str(), runs[0].iterations, med("load"),
+          med("mesh"), med("assemble"), med("factor"), med("solve"), med("write"), med("total"),
+          median(wall), median(peak));
       std::fflush(stdout);
     }
   }
 
   if (solvers) {
     std::printf("\nSolvers on the same systems (factor = set-up; medians of %d):\n\n", repeats);
-    std::printf("| size | beta | solver | iters | assemble | factor | solve | factor+solve | peak MB |\n");
+    std::printf(
+        "| size | beta | solver | iters | assemble | factor | solve | factor+solve | peak MB |\n");
     std::printf("|---:|---:|---|---:|---:|---:|---:|---:|---:|\n");
     for (int size : sizes) {
       if (size > 1024) continue;  // the direct factorisation takes minutes beyond this

@@ -31,7 +31,8 @@ br::ReliefMesh sphere(int segments, int rings) {
   for (int r = 1; r < rings; ++r)
     for (int s = 0; s < segments; ++s) {
       const double t = M_PI * r / rings, p = 2 * M_PI * s / segments;
-      m.vertices.row(2 + (r - 1) * segments + s) << std::sin(t) * std::cos(p), std::cos(t), std::sin(t) * std::sin(p);
+      m.vertices.row(2 + (r - 1) * segments + s) << std::sin(t) * std::cos(p), std::cos(t),
+          std::sin(t) * std::sin(p);
     }
   m.triangles.resize(2 * segments * (rings - 1), 3);
   Eigen::Index f = 0;
@@ -63,14 +64,18 @@ double median_seconds(int repeats, F&& f) {
 int main(int argc, char** argv) {
   int repeats = 5;
   for (int i = 1; i < argc; ++i) {
-    if (!std::strcmp(argv[i], "--repeats") && i + 1 < argc) repeats = std::max(1, std::atoi(argv[++i]));
+    if (!std::strcmp(argv[i], "--repeats") && i + 1 < argc)
+      repeats = std::max(1, std::atoi(argv[++i]));
     else {
       std::fprintf(stderr, "usage: bench_render [--repeats N]\n");
       return 2;
     }
   }
-  std::printf("basrelief render benchmark: medians of %d runs; machine: %ld cores\n\n", repeats, sysconf(_SC_NPROCESSORS_ONLN));
-  std::printf("| model | triangles | read s | render 1024 s | render 2048 s |\n|---|---:|---:|---:|---:|\n");
+  std::printf("basrelief render benchmark: medians of %d runs; machine: %ld cores\n\n", repeats,
+              sysconf(_SC_NPROCESSORS_ONLN));
+  std::printf(
+      "| model | triangles | read s | render 1024 s | render 2048 s "
+      "|\n|---|---:|---:|---:|---:|\n");
   struct Model {
     std::string name;
     br::ReliefMesh mesh;
@@ -93,15 +98,19 @@ int main(int argc, char** argv) {
       o.size = size;
       t[k++] = median_seconds(repeats, [&] { (void)br::render_model(m.mesh, o); });
     }
-    std::printf("| %s | %ld | %.3f | %.3f | %.3f |\n", m.name.c_str(), static_cast<long>(m.mesh.triangles.rows()), m.read, t[0], t[1]);
+    std::printf("| %s | %ld | %.3f | %.3f | %.3f |\n", m.name.c_str(),
+                static_cast<long>(m.mesh.triangles.rows()), m.read, t[0], t[1]);
     std::fflush(stdout);
   }
   // Preview of a relief: the first shared model (or the sphere) at 1024 px, adaptive, as a solid.
   const br::NormalImage image = br::render_model(models.front().mesh, {}).image;
   const br::PlanarMesh planar = br::adaptive_mesh(
-      image, br::density_from_distance(br::feature_distance(br::detect_features(image)), 5.0 / 9.0));
-  const br::ReliefMesh solid = br::make_solid(br::lift(planar, br::reconstruct_heights(planar, {})), 5.0);
-  const auto out = std::filesystem::temp_directory_path() / ("basrelief-bench-preview-" + std::to_string(getpid()) + ".png");
+      image,
+      br::density_from_distance(br::feature_distance(br::detect_features(image)), 5.0 / 9.0));
+  const br::ReliefMesh solid =
+      br::make_solid(br::lift(planar, br::reconstruct_heights(planar, {})), 5.0);
+  const auto out = std::filesystem::temp_directory_path() /
+                   ("basrelief-bench-preview-" + std::to_string(getpid()) + ".png");
   for (bool oblique : {false, true}) {
     br::RenderOptions view;
     view.size = 1024;
@@ -111,9 +120,11 @@ int main(int argc, char** argv) {
       view.azimuth_deg = -20;
       view.elevation_deg = -50;
     }
-    const double t = median_seconds(repeats, [&] { br::write_mesh_preview(out.string(), solid, view); });
-    std::printf("%s preview of the %s relief (%ld triangles), 1024 px, PNG written: %.3f s\n", oblique ? "oblique" : "front",
-                models.front().name.c_str(), static_cast<long>(solid.triangles.rows()), t);
+    const double t =
+        median_seconds(repeats, [&] { br::write_mesh_preview(out.string(), solid, view); });
+    std::printf("%s preview of the %s relief (%ld triangles), 1024 px, PNG written: %.3f s\n",
+                oblique ? "oblique" : "front", models.front().name.c_str(),
+                static_cast<long>(solid.triangles.rows()), t);
   }
   std::filesystem::remove(out);
   return 0;

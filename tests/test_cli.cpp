@@ -6,7 +6,6 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
-#include <opencv2/core.hpp>
 #include <sstream>
 
 #include "basrelief/geometry.h"
@@ -27,7 +26,8 @@ struct CliRun {
 // Runs the CLI with stderr captured to a file (so stderr is not a terminal, as when piped).
 CliRun run(const std::string& args, const TempDir& logs) {
   const std::string err_path = logs.file("stderr.txt");
-  const std::string command = std::string(BASRELIEF_CLI) + " " + args + " 2> " + err_path + " > /dev/null";
+  const std::string command =
+      std::string(BASRELIEF_CLI) + " " + args + " 2> " + err_path + " > /dev/null";
   const int status = std::system(command.c_str());
   CliRun r;
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -41,7 +41,9 @@ CliRun run(const std::string& args, const TempDir& logs) {
 
 CliRun relief(const std::string& args, const TempDir& logs) { return run("relief " + args, logs); }
 
-std::size_t lines(const std::string& s) { return static_cast<std::size_t>(std::count(s.begin(), s.end(), '\n')); }
+std::size_t lines(const std::string& s) {
+  return static_cast<std::size_t>(std::count(s.begin(), s.end(), '\n'));
+}
 
 nlohmann::json read_json(const std::string& path) {
   std::ifstream in(path);
@@ -52,10 +54,11 @@ nlohmann::json read_json(const std::string& path) {
 
 TEST(Cli, ExampleBecomesAPrintableSolidWithReport) {
   TempDir out, logs;
-  const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.stl") +
-                        " --mesh full --width-mm 80 --height 4 --solid --base 2 --heightmap " + out.file("h.png") +
-                        " --preview " + out.file("p.png") + " --report " + out.file("r.json"),
-                    logs);
+  const CliRun r = relief(
+      std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.stl") +
+          " --mesh full --width-mm 80 --height 4 --solid --base 2 --heightmap " +
+          out.file("h.png") + " --preview " + out.file("p.png") + " --report " + out.file("r.json"),
+      logs);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const nlohmann::json report = read_json(out.file("r.json"));
   EXPECT_EQ(report["input"]["width"], 256);
@@ -65,7 +68,8 @@ TEST(Cli, ExampleBecomesAPrintableSolidWithReport) {
   EXPECT_EQ(report["heights"]["units"], "mm");
   for (const char* stage : {"load", "mesh", "assemble", "factor", "solve", "write", "total"})
     EXPECT_TRUE(report["seconds"].contains(stage)) << stage;
-  EXPECT_EQ(report["bytes_written"]["mesh"].get<std::size_t>(), std::filesystem::file_size(out.file("m.stl")));
+  EXPECT_EQ(report["bytes_written"]["mesh"].get<std::size_t>(),
+            std::filesystem::file_size(out.file("m.stl")));
 
   const br::ReliefMesh solid = br::read_mesh(out.file("m.stl"));
   EXPECT_TRUE(br::count_edge_uses(solid.triangles).closed_manifold());
@@ -82,14 +86,17 @@ TEST(Cli, SaysWhatItDecidedAboutYAndStaysQuietWhenAsked) {
   br::NormalImage directx = image;
   for (auto& n : directx.normals) n.y() = -n.y();
   br::save_normal_image(out.file("dx.png"), directx, 16);
-  CliRun r = relief(out.file("dx.png") + " -o " + out.file("m.ply") + " --report " + out.file("r.json"), logs);
+  CliRun r = relief(
+      out.file("dx.png") + " -o " + out.file("m.ply") + " --report " + out.file("r.json"), logs);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.err.find("normal y: auto: down"), std::string::npos) << r.err;
   EXPECT_EQ(read_json(out.file("r.json"))["input"]["normal_y"], "down");
   r = relief(out.file("dx.png") + " -o " + out.file("m.obj") + " --quiet", logs);
   ASSERT_EQ(r.exit_code, 0);
   EXPECT_EQ(r.err, "");
-  r = relief(out.file("dx.png") + " -o " + out.file("m.obj") + " --normal-y up --quiet --report " + out.file("r.json"), logs);
+  r = relief(out.file("dx.png") + " -o " + out.file("m.obj") + " --normal-y up --quiet --report " +
+                 out.file("r.json"),
+             logs);
   EXPECT_EQ(read_json(out.file("r.json"))["input"]["normal_y"], "up");
 }
 
@@ -98,8 +105,9 @@ TEST(Cli, DiagonalAndEnergyOptionsReachTheSolver) {
   std::vector<double> tops;
   for (const char* opts : {"--energy paper --diagonal rising", "--energy paper --diagonal falling",
                            "--energy gradient --diagonal rising"}) {
-    const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.ply") + " -q --mesh full " + opts +
-                          " --report " + out.file("r.json"), logs);
+    const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.ply") +
+                                " -q --mesh full " + opts + " --report " + out.file("r.json"),
+                            logs);
     ASSERT_EQ(r.exit_code, 0) << r.err;
     tops.push_back(read_json(out.file("r.json"))["heights"]["max"].get<double>());
   }
@@ -177,8 +185,9 @@ std::string file_bytes(const std::string& path) {
 
 TEST(Cli, LevelsOfDetailShareTheInputAndShrinkWithK) {
   TempDir out, logs;
-  const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.ply") + " -q --k 1/2,5/9,5/7 --report " +
-                              out.file("r.json") + " --save-triangulation " + out.file("tri.png") + " --save-features " +
+  const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.ply") +
+                              " -q --k 1/2,5/9,5/7 --report " + out.file("r.json") +
+                              " --save-triangulation " + out.file("tri.png") + " --save-features " +
                               out.file("f.png") + " --save-density " + out.file("rho.png"),
                           logs);
   ASSERT_EQ(r.exit_code, 0) << r.err;
@@ -204,9 +213,10 @@ TEST(Cli, LevelsOfDetailShareTheInputAndShrinkWithK) {
 TEST(Cli, TriangleBudgetLandsWithinFivePercent) {
   TempDir out, logs;
   for (long target : {20000L, 60000L}) {
-    const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.stl") + " -q --triangles " +
-                                std::to_string(target) + " --report " + out.file("r.json"),
-                            logs);
+    const CliRun r =
+        relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.stl") + " -q --triangles " +
+                   std::to_string(target) + " --report " + out.file("r.json"),
+               logs);
     ASSERT_EQ(r.exit_code, 0) << r.err;
     const long facets = read_json(out.file("r.json"))["mesh"]["facets"].get<long>();
     EXPECT_NEAR(static_cast<double>(facets), static_cast<double>(target), 0.05 * target);
@@ -217,8 +227,14 @@ TEST(Cli, TriangleBudgetLandsWithinFivePercent) {
 TEST(Cli, SameSeedGivesByteIdenticalOutput) {
   TempDir out, logs;
   for (const char* name : {"a.stl", "b.stl"})
-    ASSERT_EQ(relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file(name) + " -q --seed 3", logs).exit_code, 0);
-  ASSERT_EQ(relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("c.stl") + " -q --seed 4", logs).exit_code, 0);
+    ASSERT_EQ(
+        relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file(name) + " -q --seed 3", logs)
+            .exit_code,
+        0);
+  ASSERT_EQ(
+      relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("c.stl") + " -q --seed 4", logs)
+          .exit_code,
+      0);
   EXPECT_EQ(file_bytes(out.file("a.stl")), file_bytes(out.file("b.stl")));
   EXPECT_NE(file_bytes(out.file("a.stl")), file_bytes(out.file("c.stl")));
 }
@@ -226,15 +242,18 @@ TEST(Cli, SameSeedGivesByteIdenticalOutput) {
 TEST(Cli, RendersAModelAndBuildsItsRelief) {
   TempDir out, logs;
   // A closed octahedron written by the test.
-  std::ofstream(out.file("octa.obj")) << "v 1 0 0\nv -1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nv 0 0 -1\n"
-                                         "f 1 3 5\nf 3 2 5\nf 2 4 5\nf 4 1 5\nf 3 1 6\nf 2 3 6\nf 4 2 6\nf 1 4 6\n";
-  CliRun r = run("render " + out.file("octa.obj") + " -o " + out.file("n.png") + " --size 64 --mask " + out.file("mask.png") +
-                     " --depth " + out.file("d.png"),
+  std::ofstream(out.file("octa.obj"))
+      << "v 1 0 0\nv -1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nv 0 0 -1\n"
+         "f 1 3 5\nf 3 2 5\nf 2 4 5\nf 4 1 5\nf 3 1 6\nf 2 3 6\nf 4 2 6\nf 1 4 6\n";
+  CliRun r = run("render " + out.file("octa.obj") + " -o " + out.file("n.png") +
+                     " --size 64 --mask " + out.file("mask.png") + " --depth " + out.file("d.png"),
                  logs);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const br::NormalImage image = br::load_normal_image(out.file("n.png"));
   EXPECT_EQ(std::max(image.width, image.height), 64);
-  r = relief(out.file("octa.obj") + " --size 64 -o " + out.file("o.ply") + " -q --report " + out.file("r.json"), logs);
+  r = relief(out.file("octa.obj") + " --size 64 -o " + out.file("o.ply") + " -q --report " +
+                 out.file("r.json"),
+             logs);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(read_json(out.file("r.json"))["input"]["background_from"], "render");
   EXPECT_NE(run("render " + out.file("octa.obj") + " -o " + out.file("n.jpg"), logs).exit_code, 0);
@@ -249,8 +268,9 @@ TEST(Cli, SharedModelToReliefAndPreview) {
   const std::string model = std::string(BASRELIEF_DATA_DIR) + "/models/max-planck-decimated.obj";
   if (!std::filesystem::exists(model)) GTEST_SKIP() << "../shared/data/models is not there";
   TempDir out, logs;
-  CliRun r = relief(model + " --view back --size 256 -o " + out.file("r.stl") + " -q --solid --width-mm 60 --height 3 --preview " +
-                        out.file("p.png") + " --oblique",
+  CliRun r = relief(model + " --view back --size 256 -o " + out.file("r.stl") +
+                        " -q --solid --width-mm 60 --height 3 --preview " + out.file("p.png") +
+                        " --oblique",
                     logs);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_TRUE(br::count_edge_uses(br::read_mesh(out.file("r.stl")).triangles).closed_manifold());
@@ -262,7 +282,9 @@ TEST(Cli, SharedModelToReliefAndPreview) {
   double lo = 0, hi = 0;
   cv::minMaxLoc(picture, &lo, &hi);
   EXPECT_GT(hi - lo, 100);
-  EXPECT_EQ(run("preview " + out.file("r.stl") + " -o " + out.file("q.png") + " --up 0,0,0", logs).exit_code, 2);
+  EXPECT_EQ(run("preview " + out.file("r.stl") + " -o " + out.file("q.png") + " --up 0,0,0", logs)
+                .exit_code,
+            2);
 }
 
 TEST(Cli, HelpAndVersionExitZero) {

@@ -3,8 +3,8 @@
 
 #include <algorithm>
 #include <fstream>
-#include <set>
 #include <opencv2/imgcodecs.hpp>
+#include <set>
 
 #include "basrelief/export.h"
 #include "basrelief/geometry.h"
@@ -47,7 +47,10 @@ std::multiset<std::array<int, 3>> matched_triangles(const br::ReliefMesh& read,
   std::vector<int> match(static_cast<std::size_t>(read.vertices.rows()));
   for (Eigen::Index v = 0; v < read.vertices.rows(); ++v) {
     Eigen::Index best = 0;
-    const double d = (original.vertices.rowwise() - read.vertices.row(v)).rowwise().squaredNorm().minCoeff(&best);
+    const double d = (original.vertices.rowwise() - read.vertices.row(v))
+                         .rowwise()
+                         .squaredNorm()
+                         .minCoeff(&best);
     EXPECT_LT(std::sqrt(d), 1e-5 * (1 + read.vertices.row(v).norm()));
     match[static_cast<std::size_t>(v)] = static_cast<int>(best);
   }
@@ -82,7 +85,8 @@ TEST(Export, PlaqueSolidIsClosedManifoldWithTheRightVolume) {
   EXPECT_TRUE(census.closed_manifold()) << census.boundary << " boundary, " << census.non_manifold
                                         << " non-manifold, " << census.inconsistent << " flipped";
   const double bottom = top.vertices.col(2).minCoeff() - base;
-  EXPECT_NEAR(br::signed_volume(solid), prism_volume(top, bottom), 1e-9 * prism_volume(top, bottom));
+  EXPECT_NEAR(br::signed_volume(solid), prism_volume(top, bottom),
+              1e-9 * prism_volume(top, bottom));
   EXPECT_DOUBLE_EQ(solid.vertices.col(2).minCoeff(), bottom);
   // The bottom adds only the outline's vertices: a plaque's outline is its border.
   EXPECT_EQ(solid.vertices.rows() - top.vertices.rows(), 4 * 63);
@@ -95,7 +99,8 @@ TEST(Export, CutoutSolidIsClosedManifold) {
   EXPECT_TRUE(census.closed_manifold()) << census.boundary << " boundary, " << census.non_manifold
                                         << " non-manifold, " << census.inconsistent << " flipped";
   EXPECT_GT(br::signed_volume(solid), 0);
-  EXPECT_NEAR(br::signed_volume(solid), prism_volume(top, top.vertices.col(2).minCoeff() - 1.0), 1e-6);
+  EXPECT_NEAR(br::signed_volume(solid), prism_volume(top, top.vertices.col(2).minCoeff() - 1.0),
+              1e-6);
 }
 
 TEST(Export, MeshFormatsReadBackToTheSameVerticesAndFacets) {
@@ -144,7 +149,8 @@ TEST(Export, HeightmapPixelsMatchMeshHeights) {
     for (int c = 0; c < size; ++c) {
       // Plaque grid: vertex index = pixel index.
       const double z = relief.vertices(r * size + c, 2);
-      EXPECT_NEAR(image.at<std::uint16_t>(r, c) / 65535.0 * top, std::max(z, 0.0), 0.51 * top / 65535.0);
+      EXPECT_NEAR(image.at<std::uint16_t>(r, c) / 65535.0 * top, std::max(z, 0.0),
+                  0.51 * top / 65535.0);
     }
 }
 

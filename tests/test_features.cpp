@@ -17,8 +17,9 @@ TEST(Features, CannyFindsPyramidCreasesAndTheOutline) {
     for (int c = 1; c + 1 < size; ++c) {
       const std::size_t i = image.index(c, r);
       if (image.foreground[i] && (!image.foreground[i - 1] || !image.foreground[i + 1] ||
-                                  !image.foreground[i - size] || !image.foreground[i + size]))
+                                  !image.foreground[i - size] || !image.foreground[i + size])) {
         ASSERT_EQ(f.feature[i], 1) << c << ", " << r;
+      }
     }
   // The diagonal creases are found: most pixels near the diagonals (away from the apex and the
   // base) are within a pixel of a feature; the flat faces between them are not features.
@@ -57,7 +58,8 @@ TEST(Features, DistanceTransformIsEuclidean) {
   const std::vector<float> d = br::feature_distance(f);
   for (int r = 0; r < 30; ++r)
     for (int c = 0; c < 40; ++c)
-      ASSERT_NEAR(d[static_cast<std::size_t>(r) * 40 + c], std::hypot(c - 5, r - 10), 1e-3 * (1 + std::hypot(c - 5, r - 10)));
+      ASSERT_NEAR(d[static_cast<std::size_t>(r) * 40 + c], std::hypot(c - 5, r - 10),
+                  1e-3 * (1 + std::hypot(c - 5, r - 10)));
 }
 
 TEST(Features, DensityFollowsEquationOne) {

@@ -83,7 +83,8 @@ inline void write_grey_alpha_png(const std::string& path, int w, int h) {
   }
   std::vector<Bytef> packed(compressBound(static_cast<uLong>(raw.size())));
   uLongf packed_size = static_cast<uLongf>(packed.size());
-  compress(packed.data(), &packed_size, reinterpret_cast<const Bytef*>(raw.data()), static_cast<uLong>(raw.size()));
+  compress(packed.data(), &packed_size, reinterpret_cast<const Bytef*>(raw.data()),
+           static_cast<uLong>(raw.size()));
   std::string png("\x89PNG\r\n\x1a\n", 8);
   chunk(png, "IHDR", ihdr);
   chunk(png, "IDAT", std::string(reinterpret_cast<const char*>(packed.data()), packed_size));

@@ -1,12 +1,11 @@
 // Reading normal images: encodings, conventions, background, repairs and every bad input.
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <fstream>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-
-#include <Eigen/Geometry>
 
 #include "basrelief/io.h"
 #include "basrelief/render.h"
@@ -143,9 +142,9 @@ TEST(Io, MaskFileOverridesAlpha) {
 TEST(Io, InvalidNormalsAreRepairedAndCounted) {
   TempDir dir;
   cv::Mat rgb(20, 20, CV_8UC3, cv::Scalar(255, 128, 128));  // all flat, no border background...
-  rgb.at<cv::Vec3b>(5, 5) = {60, 128, 128};    // n_z < 0
-  rgb.at<cv::Vec3b>(6, 6) = {128, 128, 128};   // zero vector
-  rgb.at<cv::Vec3b>(7, 7) = {200, 250, 250};   // length 1.3
+  rgb.at<cv::Vec3b>(5, 5) = {60, 128, 128};                 // n_z < 0
+  rgb.at<cv::Vec3b>(6, 6) = {128, 128, 128};                // zero vector
+  rgb.at<cv::Vec3b>(7, 7) = {200, 250, 250};                // length 1.3
   cv::imwrite(dir.file("bad.png"), rgb);
   br::LoadOptions options;
   options.background_angle_deg = 0;  // keep every pixel as object

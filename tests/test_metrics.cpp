@@ -55,34 +55,42 @@ Agreement adaptive_vs_full(const br::NormalImage& image, double density_factor, 
   const std::vector<double> reference(z_full.data(), z_full.data() + z_full.size());
   br::AdaptiveMeshOptions options;
   options.density_scale *= density_factor;
-  const br::PlanarMesh mesh =
-      br::adaptive_mesh(image, br::density_from_distance(br::feature_distance(br::detect_features(image)), 5.0 / 9.0), options);
+  const br::PlanarMesh mesh = br::adaptive_mesh(
+      image, br::density_from_distance(br::feature_distance(br::detect_features(image)), 5.0 / 9.0),
+      options);
   const Eigen::VectorXd z = br::reconstruct_heights(mesh, params);
   std::size_t object_facets = 0;
   for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f)
-    object_facets += !(mesh.fixed[mesh.triangles(f, 0)] && mesh.fixed[mesh.triangles(f, 1)] && mesh.fixed[mesh.triangles(f, 2)]);
+    object_facets += !(mesh.fixed[mesh.triangles(f, 0)] && mesh.fixed[mesh.triangles(f, 1)] &&
+                       mesh.fixed[mesh.triangles(f, 2)]);
   Agreement a;
-  a.object_facet_ratio = static_cast<double>(object_facets) / static_cast<double>(br::count_grid_facets(image).object_facets);
-  a.error = br::height_error(br::lift(mesh, z), reference, image.foreground, image.width, image.height);
+  a.object_facet_ratio = static_cast<double>(object_facets) /
+                         static_cast<double>(br::count_grid_facets(image).object_facets);
+  a.error =
+      br::height_error(br::lift(mesh, z), reference, image.foreground, image.width, image.height);
   return a;
 }
 
 void report(const std::string& name, const Agreement& a) {
-  std::cout << name << ": " << 100 * a.object_facet_ratio << "% of the object facets, RMS " << 100 * a.error.rms
-            << "%, p99 " << 100 * a.error.p99 << "%, max " << 100 * a.error.max << "% of the height range (within 5 px of the outline "
+  std::cout << name << ": " << 100 * a.object_facet_ratio << "% of the object facets, RMS "
+            << 100 * a.error.rms << "%, p99 " << 100 * a.error.p99 << "%, max " << 100 * a.error.max
+            << "% of the height range (within 5 px of the outline "
             << 100 * a.error.rms_near_outline << "%)\n";
 }
 
 }  // namespace
 
 TEST(Quality, AdaptiveMatchesFullResolutionOnAnalyticScenes) {
-  const std::pair<const char*, br::AnalyticSurface> scenes[] = {
-      {"sine", br::sine_patch()}, {"cap", br::spherical_cap()}, {"gaussian", br::gaussian_bump()}, {"pyramid", br::pyramid()}};
+  const std::pair<const char*, br::AnalyticSurface> scenes[] = {{"sine", br::sine_patch()},
+                                                                {"cap", br::spherical_cap()},
+                                                                {"gaussian", br::gaussian_bump()},
+                                                                {"pyramid", br::pyramid()}};
   for (const auto& [name, surface] : scenes) {
     const br::NormalImage image = br::render_analytic_normals(surface, 256, 256);
     Agreement a = adaptive_vs_full(image, 1.0, br::Energy::Gradient);
     // Scenes with many feature pixels for their size get more sites than 40%: ask for fewer.
-    if (a.object_facet_ratio > 0.40) a = adaptive_vs_full(image, 0.38 / a.object_facet_ratio, br::Energy::Gradient);
+    if (a.object_facet_ratio > 0.40)
+      a = adaptive_vs_full(image, 0.38 / a.object_facet_ratio, br::Energy::Gradient);
     report(name, a);
     EXPECT_LE(a.object_facet_ratio, 0.40) << name;
     EXPECT_LT(a.error.rms, 0.005) << name;
@@ -110,7 +118,8 @@ TEST(Quality, AdaptiveMatchesFullResolutionOnRealNormalMaps) {
 
 TEST(Quality, EquationFiveAgreesLessWithFullResolutionThanTheGradientEnergy) {
   // METHOD.md asks which energy's adaptive relief agrees better with its full-resolution one.
-  const br::NormalImage image = br::render_analytic_normals(br::union_of({br::spherical_cap(), br::sine_patch(0.08, 0.05)}), 192, 192);
+  const br::NormalImage image = br::render_analytic_normals(
+      br::union_of({br::spherical_cap(), br::sine_patch(0.08, 0.05)}), 192, 192);
   const Agreement paper = adaptive_vs_full(image, 1.0, br::Energy::Paper);
   const Agreement gradient = adaptive_vs_full(image, 1.0, br::Energy::Gradient);
   report("paper energy", paper);

@@ -92,7 +92,9 @@ TEST(Reconstruct, BackgroundVerticesAreExactlyZero) {
   br::ReliefParams params;  // beta 0.1, delta 15: heights pulled up, background must stay
   const std::vector<double> z = solve_grid(image, params);
   for (std::size_t i = 0; i < z.size(); ++i)
-    if (!image.foreground[i]) ASSERT_EQ(z[i], 0.0);
+    if (!image.foreground[i]) {
+      ASSERT_EQ(z[i], 0.0);
+    }
 }
 
 // The solve must minimise the energy as written in METHOD.md. The energy is quadratic, so its
@@ -130,8 +132,9 @@ TEST(Reconstruct, MatchesIndependentDenseSolveOnTinyGrid) {
       for (int j = 0; j < n; ++j) {
         Eigen::VectorXd ej = Eigen::VectorXd::Zero(n);
         ej[j] = h;
-        hessian(i, j) = (energy_at(x0 + ei + ej) - energy_at(x0 + ei - ej) - energy_at(x0 - ei + ej) +
-                         energy_at(x0 - ei - ej)) / (4 * h * h);
+        hessian(i, j) = (energy_at(x0 + ei + ej) - energy_at(x0 + ei - ej) -
+                         energy_at(x0 - ei + ej) + energy_at(x0 - ei - ej)) /
+                        (4 * h * h);
       }
     }
     const Eigen::VectorXd reference = hessian.ldlt().solve(-gradient);
@@ -211,7 +214,8 @@ TEST(Reconstruct, SolversAgree) {
     params.beta = beta;
     params.tolerance = 1e-10;
     std::vector<std::vector<double>> results;
-    for (br::SolverKind kind : {br::SolverKind::Direct, br::SolverKind::Multigrid, br::SolverKind::Dct}) {
+    for (br::SolverKind kind :
+         {br::SolverKind::Direct, br::SolverKind::Multigrid, br::SolverKind::Dct}) {
       params.solver = kind;
       br::SolveReport report;
       results.push_back(solve_grid(image, params, br::GridDiagonal::Rising, &report));
@@ -225,7 +229,8 @@ TEST(Reconstruct, SolversAgree) {
 
 TEST(Reconstruct, NoBackgroundAndNoBetaFixesTheGauge) {
   const br::NormalImage image = br::render_analytic_normals(br::gaussian_bump(), 100, 100);
-  ASSERT_TRUE(std::all_of(image.foreground.begin(), image.foreground.end(), [](auto f) { return f; }));
+  ASSERT_TRUE(
+      std::all_of(image.foreground.begin(), image.foreground.end(), [](auto f) { return f; }));
   for (br::SolverKind kind : {br::SolverKind::Direct, br::SolverKind::Multigrid}) {
     br::ReliefParams params = integration();
     params.solver = kind;

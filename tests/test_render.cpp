@@ -21,7 +21,8 @@ br::ReliefMesh uv_sphere(int segments, int rings) {
   for (int r = 1; r < rings; ++r)
     for (int s = 0; s < segments; ++s) {
       const double theta = M_PI * r / rings, phi = 2 * M_PI * s / segments;
-      m.vertices.row(2 + (r - 1) * segments + s) << std::sin(theta) * std::cos(phi), std::cos(theta), std::sin(theta) * std::sin(phi);
+      m.vertices.row(2 + (r - 1) * segments + s) << std::sin(theta) * std::cos(phi),
+          std::cos(theta), std::sin(theta) * std::sin(phi);
     }
   std::vector<Eigen::Vector3i> f;
   auto at = [&](int r, int s) { return 2 + (r - 1) * segments + (s % segments); };
@@ -34,22 +35,26 @@ br::ReliefMesh uv_sphere(int segments, int rings) {
     }
   }
   m.triangles.resize(static_cast<Eigen::Index>(f.size()), 3);
-  for (std::size_t i = 0; i < f.size(); ++i) m.triangles.row(static_cast<Eigen::Index>(i)) = f[i].transpose();
+  for (std::size_t i = 0; i < f.size(); ++i)
+    m.triangles.row(static_cast<Eigen::Index>(i)) = f[i].transpose();
   return m;
 }
 
 br::ReliefMesh box(double sx, double sy, double sz) {
   br::ReliefMesh m;
   m.vertices.resize(8, 3);
-  for (int i = 0; i < 8; ++i) m.vertices.row(i) << (i & 1 ? sx : -sx), (i & 2 ? sy : -sy), (i & 4 ? sz : -sz);
+  for (int i = 0; i < 8; ++i)
+    m.vertices.row(i) << (i & 1 ? sx : -sx), (i & 2 ? sy : -sy), (i & 4 ? sz : -sz);
   m.triangles.resize(12, 3);
-  m.triangles << 0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5;
+  m.triangles << 0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2,
+      4, 6, 1, 3, 5, 3, 7, 5;
   return m;
 }
 
 // Where pixel (c, r) of a render centred on the origin looks, in camera coordinates.
 Eigen::Vector2d pixel_position(const br::RenderedModel& m, int c, int r) {
-  return {(c + 0.5 - 0.5 * m.image.width) * m.pixel_size, (0.5 * m.image.height - r - 0.5) * m.pixel_size};
+  return {(c + 0.5 - 0.5 * m.image.width) * m.pixel_size,
+          (0.5 * m.image.height - r - 0.5) * m.pixel_size};
 }
 
 }  // namespace
@@ -69,7 +74,8 @@ TEST(Render, SphereNormalsDepthAndSilhouetteMatchTheAnalyticSphere) {
       const double rr = p.squaredNorm();
       const std::size_t i = m.image.index(c, r);
       // The mask is the projected disc, give or take the pixels the polygonal rim cuts.
-      if ((rr < 0.98) != (m.image.foreground[i] != 0) && std::abs(std::sqrt(rr) - 1) > 0.02) ++silhouette_mismatch;
+      if ((rr < 0.98) != (m.image.foreground[i] != 0) && std::abs(std::sqrt(rr) - 1) > 0.02)
+        ++silhouette_mismatch;
       if (rr > 0.8 || !m.image.foreground[i]) continue;  // away from the silhouette
       const Eigen::Vector3d truth(p.x(), p.y(), std::sqrt(1 - rr));
       const Eigen::Vector3d n = m.image.normals[i].cast<double>();
@@ -110,8 +116,8 @@ TEST(Render, NamedViewsLookAlongTheirAxes) {
     const char* view;
     double aspect;  // width / height of the silhouette
   };
-  for (const Case& k : {Case{"front", 2.0}, Case{"back", 2.0}, Case{"left", 0.5}, Case{"right", 0.5}, Case{"top", 4.0},
-                        Case{"bottom", 4.0}}) {
+  for (const Case& k : {Case{"front", 2.0}, Case{"back", 2.0}, Case{"left", 0.5},
+                        Case{"right", 0.5}, Case{"top", 4.0}, Case{"bottom", 4.0}}) {
     br::RenderOptions options;
     options.size = 200;
     options.margin = 0;
@@ -143,7 +149,8 @@ TEST(Render, FlatNormalsAreFacetNormals) {
   std::set<std::tuple<int, int, int>> distinct;
   for (std::size_t i = 0; i < m.image.normals.size(); ++i)
     if (m.image.foreground[i])
-      distinct.emplace(std::lround(m.image.normals[i].x() * 1e4), std::lround(m.image.normals[i].y() * 1e4),
+      distinct.emplace(std::lround(m.image.normals[i].x() * 1e4),
+                       std::lround(m.image.normals[i].y() * 1e4),
                        std::lround(m.image.normals[i].z() * 1e4));
   EXPECT_LE(distinct.size(), 72u);
 }

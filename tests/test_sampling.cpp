@@ -9,7 +9,8 @@ namespace br = basrelief;
 
 namespace {
 double signed_area(const br::PlanarMesh& m, Eigen::Index f) {
-  const Eigen::Vector2d a = m.vertices.row(m.triangles(f, 0)), b = m.vertices.row(m.triangles(f, 1)),
+  const Eigen::Vector2d a = m.vertices.row(m.triangles(f, 0)),
+                        b = m.vertices.row(m.triangles(f, 1)),
                         c = m.vertices.row(m.triangles(f, 2));
   return 0.5 * ((b - a).x() * (c - a).y() - (b - a).y() * (c - a).x());
 }
@@ -71,14 +72,16 @@ TEST(Sampling, CutoutKeepsTheObjectAndAOnePixelRim) {
   const br::PlanarMesh mesh = br::full_grid_mesh(image, options);
   const std::size_t foreground =
       static_cast<std::size_t>(std::count(image.foreground.begin(), image.foreground.end(), 1));
-  const std::size_t fixed = static_cast<std::size_t>(std::count(mesh.fixed.begin(), mesh.fixed.end(), 1));
+  const std::size_t fixed =
+      static_cast<std::size_t>(std::count(mesh.fixed.begin(), mesh.fixed.end(), 1));
   EXPECT_EQ(static_cast<std::size_t>(mesh.vertices.rows()) - fixed, foreground);
   EXPECT_GT(fixed, 0u);
   EXPECT_LT(mesh.vertices.rows(), 40 * 40);
   // Every triangle touches the object; every fixed vertex is next to it (within one pixel).
   for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f) {
     bool touches = false;
-    for (int k = 0; k < 3; ++k) touches |= !mesh.fixed[static_cast<std::size_t>(mesh.triangles(f, k))];
+    for (int k = 0; k < 3; ++k)
+      touches |= !mesh.fixed[static_cast<std::size_t>(mesh.triangles(f, k))];
     ASSERT_TRUE(touches);
   }
 }
@@ -104,7 +107,8 @@ struct Adaptive {
   std::vector<float> distance;
 };
 
-Adaptive adaptive(const br::NormalImage& image, double k, bool cutout = false, std::uint64_t seed = 1) {
+Adaptive adaptive(const br::NormalImage& image, double k, bool cutout = false,
+                  std::uint64_t seed = 1) {
   Adaptive a;
   a.distance = br::feature_distance(br::detect_features(image));
   br::AdaptiveMeshOptions options;
@@ -115,7 +119,8 @@ Adaptive adaptive(const br::NormalImage& image, double k, bool cutout = false, s
 }
 
 double area_of(const br::PlanarMesh& m, Eigen::Index f) {
-  const Eigen::Vector2d a = m.vertices.row(m.triangles(f, 0)), b = m.vertices.row(m.triangles(f, 1)),
+  const Eigen::Vector2d a = m.vertices.row(m.triangles(f, 0)),
+                        b = m.vertices.row(m.triangles(f, 1)),
                         c = m.vertices.row(m.triangles(f, 2));
   return 0.5 * ((b - a).x() * (c - a).y() - (b - a).y() * (c - a).x());
 }
@@ -132,8 +137,10 @@ TEST(AdaptiveMesh, FacetCountFallsAsKGrowsAndMatchesThePrediction) {
     previous = facets;
     // Sites as the density predicts (seeding tops the anchors up to the prediction), and a
     // planar triangulation has about two facets per vertex.
-    EXPECT_NEAR(static_cast<double>(a.report.sites), a.report.predicted_sites, 0.02 * a.report.predicted_sites + 5);
-    EXPECT_NEAR(static_cast<double>(facets), 2.0 * static_cast<double>(a.report.sites), 0.02 * facets);
+    EXPECT_NEAR(static_cast<double>(a.report.sites), a.report.predicted_sites,
+                0.02 * a.report.predicted_sites + 5);
+    EXPECT_NEAR(static_cast<double>(facets), 2.0 * static_cast<double>(a.report.sites),
+                0.02 * facets);
   }
 }
 
@@ -146,8 +153,10 @@ TEST(AdaptiveMesh, EdgesAreShorterNearFeatures) {
     for (int k = 0; k < 3; ++k) {
       const int u = a.mesh.triangles(f, k), v = a.mesh.triangles(f, (k + 1) % 3);
       if (a.mesh.fixed[u] || a.mesh.fixed[v]) continue;  // object edges only
-      const Eigen::Vector2d mid = 0.5 * (a.mesh.vertices.row(u) + a.mesh.vertices.row(v)).transpose();
-      const int c = std::clamp(static_cast<int>(mid.x()), 0, 255), r = std::clamp(static_cast<int>(256 - mid.y()), 0, 255);
+      const Eigen::Vector2d mid =
+          0.5 * (a.mesh.vertices.row(u) + a.mesh.vertices.row(v)).transpose();
+      const int c = std::clamp(static_cast<int>(mid.x()), 0, 255),
+                r = std::clamp(static_cast<int>(256 - mid.y()), 0, 255);
       const float d = a.distance[image.index(c, r)];
       const double length = (a.mesh.vertices.row(u) - a.mesh.vertices.row(v)).norm();
       if (d < 2) {
@@ -179,8 +188,10 @@ TEST(AdaptiveMesh, PlaqueTriangulationIsValidAndCoversTheImage) {
   EXPECT_EQ(census.inconsistent, 0u);
   // Fixed exactly where the background is.
   for (Eigen::Index v = 0; v < a.mesh.vertices.rows(); ++v) {
-    const int c = static_cast<int>(a.mesh.vertices(v, 0)), r = static_cast<int>(160 - a.mesh.vertices(v, 1));
-    ASSERT_EQ(a.mesh.fixed[v], image.foreground[image.index(std::min(c, 199), std::min(r, 159))] ? 0 : 1);
+    const int c = static_cast<int>(a.mesh.vertices(v, 0)),
+              r = static_cast<int>(160 - a.mesh.vertices(v, 1));
+    ASSERT_EQ(a.mesh.fixed[v],
+              image.foreground[image.index(std::min(c, 199), std::min(r, 159))] ? 0 : 1);
   }
 }
 
@@ -202,10 +213,13 @@ TEST(AdaptiveMesh, CutoutStaysOnTheObjectAndCoversIt) {
   flat.triangles = a.mesh.triangles;
   const std::vector<double> covered = br::sample_heights_at_pixels(flat, 200, 200, -1);
   for (std::size_t i = 0; i < covered.size(); ++i)
-    if (image.foreground[i]) ASSERT_EQ(covered[i], 0.0) << "object pixel " << i << " not covered";
+    if (image.foreground[i]) {
+      ASSERT_EQ(covered[i], 0.0) << "object pixel " << i << " not covered";
+    }
   // The area is the object's, give or take a pixel per boundary edge (the rim of background
   // pixel centres around it).
-  const double object = static_cast<double>(std::count(image.foreground.begin(), image.foreground.end(), 1));
+  const double object =
+      static_cast<double>(std::count(image.foreground.begin(), image.foreground.end(), 1));
   const double boundary = static_cast<double>(br::count_edge_uses(a.mesh.triangles).boundary);
   EXPECT_NEAR(area, object, boundary);
 }
@@ -216,7 +230,8 @@ TEST(AdaptiveMesh, SameSeedSameMeshOtherSeedAnother) {
   const Adaptive c = adaptive(image, 5.0 / 9.0, false, 8);
   EXPECT_TRUE(a.mesh.vertices == b.mesh.vertices);
   EXPECT_TRUE(a.mesh.triangles == b.mesh.triangles);
-  EXPECT_FALSE(a.mesh.vertices.rows() == c.mesh.vertices.rows() && a.mesh.vertices == c.mesh.vertices);
+  EXPECT_FALSE(a.mesh.vertices.rows() == c.mesh.vertices.rows() &&
+               a.mesh.vertices == c.mesh.vertices);
 }
 
 TEST(AdaptiveMesh, LloydLowersTheCvtEnergy) {
@@ -240,7 +255,8 @@ TEST(AdaptiveMesh, GridFacetCountMatchesTheGridMesh) {
       EXPECT_EQ(count.facets, static_cast<std::size_t>(mesh.triangles.rows()));
       std::size_t object = 0;
       for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f)
-        object += !(mesh.fixed[mesh.triangles(f, 0)] && mesh.fixed[mesh.triangles(f, 1)] && mesh.fixed[mesh.triangles(f, 2)]);
+        object += !(mesh.fixed[mesh.triangles(f, 0)] && mesh.fixed[mesh.triangles(f, 1)] &&
+                    mesh.fixed[mesh.triangles(f, 2)]);
       EXPECT_EQ(count.object_facets, object);
     }
 }

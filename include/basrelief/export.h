@@ -45,8 +45,8 @@ double write_heightmap(const std::string& path, const ReliefMesh& relief, int wi
 
 /// Shaded top view of a relief (in pixel units) as an 8-bit PNG of width x height, lit from the
 /// upper left, heights exaggerated by `exaggeration` for the shading only.
-void write_shaded_preview(const std::string& path, const ReliefMesh& relief, int width,
-                          int height, double exaggeration = 1.0);
+void write_shaded_preview(const std::string& path, const ReliefMesh& relief, int width, int height,
+                          double exaggeration = 1.0);
 
 /// A shaded picture of any mesh from a view (ray cast, see render_model): grey Lambertian
 /// shading lit from the viewer's upper left, white background. PNG.
@@ -68,8 +68,8 @@ void write_field_picture(const std::string& path, int width, int height,
 
 /// A depth image: .exr keeps the float values; .png stores them as 16 bits, 0 = background or the
 /// farthest point, 65535 = the nearest.
-void write_depth_image(const std::string& path, int width, int height, const std::vector<float>& depth,
-                       const std::vector<std::uint8_t>& mask);
+void write_depth_image(const std::string& path, int width, int height,
+                       const std::vector<float>& depth, const std::vector<std::uint8_t>& mask);
 
 /// Writes text (a report) through a temporary file. \throw IOError on failure.
 void write_text_file(const std::string& path, const std::string& text);

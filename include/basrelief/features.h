@@ -24,7 +24,7 @@ struct FeatureOptions {
 /// Feature pixels of an image.
 struct FeatureMap {
   int width = 0, height = 0;
-  std::vector<std::uint8_t> feature;  ///< width * height, 1 = feature pixel.
+  std::vector<std::uint8_t> feature;     ///< width * height, 1 = feature pixel.
   double canny_low = 0, canny_high = 0;  ///< The thresholds used.
   std::size_t count = 0;                 ///< Feature pixels.
 };

@@ -17,10 +17,10 @@ std::vector<double> sample_heights_at_pixels(const ReliefMesh& mesh, int width, 
 
 /// Edge-use census of a triangle mesh, for watertightness checks.
 struct EdgeCensus {
-  std::size_t edges = 0;            ///< Distinct undirected edges.
-  std::size_t boundary = 0;         ///< Used by one triangle.
-  std::size_t non_manifold = 0;     ///< Used by more than two triangles.
-  std::size_t inconsistent = 0;     ///< Used twice in the same direction (orientation flips).
+  std::size_t edges = 0;         ///< Distinct undirected edges.
+  std::size_t boundary = 0;      ///< Used by one triangle.
+  std::size_t non_manifold = 0;  ///< Used by more than two triangles.
+  std::size_t inconsistent = 0;  ///< Used twice in the same direction (orientation flips).
   [[nodiscard]] bool closed_manifold() const {
     return boundary == 0 && non_manifold == 0 && inconsistent == 0;
   }

@@ -37,7 +37,7 @@ struct ReliefParams {
   /// Largest target slope |g| = |(n_x, n_y)| / n_z; steeper (silhouette) normals are clamped.
   double max_slope = 5.0;
   SolverKind solver = SolverKind::Auto;
-  double tolerance = 1e-7;  ///< CG: relative residual to reach.
+  double tolerance = 1e-7;    ///< CG: relative residual to reach.
   int max_iterations = 2000;  ///< CG: give up (SolverError) after this many iterations.
 };
 

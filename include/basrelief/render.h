@@ -57,8 +57,8 @@ struct RenderOptions {
   double azimuth_deg = 0;      ///< Around the up axis, 0 = front (camera on +z), 90 = right.
   double elevation_deg = 0;    ///< Above the horizon.
   Eigen::Vector3d up = Eigen::Vector3d::UnitY();  ///< Model up (top/bottom views use -z/+z).
-  double margin = 0.05;        ///< Empty border, a fraction of the longest side, each side.
-  bool flat = false;           ///< Facet normals instead of angle-weighted vertex normals.
+  double margin = 0.05;  ///< Empty border, a fraction of the longest side, each side.
+  bool flat = false;     ///< Facet normals instead of angle-weighted vertex normals.
 };
 
 /// A rendered model: camera-space normals (METHOD.md convention) with its mask, and depth.

@@ -50,7 +50,8 @@ struct AdaptiveMeshOptions {
   bool cutout = false;
   /// Plaque background: site spacing at most this fraction of the distance to the object. The
   /// background is flat at 0, so it needs triangles only to grade the mesh away from the outline
-  /// (the paper's point: sparse background); rho alone would mesh it nearly as finely as the object.
+  /// (the paper's point: sparse background); rho alone would mesh it nearly as finely as the
+  /// object.
   double background_grading = 0.5;
 };
 

@@ -29,8 +29,11 @@ void write_file_atomically(const std::string& path,
   if (!fs::is_directory(folder, ec))
     throw IOError("cannot write '" + path + "': folder '" + folder.string() + "' does not exist");
   static std::atomic<int> counter{0};
-  const fs::path temp = folder / ("." + target.filename().string() + ".tmp" +
-                                  std::to_string(::getpid()) + "-" + std::to_string(counter++));
+  // Built by appending: GCC 12 warns falsely (-Wrestrict) on "." + std::string.
+  std::string name = ".";
+  name += target.filename().string();
+  name += ".tmp" + std::to_string(::getpid()) + "-" + std::to_string(counter++);
+  const fs::path temp = folder / name;
   try {
     {
       std::ofstream out(temp, std::ios::binary | std::ios::trunc);

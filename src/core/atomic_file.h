@@ -11,7 +11,8 @@ namespace basrelief::detail {
 /// Calls write(stream) on a temporary file in the target's folder, then renames it to path.
 /// On any exception the temporary file is removed and the exception rethrown.
 /// \throw IOError if the folder is missing or the file cannot be written.
-void write_file_atomically(const std::string& path, const std::function<void(std::ostream&)>& write);
+void write_file_atomically(const std::string& path,
+                           const std::function<void(std::ostream&)>& write);
 
 /// Lower-cased extension with the dot (".png"), or "" when there is none.
 std::string lower_extension(const std::string& path);

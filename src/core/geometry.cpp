@@ -35,10 +35,10 @@ std::vector<double> sample_heights_at_pixels(const ReliefMesh& mesh, int width, 
         const std::size_t i = static_cast<std::size_t>(r) * width + c;
         if (done[i]) continue;
         const double x = c + 0.5;
-        const double w1 = ((x - p[0].x()) * (p[2].y() - p[0].y()) -
-                           (p[2].x() - p[0].x()) * (y - p[0].y()));
-        const double w2 = ((p[1].x() - p[0].x()) * (y - p[0].y()) -
-                           (x - p[0].x()) * (p[1].y() - p[0].y()));
+        const double w1 =
+            ((x - p[0].x()) * (p[2].y() - p[0].y()) - (p[2].x() - p[0].x()) * (y - p[0].y()));
+        const double w2 =
+            ((p[1].x() - p[0].x()) * (y - p[0].y()) - (x - p[0].x()) * (p[1].y() - p[0].y()));
         const double w0 = det - w1 - w2;
         const bool inside = det > 0 ? (w0 >= tol && w1 >= tol && w2 >= tol)
                                     : (w0 <= -tol && w1 <= -tol && w2 <= -tol);
@@ -106,7 +106,8 @@ std::vector<std::vector<int>> boundary_loops(const Triangles& triangles) {
     }
     loops.push_back(std::move(loop));
   }
-  std::sort(loops.begin(), loops.end(), [](const auto& a, const auto& b) { return a.front() < b.front(); });
+  std::sort(loops.begin(), loops.end(),
+            [](const auto& a, const auto& b) { return a.front() < b.front(); });
   return loops;
 }
 

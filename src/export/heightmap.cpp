@@ -34,7 +34,8 @@ double write_heightmap(const std::string& path, const ReliefMesh& relief, int wi
   cv::Mat image(height, width, CV_16UC1);
   for (int r = 0; r < height; ++r)
     for (int c = 0; c < width; ++c) {
-      const double v = top > 0 ? std::clamp(z[static_cast<std::size_t>(r) * width + c] / top, 0.0, 1.0) : 0.0;
+      const double v =
+          top > 0 ? std::clamp(z[static_cast<std::size_t>(r) * width + c] / top, 0.0, 1.0) : 0.0;
       image.at<std::uint16_t>(r, c) = static_cast<std::uint16_t>(std::lround(v * 65535.0));
     }
   write_png(path, image);
@@ -64,7 +65,8 @@ void write_shaded_preview(const std::string& path, const ReliefMesh& relief, int
   write_png(path, image);
 }
 
-void write_mesh_preview(const std::string& path, const ReliefMesh& mesh, const RenderOptions& view) {
+void write_mesh_preview(const std::string& path, const ReliefMesh& mesh,
+                        const RenderOptions& view) {
   require_png(path);
   const RenderedModel rendered = render_model(mesh, view);
   const NormalImage& image = rendered.image;
@@ -73,7 +75,8 @@ void write_mesh_preview(const std::string& path, const ReliefMesh& mesh, const R
   for (int r = 0; r < image.height; ++r)
     for (int c = 0; c < image.width; ++c) {
       const std::size_t i = image.index(c, r);
-      const float shade = image.foreground[i] ? 0.12f + 0.88f * std::max(0.0f, image.normals[i].dot(light)) : 1.0f;
+      const float shade =
+          image.foreground[i] ? 0.12f + 0.88f * std::max(0.0f, image.normals[i].dot(light)) : 1.0f;
       picture.at<std::uint8_t>(r, c) = static_cast<std::uint8_t>(std::lround(255.0f * shade));
     }
   write_png(path, picture);

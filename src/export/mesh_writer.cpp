@@ -62,11 +62,14 @@ void write_stl(ByteSink& sink, const ReliefMesh& mesh) {
 }
 
 void write_ply(ByteSink& sink, const ReliefMesh& mesh) {
-  const std::string header = "ply\nformat binary_little_endian 1.0\ncomment written by basrelief\n"
-                             "element vertex " + std::to_string(mesh.vertices.rows()) +
-                             "\nproperty float x\nproperty float y\nproperty float z\n"
-                             "element face " + std::to_string(mesh.triangles.rows()) +
-                             "\nproperty list uchar int vertex_indices\nend_header\n";
+  const std::string header =
+      "ply\nformat binary_little_endian 1.0\ncomment written by basrelief\n"
+      "element vertex " +
+      std::to_string(mesh.vertices.rows()) +
+      "\nproperty float x\nproperty float y\nproperty float z\n"
+      "element face " +
+      std::to_string(mesh.triangles.rows()) +
+      "\nproperty list uchar int vertex_indices\nend_header\n";
   sink.put_text(header.data(), header.size());
   for (Eigen::Index v = 0; v < mesh.vertices.rows(); ++v)
     for (int k = 0; k < 3; ++k) sink.put(static_cast<float>(mesh.vertices(v, k)));
@@ -113,7 +116,8 @@ bool is_mesh_extension(const std::string& path) {
 std::size_t write_mesh(const std::string& path, const ReliefMesh& mesh) {
   const std::string ext = detail::lower_extension(path);
   if (!is_mesh_extension(path))
-    throw InvalidInputError("cannot write '" + path + "': unknown mesh extension (use .stl, .ply or .obj)");
+    throw InvalidInputError("cannot write '" + path +
+                            "': unknown mesh extension (use .stl, .ply or .obj)");
   std::size_t bytes = 0;
   detail::write_file_atomically(path, [&](std::ostream& out) {
     ByteSink sink(out);

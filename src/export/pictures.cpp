@@ -23,38 +23,43 @@ void write_png(const std::string& path, const cv::Mat& image) {
 
 }  // namespace
 
-void write_triangulation_picture(const std::string& path, const NormalImage& image, const PlanarMesh& mesh) {
+void write_triangulation_picture(const std::string& path, const NormalImage& image,
+                                 const PlanarMesh& mesh) {
   // Drawn enlarged so that triangles of a pixel or two stay visible.
   const int scale = std::clamp(2048 / std::max(image.width, image.height), 1, 4);
   cv::Mat base(image.height, image.width, CV_8UC3);
   for (int r = 0; r < image.height; ++r)
     for (int c = 0; c < image.width; ++c) {
       const std::size_t i = image.index(c, r);
-      const Eigen::Vector3f e = image.foreground[i] ? Eigen::Vector3f((image.normals[i].array() + 1) * 0.5f)
-                                                    : Eigen::Vector3f(1, 1, 1);
+      const Eigen::Vector3f e = image.foreground[i]
+                                    ? Eigen::Vector3f((image.normals[i].array() + 1) * 0.5f)
+                                    : Eigen::Vector3f(1, 1, 1);
       // Faded so the edges stand out.
       base.at<cv::Vec3b>(r, c) = cv::Vec3b(cv::saturate_cast<uchar>(255 * (0.5 + 0.5 * e.z())),
-                                              cv::saturate_cast<uchar>(255 * (0.5 + 0.5 * e.y())),
-                                              cv::saturate_cast<uchar>(255 * (0.5 + 0.5 * e.x())));
+                                           cv::saturate_cast<uchar>(255 * (0.5 + 0.5 * e.y())),
+                                           cv::saturate_cast<uchar>(255 * (0.5 + 0.5 * e.x())));
     }
   cv::Mat picture;
   cv::resize(base, picture, cv::Size(), scale, scale, cv::INTER_NEAREST);
   // Sub-pixel line positions (4 fractional bits) so that the drawing matches the mesh.
   auto to_image = [&](int v) {
-    const double x = mesh.vertices(v, 0) * scale - 0.5, y = (image.height - mesh.vertices(v, 1)) * scale - 0.5;
+    const double x = mesh.vertices(v, 0) * scale - 0.5,
+                 y = (image.height - mesh.vertices(v, 1)) * scale - 0.5;
     return cv::Point(static_cast<int>(std::lround(x * 16)), static_cast<int>(std::lround(y * 16)));
   };
   for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f)
     for (int k = 0; k < 3; ++k) {
       const int a = mesh.triangles(f, k), b = mesh.triangles(f, (k + 1) % 3);
-      const bool object = !mesh.fixed[static_cast<std::size_t>(a)] || !mesh.fixed[static_cast<std::size_t>(b)];
-      cv::line(picture, to_image(a), to_image(b), object ? cv::Scalar(60, 30, 30) : cv::Scalar(170, 170, 170), 1,
-               cv::LINE_AA, 4);
+      const bool object =
+          !mesh.fixed[static_cast<std::size_t>(a)] || !mesh.fixed[static_cast<std::size_t>(b)];
+      cv::line(picture, to_image(a), to_image(b),
+               object ? cv::Scalar(60, 30, 30) : cv::Scalar(170, 170, 170), 1, cv::LINE_AA, 4);
     }
   write_png(path, picture);
 }
 
-void write_mask_picture(const std::string& path, int width, int height, const std::vector<std::uint8_t>& mask) {
+void write_mask_picture(const std::string& path, int width, int height,
+                        const std::vector<std::uint8_t>& mask) {
   cv::Mat picture(height, width, CV_8UC1);
   for (int r = 0; r < height; ++r)
     for (int c = 0; c < width; ++c)
@@ -62,18 +67,20 @@ void write_mask_picture(const std::string& path, int width, int height, const st
   write_png(path, picture);
 }
 
-void write_depth_image(const std::string& path, int width, int height, const std::vector<float>& depth,
-                       const std::vector<std::uint8_t>& mask) {
+void write_depth_image(const std::string& path, int width, int height,
+                       const std::vector<float>& depth, const std::vector<std::uint8_t>& mask) {
   const std::string ext = detail::lower_extension(path);
   if (ext == ".exr") {
     ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0);
     cv::Mat picture(height, width, CV_32FC1);
     for (int r = 0; r < height; ++r)
-      for (int c = 0; c < width; ++c) picture.at<float>(r, c) = depth[static_cast<std::size_t>(r) * width + c];
+      for (int c = 0; c < width; ++c)
+        picture.at<float>(r, c) = depth[static_cast<std::size_t>(r) * width + c];
     std::vector<uchar> buf;
     if (!cv::imencode(".exr", picture, buf)) throw IOError("cannot encode '" + path + "'");
     detail::write_file_atomically(path, [&](std::ostream& out) {
-      out.write(reinterpret_cast<const char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
+      out.write(reinterpret_cast<const char*>(buf.data()),
+                static_cast<std::streamsize>(buf.size()));
     });
     return;
   }
@@ -84,16 +91,20 @@ void write_depth_image(const std::string& path, int width, int height, const std
   for (int r = 0; r < height; ++r)
     for (int c = 0; c < width; ++c) {
       const std::size_t i = static_cast<std::size_t>(r) * width + c;
-      picture.at<std::uint16_t>(r, c) = mask[i] && top > 0 ? cv::saturate_cast<std::uint16_t>(65535.0 * depth[i] / top) : 0;
+      picture.at<std::uint16_t>(r, c) =
+          mask[i] && top > 0 ? cv::saturate_cast<std::uint16_t>(65535.0 * depth[i] / top) : 0;
     }
   write_png(path, picture);
 }
 
-void write_field_picture(const std::string& path, int width, int height, const std::vector<float>& values) {
+void write_field_picture(const std::string& path, int width, int height,
+                         const std::vector<float>& values) {
   cv::Mat picture(height, width, CV_8UC1);
   for (int r = 0; r < height; ++r)
     for (int c = 0; c < width; ++c)
-      picture.at<uchar>(r, c) = cv::saturate_cast<uchar>(255.0f * (1.0f - std::clamp(values[static_cast<std::size_t>(r) * width + c], 0.0f, 1.0f)));
+      picture.at<uchar>(r, c) = cv::saturate_cast<uchar>(
+          255.0f *
+          (1.0f - std::clamp(values[static_cast<std::size_t>(r) * width + c], 0.0f, 1.0f)));
   write_png(path, picture);
 }
 

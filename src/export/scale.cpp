@@ -19,7 +19,8 @@ double apply_output_scale(ReliefMesh& relief, const OutputScale& scale) {
   if (scale.height > 0) {
     const double top = relief.vertices.col(2).maxCoeff();
     if (!(top > 1e-12 * std::max(1.0, factor)))
-      throw InvalidInputError("the relief is flat (highest point at 0): cannot scale it to --height");
+      throw InvalidInputError(
+          "the relief is flat (highest point at 0): cannot scale it to --height");
     relief.vertices.col(2) *= scale.height / top;
   }
   return factor;

@@ -72,7 +72,8 @@ ReliefMesh make_solid(const ReliefMesh& relief, double base) {
   // Boundary edges: directed edges whose twin is missing. The top lies to their left.
   std::unordered_set<std::uint64_t> directed;
   auto key = [](int a, int b) {
-    return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(a)) << 32) | static_cast<std::uint32_t>(b);
+    return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(a)) << 32) |
+           static_cast<std::uint32_t>(b);
   };
   directed.reserve(static_cast<std::size_t>(top.rows()) * 3);
   for (Eigen::Index f = 0; f < top.rows(); ++f)
@@ -98,7 +99,8 @@ ReliefMesh make_solid(const ReliefMesh& relief, double base) {
   std::unordered_map<int, Cdt::Vertex_handle> handle;
   for (int v : bottom_sources) {
     const std::size_t before = cdt.number_of_vertices();
-    Cdt::Vertex_handle h = cdt.insert(Kernel::Point_2(relief.vertices(v, 0), relief.vertices(v, 1)));
+    Cdt::Vertex_handle h =
+        cdt.insert(Kernel::Point_2(relief.vertices(v, 0), relief.vertices(v, 1)));
     if (cdt.number_of_vertices() == before)
       throw InvalidInputError("make_solid: two boundary vertices share a position");
     h->info() = bottom_of[v];

@@ -1,10 +1,10 @@
+#include "basrelief/features.h"
+
 #include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
-
-#include "basrelief/features.h"
 
 namespace basrelief {
 
@@ -16,7 +16,8 @@ constexpr float kGradientScale = 1000.0f;
 
 double percentile(std::vector<float> values, double p) {
   if (values.empty()) return 0;
-  const std::size_t i = std::min(values.size() - 1, static_cast<std::size_t>(p / 100.0 * values.size()));
+  const std::size_t i =
+      std::min(values.size() - 1, static_cast<std::size_t>(p / 100.0 * values.size()));
   std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(i), values.end());
   return values[i];
 }
@@ -46,13 +47,15 @@ FeatureMap detect_features(const NormalImage& image, const FeatureOptions& optio
       int best = 0;
       float best_m = -1;
       for (int k = 0; k < 3; ++k) {
-        const float m = dx[k].at<float>(r, c) * dx[k].at<float>(r, c) + dy[k].at<float>(r, c) * dy[k].at<float>(r, c);
+        const float m = dx[k].at<float>(r, c) * dx[k].at<float>(r, c) +
+                        dy[k].at<float>(r, c) * dy[k].at<float>(r, c);
         if (m > best_m) {
           best_m = m;
           best = k;
         }
       }
-      const float sx = dx[best].at<float>(r, c) * kGradientScale, sy = dy[best].at<float>(r, c) * kGradientScale;
+      const float sx = dx[best].at<float>(r, c) * kGradientScale,
+                  sy = dy[best].at<float>(r, c) * kGradientScale;
       gx.at<std::int16_t>(r, c) = cv::saturate_cast<std::int16_t>(sx);
       gy.at<std::int16_t>(r, c) = cv::saturate_cast<std::int16_t>(sy);
       if (image.foreground[image.index(c, r)]) magnitudes.push_back(std::sqrt(best_m));
@@ -60,8 +63,10 @@ FeatureMap detect_features(const NormalImage& image, const FeatureOptions& optio
   FeatureMap out;
   out.width = w;
   out.height = h;
-  out.canny_high = options.canny_high >= 0 ? options.canny_high : percentile(magnitudes, options.auto_high_percentile);
-  out.canny_low = options.canny_low >= 0 ? options.canny_low : percentile(magnitudes, options.auto_low_percentile);
+  out.canny_high = options.canny_high >= 0 ? options.canny_high
+                                           : percentile(magnitudes, options.auto_high_percentile);
+  out.canny_low = options.canny_low >= 0 ? options.canny_low
+                                         : percentile(magnitudes, options.auto_low_percentile);
   if (out.canny_low > out.canny_high) std::swap(out.canny_low, out.canny_high);
   cv::Mat edges;
   if (out.canny_high > 0)
@@ -74,8 +79,9 @@ FeatureMap detect_features(const NormalImage& image, const FeatureOptions& optio
       const std::size_t i = image.index(c, r);
       bool f = edges.at<std::uint8_t>(r, c) != 0 && image.foreground[i];
       if (options.include_mask_boundary && image.foreground[i]) {
-        const bool edge_of_mask = (c > 0 && !image.foreground[i - 1]) || (c + 1 < w && !image.foreground[i + 1]) ||
-                                  (r > 0 && !image.foreground[i - w]) || (r + 1 < h && !image.foreground[i + w]);
+        const bool edge_of_mask =
+            (c > 0 && !image.foreground[i - 1]) || (c + 1 < w && !image.foreground[i + 1]) ||
+            (r > 0 && !image.foreground[i - w]) || (r + 1 < h && !image.foreground[i + w]);
         f = f || edge_of_mask;
       }
       out.feature[i] = f ? 1 : 0;
@@ -88,7 +94,8 @@ std::vector<float> feature_distance(const FeatureMap& features) {
   cv::Mat not_feature(features.height, features.width, CV_8U);
   for (int r = 0; r < features.height; ++r)
     for (int c = 0; c < features.width; ++c)
-      not_feature.at<std::uint8_t>(r, c) = features.feature[static_cast<std::size_t>(r) * features.width + c] ? 0 : 255;
+      not_feature.at<std::uint8_t>(r, c) =
+          features.feature[static_cast<std::size_t>(r) * features.width + c] ? 0 : 255;
   std::vector<float> out(features.feature.size());
   if (features.count == 0) {
     // No feature at all: every pixel is "far".
@@ -98,11 +105,13 @@ std::vector<float> feature_distance(const FeatureMap& features) {
   cv::Mat distance;
   cv::distanceTransform(not_feature, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
   for (int r = 0; r < features.height; ++r)
-    std::copy_n(distance.ptr<float>(r), features.width, out.begin() + static_cast<std::ptrdiff_t>(r) * features.width);
+    std::copy_n(distance.ptr<float>(r), features.width,
+                out.begin() + static_cast<std::ptrdiff_t>(r) * features.width);
   return out;
 }
 
-std::vector<float> density_from_distance(const std::vector<float>& distance, double k, double unit) {
+std::vector<float> density_from_distance(const std::vector<float>& distance, double k,
+                                         double unit) {
   if (!(k >= 0) || !std::isfinite(k)) throw InvalidInputError("k must be a number >= 0");
   if (!(unit > 0)) throw InvalidInputError("the distance unit must be > 0");
   std::vector<float> rho(distance.size());

@@ -1,7 +1,8 @@
-#include <algorithm>
-#include <assimp/Importer.hpp>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
+
+#include <algorithm>
+#include <assimp/Importer.hpp>
 #include <filesystem>
 #include <numeric>
 #include <vector>
@@ -67,7 +68,8 @@ ReliefMesh read_mesh(const std::string& path) {
   ReliefMesh out;
   std::vector<Eigen::Vector3d> unique;
   for (std::size_t k = 0; k < order.size(); ++k) {
-    if (k == 0 || positions[order[k]] != positions[order[k - 1]]) unique.push_back(positions[order[k]]);
+    if (k == 0 || positions[order[k]] != positions[order[k - 1]])
+      unique.push_back(positions[order[k]]);
     remap[order[k]] = static_cast<int>(unique.size()) - 1;
   }
   out.vertices.resize(static_cast<Eigen::Index>(unique.size()), 3);
@@ -75,8 +77,7 @@ ReliefMesh read_mesh(const std::string& path) {
     out.vertices.row(static_cast<Eigen::Index>(v)) = unique[v].transpose();
   out.triangles.resize(static_cast<Eigen::Index>(faces.size()), 3);
   for (std::size_t f = 0; f < faces.size(); ++f)
-    for (int k = 0; k < 3; ++k)
-      out.triangles(static_cast<Eigen::Index>(f), k) = remap[faces[f][k]];
+    for (int k = 0; k < 3; ++k) out.triangles(static_cast<Eigen::Index>(f), k) = remap[faces[f][k]];
   return out;
 }
 

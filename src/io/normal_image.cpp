@@ -234,25 +234,40 @@ NormalImage load_normal_image(const std::string& path, const LoadOptions& option
         const T* px = row + static_cast<std::ptrdiff_t>(c) * ch;
         const std::size_t i = static_cast<std::size_t>(r) * w + c;
         // OpenCV stores BGR(A).
-        encoded[i] = Eigen::Vector3f(static_cast<float>(px[2]), static_cast<float>(px[1]), static_cast<float>(px[0])) * scale;
+        encoded[i] = Eigen::Vector3f(static_cast<float>(px[2]), static_cast<float>(px[1]),
+                                     static_cast<float>(px[0])) *
+                     scale;
         if (ch == 4) alpha[i] = static_cast<float>(px[3]) * scale;
       }
     }
   };
   switch (raw.depth()) {
-    case CV_8U: rep.bits = 8; read(std::uint8_t{}, 1.0f / 255.0f); break;
-    case CV_16U: rep.bits = 16; read(std::uint16_t{}, 1.0f / 65535.0f); break;
-    case CV_32F: rep.bits = 32; read(float{}, 1.0f); break;
-    case CV_64F: rep.bits = 64; read(double{}, 1.0f); break;
+    case CV_8U:
+      rep.bits = 8;
+      read(std::uint8_t{}, 1.0f / 255.0f);
+      break;
+    case CV_16U:
+      rep.bits = 16;
+      read(std::uint16_t{}, 1.0f / 65535.0f);
+      break;
+    case CV_32F:
+      rep.bits = 32;
+      read(float{}, 1.0f);
+      break;
+    case CV_64F:
+      rep.bits = 64;
+      read(double{}, 1.0f);
+      break;
     default:
-      throw InvalidInputError("'" + path + "' has an unsupported sample type (use 8/16-bit or float)");
+      throw InvalidInputError("'" + path +
+                              "' has an unsupported sample type (use 8/16-bit or float)");
   }
   bool any_negative = false;
   if (rep.bits >= 32) {
     for (std::size_t i = 0; i < n; ++i) {
       if (!encoded[i].allFinite())
-        throw InvalidInputError("'" + path + "' has NaN or infinite values (pixel " + std::to_string(i % w) + ", " +
-                                std::to_string(i / w) + ")");
+        throw InvalidInputError("'" + path + "' has NaN or infinite values (pixel " +
+                                std::to_string(i % w) + ", " + std::to_string(i / w) + ")");
       any_negative = any_negative || encoded[i].minCoeff() < -1e-3f;
     }
   }
@@ -261,7 +276,8 @@ NormalImage load_normal_image(const std::string& path, const LoadOptions& option
   const bool raw_components = rep.bits >= 32 && any_negative;
   image.normals.resize(n);
   for (std::size_t i = 0; i < n; ++i)
-    image.normals[i] = raw_components ? encoded[i] : Eigen::Vector3f((2.0f * encoded[i]).array() - 1.0f);
+    image.normals[i] =
+        raw_components ? encoded[i] : Eigen::Vector3f((2.0f * encoded[i]).array() - 1.0f);
 
   if (!options.mask_path.empty()) {
     image.foreground = load_mask(options.mask_path, w, h);
@@ -351,8 +367,8 @@ void save_normal_image(const std::string& path, const NormalImage& image, int bi
     for (int c = 0; c < image.width; ++c) {
       const std::size_t i = image.index(c, r);
       const bool fg = image.foreground[i] != 0;
-      const Eigen::Vector3f e = fg ? Eigen::Vector3f((image.normals[i].array() + 1.0f) * 0.5f)
-                                   : Eigen::Vector3f::Zero();
+      const Eigen::Vector3f e =
+          fg ? Eigen::Vector3f((image.normals[i].array() + 1.0f) * 0.5f) : Eigen::Vector3f::Zero();
       const double px[4] = {e.z() * scale, e.y() * scale, e.x() * scale, fg ? scale : 0.0};
       for (int k = 0; k < 4; ++k) {
         if (depth == CV_32F)

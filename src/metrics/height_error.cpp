@@ -17,7 +17,8 @@ HeightError height_error(const ReliefMesh& relief, const std::vector<double>& re
   // Distance of each object pixel to the background, for the outline / interior split.
   cv::Mat object(height, width, CV_8U);
   for (int r = 0; r < height; ++r)
-    for (int c = 0; c < width; ++c) object.at<uchar>(r, c) = foreground[static_cast<std::size_t>(r) * width + c] ? 255 : 0;
+    for (int c = 0; c < width; ++c)
+      object.at<uchar>(r, c) = foreground[static_cast<std::size_t>(r) * width + c] ? 255 : 0;
   cv::Mat distance;
   cv::distanceTransform(object, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
 

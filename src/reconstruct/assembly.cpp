@@ -103,7 +103,8 @@ NormalMatrix assemble_normal_matrix(const PlanarMesh& mesh, Energy energy, doubl
   auto slot = [&](int row, int col) -> double& {
     const auto first = a.columns.begin() + a.row_start[row];
     const auto last = a.columns.begin() + a.row_start[row + 1];
-    return a.values[static_cast<std::size_t>(std::lower_bound(first, last, col) - a.columns.begin())];
+    return a
+        .values[static_cast<std::size_t>(std::lower_bound(first, last, col) - a.columns.begin())];
   };
   for (Eigen::Index f = 0; f < nf; ++f) {
     const int fr[3] = {free_of(f, 0), free_of(f, 1), free_of(f, 2)};
@@ -116,7 +117,8 @@ NormalMatrix assemble_normal_matrix(const PlanarMesh& mesh, Energy energy, doubl
     }
   }
   if (beta != 0)
-    for (int i = 0; i < n; ++i) slot(i, i) += beta * a.area[static_cast<std::size_t>(a.free_to_vertex[i])];
+    for (int i = 0; i < n; ++i)
+      slot(i, i) += beta * a.area[static_cast<std::size_t>(a.free_to_vertex[i])];
   return a;
 }
 

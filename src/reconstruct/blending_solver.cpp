@@ -26,8 +26,8 @@ constexpr int kDirectBelow = 20000;
 struct BlendingSolver::Impl {
   ReliefParams params;
   detail::NormalMatrix matrix;
-  PlanarMesh mesh_copy;              // planar geometry, for right-hand sides of later solves
-  bool gauge_free = false;           // nothing fixed and beta = 0: heights known up to a constant
+  PlanarMesh mesh_copy;     // planar geometry, for right-hand sides of later solves
+  bool gauge_free = false;  // nothing fixed and beta = 0: heights known up to a constant
   std::unique_ptr<detail::DctPreconditioner> dct;
   std::unique_ptr<detail::MultigridPreconditioner> multigrid;
   Eigen::VectorXd inverse_diagonal;  // Jacobi, when not on a lattice
@@ -57,7 +57,8 @@ struct BlendingSolver::Impl {
     for (int it = 1; it <= params.max_iterations; ++it) {
       detail::multiply(matrix, p, q);
       const double pq = p.dot(q);
-      if (!(pq > 0)) throw SolverError("conjugate gradients broke down (matrix not positive definite)");
+      if (!(pq > 0))
+        throw SolverError("conjugate gradients broke down (matrix not positive definite)");
       const double alpha = rz / pq;
       x += alpha * p;
       r -= alpha * q;
@@ -119,9 +120,9 @@ BlendingSolver::BlendingSolver(const PlanarMesh& mesh, const ReliefParams& param
       // The stencil of each energy on the grid (METHOD.md): Eq. 5 gives edge weights 2/3 on the
       // axes and on one diagonal, the gradient energy 4/3 on the axes only.
       const bool paper = params.energy == Energy::Paper;
-      m.dct = std::make_unique<detail::DctPreconditioner>(
-          *layout, m.matrix.free_to_vertex, paper ? 2.0 / 3.0 : 4.0 / 3.0, paper ? 2.0 / 3.0 : 0.0,
-          params.beta);
+      m.dct = std::make_unique<detail::DctPreconditioner>(*layout, m.matrix.free_to_vertex,
+                                                          paper ? 2.0 / 3.0 : 4.0 / 3.0,
+                                                          paper ? 2.0 / 3.0 : 0.0, params.beta);
       m.report.solver = "cg-dct";
     } else {
       m.inverse_diagonal.resize(m.matrix.size);
@@ -135,10 +136,9 @@ BlendingSolver::BlendingSolver(const PlanarMesh& mesh, const ReliefParams& param
     }
   } else {
     // Symmetric with full storage: the compressed rows are also valid compressed columns.
-    Eigen::Map<const Eigen::SparseMatrix<double>> a(m.matrix.size, m.matrix.size,
-                                                    static_cast<Eigen::Index>(m.matrix.nonzeros()),
-                                                    m.matrix.row_start.data(), m.matrix.columns.data(),
-                                                    m.matrix.values.data());
+    Eigen::Map<const Eigen::SparseMatrix<double>> a(
+        m.matrix.size, m.matrix.size, static_cast<Eigen::Index>(m.matrix.nonzeros()),
+        m.matrix.row_start.data(), m.matrix.columns.data(), m.matrix.values.data());
     Eigen::SparseMatrix<double> copy = a;
     if (m.gauge_free) {
       // Singular (constants are a null vector). Adding e0 e0^T makes it definite, and for a

@@ -73,11 +73,12 @@ DctPreconditioner::DctPreconditioner(const LatticeLayout& layout,
     const double cy = std::cos(M_PI * l / m.height);
     for (int k = 0; k < m.width; ++k) {
       const double cx = std::cos(M_PI * k / m.width);
-      const double s = axis_weight * ((2 - 2 * cx) + (2 - 2 * cy)) +
-                       diagonal_weight * (2 - 2 * cx * cy) + shift;
+      const double s =
+          axis_weight * ((2 - 2 * cx) + (2 - 2 * cy)) + diagonal_weight * (2 - 2 * cx * cy) + shift;
       // The constant mode has symbol 0 when shift = 0: leave it out (pseudo-inverse). On the
       // free vertices the preconditioner stays positive definite as long as one vertex is fixed.
-      m.inverse_symbol[static_cast<std::size_t>(l) * m.width + k] = s > 1e-14 ? 1.0 / (s * norm) : 0.0;
+      m.inverse_symbol[static_cast<std::size_t>(l) * m.width + k] =
+          s > 1e-14 ? 1.0 / (s * norm) : 0.0;
     }
   }
   m.work = fftw_alloc_real(total);
@@ -98,7 +99,8 @@ void DctPreconditioner::apply(const Eigen::VectorXd& r, Eigen::VectorXd& z) cons
   for (int i = 0; i < n; ++i) m.work[m.free_site[i]] = r[i];
   fftw_execute(m.forward);
 #pragma omp parallel for schedule(static)
-  for (std::ptrdiff_t i = 0; i < static_cast<std::ptrdiff_t>(total); ++i) m.work[i] *= m.inverse_symbol[i];
+  for (std::ptrdiff_t i = 0; i < static_cast<std::ptrdiff_t>(total); ++i)
+    m.work[i] *= m.inverse_symbol[i];
   fftw_execute(m.backward);
   z.resize(n);
   for (int i = 0; i < n; ++i) z[i] = m.work[m.free_site[i]];

@@ -17,8 +17,8 @@ namespace basrelief::detail {
 
 /// Where each vertex sits on an integer lattice of pixel centres.
 struct LatticeLayout {
-  int width = 0, height = 0;   // lattice size
-  std::vector<int> site;       // per vertex: row * width + col on the lattice
+  int width = 0, height = 0;  // lattice size
+  std::vector<int> site;      // per vertex: row * width + col on the lattice
 };
 
 /// The layout when every vertex lies at a pixel centre (x - 0.5, y - 0.5 integers), else none.

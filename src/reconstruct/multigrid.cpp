@@ -13,7 +13,7 @@ constexpr int kMaxLevels = 24;
 struct Level {
   MultigridPreconditioner::Matrix a;
   Eigen::VectorXd inverse_diagonal;
-  MultigridPreconditioner::Matrix prolong;   // fine x coarse
+  MultigridPreconditioner::Matrix prolong;      // fine x coarse
   MultigridPreconditioner::Matrix restriction;  // coarse x fine (the transpose)
 };
 
@@ -43,7 +43,8 @@ MultigridPreconditioner::Matrix interpolation(const std::vector<int>& site, int 
     Weight wx[2], wy[2];
     const int nx = weights_1d(s % width, wx), ny = weights_1d(s / width, wy);
     for (int i = 0; i < nx; ++i)
-      for (int j = 0; j < ny; ++j) coarse_index[static_cast<std::size_t>(wy[j].coarse) * coarse_width + wx[i].coarse] = 0;
+      for (int j = 0; j < ny; ++j)
+        coarse_index[static_cast<std::size_t>(wy[j].coarse) * coarse_width + wx[i].coarse] = 0;
   }
   coarse_site.clear();
   for (std::size_t s = 0; s < coarse_total; ++s)
@@ -58,9 +59,10 @@ MultigridPreconditioner::Matrix interpolation(const std::vector<int>& site, int 
     const int nx = weights_1d(site[f] % width, wx), ny = weights_1d(site[f] / width, wy);
     for (int i = 0; i < nx; ++i)
       for (int j = 0; j < ny; ++j)
-        triplets.emplace_back(static_cast<int>(f),
-                              coarse_index[static_cast<std::size_t>(wy[j].coarse) * coarse_width + wx[i].coarse],
-                              wx[i].w * wy[j].w);
+        triplets.emplace_back(
+            static_cast<int>(f),
+            coarse_index[static_cast<std::size_t>(wy[j].coarse) * coarse_width + wx[i].coarse],
+            wx[i].w * wy[j].w);
   }
   MultigridPreconditioner::Matrix p(static_cast<Eigen::Index>(site.size()),
                                     static_cast<Eigen::Index>(coarse_site.size()));

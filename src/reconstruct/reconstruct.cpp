@@ -1,7 +1,8 @@
+#include "basrelief/reconstruct.h"
+
 #include <Eigen/LU>
 #include <cmath>
 
-#include "basrelief/reconstruct.h"
 #include "reconstruct/assembly.h"
 
 namespace basrelief {

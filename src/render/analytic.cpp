@@ -45,8 +45,8 @@ AnalyticSurface gaussian_bump(double amplitude, double sigma) {
   AnalyticSurface s;
   s.inside = [](double, double) { return true; };
   s.height = [=](double x, double y) {
-    return amplitude * std::exp(-(Eigen::Vector2d(x, y) - kCentre).squaredNorm() /
-                                (2 * sigma * sigma));
+    return amplitude *
+           std::exp(-(Eigen::Vector2d(x, y) - kCentre).squaredNorm() / (2 * sigma * sigma));
   };
   s.gradient = [=](double x, double y) {
     const Eigen::Vector2d d = Eigen::Vector2d(x, y) - kCentre;
@@ -70,7 +70,8 @@ AnalyticSurface elliptic_bump(double amplitude, double sigma_u, double sigma_v, 
   s.gradient = [=](double x, double y) {
     const Eigen::Vector2d d = Eigen::Vector2d(x, y) - kCentre;
     const double z = value(x, y);
-    return Eigen::Vector2d(-z * (d.dot(u) / (sigma_u * sigma_u) * u + d.dot(v) / (sigma_v * sigma_v) * v));
+    return Eigen::Vector2d(
+        -z * (d.dot(u) / (sigma_u * sigma_u) * u + d.dot(v) / (sigma_v * sigma_v) * v));
   };
   return s;
 }
@@ -114,7 +115,8 @@ AnalyticSurface union_of(std::vector<AnalyticSurface> parts) {
   };
   s.gradient = [top, parts](double x, double y) {
     const int i = top(x, y);
-    return i < 0 ? Eigen::Vector2d::Zero().eval() : parts[static_cast<std::size_t>(i)].gradient(x, y);
+    return i < 0 ? Eigen::Vector2d::Zero().eval()
+                 : parts[static_cast<std::size_t>(i)].gradient(x, y);
   };
   return s;
 }
@@ -169,12 +171,15 @@ AnalyticSurface medallion_scene() {
   parts.push_back(translated(pyramid(0.35, 0.6), {0.5, 0.2}, 0.3));
   for (int k = 0; k < 6; ++k) {
     const double a = M_PI * (0.15 + 0.7 * k / 5.0);
-    parts.push_back(translated(gaussian_bump(0.12, 0.12), {0.5 + 0.3 * std::cos(a), 0.5 + 0.3 * std::sin(a)}, 0.18));
+    parts.push_back(translated(gaussian_bump(0.12, 0.12),
+                               {0.5 + 0.3 * std::cos(a), 0.5 + 0.3 * std::sin(a)}, 0.18));
   }
   // The Gaussians are everywhere "inside"; confine each to a disc around its centre.
   for (std::size_t i = 3; i < parts.size(); ++i) {
     auto inner = parts[i];
-    parts[i].inside = [inner](double x, double y) { return inner.inside(x, y) && inner.height(x, y) > 0.004; };
+    parts[i].inside = [inner](double x, double y) {
+      return inner.inside(x, y) && inner.height(x, y) > 0.004;
+    };
     parts[i].height = [inner](double x, double y) { return inner.height(x, y) - 0.004; };
   }
   return union_of(std::move(parts));

@@ -23,7 +23,8 @@ Camera camera_for(const RenderOptions& o) {
   if (o.use_angles) {
     const double az = o.azimuth_deg * M_PI / 180, el = o.elevation_deg * M_PI / 180;
     // Frame around the up axis: up = y maps "front" to +z and "right" to +x.
-    const Eigen::Vector3d any = std::abs(up.z()) < 0.9 ? Eigen::Vector3d::UnitZ() : Eigen::Vector3d::UnitX();
+    const Eigen::Vector3d any =
+        std::abs(up.z()) < 0.9 ? Eigen::Vector3d::UnitZ() : Eigen::Vector3d::UnitX();
     const Eigen::Vector3d front = (any - any.dot(up) * up).normalized();
     const Eigen::Vector3d side = up.cross(front);
     back = std::cos(el) * (std::cos(az) * front + std::sin(az) * side) + std::sin(el) * up;
@@ -42,12 +43,14 @@ Camera camera_for(const RenderOptions& o) {
     back = -Eigen::Vector3d::UnitY();
     up = Eigen::Vector3d::UnitZ();
   } else {
-    throw InvalidInputError("unknown view '" + o.view + "' (front, back, left, right, top, bottom)");
+    throw InvalidInputError("unknown view '" + o.view +
+                            "' (front, back, left, right, top, bottom)");
   }
   Camera cam;
   cam.back = back.normalized();
   const Eigen::Vector3d r = up.cross(cam.back);
-  if (r.norm() < 1e-6) throw InvalidInputError("the view looks along the up vector; choose another --up");
+  if (r.norm() < 1e-6)
+    throw InvalidInputError("the view looks along the up vector; choose another --up");
   cam.right = r.normalized();
   cam.up = cam.back.cross(cam.right);
   return cam;
@@ -65,14 +68,19 @@ struct SceneDeleter {
 bool is_model_path(const std::string& path) {
   std::string ext = std::filesystem::path(path).extension().string();
   for (auto& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return ext == ".obj" || ext == ".ply" || ext == ".stl" || ext == ".off" || ext == ".gltf" || ext == ".glb";
+  return ext == ".obj" || ext == ".ply" || ext == ".stl" || ext == ".off" || ext == ".gltf" ||
+         ext == ".glb";
 }
 
 RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options) {
-  if (options.size < 8 || options.size > 16384) throw InvalidInputError("--size must be between 8 and 16384");
-  if (model.triangles.rows() == 0 || model.vertices.rows() == 0) throw InvalidInputError("the model has no triangles");
-  if (!model.vertices.allFinite()) throw InvalidInputError("the model has NaN or infinite coordinates");
-  if (!(options.margin >= 0 && options.margin < 0.45)) throw InvalidInputError("the margin must be in [0, 0.45)");
+  if (options.size < 8 || options.size > 16384)
+    throw InvalidInputError("--size must be between 8 and 16384");
+  if (model.triangles.rows() == 0 || model.vertices.rows() == 0)
+    throw InvalidInputError("the model has no triangles");
+  if (!model.vertices.allFinite())
+    throw InvalidInputError("the model has NaN or infinite coordinates");
+  if (!(options.margin >= 0 && options.margin < 0.45))
+    throw InvalidInputError("the margin must be in [0, 0.45)");
   const Camera cam = camera_for(options);
 
   // Camera-space coordinates of the vertices.
@@ -88,7 +96,9 @@ RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options
   const double span = extent / (1.0 - 2.0 * options.margin);  // model units across the longest side
   const double pixel = span / options.size;
   auto pixels = [&](double length) {
-    return std::clamp(static_cast<int>(std::lround(length / pixel + 2 * options.margin * options.size)), 8, options.size);
+    return std::clamp(
+        static_cast<int>(std::lround(length / pixel + 2 * options.margin * options.size)), 8,
+        options.size);
   };
   const int width = pixels(hi.x() - lo.x()), height = pixels(hi.y() - lo.y());
   const double x0 = 0.5 * (lo.x() + hi.x()) - 0.5 * width * pixel;   // image left edge
@@ -99,15 +109,18 @@ RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options
   Points3 facet_normal(nf, 3);
   Points3 vertex_normal = Points3::Zero(nv, 3);
   for (Eigen::Index f = 0; f < nf; ++f) {
-    const Eigen::Vector3d a = local.row(model.triangles(f, 0)), b = local.row(model.triangles(f, 1)),
+    const Eigen::Vector3d a = local.row(model.triangles(f, 0)),
+                          b = local.row(model.triangles(f, 1)),
                           c = local.row(model.triangles(f, 2));
     const Eigen::Vector3d n = (b - a).cross(c - a);
     const double len = n.norm();
-    facet_normal.row(f) = len > 0 ? Eigen::RowVector3d((n / len).transpose()) : Eigen::RowVector3d::Zero();
+    facet_normal.row(f) =
+        len > 0 ? Eigen::RowVector3d((n / len).transpose()) : Eigen::RowVector3d::Zero();
     if (!(len > 0)) continue;  // degenerate facets add nothing
     const Eigen::Vector3d p[3] = {a, b, c};
     for (int k = 0; k < 3; ++k) {
-      const Eigen::Vector3d e1 = (p[(k + 1) % 3] - p[k]).normalized(), e2 = (p[(k + 2) % 3] - p[k]).normalized();
+      const Eigen::Vector3d e1 = (p[(k + 1) % 3] - p[k]).normalized(),
+                            e2 = (p[(k + 2) % 3] - p[k]).normalized();
       const double angle = std::acos(std::clamp(e1.dot(e2), -1.0, 1.0));
       vertex_normal.row(model.triangles(f, k)) += angle * facet_normal.row(f);
     }
@@ -123,10 +136,12 @@ RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options
   if (!device) throw Error("cannot start the ray tracer (Embree)");
   std::unique_ptr<RTCSceneTy, SceneDeleter> scene(rtcNewScene(device.get()));
   RTCGeometry geometry = rtcNewGeometry(device.get(), RTC_GEOMETRY_TYPE_TRIANGLE);
-  auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                                          3 * sizeof(float), static_cast<std::size_t>(nv)));
-  auto* ib = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                                                             3 * sizeof(unsigned), static_cast<std::size_t>(nf)));
+  auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0,
+                                                         RTC_FORMAT_FLOAT3, 3 * sizeof(float),
+                                                         static_cast<std::size_t>(nv)));
+  auto* ib = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0,
+                                                            RTC_FORMAT_UINT3, 3 * sizeof(unsigned),
+                                                            static_cast<std::size_t>(nf)));
   for (Eigen::Index v = 0; v < nv; ++v)
     for (int k = 0; k < 3; ++k) vb[3 * v + k] = static_cast<float>(local(v, k));
   for (Eigen::Index f = 0; f < nf; ++f)
@@ -170,7 +185,8 @@ RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options
       } else {
         const double u = hit.hit.u, v = hit.hit.v;
         n = (1 - u - v) * vertex_normal.row(model.triangles(f, 0)).transpose() +
-            u * vertex_normal.row(model.triangles(f, 1)).transpose() + v * vertex_normal.row(model.triangles(f, 2)).transpose();
+            u * vertex_normal.row(model.triangles(f, 1)).transpose() +
+            v * vertex_normal.row(model.triangles(f, 2)).transpose();
       }
       // Open or inward-oriented meshes: show the side that faces the camera.
       if (facet_normal(f, 2) < 0) n = -n;

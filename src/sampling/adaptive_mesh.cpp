@@ -19,7 +19,9 @@ namespace basrelief {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+double seconds_since(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
 
 using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
 using VertexBase = CGAL::Triangulation_vertex_base_with_info_2<int, Kernel>;
@@ -38,13 +40,15 @@ Eigen::Vector3d sample_normal(const NormalImage& image, double x, double y) {
   // Continuous pixel coordinates: pixel (c, r) has its centre at (c + 0.5, H - r - 0.5).
   const double u = std::clamp(x - 0.5, 0.0, image.width - 1.0);
   const double v = std::clamp(image.height - y - 0.5, 0.0, image.height - 1.0);
-  const int c0 = std::min(static_cast<int>(u), image.width - 2), r0 = std::min(static_cast<int>(v), image.height - 2);
+  const int c0 = std::min(static_cast<int>(u), image.width - 2),
+            r0 = std::min(static_cast<int>(v), image.height - 2);
   const double fu = u - c0, fv = v - r0;
   const Eigen::Vector3d n00 = image.normals[image.index(c0, r0)].cast<double>();
   const Eigen::Vector3d n10 = image.normals[image.index(c0 + 1, r0)].cast<double>();
   const Eigen::Vector3d n01 = image.normals[image.index(c0, r0 + 1)].cast<double>();
   const Eigen::Vector3d n11 = image.normals[image.index(c0 + 1, r0 + 1)].cast<double>();
-  const Eigen::Vector3d n = (1 - fv) * ((1 - fu) * n00 + fu * n10) + fv * ((1 - fu) * n01 + fu * n11);
+  const Eigen::Vector3d n =
+      (1 - fv) * ((1 - fu) * n00 + fu * n10) + fv * ((1 - fu) * n01 + fu * n11);
   const double len = n.norm();
   return len > 1e-12 ? Eigen::Vector3d(n / len) : Eigen::Vector3d::UnitZ();
 }
@@ -68,10 +72,12 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& obj
   if (!options.cutout && options.background_grading > 0) {
     cv::Mat background(h, w, CV_8U);
     for (int r = 0; r < h; ++r)
-      for (int c = 0; c < w; ++c) background.at<uchar>(r, c) = fg[static_cast<std::size_t>(r) * w + c] ? 0 : 255;
+      for (int c = 0; c < w; ++c)
+        background.at<uchar>(r, c) = fg[static_cast<std::size_t>(r) * w + c] ? 0 : 255;
     cv::Mat distance;
     cv::distanceTransform(background, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
-    const double g2 = options.background_grading * options.background_grading * options.density_scale;
+    const double g2 =
+        options.background_grading * options.background_grading * options.density_scale;
     for (int r = 0; r < h; ++r)
       for (int c = 0; c < w; ++c) {
         const std::size_t i = static_cast<std::size_t>(r) * w + c;
@@ -112,7 +118,8 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& obj
   };
   for (int r = 0; r < h; ++r)
     for (int c = 0; c < w; ++c)
-      if (anchor[static_cast<std::size_t>(r) * w + c]) add_site(c + 0.5, h - r - 0.5, fg[static_cast<std::size_t>(r) * w + c], false);
+      if (anchor[static_cast<std::size_t>(r) * w + c])
+        add_site(c + 0.5, h - r - 0.5, fg[static_cast<std::size_t>(r) * w + c], false);
   if (!options.cutout) {
     // The plaque's border: its corners, and background border pixels spaced as the density asks
     // (local spacing 1 / sqrt(scale * rho)).
@@ -161,7 +168,8 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& obj
   if (wanted > 0 && !cumulative.empty()) {
     for (long k = 0; k < wanted; ++k) {
       const double u = unit_random(rng) * cumulative.back();
-      const std::size_t j = static_cast<std::size_t>(std::upper_bound(cumulative.begin(), cumulative.end(), u) - cumulative.begin());
+      const std::size_t j = static_cast<std::size_t>(
+          std::upper_bound(cumulative.begin(), cumulative.end(), u) - cumulative.begin());
       const std::size_t i = candidates[std::min(j, candidates.size() - 1)];
       const int c = static_cast<int>(i % w), r = static_cast<int>(i / w);
       // Jitter inside the pixel, away from its edges so no two sites coincide exactly, and inside
@@ -183,13 +191,15 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& obj
   std::vector<std::pair<Kernel::Point_2, int>> points;
   points.reserve(sites.position.size());
   for (std::size_t s = 0; s < sites.position.size(); ++s)
-    points.emplace_back(Kernel::Point_2(sites.position[s].x(), sites.position[s].y()), static_cast<int>(s));
+    points.emplace_back(Kernel::Point_2(sites.position[s].x(), sites.position[s].y()),
+                        static_cast<int>(s));
   Delaunay dt(points.begin(), points.end());
 
   // Sites the triangulation kept (two sites at one position merge into one vertex).
   std::vector<int> vertex_of(sites.position.size(), -1);
   int count = 0;
-  for (auto v = dt.finite_vertices_begin(); v != dt.finite_vertices_end(); ++v) vertex_of[v->info()] = 0;
+  for (auto v = dt.finite_vertices_begin(); v != dt.finite_vertices_end(); ++v)
+    vertex_of[v->info()] = 0;
   for (std::size_t s = 0; s < sites.position.size(); ++s)
     if (vertex_of[s] == 0) vertex_of[s] = count++;
   std::vector<std::array<int, 3>> faces;
@@ -222,13 +232,15 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& obj
     if (v < 0) continue;
     mesh.vertices.row(v) = sites.position[s].transpose();
     const bool object = sites.region[s] == kObject;
-    mesh.normals.row(v) = object ? sample_normal(image, sites.position[s].x(), sites.position[s].y()).transpose()
-                                 : Eigen::RowVector3d(0, 0, 1);
+    mesh.normals.row(v) =
+        object ? sample_normal(image, sites.position[s].x(), sites.position[s].y()).transpose()
+               : Eigen::RowVector3d(0, 0, 1);
     mesh.fixed[static_cast<std::size_t>(v)] = object ? 0 : 1;
   }
   mesh.triangles.resize(static_cast<Eigen::Index>(faces.size()), 3);
   for (std::size_t f = 0; f < faces.size(); ++f)
-    for (int k = 0; k < 3; ++k) mesh.triangles(static_cast<Eigen::Index>(f), k) = index[faces[f][k]];
+    for (int k = 0; k < 3; ++k)
+      mesh.triangles(static_cast<Eigen::Index>(f), k) = index[faces[f][k]];
   rep.sites = static_cast<std::size_t>(count);
   rep.seconds_delaunay = seconds_since(t);
   return mesh;

@@ -56,7 +56,8 @@ class SiteGrid {
     const int r1 = std::clamp(static_cast<int>((py + r) * inv_cell_), 0, rows_ - 1);
     for (int gr = r0; gr <= r1; ++gr) {
       // Cells of one grid row are contiguous: one run from c0 to c1.
-      const std::size_t g0 = static_cast<std::size_t>(gr) * cols_ + c0, g1 = static_cast<std::size_t>(gr) * cols_ + c1;
+      const std::size_t g0 = static_cast<std::size_t>(gr) * cols_ + c0,
+                        g1 = static_cast<std::size_t>(gr) * cols_ + c1;
       for (int k = start_[g0]; k < start_[g1 + 1]; ++k) {
         const float dx = x_[k] - px, dy = y_[k] - py;
         const float d2 = dx * dx + dy * dy;
@@ -145,7 +146,8 @@ std::vector<double> lloyd_relaxation(const CvtDomain& domain, CvtSites& sites, i
     }
     energies.push_back(acc[0].energy);
     const std::size_t m = energies.size();
-    if (it == iterations || (m >= 2 && energies[m - 2] - energies[m - 1] < min_relative_decrease * energies[m - 2]))
+    if (it == iterations ||
+        (m >= 2 && energies[m - 2] - energies[m - 1] < min_relative_decrease * energies[m - 2]))
       break;
     for (std::size_t s = 0; s < n; ++s) {
       if (!sites.movable[s] || acc[0].mass[s] <= 0) continue;

@@ -54,8 +54,8 @@ PlanarMesh full_grid_mesh(const NormalImage& image, const GridMeshOptions& optio
       int t[2][3];
       quad_triangles(c, r, t);
       for (auto& tri : t) {
-        if (options.cutout && !(image.foreground[tri[0]] || image.foreground[tri[1]] ||
-                                image.foreground[tri[2]]))
+        if (options.cutout &&
+            !(image.foreground[tri[0]] || image.foreground[tri[1]] || image.foreground[tri[2]]))
           continue;
         triangles.row(count_triangles++) << tri[0], tri[1], tri[2];
         if (options.cutout) keep_vertex[tri[0]] = keep_vertex[tri[1]] = keep_vertex[tri[2]] = 1;
