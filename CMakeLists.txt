@@ -36,6 +36,7 @@ add_library(basrelief
   src/sampling/grid_mesh.cpp
   src/sampling/cvt.cpp
   src/sampling/adaptive_mesh.cpp
+  src/sampling/error_mesh.cpp
   src/reconstruct/assembly.cpp
   src/reconstruct/dct_preconditioner.cpp
   src/reconstruct/multigrid.cpp
@@ -53,7 +54,7 @@ target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
   PRIVATE ${OpenCV_LIBS} z embree CGAL::CGAL assimp::assimp PkgConfig::FFTW3 OpenMP::OpenMP_CXX)
 # CGAL's headers are noisy under -Wpedantic; keep warnings for our own code.
-set_source_files_properties(src/export/solid.cpp src/sampling/adaptive_mesh.cpp
+set_source_files_properties(src/export/solid.cpp src/sampling/adaptive_mesh.cpp src/sampling/error_mesh.cpp
   PROPERTIES COMPILE_OPTIONS "-Wno-pedantic")
 
 add_executable(basrelief_cli app/main.cpp)

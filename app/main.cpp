@@ -69,6 +69,7 @@ struct ReliefCommand {
   int cvt_iterations = 3;
   std::uint64_t seed = 1;
   std::optional<long> triangles;
+  std::string max_error;  // "E" in output height units or "E%" of the relief's height
   std::optional<double> height, width_mm, base;
   std::size_t max_pixels = std::size_t{1} << 24;
   // Rendering, when INPUT is a 3D model.
@@ -190,6 +191,17 @@ void validate(const ReliefCommand& cmd) {
         "--triangles, --save-features and --save-density need --mesh adaptive");
   if (cmd.triangles && *cmd.triangles < 2)
     throw br::InvalidInputError("--triangles must be at least 2");
+  if (cmd.mesh == "error" && !cmd.triangles && cmd.max_error.empty())
+    throw br::InvalidInputError("--mesh error needs --max-error or --triangles");
+  if (cmd.mesh != "error" && !cmd.max_error.empty())
+    throw br::InvalidInputError("--max-error needs --mesh error");
+  if (!cmd.max_error.empty()) {
+    std::string e = cmd.max_error;
+    if (e.back() == '%') e.pop_back();
+    if (!(br::parse_fraction(e) > 0)) throw br::InvalidInputError("--max-error must be > 0");
+  }
+  if (cmd.mesh == "error" && (!cmd.save_features.empty() || !cmd.save_density.empty()))
+    throw br::InvalidInputError("--save-features and --save-density need --mesh adaptive");
   if (!(cmd.density_scale > 0)) throw br::InvalidInputError("--density-scale must be > 0");
   if (cmd.cvt_iterations < 0) throw br::InvalidInputError("--cvt-iterations must be >= 0");
   for (const std::string& k : split_list(cmd.k))
@@ -222,6 +234,13 @@ std::size_t object_facets(const br::PlanarMesh& mesh) {
 }
 
 // One planar mesh -> solve -> outputs (with `suffix` on every output name) -> report.
+// The outputs of one relief (pixel units) -> files with `suffix` on every name, and the report.
+void write_outputs(const ReliefCommand& cmd, const br::NormalImage& image, br::ReliefMesh relief,
+                   const br::PlanarMesh& planar, const std::string& suffix, Progress& progress,
+                   nlohmann::ordered_json report, nlohmann::ordered_json times,
+                   const Clock::time_point start, const std::vector<double>* full_heights);
+
+// One planar mesh -> solve -> outputs.
 void solve_and_write(const ReliefCommand& cmd, const br::NormalImage& image,
                      const br::PlanarMesh& planar, const std::string& suffix, Progress& progress,
                      nlohmann::ordered_json report, nlohmann::ordered_json times,
@@ -238,10 +257,22 @@ void solve_and_write(const ReliefCommand& cmd, const br::NormalImage& image,
   times["assemble"] = solved.assemble_seconds;
   times["factor"] = solved.factor_seconds;
   times["solve"] = solved.solve_seconds;
+  report["solve"] = {{"solver", solved.solver},
+                     {"unknowns", solved.unknowns},
+                     {"nonzeros", solved.nonzeros},
+                     {"iterations", solved.iterations},
+                     {"relative_residual", solved.relative_residual}};
+  write_outputs(cmd, image, br::lift(planar, heights), planar, suffix, progress, report, times,
+                start, full_heights);
+}
 
+void write_outputs(const ReliefCommand& cmd, const br::NormalImage& image, br::ReliefMesh relief,
+                   const br::PlanarMesh& planar, const std::string& suffix, Progress& progress,
+                   nlohmann::ordered_json report, nlohmann::ordered_json times,
+                   const Clock::time_point start, const std::vector<double>* full_heights) {
+  const br::ReliefParams params = relief_params(cmd);
   progress.begin("write");
   const auto write_start = Clock::now();
-  br::ReliefMesh relief = br::lift(planar, heights);
   nlohmann::ordered_json bytes;
   if (full_heights) {
     const br::HeightError e =
@@ -292,11 +323,6 @@ void solve_and_write(const ReliefCommand& cmd, const br::NormalImage& image,
                         {"delta", params.delta},
                         {"energy", cmd.energy},
                         {"max_slope", params.max_slope}};
-    report["solve"] = {{"solver", solved.solver},
-                       {"unknowns", solved.unknowns},
-                       {"nonzeros", solved.nonzeros},
-                       {"iterations", solved.iterations},
-                       {"relative_residual", solved.relative_residual}};
     report["heights"] = {{"min", z_min},
                          {"max", z_max},
                          {"units", cmd.width_mm ? "mm" : "px"},
@@ -365,6 +391,74 @@ int run_relief(const ReliefCommand& cmd) {
     times["full_reference"] = progress.end();
   }
   const std::vector<double>* reference = full_heights.empty() ? nullptr : &full_heights;
+
+  if (cmd.mesh == "error") {
+    progress.begin("full-resolution solve");
+    br::GridMeshOptions grid;
+    grid.diagonal =
+        cmd.diagonal == "falling" ? br::GridDiagonal::Falling : br::GridDiagonal::Rising;
+    const br::PlanarMesh full_mesh = br::full_grid_mesh(image, grid);
+    const br::BlendingSolver solver(full_mesh, relief_params(cmd));
+    const Eigen::VectorXd z =
+        solver.solve(br::facet_target_slopes(full_mesh, cmd.max_slope), cmd.delta);
+    times["full_solve"] = progress.end();
+    const std::vector<double> heights(z.data(), z.data() + z.size());
+    // --max-error in output units: the heights are scaled by --height / max or --width-mm / width.
+    br::ErrorMeshOptions options;
+    options.cutout = cmd.cutout;
+    if (cmd.triangles) options.max_triangles = static_cast<std::size_t>(*cmd.triangles);
+    const double top = std::max(1e-12, z.maxCoeff()),
+                 range = std::max(1e-12, z.maxCoeff() - z.minCoeff());
+    // Output heights are the pixel heights times z_scale (see apply_output_scale).
+    double z_scale = 1.0;
+    if (cmd.height)
+      z_scale = *cmd.height / top;
+    else if (cmd.width_mm)
+      z_scale = *cmd.width_mm / std::max(1.0, image.width - 1.0);
+    if (!cmd.max_error.empty()) {
+      std::string e = cmd.max_error;
+      const bool percent = e.back() == '%';
+      if (percent) e.pop_back();
+      const double value = br::parse_fraction(e);
+      options.max_error = percent ? value / 100.0 * range : value / z_scale;
+    }
+    progress.begin("error-driven mesh");
+    br::ErrorMeshReport meshed;
+    br::ReliefMesh relief = br::error_driven_mesh(heights, image.width, image.height, options,
+                                                  &meshed, &image.foreground);
+    times["mesh"] = progress.end();
+    br::PlanarMesh planar;
+    planar.vertices = relief.vertices.leftCols<2>();
+    planar.triangles = relief.triangles;
+    planar.normals = br::Points3::Zero(relief.vertices.rows(), 3);
+    planar.fixed.resize(static_cast<std::size_t>(relief.vertices.rows()));
+    for (Eigen::Index v = 0; v < relief.vertices.rows(); ++v) {
+      const int c = static_cast<int>(relief.vertices(v, 0)),
+                r = static_cast<int>(image.height - relief.vertices(v, 1));
+      planar.fixed[static_cast<std::size_t>(v)] = image.foreground[image.index(c, r)] ? 0 : 1;
+    }
+    const br::GridFacetCount full_count = br::count_grid_facets(image, grid);
+    report["mesh"] = {{"mode", "error"},
+                      {"cutout", cmd.cutout},
+                      {"max_error_requested_px", options.max_error},
+                      {"triangle_budget", options.max_triangles},
+                      {"insertions", meshed.insertions},
+                      {"max_error_px", meshed.max_error},
+                      {"max_error", meshed.max_error * z_scale},
+                      {"max_error_requested", options.max_error * z_scale},
+                      {"max_error_percent_of_height", 100.0 * meshed.max_error / range},
+                      {"full_resolution_facets", full_count.facets},
+                      {"full_resolution_object_facets", full_count.object_facets},
+                      {"facet_ratio", static_cast<double>(relief.triangles.rows()) /
+                                          static_cast<double>(full_count.facets)},
+                      {"object_facet_ratio", static_cast<double>(object_facets(planar)) /
+                                                 static_cast<double>(full_count.object_facets)}};
+    report["solve"] = {{"solver", solver.report().solver},
+                       {"iterations", solver.report().iterations}};
+    write_outputs(cmd, image, std::move(relief), planar, "", progress, report, times, start,
+                  &heights);
+    return 0;
+  }
 
   if (full) {
     progress.begin("mesh");
@@ -550,8 +644,9 @@ int main(int argc, char** argv) {
   relief->add_option("--mask", cmd.mask, "Mask image: nonzero = object (overrides alpha)");
   relief
       ->add_option("--mesh", cmd.mesh,
-                   "adaptive (the paper's feature-aware resampling) or full (pixel grid)")
-      ->check(CLI::IsMember({"adaptive", "full"}))
+                   "adaptive (the paper's feature-aware resampling), full (pixel grid) or error "
+                   "(full solve, then the smallest mesh for --max-error or --triangles)")
+      ->check(CLI::IsMember({"adaptive", "full", "error"}))
       ->capture_default_str();
   relief->add_flag("--full", cmd.full, "Same as --mesh full");
   relief
@@ -562,7 +657,11 @@ int main(int argc, char** argv) {
   relief->add_option("--density-scale", cmd.density_scale, "Multiplies the number of sites")
       ->capture_default_str();
   relief->add_option("--triangles", cmd.triangles,
-                     "Choose the density scale to get about N triangles (within 5%)");
+                     "Adaptive: choose the density scale to get about N triangles (within 5%); "
+                     "error: stop at N");
+  relief->add_option("--max-error", cmd.max_error,
+                     "With --mesh error: largest height error, in output height units, or E% of "
+                     "the relief's height");
   relief->add_option("--cvt-iterations", cmd.cvt_iterations, "Lloyd iterations at most")
       ->capture_default_str();
   relief->add_option("--seed", cmd.seed, "Seed of the site sampling (same seed, same mesh)")

@@ -287,6 +287,44 @@ TEST(Cli, SharedModelToReliefAndPreview) {
             2);
 }
 
+TEST(Cli, ErrorMeshMeetsItsBoundAndReportsIt) {
+  TempDir out, logs;
+  CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("e.stl") +
+                        " -q --mesh error --max-error 0.5% --report " + out.file("r.json"),
+                    logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  nlohmann::json report = read_json(out.file("r.json"));
+  EXPECT_EQ(report["mesh"]["mode"], "error");
+  EXPECT_LE(report["mesh"]["max_error_percent_of_height"].get<double>(), 0.5 + 1e-9);
+  EXPECT_GT(report["error_vs_full"]["rms"].get<double>(), 0.0);
+  EXPECT_LT(report["mesh"]["facet_ratio"].get<double>(), 0.5);
+  r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("e.stl") +
+                 " -q --mesh error --triangles 8000 --report " + out.file("r.json"),
+             logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  report = read_json(out.file("r.json"));
+  EXPECT_NEAR(report["mesh"]["facets"].get<double>(), 8000, 80);
+  // --max-error in output units: with --height 4 (mm), 0.02 mm.
+  r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("e.stl") +
+                 " -q --mesh error --width-mm 80 --height 4 --max-error 0.02 --report " +
+                 out.file("r.json"),
+             logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  report = read_json(out.file("r.json"));
+  EXPECT_LE(report["mesh"]["max_error"].get<double>(), 0.02 + 1e-9);
+  EXPECT_NEAR(report["mesh"]["max_error_requested"].get<double>(), 0.02, 1e-9);
+  EXPECT_NEAR(report["heights"]["max"].get<double>(), 4.0, 1e-9);
+  EXPECT_EQ(
+      relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("x.stl") + " --mesh error", logs)
+          .exit_code,
+      2);
+  EXPECT_EQ(
+      relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("x.stl") + " --max-error 1", logs)
+          .exit_code,
+      2);
+  EXPECT_FALSE(std::filesystem::exists(out.file("x.stl")));
+}
+
 TEST(Cli, HelpAndVersionExitZero) {
   TempDir logs;
   EXPECT_EQ(run("relief --help", logs).exit_code, 0);

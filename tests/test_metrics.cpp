@@ -116,6 +116,37 @@ TEST(Quality, AdaptiveMatchesFullResolutionOnRealNormalMaps) {
   if (tried == 0) GTEST_SKIP() << "../shared/data/normal_maps is not there";
 }
 
+TEST(Quality, ErrorDrivenMeshBeatsAdaptiveAtTheSameFacetCount) {
+  const std::string folder = std::string(BASRELIEF_DATA_DIR) + "/normal_maps/bini/Fig5_owl";
+  if (!std::filesystem::exists(folder + "/normal_map.png"))
+    GTEST_SKIP() << "../shared/data is not there";
+  br::LoadOptions load;
+  load.mask_path = folder + "/mask.png";
+  const br::NormalImage image = br::load_normal_image(folder + "/normal_map.png", load);
+  const br::ReliefParams params;
+  const br::PlanarMesh full = br::full_grid_mesh(image);
+  const Eigen::VectorXd z_full = br::reconstruct_heights(full, params);
+  const std::vector<double> reference(z_full.data(), z_full.data() + z_full.size());
+  const br::PlanarMesh adaptive = br::adaptive_mesh(
+      image,
+      br::density_from_distance(br::feature_distance(br::detect_features(image)), 5.0 / 9.0));
+  const br::HeightError adaptive_error =
+      br::height_error(br::lift(adaptive, br::reconstruct_heights(adaptive, params)), reference,
+                       image.foreground, image.width, image.height);
+  br::ErrorMeshOptions options;
+  options.max_triangles = static_cast<std::size_t>(adaptive.triangles.rows());
+  const br::ReliefMesh error_mesh =
+      br::error_driven_mesh(reference, image.width, image.height, options);
+  const br::HeightError error_error =
+      br::height_error(error_mesh, reference, image.foreground, image.width, image.height);
+  std::cout << "owl at " << adaptive.triangles.rows() << " facets: adaptive RMS "
+            << 100 * adaptive_error.rms << "% max " << 100 * adaptive_error.max
+            << "%, error-driven RMS " << 100 * error_error.rms << "% max " << 100 * error_error.max
+            << "%\n";
+  EXPECT_LT(error_error.rms, adaptive_error.rms);
+  EXPECT_LT(error_error.max, adaptive_error.max);
+}
+
 TEST(Quality, EquationFiveAgreesLessWithFullResolutionThanTheGradientEnergy) {
   // METHOD.md asks which energy's adaptive relief agrees better with its full-resolution one.
   const br::NormalImage image = br::render_analytic_normals(

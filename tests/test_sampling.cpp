@@ -98,6 +98,7 @@ TEST(Sampling, ImagesWithoutObjectAreRejected) {
 
 #include "basrelief/features.h"
 #include "basrelief/io.h"
+#include "basrelief/reconstruct.h"
 
 namespace {
 
@@ -259,4 +260,132 @@ TEST(AdaptiveMesh, GridFacetCountMatchesTheGridMesh) {
                     mesh.fixed[mesh.triangles(f, 2)]);
       EXPECT_EQ(count.object_facets, object);
     }
+}
+
+// ---- error-driven meshing of a solved relief ----
+
+namespace {
+
+double max_error_over_pixels(const br::ReliefMesh& mesh, const std::vector<double>& heights, int w,
+                             int h) {
+  const std::vector<double> z = br::sample_heights_at_pixels(mesh, w, h, std::nan(""));
+  double worst = 0;
+  for (std::size_t i = 0; i < z.size(); ++i)
+    worst = std::max(worst, std::isnan(z[i]) ? 1e300 : std::abs(z[i] - heights[i]));
+  return worst;
+}
+
+}  // namespace
+
+TEST(ErrorMesh, AchievedMaxErrorIsAtMostTheRequestedOne) {
+  const int size = 128;
+  const std::vector<double> heights = br::analytic_heights(br::medallion_scene(), size, size);
+  for (double bound : {2.0, 0.5, 0.1}) {
+    br::ErrorMeshOptions options;
+    options.max_error = bound;
+    br::ErrorMeshReport report;
+    const br::ReliefMesh mesh = br::error_driven_mesh(heights, size, size, options, &report);
+    const double achieved = max_error_over_pixels(mesh, heights, size, size);
+    EXPECT_LE(achieved, bound + 1e-9) << bound;
+    EXPECT_NEAR(achieved, report.max_error, 1e-9) << bound;
+    EXPECT_TRUE(br::count_edge_uses(mesh.triangles).inconsistent == 0);
+  }
+}
+
+TEST(ErrorMesh, TriangleBudgetIsMetWithinOnePercent) {
+  const int size = 128;
+  const std::vector<double> heights = br::analytic_heights(br::medallion_scene(), size, size);
+  for (std::size_t budget : {500u, 3000u, 10000u}) {
+    br::ErrorMeshOptions options;
+    options.max_triangles = budget;
+    const br::ReliefMesh mesh = br::error_driven_mesh(heights, size, size, options);
+    EXPECT_NEAR(static_cast<double>(mesh.triangles.rows()), static_cast<double>(budget),
+                0.01 * budget);
+  }
+}
+
+TEST(ErrorMesh, PlanesTakeTwoTriangles) {
+  const int w = 60, h = 40;
+  std::vector<double> plane(w * h), zero(w * h, 0.0);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c)
+      plane[static_cast<std::size_t>(r) * w + c] = 0.3 * (c + 0.5) - 0.2 * (h - r - 0.5) + 4;
+  br::ErrorMeshOptions options;
+  options.max_error = 1e-6;
+  EXPECT_EQ(br::error_driven_mesh(plane, w, h, options).triangles.rows(), 2);
+  EXPECT_EQ(br::error_driven_mesh(zero, w, h, options).triangles.rows(), 2);
+}
+
+TEST(ErrorMesh, BackgroundVerticesAreExactlyZeroAndOutputIsDeterministic) {
+  const int size = 96;
+  const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), size, size);
+  const br::PlanarMesh full = br::full_grid_mesh(image);
+  const Eigen::VectorXd z = br::reconstruct_heights(full, br::ReliefParams{});
+  const std::vector<double> heights(z.data(), z.data() + z.size());
+  br::ErrorMeshOptions options;
+  options.max_error = 0.05;
+  const br::ReliefMesh a = br::error_driven_mesh(heights, size, size, options);
+  const br::ReliefMesh b = br::error_driven_mesh(heights, size, size, options);
+  EXPECT_TRUE(a.vertices == b.vertices && a.triangles == b.triangles);
+  int background = 0;
+  for (Eigen::Index v = 0; v < a.vertices.rows(); ++v) {
+    const int c = static_cast<int>(a.vertices(v, 0)), r = static_cast<int>(size - a.vertices(v, 1));
+    if (!image.foreground[image.index(c, r)]) {
+      ASSERT_EQ(a.vertices(v, 2), 0.0);
+      ++background;
+    }
+  }
+  EXPECT_GT(background, 4);
+  // The flat ground costs almost nothing: triangles with only background corners are few
+  // against its pixels.
+  std::size_t ground_triangles = 0, ground_pixels = 0;
+  for (Eigen::Index f = 0; f < a.triangles.rows(); ++f) {
+    bool ground = true;
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Index v = a.triangles(f, k);
+      const int c = static_cast<int>(a.vertices(v, 0)),
+                r = static_cast<int>(size - a.vertices(v, 1));
+      ground = ground && !image.foreground[image.index(c, r)];
+    }
+    ground_triangles += ground;
+  }
+  for (auto f : image.foreground) ground_pixels += !f;
+  EXPECT_LT(ground_triangles, ground_pixels / 10);
+}
+
+TEST(ErrorMesh, ErrorFallsAsTheMeshGrows) {
+  const int size = 128;
+  const std::vector<double> heights = br::analytic_heights(br::medallion_scene(), size, size);
+  // The smallest mesh for a bound: tighter bounds take strictly more triangles (one greedy
+  // sequence, stopped earlier or later).
+  long previous_facets = 0;
+  for (double bound : {4.0, 2.0, 1.0, 0.5, 0.25, 0.1}) {
+    br::ErrorMeshOptions options;
+    options.max_error = bound;
+    const long facets = br::error_driven_mesh(heights, size, size, options).triangles.rows();
+    EXPECT_GT(facets, previous_facets) << bound;
+    previous_facets = facets;
+  }
+  // For a budget, the RMS error falls as it grows. (The max error need not: a Delaunay insertion
+  // can flip an edge across a cliff and raise it for a while.)
+  double previous_rms = 1e300;
+  for (std::size_t budget : {250u, 500u, 1000u, 2000u, 4000u, 8000u}) {
+    br::ErrorMeshOptions options;
+    options.max_triangles = budget;
+    const std::vector<double> z = br::sample_heights_at_pixels(
+        br::error_driven_mesh(heights, size, size, options), size, size);
+    double sum = 0;
+    for (std::size_t i = 0; i < z.size(); ++i) sum += (z[i] - heights[i]) * (z[i] - heights[i]);
+    const double rms = std::sqrt(sum / static_cast<double>(z.size()));
+    EXPECT_LT(rms, previous_rms) << budget;
+    previous_rms = rms;
+  }
+}
+
+TEST(ErrorMesh, NeedsAStopRule) {
+  std::vector<double> z(16, 0.0);
+  EXPECT_THROW(br::error_driven_mesh(z, 4, 4, {}), br::InvalidInputError);
+  br::ErrorMeshOptions options;
+  options.max_error = 1;
+  EXPECT_THROW(br::error_driven_mesh(z, 5, 4, options), br::InvalidInputError);
 }

@@ -76,6 +76,30 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& rho
                          const AdaptiveMeshOptions& options = {},
                          AdaptiveMeshReport* report = nullptr);
 
+/// Stop rules of error-driven meshing; at least one must be set.
+struct ErrorMeshOptions {
+  double max_error = 0;  ///< Stop once no pixel is farther than this (heights' units); 0 = off.
+  std::size_t max_triangles = 0;  ///< Stop once the mesh has this many triangles; 0 = off.
+  bool cutout = false;            ///< Drop triangles that cover only background.
+};
+
+struct ErrorMeshReport {
+  double max_error = 0;        ///< Largest |mesh - heights| over all pixel centres at the end.
+  std::size_t insertions = 0;  ///< Points inserted after the four corners.
+  double seconds = 0;
+};
+
+/// The smallest mesh of a height field for an error bound or a triangle budget: greedy Delaunay
+/// insertion after Garland and Heckbert (1995), always inserting the pixel centre with the
+/// largest vertical error (a priority queue of one candidate per triangle; CGAL's Delaunay
+/// triangulation). Vertices sit at pixel centres with their exact heights, so background
+/// vertices are exactly 0, flat regions take two triangles, and the bound holds on both sides of
+/// a silhouette. `heights`: width * height values, row-major from the top. Deterministic.
+/// \throw InvalidInputError if neither stop rule is set or sizes do not match.
+ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int height,
+                             const ErrorMeshOptions& options, ErrorMeshReport* report = nullptr,
+                             const std::vector<std::uint8_t>* foreground = nullptr);
+
 /// Unit normal at (x, y) by bilinear interpolation of the image's pixel normals (METHOD.md
 /// stage 4), renormalised; clamped to the image.
 Eigen::Vector3d sample_normal(const NormalImage& image, double x, double y);

@@ -1,0 +1,178 @@
+// Error-driven meshing of a height field: greedy insertion of the worst pixel (Garland &
+// Heckbert 1995). Every face created by a Delaunay insertion is incident to the new vertex, so
+// after each insertion only that star is rescanned; faces carry a fresh id when (re)created and
+// queue entries with an old id are skipped.
+#include <CGAL/Delaunay_triangulation_2.h>
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Triangulation_face_base_with_info_2.h>
+#include <CGAL/Triangulation_vertex_base_with_info_2.h>
+
+#include <chrono>
+#include <cmath>
+#include <queue>
+
+#include "basrelief/sampling.h"
+
+namespace basrelief {
+
+namespace {
+
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+struct FaceInfo {
+  std::uint64_t id = 0;
+};
+using VertexBase = CGAL::Triangulation_vertex_base_with_info_2<int, Kernel>;  // insertion order
+using FaceBase = CGAL::Triangulation_face_base_with_info_2<FaceInfo, Kernel>;
+using Tds = CGAL::Triangulation_data_structure_2<VertexBase, FaceBase>;
+using Delaunay = CGAL::Delaunay_triangulation_2<Kernel, Tds>;
+
+struct Candidate {
+  double error;
+  std::uint64_t id;
+  int pixel;
+  Delaunay::Face_handle face;
+  bool operator<(const Candidate& o) const {
+    return error < o.error || (error == o.error && id > o.id);  // deterministic ties
+  }
+};
+
+}  // namespace
+
+ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int height,
+                             const ErrorMeshOptions& options, ErrorMeshReport* report,
+                             const std::vector<std::uint8_t>* foreground) {
+  const auto start = std::chrono::steady_clock::now();
+  if (width < 2 || height < 2 || heights.size() != static_cast<std::size_t>(width) * height)
+    throw InvalidInputError("error_driven_mesh: heights must have width * height values");
+  if (!(options.max_error > 0) && options.max_triangles == 0)
+    throw InvalidInputError("error-driven meshing needs --max-error or --triangles");
+  if (options.max_triangles != 0 && options.max_triangles < 2)
+    throw InvalidInputError("--triangles must be at least 2");
+  auto centre = [&](int pixel) {
+    return Kernel::Point_2((pixel % width) + 0.5, height - (pixel / width) - 0.5);
+  };
+  std::vector<int> inserted;  // pixel of each vertex, in insertion order
+
+  // Largest error over the pixel centres inside face f (edges included), and where.
+  auto scan = [&](Delaunay::Face_handle f, int& worst_pixel) {
+    double p[3][3];
+    for (int k = 0; k < 3; ++k) {
+      const auto& q = f->vertex(k)->point();
+      const int pixel = inserted[static_cast<std::size_t>(f->vertex(k)->info())];
+      p[k][0] = q.x();
+      p[k][1] = q.y();
+      p[k][2] = heights[static_cast<std::size_t>(pixel)];
+    }
+    const double det =
+        (p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[2][0] - p[0][0]) * (p[1][1] - p[0][1]);
+    worst_pixel = -1;
+    if (!(det > 0)) return 0.0;
+    const double min_x = std::min({p[0][0], p[1][0], p[2][0]}),
+                 max_x = std::max({p[0][0], p[1][0], p[2][0]});
+    const double min_y = std::min({p[0][1], p[1][1], p[2][1]}),
+                 max_y = std::max({p[0][1], p[1][1], p[2][1]});
+    const int c0 = std::max(0, static_cast<int>(std::ceil(min_x - 0.5))),
+              c1 = std::min(width - 1, static_cast<int>(std::floor(max_x - 0.5)));
+    const int r0 = std::max(0, static_cast<int>(std::ceil(height - max_y - 0.5)));
+    const int r1 = std::min(height - 1, static_cast<int>(std::floor(height - min_y - 0.5)));
+    const double tol = -1e-9 * det;
+    double worst = 0;
+    for (int r = r0; r <= r1; ++r) {
+      const double y = height - r - 0.5;
+      for (int c = c0; c <= c1; ++c) {
+        const double x = c + 0.5;
+        const double w1 = (x - p[0][0]) * (p[2][1] - p[0][1]) - (p[2][0] - p[0][0]) * (y - p[0][1]);
+        const double w2 = (p[1][0] - p[0][0]) * (y - p[0][1]) - (x - p[0][0]) * (p[1][1] - p[0][1]);
+        const double w0 = det - w1 - w2;
+        if (w0 < tol || w1 < tol || w2 < tol) continue;
+        const std::size_t i = static_cast<std::size_t>(r) * width + c;
+        const double e = std::abs((w0 * p[0][2] + w1 * p[1][2] + w2 * p[2][2]) / det - heights[i]);
+        if (e > worst) {
+          worst = e;
+          worst_pixel = static_cast<int>(i);
+        }
+      }
+    }
+    return worst;
+  };
+
+  Delaunay dt;
+  std::priority_queue<Candidate> queue;
+  std::uint64_t next_id = 1;
+  auto refresh_star = [&](Delaunay::Vertex_handle v) {
+    auto circulator = dt.incident_faces(v), done = circulator;
+    if (circulator == nullptr) return;
+    do {
+      if (!dt.is_infinite(circulator)) {
+        Delaunay::Face_handle f = circulator;
+        f->info().id = next_id++;
+        int pixel = -1;
+        const double e = scan(f, pixel);
+        if (pixel >= 0 && e > 0) queue.push({e, f->info().id, pixel, f});
+      }
+    } while (++circulator != done);
+  };
+  for (int pixel : {0, width - 1, (height - 1) * width + width - 1, (height - 1) * width}) {
+    inserted.push_back(pixel);
+    Delaunay::Vertex_handle v = dt.insert(centre(pixel));
+    v->info() = static_cast<int>(inserted.size()) - 1;
+  }
+  for (auto f = dt.finite_faces_begin(); f != dt.finite_faces_end(); ++f) {
+    f->info().id = next_id++;
+    int pixel = -1;
+    const double e = scan(f, pixel);
+    if (pixel >= 0 && e > 0) queue.push({e, f->info().id, pixel, f});
+  }
+
+  ErrorMeshReport local;
+  ErrorMeshReport& rep = report ? *report : local;
+  rep = ErrorMeshReport{};
+  while (!queue.empty()) {
+    const Candidate top = queue.top();
+    if (top.face->info().id != top.id) {
+      queue.pop();  // the face was replaced since
+      continue;
+    }
+    if (options.max_error > 0 && top.error <= options.max_error) break;
+    if (options.max_triangles > 0 && dt.number_of_faces() >= options.max_triangles) break;
+    queue.pop();
+    inserted.push_back(top.pixel);
+    Delaunay::Vertex_handle v = dt.insert(centre(top.pixel), top.face);
+    v->info() = static_cast<int>(inserted.size()) - 1;
+    ++rep.insertions;
+    refresh_star(v);
+  }
+  // The largest remaining error: the first valid queue entry.
+  while (!queue.empty() && queue.top().face->info().id != queue.top().id) queue.pop();
+  rep.max_error = queue.empty() ? 0.0 : queue.top().error;
+
+  ReliefMesh mesh;
+  mesh.vertices.resize(static_cast<Eigen::Index>(inserted.size()), 3);
+  for (std::size_t v = 0; v < inserted.size(); ++v) {
+    const int pixel = inserted[v];
+    mesh.vertices.row(static_cast<Eigen::Index>(v)) << (pixel % width) + 0.5,
+        height - (pixel / width) - 0.5, heights[static_cast<std::size_t>(pixel)];
+  }
+  std::vector<std::array<int, 3>> faces;
+  faces.reserve(dt.number_of_faces());
+  for (auto f = dt.finite_faces_begin(); f != dt.finite_faces_end(); ++f) {
+    std::array<int, 3> t = {f->vertex(0)->info(), f->vertex(1)->info(), f->vertex(2)->info()};
+    if (options.cutout && foreground) {
+      bool object = false;
+      for (int k = 0; k < 3; ++k)
+        object |=
+            (*foreground)[static_cast<std::size_t>(inserted[static_cast<std::size_t>(t[k])])] != 0;
+      if (!object) continue;
+    }
+    std::rotate(t.begin(), std::min_element(t.begin(), t.end()), t.end());
+    faces.push_back(t);
+  }
+  std::sort(faces.begin(), faces.end());
+  mesh.triangles.resize(static_cast<Eigen::Index>(faces.size()), 3);
+  for (std::size_t f = 0; f < faces.size(); ++f)
+    for (int k = 0; k < 3; ++k) mesh.triangles(static_cast<Eigen::Index>(f), k) = faces[f][k];
+  rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return mesh;
+}
+
+}  // namespace basrelief
