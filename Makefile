@@ -30,6 +30,8 @@ bench: build
 	@$(BUILD)/bench/bench_adaptive
 	@echo
 	@$(BUILD)/bench/bench_render
+	@echo
+	@$(BUILD)/bench/bench_error --plot $(BUILD)/bench_error.svg
 
 clean:
 	rm -rf $(BUILD) demo

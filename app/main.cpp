@@ -62,7 +62,8 @@ struct ReliefCommand {
   std::string save_features, save_density, save_triangulation;
   std::string normal_y = "auto", energy = "gradient", solver = "auto", diagonal = "rising";
   std::string mesh = "adaptive", k = "5/9";
-  bool full = false, cutout = false, solid = false, quiet = false, compare_full = false;
+  bool full = false, cutout = false, solid = false, quiet = false, compare_full = false,
+       no_compare_full = false;
   double beta = 0.1, delta = 15.0, max_slope = 5.0;
   double density_scale = 1.0, canny_low = -1,
          canny_high = -1;  // density_scale multiplies the default
@@ -380,7 +381,10 @@ int run_relief(const ReliefCommand& cmd) {
 
   const bool full = cmd.full || cmd.mesh == "full";
   std::vector<double> full_heights;
-  if (cmd.compare_full && !full) {
+  // The report states what the smaller mesh cost: with --report the adaptive relief is compared
+  // with the full-resolution one (one more solve) unless --no-compare-full.
+  if ((cmd.compare_full || (!cmd.report.empty() && !cmd.no_compare_full)) && !full &&
+      cmd.mesh != "error") {
     progress.begin("full-resolution reference");
     br::GridMeshOptions grid;
     grid.diagonal =
@@ -469,6 +473,8 @@ int run_relief(const ReliefCommand& cmd) {
     const br::PlanarMesh planar = br::full_grid_mesh(image, grid);
     times["mesh"] = progress.end();
     report["mesh"] = {{"mode", "full"}, {"cutout", cmd.cutout}, {"diagonal", cmd.diagonal}};
+    report["error_vs_full"] = {
+        {"rms", 0.0}, {"max", 0.0}, {"p99", 0.0}, {"units", "the full-resolution relief itself"}};
     solve_and_write(cmd, image, planar, "", progress, report, times, start, nullptr);
     return 0;
   }
@@ -675,6 +681,8 @@ int main(int argc, char** argv) {
   relief->add_flag(
       "--compare-full", cmd.compare_full,
       "Also solve at full resolution and report the adaptive relief's error against it");
+  relief->add_flag("--no-compare-full", cmd.no_compare_full,
+                   "With --report: skip the full-resolution comparison (saves one full solve)");
   relief->add_flag("--cutout", cmd.cutout,
                    "Keep only the object and a one-pixel rim, not the plaque");
   relief

@@ -13,3 +13,9 @@ add_executable(bench_render bench_render.cpp)
 target_link_libraries(bench_render PRIVATE basrelief nlohmann_json::nlohmann_json)
 target_compile_definitions(bench_render PRIVATE BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
   BASRELIEF_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+
+add_executable(bench_error bench_error.cpp)
+target_link_libraries(bench_error PRIVATE nlohmann_json::nlohmann_json)
+target_compile_definitions(bench_error PRIVATE BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
+  BASRELIEF_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+add_dependencies(bench_error basrelief_cli)

@@ -58,8 +58,8 @@ int main(int argc, char** argv) {
       "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|--"
       "-:|\n");
   for (const std::string level : {"full", "1/2", "5/9", "5/7"}) {
-    std::vector<std::string> args = {"relief",   input,  "-o",       mesh,  "-q",
-                                     "--energy", energy, "--report", report};
+    std::vector<std::string> args = {"relief",   input,  "-o",       mesh,   "-q",
+                                     "--energy", energy, "--report", report, "--no-compare-full"};
     if (level == "full") {
       args.insert(args.end(), {"--mesh", "full"});
     } else {

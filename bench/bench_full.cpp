@@ -32,6 +32,7 @@ int main(int argc, char** argv) {
   int repeats = 3;
   std::vector<int> sizes = {512, 1024, 2048};
   bool solvers = true;
+  std::string energy = "gradient";
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--repeats") && i + 1 < argc) {
       repeats = std::max(1, std::atoi(argv[++i]));
@@ -40,10 +41,12 @@ int main(int argc, char** argv) {
       std::stringstream ss(argv[++i]);
       std::string part;
       while (std::getline(ss, part, ',')) sizes.push_back(std::stoi(part));
+    } else if (!std::strcmp(argv[i], "--energy") && i + 1 < argc) {
+      energy = argv[++i];
     } else if (!std::strcmp(argv[i], "--no-solvers")) {
       solvers = false;
     } else {
-      std::fprintf(stderr, "usage: bench_full [--repeats N] [--sizes 512,1024] [--no-solvers]\n");
+      std::fprintf(stderr, "usage: bench_full [--repeats N] [--sizes 512,1024] [--energy gradient|paper] [--no-solvers]\n");
       return 2;
     }
   }
@@ -55,8 +58,8 @@ int main(int argc, char** argv) {
 
   std::printf(
       "basrelief full-resolution benchmark: %d repeats, medians; synthetic medallion scene\n"
-      "(8-bit RGBA PNG), plaque mesh, --energy paper, output binary PLY; machine: %ld cores\n\n",
-      repeats, sysconf(_SC_NPROCESSORS_ONLN));
+      "(8-bit RGBA PNG), plaque mesh, --energy %s, output binary PLY; machine: %ld cores\n\n",
+      repeats, energy.c_str(), sysconf(_SC_NPROCESSORS_ONLN));
   std::printf(
       "| size | beta | facets | solver | iters | load | mesh | assemble | factor | solve | write | "
       "total | wall | peak MB |\n");
@@ -71,7 +74,7 @@ int main(int argc, char** argv) {
       std::vector<Sample> runs;
       for (int r = 0; r < repeats; ++r)
         runs.push_back(run_cli({"relief", input, "-o", mesh, "--quiet", "--beta",
-                                std::to_string(beta), "--report", report},
+                                std::to_string(beta), "--report", report, "--mesh", "full", "--energy", energy},
                                report));
       auto med = [&](const std::string& stage) {
         std::vector<double> v;
@@ -104,9 +107,10 @@ int main(int argc, char** argv) {
         for (const char* solver : {"mg", "dct", "direct"}) {
           std::vector<Sample> runs;
           for (int r = 0; r < repeats; ++r)
-            runs.push_back(run_cli({"relief", inputs[size], "-o", mesh, "--quiet", "--beta",
-                                    std::to_string(beta), "--solver", solver, "--report", report},
-                                   report));
+            runs.push_back(run_cli(
+                {"relief", inputs[size], "-o", mesh, "--quiet", "--beta", std::to_string(beta),
+                 "--solver", solver, "--report", report, "--mesh", "full", "--energy", energy},
+                report));
           std::vector<double> a, f, s, fs, peak;
           for (const auto& x : runs) {
             a.push_back(x.seconds.at("assemble"));
