@@ -67,29 +67,43 @@ ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int 
         (p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[2][0] - p[0][0]) * (p[1][1] - p[0][1]);
     worst_pixel = -1;
     if (!(det > 0)) return 0.0;
-    const double min_x = std::min({p[0][0], p[1][0], p[2][0]}),
-                 max_x = std::max({p[0][0], p[1][0], p[2][0]});
+    // The face's plane z = z0 + gx (x - x0) + gy (y - y0), evaluated along each row's span.
+    const double e1x = p[1][0] - p[0][0], e1y = p[1][1] - p[0][1], e2x = p[2][0] - p[0][0],
+                 e2y = p[2][1] - p[0][1];
+    const double dz1 = p[1][2] - p[0][2], dz2 = p[2][2] - p[0][2];
+    const double gx = (dz1 * e2y - dz2 * e1y) / det, gy = (e1x * dz2 - e2x * dz1) / det;
     const double min_y = std::min({p[0][1], p[1][1], p[2][1]}),
                  max_y = std::max({p[0][1], p[1][1], p[2][1]});
-    const int c0 = std::max(0, static_cast<int>(std::ceil(min_x - 0.5))),
-              c1 = std::min(width - 1, static_cast<int>(std::floor(max_x - 0.5)));
-    const int r0 = std::max(0, static_cast<int>(std::ceil(height - max_y - 0.5)));
-    const int r1 = std::min(height - 1, static_cast<int>(std::floor(height - min_y - 0.5)));
-    const double tol = -1e-9 * det;
+    const int r0 = std::max(0, static_cast<int>(std::ceil(height - max_y - 0.5 - 1e-9)));
+    const int r1 = std::min(height - 1, static_cast<int>(std::floor(height - min_y - 0.5 + 1e-9)));
     double worst = 0;
     for (int r = r0; r <= r1; ++r) {
       const double y = height - r - 0.5;
+      double xl = 1e300, xr = -1e300;
+      for (int k = 0; k < 3; ++k) {
+        const double* a = p[k];
+        const double* b = p[(k + 1) % 3];
+        const double lo = std::min(a[1], b[1]), hi = std::max(a[1], b[1]);
+        if (y < lo - 1e-9 || y > hi + 1e-9) continue;
+        if (hi - lo < 1e-12) {
+          xl = std::min({xl, a[0], b[0]});
+          xr = std::max({xr, a[0], b[0]});
+        } else {
+          const double t = std::clamp((y - a[1]) / (b[1] - a[1]), 0.0, 1.0);
+          const double x = a[0] + t * (b[0] - a[0]);
+          xl = std::min(xl, x);
+          xr = std::max(xr, x);
+        }
+      }
+      const int c0 = std::max(0, static_cast<int>(std::ceil(xl - 0.5 - 1e-9)));
+      const int c1 = std::min(width - 1, static_cast<int>(std::floor(xr - 0.5 + 1e-9)));
+      const double row_z = p[0][2] + gy * (y - p[0][1]) + gx * (c0 + 0.5 - p[0][0]);
+      const double* h_row = heights.data() + static_cast<std::size_t>(r) * width;
       for (int c = c0; c <= c1; ++c) {
-        const double x = c + 0.5;
-        const double w1 = (x - p[0][0]) * (p[2][1] - p[0][1]) - (p[2][0] - p[0][0]) * (y - p[0][1]);
-        const double w2 = (p[1][0] - p[0][0]) * (y - p[0][1]) - (x - p[0][0]) * (p[1][1] - p[0][1]);
-        const double w0 = det - w1 - w2;
-        if (w0 < tol || w1 < tol || w2 < tol) continue;
-        const std::size_t i = static_cast<std::size_t>(r) * width + c;
-        const double e = std::abs((w0 * p[0][2] + w1 * p[1][2] + w2 * p[2][2]) / det - heights[i]);
+        const double e = std::abs(row_z + gx * (c - c0) - h_row[c]);
         if (e > worst) {
           worst = e;
-          worst_pixel = static_cast<int>(i);
+          worst_pixel = r * width + c;
         }
       }
     }

@@ -82,7 +82,7 @@ PlanarMesh full_grid_mesh(const NormalImage& image, const GridMeshOptions& optio
       mesh.fixed[static_cast<std::size_t>(v)] = image.foreground[i] ? 0 : 1;
     }
   }
-  triangles.conservativeResize(count_triangles, 3);
+  if (count_triangles != triangles.rows()) triangles.conservativeResize(count_triangles, 3);
   if (options.cutout)
     for (Eigen::Index f = 0; f < count_triangles; ++f)
       for (int k = 0; k < 3; ++k) triangles(f, k) = new_index[triangles(f, k)];
