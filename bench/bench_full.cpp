@@ -46,7 +46,9 @@ int main(int argc, char** argv) {
     } else if (!std::strcmp(argv[i], "--no-solvers")) {
       solvers = false;
     } else {
-      std::fprintf(stderr, "usage: bench_full [--repeats N] [--sizes 512,1024] [--energy gradient|paper] [--no-solvers]\n");
+      std::fprintf(stderr,
+                   "usage: bench_full [--repeats N] [--sizes 512,1024] [--energy gradient|paper] "
+                   "[--no-solvers]\n");
       return 2;
     }
   }
@@ -73,9 +75,10 @@ int main(int argc, char** argv) {
     for (double beta : {0.0, 0.1, 1.0}) {
       std::vector<Sample> runs;
       for (int r = 0; r < repeats; ++r)
-        runs.push_back(run_cli({"relief", input, "-o", mesh, "--quiet", "--beta",
-                                std::to_string(beta), "--report", report, "--mesh", "full", "--energy", energy},
-                               report));
+        runs.push_back(
+            run_cli({"relief", input, "-o", mesh, "--quiet", "--beta", std::to_string(beta),
+                     "--report", report, "--mesh", "full", "--energy", energy},
+                    report));
       auto med = [&](const std::string& stage) {
         std::vector<double> v;
         for (const auto& s : runs) v.push_back(s.seconds.at(stage));

@@ -23,31 +23,6 @@ namespace br = basrelief;
 
 namespace {
 
-br::ReliefMesh sphere(int segments, int rings) {
-  br::ReliefMesh m;
-  m.vertices.resize(2 + segments * (rings - 1), 3);
-  m.vertices.row(0) << 0, 1, 0;
-  m.vertices.row(1) << 0, -1, 0;
-  for (int r = 1; r < rings; ++r)
-    for (int s = 0; s < segments; ++s) {
-      const double t = M_PI * r / rings, p = 2 * M_PI * s / segments;
-      m.vertices.row(2 + (r - 1) * segments + s) << std::sin(t) * std::cos(p), std::cos(t),
-          std::sin(t) * std::sin(p);
-    }
-  m.triangles.resize(2 * segments * (rings - 1), 3);
-  Eigen::Index f = 0;
-  auto at = [&](int r, int s) { return 2 + (r - 1) * segments + (s % segments); };
-  for (int s = 0; s < segments; ++s) {
-    m.triangles.row(f++) << 0, at(1, s + 1), at(1, s);
-    m.triangles.row(f++) << 1, at(rings - 1, s), at(rings - 1, s + 1);
-    for (int r = 1; r + 1 < rings; ++r) {
-      m.triangles.row(f++) << at(r, s), at(r, s + 1), at(r + 1, s);
-      m.triangles.row(f++) << at(r, s + 1), at(r + 1, s + 1), at(r + 1, s);
-    }
-  }
-  return m;
-}
-
 template <class F>
 double median_seconds(int repeats, F&& f) {
   std::vector<double> t;
@@ -89,7 +64,7 @@ int main(int argc, char** argv) {
     m.read = median_seconds(1, [&] { m.mesh = br::read_mesh(root + name); });
     models.push_back(std::move(m));
   }
-  models.push_back({"synthetic sphere", sphere(1000, 501), 0});
+  models.push_back({"synthetic sphere", br::uv_sphere(1000, 501), 0});
   for (const Model& m : models) {
     double t[2];
     int k = 0;

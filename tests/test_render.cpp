@@ -13,33 +13,6 @@ namespace br = basrelief;
 
 namespace {
 
-br::ReliefMesh uv_sphere(int segments, int rings) {
-  br::ReliefMesh m;
-  m.vertices.resize(2 + segments * (rings - 1), 3);
-  m.vertices.row(0) << 0, 1, 0;
-  m.vertices.row(1) << 0, -1, 0;
-  for (int r = 1; r < rings; ++r)
-    for (int s = 0; s < segments; ++s) {
-      const double theta = M_PI * r / rings, phi = 2 * M_PI * s / segments;
-      m.vertices.row(2 + (r - 1) * segments + s) << std::sin(theta) * std::cos(phi),
-          std::cos(theta), std::sin(theta) * std::sin(phi);
-    }
-  std::vector<Eigen::Vector3i> f;
-  auto at = [&](int r, int s) { return 2 + (r - 1) * segments + (s % segments); };
-  for (int s = 0; s < segments; ++s) {
-    f.emplace_back(0, at(1, s + 1), at(1, s));
-    f.emplace_back(1, at(rings - 1, s), at(rings - 1, s + 1));
-    for (int r = 1; r + 1 < rings; ++r) {
-      f.emplace_back(at(r, s), at(r, s + 1), at(r + 1, s));
-      f.emplace_back(at(r, s + 1), at(r + 1, s + 1), at(r + 1, s));
-    }
-  }
-  m.triangles.resize(static_cast<Eigen::Index>(f.size()), 3);
-  for (std::size_t i = 0; i < f.size(); ++i)
-    m.triangles.row(static_cast<Eigen::Index>(i)) = f[i].transpose();
-  return m;
-}
-
 br::ReliefMesh box(double sx, double sy, double sz) {
   br::ReliefMesh m;
   m.vertices.resize(8, 3);
@@ -60,7 +33,7 @@ Eigen::Vector2d pixel_position(const br::RenderedModel& m, int c, int r) {
 }  // namespace
 
 TEST(Render, SphereNormalsDepthAndSilhouetteMatchTheAnalyticSphere) {
-  const br::ReliefMesh sphere = uv_sphere(128, 64);
+  const br::ReliefMesh sphere = br::uv_sphere(128, 64);
   br::RenderOptions options;
   options.size = 160;
   const br::RenderedModel m = br::render_model(sphere, options);
@@ -140,7 +113,7 @@ TEST(Render, NamedViewsLookAlongTheirAxes) {
 }
 
 TEST(Render, FlatNormalsAreFacetNormals) {
-  const br::ReliefMesh sphere = uv_sphere(12, 6);
+  const br::ReliefMesh sphere = br::uv_sphere(12, 6);
   br::RenderOptions options;
   options.size = 64;
   options.flat = true;

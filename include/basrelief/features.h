@@ -33,6 +33,11 @@ struct FeatureMap {
 /// plus the mask boundary.
 FeatureMap detect_features(const NormalImage& image, const FeatureOptions& options = {});
 
+/// Euclidean distance in pixels from each pixel centre to the nearest pixel where `targets` is
+/// set (exact distance transform); width * height values, 0 on targets; width + height
+/// everywhere when there is no target.
+std::vector<float> distance_to(const std::vector<std::uint8_t>& targets, int width, int height);
+
 /// Distance in pixels from each pixel centre to the nearest feature pixel (exact Euclidean
 /// distance transform); width * height values, 0 on features.
 std::vector<float> feature_distance(const FeatureMap& features);

@@ -49,6 +49,10 @@ NormalImage render_analytic_normals(const AnalyticSurface& surface, int width, i
 /// render_analytic_normals; width * height values, row-major from the top row.
 std::vector<double> analytic_heights(const AnalyticSurface& surface, int width, int height);
 
+/// A unit sphere around the origin as a closed, outward-oriented triangle mesh: `segments`
+/// around the y axis, `rings` from pole to pole (2 * segments * (rings - 1) triangles).
+ReliefMesh uv_sphere(int segments, int rings);
+
 /// How to look at a model.
 struct RenderOptions {
   int size = 1024;             ///< Pixels of the image's longest side.

@@ -90,24 +90,27 @@ FeatureMap detect_features(const NormalImage& image, const FeatureOptions& optio
   return out;
 }
 
-std::vector<float> feature_distance(const FeatureMap& features) {
-  cv::Mat not_feature(features.height, features.width, CV_8U);
-  for (int r = 0; r < features.height; ++r)
-    for (int c = 0; c < features.width; ++c)
-      not_feature.at<std::uint8_t>(r, c) =
-          features.feature[static_cast<std::size_t>(r) * features.width + c] ? 0 : 255;
-  std::vector<float> out(features.feature.size());
-  if (features.count == 0) {
-    // No feature at all: every pixel is "far".
-    std::fill(out.begin(), out.end(), static_cast<float>(features.width + features.height));
+std::vector<float> distance_to(const std::vector<std::uint8_t>& targets, int width, int height) {
+  std::vector<float> out(targets.size());
+  if (std::none_of(targets.begin(), targets.end(), [](std::uint8_t t) { return t != 0; })) {
+    std::fill(out.begin(), out.end(), static_cast<float>(width + height));
     return out;
   }
+  cv::Mat not_target(height, width, CV_8U);
+  for (int r = 0; r < height; ++r)
+    for (int c = 0; c < width; ++c)
+      not_target.at<std::uint8_t>(r, c) =
+          targets[static_cast<std::size_t>(r) * width + c] ? 0 : 255;
   cv::Mat distance;
-  cv::distanceTransform(not_feature, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
-  for (int r = 0; r < features.height; ++r)
-    std::copy_n(distance.ptr<float>(r), features.width,
-                out.begin() + static_cast<std::ptrdiff_t>(r) * features.width);
+  cv::distanceTransform(not_target, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+  for (int r = 0; r < height; ++r)
+    std::copy_n(distance.ptr<float>(r), width,
+                out.begin() + static_cast<std::ptrdiff_t>(r) * width);
   return out;
+}
+
+std::vector<float> feature_distance(const FeatureMap& features) {
+  return distance_to(features.feature, features.width, features.height);
 }
 
 std::vector<float> density_from_distance(const std::vector<float>& distance, double k,

@@ -1,8 +1,7 @@
 #include <algorithm>
 #include <cmath>
-#include <opencv2/core.hpp>
-#include <opencv2/imgproc.hpp>
 
+#include "basrelief/features.h"
 #include "basrelief/geometry.h"
 #include "basrelief/metrics.h"
 
@@ -15,12 +14,9 @@ HeightError height_error(const ReliefMesh& relief, const std::vector<double>& re
     throw InvalidInputError("height_error: reference and mask must have width * height values");
   const std::vector<double> z = sample_heights_at_pixels(relief, width, height, std::nan(""));
   // Distance of each object pixel to the background, for the outline / interior split.
-  cv::Mat object(height, width, CV_8U);
-  for (int r = 0; r < height; ++r)
-    for (int c = 0; c < width; ++c)
-      object.at<uchar>(r, c) = foreground[static_cast<std::size_t>(r) * width + c] ? 255 : 0;
-  cv::Mat distance;
-  cv::distanceTransform(object, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+  std::vector<std::uint8_t> background(n);
+  for (std::size_t i = 0; i < n; ++i) background[i] = foreground[i] ? 0 : 1;
+  const std::vector<float> distance = distance_to(background, width, height);
 
   HeightError e;
   double lo = 1e300, hi = -1e300;
@@ -44,7 +40,7 @@ HeightError height_error(const ReliefMesh& relief, const std::vector<double>& re
       errors.push_back(d);
       sum += d * d;
       // Distance transforms measure to the nearest zero pixel's centre: 1 next to background.
-      if (distance.at<float>(r, c) <= 5.0f) {
+      if (distance[i] <= 5.0f) {
         sum_near += d * d;
         ++near;
       } else {

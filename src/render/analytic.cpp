@@ -185,6 +185,33 @@ AnalyticSurface medallion_scene() {
   return union_of(std::move(parts));
 }
 
+ReliefMesh uv_sphere(int segments, int rings) {
+  if (segments < 3 || rings < 2)
+    throw InvalidInputError("a sphere needs at least 3 segments and 2 rings");
+  ReliefMesh m;
+  m.vertices.resize(2 + segments * (rings - 1), 3);
+  m.vertices.row(0) << 0, 1, 0;
+  m.vertices.row(1) << 0, -1, 0;
+  for (int r = 1; r < rings; ++r)
+    for (int s = 0; s < segments; ++s) {
+      const double theta = M_PI * r / rings, phi = 2 * M_PI * s / segments;
+      m.vertices.row(2 + (r - 1) * segments + s) << std::sin(theta) * std::cos(phi),
+          std::cos(theta), std::sin(theta) * std::sin(phi);
+    }
+  m.triangles.resize(2 * segments * (rings - 1), 3);
+  Eigen::Index f = 0;
+  auto at = [&](int r, int s) { return 2 + (r - 1) * segments + (s % segments); };
+  for (int s = 0; s < segments; ++s) {
+    m.triangles.row(f++) << 0, at(1, s + 1), at(1, s);
+    m.triangles.row(f++) << 1, at(rings - 1, s), at(rings - 1, s + 1);
+    for (int r = 1; r + 1 < rings; ++r) {
+      m.triangles.row(f++) << at(r, s), at(r, s + 1), at(r + 1, s);
+      m.triangles.row(f++) << at(r, s + 1), at(r + 1, s + 1), at(r + 1, s);
+    }
+  }
+  return m;
+}
+
 NormalImage render_analytic_normals(const AnalyticSurface& surface, int width, int height) {
   NormalImage image;
   image.width = width;

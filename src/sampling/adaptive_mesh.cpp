@@ -7,10 +7,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <opencv2/core.hpp>
-#include <opencv2/imgproc.hpp>
 #include <random>
 
+#include "basrelief/features.h"
 #include "basrelief/sampling.h"
 #include "sampling/cvt.h"
 
@@ -70,19 +69,14 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& obj
   // Background density: spacing <= grading * (distance to the object).
   std::vector<float> rho = object_rho;
   if (!options.cutout && options.background_grading > 0) {
-    cv::Mat background(h, w, CV_8U);
-    for (int r = 0; r < h; ++r)
-      for (int c = 0; c < w; ++c)
-        background.at<uchar>(r, c) = fg[static_cast<std::size_t>(r) * w + c] ? 0 : 255;
-    cv::Mat distance;
-    cv::distanceTransform(background, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+    const std::vector<float> distance = distance_to(image.foreground, w, h);
     const double g2 =
         options.background_grading * options.background_grading * options.density_scale;
     for (int r = 0; r < h; ++r)
       for (int c = 0; c < w; ++c) {
         const std::size_t i = static_cast<std::size_t>(r) * w + c;
         if (fg[i]) continue;
-        const double d = std::max(1.0f, distance.at<float>(r, c));
+        const double d = std::max(1.0f, distance[i]);
         rho[i] = std::min(rho[i], static_cast<float>(1.0 / (g2 * d * d)));
       }
   }
