@@ -103,6 +103,20 @@ TEST(Export, CutoutSolidIsClosedManifold) {
               1e-6);
 }
 
+TEST(Export, CutoutTouchingItselfAtACornerStillMakesAManifoldSolid) {
+  // Two squares of two triangles each, meeting only at vertex 2 (a pinch).
+  br::ReliefMesh top;
+  top.vertices.resize(7, 3);
+  top.vertices << 0, 0, 1, 1, 0, 1, 1, 1, 1, 0, 1, 1, 2, 1, 2, 2, 2, 2, 1, 2, 2;
+  top.triangles.resize(4, 3);
+  top.triangles << 0, 1, 2, 0, 2, 3, 2, 4, 5, 2, 5, 6;
+  const br::ReliefMesh solid = br::make_solid(top, 0.5);
+  const br::EdgeCensus census = br::count_edge_uses(solid.triangles);
+  EXPECT_TRUE(census.closed_manifold()) << census.boundary << " boundary, " << census.non_manifold
+                                        << " non-manifold, " << census.inconsistent << " flipped";
+  EXPECT_NEAR(br::signed_volume(solid), prism_volume(top, 0.5), 1e-12);
+}
+
 TEST(Export, MeshFormatsReadBackToTheSameVerticesAndFacets) {
   TempDir dir;
   const br::ReliefMesh relief = br::make_solid(cap_relief(24, false), 1.5);

@@ -53,6 +53,94 @@ void mark_nesting(Cdt& cdt) {
   }
 }
 
+// Boundary edges: directed edges whose twin is missing. The top lies to their left.
+std::vector<std::pair<int, int>> boundary_edges(const Triangles& top) {
+  auto key = [](int a, int b) {
+    return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(a)) << 32) |
+           static_cast<std::uint32_t>(b);
+  };
+  std::unordered_set<std::uint64_t> directed;
+  directed.reserve(static_cast<std::size_t>(top.rows()) * 3);
+  for (Eigen::Index f = 0; f < top.rows(); ++f)
+    for (int k = 0; k < 3; ++k) directed.insert(key(top(f, k), top(f, (k + 1) % 3)));
+  std::vector<std::pair<int, int>> boundary;
+  for (Eigen::Index f = 0; f < top.rows(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const int a = top(f, k), b = top(f, (k + 1) % 3);
+      if (!directed.count(key(b, a))) boundary.emplace_back(a, b);
+    }
+  return boundary;
+}
+
+// A cut-out whose outline touches itself at a vertex (two regions meeting at a corner) has a
+// vertex that is not manifold: its walls would share one vertical edge four times. Splitting such
+// a vertex into one copy per fan of faces around it, and closing with a mirrored copy of the top
+// as the bottom (the outline's triangulation cannot hold two vertices at one position), gives a
+// manifold solid again.
+ReliefMesh solid_with_split_pinches(ReliefMesh top, double base,
+                                    const std::vector<std::pair<int, int>>& boundary) {
+  const Eigen::Index nv = top.vertices.rows();
+  std::vector<int> outgoing(static_cast<std::size_t>(nv), 0);
+  for (const auto& e : boundary) ++outgoing[static_cast<std::size_t>(e.first)];
+  std::vector<std::vector<Eigen::Index>> faces_of(static_cast<std::size_t>(nv));
+  for (Eigen::Index f = 0; f < top.triangles.rows(); ++f)
+    for (int k = 0; k < 3; ++k)
+      faces_of[static_cast<std::size_t>(top.triangles(f, k))].push_back(f);
+  std::vector<Eigen::RowVector3d> extra;
+  for (Eigen::Index v = 0; v < nv; ++v) {
+    if (outgoing[static_cast<std::size_t>(v)] < 2) continue;
+    const auto& faces = faces_of[static_cast<std::size_t>(v)];
+    // Union faces around v that share an edge (v, w).
+    std::vector<std::size_t> parent(faces.size());
+    for (std::size_t i = 0; i < faces.size(); ++i) parent[i] = i;
+    auto find = [&](std::size_t i) {
+      while (parent[i] != i) i = parent[i] = parent[parent[i]];
+      return i;
+    };
+    std::unordered_map<int, std::size_t> first_with;
+    for (std::size_t i = 0; i < faces.size(); ++i)
+      for (int k = 0; k < 3; ++k) {
+        const int w = top.triangles(faces[i], k);
+        if (w == v) continue;
+        auto [it, fresh] = first_with.emplace(w, i);
+        if (!fresh) parent[find(i)] = find(it->second);
+      }
+    std::unordered_map<std::size_t, int> copy_of_fan;
+    for (std::size_t i = 0; i < faces.size(); ++i) {
+      const std::size_t fan = find(i);
+      if (fan == find(0)) continue;  // the first fan keeps the vertex
+      auto [it, fresh] =
+          copy_of_fan.emplace(fan, static_cast<int>(nv + static_cast<Eigen::Index>(extra.size())));
+      if (fresh) extra.push_back(top.vertices.row(v));
+      for (int k = 0; k < 3; ++k)
+        if (top.triangles(faces[i], k) == v) top.triangles(faces[i], k) = it->second;
+    }
+  }
+  top.vertices.conservativeResize(nv + static_cast<Eigen::Index>(extra.size()), 3);
+  for (std::size_t i = 0; i < extra.size(); ++i)
+    top.vertices.row(nv + static_cast<Eigen::Index>(i)) = extra[i];
+
+  const Eigen::Index n = top.vertices.rows(), nf = top.triangles.rows();
+  const std::vector<std::pair<int, int>> edges = boundary_edges(top.triangles);
+  ReliefMesh solid;
+  solid.vertices.resize(2 * n, 3);
+  solid.vertices.topRows(n) = top.vertices;
+  solid.vertices.bottomRows(n) = top.vertices;
+  solid.vertices.bottomRows(n).col(2).setConstant(top.vertices.col(2).minCoeff() - base);
+  solid.triangles.resize(2 * nf + 2 * static_cast<Eigen::Index>(edges.size()), 3);
+  for (Eigen::Index f = 0; f < nf; ++f) {
+    solid.triangles.row(f) = top.triangles.row(f);
+    solid.triangles.row(nf + f) << top.triangles(f, 0) + n, top.triangles(f, 2) + n,
+        top.triangles(f, 1) + n;
+  }
+  Eigen::Index row = 2 * nf;
+  for (const auto& [a, b] : edges) {
+    solid.triangles.row(row++) << a, a + static_cast<int>(n), b;
+    solid.triangles.row(row++) << b, a + static_cast<int>(n), b + static_cast<int>(n);
+  }
+  return solid;
+}
+
 }  // namespace
 
 ReliefMesh make_solid(const ReliefMesh& relief, double base) {
@@ -69,22 +157,13 @@ ReliefMesh make_solid(const ReliefMesh& relief, double base) {
       throw InvalidInputError("make_solid needs a height field (every triangle counter-clockwise)");
   }
 
-  // Boundary edges: directed edges whose twin is missing. The top lies to their left.
-  std::unordered_set<std::uint64_t> directed;
-  auto key = [](int a, int b) {
-    return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(a)) << 32) |
-           static_cast<std::uint32_t>(b);
-  };
-  directed.reserve(static_cast<std::size_t>(top.rows()) * 3);
-  for (Eigen::Index f = 0; f < top.rows(); ++f)
-    for (int k = 0; k < 3; ++k) directed.insert(key(top(f, k), top(f, (k + 1) % 3)));
-  std::vector<std::pair<int, int>> boundary;
-  for (Eigen::Index f = 0; f < top.rows(); ++f)
-    for (int k = 0; k < 3; ++k) {
-      const int a = top(f, k), b = top(f, (k + 1) % 3);
-      if (!directed.count(key(b, a))) boundary.emplace_back(a, b);
-    }
+  const std::vector<std::pair<int, int>> boundary = boundary_edges(top);
   if (boundary.empty()) throw InvalidInputError("the relief has no boundary to close");
+  {
+    std::unordered_map<int, int> outgoing;
+    for (const auto& e : boundary)
+      if (++outgoing[e.first] > 1) return solid_with_split_pinches(relief, base, boundary);
+  }
 
   // Bottom vertices: one per boundary vertex, in order of first appearance (deterministic).
   std::unordered_map<int, int> bottom_of;
