@@ -43,11 +43,6 @@ bool is_mesh_extension(const std::string& path);
 /// \throw InvalidInputError unless the path ends in .png; IOError on failure.
 double write_heightmap(const std::string& path, const ReliefMesh& relief, int width, int height);
 
-/// Shaded top view of a relief (in pixel units) as an 8-bit PNG of width x height, lit from the
-/// upper left, heights exaggerated by `exaggeration` for the shading only.
-void write_shaded_preview(const std::string& path, const ReliefMesh& relief, int width, int height,
-                          double exaggeration = 1.0);
-
 /// A shaded picture of any mesh from a view (ray cast, see render_model): grey Lambertian
 /// shading lit from the viewer's upper left, white background. PNG.
 /// \throw InvalidInputError for an empty mesh or a bad view; IOError on failure.

@@ -42,29 +42,6 @@ double write_heightmap(const std::string& path, const ReliefMesh& relief, int wi
   return top;
 }
 
-void write_shaded_preview(const std::string& path, const ReliefMesh& relief, int width, int height,
-                          double exaggeration) {
-  require_png(path);
-  const std::vector<double> z = sample_heights_at_pixels(relief, width, height, 0.0);
-  const Eigen::Vector3d light = Eigen::Vector3d(-1.0, 1.0, 1.5).normalized();
-  cv::Mat image(height, width, CV_8UC1);
-  auto at = [&](int c, int r) {
-    c = std::clamp(c, 0, width - 1);
-    r = std::clamp(r, 0, height - 1);
-    return exaggeration * z[static_cast<std::size_t>(r) * width + c];
-  };
-  for (int r = 0; r < height; ++r)
-    for (int c = 0; c < width; ++c) {
-      // Central differences; y is up, so the row above is +y.
-      const double dx = 0.5 * (at(c + 1, r) - at(c - 1, r));
-      const double dy = 0.5 * (at(c, r - 1) - at(c, r + 1));
-      const Eigen::Vector3d n = Eigen::Vector3d(-dx, -dy, 1.0).normalized();
-      const double shade = 0.15 + 0.85 * std::max(0.0, n.dot(light));
-      image.at<std::uint8_t>(r, c) = static_cast<std::uint8_t>(std::lround(255.0 * shade));
-    }
-  write_png(path, image);
-}
-
 void write_mesh_preview(const std::string& path, const ReliefMesh& mesh,
                         const RenderOptions& view) {
   require_png(path);
