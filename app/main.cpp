@@ -13,6 +13,7 @@
 #include <cstring>
 #include <filesystem>
 #include <iostream>
+#include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -639,10 +640,12 @@ int run_render(const RenderCommand& cmd, const ReliefCommand& view) {
 // glibc's own switch for this (GLIBC_TUNABLES=glibc.malloc.hugetlb=1) is read only at start-up,
 // and re-executing to set it costs a second load of our 140 shared libraries.
 void prepare_heap() {
-  mallopt(M_MMAP_THRESHOLD, 1 << 30);
-  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  // Blocks up to 2 GiB come from the heap and stay there when freed.
+  mallopt(M_MMAP_THRESHOLD, std::numeric_limits<int>::max());
+  mallopt(M_TRIM_THRESHOLD, std::numeric_limits<int>::max());
   if (std::getenv("BASRELIEF_NO_HUGEPAGES")) return;
-  constexpr std::size_t kReserve = std::size_t{1} << 29;  // 512 MiB of address space
+  // 1.5 GiB of address space: what a 2048 x 2048 full-resolution run peaks at.
+  constexpr std::size_t kReserve = std::size_t{3} << 29;
   void* block = std::malloc(kReserve);
   if (!block) return;
   const long page = ::sysconf(_SC_PAGESIZE);
