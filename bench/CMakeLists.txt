@@ -19,3 +19,9 @@ target_link_libraries(bench_error PRIVATE nlohmann_json::nlohmann_json)
 target_compile_definitions(bench_error PRIVATE BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
   BASRELIEF_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 add_dependencies(bench_error basrelief_cli)
+
+# Mesh reading: basrelief's own parsers against Assimp (the reader they replaced).
+add_executable(bench_read bench_read.cpp)
+target_link_libraries(bench_read PRIVATE basrelief assimp::assimp nlohmann_json::nlohmann_json)
+target_compile_definitions(bench_read PRIVATE BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
+  BASRELIEF_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")

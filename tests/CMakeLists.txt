@@ -26,3 +26,14 @@ target_compile_definitions(basrelief_cli_tests PRIVATE
   BASRELIEF_EXAMPLE="${PROJECT_SOURCE_DIR}/examples/medallion.png")
 add_dependencies(basrelief_cli_tests basrelief_cli)
 gtest_discover_tests(basrelief_cli_tests DISCOVERY_TIMEOUT 60)
+
+# Hostile and broken inputs (issue 9). Links Assimp to compare the mesh readers with it.
+add_executable(basrelief_robustness_tests test_robustness.cpp)
+target_link_libraries(basrelief_robustness_tests PRIVATE basrelief GTest::gtest_main assimp::assimp)
+target_compile_definitions(basrelief_robustness_tests PRIVATE
+  BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
+  BASRELIEF_DATA_DIR="${BASRELIEF_DATA_DIR}"
+  BASRELIEF_REGRESSIONS="${CMAKE_CURRENT_SOURCE_DIR}/regressions")
+add_dependencies(basrelief_robustness_tests basrelief_cli)
+# A hang is a failure: no test here takes more than a few seconds.
+gtest_discover_tests(basrelief_robustness_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)

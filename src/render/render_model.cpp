@@ -5,7 +5,9 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <memory>
+#include <string>
 
 #include "basrelief/render.h"
 
@@ -50,7 +52,7 @@ Camera camera_for(const RenderOptions& o) {
   cam.back = back.normalized();
   const Eigen::Vector3d r = up.cross(cam.back);
   if (r.norm() < 1e-6)
-    throw InvalidInputError("the view looks along the up vector; choose another --up");
+    throw InvalidInputError("the view looks along the up vector; choose another up vector");
   cam.right = r.normalized();
   cam.up = cam.back.cross(cam.right);
   return cam;
@@ -74,7 +76,8 @@ bool is_model_path(const std::string& path) {
 
 RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options) {
   if (options.size < 8 || options.size > 16384)
-    throw InvalidInputError("--size must be between 8 and 16384");
+    throw InvalidInputError("the image size must be between 8 and 16384 pixels (asked: " +
+                            std::to_string(options.size) + ")");
   if (model.triangles.rows() == 0 || model.vertices.rows() == 0)
     throw InvalidInputError("the model has no triangles");
   if (!model.vertices.allFinite())
@@ -82,17 +85,42 @@ RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options
   if (!(options.margin >= 0 && options.margin < 0.45))
     throw InvalidInputError("the margin must be in [0, 0.45)");
   const Camera cam = camera_for(options);
+  const Eigen::Index nv = model.vertices.rows(), nf = model.triangles.rows();
+  for (Eigen::Index f = 0; f < nf; ++f)
+    for (int k = 0; k < 3; ++k)
+      if (model.triangles(f, k) < 0 || model.triangles(f, k) >= nv)
+        throw InvalidInputError("the model's triangle " + std::to_string(f) + " refers to vertex " +
+                                std::to_string(model.triangles(f, k)) + ", but it has " +
+                                std::to_string(nv) + " vertices");
 
-  // Camera-space coordinates of the vertices.
-  const Eigen::Index nv = model.vertices.rows();
+  // Camera-space coordinates of the vertices, and their bounding box.
   Points3 local(nv, 3);
+  double lo[3], hi[3];
+  for (int k = 0; k < 3; ++k) {
+    lo[k] = std::numeric_limits<double>::infinity();
+    hi[k] = -lo[k];
+  }
   for (Eigen::Index v = 0; v < nv; ++v) {
     const Eigen::Vector3d p = model.vertices.row(v).transpose();
-    local.row(v) << p.dot(cam.right), p.dot(cam.up), p.dot(cam.back);
+    const double q[3] = {p.dot(cam.right), p.dot(cam.up), p.dot(cam.back)};
+    for (int k = 0; k < 3; ++k) {
+      local(v, k) = q[k];
+      lo[k] = std::min(lo[k], q[k]);
+      hi[k] = std::max(hi[k], q[k]);
+    }
   }
-  const Eigen::RowVector3d lo = local.colwise().minCoeff(), hi = local.colwise().maxCoeff();
-  const double extent = std::max(hi.x() - lo.x(), hi.y() - lo.y());
-  if (!(extent > 0)) throw InvalidInputError("the model has zero size in this view");
+  const Eigen::RowVector3d size3(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]);
+  const Eigen::RowVector3d centre(0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]),
+                                  0.5 * (lo[2] + hi[2]));
+  // Depths leave as float; a model larger than float's range (a few KB of STL can claim 1e38)
+  // cannot be described in it.
+  constexpr double kLargest = 1e36;
+  if (!(size3.allFinite() && size3.maxCoeff() <= kLargest))
+    throw InvalidInputError("the model is too large to render (extent " +
+                            std::to_string(size3.maxCoeff()) + " model units; at most 1e36)");
+  const double extent = std::max(size3.x(), size3.y());
+  // Below this, 1 / extent overflows or the pixel size is denormal.
+  if (!(extent > 1e-290)) throw InvalidInputError("the model has zero size in this view");
   const double span = extent / (1.0 - 2.0 * options.margin);  // model units across the longest side
   const double pixel = span / options.size;
   auto pixels = [&](double length) {
@@ -100,18 +128,26 @@ RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options
         static_cast<int>(std::lround(length / pixel + 2 * options.margin * options.size)), 8,
         options.size);
   };
-  const int width = pixels(hi.x() - lo.x()), height = pixels(hi.y() - lo.y());
-  const double x0 = 0.5 * (lo.x() + hi.x()) - 0.5 * width * pixel;   // image left edge
-  const double y0 = 0.5 * (lo.y() + hi.y()) - 0.5 * height * pixel;  // image bottom edge
+  const int width = pixels(size3.x()), height = pixels(size3.y());
+
+  // The model is ray cast normalised to the view, centred on the origin with its extent 1: Embree
+  // works in float and asserts on rays far from the origin (coordinates of 1e32 aborted it), and
+  // small models lose nothing either. Depth (along the rays) is normalised on its own, which
+  // leaves which facet a ray hits and where unchanged; normals come from the isotropic
+  // coordinates below.
+  const double scale = 1.0 / std::max(extent, size3.z());  // isotropic, for the normals
+  const double depth_scale = size3.z() > 0 ? 1.0 / size3.z() : 1.0;
+  const double lowest = size3.z() > 0 ? -0.5 : 0.0;  // the farthest point, normalised
+  const double pixel_n = pixel / extent;             // pixel size in the ray caster's units
+  const double x0 = -0.5 * width * pixel_n, y0 = -0.5 * height * pixel_n;  // image left, bottom
 
   // Normals in camera space: per facet, and angle-weighted per vertex.
-  const Eigen::Index nf = model.triangles.rows();
   Points3 facet_normal(nf, 3);
   Points3 vertex_normal = Points3::Zero(nv, 3);
   for (Eigen::Index f = 0; f < nf; ++f) {
-    const Eigen::Vector3d a = local.row(model.triangles(f, 0)),
-                          b = local.row(model.triangles(f, 1)),
-                          c = local.row(model.triangles(f, 2));
+    const Eigen::Vector3d a = (local.row(model.triangles(f, 0)) - centre).transpose() * scale,
+                          b = (local.row(model.triangles(f, 1)) - centre).transpose() * scale,
+                          c = (local.row(model.triangles(f, 2)) - centre).transpose() * scale;
     const Eigen::Vector3d n = (b - a).cross(c - a);
     const double len = n.norm();
     facet_normal.row(f) =
@@ -142,14 +178,23 @@ RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options
   auto* ib = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0,
                                                             RTC_FORMAT_UINT3, 3 * sizeof(unsigned),
                                                             static_cast<std::size_t>(nf)));
-  for (Eigen::Index v = 0; v < nv; ++v)
-    for (int k = 0; k < 3; ++k) vb[3 * v + k] = static_cast<float>(local(v, k));
+  if (!scene || !geometry || !vb || !ib) {
+    if (geometry) rtcReleaseGeometry(geometry);
+    throw Error("the ray tracer (Embree) could not hold the model (out of memory?)");
+  }
+  for (Eigen::Index v = 0; v < nv; ++v) {
+    vb[3 * v + 0] = static_cast<float>((local(v, 0) - centre.x()) / extent);
+    vb[3 * v + 1] = static_cast<float>((local(v, 1) - centre.y()) / extent);
+    vb[3 * v + 2] = static_cast<float>((local(v, 2) - centre.z()) * depth_scale);
+  }
   for (Eigen::Index f = 0; f < nf; ++f)
     for (int k = 0; k < 3; ++k) ib[3 * f + k] = static_cast<unsigned>(model.triangles(f, k));
   rtcCommitGeometry(geometry);
   rtcAttachGeometry(scene.get(), geometry);
   rtcReleaseGeometry(geometry);
   rtcCommitScene(scene.get());
+  if (rtcGetDeviceError(device.get()) != RTC_ERROR_NONE)
+    throw Error("the ray tracer (Embree) could not build its scene (out of memory?)");
 
   RenderedModel out;
   out.pixel_size = pixel;
@@ -159,15 +204,15 @@ RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options
   image.normals.assign(image.pixel_count(), Eigen::Vector3f::UnitZ());
   image.foreground.assign(image.pixel_count(), 0);
   out.depth.assign(image.pixel_count(), 0.0f);
-  const float start_z = static_cast<float>(hi.z() + 1.0 + 0.01 * extent);
+  const float start_z = 1.0f;  // above the model, which spans [-0.5, 0.5] in depth
 #pragma omp parallel for schedule(dynamic, 8)
   for (int r = 0; r < height; ++r) {
     RTCIntersectContext context;
     rtcInitIntersectContext(&context);
     for (int c = 0; c < width; ++c) {
       RTCRayHit hit{};
-      hit.ray.org_x = static_cast<float>(x0 + (c + 0.5) * pixel);
-      hit.ray.org_y = static_cast<float>(y0 + (height - r - 0.5) * pixel);
+      hit.ray.org_x = static_cast<float>(x0 + (c + 0.5) * pixel_n);
+      hit.ray.org_y = static_cast<float>(y0 + (height - r - 0.5) * pixel_n);
       hit.ray.org_z = start_z;
       hit.ray.dir_x = 0;
       hit.ray.dir_y = 0;
@@ -195,7 +240,7 @@ RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options
       const std::size_t i = image.index(c, r);
       image.normals[i] = (n / std::max(len, 1e-12)).cast<float>();
       image.foreground[i] = 1;
-      out.depth[i] = static_cast<float>(start_z - hit.ray.tfar - lo.z());
+      out.depth[i] = static_cast<float>((start_z - hit.ray.tfar - lowest) / depth_scale);
     }
   }
   return out;

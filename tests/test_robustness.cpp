@@ -1,0 +1,550 @@
+// Hostile and broken inputs (issue 9): each gives a typed error with one line, or a correct
+// result; never a crash, a hang or a memory blow-up. Inputs that showed a bug are kept in
+// tests/regressions/ (its README says what each did).
+#include <assimp/postprocess.h>
+#include <assimp/scene.h>
+#include <gtest/gtest.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <array>
+#include <assimp/Importer.hpp>
+#include <bit>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include "basrelief/export.h"
+#include "basrelief/io.h"
+#include "basrelief/render.h"
+#include "test_helpers.h"
+
+namespace br = basrelief;
+using br::testing::TempDir;
+
+namespace {
+
+const std::filesystem::path kRegressions = BASRELIEF_REGRESSIONS;
+
+void write_bytes(const std::string& path, const std::string& bytes) {
+  std::ofstream(path, std::ios::binary) << bytes;
+}
+
+std::string read_bytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// A mesh whose triangles are all valid indices and whose coordinates are finite.
+::testing::AssertionResult well_formed(const br::ReliefMesh& m) {
+  if (m.triangles.rows() == 0) return ::testing::AssertionFailure() << "no triangles";
+  if (!m.vertices.allFinite()) return ::testing::AssertionFailure() << "non-finite vertex";
+  if (m.triangles.minCoeff() < 0 || m.triangles.maxCoeff() >= m.vertices.rows())
+    return ::testing::AssertionFailure() << "index out of range";
+  return ::testing::AssertionSuccess();
+}
+
+// The triangles as coordinate triples, each rotated to start at its smallest corner (keeping
+// its orientation), sorted: equal for meshes that differ only in numbering.
+using Corner = std::array<double, 3>;
+std::vector<std::array<Corner, 3>> canonical(const br::ReliefMesh& m) {
+  std::vector<std::array<Corner, 3>> out;
+  for (Eigen::Index f = 0; f < m.triangles.rows(); ++f) {
+    std::array<Corner, 3> t;
+    for (int k = 0; k < 3; ++k)
+      for (int a = 0; a < 3; ++a) t[k][a] = m.vertices(m.triangles(f, k), a);
+    std::rotate(t.begin(), std::min_element(t.begin(), t.end()), t.end());
+    out.push_back(t);
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+// A small closed mesh with float-exact coordinates: an octahedron stretched on each axis.
+br::ReliefMesh octahedron() {
+  br::ReliefMesh m;
+  m.vertices.resize(6, 3);
+  m.vertices << 2, 0, 0, -2, 0, 0, 0, 1.5, 0, 0, -1.5, 0, 0, 0, 1, 0, 0, -0.5;
+  m.triangles.resize(8, 3);
+  m.triangles << 0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5;
+  return m;
+}
+
+std::string number(double v) {
+  std::ostringstream s;
+  s.precision(17);
+  s << v;
+  return s.str();
+}
+
+std::string ply_ascii(const br::ReliefMesh& m) {
+  std::string s = "ply\nformat ascii 1.0\ncomment by the tests\nelement vertex " +
+                  std::to_string(m.vertices.rows()) +
+                  "\nproperty double x\nproperty double y\nproperty double z\n"
+                  "property uchar red\nelement face " +
+                  std::to_string(m.triangles.rows()) +
+                  "\nproperty list uchar int vertex_indices\nproperty float quality\n"
+                  "element edge 0\nproperty int vertex1\nend_header\n";
+  for (Eigen::Index v = 0; v < m.vertices.rows(); ++v)
+    s += number(m.vertices(v, 0)) + " " + number(m.vertices(v, 1)) + " " +
+         number(m.vertices(v, 2)) + " 255\n";
+  for (Eigen::Index f = 0; f < m.triangles.rows(); ++f)
+    s += "3 " + std::to_string(m.triangles(f, 0)) + " " + std::to_string(m.triangles(f, 1)) + " " +
+         std::to_string(m.triangles(f, 2)) + " 0.5\n";
+  return s;
+}
+
+template <class T>
+void put(std::string& s, T value, bool big) {
+  auto b = std::bit_cast<std::array<char, sizeof(T)>>(value);
+  if (big) std::reverse(b.begin(), b.end());
+  s.append(b.data(), b.size());
+}
+
+// Binary PLY with float coordinates, an extra property per vertex, and an element before the
+// vertices, in either byte order; `index` overrides one corner (to write a bad one).
+std::string ply_binary(const br::ReliefMesh& m, bool big, std::int64_t bad_index = 0) {
+  std::string s =
+      std::string("ply\nformat ") + (big ? "binary_big_endian" : "binary_little_endian") +
+      " 1.0\nelement material 1\nproperty ushort shininess\nelement vertex " +
+      std::to_string(m.vertices.rows()) +
+      "\nproperty float x\nproperty float y\nproperty float z\nproperty short s\n"
+      "element face " +
+      std::to_string(m.triangles.rows()) + "\nproperty list uchar int vertex_indices\nend_header\n";
+  put<std::uint16_t>(s, 7, big);
+  for (Eigen::Index v = 0; v < m.vertices.rows(); ++v) {
+    for (int k = 0; k < 3; ++k) put(s, static_cast<float>(m.vertices(v, k)), big);
+    put<std::int16_t>(s, -3, big);
+  }
+  for (Eigen::Index f = 0; f < m.triangles.rows(); ++f) {
+    put<std::uint8_t>(s, 3, big);
+    for (int k = 0; k < 3; ++k)
+      put(s,
+          static_cast<std::int32_t>(f == 0 && k == 2 && bad_index ? bad_index : m.triangles(f, k)),
+          big);
+  }
+  return s;
+}
+
+std::string stl_ascii(const br::ReliefMesh& m) {
+  std::string s = "solid test object\n";
+  for (Eigen::Index f = 0; f < m.triangles.rows(); ++f) {
+    s += "  facet normal 0 0 0\n    outer loop\n";
+    for (int k = 0; k < 3; ++k) {
+      const auto v = m.vertices.row(m.triangles(f, k));
+      s += "      vertex " + number(v(0)) + " " + number(v(1)) + " " + number(v(2)) + "\n";
+    }
+    s += "    endloop\n  endfacet\n";
+  }
+  return s + "endsolid test object\n";
+}
+
+std::string off(const br::ReliefMesh& m) {
+  std::string s = "OFF\n# a comment\n" + std::to_string(m.vertices.rows()) + " " +
+                  std::to_string(m.triangles.rows()) + " 0\n";
+  for (Eigen::Index v = 0; v < m.vertices.rows(); ++v)
+    s += number(m.vertices(v, 0)) + " " + number(m.vertices(v, 1)) + " " +
+         number(m.vertices(v, 2)) + "\n";
+  for (Eigen::Index f = 0; f < m.triangles.rows(); ++f)
+    s += "3 " + std::to_string(m.triangles(f, 0)) + " " + std::to_string(m.triangles(f, 1)) + " " +
+         std::to_string(m.triangles(f, 2)) + "\n";
+  return s;
+}
+
+// OBJ with texture coordinates and normals in the face corners, negative (relative) indices
+// for half the faces, a group and a material line.
+std::string obj(const br::ReliefMesh& m) {
+  std::string s = "# test\nmtllib none.mtl\no thing\n";
+  for (Eigen::Index v = 0; v < m.vertices.rows(); ++v)
+    s += "v " + number(m.vertices(v, 0)) + " " + number(m.vertices(v, 1)) + " " +
+         number(m.vertices(v, 2)) + "\nvt 0 0\nvn 0 0 1\n";
+  s += "g part\nusemtl x\n";
+  const auto nv = m.vertices.rows();
+  for (Eigen::Index f = 0; f < m.triangles.rows(); ++f) {
+    s += "f";
+    for (int k = 0; k < 3; ++k) {
+      const long long i = m.triangles(f, k);
+      s += ' ';
+      s += std::to_string(f % 2 ? i - nv : i + 1);
+      s += "/1/1";
+    }
+    s += "\n";
+  }
+  return s;
+}
+
+struct Format {
+  std::string extension;
+  std::string bytes;
+};
+
+std::vector<Format> every_format(const br::ReliefMesh& m) {
+  return {{".ply", ply_ascii(m)},
+          {".ply", ply_binary(m, false)},
+          {".ply", ply_binary(m, true)},
+          {".stl", stl_ascii(m)},
+          {".off", off(m)},
+          {".obj", obj(m)}};
+}
+
+// Runs the CLI; returns its exit status and its peak resident memory in MB.
+struct Measured {
+  int exit_code = -1;
+  double peak_mb = 0;
+};
+Measured run_measured(const std::vector<std::string>& args) {
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    std::vector<char*> argv;
+    std::string cli = BASRELIEF_CLI;
+    argv.push_back(cli.data());
+    std::vector<std::string> copy = args;
+    for (auto& a : copy) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    std::freopen("/dev/null", "w", stderr);
+    ::execv(cli.c_str(), argv.data());
+    ::_exit(127);
+  }
+  int status = 0;
+  rusage usage{};
+  ::wait4(pid, &status, 0, &usage);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, usage.ru_maxrss / 1024.0};
+}
+
+}  // namespace
+
+// Every file under tests/regressions/ once crashed, hung, aborted or blew up memory; each must
+// now give the outcome below, and a model that reads must also render.
+TEST(Regressions, EachInputGivesItsOutcome) {
+  enum Outcome { kIOError, kInvalid, kReads };
+  const std::map<std::string, std::pair<Outcome, int>> expected = {
+      {"ply-face-index-out-of-range.ply", {kInvalid, 0}},
+      {"ply-negative-face-index.ply", {kInvalid, 0}},
+      {"stl-huge-coordinates.stl", {kReads, 2}},
+      {"ply-no-end-header.ply", {kIOError, 0}},
+      {"ply-missing-face-line.ply", {kIOError, 0}},
+      {"ply-body-on-one-line.ply", {kReads, 1}},
+      {"ply-binary-truncated.ply", {kIOError, 0}},
+      {"off-huge-face-count.off", {kIOError, 0}},
+      {"off-huge-vertex-count.off", {kIOError, 0}},
+  };
+  for (const auto& [name, outcome] : expected) {
+    SCOPED_TRACE(name);
+    const std::string path = (kRegressions / name).string();
+    ASSERT_TRUE(std::filesystem::exists(path));
+    switch (outcome.first) {
+      case kIOError:
+        EXPECT_THROW(br::read_mesh(path), br::IOError);
+        break;
+      case kInvalid:
+        EXPECT_THROW(br::read_mesh(path), br::InvalidInputError);
+        break;
+      case kReads: {
+        const br::ReliefMesh m = br::read_mesh(path);
+        EXPECT_TRUE(well_formed(m));
+        EXPECT_EQ(m.triangles.rows(), outcome.second);
+        br::RenderOptions view;
+        view.size = 64;
+        const br::RenderedModel r = br::render_model(m, view);
+        EXPECT_GT(std::count(r.image.foreground.begin(), r.image.foreground.end(), 1), 100);
+        break;
+      }
+    }
+  }
+}
+
+// Every kept input is explained in the folder's README, and every model there reads or fails
+// cleanly (this covers the fuzzers' findings, which are added as files).
+TEST(Regressions, EveryFileIsDescribedAndFailsCleanly) {
+  const std::string readme = read_bytes((kRegressions / "README.md").string());
+  ASSERT_FALSE(readme.empty());
+  for (const auto& entry : std::filesystem::directory_iterator(kRegressions)) {
+    const std::string name = entry.path().filename().string();
+    if (name == "README.md") continue;
+    SCOPED_TRACE(name);
+    EXPECT_NE(readme.find(name), std::string::npos) << "not in tests/regressions/README.md";
+    if (!br::is_model_path(name)) continue;
+    try {
+      const br::ReliefMesh m = br::read_mesh(entry.path().string());
+      EXPECT_TRUE(well_formed(m));
+      br::RenderOptions view;
+      view.size = 32;
+      br::render_model(m, view);
+    } catch (const br::Error& e) {
+      EXPECT_EQ(std::string(e.what()).find('\n'), std::string::npos);
+    }
+  }
+}
+
+TEST(ReadMesh, EveryFormatGivesTheSameMesh) {
+  TempDir dir;
+  const br::ReliefMesh m = octahedron();
+  const auto want = canonical(m);
+  int n = 0;
+  for (const Format& f : every_format(m)) {
+    const std::string path = dir.file(std::to_string(n++) + f.extension);
+    write_bytes(path, f.bytes);
+    SCOPED_TRACE(path);
+    const br::ReliefMesh got = br::read_mesh(path);
+    EXPECT_EQ(got.vertices.rows(), 6);
+    EXPECT_EQ(canonical(got), want);
+  }
+  // And what basrelief itself writes.
+  for (const char* ext : {".stl", ".ply", ".obj"}) {
+    const std::string path = dir.file(std::string("w") + ext);
+    br::write_mesh(path, m);
+    EXPECT_EQ(canonical(br::read_mesh(path)), want) << ext;
+  }
+}
+
+TEST(ReadMesh, PolygonsAreSplitInsideTheirOutline) {
+  TempDir dir;
+  // A concave quad (a dart, reflex at its second corner) and a convex pentagon: the triangles keep
+  // the polygon's orientation and their areas add up to its area (a fan from the first corner
+  // splits the dart into a triangle of area 8 and an inverted one of area 2).
+  write_bytes(dir.file("p.obj"),
+              "v 0 0 0\nv 2 1 0\nv 4 0 0\nv 2 4 0\n"
+              "v 10 0 0\nv 12 0 0\nv 13 2 0\nv 11 3 0\nv 9 2 0\n"
+              "f 1 2 3 4\nf 5 6 7 8 9\n");
+  const br::ReliefMesh m = br::read_mesh(dir.file("p.obj"));
+  ASSERT_EQ(m.triangles.rows(), 2 + 3);
+  double dart = 0, pentagon = 0;
+  for (Eigen::Index f = 0; f < m.triangles.rows(); ++f) {
+    const Eigen::Vector3d a = m.vertices.row(m.triangles(f, 0)),
+                          b = m.vertices.row(m.triangles(f, 1)),
+                          c = m.vertices.row(m.triangles(f, 2));
+    const double z = 0.5 * (b - a).cross(c - a).z();
+    EXPECT_GT(z, 0) << "every triangle keeps the polygon's orientation";
+    (a.x() < 8 ? dart : pentagon) += z;
+  }
+  EXPECT_DOUBLE_EQ(dart, 6.0);      // shoelace formula
+  EXPECT_DOUBLE_EQ(pentagon, 8.0);  // shoelace formula
+}
+
+TEST(ReadMesh, OutOfRangeAndNegativeIndicesAreRefused) {
+  TempDir dir;
+  const br::ReliefMesh m = octahedron();
+  for (const bool big : {false, true})
+    for (const std::int64_t bad : {6LL, -1LL, 1LL << 30, -(1LL << 31)}) {
+      const std::string path = dir.file("bad.ply");
+      write_bytes(path, ply_binary(m, big, bad));
+      EXPECT_THROW(br::read_mesh(path), br::InvalidInputError) << bad << (big ? " big" : " little");
+    }
+  write_bytes(dir.file("bad.off"), "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n");
+  EXPECT_THROW(br::read_mesh(dir.file("bad.off")), br::InvalidInputError);
+  write_bytes(dir.file("bad.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n");
+  EXPECT_THROW(br::read_mesh(dir.file("bad.obj")), br::InvalidInputError);
+  write_bytes(dir.file("neg.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -4\n");
+  EXPECT_THROW(br::read_mesh(dir.file("neg.obj")), br::InvalidInputError);
+  write_bytes(dir.file("nan.obj"), "v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n");
+  EXPECT_THROW(br::read_mesh(dir.file("nan.obj")), br::InvalidInputError);
+}
+
+// Every prefix of a valid file, and the file with one byte changed at each position, either
+// reads as a well-formed mesh or throws one of the library's errors (Assimp's PLY reader hung,
+// aborted or read out of bounds on several of these).
+TEST(ReadMesh, TruncatedAndCorruptedFilesFailCleanly) {
+  TempDir dir;
+  br::ReliefMesh m = octahedron();
+  m.triangles.conservativeResize(3, 3);  // keeps the files short
+  std::vector<Format> formats = every_format(m);
+  std::string stl_binary;
+  {
+    const std::string path = dir.file("b.stl");
+    br::write_mesh(path, m);
+    formats.push_back({".stl", read_bytes(path)});
+  }
+  std::size_t tried = 0, read = 0;
+  for (const Format& f : formats) {
+    auto attempt = [&](const std::string& bytes) {
+      // A new file each time: rewriting one in place makes ext4 flush it to disk at every close.
+      const std::string path = dir.file(std::to_string(tried) + f.extension);
+      write_bytes(path, bytes);
+      const struct Remove {
+        std::string p;
+        ~Remove() { std::filesystem::remove(p); }
+      } remove{path};
+      ++tried;
+      try {
+        const br::ReliefMesh got = br::read_mesh(path);
+        ASSERT_TRUE(well_formed(got)) << f.extension << " " << bytes.size() << " bytes";
+        ++read;
+      } catch (const br::Error& e) {
+        ASSERT_EQ(std::string(e.what()).find('\n'), std::string::npos) << e.what();
+      }
+    };
+    for (std::size_t n = 0; n < f.bytes.size(); ++n) attempt(f.bytes.substr(0, n));
+    for (std::size_t i = 0; i < f.bytes.size(); ++i)
+      for (const char c : {'\0', '\xff', '9', '-', ' ', '\n', 'e'}) {
+        std::string b = f.bytes;
+        b[i] = c;
+        attempt(b);
+      }
+  }
+  EXPECT_GT(tried, 5000u);
+  EXPECT_GT(read, 100u);  // many corruptions (in a number, a comment) leave a valid mesh
+}
+
+TEST(ReadMesh, RepeatedAndDegenerateFacesAndStrayVerticesAreDropped) {
+  TempDir dir;
+  std::string s = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1e30 1e30 1e30\nv 0 0 0\n";
+  for (int k = 0; k < 20000; ++k) s += "f 1 2 3\nf 2 3 1\nf 3 2 1\nf 1 1 2\nf 5 2 3\n";
+  write_bytes(dir.file("many.obj"), s);
+  const br::ReliefMesh m = br::read_mesh(dir.file("many.obj"));
+  EXPECT_EQ(m.triangles.rows(), 1);
+  EXPECT_EQ(m.vertices.rows(), 3);  // the stray vertex at 1e30 and the copy of vertex 1 are gone
+  EXPECT_LE(m.vertices.maxCoeff(), 1.0);
+  EXPECT_EQ(canonical(m)[0], (std::array<Corner, 3>{Corner{0, 0, 0}, {1, 0, 0}, {0, 1, 0}}));
+}
+
+// An OBJ of 2 million faces on 3 vertices (16 MB): Assimp's reader alone took 27 bytes a byte
+// of file, and ray casting tested every copy at every pixel (minutes). Now it is one triangle.
+TEST(ReadMesh, AFileOfRepeatedFacesStaysSmallInMemory) {
+  TempDir dir;
+  {
+    std::ofstream out(dir.file("many.obj"));
+    out << "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
+    const std::string face = "f 1 2 3\n";
+    std::string block;
+    for (int k = 0; k < 10000; ++k) block += face;
+    for (int k = 0; k < 200; ++k) out << block;
+  }
+  const Measured r =
+      run_measured({"render", dir.file("many.obj"), "-o", dir.file("n.png"), "--size", "64"});
+  EXPECT_EQ(r.exit_code, 0);
+  // The file is 16 MB; reading it holds the file and 24 bytes a triangle for a moment.
+  EXPECT_LT(r.peak_mb, 250) << "peak resident memory, MB";
+}
+
+TEST(RenderModel, HugeTinyAndFarModelsRenderLikeAUnitOne) {
+  const br::ReliefMesh unit = br::uv_sphere(24, 12);
+  br::RenderOptions view;
+  view.size = 96;
+  view.azimuth_deg = 20;
+  view.elevation_deg = 15;
+  view.use_angles = true;
+  const br::RenderedModel ref = br::render_model(unit, view);
+  const std::size_t covered = static_cast<std::size_t>(
+      std::count(ref.image.foreground.begin(), ref.image.foreground.end(), 1));
+  ASSERT_GT(covered, 4000u);
+  for (const auto& [scale, shift] :
+       std::vector<std::pair<double, double>>{{1e32, 0}, {1e-30, 0}, {1e30, 3e30}, {1, 1e3}}) {
+    SCOPED_TRACE(std::to_string(scale) + " " + std::to_string(shift));
+    br::ReliefMesh m = unit;
+    m.vertices = (m.vertices.array() * scale + shift).matrix();
+    const br::RenderedModel r = br::render_model(m, view);
+    ASSERT_EQ(r.image.width, ref.image.width);
+    ASSERT_EQ(r.image.height, ref.image.height);
+    EXPECT_NEAR(r.pixel_size / scale, ref.pixel_size, 1e-9 * ref.pixel_size);
+    std::size_t differ = 0;
+    double worst = 0, depth = 0;
+    for (std::size_t i = 0; i < r.image.pixel_count(); ++i) {
+      if (r.image.foreground[i] != ref.image.foreground[i]) {
+        ++differ;
+        continue;
+      }
+      if (!ref.image.foreground[i]) continue;
+      worst = std::max(worst, double((r.image.normals[i] - ref.image.normals[i]).norm()));
+      depth = std::max(depth, std::abs(r.depth[i] / scale - ref.depth[i]));
+    }
+    EXPECT_LE(differ, covered / 200) << "pixels covered in one render and not the other";
+    EXPECT_LT(worst, 0.05);
+    EXPECT_LT(depth, 0.01);
+  }
+}
+
+TEST(RenderModel, RefusesBadIndicesAndAbsurdSizes) {
+  br::ReliefMesh m = octahedron();
+  m.triangles(3, 1) = 6;
+  EXPECT_THROW(br::render_model(m), br::InvalidInputError);
+  m.triangles(3, 1) = -1;
+  EXPECT_THROW(br::render_model(m), br::InvalidInputError);
+  m = octahedron();
+  m.vertices *= 1e300;  // finite, but no float (the depth image) can hold it
+  EXPECT_THROW(br::render_model(m), br::InvalidInputError);
+  m = octahedron();
+  m.vertices *= 1e-300;
+  EXPECT_THROW(br::render_model(m), br::InvalidInputError);
+}
+
+// Assimp's reading of a file, as read_mesh did before it had readers of its own: the triangles
+// as coordinate triples (float), without the ones with a repeated corner, each once.
+std::vector<std::array<Corner, 3>> assimp_triangles(const std::string& path) {
+  Assimp::Importer importer;
+  const aiScene* scene =
+      importer.ReadFile(path, aiProcess_Triangulate | aiProcess_PreTransformVertices);
+  EXPECT_TRUE(scene) << importer.GetErrorString();
+  std::set<std::array<Corner, 3>> out;
+  if (!scene) return {};
+  for (unsigned m = 0; m < scene->mNumMeshes; ++m) {
+    const aiMesh* mesh = scene->mMeshes[m];
+    for (unsigned f = 0; f < mesh->mNumFaces; ++f) {
+      if (mesh->mFaces[f].mNumIndices != 3) continue;
+      std::array<Corner, 3> t;
+      for (int k = 0; k < 3; ++k) {
+        const aiVector3D& p = mesh->mVertices[mesh->mFaces[f].mIndices[k]];
+        t[k] = {p.x, p.y, p.z};
+      }
+      if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) continue;
+      std::rotate(t.begin(), std::min_element(t.begin(), t.end()), t.end());
+      // Repeated triangles count once, in either orientation.
+      std::array<Corner, 3> flipped = {t[0], t[2], t[1]};
+      if (!out.count(flipped)) out.insert(t);
+    }
+  }
+  return {out.begin(), out.end()};
+}
+
+// The same triangles, coordinate for coordinate within `tolerance` (relative): Assimp's number
+// parsing is not correctly rounded (it differs from strtod in the last bit of some floats).
+void expect_same(const std::vector<std::array<Corner, 3>>& got,
+                 const std::vector<std::array<Corner, 3>>& want, double tolerance = 0) {
+  ASSERT_EQ(got.size(), want.size());
+  std::size_t differ = 0;
+  for (std::size_t f = 0; f < got.size(); ++f)
+    for (int k = 0; k < 3; ++k)
+      for (int a = 0; a < 3; ++a)
+        if (std::abs(got[f][k][a] - want[f][k][a]) > tolerance * (1 + std::abs(want[f][k][a]))) {
+          if (!differ)
+            ADD_FAILURE() << "triangle " << f << ": " << ::testing::PrintToString(got[f])
+                          << " against " << ::testing::PrintToString(want[f]);
+          ++differ;
+        }
+  EXPECT_EQ(differ, 0u) << "coordinates that differ";
+}
+
+// The readers of our own against Assimp on the shared models (OBJ and OFF as given; PLY and STL
+// as basrelief writes them): the same triangles, coordinate for coordinate (in float, as Assimp
+// reads).
+TEST(ReadMesh, SharedModelsReadAsAssimpReadsThem) {
+  const std::filesystem::path models = std::filesystem::path(BASRELIEF_DATA_DIR) / "models";
+  if (!std::filesystem::exists(models)) GTEST_SKIP() << "no shared models";
+  TempDir dir;
+  int compared = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(models)) {
+    const std::string ext = entry.path().extension().string();
+    if (ext != ".obj" && ext != ".off") continue;
+    SCOPED_TRACE(entry.path().filename().string());
+    br::ReliefMesh m = br::read_mesh(entry.path().string());
+    EXPECT_TRUE(well_formed(m));
+    m.vertices = m.vertices.cast<float>().cast<double>();
+    expect_same(canonical(m), assimp_triangles(entry.path().string()), 1e-6);
+    ++compared;
+    if (compared > 3) continue;  // the binary formats on a few models
+    for (const char* out : {".stl", ".ply"}) {
+      const std::string path = dir.file(std::string("m") + out);
+      br::write_mesh(path, m);
+      expect_same(canonical(br::read_mesh(path)), canonical(m));
+      expect_same(canonical(br::read_mesh(path)), assimp_triangles(path), 1e-6);
+    }
+  }
+  EXPECT_GT(compared, 5);
+}
