@@ -32,6 +32,14 @@ namespace {
 
 const std::filesystem::path kRegressions = BASRELIEF_REGRESSIONS;
 
+#if defined(__SANITIZE_ADDRESS__)  // gcc
+constexpr bool kUnderAsan = true;
+#elif defined(__has_feature)  // clang
+constexpr bool kUnderAsan = __has_feature(address_sanitizer);
+#else
+constexpr bool kUnderAsan = false;
+#endif
+
 void write_bytes(const std::string& path, const std::string& bytes) {
   std::ofstream(path, std::ios::binary) << bytes;
 }
@@ -405,8 +413,9 @@ TEST(ReadMesh, RepeatedAndDegenerateFacesAndStrayVerticesAreDropped) {
   EXPECT_EQ(canonical(m)[0], (std::array<Corner, 3>{Corner{0, 0, 0}, {1, 0, 0}, {0, 1, 0}}));
 }
 
-// An OBJ of 2 million faces on 3 vertices (16 MB): Assimp's reader alone took 27 bytes a byte
-// of file, and ray casting tested every copy at every pixel (minutes). Now it is one triangle.
+// An OBJ of 2 million faces on 3 vertices (16 MB): Assimp's reader alone peaked at 455 MB (27
+// bytes a byte of file), and ray casting tested every copy at every pixel (10 million took over
+// 5 minutes and 3.8 GB). Now it is one triangle.
 TEST(ReadMesh, AFileOfRepeatedFacesStaysSmallInMemory) {
   TempDir dir;
   {
@@ -420,8 +429,10 @@ TEST(ReadMesh, AFileOfRepeatedFacesStaysSmallInMemory) {
   const Measured r =
       run_measured({"render", dir.file("many.obj"), "-o", dir.file("n.png"), "--size", "64"});
   EXPECT_EQ(r.exit_code, 0);
-  // The file is 16 MB; reading it holds the file and 24 bytes a triangle for a moment.
-  EXPECT_LT(r.peak_mb, 250) << "peak resident memory, MB";
+  // The file is 16 MB; reading it holds the file and about 24 bytes a triangle for a moment
+  // (140 MB measured; 206 MB under AddressSanitizer, whose allocator keeps more).
+  constexpr double kLimit = kUnderAsan ? 350 : 250;
+  EXPECT_LT(r.peak_mb, kLimit) << "peak resident memory, MB";
 }
 
 TEST(RenderModel, HugeTinyAndFarModelsRenderLikeAUnitOne) {
