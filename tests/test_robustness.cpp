@@ -243,6 +243,7 @@ TEST(Regressions, EachInputGivesItsOutcome) {
       {"ply-binary-truncated.ply", {kIOError, 0}},
       {"off-huge-face-count.off", {kIOError, 0}},
       {"off-huge-vertex-count.off", {kIOError, 0}},
+      {"obj-opposed-flat-faces.obj", {kReads, 3}},
   };
   for (const auto& [name, outcome] : expected) {
     SCOPED_TRACE(name);
@@ -259,10 +260,19 @@ TEST(Regressions, EachInputGivesItsOutcome) {
         const br::ReliefMesh m = br::read_mesh(path);
         EXPECT_TRUE(well_formed(m));
         EXPECT_EQ(m.triangles.rows(), outcome.second);
-        br::RenderOptions view;
-        view.size = 64;
-        const br::RenderedModel r = br::render_model(m, view);
-        EXPECT_GT(std::count(r.image.foreground.begin(), r.image.foreground.end(), 1), 100);
+        for (const bool angles : {false, true}) {
+          br::RenderOptions view;
+          view.size = 32;
+          view.use_angles = angles;
+          view.azimuth_deg = 37;
+          view.elevation_deg = 21;
+          const br::RenderedModel r = br::render_model(m, view);
+          EXPECT_GT(std::count(r.image.foreground.begin(), r.image.foreground.end(), 1), 30);
+          for (std::size_t i = 0; i < r.image.pixel_count(); ++i) {
+            if (!r.image.foreground[i]) continue;
+            ASSERT_NEAR(r.image.normals[i].norm(), 1, 1e-5) << i;
+          }
+        }
         break;
       }
     }
@@ -558,4 +568,25 @@ TEST(ReadMesh, SharedModelsReadAsAssimpReadsThem) {
     }
   }
   EXPECT_GT(compared, 5);
+}
+
+// A sheet with both orientations (a double-sided quad): the vertex normals cancel to zero, and
+// every pixel falls back to the facet's normal, (0, 0, 1) here. The fallback once divided by
+// the zero length (normals of length 1e12; found by fuzz_model).
+TEST(RenderModel, CancelledVertexNormalsFallBackToTheFacet) {
+  br::ReliefMesh m;
+  m.vertices.resize(4, 3);
+  m.vertices << 0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0;
+  m.triangles.resize(4, 3);
+  m.triangles << 0, 1, 2, 0, 2, 3, 0, 2, 1, 0, 3, 2;
+  br::RenderOptions view;
+  view.size = 32;
+  const br::RenderedModel r = br::render_model(m, view);
+  std::size_t covered = 0;
+  for (std::size_t i = 0; i < r.image.pixel_count(); ++i) {
+    if (!r.image.foreground[i]) continue;
+    ++covered;
+    ASSERT_NEAR((r.image.normals[i] - Eigen::Vector3f::UnitZ()).norm(), 0, 1e-6) << i;
+  }
+  EXPECT_GT(covered, 500u);
 }

@@ -235,10 +235,19 @@ RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options
       }
       // Open or inward-oriented meshes: show the side that faces the camera.
       if (facet_normal(f, 2) < 0) n = -n;
-      const double len = n.norm();
-      if (!(len > 0)) n = facet_normal.row(f).transpose().cwiseAbs();
+      double len = n.norm();
+      if (!(len > 1e-6)) {
+        // Vertex normals cancelled (faces of opposite orientation meet there): the facet's own,
+        // or facing the viewer when the facet is too thin to have one.
+        n = facet_normal.row(f).transpose().cwiseAbs();
+        len = n.norm();
+        if (!(len > 0.5)) {
+          n = Eigen::Vector3d::UnitZ();
+          len = 1;
+        }
+      }
       const std::size_t i = image.index(c, r);
-      image.normals[i] = (n / std::max(len, 1e-12)).cast<float>();
+      image.normals[i] = (n / len).cast<float>();
       image.foreground[i] = 1;
       out.depth[i] = static_cast<float>((start_z - hit.ray.tfar - lowest) / depth_scale);
     }

@@ -1,0 +1,14 @@
+# libFuzzer harnesses (issue 9), built with -DBASRELIEF_FUZZ=ON and clang, which also instruments
+# the library (see the top-level CMakeLists.txt). Run one with its seed corpus, e.g.
+#   build-fuzz/tests/fuzz/fuzz_model -max_total_time=60 build-fuzz/tests/fuzz/corpus/model
+# (.ci/run does this for each). Seeds are written by make_fuzz_seeds from small generated
+# inputs, no external data.
+foreach(harness fuzz_model fuzz_mesh_roundtrip fuzz_normal_image)
+  add_executable(${harness} ${harness}.cpp)
+  target_link_libraries(${harness} PRIVATE basrelief)
+  target_link_options(${harness} PRIVATE -fsanitize=fuzzer)
+endforeach()
+
+add_executable(make_fuzz_seeds make_fuzz_seeds.cpp)
+target_link_libraries(make_fuzz_seeds PRIVATE basrelief)
+target_link_libraries(make_fuzz_seeds PRIVATE ${OpenCV_LIBS})

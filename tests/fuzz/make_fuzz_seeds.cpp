@@ -1,0 +1,165 @@
+// Writes the fuzzers' seed corpora from small generated inputs (no external data):
+//   make_fuzz_seeds DIR  ->  DIR/model, DIR/mesh_roundtrip, DIR/normal_image
+// Model seeds start with the harness's format byte (0 ply, 1 stl, 2 off, 3 obj, 4 glb, 5 gltf).
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <sstream>
+#include <string>
+
+#include "basrelief/export.h"
+#include "basrelief/io.h"
+#include "basrelief/render.h"
+
+namespace br = basrelief;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+void put(const fs::path& p, const std::string& bytes) {
+  std::ofstream(p, std::ios::binary) << bytes;
+}
+
+br::ReliefMesh pyramid() {
+  br::ReliefMesh m;
+  m.vertices.resize(5, 3);
+  m.vertices << 0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0.5, 0.5, 0.8;
+  m.triangles.resize(6, 3);
+  m.triangles << 0, 1, 4, 1, 2, 4, 2, 3, 4, 3, 0, 4, 0, 2, 1, 0, 3, 2;
+  return m;
+}
+
+std::string ascii_ply(const br::ReliefMesh& m) {
+  std::ostringstream s;
+  s << "ply\nformat ascii 1.0\nelement vertex " << m.vertices.rows()
+    << "\nproperty float x\nproperty float y\nproperty float z\nelement face " << m.triangles.rows()
+    << "\nproperty list uchar int vertex_indices\nend_header\n";
+  for (Eigen::Index v = 0; v < m.vertices.rows(); ++v)
+    s << m.vertices(v, 0) << ' ' << m.vertices(v, 1) << ' ' << m.vertices(v, 2) << '\n';
+  s << "4 0 1 2 3\n";  // a quad, then the sides
+  for (Eigen::Index f = 0; f < 4; ++f)
+    s << "3 " << m.triangles(f, 0) << ' ' << m.triangles(f, 1) << ' ' << m.triangles(f, 2) << '\n';
+  return s.str();
+}
+
+std::string ascii_stl(const br::ReliefMesh& m) {
+  std::ostringstream s;
+  s << "solid seed\n";
+  for (Eigen::Index f = 0; f < m.triangles.rows(); ++f) {
+    s << "facet normal 0 0 1\n outer loop\n";
+    for (int k = 0; k < 3; ++k)
+      s << "  vertex " << m.vertices(m.triangles(f, k), 0) << ' '
+        << m.vertices(m.triangles(f, k), 1) << ' ' << m.vertices(m.triangles(f, k), 2) << '\n';
+    s << " endloop\nendfacet\n";
+  }
+  s << "endsolid seed\n";
+  return s.str();
+}
+
+std::string off(const br::ReliefMesh& m) {
+  std::ostringstream s;
+  s << "OFF\n" << m.vertices.rows() << ' ' << m.triangles.rows() << " 0\n";
+  for (Eigen::Index v = 0; v < m.vertices.rows(); ++v)
+    s << m.vertices(v, 0) << ' ' << m.vertices(v, 1) << ' ' << m.vertices(v, 2) << '\n';
+  for (Eigen::Index f = 0; f < m.triangles.rows(); ++f)
+    s << "3 " << m.triangles(f, 0) << ' ' << m.triangles(f, 1) << ' ' << m.triangles(f, 2) << '\n';
+  return s.str();
+}
+
+// One triangle as glTF 2.0 with an embedded (base64) buffer: 3 float3 positions, 3 uint16.
+std::string gltf_triangle() {
+  return R"({"asset":{"version":"2.0"},"scenes":[{"nodes":[0]}],"scene":0,"nodes":[{"mesh":0}],)"
+         R"("meshes":[{"primitives":[{"attributes":{"POSITION":1},"indices":0}]}],)"
+         R"("buffers":[{"byteLength":44,"uri":"data:application/octet-stream;base64,)"
+         R"(AAABAAIAAAAAAAAAAAAAAAAAAAAAAIA/AAAAAAAAAAAAAAAAAACAPwAAAAA="}],)"
+         R"("bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":6,"target":34963},)"
+         R"({"buffer":0,"byteOffset":8,"byteLength":36,"target":34962}],)"
+         R"("accessors":[{"bufferView":0,"byteOffset":0,"componentType":5123,"count":3,"type":"SCALAR",)"
+         R"("max":[2],"min":[0]},{"bufferView":1,"byteOffset":0,"componentType":5126,"count":3,)"
+         R"("type":"VEC3","max":[1,1,0],"min":[0,0,0]}]})";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc != 2) {
+    std::fprintf(stderr, "usage: make_fuzz_seeds DIR\n");
+    return 2;
+  }
+  const fs::path root = argv[1];
+  for (const char* d : {"model", "mesh_roundtrip", "normal_image"})
+    fs::create_directories(root / d);
+  const fs::path tmp = root / "tmp";
+  fs::create_directories(tmp);
+
+  // Models.
+  const br::ReliefMesh m = pyramid();
+  br::write_mesh((tmp / "m.ply").string(), m);
+  br::write_mesh((tmp / "m.stl").string(), m);
+  br::write_mesh((tmp / "m.obj").string(), m);
+  const std::pair<char, std::string> models[] = {
+      {0, slurp(tmp / "m.ply")},
+      {0, ascii_ply(m)},
+      {1, slurp(tmp / "m.stl")},
+      {1, ascii_stl(m)},
+      {2, off(m)},
+      {3, slurp(tmp / "m.obj")},
+      {3, "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//1 4//1\nf -1 -2 -3\n"},
+      {5, gltf_triangle()},
+      {6, slurp(tmp / "m.ply")}};  // 6: the same, rendered at angles
+  int n = 0;
+  for (const auto& [format, bytes] : models)
+    put(root / "model" / ("seed" + std::to_string(n++)), std::string(1, format) + bytes);
+
+  // Mesh round trip: a few byte strings (the harness reads any bytes).
+  put(root / "mesh_roundtrip" / "zeros", std::string(64, '\0'));
+  put(root / "mesh_roundtrip" / "ramp", [] {
+    std::string s;
+    for (int i = 0; i < 256; ++i) s.push_back(static_cast<char>(i));
+    return s;
+  }());
+  put(root / "mesh_roundtrip" / "text", "a mesh of a few vertices and triangles, any bytes at all");
+
+  // Normal images: a small analytic scene in each format, with and without a mask.
+  const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 24, 20);
+  br::save_normal_image((tmp / "n8.png").string(), image, 8);
+  br::save_normal_image((tmp / "n16.png").string(), image, 16);
+  br::save_normal_image((tmp / "n.exr").string(), image);
+  cv::Mat bgr(image.height, image.width, CV_8UC3), mask(image.height, image.width, CV_8UC1);
+  for (int r = 0; r < image.height; ++r)
+    for (int c = 0; c < image.width; ++c) {
+      const Eigen::Vector3f& v = image.normals[image.index(c, r)];
+      bgr.at<cv::Vec3b>(r, c) = cv::Vec3b(static_cast<uchar>(127.5f * (v.z() + 1)),
+                                          static_cast<uchar>(127.5f * (v.y() + 1)),
+                                          static_cast<uchar>(127.5f * (v.x() + 1)));
+      mask.at<uchar>(r, c) = image.foreground[image.index(c, r)] ? 255 : 0;
+    }
+  cv::imwrite((tmp / "n.tif").string(), bgr);
+  cv::imwrite((tmp / "mask.png").string(), mask);
+  const std::string mask_bytes = slurp(tmp / "mask.png");
+  auto with_mask = [&](int format, const std::string& img) {
+    std::string s(1, static_cast<char>(format | 0x20));
+    s.push_back(static_cast<char>(mask_bytes.size() & 0xff));
+    s.push_back(static_cast<char>(mask_bytes.size() >> 8));
+    return s + mask_bytes + img;
+  };
+  const std::pair<std::string, std::string> images[] = {
+      {"png8", std::string(1, '\0') + slurp(tmp / "n8.png")},
+      {"png16", std::string(1, '\0') + slurp(tmp / "n16.png")},
+      {"tif", std::string(1, '\1') + slurp(tmp / "n.tif")},
+      {"exr", std::string(1, '\2') + slurp(tmp / "n.exr")},
+      {"png16-mask", with_mask(0, slurp(tmp / "n16.png"))},
+      {"tif-mask-down", with_mask(1 | 4, slurp(tmp / "n.tif"))}};
+  for (const auto& [name, bytes] : images) put(root / "normal_image" / name, bytes);
+  fs::remove_all(tmp);
+  return 0;
+}
