@@ -5,6 +5,7 @@
 #include <assimp/scene.h>
 #include <gtest/gtest.h>
 #include <sys/resource.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -244,6 +245,7 @@ TEST(Regressions, EachInputGivesItsOutcome) {
       {"off-huge-face-count.off", {kIOError, 0}},
       {"off-huge-vertex-count.off", {kIOError, 0}},
       {"obj-opposed-flat-faces.obj", {kReads, 3}},
+      {"ply-named-glb.glb", {kIOError, 0}},
   };
   for (const auto& [name, outcome] : expected) {
     SCOPED_TRACE(name);
@@ -589,4 +591,41 @@ TEST(RenderModel, CancelledVertexNormalsFallBackToTheFacet) {
     ASSERT_NEAR((r.image.normals[i] - Eigen::Vector3f::UnitZ()).norm(), 0, 1e-6) << i;
   }
   EXPECT_GT(covered, 500u);
+}
+
+// Assimp reads glTF only, and only what looks like glTF: given other content it tried all its
+// readers (a PLY named .glb hung in its PLY parser).
+TEST(ReadMesh, OnlyGltfContentGoesToAssimp) {
+  TempDir dir;
+  // One triangle, its buffer embedded as base64: indices 0 1 2 (uint16), then three float3.
+  const std::string gltf =
+      R"({"asset":{"version":"2.0"},"scenes":[{"nodes":[0]}],"scene":0,"nodes":[{"mesh":0}],)"
+      R"("meshes":[{"primitives":[{"attributes":{"POSITION":1},"indices":0}]}],)"
+      R"("buffers":[{"byteLength":44,"uri":"data:application/octet-stream;base64,)"
+      R"(AAABAAIAAAAAAAAAAAAAAAAAAAAAAIA/AAAAAAAAAAAAAAAAAACAPwAAAAA="}],)"
+      R"("bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":6,"target":34963},)"
+      R"({"buffer":0,"byteOffset":8,"byteLength":36,"target":34962}],)"
+      R"("accessors":[{"bufferView":0,"byteOffset":0,"componentType":5123,"count":3,)"
+      R"("type":"SCALAR","max":[2],"min":[0]},{"bufferView":1,"byteOffset":0,)"
+      R"("componentType":5126,"count":3,"type":"VEC3","max":[1,1,0],"min":[0,0,0]}]})";
+  write_bytes(dir.file("t.gltf"), gltf);
+  const br::ReliefMesh m = br::read_mesh(dir.file("t.gltf"));
+  EXPECT_EQ(
+      canonical(m),
+      (std::vector<std::array<Corner, 3>>{{Corner{0, 0, 0}, Corner{1, 0, 0}, Corner{0, 1, 0}}}));
+  const std::string ply = ply_ascii(octahedron());
+  write_bytes(dir.file("p.gltf"), ply);
+  EXPECT_THROW(br::read_mesh(dir.file("p.gltf")), br::IOError);
+  write_bytes(dir.file("p.glb"), ply);
+  EXPECT_THROW(br::read_mesh(dir.file("p.glb")), br::IOError);
+  write_bytes(dir.file("p.dae"), ply);
+  EXPECT_THROW(br::read_mesh(dir.file("p.dae")), br::InvalidInputError);
+  // A buffer that names a FIFO: Assimp's own file system blocked in fopen for ever; only
+  // regular files are opened now.
+  ASSERT_EQ(::mkfifo(dir.file("fifo").c_str(), 0600), 0);
+  std::string fifo = gltf;
+  const std::size_t uri = fifo.find("data:application");
+  fifo.replace(uri, fifo.find("\"}],") - uri, "fifo");
+  write_bytes(dir.file("fifo.gltf"), fifo);
+  EXPECT_THROW(br::read_mesh(dir.file("fifo.gltf")), br::IOError);
 }

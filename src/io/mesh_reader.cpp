@@ -1,14 +1,14 @@
 // Reading triangle meshes.
 //
-// PLY, STL, OFF and OBJ are read by the small parsers below; glTF/GLB (and anything else) through
-// Assimp. Why not Assimp for all (issue 9, Assimp 5.2.5 as Debian 12 ships it): its PLY parser
-// hangs on a header without end_header, fails an assertion (abort) on a body a line short or on
-// one line, and reads past its buffer on a truncated binary body; its OFF reader allocates what
-// the header claims before reading (10 GB for a 25-byte file); its OBJ reader needs about 27
-// bytes of memory per byte of file (2.2 GB for 10 million faces on 3 vertices). The parsers here
-// check every count against the bytes the file holds before allocating, every index against the
-// vertices read, and are faster than Assimp on every format and model measured
-// (bench/bench_read.cpp; figures in the commit that added them).
+// PLY, STL, OFF and OBJ are read by the small parsers below; glTF/GLB through Assimp. Why not
+// Assimp for all (issue 9, Assimp 5.2.5 as Debian 12 ships it): its PLY parser hangs on a header
+// without end_header, fails an assertion (abort) on a body a line short or on one line, and reads
+// past its buffer on a truncated binary body; its OFF reader allocates what the header claims
+// before reading (10 GB for a 25-byte file); its OBJ reader needs about 27 bytes of memory per byte
+// of file (2.2 GB for 10 million faces on 3 vertices). The parsers here check every count against
+// the bytes the file holds before allocating, every index against the vertices read, and are faster
+// than Assimp on every format and model measured (bench/bench_read.cpp; figures in the commit that
+// added them).
 #include <assimp/DefaultIOSystem.h>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
@@ -706,17 +706,23 @@ Soup read_obj(const Reader& r, const std::string& bytes) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Assimp, for glTF/GLB and other formats. Its validation step checks the scene's structure
+// Assimp, for glTF/GLB. Its validation step checks the scene's structure
 // (indices in range among them); the indices are checked again here, as everything it hands over.
 
-// Opens only regular files: a glTF may name any path as its buffer (/dev/zero, a FIFO), and
-// Assimp would read it without end.
+// Opens only regular files: a glTF may name any path as its buffer, and opening a FIFO blocks
+// for ever (a test showed Assimp's default file system stuck there).
 class RegularFilesOnly : public Assimp::DefaultIOSystem {
  public:
+  bool Exists(const char* file) const override { return regular(file); }
   Assimp::IOStream* Open(const char* file, const char* mode) override {
+    return regular(file) ? Assimp::DefaultIOSystem::Open(file, mode) : nullptr;
+  }
+
+ private:
+  // Assimp's own Exists() opens the file too, which blocks on a FIFO.
+  static bool regular(const char* file) {
     std::error_code ec;
-    if (!file || !std::filesystem::is_regular_file(file, ec)) return nullptr;
-    return Assimp::DefaultIOSystem::Open(file, mode);
+    return file && std::filesystem::is_regular_file(file, ec);
   }
 };
 
@@ -901,8 +907,22 @@ ReliefMesh read_mesh(const std::string& path) {
       soup = read_off(r, bytes);
     else
       soup = read_obj(r, bytes);
-  } else {
+  } else if (ext == ".gltf" || ext == ".glb") {
+    // Assimp picks its reader by extension and, when that one declines the content, tries all
+    // the others: a PLY named .glb went to its PLY parser, which hangs. Only glTF goes to Assimp.
+    std::ifstream in(path, std::ios::binary);
+    char head[64] = {};
+    in.read(head, sizeof head);
+    const std::string_view start(head, static_cast<std::size_t>(in.gcount()));
+    const std::size_t text = start.find_first_not_of(" \t\r\n\xef\xbb\xbf");  // JSON, maybe a BOM
+    const bool gltf = ext == ".glb" ? start.substr(0, 4) == "glTF"
+                                    : text != std::string_view::npos && start[text] == '{';
+    if (!gltf)
+      r.io(ext == ".glb" ? "not a binary glTF file (no 'glTF' signature)"
+                         : "not a glTF file (it does not start with '{')");
     soup = read_with_assimp(r);
+  } else {
+    r.input("is not a model basrelief reads (by its extension: obj, ply, stl, off, gltf, glb)");
   }
   return finish(r, soup);
 }
