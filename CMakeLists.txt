@@ -48,11 +48,14 @@ add_library(basrelief
   src/export/scale.cpp
   src/export/pictures.cpp
   src/metrics/height_error.cpp
+  src/pipeline/pipeline.cpp
+  src/pipeline/report.cpp
 )
 target_include_directories(basrelief PUBLIC include PRIVATE src)
 target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
-  PRIVATE ${OpenCV_LIBS} z embree CGAL::CGAL assimp::assimp PkgConfig::FFTW3 OpenMP::OpenMP_CXX)
+  PRIVATE ${OpenCV_LIBS} z embree CGAL::CGAL assimp::assimp PkgConfig::FFTW3 OpenMP::OpenMP_CXX
+    nlohmann_json::nlohmann_json)
 # CGAL's headers are noisy under -Wpedantic; keep warnings for our own code.
 set_source_files_properties(src/export/solid.cpp src/sampling/adaptive_mesh.cpp src/sampling/error_mesh.cpp
   PROPERTIES COMPILE_OPTIONS "-Wno-pedantic")

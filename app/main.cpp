@@ -1,6 +1,7 @@
-// The basrelief command line: parses options, runs the library's stages in order, prints.
-// No algorithm lives here. Errors become one line on stderr and an exit code:
-// 0 done, 2 bad input or unwritable output, 3 the solver failed, 1 anything unexpected.
+// The basrelief command line: options in, one library call, files out, exit codes.
+// No algorithm lives here (the stages meet in the library's pipeline.h). Errors become one line
+// on stderr and an exit code: 0 done, 2 bad input or unwritable output, 3 the solver failed,
+// 1 anything unexpected.
 
 #include <malloc.h>
 #include <sys/mman.h>
@@ -12,22 +13,18 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
-#include <iostream>
 #include <limits>
 #include <map>
-#include <nlohmann/json.hpp>
 #include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include "basrelief/export.h"
-#include "basrelief/features.h"
 #include "basrelief/io.h"
-#include "basrelief/metrics.h"
-#include "basrelief/reconstruct.h"
+#include "basrelief/pipeline.h"
 #include "basrelief/render.h"
-#include "basrelief/sampling.h"
+#include "basrelief/report.h"
 
 namespace br = basrelief;
 namespace fs = std::filesystem;
@@ -36,19 +33,44 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// Stage messages on stderr when it is a terminal, unless --quiet.
+double seconds_since(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
+
+// Stage lines and a progress bar on stderr when it is a terminal, unless --quiet; fed by the
+// library's progress callbacks and by the CLI's own stages (load, write).
 class Progress {
  public:
   explicit Progress(bool quiet) : show_(!quiet && ::isatty(STDERR_FILENO)), quiet_(quiet) {}
+
+  // The library's callback: a stage at fraction 0 starts, at 1 ends; in between, the bar moves.
+  void operator()(const std::string& stage, double fraction) {
+    if (!show_) return;
+    const auto now = Clock::now();
+    if (fraction <= 0) {
+      started_[stage] = now;
+      draw(stage, 0);
+    } else if (fraction >= 1) {
+      const auto it = started_.find(stage);
+      const double s = it == started_.end() ? 0.0 : seconds_since(it->second);
+      std::fprintf(stderr, "\r\033[K%s: %.2f s\n", stage.c_str(), s);
+      last_draw_ = {};
+    } else if (now - last_draw_ > std::chrono::milliseconds(100)) {
+      draw(stage, fraction);
+    }
+  }
+  br::ProgressCallback callback() {
+    if (!show_) return {};
+    return [this](const std::string& stage, double fraction) { (*this)(stage, fraction); };
+  }
   void begin(const std::string& stage) {
-    stage_ = stage;
     start_ = Clock::now();
-    if (show_) std::fprintf(stderr, "\r\033[K%s ...", stage.c_str());
+    (*this)(stage, 0.0);
+    stage_ = stage;
   }
   double end() {
-    const double s = std::chrono::duration<double>(Clock::now() - start_).count();
-    if (show_) std::fprintf(stderr, "\r\033[K%s: %.2f s\n", stage_.c_str(), s);
-    return s;
+    (*this)(stage_, 1.0);
+    return seconds_since(start_);
   }
   // Information the user should see even when piped (decisions made for them).
   void note(const std::string& text) const {
@@ -56,9 +78,17 @@ class Progress {
   }
 
  private:
+  void draw(const std::string& stage, double fraction) {
+    last_draw_ = Clock::now();
+    const int width = 30, filled = static_cast<int>(fraction * width + 0.5);
+    std::fprintf(stderr, "\r\033[K%s [%s%s] %3d%%", stage.c_str(), std::string(filled, '#').c_str(),
+                 std::string(width - filled, ' ').c_str(), static_cast<int>(fraction * 100 + 0.5));
+    std::fflush(stderr);
+  }
   bool show_, quiet_;
+  std::map<std::string, Clock::time_point> started_;
+  Clock::time_point last_draw_{}, start_{};
   std::string stage_;
-  Clock::time_point start_;
 };
 
 struct ReliefCommand {
@@ -85,6 +115,32 @@ struct ReliefCommand {
   bool flat = false;
   bool preview_oblique = false;
 };
+
+// The flag of each library option name (InvalidInputError::parameter()).
+std::string flag_of(const std::string& parameter) {
+  static const std::map<std::string, std::string> flags = {
+      {"beta", "--beta"},
+      {"delta", "--delta"},
+      {"max_slope", "--max-slope"},
+      {"density_scale", "--density-scale"},
+      {"cvt_iterations", "--cvt-iterations"},
+      {"levels", "--k"},
+      {"triangles", "--triangles"},
+      {"max_error", "--max-error"},
+      {"scale.height", "--height"},
+      {"scale.width_mm", "--width-mm"},
+      {"base", "--base"},
+      {"max_pixels", "--max-pixels"},
+      {"size", "--size"},
+      {"up", "--up"},
+      {"view", "--view"},
+      {"mesh", "--mesh"},
+      {"canny_low", "--canny-low"},
+      {"canny_high", "--canny-high"},
+  };
+  const auto it = flags.find(parameter);
+  return it == flags.end() ? std::string() : it->second;
+}
 
 // The view of a preview: straight on, or oblique from below-left so the height shows (Fig. 8f).
 br::RenderOptions preview_view(bool oblique, int size) {
@@ -158,8 +214,8 @@ std::string with_suffix(const std::string& path, const std::string& suffix) {
   return (p.parent_path() / (p.stem().string() + suffix + p.extension().string())).string();
 }
 
-// Everything that can be known wrong before any work is done.
-void validate(const ReliefCommand& cmd) {
+// What only the command line can get wrong: paths, extensions, flags that contradict.
+void validate_command(const ReliefCommand& cmd) {
   if (!br::is_mesh_extension(cmd.output))
     throw br::InvalidInputError("output '" + cmd.output +
                                 "' has no known mesh extension (use .stl, .ply or .obj)");
@@ -180,13 +236,6 @@ void validate(const ReliefCommand& cmd) {
                                  &cmd.save_features, &cmd.save_density, &cmd.save_triangulation})
     if (!out->empty() && fs::exists(cmd.input, ec) && fs::equivalent(cmd.input, *out, ec))
       throw br::InvalidInputError("output '" + *out + "' would overwrite the input");
-  if (cmd.base && !cmd.solid) throw br::InvalidInputError("--base only makes sense with --solid");
-  if (cmd.base && !(*cmd.base > 0)) throw br::InvalidInputError("--base must be > 0");
-  if (cmd.height && !(*cmd.height > 0)) throw br::InvalidInputError("--height must be > 0");
-  if (cmd.width_mm && !(*cmd.width_mm > 0)) throw br::InvalidInputError("--width-mm must be > 0");
-  if (!(cmd.beta >= 0)) throw br::InvalidInputError("--beta must be >= 0");
-  if (!(cmd.max_slope > 0)) throw br::InvalidInputError("--max-slope must be > 0");
-  if (!std::isfinite(cmd.delta)) throw br::InvalidInputError("--delta must be a number");
   if (cmd.max_pixels == 0) throw br::InvalidInputError("--max-pixels must be > 0");
   const bool full = cmd.full || cmd.mesh == "full";
   if (cmd.full && cmd.mesh != "adaptive" && cmd.mesh != "full")
@@ -196,378 +245,148 @@ void validate(const ReliefCommand& cmd) {
         "--triangles, --save-features and --save-density need --mesh adaptive");
   if (cmd.triangles && *cmd.triangles < 2)
     throw br::InvalidInputError("--triangles must be at least 2");
-  if (cmd.mesh == "error" && !cmd.triangles && cmd.max_error.empty())
-    throw br::InvalidInputError("--mesh error needs --max-error or --triangles");
-  if (cmd.mesh != "error" && !cmd.max_error.empty())
-    throw br::InvalidInputError("--max-error needs --mesh error");
-  if (!cmd.max_error.empty()) {
-    std::string e = cmd.max_error;
-    if (e.back() == '%') e.pop_back();
-    if (!(br::parse_fraction(e) > 0)) throw br::InvalidInputError("--max-error must be > 0");
-  }
   if (cmd.mesh == "error" && (!cmd.save_features.empty() || !cmd.save_density.empty()))
     throw br::InvalidInputError("--save-features and --save-density need --mesh adaptive");
-  if (!(cmd.density_scale > 0)) throw br::InvalidInputError("--density-scale must be > 0");
-  if (cmd.cvt_iterations < 0) throw br::InvalidInputError("--cvt-iterations must be >= 0");
-  for (const std::string& k : split_list(cmd.k))
-    if (!(br::parse_fraction(k) >= 0)) throw br::InvalidInputError("--k values must be >= 0");
-  if (split_list(cmd.k).empty()) throw br::InvalidInputError("--k needs at least one value");
+  if (cmd.mesh != "error" && !cmd.max_error.empty())
+    throw br::InvalidInputError("--max-error needs --mesh error");
+  if (cmd.base && !(*cmd.base > 0)) throw br::InvalidInputError("--base must be > 0");
+  if (cmd.height && !(*cmd.height > 0)) throw br::InvalidInputError("--height must be > 0");
+  if (cmd.width_mm && !(*cmd.width_mm > 0)) throw br::InvalidInputError("--width-mm must be > 0");
 }
 
-br::ReliefParams relief_params(const ReliefCommand& cmd) {
-  br::ReliefParams params;
-  params.beta = cmd.beta;
-  params.delta = cmd.delta;
-  params.max_slope = cmd.max_slope;
-  params.energy = cmd.energy == "gradient" ? br::Energy::Gradient : br::Energy::Paper;
+// The command's options as the library's.
+br::ReliefOptions relief_options(const ReliefCommand& cmd) {
+  br::ReliefOptions o;
+  o.mesh = (cmd.full || cmd.mesh == "full") ? br::MeshMode::Full
+           : cmd.mesh == "error"            ? br::MeshMode::Error
+                                            : br::MeshMode::Adaptive;
+  o.cutout = cmd.cutout;
+  o.diagonal = cmd.diagonal == "falling" ? br::GridDiagonal::Falling : br::GridDiagonal::Rising;
+  o.levels.clear();
+  for (const std::string& k : split_list(cmd.k)) o.levels.push_back(br::parse_density_level(k));
+  o.features.canny_low = cmd.canny_low;
+  o.features.canny_high = cmd.canny_high;
+  o.density_scale = cmd.density_scale;
+  o.cvt_iterations = cmd.cvt_iterations;
+  o.seed = cmd.seed;
+  if (cmd.triangles) o.triangles = static_cast<std::size_t>(std::max(0L, *cmd.triangles));
+  if (!cmd.max_error.empty()) {
+    std::string e = cmd.max_error;
+    const bool percent = e.back() == '%';
+    if (percent) e.pop_back();
+    double value = 0;
+    try {
+      value = br::parse_fraction(e);
+    } catch (const br::InvalidInputError&) {
+      throw br::InvalidInputError("--max-error takes a number or a percentage, not '" +
+                                  cmd.max_error + "'");
+    }
+    if (!(value > 0)) throw br::InvalidInputError("--max-error must be > 0");
+    (percent ? o.max_error_fraction : o.max_error) = percent ? value / 100.0 : value;
+  }
+  o.params.beta = cmd.beta;
+  o.params.delta = cmd.delta;
+  o.params.max_slope = cmd.max_slope;
+  o.params.energy = cmd.energy == "gradient" ? br::Energy::Gradient : br::Energy::Paper;
   const std::map<std::string, br::SolverKind> solvers = {{"auto", br::SolverKind::Auto},
                                                          {"mg", br::SolverKind::Multigrid},
                                                          {"dct", br::SolverKind::Dct},
                                                          {"direct", br::SolverKind::Direct}};
-  params.solver = solvers.at(cmd.solver);
-  return params;
+  o.params.solver = solvers.at(cmd.solver);
+  o.scale.height = cmd.height.value_or(0.0);
+  o.scale.width_mm = cmd.width_mm.value_or(0.0);
+  o.solid = cmd.solid;
+  o.base = cmd.base.value_or(0.0);
+  if (o.base > 0 && !o.solid) throw br::InvalidInputError("--base only makes sense with --solid");
+  // With --report the adaptive relief's cost is stated against full resolution (one more
+  // solve) unless --no-compare-full.
+  o.compare_with_full = o.mesh == br::MeshMode::Adaptive &&
+                        (cmd.compare_full || (!cmd.report.empty() && !cmd.no_compare_full));
+  o.keep_density = !cmd.save_density.empty();
+  return o;
 }
 
-// Facets with at least one vertex free to move: the object's part of the mesh.
-std::size_t object_facets(const br::PlanarMesh& mesh) {
-  std::size_t n = 0;
-  for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f)
-    n += !(mesh.fixed[static_cast<std::size_t>(mesh.triangles(f, 0))] &&
-           mesh.fixed[static_cast<std::size_t>(mesh.triangles(f, 1))] &&
-           mesh.fixed[static_cast<std::size_t>(mesh.triangles(f, 2))]);
-  return n;
-}
-
-// One planar mesh -> solve -> outputs (with `suffix` on every output name) -> report.
-// The outputs of one relief (pixel units) -> files with `suffix` on every name, and the report.
-void write_outputs(const ReliefCommand& cmd, const br::NormalImage& image, br::ReliefMesh relief,
-                   const br::PlanarMesh& planar, const std::string& suffix, Progress& progress,
-                   nlohmann::ordered_json report, nlohmann::ordered_json times,
-                   const Clock::time_point start, const std::vector<double>* full_heights);
-
-// One planar mesh -> solve -> outputs.
-void solve_and_write(const ReliefCommand& cmd, const br::NormalImage& image,
-                     const br::PlanarMesh& planar, const std::string& suffix, Progress& progress,
-                     nlohmann::ordered_json report, nlohmann::ordered_json times,
-                     const Clock::time_point start, const std::vector<double>* full_heights) {
-  const br::ReliefParams params = relief_params(cmd);
-  progress.begin("assemble + factor");
-  const br::BlendingSolver solver(planar, params);
-  progress.end();
-  progress.begin("solve");
-  const Eigen::VectorXd heights =
-      solver.solve(br::facet_target_slopes(planar, params.max_slope), params.delta);
-  progress.end();
-  const br::SolveReport& solved = solver.report();
-  times["assemble"] = solved.assemble_seconds;
-  times["factor"] = solved.factor_seconds;
-  times["solve"] = solved.solve_seconds;
-  report["solve"] = {{"solver", solved.solver},
-                     {"unknowns", solved.unknowns},
-                     {"nonzeros", solved.nonzeros},
-                     {"iterations", solved.iterations},
-                     {"relative_residual", solved.relative_residual}};
-  write_outputs(cmd, image, br::lift(planar, heights), planar, suffix, progress, report, times,
-                start, full_heights);
-}
-
-void write_outputs(const ReliefCommand& cmd, const br::NormalImage& image, br::ReliefMesh relief,
-                   const br::PlanarMesh& planar, const std::string& suffix, Progress& progress,
-                   nlohmann::ordered_json report, nlohmann::ordered_json times,
-                   const Clock::time_point start, const std::vector<double>* full_heights) {
-  const br::ReliefParams params = relief_params(cmd);
-  progress.begin("write");
-  const auto write_start = Clock::now();
-  nlohmann::ordered_json bytes;
-  if (full_heights) {
-    const br::HeightError e =
-        br::height_error(relief, *full_heights, image.foreground, image.width, image.height);
-    report["error_vs_full"] = {{"rms", e.rms},
-                               {"max", e.max},
-                               {"p99", e.p99},
-                               {"rms_within_5px_of_outline", e.rms_near_outline},
-                               {"rms_interior", e.rms_interior},
-                               {"full_height_range_px", e.reference_range},
-                               {"units", "fraction of the full-resolution relief's height range"}};
-  }
-  const std::string heightmap = with_suffix(cmd.heightmap, suffix),
-                    preview = with_suffix(cmd.preview, suffix);
-  const std::string triangulation = with_suffix(cmd.save_triangulation, suffix);
-  if (!heightmap.empty()) {
-    br::write_heightmap(heightmap, relief, image.width, image.height);
-    bytes["heightmap"] = fs::file_size(heightmap);
-  }
-  if (!triangulation.empty()) br::write_triangulation_picture(triangulation, image, planar);
-  br::OutputScale scale;
-  scale.height = cmd.height.value_or(0.0);
-  scale.width_mm = cmd.width_mm.value_or(0.0);
-  const double xy_scale = br::apply_output_scale(relief, scale);
-  const double z_min = relief.vertices.col(2).minCoeff(), z_max = relief.vertices.col(2).maxCoeff();
-  report["mesh"]["vertices"] = relief.vertices.rows();
-  report["mesh"]["facets"] = relief.triangles.rows();
-  report["mesh"]["object_facets"] = object_facets(planar);
-  if (cmd.solid) {
-    // Default base: a twentieth of the width, enough to hold a plaque together.
-    const double width = relief.vertices.col(0).maxCoeff() - relief.vertices.col(0).minCoeff();
-    relief = br::make_solid(relief, cmd.base.value_or(0.05 * width));
-    report["mesh"]["solid_vertices"] = relief.vertices.rows();
-    report["mesh"]["solid_facets"] = relief.triangles.rows();
-  }
-  const std::string output = with_suffix(cmd.output, suffix);
-  bytes["mesh"] = br::write_mesh(output, relief);
-  if (!preview.empty()) {
-    br::write_mesh_preview(preview, relief,
-                           preview_view(cmd.preview_oblique, std::max(image.width, image.height)));
-    bytes["preview"] = fs::file_size(preview);
-  }
-  times["write"] = std::chrono::duration<double>(Clock::now() - write_start).count();
-  progress.end();
-  times["total"] = std::chrono::duration<double>(Clock::now() - start).count();
-  if (!cmd.report.empty()) {
-    report["params"] = {{"beta", params.beta},
-                        {"delta", params.delta},
-                        {"energy", cmd.energy},
-                        {"max_slope", params.max_slope}};
-    report["heights"] = {{"min", z_min},
-                         {"max", z_max},
-                         {"units", cmd.width_mm ? "mm" : "px"},
-                         {"xy_scale", xy_scale}};
-    report["output"] = output;
-    report["bytes_written"] = bytes;
-    report["seconds"] = times;
-    br::write_text_file(with_suffix(cmd.report, suffix), report.dump(2) + "\n");
-  }
-}
-
-int run_relief(const ReliefCommand& cmd) {
-  validate(cmd);
-  Progress progress(cmd.quiet);
-  const auto start = Clock::now();
-  nlohmann::ordered_json times;
-
-  br::LoadOptions load;
-  load.normal_y = cmd.normal_y == "up"     ? br::NormalY::Up
-                  : cmd.normal_y == "down" ? br::NormalY::Down
-                                           : br::NormalY::Auto;
-  load.mask_path = cmd.mask;
-  load.max_pixels = cmd.max_pixels;
-  br::LoadReport loaded;
+// The normal image of the input: read, or rendered when the input is a 3D model.
+br::NormalImage input_image(const ReliefCommand& cmd, Progress& progress, br::LoadReport& loaded,
+                            double& seconds) {
   br::NormalImage image;
   if (br::is_model_path(cmd.input)) {
     progress.begin("render");
     image = br::render_model(br::read_mesh(cmd.input), render_options(cmd)).image;
-    times["load"] = progress.end();
+    seconds = progress.end();
     loaded.background_from = "render";
     loaded.normal_y_decision = "up (rendered from the model)";
     loaded.foreground_pixels =
         static_cast<std::size_t>(std::count(image.foreground.begin(), image.foreground.end(), 1));
     if (loaded.foreground_pixels == 0) throw br::InvalidInputError("the model is not in view");
   } else {
+    br::LoadOptions load;
+    load.normal_y = cmd.normal_y == "up"     ? br::NormalY::Up
+                    : cmd.normal_y == "down" ? br::NormalY::Down
+                                             : br::NormalY::Auto;
+    load.mask_path = cmd.mask;
+    load.max_pixels = cmd.max_pixels;
     progress.begin("load");
     image = br::load_normal_image(cmd.input, load, &loaded);
-    times["load"] = progress.end();
+    seconds = progress.end();
     progress.note("normal y: " + loaded.normal_y_decision);
   }
   if (loaded.repaired_pixels > 0)
     progress.note("repaired " + std::to_string(loaded.repaired_pixels) + " invalid normals");
+  return image;
+}
 
-  nlohmann::ordered_json report;
-  report["input"] = {{"path", cmd.input},
-                     {"width", image.width},
-                     {"height", image.height},
-                     {"channels", loaded.channels},
-                     {"bits", loaded.bits},
-                     {"background_from", loaded.background_from},
-                     {"foreground_pixels", loaded.foreground_pixels},
-                     {"repaired_pixels", loaded.repaired_pixels},
-                     {"normal_y", loaded.flipped_y ? "down" : "up"},
-                     {"normal_y_decision", loaded.normal_y_decision}};
+int run_relief(const ReliefCommand& cmd) {
+  validate_command(cmd);
+  br::ReliefOptions options = relief_options(cmd);
+  br::validate(options);
+  Progress progress(cmd.quiet);
+  options.progress = progress.callback();
+  const auto start = Clock::now();
 
-  const bool full = cmd.full || cmd.mesh == "full";
-  std::vector<double> full_heights;
-  // The report states what the smaller mesh cost: with --report the adaptive relief is compared
-  // with the full-resolution one (one more solve) unless --no-compare-full.
-  if ((cmd.compare_full || (!cmd.report.empty() && !cmd.no_compare_full)) && !full &&
-      cmd.mesh != "error") {
-    progress.begin("full-resolution reference");
-    br::GridMeshOptions grid;
-    grid.diagonal =
-        cmd.diagonal == "falling" ? br::GridDiagonal::Falling : br::GridDiagonal::Rising;
-    const Eigen::VectorXd z =
-        br::reconstruct_heights(br::full_grid_mesh(image, grid), relief_params(cmd));
-    full_heights.assign(z.data(), z.data() + z.size());
-    times["full_reference"] = progress.end();
-  }
-  const std::vector<double>* reference = full_heights.empty() ? nullptr : &full_heights;
+  br::LoadReport loaded;
+  double load_seconds = 0;
+  const br::NormalImage image = input_image(cmd, progress, loaded, load_seconds);
+  const br::ReliefResult result = br::make_relief(image, options);
 
-  if (cmd.mesh == "error") {
-    progress.begin("full-resolution solve");
-    br::GridMeshOptions grid;
-    grid.diagonal =
-        cmd.diagonal == "falling" ? br::GridDiagonal::Falling : br::GridDiagonal::Rising;
-    const br::PlanarMesh full_mesh = br::full_grid_mesh(image, grid);
-    const br::BlendingSolver solver(full_mesh, relief_params(cmd));
-    const Eigen::VectorXd z =
-        solver.solve(br::facet_target_slopes(full_mesh, cmd.max_slope), cmd.delta);
-    times["full_solve"] = progress.end();
-    const std::vector<double> heights(z.data(), z.data() + z.size());
-    // --max-error in output units: the heights are scaled by --height / max or --width-mm / width.
-    br::ErrorMeshOptions options;
-    options.cutout = cmd.cutout;
-    if (cmd.triangles) options.max_triangles = static_cast<std::size_t>(*cmd.triangles);
-    const double top = std::max(1e-12, z.maxCoeff()),
-                 range = std::max(1e-12, z.maxCoeff() - z.minCoeff());
-    // Output heights are the pixel heights times z_scale (see apply_output_scale).
-    double z_scale = 1.0;
-    if (cmd.height)
-      z_scale = *cmd.height / top;
-    else if (cmd.width_mm)
-      z_scale = *cmd.width_mm / std::max(1.0, image.width - 1.0);
-    if (!cmd.max_error.empty()) {
-      std::string e = cmd.max_error;
-      const bool percent = e.back() == '%';
-      if (percent) e.pop_back();
-      const double value = br::parse_fraction(e);
-      options.max_error = percent ? value / 100.0 * range : value / z_scale;
-    }
-    progress.begin("error-driven mesh");
-    br::ErrorMeshReport meshed;
-    br::ReliefMesh relief = br::error_driven_mesh(heights, image.width, image.height, options,
-                                                  &meshed, &image.foreground);
-    times["mesh"] = progress.end();
-    br::PlanarMesh planar;
-    planar.vertices = relief.vertices.leftCols<2>();
-    planar.triangles = relief.triangles;
-    planar.normals = br::Points3::Zero(relief.vertices.rows(), 3);
-    planar.fixed.resize(static_cast<std::size_t>(relief.vertices.rows()));
-    for (Eigen::Index v = 0; v < relief.vertices.rows(); ++v) {
-      const int c = static_cast<int>(relief.vertices(v, 0)),
-                r = static_cast<int>(image.height - relief.vertices(v, 1));
-      planar.fixed[static_cast<std::size_t>(v)] = image.foreground[image.index(c, r)] ? 0 : 1;
-    }
-    const br::GridFacetCount full_count = br::count_grid_facets(image, grid);
-    report["mesh"] = {{"mode", "error"},
-                      {"cutout", cmd.cutout},
-                      {"max_error_requested_px", options.max_error},
-                      {"triangle_budget", options.max_triangles},
-                      {"insertions", meshed.insertions},
-                      {"max_error_px", meshed.max_error},
-                      {"max_error", meshed.max_error * z_scale},
-                      {"max_error_requested", options.max_error * z_scale},
-                      {"max_error_percent_of_height", 100.0 * meshed.max_error / range},
-                      {"full_resolution_facets", full_count.facets},
-                      {"full_resolution_object_facets", full_count.object_facets},
-                      {"facet_ratio", static_cast<double>(relief.triangles.rows()) /
-                                          static_cast<double>(full_count.facets)},
-                      {"object_facet_ratio", static_cast<double>(object_facets(planar)) /
-                                                 static_cast<double>(full_count.object_facets)}};
-    report["solve"] = {{"solver", solver.report().solver},
-                       {"iterations", solver.report().iterations}};
-    write_outputs(cmd, image, std::move(relief), planar, "", progress, report, times, start,
-                  &heights);
-    return 0;
-  }
-
-  if (full) {
-    progress.begin("mesh");
-    br::GridMeshOptions grid;
-    grid.cutout = cmd.cutout;
-    grid.diagonal =
-        cmd.diagonal == "falling" ? br::GridDiagonal::Falling : br::GridDiagonal::Rising;
-    const br::PlanarMesh planar = br::full_grid_mesh(image, grid);
-    times["mesh"] = progress.end();
-    report["mesh"] = {{"mode", "full"}, {"cutout", cmd.cutout}, {"diagonal", cmd.diagonal}};
-    report["error_vs_full"] = {
-        {"rms", 0.0}, {"max", 0.0}, {"p99", 0.0}, {"units", "the full-resolution relief itself"}};
-    solve_and_write(cmd, image, planar, "", progress, report, times, start, nullptr);
-    return 0;
-  }
-
-  // Adaptive: features and distances once, then one mesh per k (levels of detail).
-  br::FeatureOptions feature_options;
-  feature_options.canny_low = cmd.canny_low;
-  feature_options.canny_high = cmd.canny_high;
-  progress.begin("features");
-  const br::FeatureMap features = br::detect_features(image, feature_options);
-  times["features"] = progress.end();
-  progress.begin("distance");
-  const std::vector<float> distance = br::feature_distance(features);
-  times["distance"] = progress.end();
   if (!cmd.save_features.empty())
-    br::write_mask_picture(cmd.save_features, image.width, image.height, features.feature);
-  report["features"] = {{"pixels", features.count},
-                        {"canny_low", features.canny_low},
-                        {"canny_high", features.canny_high}};
-  br::GridMeshOptions full_grid;
-  full_grid.cutout = cmd.cutout;
-  const br::GridFacetCount full_count = br::count_grid_facets(image, full_grid);
-  const std::size_t full_facets = full_count.facets, full_object_facets = full_count.object_facets;
-
-  const std::vector<std::string> ks = split_list(cmd.k);
-  for (const std::string& k_text : ks) {
-    const double k = br::parse_fraction(k_text);
-    std::string suffix;
-    if (ks.size() > 1) {
-      suffix = "-k" + k_text;
-      std::replace(suffix.begin(), suffix.end(), '/', '_');
-    }
-    nlohmann::ordered_json level_times = times;
-    const auto level_start = Clock::now();
-    const std::vector<float> rho = br::density_from_distance(distance, k);
+    br::write_mask_picture(cmd.save_features, image.width, image.height, result.features.feature);
+  for (std::size_t i = 0; i < result.levels.size(); ++i) {
+    const br::ReliefLevel& level = result.levels[i];
+    const std::string suffix = level.name.empty() ? "" : "-k" + level.name;
+    progress.begin("write");
+    const auto write_start = Clock::now();
+    br::ReportContext context;
+    context.input_path = cmd.input;
+    context.load = loaded;
+    context.output_path = with_suffix(cmd.output, suffix);
+    context.seconds_before = {{"load", load_seconds}};
     if (!cmd.save_density.empty())
       br::write_field_picture(with_suffix(cmd.save_density, suffix), image.width, image.height,
-                              rho);
-    br::AdaptiveMeshOptions options;
-    options.density_scale = br::kDefaultDensityScale * cmd.density_scale;
-    options.cvt_iterations = cmd.cvt_iterations;
-    options.seed = cmd.seed;
-    options.cutout = cmd.cutout;
-    br::AdaptiveMeshReport meshed;
-    progress.begin("resample (k = " + k_text + ")");
-    br::PlanarMesh planar = br::adaptive_mesh(image, rho, options, &meshed);
-    int rounds = 1;
-    if (cmd.triangles) {
-      // The facet count grows about linearly with the density scale: a few secant steps on
-      // log(facets) against log(scale) land within 5%.
-      const double target = static_cast<double>(*cmd.triangles);
-      double s0 = options.density_scale, f0 = static_cast<double>(planar.triangles.rows());
-      double slope = 1.0;
-      while (std::abs(f0 - target) > 0.02 * target && rounds < 8) {
-        const double s1 = s0 * std::pow(target / f0, 1.0 / slope);
-        options.density_scale = s1;
-        planar = br::adaptive_mesh(image, rho, options, &meshed);
-        const double f1 = static_cast<double>(planar.triangles.rows());
-        ++rounds;
-        if (f1 != f0 && s1 != s0)
-          slope = std::clamp(std::log(f1 / f0) / std::log(s1 / s0), 0.3, 3.0);
-        s0 = s1;
-        f0 = f1;
-      }
+                              level.density);
+    const std::string heightmap = with_suffix(cmd.heightmap, suffix);
+    if (!heightmap.empty()) {
+      br::write_heightmap(heightmap, br::lift(level.planar, level.heights), image.width,
+                          image.height);
+      context.bytes_written.emplace_back("heightmap", fs::file_size(heightmap));
     }
-    level_times["resample"] = progress.end();
-    level_times["seeding"] = meshed.seconds_seeding;
-    level_times["cvt"] = meshed.seconds_cvt;
-    level_times["delaunay"] = meshed.seconds_delaunay;
-    nlohmann::ordered_json level = report;
-    level["mesh"] = {{"mode", "adaptive"},
-                     {"cutout", cmd.cutout},
-                     {"k", k},
-                     {"density_scale", options.density_scale},
-                     {"sites", meshed.sites},
-                     {"anchored_sites", meshed.anchors},
-                     {"predicted_sites", meshed.predicted_sites},
-                     {"cvt_iterations", meshed.cvt_iterations},
-                     {"cvt_energy", meshed.cvt_energy},
-                     {"resample_rounds", rounds},
-                     {"full_resolution_facets", full_facets},
-                     {"facet_ratio", static_cast<double>(planar.triangles.rows()) /
-                                         static_cast<double>(full_facets)},
-                     {"full_resolution_object_facets", full_object_facets},
-                     {"object_facet_ratio", static_cast<double>(object_facets(planar)) /
-                                                static_cast<double>(full_object_facets)}};
-    if (cmd.triangles) level["mesh"]["triangle_target"] = *cmd.triangles;
-    solve_and_write(cmd, image, planar, suffix, progress, level, level_times,
-                    ks.size() > 1 ? level_start : start, reference);
+    if (!cmd.save_triangulation.empty())
+      br::write_triangulation_picture(with_suffix(cmd.save_triangulation, suffix), image,
+                                      level.planar);
+    context.bytes_written.emplace_back("mesh", br::write_mesh(context.output_path, level.relief));
+    const std::string preview = with_suffix(cmd.preview, suffix);
+    if (!preview.empty()) {
+      br::write_mesh_preview(
+          preview, level.relief,
+          preview_view(cmd.preview_oblique, std::max(image.width, image.height)));
+      context.bytes_written.emplace_back("preview", fs::file_size(preview));
+    }
+    progress.end();
+    context.seconds_after = {{"write", seconds_since(write_start)},
+                             {"total", seconds_since(start)}};
+    if (!cmd.report.empty())
+      br::write_text_file(with_suffix(cmd.report, suffix),
+                          br::relief_report_json(result, i, options, context));
   }
   return 0;
 }
@@ -810,6 +629,11 @@ int main(int argc, char** argv) {
   } catch (const br::SolverError& e) {
     std::fprintf(stderr, "basrelief: solver failed: %s\n", e.what());
     return 3;
+  } catch (const br::InvalidInputError& e) {
+    const std::string flag = flag_of(e.parameter());
+    std::fprintf(stderr, "basrelief: %s%s\n", e.what(),
+                 flag.empty() ? "" : (" (" + flag + ")").c_str());
+    return 2;
   } catch (const br::Error& e) {
     std::fprintf(stderr, "basrelief: %s\n", e.what());
     return 2;

@@ -246,7 +246,7 @@ TEST(Reconstruct, ResolveWithNewDeltaMatchesFreshSolve) {
   const br::PlanarMesh mesh = br::full_grid_mesh(image);
   br::ReliefParams params;
   params.tolerance = 1e-11;
-  const br::BlendingSolver solver(mesh, params);
+  br::BlendingSolver solver(mesh, params);
   const br::Points2 slopes = br::facet_target_slopes(mesh, params.max_slope);
   const Eigen::VectorXd first = solver.solve(slopes, 5.0);
   const Eigen::VectorXd second = solver.solve(slopes, 20.0);

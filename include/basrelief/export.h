@@ -24,6 +24,10 @@ struct OutputScale {
 /// \throw InvalidInputError for a non-positive size, or a target height on a flat relief.
 double apply_output_scale(ReliefMesh& relief, const OutputScale& scale);
 
+/// The factor apply_output_scale gives heights, for a relief whose highest point is `top` and
+/// whose x extent is `x_extent` (pixels), known before the relief is: 1 when nothing is asked.
+double output_z_scale(const OutputScale& scale, double top, double x_extent);
+
 /// Closes a height-field relief into a solid: walls down from every boundary edge and a flat
 /// bottom (a constrained Delaunay triangulation of the outline) at min(z) - base. The result is
 /// closed, edge-manifold and consistently oriented outward.

@@ -1,7 +1,7 @@
 #pragma once
 /// \file sampling.h
-/// Turning a normal image into a planar triangle mesh: the full pixel grid here; the
-/// feature-aware adaptive resampling of the paper's Sec. 3 comes with issue 3.
+/// Turning a normal image into a planar triangle mesh: the full pixel grid, the feature-aware
+/// adaptive resampling of the paper's Sec. 3, and error-driven meshing of a solved height field.
 
 #include "basrelief/types.h"
 
@@ -53,6 +53,8 @@ struct AdaptiveMeshOptions {
   /// (the paper's point: sparse background); rho alone would mesh it nearly as finely as the
   /// object.
   double background_grading = 0.5;
+  /// Hears ("resample", fraction) after seeding, each Lloyd iteration and the triangulation.
+  ProgressCallback progress;
 };
 
 /// What adaptive_mesh did.
@@ -76,11 +78,29 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& rho
                          const AdaptiveMeshOptions& options = {},
                          AdaptiveMeshReport* report = nullptr);
 
+/// adaptive_mesh with the density scale chosen for about `target_facets` facets: the count grows
+/// about linearly with the scale, so a few secant steps on log(facets) against log(scale),
+/// starting from options.density_scale, land within `tolerance` (relative) of the target, after
+/// at most `max_rounds` meshings. `rounds` (may be null) receives the meshings done and
+/// `density_scale` (may be null) the scale of the mesh returned.
+/// \throw InvalidInputError if target_facets < 2, or as adaptive_mesh.
+PlanarMesh adaptive_mesh_with_facets(const NormalImage& image, const std::vector<float>& rho,
+                                     const AdaptiveMeshOptions& options, std::size_t target_facets,
+                                     AdaptiveMeshReport* report = nullptr, int* rounds = nullptr,
+                                     double* density_scale = nullptr, double tolerance = 0.02,
+                                     int max_rounds = 8);
+
+/// Facets with at least one vertex free to move (not fixed): the object's part of a mesh.
+std::size_t count_object_facets(const PlanarMesh& mesh);
+
 /// Stop rules of error-driven meshing; at least one must be set.
 struct ErrorMeshOptions {
   double max_error = 0;  ///< Stop once no pixel is farther than this (heights' units); 0 = off.
   std::size_t max_triangles = 0;  ///< Stop once the mesh has this many triangles; 0 = off.
   bool cutout = false;            ///< Drop triangles that cover only background.
+  /// Hears ("error mesh", fraction): the larger of the triangles made over the budget and the
+  /// logarithmic way from the first error down to the bound.
+  ProgressCallback progress;
 };
 
 struct ErrorMeshReport {
@@ -99,6 +119,12 @@ struct ErrorMeshReport {
 ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int height,
                              const ErrorMeshOptions& options, ErrorMeshReport* report = nullptr,
                              const std::vector<std::uint8_t>* foreground = nullptr);
+
+/// The planar mesh under a height field made by error_driven_mesh from an image's relief: the
+/// same vertices (x, y) and triangles, vertices over background pixels fixed, object vertices
+/// with the image's normal there (sample_normal), background ones (0, 0, 1).
+/// \throw InvalidInputError if a vertex lies outside the image.
+PlanarMesh planar_mesh_of(const ReliefMesh& height_field, const NormalImage& image);
 
 /// Unit normal at (x, y) by bilinear interpolation of the image's pixel normals (METHOD.md
 /// stage 4), renormalised; clamped to the image.

@@ -15,6 +15,7 @@
 #include <functional>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace basrelief {
@@ -70,7 +71,15 @@ class Error : public std::runtime_error {
 /// The input (an image, a mesh, an option) is not usable.
 class InvalidInputError : public Error {
  public:
-  using Error::Error;
+  /// `parameter` names the option concerned, as a field of the options struct that holds it
+  /// (e.g. "beta", "triangles", "scale.height", "max_pixels"), or is empty. Front ends use it to
+  /// name their own flag; the message itself speaks of values.
+  explicit InvalidInputError(const std::string& message, std::string parameter = {})
+      : Error(message), parameter_(std::move(parameter)) {}
+  [[nodiscard]] const std::string& parameter() const { return parameter_; }
+
+ private:
+  std::string parameter_;
 };
 /// A file could not be read or written.
 class IOError : public Error {

@@ -26,6 +26,12 @@ double apply_output_scale(ReliefMesh& relief, const OutputScale& scale) {
   return factor;
 }
 
+double output_z_scale(const OutputScale& scale, double top, double x_extent) {
+  if (scale.height > 0) return scale.height / std::max(top, 1e-12);
+  if (scale.width_mm > 0) return scale.width_mm / std::max(x_extent, 1e-12);
+  return 1.0;
+}
+
 void write_text_file(const std::string& path, const std::string& text) {
   detail::write_file_atomically(path, [&](std::ostream& out) { out << text; });
 }

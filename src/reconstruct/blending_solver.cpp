@@ -1,5 +1,6 @@
 #include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <optional>
@@ -32,7 +33,7 @@ struct BlendingSolver::Impl {
   std::unique_ptr<detail::MultigridPreconditioner> multigrid;
   Eigen::VectorXd inverse_diagonal;  // Jacobi, when not on a lattice
   std::unique_ptr<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>> ldlt;
-  mutable SolveReport report;
+  SolveReport report;
 
   void apply_preconditioner(const Eigen::VectorXd& r, Eigen::VectorXd& z) const {
     if (multigrid)
@@ -44,7 +45,7 @@ struct BlendingSolver::Impl {
     if (gauge_free) z.array() -= z.mean();
   }
 
-  Eigen::VectorXd conjugate_gradients(const Eigen::VectorXd& b) const {
+  Eigen::VectorXd conjugate_gradients(const Eigen::VectorXd& b, const ProgressCallback& progress) {
     const double b_norm = b.norm();
     Eigen::VectorXd x = Eigen::VectorXd::Zero(b.size());
     report.iterations = 0;
@@ -67,6 +68,11 @@ struct BlendingSolver::Impl {
       if (!std::isfinite(report.relative_residual))
         throw SolverError("conjugate gradients produced non-finite values");
       if (report.relative_residual < params.tolerance) return x;
+      // The residual falls about geometrically: its logarithm tells how far along CG is.
+      if (progress)
+        progress(
+            "solve",
+            std::clamp(std::log(report.relative_residual) / std::log(params.tolerance), 0.0, 1.0));
       apply_preconditioner(r, z);
       const double rz_next = r.dot(z);
       p = z + (rz_next / rz) * p;
@@ -161,8 +167,9 @@ BlendingSolver& BlendingSolver::operator=(BlendingSolver&&) noexcept = default;
 
 const SolveReport& BlendingSolver::report() const { return impl_->report; }
 
-Eigen::VectorXd BlendingSolver::solve(const Points2& facet_slopes, double delta) const {
-  const Impl& m = *impl_;
+Eigen::VectorXd BlendingSolver::solve(const Points2& facet_slopes, double delta,
+                                      const ProgressCallback& progress) {
+  Impl& m = *impl_;
   if (facet_slopes.rows() != m.mesh_copy.triangles.rows())
     throw InvalidInputError("facet slopes do not match the mesh's facets");
   const auto t = Clock::now();
@@ -178,7 +185,7 @@ Eigen::VectorXd BlendingSolver::solve(const Points2& facet_slopes, double delta)
     m.report.iterations = 0;
     m.report.relative_residual = 0;
   } else {
-    x = m.conjugate_gradients(b);
+    x = m.conjugate_gradients(b, progress);
   }
   if (!x.allFinite()) throw SolverError("the solve produced non-finite heights");
   if (m.gauge_free) x.array() -= x.minCoeff();

@@ -27,7 +27,7 @@ Points2 facet_target_slopes(const PlanarMesh& mesh, double max_slope) {
 
 Eigen::VectorXd reconstruct_heights(const PlanarMesh& mesh, const ReliefParams& params,
                                     SolveReport* report) {
-  const BlendingSolver solver(mesh, params);
+  BlendingSolver solver(mesh, params);
   Eigen::VectorXd heights = solver.solve(facet_target_slopes(mesh, params.max_slope), params.delta);
   if (report) *report = solver.report();
   return heights;

@@ -174,6 +174,11 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& obj
     }
   }
   rep.seconds_seeding = seconds_since(t);
+  // Shares of a typical run: seeding 15%, Lloyd 45%, Delaunay 40%.
+  auto progress = [&](double fraction) {
+    if (options.progress) options.progress("resample", fraction);
+  };
+  progress(0.15);
 
   {
     // Number the sites along a Z-order curve: neighbours in the plane become neighbours in
@@ -205,7 +210,11 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& obj
   }
   t = Clock::now();
   detail::CvtDomain domain{w, h, rho.data(), region.data(), active.data()};
-  rep.cvt_energy = detail::lloyd_relaxation(domain, sites, options.cvt_iterations, 5e-3);
+  rep.cvt_energy =
+      detail::lloyd_relaxation(domain, sites, options.cvt_iterations, 5e-3, [&](int energies) {
+        progress(0.15 + 0.45 * std::min(1.0, energies / (options.cvt_iterations + 1.0)));
+      });
+  progress(0.6);
   rep.cvt_iterations = static_cast<int>(rep.cvt_energy.size()) - 1;
   rep.seconds_cvt = seconds_since(t);
 
@@ -265,7 +274,45 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& obj
       mesh.triangles(static_cast<Eigen::Index>(f), k) = index[faces[f][k]];
   rep.sites = static_cast<std::size_t>(count);
   rep.seconds_delaunay = seconds_since(t);
+  progress(1.0);
   return mesh;
+}
+
+PlanarMesh adaptive_mesh_with_facets(const NormalImage& image, const std::vector<float>& rho,
+                                     const AdaptiveMeshOptions& options, std::size_t target_facets,
+                                     AdaptiveMeshReport* report, int* rounds, double* density_scale,
+                                     double tolerance, int max_rounds) {
+  if (target_facets < 2)
+    throw InvalidInputError(
+        "a mesh needs at least 2 triangles, not " + std::to_string(target_facets), "triangles");
+  AdaptiveMeshOptions current = options;
+  PlanarMesh mesh = adaptive_mesh(image, rho, current, report);
+  int done = 1;
+  const double target = static_cast<double>(target_facets);
+  double s0 = current.density_scale, f0 = static_cast<double>(mesh.triangles.rows());
+  double slope = 1.0;
+  while (std::abs(f0 - target) > tolerance * target && done < max_rounds) {
+    const double s1 = s0 * std::pow(target / f0, 1.0 / slope);
+    current.density_scale = s1;
+    mesh = adaptive_mesh(image, rho, current, report);
+    const double f1 = static_cast<double>(mesh.triangles.rows());
+    ++done;
+    if (f1 != f0 && s1 != s0) slope = std::clamp(std::log(f1 / f0) / std::log(s1 / s0), 0.3, 3.0);
+    s0 = s1;
+    f0 = f1;
+  }
+  if (rounds) *rounds = done;
+  if (density_scale) *density_scale = current.density_scale;
+  return mesh;
+}
+
+std::size_t count_object_facets(const PlanarMesh& mesh) {
+  std::size_t n = 0;
+  for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f)
+    n += !(mesh.fixed[static_cast<std::size_t>(mesh.triangles(f, 0))] &&
+           mesh.fixed[static_cast<std::size_t>(mesh.triangles(f, 1))] &&
+           mesh.fixed[static_cast<std::size_t>(mesh.triangles(f, 2))]);
+  return n;
 }
 
 }  // namespace basrelief

@@ -97,7 +97,8 @@ struct Accumulator {
 }  // namespace
 
 std::vector<double> lloyd_relaxation(const CvtDomain& domain, CvtSites& sites, int iterations,
-                                     double min_relative_decrease) {
+                                     double min_relative_decrease,
+                                     const std::function<void(int)>& after_iteration) {
   const int w = domain.width, h = domain.height;
   const std::size_t n = sites.position.size();
   std::vector<double> energies;
@@ -145,6 +146,7 @@ std::vector<double> lloyd_relaxation(const CvtDomain& domain, CvtSites& sites, i
       acc[0].energy += acc[t].energy;
     }
     energies.push_back(acc[0].energy);
+    if (after_iteration) after_iteration(static_cast<int>(energies.size()));
     const std::size_t m = energies.size();
     if (it == iterations ||
         (m >= 2 && energies[m - 2] - energies[m - 1] < min_relative_decrease * energies[m - 2]))

@@ -11,6 +11,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 namespace basrelief::detail {
@@ -30,7 +31,9 @@ struct CvtDomain {
 
 /// Runs at most `iterations` Lloyd steps, stopping once the energy falls by less than
 /// `min_relative_decrease`. Returns the energy before each step and after the last.
+/// `after_iteration` (may be empty) is called with the number of energies computed so far.
 std::vector<double> lloyd_relaxation(const CvtDomain& domain, CvtSites& sites, int iterations,
-                                     double min_relative_decrease = 1e-3);
+                                     double min_relative_decrease = 1e-3,
+                                     const std::function<void(int)>& after_iteration = {});
 
 }  // namespace basrelief::detail

@@ -141,6 +141,24 @@ ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int 
   ErrorMeshReport local;
   ErrorMeshReport& rep = report ? *report : local;
   rep = ErrorMeshReport{};
+  // Progress: the larger of the share of the triangle budget used and the share of the way,
+  // in log(error), from the first error down to the bound; reported in steps of about 1%.
+  const double first_error = queue.empty() ? 0.0 : queue.top().error;
+  double reported = 0;
+  auto progress = [&](double error) {
+    if (!options.progress) return;
+    double f = 0;
+    if (options.max_triangles > 0)
+      f = static_cast<double>(dt.number_of_faces()) / static_cast<double>(options.max_triangles);
+    if (options.max_error > 0 && first_error > options.max_error && error > 0)
+      f = std::max(f, std::log(first_error / error) / std::log(first_error / options.max_error));
+    f = std::clamp(f, 0.0, 1.0);
+    if (f >= reported + 0.01) {
+      reported = f;
+      options.progress("error mesh", f);
+    }
+  };
+  if (options.progress) options.progress("error mesh", 0.0);
   while (!queue.empty()) {
     const Candidate top = queue.top();
     if (top.face->info().id != top.id) {
@@ -155,7 +173,9 @@ ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int 
     v->info() = static_cast<int>(inserted.size()) - 1;
     ++rep.insertions;
     refresh_star(v);
+    if ((rep.insertions & 1023) == 0) progress(top.error);
   }
+  if (options.progress) options.progress("error mesh", 1.0);
   // The largest remaining error: the first valid queue entry.
   while (!queue.empty() && queue.top().face->info().id != queue.top().id) queue.pop();
   rep.max_error = queue.empty() ? 0.0 : queue.top().error;
@@ -187,6 +207,27 @@ ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int 
     for (int k = 0; k < 3; ++k) mesh.triangles(static_cast<Eigen::Index>(f), k) = faces[f][k];
   rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return mesh;
+}
+
+PlanarMesh planar_mesh_of(const ReliefMesh& height_field, const NormalImage& image) {
+  const Eigen::Index n = height_field.vertices.rows();
+  PlanarMesh planar;
+  planar.vertices = height_field.vertices.leftCols<2>();
+  planar.triangles = height_field.triangles;
+  planar.normals.resize(n, 3);
+  planar.fixed.resize(static_cast<std::size_t>(n));
+  for (Eigen::Index v = 0; v < n; ++v) {
+    const double x = planar.vertices(v, 0), y = planar.vertices(v, 1);
+    const int c = static_cast<int>(std::floor(x)),
+              r = static_cast<int>(std::floor(image.height - y));
+    if (!(c >= 0 && r >= 0 && c < image.width && r < image.height))
+      throw InvalidInputError("a vertex of the height field lies outside the image");
+    const bool object = image.foreground[image.index(c, r)] != 0;
+    planar.fixed[static_cast<std::size_t>(v)] = object ? 0 : 1;
+    planar.normals.row(v) =
+        object ? sample_normal(image, x, y).transpose() : Eigen::RowVector3d(0, 0, 1);
+  }
+  return planar;
 }
 
 }  // namespace basrelief

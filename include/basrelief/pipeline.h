@@ -1,0 +1,225 @@
+#pragma once
+/// \file pipeline.h
+/// The one place where the stages meet: a normal image in, one relief per level of detail out.
+///
+///     image -> [features -> distance -> density] -> planar mesh -> blending solve -> heights
+///           -> [error-driven remeshing] -> output scale -> [solid] -> ReliefLevel
+///
+/// make_relief() runs it once; ReliefSession keeps the planar mesh and the factorised blending
+/// system so that edited normals or a new delta cost only a right-hand side and a solve (the
+/// engine of a live editor). Both only compute: reading inputs and writing files stay with the
+/// caller (io.h, export.h), so a command line, a server or a Python module drive the same code.
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "basrelief/export.h"
+#include "basrelief/features.h"
+#include "basrelief/metrics.h"
+#include "basrelief/reconstruct.h"
+#include "basrelief/sampling.h"
+#include "basrelief/types.h"
+
+namespace basrelief {
+
+/// How the image plane is meshed.
+enum class MeshMode {
+  /// The paper's feature-aware resampling: dense at features, sparse on flat ground (Sec. 3).
+  Adaptive,
+  /// A vertex at every pixel centre.
+  Full,
+  /// Solve at full resolution, then the smallest mesh of the solved relief within an error bound
+  /// or a triangle budget (greedy Delaunay insertion; see error_driven_mesh).
+  Error,
+};
+
+/// One level of detail of the adaptive mesh: the density exponent k of rho = 1/d^k and the name
+/// that tells its outputs apart (the CLI writes "relief-k5_9.stl" for name "5_9").
+struct DensityLevel {
+  double k = 5.0 / 9.0;
+  std::string name = "5_9";
+};
+
+/// Parses "5/9", "0.5" or "1" into a level; the name is the text with '/' replaced by '_'.
+/// \throw InvalidInputError (parameter "levels") if it is not a number >= 0.
+DensityLevel parse_density_level(const std::string& text);
+
+/// Everything make_relief needs besides the image. Units: pixels unless said otherwise.
+struct ReliefOptions {
+  MeshMode mesh = MeshMode::Adaptive;
+  /// Keep only the object and a rim of background vertices (else a plaque over the whole image).
+  bool cutout = false;
+  /// Split of the pixel quads of the full grid (Full and Error modes, and the full-resolution
+  /// reference of Adaptive).
+  GridDiagonal diagonal = GridDiagonal::Rising;
+
+  // --- Adaptive mode ---
+  /// One relief per level; at least one.
+  std::vector<DensityLevel> levels = {DensityLevel{}};
+  FeatureOptions features;
+  /// Multiplies the calibrated number of sites (kDefaultDensityScale).
+  double density_scale = 1.0;
+  int cvt_iterations = 3;  ///< Lloyd iterations at most.
+  std::uint64_t seed = 1;  ///< Same seed, same mesh.
+
+  // --- Budget ---
+  /// Adaptive: choose the density scale so each level gets about this many facets (within 2%,
+  /// at most 8 meshings). Error: stop at this many facets. 0 = off.
+  std::size_t triangles = 0;
+  /// Error mode: largest height error in output height units (mm with scale.width_mm, else the
+  /// units of scale.height, else pixels). 0 = off.
+  double max_error = 0;
+  /// Error mode: largest height error as a fraction of the relief's height range. 0 = off.
+  double max_error_fraction = 0;
+
+  /// Heights: beta, delta, energy, slope clamp, solver.
+  ReliefParams params;
+
+  // --- Output ---
+  OutputScale scale;
+  /// Close the relief with walls and a flat bottom (printable).
+  bool solid = false;
+  /// With solid: thickness under the lowest point in output units; 0 = 5% of the width.
+  double base = 0;
+
+  /// Adaptive: also solve at full resolution and state each level's error against it (one more
+  /// solve). Full mode's error is 0 by definition; Error mode always states it (no extra cost).
+  bool compare_with_full = false;
+  /// Keep each adaptive level's density rho in the result (for pictures).
+  bool keep_density = false;
+
+  /// Called from the long stages (stage name, fraction done in [0, 1]); may be empty. Called on
+  /// the thread that called make_relief.
+  ProgressCallback progress;
+};
+
+/// Checks options before any work: the same rules make_relief applies, without an image.
+/// \throw InvalidInputError naming the option concerned in parameter().
+void validate(const ReliefOptions& options);
+
+/// Seconds per named stage, in the order the stages ran.
+using StageTimes = std::vector<std::pair<std::string, double>>;
+
+/// Sizes of a level's mesh and how they compare with the full pixel grid of the same image.
+struct MeshStats {
+  std::size_t vertices = 0, facets = 0;  ///< The relief surface (before any solid).
+  std::size_t object_facets = 0;         ///< Facets with a vertex free to move.
+  std::size_t full_facets = 0;           ///< The pixel grid with the same cutout.
+  std::size_t full_object_facets = 0;
+  double facet_ratio = 0;                            ///< facets / full_facets.
+  double object_facet_ratio = 0;                     ///< object_facets / full_object_facets.
+  std::size_t solid_vertices = 0, solid_facets = 0;  ///< With solid; else 0.
+};
+
+/// What error-driven meshing was asked for and what it reached (Error mode).
+struct ErrorMeshSummary {
+  double requested_px = 0;          ///< The bound in pixels of height (0 = none).
+  std::size_t triangle_budget = 0;  ///< 0 = none.
+  std::size_t insertions = 0;
+  double max_error_px = 0;     ///< Reached, in pixels of height.
+  double height_range_px = 0;  ///< Of the full-resolution relief.
+};
+
+/// One relief of make_relief: its planar mesh, its heights, and the mesh as it would be written.
+struct ReliefLevel {
+  std::string name;  ///< The level's name when there are several, else empty.
+  double k = 0;      ///< Adaptive: the density exponent.
+  /// The planar mesh the heights belong to (Error mode: the error-driven mesh's vertices).
+  PlanarMesh planar;
+  /// Heights of planar's vertices, in pixels (background 0). lift(planar, heights) is the relief
+  /// in pixel units, e.g. for write_heightmap.
+  Eigen::VectorXd heights;
+  /// The relief as written: scaled to the output units and closed when solid.
+  ReliefMesh relief;
+  std::string units = "px";     ///< "mm" with scale.width_mm, else "px".
+  double xy_scale = 1;          ///< Output units per pixel in x and y.
+  double z_scale = 1;           ///< Output height units per pixel of height.
+  double z_min = 0, z_max = 0;  ///< Of the relief surface in output units (before any solid).
+  MeshStats stats;
+
+  // Mode-specific figures.
+  AdaptiveMeshReport adaptive;  ///< Adaptive: the last meshing.
+  double density_scale = 0;     ///< Adaptive: the absolute density scale used.
+  int resample_rounds = 0;      ///< Adaptive: meshings done (more than 1 with a triangle budget).
+  ErrorMeshSummary error_mesh;  ///< Error mode.
+  std::vector<float> density;   ///< Adaptive with keep_density: rho, width * height values.
+
+  SolveReport solve;
+  /// Against the full-resolution relief (Full: zero; Error: always; Adaptive: with
+  /// compare_with_full).
+  std::optional<HeightError> error_vs_full;
+  StageTimes seconds;  ///< This level's stages.
+};
+
+/// The outcome of make_relief.
+struct ReliefResult {
+  int width = 0, height = 0;  ///< Of the image.
+  MeshMode mesh = MeshMode::Adaptive;
+  FeatureMap features;  ///< Adaptive: the feature lines used by every level.
+  StageTimes seconds;   ///< Stages shared by all levels (features, distance, full reference).
+  std::vector<ReliefLevel> levels;  ///< One per density level (Adaptive), else one.
+};
+
+/// Builds the relief(s) of a normal image: mesh, solve, error-driven remeshing, output scale and
+/// solid, with the figures of every stage. Deterministic for given options.
+/// \throw InvalidInputError for bad options (parameter() names the option) or an image without
+///        foreground; SolverError if a valid problem does not solve.
+ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options = {});
+
+/// A relief kept live for editing: the image, the options, the planar mesh and the factorised
+/// blending system of the first level. Edits that keep the mesh and the matrix (new normals,
+/// another delta) cost a right-hand side and a solve; others rebuild only what they must.
+///
+/// The planar mesh is kept across normal edits, so an adaptive mesh still follows the features
+/// of the image it was built from until remesh(); Full and Error modes are exact after every
+/// update (Error mode remeshes the new heights each time).
+///
+/// Thread safety: a session is not safe to use from two threads at once (every update mutates
+/// it); distinct sessions share nothing and may be used from different threads.
+class ReliefSession {
+ public:
+  /// Builds the first relief (as make_relief with the first level only).
+  /// \throw as make_relief.
+  ReliefSession(NormalImage image, ReliefOptions options);
+  ~ReliefSession();
+  ReliefSession(ReliefSession&&) noexcept;
+  ReliefSession& operator=(ReliefSession&&) noexcept;
+
+  [[nodiscard]] const NormalImage& image() const;
+  [[nodiscard]] const ReliefOptions& options() const;
+  /// The current relief.
+  [[nodiscard]] const ReliefLevel& level() const;
+
+  /// What the last update had to redo.
+  struct Update {
+    bool remeshed = false;    ///< The planar mesh was rebuilt.
+    bool refactored = false;  ///< The blending system was assembled and factorised again.
+    double seconds = 0;
+  };
+  [[nodiscard]] const Update& last_update() const;
+
+  /// New normals for every pixel (width * height unit vectors; background pixels ignored). The
+  /// foreground is unchanged. Re-solves on the kept factorisation.
+  /// \throw InvalidInputError for the wrong number of normals or non-finite values.
+  const ReliefLevel& set_normals(std::vector<Eigen::Vector3f> normals);
+  /// A new image of the same size: when only normals differ, as set_normals; when the
+  /// foreground differs, remeshes and refactors.
+  const ReliefLevel& set_image(NormalImage image);
+  /// New options; re-solves, refactors or remeshes only as far as the change needs (delta and
+  /// the output scale: a solve or less; beta, energy, solver: a refactorisation; mesh options: a
+  /// remesh).
+  const ReliefLevel& set_options(ReliefOptions options);
+  /// Rebuilds the planar mesh from the current image (new features) and refactors.
+  const ReliefLevel& remesh();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace basrelief

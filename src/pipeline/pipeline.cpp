@@ -1,0 +1,546 @@
+// The stages in order, for make_relief and ReliefSession. Each stage's own rules (budgets,
+// stop criteria, unit conversions) live with the stage; this file only sequences them, times
+// them and gathers their figures.
+
+#include "basrelief/pipeline.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <utility>
+
+#include "basrelief/geometry.h"
+
+namespace basrelief {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
+
+// Times one stage and tells the progress callback where it starts and ends.
+class Stage {
+ public:
+  Stage(const ReliefOptions& options, std::string name)
+      : progress_(options.progress), name_(std::move(name)), start_(Clock::now()) {
+    if (progress_) progress_(name_, 0.0);
+  }
+  double done() {
+    if (progress_) progress_(name_, 1.0);
+    return seconds_since(start_);
+  }
+
+ private:
+  const ProgressCallback& progress_;
+  std::string name_;
+  Clock::time_point start_;
+};
+
+void require(bool ok, const std::string& message, const char* parameter) {
+  if (!ok) throw InvalidInputError(message, parameter);
+}
+
+bool finite_non_negative(double v) { return std::isfinite(v) && v >= 0; }
+
+GridMeshOptions grid_options(const ReliefOptions& options, bool cutout) {
+  GridMeshOptions grid;
+  grid.cutout = cutout;
+  grid.diagonal = options.diagonal;
+  return grid;
+}
+
+AdaptiveMeshOptions adaptive_options(const ReliefOptions& options) {
+  AdaptiveMeshOptions adaptive;
+  adaptive.density_scale = kDefaultDensityScale * options.density_scale;
+  adaptive.cvt_iterations = options.cvt_iterations;
+  adaptive.seed = options.seed;
+  adaptive.cutout = options.cutout;
+  adaptive.progress = options.progress;
+  return adaptive;
+}
+
+void require_foreground(const NormalImage& image) {
+  if (image.width < 2 || image.height < 2)
+    throw InvalidInputError("the image must be at least 2 x 2 pixels");
+  if (image.normals.size() != image.pixel_count() || image.foreground.size() != image.pixel_count())
+    throw InvalidInputError("the image's normals or mask do not match its size");
+  if (std::find(image.foreground.begin(), image.foreground.end(), 1) == image.foreground.end())
+    throw InvalidInputError("the image has no foreground pixels");
+}
+
+// Features and distances: shared by every adaptive level.
+struct FeatureField {
+  FeatureMap features;
+  std::vector<float> distance;
+};
+
+FeatureField feature_field(const NormalImage& image, const ReliefOptions& options,
+                           StageTimes& seconds) {
+  FeatureField field;
+  Stage features(options, "features");
+  field.features = detect_features(image, options.features);
+  seconds.emplace_back("features", features.done());
+  Stage distance(options, "distance");
+  field.distance = feature_distance(field.features);
+  seconds.emplace_back("distance", distance.done());
+  return field;
+}
+
+// The adaptive mesh of one level, under the triangle budget if there is one.
+PlanarMesh adaptive_level_mesh(const NormalImage& image, const ReliefOptions& options,
+                               const FeatureField& field, const DensityLevel& density,
+                               ReliefLevel& level) {
+  level.name = density.name;
+  level.k = density.k;
+  std::vector<float> rho = density_from_distance(field.distance, density.k);
+  Stage resample(options, "resample");
+  const AdaptiveMeshOptions adaptive = adaptive_options(options);
+  PlanarMesh planar;
+  if (options.triangles > 0) {
+    planar = adaptive_mesh_with_facets(image, rho, adaptive, options.triangles, &level.adaptive,
+                                       &level.resample_rounds, &level.density_scale);
+  } else {
+    planar = adaptive_mesh(image, rho, adaptive, &level.adaptive);
+    level.resample_rounds = 1;
+    level.density_scale = adaptive.density_scale;
+  }
+  level.seconds.emplace_back("resample", resample.done());
+  level.seconds.emplace_back("seeding", level.adaptive.seconds_seeding);
+  level.seconds.emplace_back("cvt", level.adaptive.seconds_cvt);
+  level.seconds.emplace_back("delaunay", level.adaptive.seconds_delaunay);
+  if (options.keep_density) level.density = std::move(rho);
+  return planar;
+}
+
+// Assembles and factorises the blending system of a mesh.
+BlendingSolver factor(const PlanarMesh& planar, const ReliefOptions& options) {
+  return BlendingSolver(planar, options.params);
+}
+
+// Target slopes from the mesh's normals, one solve; heights and figures into the level.
+Eigen::VectorXd solve_heights(BlendingSolver& solver, const PlanarMesh& planar,
+                              const ReliefOptions& options, ReliefLevel& level) {
+  Stage solve(options, "solve");
+  Eigen::VectorXd heights = solver.solve(facet_target_slopes(planar, options.params.max_slope),
+                                         options.params.delta, options.progress);
+  solve.done();
+  level.solve = solver.report();
+  return heights;
+}
+
+void record_solver_times(ReliefLevel& level) {
+  level.seconds.emplace_back("assemble", level.solve.assemble_seconds);
+  level.seconds.emplace_back("factor", level.solve.factor_seconds);
+  level.seconds.emplace_back("solve", level.solve.solve_seconds);
+}
+
+// Error mode: the smallest mesh of the full-resolution heights for the bound or budget. The
+// bound is in output height units, so it is converted with the scale the output will get; on a
+// cut-out with a width in mm that scale depends on the mesh's own extent, which is only known
+// after meshing: mesh again with the corrected bound until the scale agrees.
+void error_level_mesh(const NormalImage& image, const ReliefOptions& options,
+                      const Eigen::VectorXd& full_heights, ReliefLevel& level) {
+  const std::vector<double> heights(full_heights.data(), full_heights.data() + full_heights.size());
+  const double top = full_heights.maxCoeff();
+  const double range = std::max(1e-12, full_heights.maxCoeff() - full_heights.minCoeff());
+  ErrorMeshOptions mesh_options;
+  mesh_options.cutout = options.cutout;
+  mesh_options.max_triangles = options.triangles;
+  mesh_options.progress = options.progress;
+  double x_extent = image.width - 1.0;
+  Stage stage(options, "error mesh");
+  ReliefMesh relief;
+  ErrorMeshReport meshed;
+  for (int round = 1;; ++round) {
+    const double z_scale = output_z_scale(options.scale, top, x_extent);
+    double bound = 0;
+    if (options.max_error > 0) bound = options.max_error / z_scale;
+    if (options.max_error_fraction > 0)
+      bound = bound > 0 ? std::min(bound, options.max_error_fraction * range)
+                        : options.max_error_fraction * range;
+    mesh_options.max_error = bound;
+    relief = error_driven_mesh(heights, image.width, image.height, mesh_options, &meshed,
+                               &image.foreground);
+    level.resample_rounds = round;
+    const double extent = relief.vertices.col(0).maxCoeff() - relief.vertices.col(0).minCoeff();
+    if (extent == x_extent || options.max_error <= 0 || options.scale.height > 0 ||
+        !(options.scale.width_mm > 0) || round == 4)
+      break;
+    x_extent = extent;
+  }
+  level.seconds.emplace_back("mesh", stage.done());
+  level.error_mesh.requested_px = mesh_options.max_error;
+  level.error_mesh.triangle_budget = mesh_options.max_triangles;
+  level.error_mesh.insertions = meshed.insertions;
+  level.error_mesh.max_error_px = meshed.max_error;
+  level.error_mesh.height_range_px = range;
+  level.planar = planar_mesh_of(relief, image);
+  level.heights = relief.vertices.col(2);
+}
+
+// Output units, solid and sizes of a level whose planar mesh and heights are set.
+void finish_level(const NormalImage& image, const ReliefOptions& options,
+                  const GridFacetCount& full_count, const std::vector<double>* full_heights,
+                  ReliefLevel& level) {
+  ReliefMesh relief = lift(level.planar, level.heights);
+  if (full_heights)
+    level.error_vs_full =
+        height_error(relief, *full_heights, image.foreground, image.width, image.height);
+  const double top = level.heights.size() ? level.heights.maxCoeff() : 0.0;
+  const double x_extent = relief.vertices.col(0).maxCoeff() - relief.vertices.col(0).minCoeff();
+  level.xy_scale = apply_output_scale(relief, options.scale);
+  level.z_scale = output_z_scale(options.scale, top, x_extent);
+  level.units = options.scale.width_mm > 0 ? "mm" : "px";
+  level.z_min = relief.vertices.col(2).minCoeff();
+  level.z_max = relief.vertices.col(2).maxCoeff();
+
+  MeshStats& stats = level.stats;
+  stats.vertices = static_cast<std::size_t>(relief.vertices.rows());
+  stats.facets = static_cast<std::size_t>(relief.triangles.rows());
+  stats.object_facets = count_object_facets(level.planar);
+  stats.full_facets = full_count.facets;
+  stats.full_object_facets = full_count.object_facets;
+  stats.facet_ratio = static_cast<double>(stats.facets) / static_cast<double>(full_count.facets);
+  stats.object_facet_ratio =
+      static_cast<double>(stats.object_facets) / static_cast<double>(full_count.object_facets);
+  if (options.solid) {
+    Stage solid(options, "solid");
+    // Default base: a twentieth of the width, enough to hold a plaque together.
+    const double width = relief.vertices.col(0).maxCoeff() - relief.vertices.col(0).minCoeff();
+    relief = make_solid(relief, options.base > 0 ? options.base : 0.05 * width);
+    stats.solid_vertices = static_cast<std::size_t>(relief.vertices.rows());
+    stats.solid_facets = static_cast<std::size_t>(relief.triangles.rows());
+    level.seconds.emplace_back("solid", solid.done());
+  }
+  level.relief = std::move(relief);
+}
+
+HeightError zero_error(const Eigen::VectorXd& heights, const NormalImage& image) {
+  HeightError e;
+  if (heights.size()) e.reference_range = heights.maxCoeff() - heights.minCoeff();
+  e.pixels = static_cast<std::size_t>(
+      std::count(image.foreground.begin(), image.foreground.end(), std::uint8_t{1}));
+  return e;
+}
+
+}  // namespace
+
+DensityLevel parse_density_level(const std::string& text) {
+  DensityLevel level;
+  try {
+    level.k = parse_fraction(text);
+  } catch (const InvalidInputError& e) {
+    throw InvalidInputError(e.what(), "levels");
+  }
+  if (!finite_non_negative(level.k))
+    throw InvalidInputError("a density exponent k must be a number >= 0, not '" + text + "'",
+                            "levels");
+  level.name = text;
+  std::replace(level.name.begin(), level.name.end(), '/', '_');
+  return level;
+}
+
+void validate(const ReliefOptions& o) {
+  const ReliefParams& p = o.params;
+  require(finite_non_negative(p.beta), "beta must be a number >= 0", "beta");
+  require(std::isfinite(p.delta) && std::abs(p.delta) < 1e12, "delta must be a finite number",
+          "delta");
+  require(std::isfinite(p.max_slope) && p.max_slope > 0, "the largest slope must be > 0",
+          "max_slope");
+  require(std::isfinite(o.density_scale) && o.density_scale > 0, "the density scale must be > 0",
+          "density_scale");
+  require(o.cvt_iterations >= 0, "the number of Lloyd iterations must be >= 0", "cvt_iterations");
+  if (o.mesh == MeshMode::Adaptive) {
+    require(!o.levels.empty(), "at least one density level is needed", "levels");
+    for (const DensityLevel& level : o.levels)
+      require(finite_non_negative(level.k), "a density exponent k must be a number >= 0", "levels");
+  }
+  require(o.triangles == 0 || o.triangles >= 2, "a mesh needs at least 2 triangles", "triangles");
+  require(!(o.mesh == MeshMode::Full && o.triangles > 0),
+          "a triangle budget needs the adaptive or the error-driven mesh", "triangles");
+  require(finite_non_negative(o.max_error), "the error bound must be a number >= 0", "max_error");
+  require(finite_non_negative(o.max_error_fraction), "the error bound must be a number >= 0",
+          "max_error");
+  const bool bound = o.max_error > 0 || o.max_error_fraction > 0;
+  require(o.mesh == MeshMode::Error || !bound, "an error bound needs the error-driven mesh",
+          "max_error");
+  require(o.mesh != MeshMode::Error || bound || o.triangles > 0,
+          "the error-driven mesh needs an error bound or a triangle budget", "max_error");
+  require(finite_non_negative(o.scale.height), "the relief height must be > 0", "scale.height");
+  require(finite_non_negative(o.scale.width_mm), "the width must be > 0", "scale.width_mm");
+  require(finite_non_negative(o.base), "the base must be > 0", "base");
+  require(o.solid || o.base == 0, "a base thickness needs a solid", "base");
+}
+
+ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options) {
+  validate(options);
+  require_foreground(image);
+  ReliefResult result;
+  result.width = image.width;
+  result.height = image.height;
+  result.mesh = options.mesh;
+
+  if (options.mesh == MeshMode::Full) {
+    ReliefLevel level;
+    Stage mesh(options, "mesh");
+    level.planar = full_grid_mesh(image, grid_options(options, options.cutout));
+    level.seconds.emplace_back("mesh", mesh.done());
+    BlendingSolver solver = factor(level.planar, options);
+    level.heights = solve_heights(solver, level.planar, options, level);
+    record_solver_times(level);
+    level.error_vs_full = zero_error(level.heights, image);
+    finish_level(image, options, count_grid_facets(image, grid_options(options, options.cutout)),
+                 nullptr, level);
+    result.levels.push_back(std::move(level));
+    return result;
+  }
+
+  if (options.mesh == MeshMode::Error) {
+    ReliefLevel level;
+    Stage full(options, "full-resolution solve");
+    const PlanarMesh grid = full_grid_mesh(image, grid_options(options, false));
+    BlendingSolver solver = factor(grid, options);
+    const Eigen::VectorXd full_heights = solve_heights(solver, grid, options, level);
+    level.seconds.emplace_back("full_solve", full.done());
+    record_solver_times(level);
+    error_level_mesh(image, options, full_heights, level);
+    const std::vector<double> reference(full_heights.data(),
+                                        full_heights.data() + full_heights.size());
+    finish_level(image, options, count_grid_facets(image, grid_options(options, options.cutout)),
+                 &reference, level);
+    result.levels.push_back(std::move(level));
+    return result;
+  }
+
+  // Adaptive: features and distances once, then one mesh per level of detail.
+  FeatureField field = feature_field(image, options, result.seconds);
+  std::vector<double> reference;
+  if (options.compare_with_full) {
+    // The plaque's full grid, whatever the cutout: the reference the metrics compare with.
+    Stage full(options, "full-resolution reference");
+    const Eigen::VectorXd z =
+        reconstruct_heights(full_grid_mesh(image, grid_options(options, false)), options.params);
+    reference.assign(z.data(), z.data() + z.size());
+    result.seconds.emplace_back("full_reference", full.done());
+  }
+  // Facet ratios compare with the grid of the same cutout (the grid's own diagonal split does
+  // not change its count).
+  GridMeshOptions counted;
+  counted.cutout = options.cutout;
+  const GridFacetCount full_count = count_grid_facets(image, counted);
+  for (const DensityLevel& density : options.levels) {
+    ReliefLevel level;
+    level.planar = adaptive_level_mesh(image, options, field, density, level);
+    BlendingSolver solver = factor(level.planar, options);
+    level.heights = solve_heights(solver, level.planar, options, level);
+    record_solver_times(level);
+    finish_level(image, options, full_count, reference.empty() ? nullptr : &reference, level);
+    if (options.levels.size() == 1) level.name.clear();
+    result.levels.push_back(std::move(level));
+  }
+  result.features = std::move(field.features);
+  return result;
+}
+
+// ---------------------------------------------------------------------------------------------
+// ReliefSession
+
+struct ReliefSession::Impl {
+  NormalImage image;
+  ReliefOptions options;
+  FeatureField field;     // Adaptive: of the image the mesh was built from
+  PlanarMesh solve_mesh;  // the mesh the blending system is over
+  std::optional<BlendingSolver> solver;
+  std::vector<double> reference;  // Adaptive with compare_with_full; Error: the full heights
+  GridFacetCount full_count;
+  ReliefLevel level;
+  Update update;
+
+  // The mesh of the blending system, from the current image and options.
+  void build_mesh() {
+    level = ReliefLevel{};
+    if (options.mesh == MeshMode::Adaptive) {
+      StageTimes ignored;
+      field = feature_field(image, options, ignored);
+      solve_mesh = adaptive_level_mesh(image, options, field, options.levels.front(), level);
+      level.name.clear();
+      GridMeshOptions counted;
+      counted.cutout = options.cutout;
+      full_count = count_grid_facets(image, counted);
+    } else {
+      solve_mesh = full_grid_mesh(
+          image, grid_options(options, options.mesh == MeshMode::Full && options.cutout));
+      full_count = count_grid_facets(image, grid_options(options, options.cutout));
+    }
+    update.remeshed = true;
+  }
+
+  void build_solver() {
+    solver.reset();
+    solver.emplace(factor(solve_mesh, options));
+    update.refactored = true;
+  }
+
+  // Normals of the solve mesh's free vertices from the current image, as its builder sets them.
+  void refresh_normals() {
+    const bool grid = options.mesh != MeshMode::Adaptive;
+    for (Eigen::Index v = 0; v < solve_mesh.vertices.rows(); ++v) {
+      if (solve_mesh.fixed[static_cast<std::size_t>(v)]) continue;
+      const double x = solve_mesh.vertices(v, 0), y = solve_mesh.vertices(v, 1);
+      if (grid) {
+        const int c = static_cast<int>(x), r = static_cast<int>(image.height - y);
+        solve_mesh.normals.row(v) = image.normals[image.index(c, r)].cast<double>().transpose();
+      } else {
+        solve_mesh.normals.row(v) = sample_normal(image, x, y).transpose();
+      }
+    }
+  }
+
+  void solve_and_finish() {
+    const StageTimes mesh_times = level.seconds;
+    ReliefLevel next;
+    next.seconds = update.remeshed ? mesh_times : StageTimes{};
+    next.adaptive = level.adaptive;
+    next.k = level.k;
+    next.density_scale = level.density_scale;
+    next.resample_rounds = level.resample_rounds;
+    const Eigen::VectorXd heights = solve_heights(*solver, solve_mesh, options, next);
+    record_solver_times(next);
+    if (options.mesh == MeshMode::Error) {
+      reference.assign(heights.data(), heights.data() + heights.size());
+      error_level_mesh(image, options, heights, next);
+    } else {
+      next.planar = solve_mesh;
+      next.heights = heights;
+      if (options.mesh == MeshMode::Full) next.error_vs_full = zero_error(heights, image);
+    }
+    finish_level(image, options, full_count, reference.empty() ? nullptr : &reference, next);
+    level = std::move(next);
+  }
+
+  void compute_reference() {
+    reference.clear();
+    if (options.mesh != MeshMode::Adaptive || !options.compare_with_full) return;
+    const Eigen::VectorXd z =
+        reconstruct_heights(full_grid_mesh(image, grid_options(options, false)), options.params);
+    reference.assign(z.data(), z.data() + z.size());
+  }
+
+  template <class Work>
+  const ReliefLevel& run(Work&& work) {
+    const auto start = Clock::now();
+    update = Update{};
+    work();
+    update.seconds = seconds_since(start);
+    return level;
+  }
+};
+
+ReliefSession::ReliefSession(NormalImage image, ReliefOptions options)
+    : impl_(std::make_unique<Impl>()) {
+  validate(options);
+  require_foreground(image);
+  Impl& m = *impl_;
+  m.image = std::move(image);
+  m.options = std::move(options);
+  m.run([&] {
+    m.build_mesh();
+    m.build_solver();
+    m.compute_reference();
+    m.solve_and_finish();
+  });
+}
+
+ReliefSession::~ReliefSession() = default;
+ReliefSession::ReliefSession(ReliefSession&&) noexcept = default;
+ReliefSession& ReliefSession::operator=(ReliefSession&&) noexcept = default;
+
+const NormalImage& ReliefSession::image() const { return impl_->image; }
+const ReliefOptions& ReliefSession::options() const { return impl_->options; }
+const ReliefLevel& ReliefSession::level() const { return impl_->level; }
+const ReliefSession::Update& ReliefSession::last_update() const { return impl_->update; }
+
+const ReliefLevel& ReliefSession::set_normals(std::vector<Eigen::Vector3f> normals) {
+  Impl& m = *impl_;
+  if (normals.size() != m.image.pixel_count())
+    throw InvalidInputError("expected " + std::to_string(m.image.pixel_count()) +
+                            " normals (one per pixel), not " + std::to_string(normals.size()));
+  for (std::size_t i = 0; i < normals.size(); ++i) {
+    if (!m.image.foreground[i]) {
+      normals[i] = Eigen::Vector3f::UnitZ();
+      continue;
+    }
+    if (!normals[i].allFinite() || !(normals[i].norm() > 0.5f))
+      throw InvalidInputError("normal " + std::to_string(i) + " is not a unit vector");
+    normals[i].normalize();
+  }
+  return m.run([&] {
+    m.image.normals = std::move(normals);
+    m.refresh_normals();
+    m.compute_reference();
+    m.solve_and_finish();
+  });
+}
+
+const ReliefLevel& ReliefSession::set_image(NormalImage image) {
+  Impl& m = *impl_;
+  require_foreground(image);
+  if (image.width != m.image.width || image.height != m.image.height ||
+      image.foreground != m.image.foreground) {
+    return m.run([&] {
+      m.image = std::move(image);
+      m.build_mesh();
+      m.build_solver();
+      m.compute_reference();
+      m.solve_and_finish();
+    });
+  }
+  return set_normals(std::move(image.normals));
+}
+
+const ReliefLevel& ReliefSession::set_options(ReliefOptions options) {
+  validate(options);
+  Impl& m = *impl_;
+  const ReliefOptions& old = m.options;
+  const bool remesh =
+      options.mesh != old.mesh || options.cutout != old.cutout ||
+      options.diagonal != old.diagonal || options.density_scale != old.density_scale ||
+      options.cvt_iterations != old.cvt_iterations || options.seed != old.seed ||
+      options.features.canny_low != old.features.canny_low ||
+      options.features.canny_high != old.features.canny_high ||
+      options.features.auto_low_percentile != old.features.auto_low_percentile ||
+      options.features.auto_high_percentile != old.features.auto_high_percentile ||
+      options.features.include_mask_boundary != old.features.include_mask_boundary ||
+      options.levels.front().k != old.levels.front().k ||
+      (options.mesh == MeshMode::Adaptive && options.triangles != old.triangles);
+  const bool refactor = remesh || options.params.beta != old.params.beta ||
+                        options.params.energy != old.params.energy ||
+                        options.params.solver != old.params.solver ||
+                        options.params.tolerance != old.params.tolerance ||
+                        options.params.max_iterations != old.params.max_iterations;
+  const bool new_reference = refactor || options.params.delta != old.params.delta ||
+                             options.params.max_slope != old.params.max_slope ||
+                             options.compare_with_full != old.compare_with_full;
+  return m.run([&] {
+    m.options = std::move(options);
+    if (remesh) m.build_mesh();
+    if (refactor) m.build_solver();
+    if (new_reference) m.compute_reference();
+    m.solve_and_finish();
+  });
+}
+
+const ReliefLevel& ReliefSession::remesh() {
+  Impl& m = *impl_;
+  return m.run([&] {
+    m.build_mesh();
+    m.build_solver();
+    m.compute_reference();
+    m.solve_and_finish();
+  });
+}
+
+}  // namespace basrelief
