@@ -12,8 +12,10 @@ add_executable(basrelief_tests
   test_features.cpp
   test_metrics.cpp
   test_render.cpp
+  test_pipeline.cpp
 )
-target_link_libraries(basrelief_tests PRIVATE basrelief GTest::gtest_main ${OpenCV_LIBS} z)
+target_link_libraries(basrelief_tests PRIVATE basrelief GTest::gtest_main ${OpenCV_LIBS} z
+  nlohmann_json::nlohmann_json)
 target_compile_definitions(basrelief_tests PRIVATE
   BASRELIEF_DATA_DIR="${BASRELIEF_DATA_DIR}")
 gtest_discover_tests(basrelief_tests DISCOVERY_TIMEOUT 60)

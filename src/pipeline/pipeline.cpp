@@ -388,7 +388,8 @@ struct ReliefSession::Impl {
   void refresh_normals() {
     const bool grid = options.mesh != MeshMode::Adaptive;
     for (Eigen::Index v = 0; v < solve_mesh.vertices.rows(); ++v) {
-      if (solve_mesh.fixed[static_cast<std::size_t>(v)]) continue;
+      // The adaptive mesh gives background vertices (0, 0, 1); the grid its pixels' normals.
+      if (!grid && solve_mesh.fixed[static_cast<std::size_t>(v)]) continue;
       const double x = solve_mesh.vertices(v, 0), y = solve_mesh.vertices(v, 1);
       if (grid) {
         const int c = static_cast<int>(x), r = static_cast<int>(image.height - y);
@@ -468,15 +469,11 @@ const ReliefLevel& ReliefSession::set_normals(std::vector<Eigen::Vector3f> norma
   if (normals.size() != m.image.pixel_count())
     throw InvalidInputError("expected " + std::to_string(m.image.pixel_count()) +
                             " normals (one per pixel), not " + std::to_string(normals.size()));
-  for (std::size_t i = 0; i < normals.size(); ++i) {
-    if (!m.image.foreground[i]) {
-      normals[i] = Eigen::Vector3f::UnitZ();
-      continue;
-    }
-    if (!normals[i].allFinite() || !(normals[i].norm() > 0.5f))
-      throw InvalidInputError("normal " + std::to_string(i) + " is not a unit vector");
-    normals[i].normalize();
-  }
+  // Used as given, as make_relief uses an image's normals: unit vectors, (0, 0, 1) on the
+  // background (types.h); only what would poison the solve is refused.
+  for (std::size_t i = 0; i < normals.size(); ++i)
+    if (!normals[i].allFinite())
+      throw InvalidInputError("normal " + std::to_string(i) + " is not finite");
   return m.run([&] {
     m.image.normals = std::move(normals);
     m.refresh_normals();
