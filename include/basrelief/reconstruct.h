@@ -71,7 +71,8 @@ class BlendingSolver {
 
   /// Heights of all #V vertices (fixed ones exactly 0) for facet slopes (#F by 2) and delta.
   /// When nothing is fixed and beta = 0 the gauge is free: the lowest point is put at 0.
-  /// `progress` (may be empty) hears ("solve", fraction) as CG's residual falls.
+  /// `progress` (may be empty) hears ("solve", fraction) as CG's residual falls; the caller
+  /// brackets the stage with 0 and 1.
   /// Not const: it records the solve's figures in report(), so one solver serves one thread at a
   /// time; the factorisation itself is never changed by a solve.
   /// \throw SolverError if CG does not converge or the result is not finite.

@@ -53,7 +53,8 @@ struct AdaptiveMeshOptions {
   /// (the paper's point: sparse background); rho alone would mesh it nearly as finely as the
   /// object.
   double background_grading = 0.5;
-  /// Hears ("resample", fraction) after seeding, each Lloyd iteration and the triangulation.
+  /// Hears ("resample", fraction < 1) after seeding and each Lloyd iteration; the caller
+  /// brackets the stage with 0 and 1 (one stage may span several meshings).
   ProgressCallback progress;
 };
 
@@ -98,8 +99,8 @@ struct ErrorMeshOptions {
   double max_error = 0;  ///< Stop once no pixel is farther than this (heights' units); 0 = off.
   std::size_t max_triangles = 0;  ///< Stop once the mesh has this many triangles; 0 = off.
   bool cutout = false;            ///< Drop triangles that cover only background.
-  /// Hears ("error mesh", fraction): the larger of the triangles made over the budget and the
-  /// logarithmic way from the first error down to the bound.
+  /// Hears ("error mesh", fraction < 1): the larger of the triangles made over the budget and
+  /// the logarithmic way from the first error down to the bound; the caller brackets the stage.
   ProgressCallback progress;
 };
 

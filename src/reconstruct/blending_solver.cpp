@@ -72,7 +72,7 @@ struct BlendingSolver::Impl {
       if (progress)
         progress(
             "solve",
-            std::clamp(std::log(report.relative_residual) / std::log(params.tolerance), 0.0, 1.0));
+            std::clamp(std::log(report.relative_residual) / std::log(params.tolerance), 0.0, 0.99));
       apply_preconditioner(r, z);
       const double rz_next = r.dot(z);
       p = z + (rz_next / rz) * p;

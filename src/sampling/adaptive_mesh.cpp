@@ -274,7 +274,6 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& obj
       mesh.triangles(static_cast<Eigen::Index>(f), k) = index[faces[f][k]];
   rep.sites = static_cast<std::size_t>(count);
   rep.seconds_delaunay = seconds_since(t);
-  progress(1.0);
   return mesh;
 }
 

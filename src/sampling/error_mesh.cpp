@@ -152,13 +152,12 @@ ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int 
       f = static_cast<double>(dt.number_of_faces()) / static_cast<double>(options.max_triangles);
     if (options.max_error > 0 && first_error > options.max_error && error > 0)
       f = std::max(f, std::log(first_error / error) / std::log(first_error / options.max_error));
-    f = std::clamp(f, 0.0, 1.0);
+    f = std::clamp(f, 0.0, 0.99);
     if (f >= reported + 0.01) {
       reported = f;
       options.progress("error mesh", f);
     }
   };
-  if (options.progress) options.progress("error mesh", 0.0);
   while (!queue.empty()) {
     const Candidate top = queue.top();
     if (top.face->info().id != top.id) {
@@ -175,7 +174,6 @@ ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int 
     refresh_star(v);
     if ((rep.insertions & 1023) == 0) progress(top.error);
   }
-  if (options.progress) options.progress("error mesh", 1.0);
   // The largest remaining error: the first valid queue entry.
   while (!queue.empty() && queue.top().face->info().id != queue.top().id) queue.pop();
   rep.max_error = queue.empty() ? 0.0 : queue.top().error;
