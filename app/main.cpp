@@ -353,6 +353,8 @@ int run_relief(const ReliefCommand& cmd) {
     br::write_mask_picture(cmd.save_features, image.width, image.height, result.features.feature);
   for (std::size_t i = 0; i < result.levels.size(); ++i) {
     const br::ReliefLevel& level = result.levels[i];
+    for (const std::string& warning : level.warnings)
+      progress.note("warning: " + (level.name.empty() ? "" : "k = " + level.name + ": ") + warning);
     const std::string suffix = level.name.empty() ? "" : "-k" + level.name;
     progress.begin("write");
     const auto write_start = Clock::now();

@@ -65,7 +65,16 @@ TEST(Pipeline, AdaptiveTriangleBudgetLandsWithinTwoPercent) {
                 0.02 * static_cast<double>(target))
         << "target " << target << " after " << level.resample_rounds << " meshings";
     EXPECT_GE(level.resample_rounds, 1);
+    EXPECT_TRUE(level.warnings.empty());
   }
+  // Below what the outline needs: the closest mesh, and a warning that says so (issue 13: it
+  // used to be silent).
+  br::ReliefOptions options;
+  options.triangles = 10;
+  const br::ReliefLevel level = br::make_relief(image, options).levels.at(0);
+  EXPECT_GT(level.stats.facets, 1000u);
+  ASSERT_EQ(level.warnings.size(), 1u);
+  EXPECT_NE(level.warnings[0].find("asked for 10 triangles"), std::string::npos);
 }
 
 TEST(Pipeline, ErrorModeMeetsItsBoundInOutputUnits) {
@@ -234,6 +243,22 @@ TEST(Pipeline, BadOptionsNameTheirParameter) {
       {"scale.height", [](auto& o) { o.scale.height = -1; }},
       {"scale.width_mm", [](auto& o) { o.scale.width_mm = std::nan(""); }},
       {"base", [](auto& o) { o.base = 2; }},
+      // Found by trying hostile values (issue 9): each used to give a wrong answer, not an error.
+      {"canny_low", [](auto& o) { o.features.canny_low = std::nan(""); }},
+      {"canny_high", [](auto& o) { o.features.canny_high = std::nan(""); }},
+      {"canny_low",
+       [](auto& o) {
+         o.features.canny_low = 0.5;
+         o.features.canny_high = 0.1;
+       }},
+      {"scale.height", [](auto& o) { o.scale.height = 1e308; }},
+      {"delta", [](auto& o) { o.params.delta = 1e308; }},
+      {"triangles", [](auto& o) { o.triangles = 10'000'000; }},
+      {"triangles",
+       [](auto& o) {
+         o.mesh = br::MeshMode::Error;
+         o.triangles = 10'000'000;
+       }},
   };
   for (const auto& [parameter, spoil] : cases) {
     br::ReliefOptions options;
@@ -249,6 +274,18 @@ TEST(Pipeline, BadOptionsNameTheirParameter) {
   br::NormalImage empty = medallion();
   std::fill(empty.foreground.begin(), empty.foreground.end(), 0);
   EXPECT_THROW(br::make_relief(empty), br::InvalidInputError);
+}
+
+TEST(Pipeline, AHugeDensityScaleIsBoundedByThePixels) {
+  // Regression (issue 9): a density scale of 1e6 asked for ~1e10 sites and took 10+ GB. The free
+  // sites are now capped at the free pixels, so the mesh is at most about the pixel grid.
+  br::ReliefOptions options;
+  options.density_scale = 1e6;
+  options.cvt_iterations = 0;
+  const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 64, 64);
+  const br::ReliefLevel level = br::make_relief(image, options).levels.at(0);
+  EXPECT_LE(level.adaptive.sites, 64u * 64u);
+  EXPECT_GT(level.adaptive.sites, 64u * 64u / 2);
 }
 
 TEST(Pipeline, ProgressBracketsEveryStage) {

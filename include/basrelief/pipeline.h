@@ -154,6 +154,9 @@ struct ReliefLevel {
   /// compare_with_full).
   std::optional<HeightError> error_vs_full;
   StageTimes seconds;  ///< This level's stages.
+  /// What the user should know about this level (one line each), e.g. a triangle budget that
+  /// could not be met. The library never prints: front ends show these.
+  std::vector<std::string> warnings;
 };
 
 /// The outcome of make_relief.

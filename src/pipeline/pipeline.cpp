@@ -108,6 +108,14 @@ PlanarMesh adaptive_level_mesh(const NormalImage& image, const ReliefOptions& op
     level.density_scale = adaptive.density_scale;
   }
   level.seconds.emplace_back("resample", resample.done());
+  const double got = static_cast<double>(planar.triangles.rows()),
+               target = static_cast<double>(options.triangles);
+  if (options.triangles > 0 && std::abs(got - target) > 0.05 * target)
+    level.warnings.push_back("asked for " + std::to_string(options.triangles) + " triangles, got " +
+                             std::to_string(planar.triangles.rows()) +
+                             (got > target
+                                  ? ": the outline's anchored vertices alone need about that many"
+                                  : ": the density cannot place more sites than there are pixels"));
   level.seconds.emplace_back("seeding", level.adaptive.seconds_seeding);
   level.seconds.emplace_back("cvt", level.adaptive.seconds_cvt);
   level.seconds.emplace_back("delaunay", level.adaptive.seconds_delaunay);
@@ -192,6 +200,9 @@ void finish_level(const NormalImage& image, const ReliefOptions& options,
   const double top = level.heights.size() ? level.heights.maxCoeff() : 0.0;
   const double x_extent = relief.vertices.col(0).maxCoeff() - relief.vertices.col(0).minCoeff();
   level.xy_scale = apply_output_scale(relief, options.scale);
+  if (!relief.vertices.allFinite())
+    throw InvalidInputError("the scaled relief has coordinates too large to represent",
+                            options.scale.height > 0 ? "scale.height" : "scale.width_mm");
   level.z_scale = output_z_scale(options.scale, top, x_extent);
   level.units = options.scale.width_mm > 0 ? "mm" : "px";
   level.z_min = relief.vertices.col(2).minCoeff();
@@ -269,15 +280,41 @@ void validate(const ReliefOptions& o) {
           "max_error");
   require(o.mesh != MeshMode::Error || bound || o.triangles > 0,
           "the error-driven mesh needs an error bound or a triangle budget", "max_error");
-  require(finite_non_negative(o.scale.height), "the relief height must be > 0", "scale.height");
-  require(finite_non_negative(o.scale.width_mm), "the width must be > 0", "scale.width_mm");
-  require(finite_non_negative(o.base), "the base must be > 0", "base");
+  // Sizes beyond 1e9 (a thousand kilometres in mm) only overflow the output's floats.
+  require(finite_non_negative(o.scale.height) && o.scale.height < 1e9,
+          "the relief height must be a number > 0 and < 1e9", "scale.height");
+  require(finite_non_negative(o.scale.width_mm) && o.scale.width_mm < 1e9,
+          "the width must be a number > 0 and < 1e9", "scale.width_mm");
+  require(finite_non_negative(o.base) && o.base < 1e9, "the base must be a number > 0 and < 1e9",
+          "base");
+  const FeatureOptions& f = o.features;
+  // Negative thresholds mean automatic; NaN would silently disable the hysteresis.
+  require(std::isfinite(f.canny_low), "the low Canny threshold must be a number", "canny_low");
+  require(std::isfinite(f.canny_high), "the high Canny threshold must be a number", "canny_high");
+  require(f.canny_low < 0 || f.canny_high < 0 || f.canny_low <= f.canny_high,
+          "the low Canny threshold must not exceed the high one", "canny_low");
   require(o.solid || o.base == 0, "a base thickness needs a solid", "base");
+}
+
+// A budget the image cannot give is refused instead of silently missed: the pixel grid (with the
+// same cutout) is the finest mesh any mode makes.
+void require_reachable_budget(const NormalImage& image, const ReliefOptions& options) {
+  if (options.triangles == 0) return;
+  GridMeshOptions counted;
+  counted.cutout = options.cutout;
+  const std::size_t most = count_grid_facets(image, counted).facets;
+  if (options.triangles > most)
+    throw InvalidInputError("a budget of " + std::to_string(options.triangles) +
+                                " triangles is more than the " + std::to_string(image.width) +
+                                " x " + std::to_string(image.height) + " image's pixel grid has (" +
+                                std::to_string(most) + ")",
+                            "triangles");
 }
 
 ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options) {
   validate(options);
   require_foreground(image);
+  require_reachable_budget(image, options);
   ReliefResult result;
   result.width = image.width;
   result.height = image.height;
@@ -444,6 +481,7 @@ ReliefSession::ReliefSession(NormalImage image, ReliefOptions options)
     : impl_(std::make_unique<Impl>()) {
   validate(options);
   require_foreground(image);
+  require_reachable_budget(image, options);
   Impl& m = *impl_;
   m.image = std::move(image);
   m.options = std::move(options);

@@ -131,6 +131,7 @@ std::string relief_report_json(const ReliefResult& result, std::size_t index,
                        {"units", level.units},
                        {"xy_scale", level.xy_scale},
                        {"z_scale", level.z_scale}};
+  report["warnings"] = level.warnings;
   report["output"] = context.output_path;
   Json bytes = Json::object();
   for (const auto& [role, count] : context.bytes_written) bytes[role] = count;

@@ -157,7 +157,11 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& obj
     cumulative.push_back((cumulative.empty() ? 0.0 : cumulative.back()) + rho[i]);
   }
   rep.predicted_sites = options.density_scale * total;
-  const long wanted = std::lround(rep.predicted_sites) - static_cast<long>(rep.anchors);
+  // At most one free site per free pixel: more would not make a finer mesh (the pixel grid is the
+  // finest), only a larger one, and a huge density scale would otherwise exhaust memory.
+  const double free_sites = std::min(rep.predicted_sites - static_cast<double>(rep.anchors),
+                                     static_cast<double>(candidates.size()));
+  const long wanted = free_sites > 0 ? std::lround(free_sites) : 0;
   std::mt19937_64 rng(options.seed);
   if (wanted > 0 && !cumulative.empty()) {
     for (long k = 0; k < wanted; ++k) {
