@@ -1,0 +1,107 @@
+#include "cli.h"
+
+#include <filesystem>
+
+namespace basrelief::cli {
+
+namespace fs = std::filesystem;
+
+void add_view_options(CLI::App* command, ViewOptions& view) {
+  command
+      ->add_option("--size", view.size,
+                   "View (model input): pixels of the rendered image's longest side")
+      ->capture_default_str();
+  command
+      ->add_option("--view", view.view,
+                   "View (model input): front, back, left, right, top or bottom")
+      ->check(CLI::IsMember({"front", "back", "left", "right", "top", "bottom"}))
+      ->capture_default_str();
+  command->add_option("--azimuth", view.azimuth,
+                      "View (model input): degrees around the up axis (0 = front, 90 = right)");
+  command->add_option("--elevation", view.elevation,
+                      "View (model input): degrees above the horizon");
+  command->add_flag("--flat", view.flat,
+                    "View (model input): facet normals instead of smooth vertex normals");
+  command
+      ->add_option("--up", view.up,
+                   "View (model input): the model's up axis, e.g. 0,0,1 (default 0,1,0)")
+      ->delimiter(',')
+      ->expected(3);
+}
+
+RenderOptions render_options(const ViewOptions& cmd) {
+  RenderOptions o;
+  o.size = cmd.size;
+  o.view = cmd.view;
+  o.flat = cmd.flat;
+  if (!cmd.up.empty()) {
+    if (cmd.up.size() != 3 || !(Eigen::Vector3d(cmd.up[0], cmd.up[1], cmd.up[2]).norm() > 0))
+      throw InvalidInputError("--up takes three numbers, not all zero, such as 0,0,1");
+    o.up = Eigen::Vector3d(cmd.up[0], cmd.up[1], cmd.up[2]);
+  }
+  if (cmd.azimuth || cmd.elevation) {
+    o.use_angles = true;
+    o.azimuth_deg = cmd.azimuth.value_or(0.0);
+    o.elevation_deg = cmd.elevation.value_or(0.0);
+  }
+  return o;
+}
+
+RenderOptions preview_view(bool oblique, int size) {
+  RenderOptions view;
+  view.size = size;
+  view.margin = 0.02;
+  // Facet normals: smooth ones would blend the plaque's top with its walls across the large
+  // background triangles; the relief's own triangles are small enough to look smooth.
+  view.flat = true;
+  if (oblique) {
+    view.use_angles = true;
+    view.azimuth_deg = -20;
+    view.elevation_deg = -50;
+  }
+  return view;
+}
+
+void require_writable(const std::string& path, const std::string& what) {
+  const fs::path p(path);
+  const fs::path folder = p.has_parent_path() ? p.parent_path() : fs::path(".");
+  std::error_code ec;
+  if (!fs::is_directory(folder, ec))
+    throw IOError("cannot write " + what + " '" + path + "': folder '" + folder.string() +
+                  "' does not exist");
+  if (fs::is_directory(p, ec))
+    throw IOError("cannot write " + what + " '" + path + "': it is a folder");
+}
+
+std::string lower_ext(const std::string& path) {
+  std::string e = fs::path(path).extension().string();
+  for (auto& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return e;
+}
+
+std::string flag_of(const std::string& parameter) {
+  static const std::map<std::string, std::string> flags = {
+      {"beta", "--beta"},
+      {"delta", "--delta"},
+      {"max_slope", "--max-slope"},
+      {"density_scale", "--density-scale"},
+      {"cvt_iterations", "--cvt-iterations"},
+      {"levels", "--k"},
+      {"triangles", "--triangles"},
+      {"max_error", "--max-error"},
+      {"scale.height", "--height"},
+      {"scale.width_mm", "--width-mm"},
+      {"base", "--base"},
+      {"max_pixels", "--max-pixels"},
+      {"size", "--size"},
+      {"up", "--up"},
+      {"view", "--view"},
+      {"mesh", "--mesh"},
+      {"canny_low", "--canny-low"},
+      {"canny_high", "--canny-high"},
+  };
+  const auto it = flags.find(parameter);
+  return it == flags.end() ? std::string() : it->second;
+}
+
+}  // namespace basrelief::cli

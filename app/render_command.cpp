@@ -1,0 +1,112 @@
+// `basrelief render` (a model's normal image) and `basrelief preview` (a shaded picture).
+
+#include "basrelief/export.h"
+#include "basrelief/io.h"
+#include "basrelief/render.h"
+#include "cli.h"
+
+namespace basrelief::cli {
+
+namespace br = basrelief;
+
+namespace {
+
+struct RenderCommand {
+  std::string input, output, depth, mask;
+  int bits = 16;
+  bool quiet = false;
+  ViewOptions view;
+};
+
+struct PreviewCommand {
+  std::string input, output;
+  bool oblique = false;
+  ViewOptions view;
+};
+
+int run_preview(const PreviewCommand& cmd) {
+  if (lower_ext(cmd.output) != ".png")
+    throw br::InvalidInputError("output '" + cmd.output + "' must end in .png");
+  require_writable(cmd.output, "preview");
+  br::RenderOptions options = render_options(cmd.view);
+  if (cmd.oblique && !options.use_angles) options = preview_view(true, cmd.view.size);
+  options.flat = true;
+  br::write_mesh_preview(cmd.output, br::read_mesh(cmd.input), options);
+  return 0;
+}
+
+int run_render(const RenderCommand& cmd) {
+  const std::string ext = lower_ext(cmd.output);
+  if (ext != ".png" && ext != ".exr" && ext != ".tif" && ext != ".tiff")
+    throw br::InvalidInputError("output '" + cmd.output + "' must end in .png, .tif or .exr");
+  require_writable(cmd.output, "normal image");
+  if (!cmd.depth.empty()) {
+    const std::string d = lower_ext(cmd.depth);
+    if (d != ".png" && d != ".exr")
+      throw br::InvalidInputError("--depth '" + cmd.depth + "' must end in .png or .exr");
+    require_writable(cmd.depth, "depth image");
+  }
+  if (!cmd.mask.empty()) {
+    if (lower_ext(cmd.mask) != ".png")
+      throw br::InvalidInputError("--mask '" + cmd.mask + "' must end in .png");
+    require_writable(cmd.mask, "mask");
+  }
+  if (cmd.bits != 8 && cmd.bits != 16) throw br::InvalidInputError("--bits must be 8 or 16");
+  Progress progress(cmd.quiet);
+  progress.begin("read");
+  const br::ReliefMesh model = br::read_mesh(cmd.input);
+  progress.end();
+  progress.begin("render");
+  const br::RenderedModel rendered = br::render_model(model, render_options(cmd.view));
+  progress.end();
+  if (std::count(rendered.image.foreground.begin(), rendered.image.foreground.end(), 1) == 0)
+    throw br::InvalidInputError("the model is not in view");
+  br::save_normal_image(cmd.output, rendered.image, cmd.bits);
+  if (!cmd.depth.empty())
+    br::write_depth_image(cmd.depth, rendered.image.width, rendered.image.height, rendered.depth,
+                          rendered.image.foreground);
+  if (!cmd.mask.empty())
+    br::write_mask_picture(cmd.mask, rendered.image.width, rendered.image.height, [&] {
+      std::vector<std::uint8_t> background(rendered.image.foreground.size());
+      for (std::size_t i = 0; i < background.size(); ++i)
+        background[i] = !rendered.image.foreground[i];
+      return background;  // write_mask_picture draws set pixels black
+    }());
+  return 0;
+}
+
+}  // namespace
+
+Command add_render_command(CLI::App& app) {
+  auto cmd_ptr = std::make_shared<RenderCommand>();
+  RenderCommand& render_cmd = *cmd_ptr;
+  CLI::App* render = app.add_subcommand("render", "Render a 3D model's camera-space normal image");
+  render->add_option("MODEL", render_cmd.input, "Model: OBJ, PLY, STL, OFF, glTF/GLB")->required();
+  render
+      ->add_option("-o,--output", render_cmd.output, "Normal image: .png (8/16-bit), .tif or .exr")
+      ->required();
+  render->add_option("--depth", render_cmd.depth,
+                     "Also write depth: .png (16-bit, nearest = white) or .exr");
+  render->add_option("--mask", render_cmd.mask,
+                     "Also write the silhouette mask as a PNG (object white)");
+  render->add_option("--bits", render_cmd.bits, "Bits per channel of a PNG normal image")
+      ->capture_default_str();
+  render->add_flag("-q,--quiet", render_cmd.quiet, "No progress on stderr");
+  add_view_options(render, render_cmd.view);
+  return {render, [cmd_ptr] { return run_render(*cmd_ptr); }};
+}
+
+Command add_preview_command(CLI::App& app) {
+  auto cmd_ptr = std::make_shared<PreviewCommand>();
+  PreviewCommand& preview_cmd = *cmd_ptr;
+  CLI::App* preview =
+      app.add_subcommand("preview", "Shaded picture of a mesh (a relief, or any model)");
+  preview->add_option("MESH", preview_cmd.input, "Mesh: OBJ, PLY, STL, OFF, glTF/GLB")->required();
+  preview->add_option("-o,--output", preview_cmd.output, "Picture: .png")->required();
+  preview->add_flag("--oblique", preview_cmd.oblique,
+                    "From below-left at 50 degrees, so the height shows");
+  add_view_options(preview, preview_cmd.view);
+  return {preview, [cmd_ptr] { return run_preview(*cmd_ptr); }};
+}
+
+}  // namespace basrelief::cli
