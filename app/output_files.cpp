@@ -1,0 +1,143 @@
+#include "output_files.h"
+
+#include <signal.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <mutex>
+#include <regex>
+
+#include "basrelief/types.h"
+
+namespace basrelief::cli {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+// The staging files a signal handler may unlink: fixed storage, since a handler may neither
+// allocate nor lock. A run stages a handful of files.
+constexpr int kMaxStaged = 64;
+constexpr std::size_t kMaxPath = 4096;
+char g_staged[kMaxStaged][kMaxPath];
+volatile sig_atomic_t g_staged_count = 0;
+
+void register_staged(const std::string& path) {
+  if (g_staged_count >= kMaxStaged || path.size() >= kMaxPath) return;
+  std::memcpy(g_staged[g_staged_count], path.c_str(), path.size() + 1);
+  g_staged_count = g_staged_count + 1;
+}
+
+void unregister_all() { g_staged_count = 0; }
+
+extern "C" void remove_staged_and_die(int signal) {
+  for (int i = 0; i < g_staged_count; ++i) ::unlink(g_staged[i]);
+  // The library's own temporary files (write_file_atomically) are removed by the next run.
+  ::signal(signal, SIG_DFL);
+  ::raise(signal);
+}
+
+// The same file whatever the spelling ("a/../b.stl", "./b.stl").
+std::string key_of(const std::string& path) {
+  std::error_code ec;
+  const fs::path p = fs::weakly_canonical(fs::absolute(path, ec), ec);
+  return ec ? fs::absolute(path).lexically_normal().string() : p.string();
+}
+
+bool process_alive(long pid) {
+  if (pid <= 0) return true;  // unknown: leave it
+  return ::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM;
+}
+
+}  // namespace
+
+OutputFiles::OutputFiles(std::vector<std::string> inputs) {
+  for (const std::string& input : inputs)
+    if (!input.empty()) input_keys_.push_back(key_of(input));
+}
+
+OutputFiles::~OutputFiles() {
+  if (committed_) return;
+  std::error_code ec;
+  for (const Output& o : outputs_)
+    if (o.staged) fs::remove(o.staging, ec);
+  unregister_all();
+}
+
+void OutputFiles::declare(const std::string& target, const std::string& what) {
+  const std::string key = key_of(target);
+  for (const std::string& input : input_keys_)
+    if (key == input)
+      throw InvalidInputError("the " + what + " '" + target + "' would overwrite an input");
+  for (const Output& o : outputs_)
+    if (o.key == key)
+      throw InvalidInputError("the " + what + " and the " + o.what + " are both '" + target +
+                              "': give each output its own path");
+  Output o;
+  o.target = target;
+  o.what = what;
+  o.key = key;
+  const fs::path p(target);
+  const fs::path folder = p.has_parent_path() ? p.parent_path() : fs::path(".");
+  o.staging = (folder / ("." + p.filename().string() + ".basrelief-" +
+                         std::to_string(::getpid()) + ".part"))
+                  .string();
+  outputs_.push_back(std::move(o));
+}
+
+std::string OutputFiles::stage(const std::string& target) {
+  const std::string key = key_of(target);
+  for (Output& o : outputs_)
+    if (o.key == key) {
+      if (!o.staged) register_staged(o.staging);
+      o.staged = true;
+      return o.staging;
+    }
+  throw Error("internal: output '" + target + "' was not declared");
+}
+
+void OutputFiles::commit() {
+  std::error_code ec;
+  for (std::size_t i = 0; i < outputs_.size(); ++i) {
+    Output& o = outputs_[i];
+    if (!o.staged) continue;
+    fs::rename(o.staging, o.target, ec);
+    if (ec) {
+      for (std::size_t j = i; j < outputs_.size(); ++j)
+        if (outputs_[j].staged) fs::remove(outputs_[j].staging, ec);
+      committed_ = true;
+      unregister_all();
+      throw IOError("cannot write the " + o.what + " '" + o.target + "': " + ec.message());
+    }
+    o.staged = false;
+  }
+  committed_ = true;
+  unregister_all();
+}
+
+void install_signal_cleanup() {
+  struct sigaction action {};
+  action.sa_handler = remove_staged_and_die;
+  sigemptyset(&action.sa_mask);
+  for (int signal : {SIGINT, SIGTERM, SIGHUP}) ::sigaction(signal, &action, nullptr);
+}
+
+int remove_stale_staging_files(const std::string& folder) {
+  static const std::regex staging(R"(^\..+\.basrelief-([0-9]+)\.part$)");
+  static const std::regex temporary(R"(^\..+\.tmp([0-9]+)-[0-9]+$)");
+  std::error_code ec;
+  int removed = 0;
+  for (fs::directory_iterator it(folder.empty() ? "." : folder, ec), end; !ec && it != end;
+       it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    std::smatch m;
+    if (!(std::regex_match(name, m, staging) || std::regex_match(name, m, temporary))) continue;
+    if (process_alive(std::stol(m[1].str())) || !it->is_regular_file(ec)) continue;
+    if (fs::remove(it->path(), ec)) ++removed;
+  }
+  return removed;
+}
+
+}  // namespace basrelief::cli
