@@ -1,3 +1,5 @@
+# The benchmarks call the library in-process, each measured run in a forked child (bench_util.h).
+# bench_full and bench_adaptive also time the command's process start-up for their "wall" column.
 add_executable(bench_full bench_full.cpp)
 target_link_libraries(bench_full PRIVATE basrelief nlohmann_json::nlohmann_json)
 target_compile_definitions(bench_full PRIVATE BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>")
@@ -11,11 +13,10 @@ add_dependencies(bench_adaptive basrelief_cli)
 
 add_executable(bench_render bench_render.cpp)
 target_link_libraries(bench_render PRIVATE basrelief nlohmann_json::nlohmann_json)
-target_compile_definitions(bench_render PRIVATE BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
+target_compile_definitions(bench_render PRIVATE
   BASRELIEF_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 
 add_executable(bench_error bench_error.cpp)
-target_link_libraries(bench_error PRIVATE nlohmann_json::nlohmann_json)
-target_compile_definitions(bench_error PRIVATE BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
+target_link_libraries(bench_error PRIVATE basrelief nlohmann_json::nlohmann_json)
+target_compile_definitions(bench_error PRIVATE
   BASRELIEF_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
-add_dependencies(bench_error basrelief_cli)

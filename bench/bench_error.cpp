@@ -1,7 +1,8 @@
 // Error against facet count (issue 5): for shared normal maps and models rendered from
 // ../shared/data/models, both energies, the adaptive mesh at k = 1/2, 5/9, 5/7 and the
 // error-driven mesh at the same facet counts, each against the full-resolution relief of the same
-// energy. Prints a table and writes an SVG plot (RMS error against object facets).
+// energy. Each run is what `basrelief relief` does (load, make_relief, write) through the library,
+// in a forked child. Prints a table and writes an SVG plot (RMS error against object facets).
 //
 //   bench_error [--plot FILE.svg] [--quick]
 #include <cmath>
@@ -10,6 +11,8 @@
 #include <fstream>
 
 #include "bench_util.h"
+
+namespace br = basrelief;
 
 namespace {
 
@@ -95,25 +98,28 @@ int main(int argc, char** argv) {
   const auto dir =
       std::filesystem::temp_directory_path() / ("basrelief-bench-" + std::to_string(getpid()));
   std::filesystem::create_directories(dir);
-  const std::string report = (dir / "report.json").string(), mesh = (dir / "relief.ply").string();
+  const std::string mesh = (dir / "relief.ply").string();
   struct Input {
-    std::string name;
-    std::vector<std::string> args;  // input and mask
+    std::string name, image;
+    br::LoadOptions load;  // the mask of a shared map
   };
   std::vector<Input> inputs;
   for (const char* map :
        {"bini/Fig5_owl", "bini/Fig6_bunny", "bini/Fig1_thinker", "diligent/buddha"}) {
     const std::string folder = data + "/normal_maps/" + map;
-    if (std::filesystem::exists(folder + "/normal_map.png"))
-      inputs.push_back({map, {folder + "/normal_map.png", "--mask", folder + "/mask.png"}});
+    if (std::filesystem::exists(folder + "/normal_map.png")) {
+      Input in{map, folder + "/normal_map.png", {}};
+      in.load.mask_path = folder + "/mask.png";
+      inputs.push_back(in);
+    }
     if (quick) break;
   }
   for (const char* model : {"armadillo", "nefertiti-lowres"}) {
     const std::string path = data + "/models/" + model + ".obj";
     if (!std::filesystem::exists(path)) continue;
     const std::string png = (dir / (std::string(model) + ".png")).string();
-    bench::run_cli({"render", path, "-o", png, "--size", "1024", "--bits", "8", "-q"}, "");
-    inputs.push_back({std::string(model) + " (1024 px)", {png}});
+    bench::write_input(png, 1024, path);
+    inputs.push_back({std::string(model) + " (1024 px)", png, {}});
     if (quick) break;
   }
   if (inputs.empty()) {
@@ -123,9 +129,10 @@ int main(int argc, char** argv) {
   std::printf(
       "basrelief error against facets: beta 0.1, delta 15, plaque; errors against the "
       "full-resolution relief of the\n"
-      "same energy, in %% of its height range; seconds are whole runs of the command (adaptive: + "
-      "the reference solve\n"
-      "for --compare-full is not counted; error: full solve + meshing); machine: %ld cores\n\n",
+      "same energy, in %% of its height range; seconds are whole runs of the pipeline, load to "
+      "write, in-process (adaptive: the\n"
+      "reference solve of compare_with_full is not counted; error: full solve + meshing); "
+      "machine: %ld cores\n\n",
       sysconf(_SC_NPROCESSORS_ONLN));
   std::printf(
       "| input | energy | k | facets | adaptive RMS | adaptive max | adaptive s | error-driven RMS "
@@ -135,25 +142,26 @@ int main(int argc, char** argv) {
   for (const Input& in : inputs) {
     for (const char* energy : {"gradient", "paper"}) {
       for (const char* k : {"1/2", "5/9", "5/7"}) {
-        std::vector<std::string> base = {"relief"};
-        base.insert(base.end(), in.args.begin(), in.args.end());
-        base.insert(base.end(), {"-o", mesh, "-q", "--energy", energy, "--report", report});
-        std::vector<std::string> adaptive = base;
-        adaptive.insert(adaptive.end(), {"--k", k, "--compare-full"});
-        const bench::Sample a = bench::run_cli(adaptive, report);
-        const double a_seconds =
-            a.seconds.at("total") -
-            (a.seconds.count("full_reference") ? a.seconds.at("full_reference") : 0.0);
-        std::vector<std::string> error = base;
-        error.insert(error.end(), {"--mesh", "error", "--triangles", std::to_string(a.facets)});
-        const bench::Sample e = bench::run_cli(error, report);
-        const auto& ae = a.report["error_vs_full"];
-        const auto& ee = e.report["error_vs_full"];
+        br::ReliefOptions adaptive;
+        adaptive.params.energy =
+            std::string(energy) == "paper" ? br::Energy::Paper : br::Energy::Gradient;
+        adaptive.levels = {br::parse_density_level(k)};
+        adaptive.compare_with_full = true;
+        const bench::Sample a = bench::run_relief(in.image, in.load, adaptive, mesh);
+        const double a_seconds = a.at("total") - a.at("full_reference");
+        br::ReliefOptions error;
+        error.params = adaptive.params;
+        error.mesh = br::MeshMode::Error;
+        error.triangles = static_cast<std::size_t>(a.facets);
+        const bench::Sample e = bench::run_relief(in.image, in.load, error, mesh);
+        if (!a.error_vs_full || !e.error_vs_full) {
+          std::fprintf(stderr, "bench_error: a run did not state its error against full\n");
+          return 1;
+        }
         points.push_back({in.name, energy, "adaptive", static_cast<double>(a.facets),
-                          100 * ae["rms"].get<double>(), 100 * ae["max"].get<double>(), a_seconds});
+                          100 * a.error_vs_full->rms, 100 * a.error_vs_full->max, a_seconds});
         points.push_back({in.name, energy, "error", static_cast<double>(e.facets),
-                          100 * ee["rms"].get<double>(), 100 * ee["max"].get<double>(),
-                          e.seconds.at("total")});
+                          100 * e.error_vs_full->rms, 100 * e.error_vs_full->max, e.at("total")});
         std::printf("| %s | %s | %s | %ld | %.3f%% | %.2f%% | %.2f | %.4f%% | %.3f%% | %.2f |\n",
                     in.name.c_str(), energy, k, a.facets, points[points.size() - 2].rms,
                     points[points.size() - 2].max, a_seconds, points.back().rms, points.back().max,

@@ -1,31 +1,28 @@
 // Full-resolution benchmark (issue 2): for synthetic normal images of 512^2, 1024^2 and 2048^2
-// pixels and beta = 0, 0.1, 1, runs the basrelief command end to end (as a user would, in a child
-// process so that its peak memory is its own) and prints the median time of each stage over the
-// repeats and the peak resident memory. A second table compares the solvers.
+// pixels and beta = 0, 0.1, 1, runs what `basrelief relief --mesh full` does (load, make_relief,
+// write the mesh) through the library, each run in a forked child so that its peak memory is its
+// own, and prints the median time of each stage over the repeats and the peak resident memory.
+// "wall" is what a user of the command waits for: the child's run, fork to exit, plus the
+// command's process start-up measured apart (median of `basrelief --version` runs), so that the
+// command is run once per benchmark rather than once per configuration. A second table compares
+// the solvers.
 //
-//   bench_full [--repeats N] [--sizes 512,1024,2048] [--no-solvers]
-#include <sys/resource.h>
-#include <sys/wait.h>
+//   bench_full [--repeats N] [--sizes 512,1024,2048] [--energy gradient|paper] [--no-solvers]
 #include <unistd.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <map>
-#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 #include <vector>
 
-#include "basrelief/io.h"
-#include "basrelief/render.h"
 #include "bench_util.h"
 
+namespace br = basrelief;
 using bench::median;
-using bench::run_cli;
 using bench::Sample;
 
 int main(int argc, char** argv) {
@@ -41,7 +38,8 @@ int main(int argc, char** argv) {
       std::stringstream ss(argv[++i]);
       std::string part;
       while (std::getline(ss, part, ',')) sizes.push_back(std::stoi(part));
-    } else if (!std::strcmp(argv[i], "--energy") && i + 1 < argc) {
+    } else if (!std::strcmp(argv[i], "--energy") && i + 1 < argc &&
+               (!std::strcmp(argv[i + 1], "gradient") || !std::strcmp(argv[i + 1], "paper"))) {
       energy = argv[++i];
     } else if (!std::strcmp(argv[i], "--no-solvers")) {
       solvers = false;
@@ -55,38 +53,49 @@ int main(int argc, char** argv) {
   const auto dir =
       std::filesystem::temp_directory_path() / ("basrelief-bench-" + std::to_string(getpid()));
   std::filesystem::create_directories(dir);
-  const std::string report = (dir / "report.json").string();
   const std::string mesh = (dir / "relief.ply").string();
+  const bench::StartUp start_up = bench::process_start_up(BASRELIEF_CLI, std::max(5, repeats));
 
   std::printf(
       "basrelief full-resolution benchmark: %d repeats, medians; synthetic medallion scene\n"
-      "(8-bit RGBA PNG), plaque mesh, --energy %s, output binary PLY; machine: %ld cores\n\n",
-      repeats, energy.c_str(), sysconf(_SC_NPROCESSORS_ONLN));
+      "(8-bit RGBA PNG), plaque mesh, --energy %s, output binary PLY; machine: %ld cores\n"
+      "In-process runs of the library (load, make_relief, write), each in a forked child; peak MB\n"
+      "is the child's own. wall = the child's run + the command's start-up, %.3f s (median of\n"
+      "`basrelief --version`, which peaks at %.0f MB: a command's process keeps those library\n"
+      "pages, a forked child does not count them)\n\n",
+      repeats, energy.c_str(), sysconf(_SC_NPROCESSORS_ONLN), start_up.seconds,
+      static_cast<double>(start_up.peak_kb) / 1024.0);
   std::printf(
       "| size | beta | facets | solver | iters | load | mesh | assemble | factor | solve | write | "
       "total | wall | peak MB |\n");
   std::printf("|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+
+  // As `basrelief relief INPUT -o MESH --mesh full --beta B --energy E [--solver S]`.
+  auto options = [&](double beta, br::SolverKind solver) {
+    br::ReliefOptions o;
+    o.mesh = br::MeshMode::Full;
+    o.params.beta = beta;
+    o.params.energy = energy == "paper" ? br::Energy::Paper : br::Energy::Gradient;
+    o.params.solver = solver;
+    return o;
+  };
   std::map<int, std::string> inputs;
   for (int size : sizes) {
     const std::string input = (dir / ("scene-" + std::to_string(size) + ".png")).string();
-    basrelief::save_normal_image(
-        input, basrelief::render_analytic_normals(basrelief::medallion_scene(), size, size), 8);
+    bench::write_input(input, size);
     inputs[size] = input;
     for (double beta : {0.0, 0.1, 1.0}) {
       std::vector<Sample> runs;
       for (int r = 0; r < repeats; ++r)
-        runs.push_back(
-            run_cli({"relief", input, "-o", mesh, "--quiet", "--beta", std::to_string(beta),
-                     "--report", report, "--mesh", "full", "--energy", energy},
-                    report));
+        runs.push_back(bench::run_relief(input, {}, options(beta, br::SolverKind::Auto), mesh));
       auto med = [&](const std::string& stage) {
         std::vector<double> v;
-        for (const auto& s : runs) v.push_back(s.seconds.at(stage));
+        for (const auto& s : runs) v.push_back(s.at(stage));
         return median(v);
       };
       std::vector<double> wall, peak;
       for (const auto& s : runs) {
-        wall.push_back(s.wall);
+        wall.push_back(s.wall + start_up.seconds);
         peak.push_back(static_cast<double>(s.peak_kb) / 1024.0);
       }
       std::printf(
@@ -107,19 +116,17 @@ int main(int argc, char** argv) {
     for (int size : sizes) {
       if (size > 1024) continue;  // the direct factorisation takes minutes beyond this
       for (double beta : {0.0, 0.1}) {
-        for (const char* solver : {"mg", "dct", "direct"}) {
+        for (br::SolverKind solver :
+             {br::SolverKind::Multigrid, br::SolverKind::Dct, br::SolverKind::Direct}) {
           std::vector<Sample> runs;
           for (int r = 0; r < repeats; ++r)
-            runs.push_back(run_cli(
-                {"relief", inputs[size], "-o", mesh, "--quiet", "--beta", std::to_string(beta),
-                 "--solver", solver, "--report", report, "--mesh", "full", "--energy", energy},
-                report));
+            runs.push_back(bench::run_relief(inputs[size], {}, options(beta, solver), mesh));
           std::vector<double> a, f, s, fs, peak;
           for (const auto& x : runs) {
-            a.push_back(x.seconds.at("assemble"));
-            f.push_back(x.seconds.at("factor"));
-            s.push_back(x.seconds.at("solve"));
-            fs.push_back(x.seconds.at("factor") + x.seconds.at("solve"));
+            a.push_back(x.at("assemble"));
+            f.push_back(x.at("factor"));
+            s.push_back(x.at("solve"));
+            fs.push_back(x.at("factor") + x.at("solve"));
             peak.push_back(static_cast<double>(x.peak_kb) / 1024.0);
           }
           std::printf("| %d | %g | %s | %d | %.3f | %.3f | %.3f | %.3f | %.0f |\n", size, beta,
