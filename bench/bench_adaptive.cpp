@@ -14,7 +14,7 @@
 
 namespace br = basrelief;
 
-int main(int argc, char** argv) {
+int run(int argc, char** argv) {
   int repeats = 3, size = 1024;
   std::string model = std::string(BASRELIEF_DATA_DIR) + "/models/armadillo.obj",
               energy = "gradient";
@@ -34,10 +34,8 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  const auto dir =
-      std::filesystem::temp_directory_path() / ("basrelief-bench-" + std::to_string(getpid()));
-  std::filesystem::create_directories(dir);
-  const std::string input = (dir / "input.png").string(), mesh = (dir / "relief.ply").string();
+  const bench::TempDir dir;
+  const std::string input = dir / "input.png", mesh = dir / "relief.ply";
   std::string source;
   if (std::filesystem::exists(model)) {
     bench::write_input(input, size, model);
@@ -110,6 +108,14 @@ int main(int argc, char** argv) {
         bench::median(wall), bench::median(peak), errors.c_str());
     std::fflush(stdout);
   }
-  std::filesystem::remove_all(dir);
   return 0;
+}
+
+int main(int argc, char** argv) {
+  try {
+    return run(argc, argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_adaptive: %s\n", e.what());
+    return 1;
+  }
 }

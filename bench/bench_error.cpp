@@ -81,7 +81,7 @@ void write_plot(const std::string& path, const std::vector<Point>& points) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+int run(int argc, char** argv) {
   std::string plot = "bench_error.svg";
   bool quick = false;
   for (int i = 1; i < argc; ++i) {
@@ -95,10 +95,8 @@ int main(int argc, char** argv) {
     }
   }
   const std::string data = BASRELIEF_DATA_DIR;
-  const auto dir =
-      std::filesystem::temp_directory_path() / ("basrelief-bench-" + std::to_string(getpid()));
-  std::filesystem::create_directories(dir);
-  const std::string mesh = (dir / "relief.ply").string();
+  const bench::TempDir dir;
+  const std::string mesh = dir / "relief.ply";
   struct Input {
     std::string name, image;
     br::LoadOptions load;  // the mask of a shared map
@@ -117,7 +115,7 @@ int main(int argc, char** argv) {
   for (const char* model : {"armadillo", "nefertiti-lowres"}) {
     const std::string path = data + "/models/" + model + ".obj";
     if (!std::filesystem::exists(path)) continue;
-    const std::string png = (dir / (std::string(model) + ".png")).string();
+    const std::string png = dir / (std::string(model) + ".png");
     bench::write_input(png, 1024, path);
     inputs.push_back({std::string(model) + " (1024 px)", png, {}});
     if (quick) break;
@@ -172,6 +170,14 @@ int main(int argc, char** argv) {
   }
   write_plot(plot, points);
   std::printf("\nplot: %s\n", plot.c_str());
-  std::filesystem::remove_all(dir);
   return 0;
+}
+
+int main(int argc, char** argv) {
+  try {
+    return run(argc, argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_error: %s\n", e.what());
+    return 1;
+  }
 }

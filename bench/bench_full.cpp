@@ -25,7 +25,7 @@ namespace br = basrelief;
 using bench::median;
 using bench::Sample;
 
-int main(int argc, char** argv) {
+int run(int argc, char** argv) {
   int repeats = 3;
   std::vector<int> sizes = {512, 1024, 2048};
   bool solvers = true;
@@ -50,10 +50,8 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  const auto dir =
-      std::filesystem::temp_directory_path() / ("basrelief-bench-" + std::to_string(getpid()));
-  std::filesystem::create_directories(dir);
-  const std::string mesh = (dir / "relief.ply").string();
+  const bench::TempDir dir;
+  const std::string mesh = dir / "relief.ply";
   const bench::StartUp start_up = bench::process_start_up(BASRELIEF_CLI, std::max(5, repeats));
 
   std::printf(
@@ -81,7 +79,7 @@ int main(int argc, char** argv) {
   };
   std::map<int, std::string> inputs;
   for (int size : sizes) {
-    const std::string input = (dir / ("scene-" + std::to_string(size) + ".png")).string();
+    const std::string input = dir / ("scene-" + std::to_string(size) + ".png");
     bench::write_input(input, size);
     inputs[size] = input;
     for (double beta : {0.0, 0.1, 1.0}) {
@@ -137,6 +135,14 @@ int main(int argc, char** argv) {
       }
     }
   }
-  std::filesystem::remove_all(dir);
   return 0;
+}
+
+int main(int argc, char** argv) {
+  try {
+    return run(argc, argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_full: %s\n", e.what());
+    return 1;
+  }
 }

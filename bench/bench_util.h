@@ -19,12 +19,15 @@
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
+#include <filesystem>
 #include <functional>
 #include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <stdexcept>
 #include <string>
+#include <system_error>
 #include <vector>
 
 #include "basrelief/export.h"
@@ -43,6 +46,27 @@ inline double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   const std::size_t n = v.size();
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+// A fresh folder for a benchmark's files, removed when the benchmark ends (also on an error).
+struct TempDir {
+  std::filesystem::path path =
+      std::filesystem::temp_directory_path() / ("basrelief-bench-" + std::to_string(::getpid()));
+  TempDir() { std::filesystem::create_directories(path); }
+  ~TempDir() {
+    std::error_code ignored;
+    std::filesystem::remove_all(path, ignored);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  std::string operator/(const std::string& name) const { return (path / name).string(); }
+};
+
+// How a child ended, for an error message.
+inline std::string exit_text(int status) {
+  if (WIFEXITED(status)) return "exited with status " + std::to_string(WEXITSTATUS(status));
+  if (WIFSIGNALED(status)) return "was killed by signal " + std::to_string(WTERMSIG(status));
+  return "ended with wait status " + std::to_string(status);
 }
 
 // The figures of one level of one run, as the tables need them.
@@ -116,8 +140,8 @@ inline void prepare_heap() {
 }
 
 // Runs `work` in a forked child and returns the text it produced, its wall time (fork to reaped)
-// and its peak RSS. A child that throws or dies ends the benchmark with its message: a figure
-// from a failed run would be a wrong figure.
+// and its peak RSS. A child that throws prints its message; then, as when it dies, this throws
+// std::runtime_error: a figure from a failed run would be a wrong figure.
 struct ChildResult {
   std::string text;
   double wall = 0;
@@ -127,15 +151,14 @@ struct ChildResult {
 inline ChildResult run_in_child(const std::function<std::string()>& work) {
   std::fflush(nullptr);  // else the child's buffered copy of stdout could be printed twice
   int fd[2];
-  if (::pipe(fd) != 0) {
-    std::perror("bench: pipe");
-    std::exit(1);
-  }
+  if (::pipe(fd) != 0) throw std::system_error(errno, std::generic_category(), "pipe");
   const auto start = Clock::now();
   const pid_t pid = ::fork();
   if (pid < 0) {
-    std::perror("bench: fork");
-    std::exit(1);
+    const int error = errno;
+    ::close(fd[0]);
+    ::close(fd[1]);
+    throw std::system_error(error, std::generic_category(), "fork");
   }
   if (pid == 0) {
     ::close(fd[0]);
@@ -153,7 +176,7 @@ inline ChildResult run_in_child(const std::function<std::string()>& work) {
         done += static_cast<std::size_t>(n);
       }
     } catch (const std::exception& e) {
-      std::fprintf(stderr, "bench: %s\n", e.what());
+      std::fprintf(stderr, "bench: in the child: %s\n", e.what());
       code = 1;
     }
     ::close(fd[1]);
@@ -175,10 +198,8 @@ inline ChildResult run_in_child(const std::function<std::string()>& work) {
   while (::wait4(pid, &status, 0, &usage) < 0 && errno == EINTR) {
   }
   out.wall = seconds_since(start);
-  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-    std::fprintf(stderr, "bench: a measured run failed (status %d)\n", status);
-    std::exit(1);
-  }
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
+    throw std::runtime_error("a run in a child process failed: it " + exit_text(status));
   out.peak_kb = usage.ru_maxrss;
   return out;
 }
@@ -237,6 +258,7 @@ inline StartUp process_start_up(const std::string& command, int repeats) {
     std::fflush(nullptr);
     const auto start = Clock::now();
     const pid_t pid = ::fork();
+    if (pid < 0) throw std::system_error(errno, std::generic_category(), "fork");
     if (pid == 0) {
       if (!std::freopen("/dev/null", "w", stdout)) ::_exit(126);
       ::execl(command.c_str(), command.c_str(), "--version", static_cast<char*>(nullptr));
@@ -246,10 +268,8 @@ inline StartUp process_start_up(const std::string& command, int repeats) {
     rusage usage{};
     while (::wait4(pid, &status, 0, &usage) < 0 && errno == EINTR) {
     }
-    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-      std::fprintf(stderr, "bench: '%s --version' failed (status %d)\n", command.c_str(), status);
-      std::exit(1);
-    }
+    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
+      throw std::runtime_error("'" + command + " --version' " + exit_text(status));
     t.push_back(seconds_since(start));
     peak.push_back(static_cast<double>(usage.ru_maxrss));
   }
