@@ -81,8 +81,8 @@ void OutputFiles::declare(const std::string& target, const std::string& what) {
   o.key = key;
   const fs::path p(target);
   const fs::path folder = p.has_parent_path() ? p.parent_path() : fs::path(".");
-  o.staging = (folder / ("." + p.filename().string() + ".basrelief-" +
-                         std::to_string(::getpid()) + ".part"))
+  o.staging = (folder /
+               ("." + p.filename().string() + ".basrelief-" + std::to_string(::getpid()) + ".part"))
                   .string();
   outputs_.push_back(std::move(o));
 }

@@ -20,3 +20,8 @@ add_executable(bench_error bench_error.cpp)
 target_link_libraries(bench_error PRIVATE basrelief nlohmann_json::nlohmann_json)
 target_compile_definitions(bench_error PRIVATE
   BASRELIEF_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+
+# The command's heap set-up (app/heap.h), shared with the forked children.
+foreach(bench bench_full bench_adaptive bench_error bench_render)
+  target_include_directories(${bench} PRIVATE ${PROJECT_SOURCE_DIR}/app)
+endforeach()

@@ -33,6 +33,7 @@
 #include "basrelief/export.h"
 #include "basrelief/io.h"
 #include "basrelief/pipeline.h"
+#include "heap.h"
 
 namespace bench {
 
@@ -120,24 +121,7 @@ inline Sample sample_from_json(const nlohmann::json& j) {
   return s;
 }
 
-// The CLI's heap set-up (prepare_heap in app/main.cpp, which a front end owns and the library
-// must not do), repeated here so that an in-process run costs what the command costs: freed
-// memory stays in the heap, and 1.5 GiB of it is advised for transparent huge pages (page faults
-// were half of a run on the development VM). BASRELIEF_NO_HUGEPAGES turns the advice off, as for
-// the command. Called in each child, never in the parent, whose heap every child inherits.
-inline void prepare_heap() {
-  mallopt(M_MMAP_THRESHOLD, std::numeric_limits<int>::max());
-  mallopt(M_TRIM_THRESHOLD, std::numeric_limits<int>::max());
-  if (std::getenv("BASRELIEF_NO_HUGEPAGES")) return;
-  constexpr std::size_t kReserve = std::size_t{3} << 29;
-  void* block = std::malloc(kReserve);
-  if (!block) return;
-  const auto page = static_cast<std::uintptr_t>(::sysconf(_SC_PAGESIZE));
-  const auto begin = (reinterpret_cast<std::uintptr_t>(block) + page - 1) & ~(page - 1);
-  const auto end = (reinterpret_cast<std::uintptr_t>(block) + kReserve) & ~(page - 1);
-  if (end > begin) ::madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
-  std::free(block);
-}
+using basrelief::cli::prepare_heap;  // app/heap.h: the command's own heap set-up
 
 // Runs `work` in a forked child and returns the text it produced, its wall time (fork to reaped)
 // and its peak RSS. A child that throws prints its message; then, as when it dies, this throws
