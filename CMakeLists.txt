@@ -1,16 +1,23 @@
-cmake_minimum_required(VERSION 3.20)
+# 3.21 for PROJECT_IS_TOP_LEVEL (Debian 12 has 3.25).
+cmake_minimum_required(VERSION 3.21)
 project(basrelief VERSION 0.1.0 LANGUAGES CXX)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
-if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
-  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+if(PROJECT_IS_TOP_LEVEL)
+  if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+    set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+  endif()
+  set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 endif()
-set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
-option(BASRELIEF_TESTS "Build the tests" ON)
-option(BASRELIEF_BENCH "Build the benchmarks" ON)
+# Tests and benchmarks are for basrelief's own development: off when it is a subproject.
+option(BASRELIEF_TESTS "Build the tests" ${PROJECT_IS_TOP_LEVEL})
+option(BASRELIEF_BENCH "Build the benchmarks" ${PROJECT_IS_TOP_LEVEL})
+option(BASRELIEF_INSTALL "Generate the install rules" ON)
+
+include(GNUInstallDirs)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
@@ -25,7 +32,9 @@ pkg_check_modules(FFTW3 REQUIRED IMPORTED_TARGET fftw3)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 
-add_library(basrelief
+# Shared, so that consumers link only basrelief and Eigen: OpenCV, CGAL, Embree, Assimp, FFTW and
+# OpenMP stay private dependencies of libbasrelief.so (see cmake/install.cmake).
+add_library(basrelief SHARED
   src/core/atomic_file.cpp
   src/core/geometry.cpp
   src/io/normal_image.cpp
@@ -49,7 +58,22 @@ add_library(basrelief
   src/export/pictures.cpp
   src/metrics/height_error.cpp
 )
-target_include_directories(basrelief PUBLIC include PRIVATE src)
+add_library(basrelief::basrelief ALIAS basrelief)
+target_include_directories(basrelief
+  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+         $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  PRIVATE src)
+target_compile_features(basrelief PUBLIC cxx_std_20)
+# Calls inside the library need not go through the PLT (nobody interposes its symbols), so a
+# shared build is optimised like a static one.
+include(CheckCXXCompilerFlag)
+check_cxx_compiler_flag(-fno-semantic-interposition BASRELIEF_HAS_NO_INTERPOSITION)
+if(BASRELIEF_HAS_NO_INTERPOSITION)
+  target_compile_options(basrelief PRIVATE -fno-semantic-interposition)
+endif()
+# While the version is 0.x every minor version may break the ABI.
+set_target_properties(basrelief PROPERTIES
+  VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
   PRIVATE ${OpenCV_LIBS} z embree CGAL::CGAL assimp::assimp PkgConfig::FFTW3 OpenMP::OpenMP_CXX)
@@ -64,6 +88,10 @@ target_link_libraries(basrelief_cli PRIVATE basrelief CLI11::CLI11 nlohmann_json
 # Renders the example normal image that ships in examples/.
 add_executable(make_example_scene examples/make_example_scene.cpp)
 target_link_libraries(make_example_scene PRIVATE basrelief)
+
+if(BASRELIEF_INSTALL)
+  include(cmake/install.cmake)
+endif()
 
 if(BASRELIEF_TESTS)
   enable_testing()

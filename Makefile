@@ -1,8 +1,9 @@
 # The two commands of the README. Both install missing Debian packages first.
 BUILD ?= build
 JOBS ?= $(shell nproc)
+PREFIX ?= /usr/local
 
-.PHONY: all deps build demo test bench clean
+.PHONY: all deps build demo test bench install clean
 
 all: build
 
@@ -32,6 +33,11 @@ bench: build
 	@$(BUILD)/bench/bench_render
 	@echo
 	@$(BUILD)/bench/bench_error --plot $(BUILD)/bench_error.svg
+
+# The CLI, headers, libbasrelief.so, the CMake package and basrelief.pc under $(PREFIX).
+install: build
+	@cmake --install $(BUILD) --prefix $(PREFIX)
+	@if [ "$$(id -u)" -eq 0 ] && command -v ldconfig >/dev/null; then ldconfig; fi
 
 clean:
 	rm -rf $(BUILD) demo

@@ -12,9 +12,10 @@ packages=(
   libfftw3-dev         # DCT for the fast Poisson preconditioner
   libassimp-dev        # reading meshes (OBJ, PLY, STL, OFF, glTF)
   libembree-dev        # ray casting for rendering models (issue 4)
-  libsuitesparse-dev   # CHOLMOD, for solver comparisons
-  libcli11-dev nlohmann-json3-dev libspdlog-dev
-  libgtest-dev libbenchmark-dev
+  libcli11-dev         # the CLI's options
+  nlohmann-json3-dev   # the CLI's report, the benchmarks
+  libgtest-dev         # tests
+  python3-dev python3-pybind11 python3-numpy python3-pytest  # the Python module and its tests
 )
 
 missing=()

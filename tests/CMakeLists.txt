@@ -26,3 +26,13 @@ target_compile_definitions(basrelief_cli_tests PRIVATE
   BASRELIEF_EXAMPLE="${PROJECT_SOURCE_DIR}/examples/medallion.png")
 add_dependencies(basrelief_cli_tests basrelief_cli)
 gtest_discover_tests(basrelief_cli_tests DISCOVERY_TIMEOUT 60)
+
+if(BASRELIEF_INSTALL)
+  # Installs the build tree into a temporary prefix and builds README.md's library snippet
+  # against it with find_package and with pkg-config (tests/consumer/run.cmake).
+  add_test(NAME install_consumer
+    COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+      -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install-consumer -DCXX=${CMAKE_CXX_COMPILER}
+      -DCONFIG=$<CONFIG> -DGENERATOR=${CMAKE_GENERATOR} -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.cmake)
+  set_tests_properties(install_consumer PROPERTIES LABELS install TIMEOUT 300)
+endif()
