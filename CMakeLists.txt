@@ -64,13 +64,6 @@ target_include_directories(basrelief
          $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   PRIVATE src)
 target_compile_features(basrelief PUBLIC cxx_std_20)
-# Calls inside the library need not go through the PLT (nobody interposes its symbols), so a
-# shared build is optimised like a static one.
-include(CheckCXXCompilerFlag)
-check_cxx_compiler_flag(-fno-semantic-interposition BASRELIEF_HAS_NO_INTERPOSITION)
-if(BASRELIEF_HAS_NO_INTERPOSITION)
-  target_compile_options(basrelief PRIVATE -fno-semantic-interposition)
-endif()
 # While the version is 0.x every minor version may break the ABI.
 set_target_properties(basrelief PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
