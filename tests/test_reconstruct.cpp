@@ -285,3 +285,26 @@ TEST(Reconstruct, InvalidParametersAreRejected) {
   EXPECT_THROW(br::BlendingSolver(mesh, params), br::InvalidInputError);
   EXPECT_THROW(br::facet_target_slopes(mesh, 0.0), br::InvalidInputError);
 }
+
+TEST(Reconstruct, MultigridSolvesObjectsWithIsolatedPixels) {
+  // Regression: the armadillo rendered at 256 px failed with "the coarsest level could not be
+  // factorised" (exit 3). An object pixel alone on an odd lattice site interpolates from coarse
+  // nodes that nothing else touches, so the Galerkin coarse matrix was singular. Here: a cap plus
+  // isolated pixels on odd sites, solved by multigrid CG and by LDL^T.
+  br::NormalImage image = br::render_analytic_normals(br::spherical_cap(0.45, 0.3), 200, 200);
+  for (int k = 0; k < 6; ++k) {
+    const int c = 171 + 4 * k, r = 11 + 6 * k;  // odd column and row, far from the cap
+    image.foreground[image.index(c, r)] = 1;
+    image.normals[image.index(c, r)] = Eigen::Vector3f(0.3f, 0.0f, 1.0f).normalized();
+  }
+  const br::PlanarMesh mesh = br::full_grid_mesh(image);
+  br::ReliefParams params;
+  params.solver = br::SolverKind::Multigrid;
+  br::SolveReport report;
+  const Eigen::VectorXd mg = br::reconstruct_heights(mesh, params, &report);
+  EXPECT_EQ(report.solver, "cg-multigrid");
+  EXPECT_LT(report.iterations, 30);
+  params.solver = br::SolverKind::Direct;
+  const Eigen::VectorXd direct = br::reconstruct_heights(mesh, params);
+  EXPECT_LE((mg - direct).cwiseAbs().maxCoeff(), 1e-5 * direct.cwiseAbs().maxCoeff());
+}

@@ -198,6 +198,16 @@ MultigridPreconditioner::MultigridPreconditioner(Matrix a, const std::vector<int
   if ((coarse * ones).norm() < 1e-9 * coarse.diagonal().norm())
     coarse.coeffRef(0, 0) += coarse.coeff(0, 0) > 0 ? coarse.coeff(0, 0) : 1.0;
   impl_->coarsest.compute(coarse);
+  if (impl_->coarsest.info() != Eigen::Success) {
+    // P^T A P is singular when P is rank-deficient: a free vertex alone on an odd site (an
+    // isolated pixel of the object, as in thin parts of a 256 px render) interpolates from
+    // coarse nodes that nothing else touches, giving them identical columns. Their difference is
+    // in P's null space, which the coarse correction P x_c never sees, so a small diagonal shift
+    // makes the level definite without changing the correction in range(P^T).
+    for (Eigen::Index i = 0; i < coarse.rows(); ++i)
+      coarse.coeffRef(i, i) += 1e-6 * std::max(coarse.coeff(i, i), 1e-300);
+    impl_->coarsest.compute(coarse);
+  }
   if (impl_->coarsest.info() != Eigen::Success)
     throw SolverError("multigrid: the coarsest level could not be factorised");
 }
