@@ -1,44 +1,49 @@
-// libFuzzer harness: normal image and mask decoding, then the pipeline on the small image
-// (issue 9). The first byte picks the image's extension and whether a mask is given; with a
-// mask, the next two bytes give its length and it follows. Images above 64 x 64 pixels are
-// refused by the size limit, as the CLI refuses ones above --max-pixels. A decoded image must
-// hold unit normals and a mask of its size; the full-grid and the adaptive relief built from it
-// must be finite (or the stage must refuse with one of the library's errors).
+// libFuzzer harness: normal image and mask decoding, then the pipeline (make_relief) on the
+// small image (issue 9). The first byte picks the image's extension, the y convention and
+// whether a mask is given; with a mask, the next two bytes give its length and it follows; the
+// second byte picks the mesh mode, cutout and solid. Images above 64 x 64 pixels are refused by
+// the size limit, as the CLI refuses ones above --max-pixels. A decoded image must hold unit
+// normals facing the viewer and a mask of its size; each relief must be finite, its triangles
+// valid indices; a solid must be closed (every edge used twice). Anything else must be one of the
+// library's errors.
 //
 // TODO: decode from memory with decode_normal_image(data, size, options, report) once it is in
 // main (the io helper adds it); until then the bytes go through a scratch file.
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
+#include <map>
+#include <utility>
 
-#include "basrelief/features.h"
 #include "basrelief/io.h"
-#include "basrelief/reconstruct.h"
-#include "basrelief/sampling.h"
+#include "basrelief/pipeline.h"
 #include "fuzz_util.h"
 
 namespace br = basrelief;
 
 namespace {
 
-void check_relief(const br::PlanarMesh& mesh) {
-  br::ReliefParams params;
-  params.max_iterations = 500;
-  try {
-    const Eigen::VectorXd z = br::reconstruct_heights(mesh, params);
-    if (z.size() != mesh.vertices.rows() || !z.allFinite()) std::abort();
-  } catch (const br::SolverError&) {
-  }
+void check_mesh(const br::ReliefMesh& m, bool closed) {
+  const auto nv = m.vertices.rows();
+  if (m.triangles.rows() == 0 || !m.vertices.allFinite() || m.triangles.minCoeff() < 0 ||
+      m.triangles.maxCoeff() >= nv)
+    std::abort();
+  if (!closed) return;
+  std::map<std::pair<int, int>, int> uses;  // directed edges: each once, its reverse once
+  for (Eigen::Index f = 0; f < m.triangles.rows(); ++f)
+    for (int k = 0; k < 3; ++k) ++uses[{m.triangles(f, k), m.triangles(f, (k + 1) % 3)}];
+  for (const auto& [edge, n] : uses)
+    if (n != 1 || !uses.count({edge.second, edge.first})) std::abort();
 }
 
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  if (size < 1) return 0;
+  if (size < 2) return 0;
   static const char* const kExtensions[] = {".png", ".tif", ".exr", ".png"};
-  const int choice = data[0];
-  ++data;
-  --size;
+  const int choice = data[0], mode = data[1];
+  data += 2;
+  size -= 2;
   br::LoadOptions options;
   options.max_pixels = 64 * 64;
   options.normal_y = static_cast<br::NormalY>((choice >> 2) % 3);
@@ -65,18 +70,21 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   for (const Eigen::Vector3f& n : image.normals)
     if (!(std::abs(n.norm() - 1) < 1e-3f) || !(n.z() > 0)) std::abort();
 
+  br::ReliefOptions relief;
+  relief.mesh = static_cast<br::MeshMode>(mode % 3);
+  relief.cutout = mode & 4;
+  relief.solid = mode & 8;
+  relief.cvt_iterations = 2;
+  if (relief.mesh == br::MeshMode::Error) relief.max_error_fraction = 0.02;
+  relief.params.max_iterations = 500;
   try {
-    check_relief(br::full_grid_mesh(image));
+    const br::ReliefResult result = br::make_relief(image, relief);
+    for (const br::ReliefLevel& level : result.levels) {
+      check_mesh(level.relief, relief.solid);
+      if (!level.heights.allFinite()) std::abort();
+    }
   } catch (const br::InvalidInputError&) {
-  }
-  try {
-    const br::FeatureMap features = br::detect_features(image);
-    const std::vector<float> rho =
-        br::density_from_distance(br::feature_distance(features), 5.0 / 9);
-    br::AdaptiveMeshOptions adaptive;
-    adaptive.cvt_iterations = 2;
-    check_relief(br::adaptive_mesh(image, rho, adaptive));
-  } catch (const br::InvalidInputError&) {
+  } catch (const br::SolverError&) {
   }
   return 0;
 }

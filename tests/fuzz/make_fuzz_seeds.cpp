@@ -146,19 +146,23 @@ int main(int argc, char** argv) {
   cv::imwrite((tmp / "n.tif").string(), bgr);
   cv::imwrite((tmp / "mask.png").string(), mask);
   const std::string mask_bytes = slurp(tmp / "mask.png");
-  auto with_mask = [&](int format, const std::string& img) {
-    std::string s(1, static_cast<char>(format | 0x20));
+  // First byte: extension, y convention, mask; second: mesh mode, cutout, solid.
+  auto head = [](int format, int mode) {
+    return std::string{static_cast<char>(format), static_cast<char>(mode)};
+  };
+  auto with_mask = [&](int format, int mode, const std::string& img) {
+    std::string s = head(format | 0x20, mode);
     s.push_back(static_cast<char>(mask_bytes.size() & 0xff));
     s.push_back(static_cast<char>(mask_bytes.size() >> 8));
     return s + mask_bytes + img;
   };
   const std::pair<std::string, std::string> images[] = {
-      {"png8", std::string(1, '\0') + slurp(tmp / "n8.png")},
-      {"png16", std::string(1, '\0') + slurp(tmp / "n16.png")},
-      {"tif", std::string(1, '\1') + slurp(tmp / "n.tif")},
-      {"exr", std::string(1, '\2') + slurp(tmp / "n.exr")},
-      {"png16-mask", with_mask(0, slurp(tmp / "n16.png"))},
-      {"tif-mask-down", with_mask(1 | 4, slurp(tmp / "n.tif"))}};
+      {"png8-adaptive", head(0, 0) + slurp(tmp / "n8.png")},
+      {"png16-full-solid", head(0, 1 | 8) + slurp(tmp / "n16.png")},
+      {"tif-error", head(1, 2) + slurp(tmp / "n.tif")},
+      {"exr-adaptive-cutout", head(2, 4) + slurp(tmp / "n.exr")},
+      {"png16-mask-full-cutout-solid", with_mask(0, 1 | 4 | 8, slurp(tmp / "n16.png"))},
+      {"tif-mask-down-adaptive-solid", with_mask(1 | 4, 8, slurp(tmp / "n.tif"))}};
   for (const auto& [name, bytes] : images) put(root / "normal_image" / name, bytes);
   fs::remove_all(tmp);
   return 0;
