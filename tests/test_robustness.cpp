@@ -209,7 +209,7 @@ struct Measured {
   int exit_code = -1;
   double peak_mb = 0;
 };
-Measured run_measured(const std::vector<std::string>& args) {
+Measured run_measured(const std::vector<std::string>& args, const std::string& err = "/dev/null") {
   const pid_t pid = ::fork();
   if (pid == 0) {
     std::vector<char*> argv;
@@ -218,7 +218,7 @@ Measured run_measured(const std::vector<std::string>& args) {
     std::vector<std::string> copy = args;
     for (auto& a : copy) argv.push_back(a.data());
     argv.push_back(nullptr);
-    std::freopen("/dev/null", "w", stderr);
+    if (!std::freopen(err.c_str(), "w", stderr)) ::_exit(126);
     ::execv(cli.c_str(), argv.data());
     ::_exit(127);
   }
@@ -628,4 +628,37 @@ TEST(ReadMesh, OnlyGltfContentGoesToAssimp) {
   fifo.replace(uri, fifo.find("\"}],") - uri, "fifo");
   write_bytes(dir.file("fifo.gltf"), fifo);
   EXPECT_THROW(br::read_mesh(dir.file("fifo.gltf")), br::IOError);
+}
+
+// End to end: every kept input that must fail gives exit 2, one line of our own on stderr, and
+// no output file, through each command that reads a model.
+TEST(Regressions, BadModelsGiveOneLineAndExitTwo) {
+  TempDir dir;
+  std::size_t tried = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(kRegressions)) {
+    const std::string in = entry.path().string();
+    if (!br::is_model_path(in)) continue;
+    bool reads = true;
+    try {
+      br::read_mesh(in);
+    } catch (const br::Error&) {
+      reads = false;
+    }
+    if (reads) continue;
+    SCOPED_TRACE(entry.path().filename().string());
+    for (const std::vector<std::string>& cmd :
+         {std::vector<std::string>{"render", in, "-o", dir.file("n.png"), "--size", "64"},
+          {"preview", in, "-o", dir.file("p.png")},
+          {"relief", in, "-o", dir.file("r.stl"), "--size", "64"}}) {
+      const Measured r = run_measured(cmd, dir.file("err.txt"));
+      const std::string err = read_bytes(dir.file("err.txt"));
+      EXPECT_EQ(r.exit_code, 2) << cmd[0] << ": " << err;
+      EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << cmd[0] << ": " << err;
+      EXPECT_EQ(err.rfind("basrelief: ", 0), 0u) << err;
+      std::filesystem::remove(dir.file("err.txt"));
+      EXPECT_EQ(dir.entries(), 0u) << cmd[0] << " left a file";
+      ++tried;
+    }
+  }
+  EXPECT_GE(tried, 18u);
 }
