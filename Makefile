@@ -46,7 +46,10 @@ clean:
 # first error stops the test that hit it. The CLI's heap reservation is skipped: under ASan its
 # 1.5 GiB block only costs (ASan poisons its shadow: +120 MB and +0.5 s a run, measured).
 SANITIZE_BUILD ?= build-sanitize
-SANITIZE_FLAGS := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all
+# gcc's "undefined" leaves out float-cast-overflow (a double too large for the integer it is cast
+# to), the kind of bug hostile numbers in files cause.
+SANITIZE_FLAGS := -fsanitize=address,undefined,float-cast-overflow -fno-omit-frame-pointer \
+  -fno-sanitize-recover=all
 .PHONY: sanitize
 sanitize: deps
 	@cmake -S . -B $(SANITIZE_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBASRELIEF_BENCH=OFF \

@@ -246,6 +246,7 @@ TEST(Regressions, EachInputGivesItsOutcome) {
       {"off-huge-vertex-count.off", {kIOError, 0}},
       {"obj-opposed-flat-faces.obj", {kReads, 3}},
       {"ply-named-glb.glb", {kIOError, 0}},
+      {"ply-face-index-1e300.ply", {kInvalid, 0}},
   };
   for (const auto& [name, outcome] : expected) {
     SCOPED_TRACE(name);

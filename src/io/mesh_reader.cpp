@@ -21,6 +21,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -86,6 +87,15 @@ std::string read_whole_file(const Reader& r) {
   in.read(bytes.data(), static_cast<std::streamsize>(size));
   if (static_cast<std::uintmax_t>(in.gcount()) != size) r.io("read error");
   return bytes;
+}
+
+// A value read from a file, for a message: integers as such (a cast of a huge double would be
+// undefined), others as %g.
+std::string number_text(double v) {
+  if (std::abs(v) < 1e15 && v == std::floor(v)) return std::to_string(static_cast<long long>(v));
+  char text[32];
+  std::snprintf(text, sizeof text, "%g", v);
+  return text;
 }
 
 bool is_space(char c) {
@@ -390,8 +400,8 @@ Soup read_ply(const Reader& r, const std::string& bytes) {
   };
   auto add_corner = [&](double index) {
     if (!(index >= 0 && index < static_cast<double>(nv)) || index != std::floor(index))
-      r.input("has a face with vertex index " + std::to_string(static_cast<long long>(index)) +
-              ", outside 0.." + std::to_string(static_cast<long long>(nv) - 1));
+      r.input("has a face with vertex index " + number_text(index) + ", outside 0.." +
+              std::to_string(static_cast<long long>(nv) - 1));
     corners.push_back(static_cast<std::int32_t>(index));
   };
   // Faces may come before the vertices in the file; they are triangulated (which looks at
@@ -418,7 +428,7 @@ Soup read_ply(const Reader& r, const std::string& bytes) {
     auto count = [&](const char* what) {
       const double v = number(what);
       if (!(v >= 0) || v != std::floor(v) || v > static_cast<double>(t.remaining()))
-        r.io("a list of " + std::to_string(v) + " entries in the " + std::string(what) +
+        r.io("a list of " + number_text(v) + " entries in the " + std::string(what) +
              " elements is impossible here");
       return static_cast<std::uint64_t>(v);
     };
