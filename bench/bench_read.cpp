@@ -1,7 +1,7 @@
 // Mesh reading benchmark (issue 9): read_mesh (basrelief's own PLY/STL/OFF/OBJ parsers) against
 // what read_mesh was before them (Assimp's reader and the same weld by position), on the shared
-// models as given (OBJ, OFF) and written as binary and ASCII PLY and STL. In-process, medians of
-// N runs, files read once first so both find them in the page cache.
+// models as given (OBJ, OFF, GLB) and written as binary and ASCII PLY and STL. In-process, medians
+// of N runs, files read once first so both find them in the page cache.
 //
 //   bench_read [--repeats N]
 #include <assimp/postprocess.h>
@@ -122,13 +122,15 @@ int main(int argc, char** argv) {
   fs::create_directories(tmp);
   std::vector<fs::path> names;
   for (const auto& e : fs::directory_iterator(models))
-    if (e.path().extension() == ".obj" || e.path().extension() == ".off") names.push_back(e.path());
+    if (e.path().extension() == ".obj" || e.path().extension() == ".off" ||
+        e.path().extension() == ".glb")
+      names.push_back(e.path());
   std::sort(names.begin(), names.end());
 
   std::printf("Mesh reading, median of %d runs, seconds: basrelief's parser / Assimp (as before)\n",
               repeats);
   std::printf("%-26s %9s | %-17s | %-17s | %-17s | %-17s | %-17s\n", "model", "triangles",
-              "given (obj/off)", "binary ply", "ascii ply", "binary stl", "ascii stl");
+              "given (obj/off/glb)", "binary ply", "ascii ply", "binary stl", "ascii stl");
   double sum_ours = 0, sum_assimp = 0;
   for (const fs::path& model : names) {
     const br::ReliefMesh m = br::read_mesh(model.string());

@@ -247,6 +247,7 @@ TEST(Regressions, EachInputGivesItsOutcome) {
       {"obj-opposed-flat-faces.obj", {kReads, 3}},
       {"ply-named-glb.glb", {kIOError, 0}},
       {"ply-face-index-1e300.ply", {kInvalid, 0}},
+      {"gltf-accessor-past-buffer-view.gltf", {kIOError, 0}},
   };
   for (const auto& [name, outcome] : expected) {
     SCOPED_TRACE(name);
@@ -545,8 +546,8 @@ void expect_same(const std::vector<std::array<Corner, 3>>& got,
   EXPECT_EQ(differ, 0u) << "coordinates that differ";
 }
 
-// The readers of our own against Assimp on the shared models (OBJ and OFF as given; PLY and STL
-// as basrelief writes them): the same triangles, coordinate for coordinate (in float, as Assimp
+// The readers of our own against Assimp on the shared models (OBJ, OFF and GLB as given; PLY and
+// STL as basrelief writes them): the same triangles, coordinate for coordinate (in float, as Assimp
 // reads).
 TEST(ReadMesh, SharedModelsReadAsAssimpReadsThem) {
   const std::filesystem::path models = std::filesystem::path(BASRELIEF_DATA_DIR) / "models";
@@ -555,7 +556,7 @@ TEST(ReadMesh, SharedModelsReadAsAssimpReadsThem) {
   int compared = 0;
   for (const auto& entry : std::filesystem::directory_iterator(models)) {
     const std::string ext = entry.path().extension().string();
-    if (ext != ".obj" && ext != ".off") continue;
+    if (ext != ".obj" && ext != ".off" && ext != ".glb") continue;
     SCOPED_TRACE(entry.path().filename().string());
     br::ReliefMesh m = br::read_mesh(entry.path().string());
     EXPECT_TRUE(well_formed(m));
@@ -594,41 +595,176 @@ TEST(RenderModel, CancelledVertexNormalsFallBackToTheFacet) {
   EXPECT_GT(covered, 500u);
 }
 
-// Assimp reads glTF only, and only what looks like glTF: given other content it tried all its
-// readers (a PLY named .glb hung in its PLY parser).
-TEST(ReadMesh, OnlyGltfContentGoesToAssimp) {
+std::string base64(const std::string& bytes) {
+  static const char* const kDigits =
+      "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  for (std::size_t i = 0; i < bytes.size(); i += 3) {
+    const std::size_t n = std::min<std::size_t>(3, bytes.size() - i);
+    std::uint32_t v = 0;
+    for (std::size_t k = 0; k < 3; ++k)
+      v = (v << 8) | (k < n ? static_cast<std::uint8_t>(bytes[i + k]) : 0u);
+    for (std::size_t k = 0; k < 4; ++k)
+      out.push_back(k <= n ? kDigits[(v >> (18 - 6 * k)) & 63] : '=');
+  }
+  return out;
+}
+
+// A glTF scene with a node hierarchy and all three triangle modes: a unit square (two
+// triangles, counter-clockwise seen from +z) placed by three nodes:
+// - node 0 (translation 10,0,0, scale 2) > node 1 (90 degrees about z): indexed triangles;
+// - node 2, a matrix mirroring x and moving +20 in y: a strip without indices;
+// - node 3 (translation 0,-20,0): a fan.
+// `uri` names the buffer (a base64 data uri by default; empty for a GLB's binary chunk).
+std::string gltf_scene(const std::string& buffer, const std::string& uri) {
+  const std::string source = uri.empty() ? "" : R"(,"uri":")" + uri + "\"";
+  return R"({"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0,2,3]}],)"
+         R"("nodes":[{"translation":[10,0,0],"scale":[2,2,2],"children":[1]},)"
+         R"({"rotation":[0,0,0.7071067811865476,0.7071067811865476],"mesh":0},)"
+         R"({"matrix":[-1,0,0,0,0,1,0,0,0,0,1,0,0,20,0,1],"mesh":1},)"
+         R"({"translation":[0,-20,0],"mesh":2}],)"
+         R"("meshes":[{"primitives":[{"attributes":{"POSITION":0},"indices":1}]},)"
+         R"({"primitives":[{"attributes":{"POSITION":0},"mode":5}]},)"
+         R"({"primitives":[{"attributes":{"POSITION":0},"indices":2,"mode":6}]}],)"
+         R"("buffers":[{"byteLength":)" +
+         std::to_string(buffer.size()) + source +
+         R"(}],"bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":48},)"
+         R"({"buffer":0,"byteOffset":48,"byteLength":12},{"buffer":0,"byteOffset":60,"byteLength":8}],)"
+         R"("accessors":[{"bufferView":0,"componentType":5126,"count":4,"type":"VEC3"},)"
+         R"({"bufferView":1,"componentType":5123,"count":6,"type":"SCALAR"},)"
+         R"({"bufferView":2,"componentType":5123,"count":4,"type":"SCALAR"}]})";
+}
+
+std::string gltf_buffer() {
+  std::string b;
+  for (const float v : {0.f, 0.f, 0.f, 1.f, 0.f, 0.f, 0.f, 1.f, 0.f, 1.f, 1.f, 0.f})
+    put(b, v, false);
+  for (const std::uint16_t i : {0, 1, 2, 2, 1, 3}) put(b, i, false);
+  for (const std::uint16_t i : {0, 1, 3, 2}) put(b, i, false);
+  return b;
+}
+
+TEST(ReadMesh, GltfNodesPlaceTheirMeshesAndKeepThemFacingOut) {
   TempDir dir;
-  // One triangle, its buffer embedded as base64: indices 0 1 2 (uint16), then three float3.
-  const std::string gltf =
-      R"({"asset":{"version":"2.0"},"scenes":[{"nodes":[0]}],"scene":0,"nodes":[{"mesh":0}],)"
-      R"("meshes":[{"primitives":[{"attributes":{"POSITION":1},"indices":0}]}],)"
-      R"("buffers":[{"byteLength":44,"uri":"data:application/octet-stream;base64,)"
-      R"(AAABAAIAAAAAAAAAAAAAAAAAAAAAAIA/AAAAAAAAAAAAAAAAAACAPwAAAAA="}],)"
-      R"("bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":6,"target":34963},)"
-      R"({"buffer":0,"byteOffset":8,"byteLength":36,"target":34962}],)"
-      R"("accessors":[{"bufferView":0,"byteOffset":0,"componentType":5123,"count":3,)"
-      R"("type":"SCALAR","max":[2],"min":[0]},{"bufferView":1,"byteOffset":0,)"
-      R"("componentType":5126,"count":3,"type":"VEC3","max":[1,1,0],"min":[0,0,0]}]})";
-  write_bytes(dir.file("t.gltf"), gltf);
-  const br::ReliefMesh m = br::read_mesh(dir.file("t.gltf"));
-  EXPECT_EQ(
-      canonical(m),
-      (std::vector<std::array<Corner, 3>>{{Corner{0, 0, 0}, Corner{1, 0, 0}, Corner{0, 1, 0}}}));
-  const std::string ply = ply_ascii(octahedron());
-  write_bytes(dir.file("p.gltf"), ply);
-  EXPECT_THROW(br::read_mesh(dir.file("p.gltf")), br::IOError);
-  write_bytes(dir.file("p.glb"), ply);
-  EXPECT_THROW(br::read_mesh(dir.file("p.glb")), br::IOError);
-  write_bytes(dir.file("p.dae"), ply);
-  EXPECT_THROW(br::read_mesh(dir.file("p.dae")), br::InvalidInputError);
-  // A buffer that names a FIFO: Assimp's own file system blocked in fopen for ever; only
-  // regular files are opened now.
+  const std::string buffer = gltf_buffer();
+  write_bytes(dir.file("s.gltf"),
+              gltf_scene(buffer, "data:application/octet-stream;base64," + base64(buffer)));
+  // The same as a separate .bin beside it (its name percent-encoded), and as GLB.
+  write_bytes(dir.file("my buffer.bin"), buffer);
+  write_bytes(dir.file("f.gltf"), gltf_scene(buffer, "my%20buffer.bin"));
+  std::string json = gltf_scene(buffer, "");
+  json.resize((json.size() + 3) / 4 * 4, ' ');
+  std::string glb = "glTF";
+  put<std::uint32_t>(glb, 2, false);
+  put<std::uint32_t>(glb, static_cast<std::uint32_t>(12 + 8 + json.size() + 8 + buffer.size()),
+                     false);
+  put<std::uint32_t>(glb, static_cast<std::uint32_t>(json.size()), false);
+  glb += "JSON" + json;
+  put<std::uint32_t>(glb, static_cast<std::uint32_t>(buffer.size()), false);
+  glb += std::string("BIN\0", 4) + buffer;
+  write_bytes(dir.file("s.glb"), glb);
+
+  std::vector<Corner> want = {{10, 0, 0},  {10, 2, 0},  {8, 0, 0},   {8, 2, 0},    // node 1
+                              {0, 20, 0},  {-1, 20, 0}, {0, 21, 0},  {-1, 21, 0},  // node 2
+                              {0, -20, 0}, {1, -20, 0}, {0, -19, 0}, {1, -19, 0}};
+  std::sort(want.begin(), want.end());
+  for (const char* name : {"s.gltf", "f.gltf", "s.glb"}) {
+    SCOPED_TRACE(name);
+    const br::ReliefMesh m = br::read_mesh(dir.file(name));
+    ASSERT_EQ(m.triangles.rows(), 6);
+    std::vector<Corner> got;
+    for (Eigen::Index v = 0; v < m.vertices.rows(); ++v) {
+      Corner c;
+      for (int k = 0; k < 3; ++k) c[k] = std::round(m.vertices(v, k) * 1e6) / 1e6 + 0.0;
+      got.push_back(c);
+    }
+    std::sort(got.begin(), got.end());
+    EXPECT_EQ(got, want);
+    double area = 0;
+    for (Eigen::Index f = 0; f < m.triangles.rows(); ++f) {
+      const Eigen::Vector3d a = m.vertices.row(m.triangles(f, 0)),
+                            b = m.vertices.row(m.triangles(f, 1)),
+                            c = m.vertices.row(m.triangles(f, 2));
+      const double z = 0.5 * (b - a).cross(c - a).z();
+      EXPECT_GT(z, 0) << "triangle " << f << " turned away (the mirror must not flip it)";
+      area += z;
+    }
+    EXPECT_NEAR(area, 4 + 1 + 1, 1e-9);
+  }
+}
+
+// glTF is checked before use: each failure is one line; Assimp's reader, used before, read past
+// a buffer view (tests/regressions/gltf-accessor-past-buffer-view.gltf) and, given other content
+// under a glTF name, handed it to its other readers (a PLY named .glb hung).
+TEST(ReadMesh, BrokenGltfFailsCleanly) {
+  TempDir dir;
+  const std::string buffer = gltf_buffer();
+  const std::string uri = "data:application/octet-stream;base64," + base64(buffer);
+  const std::string good = gltf_scene(buffer, uri);
+  auto changed = [&](const std::string& from, const std::string& to) {
+    std::string s = good;
+    const std::size_t at = s.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return s.replace(at, from.size(), to);
+  };
+  const std::vector<std::pair<std::string, std::string>> io_errors = {
+      {"cycle", changed(R"("children":[1])", R"("children":[1,0])")},
+      {"version 1", changed(R"("version":"2.0")", R"("version":"1.0")")},
+      {"draco",
+       changed(R"("scene":0)", R"("scene":0,"extensionsRequired":["KHR_draco_mesh_compression"])")},
+      {"stride", changed(R"("byteLength":48})", R"("byteLength":48,"byteStride":4})")},
+      {"count", changed(R"("count":4,"type":"VEC3")", R"("count":5,"type":"VEC3")")},
+      {"huge count", changed(R"("count":4,"type":"VEC3")", R"("count":1e300,"type":"VEC3")")},
+      {"view", changed(R"("byteOffset":60,"byteLength":8)", R"("byteOffset":60,"byteLength":9)")},
+      {"buffer", changed(R"("bufferView":2,)", R"("bufferView":7,)")},
+      {"mesh", changed(R"("mesh":2)", R"("mesh":-1)")},
+      {"type", changed(R"("indices":1})", R"("indices":0})")},
+      {"sparse", changed(R"("count":6,)", R"("count":6,"sparse":{},)")},
+      {"short data", changed(base64(buffer), base64(buffer.substr(0, 60)))},
+      {"not base64", changed(base64(buffer), "@@@@")},
+      {"network", changed(uri, "http://example.com/x.bin")},
+      {"missing file", changed(uri, "none.bin")},
+      {"fifo", changed(uri, "fifo")},
+      {"not json", good.substr(0, good.size() / 2)},
+      {"deep", std::string(200000, '[') + std::string(200000, ']')},
+      {"ply", ply_ascii(octahedron())}};
   ASSERT_EQ(::mkfifo(dir.file("fifo").c_str(), 0600), 0);
-  std::string fifo = gltf;
-  const std::size_t uri = fifo.find("data:application");
-  fifo.replace(uri, fifo.find("\"}],") - uri, "fifo");
-  write_bytes(dir.file("fifo.gltf"), fifo);
-  EXPECT_THROW(br::read_mesh(dir.file("fifo.gltf")), br::IOError);
+  for (const auto& [what, text] : io_errors) {
+    write_bytes(dir.file("b.gltf"), text);
+    EXPECT_THROW(br::read_mesh(dir.file("b.gltf")), br::IOError) << what;
+  }
+  write_bytes(dir.file("i.gltf"),
+              changed(base64(buffer), base64(buffer.substr(0, 48) + std::string("\x09\x00", 2) +
+                                             buffer.substr(50))));
+  EXPECT_THROW(br::read_mesh(dir.file("i.gltf")), br::InvalidInputError) << "index 9 of 4 vertices";
+  write_bytes(dir.file("p.glb"), ply_ascii(octahedron()));
+  EXPECT_THROW(br::read_mesh(dir.file("p.glb")), br::IOError);
+  write_bytes(dir.file("p.dae"), ply_ascii(octahedron()));
+  EXPECT_THROW(br::read_mesh(dir.file("p.dae")), br::InvalidInputError);
+  // A mesh of 349525 triangles from an accessor without data (zeros, as the specification
+  // says) placed by 1000 nodes: 350 million triangles from 15 KB. Refused before it is built.
+  std::string many = changed(R"({"translation":[0,-20,0],"mesh":2}])", [] {
+    std::string nodes = R"({"translation":[0,-20,0],"mesh":2})";
+    for (int k = 0; k < 1000; ++k) nodes += R"(,{"mesh":3})";
+    return nodes + "]";
+  }());
+  auto replace = [](std::string& text, const std::string& from, const std::string& to) {
+    const std::size_t at = text.find(from);
+    ASSERT_NE(at, std::string::npos) << from;
+    text.replace(at, from.size(), to);
+  };
+  std::string scene = R"("scenes":[{"nodes":[0,2,3)";
+  for (int k = 0; k < 1000; ++k) {
+    scene += ',';
+    scene += std::to_string(4 + k);
+  }
+  replace(many, R"("scenes":[{"nodes":[0,2,3]}])", scene + "]}]");
+  replace(many, R"("mode":6}]}])",
+          R"("mode":6}]},{"primitives":[{"attributes":{"POSITION":0},"indices":3}]}])");
+  replace(many, R"("count":4,"type":"SCALAR"}])",
+          R"("count":4,"type":"SCALAR"},{"componentType":5123,"count":1048575,"type":"SCALAR"}])");
+  write_bytes(dir.file("many.gltf"), many);
+  EXPECT_THROW(br::read_mesh(dir.file("many.gltf")), br::InvalidInputError);
 }
 
 // End to end: every kept input that must fail gives exit 2, one line of our own on stderr, and
@@ -662,4 +798,55 @@ TEST(Regressions, BadModelsGiveOneLineAndExitTwo) {
     }
   }
   EXPECT_GE(tried, 18u);
+}
+
+// Numbers in text files read as strtod reads them (correctly rounded), on both sides of the
+// parser's fast path (15 digits, powers of ten up to 22).
+TEST(ReadMesh, NumbersReadAsStrtodReadsThem) {
+  const std::vector<std::string> numbers = {"0.1",
+                                            "-0",
+                                            "+5",
+                                            "1E5",
+                                            "00012",
+                                            ".5",
+                                            "5.",
+                                            "0.000123",
+                                            "123.456e-5",
+                                            "-7.25e+2",
+                                            "123456789012345",
+                                            "1234567890123456",
+                                            "9007199254740993",
+                                            "0.30000000000000004",
+                                            "1e22",
+                                            "1e23",
+                                            "1e-22",
+                                            "1e-23",
+                                            "4.9e-324",
+                                            "2.2250738585072014e-308",
+                                            "1.7976931348623157e308",
+                                            "3.141592653589793238462643383279",
+                                            "1e0000000000000000001",
+                                            "0.0000000000000000000000001"};
+  TempDir dir;
+  std::string text;
+  for (std::size_t i = 0; i < numbers.size(); ++i)
+    text += "v " + numbers[i] + " " + std::to_string(i) + " 1\n";
+  text += "v 0 0 0\n";
+  for (std::size_t i = 0; i < numbers.size(); ++i)
+    text += "f " + std::to_string(i + 1) + " " + std::to_string(numbers.size() + 1) + " " +
+            std::to_string(i + 2 <= numbers.size() ? i + 2 : 1) + "\n";
+  write_bytes(dir.file("n.obj"), text);
+  const br::ReliefMesh m = br::read_mesh(dir.file("n.obj"));
+  for (std::size_t i = 0; i < numbers.size(); ++i) {
+    bool found = false;
+    for (Eigen::Index v = 0; v < m.vertices.rows(); ++v)
+      if (m.vertices(v, 1) == static_cast<double>(i) && m.vertices(v, 2) == 1) {
+        const double want = std::strtod(numbers[i].c_str(), nullptr);
+        EXPECT_EQ(std::bit_cast<std::uint64_t>(m.vertices(v, 0)),
+                  std::bit_cast<std::uint64_t>(want))
+            << numbers[i] << ": " << m.vertices(v, 0) << " against " << want;
+        found = true;
+      }
+    EXPECT_TRUE(found) << numbers[i];
+  }
 }

@@ -1,23 +1,21 @@
-// Reading triangle meshes.
+// Reading triangle meshes: PLY, STL, OFF, OBJ and glTF 2.0, each by a small parser of our own.
 //
-// PLY, STL, OFF and OBJ are read by the small parsers below; glTF/GLB through Assimp. Why not
-// Assimp for all (issue 9, Assimp 5.2.5 as Debian 12 ships it): its PLY parser hangs on a header
-// without end_header, fails an assertion (abort) on a body a line short or on one line, and reads
-// past its buffer on a truncated binary body; its OFF reader allocates what the header claims
-// before reading (10 GB for a 25-byte file); its OBJ reader needs about 27 bytes of memory per byte
-// of file (2.2 GB for 10 million faces on 3 vertices). The parsers here check every count against
-// the bytes the file holds before allocating, every index against the vertices read, and are faster
-// than Assimp on every format and model measured (bench/bench_read.cpp; figures in the commit that
+// Why not Assimp, which read them all before (issue 9; Assimp 5.2.5 as Debian 12 ships it): its
+// PLY parser hangs on a header without end_header, fails an assertion (abort) on a body a line
+// short or on one line, and reads past its buffer on a truncated binary body; its OFF reader
+// allocates what the header claims before reading (10 GB for a 25-byte file); its OBJ reader
+// needs about 27 bytes of memory per byte of file (2.2 GB for 10 million faces on 3 vertices); its
+// glTF reader reads past a buffer view when an accessor's offset pushes it out (a heap overflow
+// found by fuzzing), and when it declines a file named .glb, Assimp hands it to its other readers
+// (a PLY named .glb hung). The parsers here check every count against the bytes the file holds
+// before allocating, and every index and offset against what it refers to; they are faster than
+// Assimp on every format and model measured (bench/bench_read.cpp; figures in the commits that
 // added them).
-#include <assimp/DefaultIOSystem.h>
-#include <assimp/postprocess.h>
-#include <assimp/scene.h>
-
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <array>
-#include <assimp/Importer.hpp>
 #include <bit>
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
@@ -26,7 +24,9 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <numeric>
+#include <optional>
 #include <string_view>
 #include <vector>
 
@@ -98,6 +98,12 @@ std::string number_text(double v) {
   return text;
 }
 
+std::string lower_extension(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext;
+}
+
 bool is_space(char c) {
   return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\f' || c == '\v';
 }
@@ -147,8 +153,56 @@ class Tokens {
 
 bool parse_number(std::string_view t, double& value) {
   if (!t.empty() && t.front() == '+') t.remove_prefix(1);
-  const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), value);
-  return ec == std::errc() && end == t.data() + t.size() && !t.empty();
+  // Fast path (Clinger): up to 15 significant digits and a power of ten up to 22 are both exact
+  // doubles, so one multiplication or division rounds correctly. Most numbers in mesh files are
+  // like that; from_chars alone made ASCII STL slower to read than Assimp's (inexact) parser.
+  const char* p = t.data();
+  const char* const end = p + t.size();
+  const bool negative = p < end && *p == '-';
+  if (negative) ++p;
+  std::uint64_t mantissa = 0;
+  int digits = 0, exponent = 0;
+  bool any = false, exact = true;
+  auto digit = [&](bool fraction) {
+    any = true;
+    const int d = *p++ - '0';
+    if (mantissa == 0 && d == 0) {
+      exponent -= fraction;
+      return;
+    }
+    if (++digits > 15) exact = false;
+    mantissa = mantissa * 10 + static_cast<std::uint64_t>(d);
+    exponent -= fraction;
+  };
+  while (p < end && *p >= '0' && *p <= '9' && exact) digit(false);
+  if (p < end && *p == '.') {
+    ++p;
+    while (p < end && *p >= '0' && *p <= '9' && exact) digit(true);
+  }
+  if (exact && any && p < end && (*p == 'e' || *p == 'E')) {
+    ++p;
+    const bool minus = p < end && *p == '-';
+    if (p < end && (*p == '-' || *p == '+')) ++p;
+    int e = 0;
+    bool e_digits = false;
+    while (p < end && *p >= '0' && *p <= '9' && e < 1000) {
+      e = e * 10 + (*p++ - '0');
+      e_digits = true;
+    }
+    exact = e_digits;
+    exponent += minus ? -e : e;
+  }
+  if (exact && any && p == end && exponent >= -22 && exponent <= 22) {
+    static constexpr double kPowers[] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,
+                                         1e8,  1e9,  1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+                                         1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+    double v = static_cast<double>(mantissa);
+    v = exponent < 0 ? v / kPowers[-exponent] : v * kPowers[exponent];
+    value = negative ? -v : v;
+    return true;
+  }
+  const auto [stop, ec] = std::from_chars(t.data(), t.data() + t.size(), value);
+  return ec == std::errc() && stop == t.data() + t.size() && !t.empty();
 }
 
 bool parse_integer(std::string_view t, std::int64_t& value) {
@@ -716,59 +770,436 @@ Soup read_obj(const Reader& r, const std::string& bytes) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Assimp, for glTF/GLB. Its validation step checks the scene's structure
-// (indices in range among them); the indices are checked again here, as everything it hands over.
+// glTF 2.0 (.gltf JSON, .glb binary container): the triangles of the default scene's meshes,
+// placed by their nodes' transforms. Buffers: the GLB's binary chunk, base64 data URIs, or
+// regular files beside the .gltf. Every index, offset, length and count is checked against what
+// it refers to before use.
 
-// Opens only regular files: a glTF may name any path as its buffer, and opening a FIFO blocks
-// for ever (a test showed Assimp's default file system stuck there).
-class RegularFilesOnly : public Assimp::DefaultIOSystem {
+using Json = nlohmann::json;
+
+// The JSON's nesting, counted without parsing: deep nesting is refused before the parser (and
+// the destruction of its result) recurses into it.
+std::size_t json_depth(std::string_view text) {
+  std::size_t depth = 0, deepest = 0;
+  bool in_string = false;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (in_string) {
+      if (c == '\\')
+        ++i;
+      else if (c == '"')
+        in_string = false;
+    } else if (c == '"') {
+      in_string = true;
+    } else if (c == '[' || c == '{') {
+      deepest = std::max(deepest, ++depth);
+    } else if ((c == ']' || c == '}') && depth > 0) {
+      --depth;
+    }
+  }
+  return deepest;
+}
+
+class Gltf {
  public:
-  bool Exists(const char* file) const override { return regular(file); }
-  Assimp::IOStream* Open(const char* file, const char* mode) override {
-    return regular(file) ? Assimp::DefaultIOSystem::Open(file, mode) : nullptr;
+  Gltf(const Reader& r, const std::string& bytes) : r_(r), bytes_(bytes.size()) {
+    std::string_view json_text = bytes;
+    if (lower_extension(r.path()) == ".glb") json_text = split_glb(bytes);
+    if (json_depth(json_text) > 64) r.io("the glTF JSON is nested too deeply");
+    try {
+      json_ = Json::parse(json_text.begin(), json_text.end());
+    } catch (const Json::exception& e) {
+      r.io(std::string("not valid glTF JSON (") + first_line(e.what()) + ")");
+    }
+    if (!json_.is_object()) r.io("not valid glTF (the JSON is not an object)");
+    const Json* asset = member(json_, "asset");
+    const Json* version = asset ? member(*asset, "version") : nullptr;
+    if (!version || !version->is_string() || version->get<std::string>().rfind("2.", 0) != 0)
+      r.io("not glTF 2.0 (asset.version)");
+    for (const char* ext : {"extensionsRequired"})
+      if (const Json* required = member(json_, ext); required && !required->empty())
+        r.io("needs glTF extensions basrelief does not read (" + first_line(required->dump()) +
+             ")");
+  }
+
+  Soup read() {
+    Soup soup;
+    const Json& nodes = array("nodes");
+    std::vector<std::uint8_t> visited(nodes.size(), 0);
+    std::vector<std::pair<std::size_t, Eigen::Matrix4d>> stack;  // node, parent's transform
+    const Json& scenes = array("scenes");
+    if (!scenes.empty()) {
+      const std::size_t s =
+          member(json_, "scene") ? index(json_["scene"], scenes.size(), "scene") : 0;
+      for (const Json& n : array_of(scenes[s], "nodes"))
+        stack.emplace_back(index(n, nodes.size(), "scene node"), Eigen::Matrix4d::Identity());
+    } else {
+      // No scene: every node no other node has as a child.
+      std::vector<std::uint8_t> child(nodes.size(), 0);
+      for (const Json& node : nodes)
+        for (const Json& c : array_of(node, "children")) child[index(c, nodes.size(), "child")] = 1;
+      for (std::size_t n = 0; n < nodes.size(); ++n)
+        if (!child[n]) stack.emplace_back(n, Eigen::Matrix4d::Identity());
+    }
+    while (!stack.empty()) {
+      const auto [n, parent] = stack.back();
+      stack.pop_back();
+      if (visited[n])
+        r_.io("the glTF node hierarchy is not a tree (node " + std::to_string(n) + ")");
+      visited[n] = 1;
+      const Json& node = nodes[n];
+      const Eigen::Matrix4d world = parent * local_transform(node);
+      if (const Json* mesh = member(node, "mesh"))
+        add_mesh(soup, index(*mesh, array("meshes").size(), "mesh"), world);
+      for (const Json& c : array_of(node, "children"))
+        stack.emplace_back(index(c, nodes.size(), "child node"), world);
+    }
+    return soup;
   }
 
  private:
-  // Assimp's own Exists() opens the file too, which blocks on a FIFO.
-  static bool regular(const char* file) {
-    std::error_code ec;
-    return file && std::filesystem::is_regular_file(file, ec);
-  }
-};
-
-Soup read_with_assimp(const Reader& r) {
-  Assimp::Importer importer;
-  importer.SetIOHandler(new RegularFilesOnly);  // the importer owns it
-  // Vertices are welded below by position: Assimp's own joining also compares the per-face
-  // normals STL files carry, and so would leave every STL triangle separate.
-  const aiScene* scene =
-      importer.ReadFile(r.path(), aiProcess_ValidateDataStructure | aiProcess_Triangulate |
-                                      aiProcess_PreTransformVertices | aiProcess_SortByPType);
-  if (!scene || !scene->mRootNode) r.io(first_line(importer.GetErrorString()));
-  Soup soup;
-  for (unsigned m = 0; m < scene->mNumMeshes; ++m) {
-    const aiMesh* mesh = scene->mMeshes[m];
-    if (!mesh || !(mesh->mPrimitiveTypes & aiPrimitiveType_TRIANGLE)) continue;
-    if (mesh->mNumVertices > 0 && !mesh->mVertices) r.io("a mesh without vertex positions");
-    const std::size_t offset = soup.vertex_count();
-    if (offset + mesh->mNumVertices > kMaxCount) r.input("has too many vertices");
-    for (unsigned v = 0; v < mesh->mNumVertices; ++v) {
-      const aiVector3D& p = mesh->mVertices[v];
-      soup.xyz.insert(soup.xyz.end(), {p.x, p.y, p.z});
+  // The GLB container: a 12-byte header, a JSON chunk, optionally a binary chunk.
+  std::string_view split_glb(const std::string& bytes) {
+    Bytes b(r_, bytes.data(), bytes.data() + bytes.size(), false);
+    if (bytes.size() < 20 || bytes.compare(0, 4, "glTF") != 0)
+      r_.io("not a binary glTF file (no 'glTF' signature)");
+    b.skip(4);
+    if (b.raw<std::uint32_t>() != 2) r_.io("not glTF 2.0 (GLB version)");
+    const std::uint32_t total = b.raw<std::uint32_t>();
+    if (total > bytes.size())
+      r_.io("the file is truncated (its header says " + std::to_string(total) + " bytes)");
+    std::string_view json;
+    std::size_t at = 12;
+    while (at + 8 <= total) {
+      Bytes chunk(r_, bytes.data() + at, bytes.data() + total, false);
+      const std::uint32_t length = chunk.raw<std::uint32_t>(), type = chunk.raw<std::uint32_t>();
+      if (length > total - at - 8) r_.io("a GLB chunk runs past the end of the file");
+      const std::string_view data(bytes.data() + at + 8, length);
+      if (type == 0x4E4F534A && json.empty() && at == 12)
+        json = data;  // "JSON"
+      else if (type == 0x004E4942 && bin_.empty() && !json.empty())
+        bin_ = data;  // "BIN\0"
+      at += 8 + static_cast<std::size_t>(length);
     }
-    for (unsigned f = 0; f < mesh->mNumFaces; ++f) {
-      const aiFace& face = mesh->mFaces[f];
-      ++soup.polygons;
-      if (face.mNumIndices != 3 || !face.mIndices) continue;
-      for (int k = 0; k < 3; ++k) {
-        if (face.mIndices[k] >= mesh->mNumVertices)
-          r.input("has a face with vertex index " + std::to_string(face.mIndices[k]) +
-                  ", outside 0.." + std::to_string(static_cast<long long>(mesh->mNumVertices) - 1));
-        soup.tri.push_back(static_cast<std::int32_t>(offset + face.mIndices[k]));
+    if (json.empty()) r_.io("a GLB file without its JSON chunk");
+    return json;
+  }
+
+  static const Json* member(const Json& object, const char* key) {
+    if (!object.is_object()) return nullptr;
+    const auto it = object.find(key);
+    return it == object.end() ? nullptr : &*it;
+  }
+  const Json& array(const char* key) const {
+    static const Json kEmpty = Json::array();
+    const Json* a = member(json_, key);
+    if (!a) return kEmpty;
+    if (!a->is_array()) r_.io(std::string("glTF '") + key + "' is not an array");
+    return *a;
+  }
+  const Json& array_of(const Json& object, const char* key) const {
+    static const Json kEmpty = Json::array();
+    const Json* a = member(object, key);
+    if (!a) return kEmpty;
+    if (!a->is_array()) r_.io(std::string("glTF '") + key + "' is not an array");
+    return *a;
+  }
+  std::size_t index(const Json& v, std::size_t size, const char* what) const {
+    if (!v.is_number_unsigned() || v.get<std::uint64_t>() >= size)
+      r_.io(std::string("a glTF ") + what + " index out of range (" + first_line(v.dump()) +
+            " of " + std::to_string(size) + ")");
+    return static_cast<std::size_t>(v.get<std::uint64_t>());
+  }
+  std::uint64_t count(const Json& object, const char* key, std::uint64_t fallback) const {
+    const Json* v = member(object, key);
+    if (!v) return fallback;
+    if (!v->is_number_unsigned() || v->get<std::uint64_t>() > (std::uint64_t{1} << 40))
+      r_.io(std::string("glTF '") + key + "' is not a count (" + first_line(v->dump()) + ")");
+    return v->get<std::uint64_t>();
+  }
+  std::vector<double> numbers(const Json& object, const char* key, std::size_t n) const {
+    const Json* v = member(object, key);
+    if (!v) return {};
+    if (!v->is_array() || v->size() != n)
+      r_.io(std::string("glTF '") + key + "' needs " + std::to_string(n) + " numbers");
+    std::vector<double> out;
+    for (const Json& x : *v) {
+      if (!x.is_number() || !std::isfinite(x.get<double>()))
+        r_.io(std::string("glTF '") + key + "' holds a non-number");
+      out.push_back(x.get<double>());
+    }
+    return out;
+  }
+
+  Eigen::Matrix4d local_transform(const Json& node) const {
+    Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
+    if (const std::vector<double> matrix = numbers(node, "matrix", 16); !matrix.empty()) {
+      for (int k = 0; k < 16; ++k)
+        m(k % 4, k / 4) = matrix[static_cast<std::size_t>(k)];  // column-major
+      return m;
+    }
+    const std::vector<double> t = numbers(node, "translation", 3), q = numbers(node, "rotation", 4),
+                              s = numbers(node, "scale", 3);
+    if (!s.empty()) m.topLeftCorner<3, 3>() = Eigen::Vector3d(s[0], s[1], s[2]).asDiagonal();
+    if (!q.empty()) {
+      Eigen::Quaterniond rotation(q[3], q[0], q[1], q[2]);  // glTF: x, y, z, w
+      if (!(rotation.norm() > 0)) r_.io("a glTF node rotation of zero length");
+      m.topLeftCorner<3, 3>() = rotation.normalized().toRotationMatrix() * m.topLeftCorner<3, 3>();
+    }
+    if (!t.empty()) m.topRightCorner<3, 1>() = Eigen::Vector3d(t[0], t[1], t[2]);
+    return m;
+  }
+
+  // The bytes of buffer b, loaded once.
+  std::string_view buffer(std::size_t b) {
+    const Json& buffers = array("buffers");
+    if (b >= buffers.size()) r_.io("a glTF buffer index out of range");
+    if (loaded_.empty()) loaded_.resize(buffers.size());
+    if (loaded_[b]) return *loaded_[b];
+    const Json& spec = buffers[b];
+    const std::uint64_t length = count(spec, "byteLength", 0);
+    std::string data;
+    const Json* uri = member(spec, "uri");
+    if (!uri) {
+      if (b != 0 || bin_.empty()) r_.io("a glTF buffer without data (no uri, no GLB binary chunk)");
+      data = std::string(bin_);
+    } else {
+      if (!uri->is_string()) r_.io("a glTF buffer uri is not a string");
+      data = load_uri(uri->get<std::string>(), length);
+    }
+    if (data.size() < length)
+      r_.io("a glTF buffer holds " + std::to_string(data.size()) +
+            " bytes, less than its byteLength " + std::to_string(length));
+    data.resize(static_cast<std::size_t>(length));
+    if (uri) bytes_ += data.size();
+    loaded_[b] = std::move(data);
+    return *loaded_[b];
+  }
+
+  std::string load_uri(const std::string& uri, std::uint64_t length) const {
+    if (uri.rfind("data:", 0) == 0) {
+      const std::size_t comma = uri.find(',');
+      if (comma == std::string::npos || uri.rfind(";base64", comma) == std::string::npos)
+        r_.io("a glTF data uri that is not base64");
+      return base64(std::string_view(uri).substr(comma + 1));
+    }
+    if (uri.find("://") != std::string::npos)
+      r_.io("a glTF buffer on the network (" + shown(uri) + ")");
+    std::string path;  // percent-decoded, relative to the glTF file
+    for (std::size_t i = 0; i < uri.size(); ++i) {
+      if (uri[i] == '%' && i + 2 < uri.size() &&
+          std::isxdigit(static_cast<unsigned char>(uri[i + 1])) &&
+          std::isxdigit(static_cast<unsigned char>(uri[i + 2]))) {
+        path.push_back(static_cast<char>(std::stoi(uri.substr(i + 1, 2), nullptr, 16)));
+        i += 2;
+      } else {
+        path.push_back(uri[i]);
+      }
+    }
+    const std::filesystem::path file = std::filesystem::path(r_.path()).parent_path() / path;
+    std::error_code ec;
+    // Only regular files: opening a FIFO blocks for ever, a device never ends.
+    if (!std::filesystem::is_regular_file(file, ec))
+      r_.io("its buffer " + shown(uri) + " is not a readable file");
+    std::ifstream in(file, std::ios::binary);
+    std::string data(static_cast<std::size_t>(
+                         std::min<std::uintmax_t>(length, std::filesystem::file_size(file, ec))),
+                     '\0');
+    in.read(data.data(), static_cast<std::streamsize>(data.size()));
+    data.resize(static_cast<std::size_t>(in.gcount()));
+    return data;
+  }
+
+  std::string base64(std::string_view text) const {
+    std::string out;
+    out.reserve(text.size() / 4 * 3);
+    std::uint32_t bits = 0;
+    int n = 0;
+    for (const char c : text) {
+      int v;
+      if (c >= 'A' && c <= 'Z')
+        v = c - 'A';
+      else if (c >= 'a' && c <= 'z')
+        v = c - 'a' + 26;
+      else if (c >= '0' && c <= '9')
+        v = c - '0' + 52;
+      else if (c == '+' || c == '-')
+        v = 62;
+      else if (c == '/' || c == '_')
+        v = 63;
+      else if (c == '=')
+        break;
+      else
+        r_.io("a glTF data uri with a character base64 does not have");
+      bits = (bits << 6) | static_cast<std::uint32_t>(v);
+      if ((n += 6) >= 8) {
+        n -= 8;
+        out.push_back(static_cast<char>((bits >> n) & 0xff));
+      }
+    }
+    return out;
+  }
+
+  // An accessor's values as doubles (components per element: `width`), every byte checked.
+  std::vector<double> accessor(const Json& v, const char* type, std::size_t* elements) {
+    const Json& accessors = array("accessors");
+    const Json& a = accessors[index(v, accessors.size(), "accessor")];
+    const Json* t = member(a, "type");
+    if (!t || !t->is_string() || t->get<std::string>() != type)
+      r_.io(std::string("a glTF accessor of another type than ") + type);
+    if (member(a, "sparse")) r_.io("a sparse glTF accessor (not read)");
+    const std::size_t width = std::string_view(type) == "VEC3" ? 3 : 1;
+    const std::uint64_t n = count(a, "count", 0);
+    const std::uint64_t component = count(a, "componentType", 0);
+    std::size_t size = 0;
+    switch (component) {
+      case 5120:
+      case 5121:
+        size = 1;
+        break;
+      case 5122:
+      case 5123:
+        size = 2;
+        break;
+      case 5125:
+      case 5126:
+        size = 4;
+        break;
+      default:
+        r_.io("a glTF accessor of unknown componentType " + std::to_string(component));
+    }
+    const bool normalized =
+        member(a, "normalized") && a["normalized"].is_boolean() && a["normalized"].get<bool>();
+    *elements = static_cast<std::size_t>(n);
+    std::vector<double> out;
+    const Json* view_index = member(a, "bufferView");
+    if (!view_index) {  // all zeros, as the specification says
+      if (n > (std::uint64_t{1} << 20))
+        r_.io("a glTF accessor without data of " + std::to_string(n) + " elements");
+      out.assign(static_cast<std::size_t>(n) * width, 0.0);
+      return out;
+    }
+    const Json& views = array("bufferViews");
+    const Json& view = views[index(*view_index, views.size(), "bufferView")];
+    const std::string_view data = buffer(
+        index(member(view, "buffer") ? view["buffer"] : Json(), array("buffers").size(), "buffer"));
+    const std::uint64_t view_offset = count(view, "byteOffset", 0),
+                        view_length = count(view, "byteLength", 0);
+    if (view_offset + view_length > data.size()) r_.io("a glTF bufferView runs past its buffer");
+    const std::uint64_t element = size * width, stride = count(view, "byteStride", element);
+    if (stride < element) r_.io("a glTF bufferView's byteStride is below the element size");
+    const std::uint64_t offset = count(a, "byteOffset", 0);
+    // offset + stride * (n - 1) + element <= view_length, without overflow (stride >= 1).
+    if (n > 0 && (offset > view_length || element > view_length - offset ||
+                  n - 1 > (view_length - offset - element) / stride))
+      r_.io("a glTF accessor runs past its bufferView (" + std::to_string(n) +
+            " elements at offset " + std::to_string(offset) + ")");
+    out.reserve(static_cast<std::size_t>(n) * width);
+    const char* base = data.data() + view_offset + offset;
+    for (std::uint64_t e = 0; e < n; ++e) {
+      Bytes b(r_, base + e * stride, base + e * stride + element, false);
+      for (std::size_t k = 0; k < width; ++k) {
+        double x = 0;
+        switch (component) {
+          case 5120:
+            x = normalized ? std::max(b.raw<std::int8_t>() / 127.0, -1.0) : b.raw<std::int8_t>();
+            break;
+          case 5121:
+            x = normalized ? b.raw<std::uint8_t>() / 255.0 : b.raw<std::uint8_t>();
+            break;
+          case 5122:
+            x = normalized ? std::max(b.raw<std::int16_t>() / 32767.0, -1.0)
+                           : b.raw<std::int16_t>();
+            break;
+          case 5123:
+            x = normalized ? b.raw<std::uint16_t>() / 65535.0 : b.raw<std::uint16_t>();
+            break;
+          case 5125:
+            x = b.raw<std::uint32_t>();
+            break;
+          default:
+            x = b.raw<float>();
+            break;
+        }
+        out.push_back(x);
+      }
+    }
+    return out;
+  }
+
+  void add_mesh(Soup& soup, std::size_t m, const Eigen::Matrix4d& world) {
+    const Json& mesh = array("meshes")[m];
+    for (const Json& p : array_of(mesh, "primitives")) {
+      const std::uint64_t mode = count(p, "mode", 4);
+      if (mode < 4) continue;  // points and lines
+      if (mode > 6) r_.io("a glTF primitive of unknown mode " + std::to_string(mode));
+      const Json* attributes = member(p, "attributes");
+      const Json* position = attributes ? member(*attributes, "POSITION") : nullptr;
+      if (!position) continue;
+      std::size_t nv = 0, ni = 0;
+      const std::vector<double> xyz = accessor(*position, "VEC3", &nv);
+      std::vector<double> indices;
+      if (const Json* i = member(p, "indices")) {
+        indices = accessor(*i, "SCALAR", &ni);
+      } else {
+        indices.resize(nv);
+        std::iota(indices.begin(), indices.end(), 0.0);
+        ni = nv;
+      }
+      const std::size_t offset = soup.vertex_count();
+      if (offset + nv > kMaxCount) r_.input("has too many vertices");
+      // Instances (one mesh under many nodes) multiply what a small file describes. A triangle
+      // takes at least 3 bytes of indices, so a file of B bytes defines at most B / 3; allow 16
+      // times that (and 2 million in any case).
+      emitted_ += mode == 4 ? ni / 3 : (ni >= 3 ? ni - 2 : 0);
+      if (emitted_ > std::max<std::size_t>(16 * bytes_ / 3, 2'000'000))
+        r_.input("places its meshes into " + std::to_string(emitted_) +
+                 " triangles or more, over 16 times what its " + std::to_string(bytes_) +
+                 " bytes can define");
+      for (std::size_t v = 0; v < nv; ++v) {
+        const Eigen::Vector4d q =
+            world * Eigen::Vector4d(xyz[3 * v], xyz[3 * v + 1], xyz[3 * v + 2], 1);
+        soup.xyz.insert(soup.xyz.end(), {q.x(), q.y(), q.z()});
+      }
+      auto corner = [&](std::size_t k) {
+        if (!(indices[k] < static_cast<double>(nv)))
+          r_.input("has a glTF index " + number_text(indices[k]) + " past its " +
+                   std::to_string(nv) + " vertices");
+        return static_cast<std::int32_t>(offset + static_cast<std::size_t>(indices[k]));
+      };
+      // A negative determinant mirrors the mesh: keep it facing out by swapping two corners.
+      const bool mirrored = world.topLeftCorner<3, 3>().determinant() < 0;
+      auto triangle = [&](std::size_t a, std::size_t b, std::size_t c) {
+        ++soup.polygons;
+        const std::int32_t t[3] = {corner(a), mirrored ? corner(c) : corner(b),
+                                   mirrored ? corner(b) : corner(c)};
+        soup.tri.insert(soup.tri.end(), t, t + 3);
+      };
+      if (mode == 4) {
+        for (std::size_t k = 0; k + 2 < ni; k += 3) triangle(k, k + 1, k + 2);
+      } else if (mode == 5) {  // strip: every other triangle turned around
+        for (std::size_t k = 0; k + 2 < ni; ++k)
+          k % 2 ? triangle(k + 1, k, k + 2) : triangle(k, k + 1, k + 2);
+      } else {  // fan
+        for (std::size_t k = 1; k + 1 < ni; ++k) triangle(0, k, k + 1);
       }
     }
   }
-  return soup;
+
+  const Reader& r_;
+  Json json_;
+  std::string_view bin_;
+  std::vector<std::optional<std::string>> loaded_;
+  std::size_t emitted_ = 0;
+  std::size_t bytes_ = 0;  // of the file and the buffers it loaded
+};
+
+Soup read_gltf(const Reader& r, const std::string& bytes) {
+  try {
+    return Gltf(r, bytes).read();
+  } catch (const Json::exception& e) {  // a value of an unexpected type somewhere
+    r.io(std::string("unexpected glTF content (") + first_line(e.what()) + ")");
+  }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -891,12 +1322,6 @@ ReliefMesh finish(const Reader& r, Soup& soup) {
   return out;
 }
 
-std::string lower_extension(const std::string& path) {
-  std::string ext = std::filesystem::path(path).extension().string();
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return ext;
-}
-
 }  // namespace
 
 ReliefMesh read_mesh(const std::string& path) {
@@ -918,19 +1343,7 @@ ReliefMesh read_mesh(const std::string& path) {
     else
       soup = read_obj(r, bytes);
   } else if (ext == ".gltf" || ext == ".glb") {
-    // Assimp picks its reader by extension and, when that one declines the content, tries all
-    // the others: a PLY named .glb went to its PLY parser, which hangs. Only glTF goes to Assimp.
-    std::ifstream in(path, std::ios::binary);
-    char head[64] = {};
-    in.read(head, sizeof head);
-    const std::string_view start(head, static_cast<std::size_t>(in.gcount()));
-    const std::size_t text = start.find_first_not_of(" \t\r\n\xef\xbb\xbf");  // JSON, maybe a BOM
-    const bool gltf = ext == ".glb" ? start.substr(0, 4) == "glTF"
-                                    : text != std::string_view::npos && start[text] == '{';
-    if (!gltf)
-      r.io(ext == ".glb" ? "not a binary glTF file (no 'glTF' signature)"
-                         : "not a glTF file (it does not start with '{')");
-    soup = read_with_assimp(r);
+    soup = read_gltf(r, read_whole_file(r));
   } else {
     r.input("is not a model basrelief reads (by its extension: obj, ply, stl, off, gltf, glb)");
   }
