@@ -32,7 +32,7 @@ include(GNUInstallDirs)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 find_package(CGAL REQUIRED)
-find_package(assimp REQUIRED)
+find_package(assimp REQUIRED)  # tests and bench_read only: the reference the mesh readers are checked against
 find_package(embree 3 REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
@@ -81,7 +81,7 @@ set_target_properties(basrelief PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
-  PRIVATE ${OpenCV_LIBS} z embree CGAL::CGAL assimp::assimp PkgConfig::FFTW3 OpenMP::OpenMP_CXX
+  PRIVATE ${OpenCV_LIBS} z embree CGAL::CGAL PkgConfig::FFTW3 OpenMP::OpenMP_CXX
     nlohmann_json::nlohmann_json)
 # CGAL's headers are noisy under -Wpedantic; keep warnings for our own code.
 set_source_files_properties(src/export/solid.cpp src/sampling/adaptive_mesh.cpp src/sampling/error_mesh.cpp

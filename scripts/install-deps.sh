@@ -10,7 +10,7 @@ packages=(
   libcgal-dev libgmp-dev libmpfr-dev  # Delaunay / constrained triangulation
   zlib1g-dev           # PNG chunk checks before decoding
   libfftw3-dev         # DCT for the fast Poisson preconditioner
-  libassimp-dev        # reading meshes (OBJ, PLY, STL, OFF, glTF)
+  libassimp-dev        # tests and bench: the reference reader the mesh parsers are checked against
   libembree-dev        # ray casting for rendering models (issue 4)
   libcli11-dev         # the CLI's options
   nlohmann-json3-dev   # the CLI's report, the benchmarks
