@@ -44,7 +44,9 @@ clean:
 
 # AddressSanitizer + UndefinedBehaviorSanitizer build of everything, then the whole suite; the
 # first error stops the test that hit it. The CLI's heap reservation is skipped: under ASan its
-# 1.5 GiB block only costs (ASan poisons its shadow: +120 MB and +0.5 s a run, measured).
+# 1.5 GiB block only costs (ASan poisons its shadow: +120 MB and +0.5 s a run, measured). The
+# install test is left to `make test`: it builds a consumer without the sanitizers against the
+# instrumented library, which cannot load (the ASan runtime must come first).
 SANITIZE_BUILD ?= build-sanitize
 # gcc's "undefined" leaves out float-cast-overflow (a double too large for the integer it is cast
 # to), the kind of bug hostile numbers in files cause.
@@ -59,4 +61,4 @@ sanitize: deps
 	@cd $(SANITIZE_BUILD) && BASRELIEF_NO_HUGEPAGES=1 \
 	  ASAN_OPTIONS=halt_on_error=1:abort_on_error=0:detect_leaks=1:strict_string_checks=1 \
 	  UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
-	  ctest --output-on-failure -j2
+	  ctest --output-on-failure -j2 -LE install
