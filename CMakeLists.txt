@@ -47,7 +47,11 @@ add_library(basrelief
   src/export/heightmap.cpp
   src/export/scale.cpp
   src/export/pictures.cpp
+  src/export/colored_mesh.cpp
   src/metrics/height_error.cpp
+  src/metrics/surface_distance.cpp
+  src/metrics/appearance.cpp
+  src/metrics/heatmap.cpp
   src/pipeline/pipeline.cpp
   src/pipeline/report.cpp
 )
@@ -58,7 +62,7 @@ target_link_libraries(basrelief
     nlohmann_json::nlohmann_json)
 # CGAL's headers are noisy under -Wpedantic; keep warnings for our own code.
 set_source_files_properties(src/export/solid.cpp src/sampling/adaptive_mesh.cpp src/sampling/error_mesh.cpp
-  PROPERTIES COMPILE_OPTIONS "-Wno-pedantic")
+  src/metrics/surface_distance.cpp PROPERTIES COMPILE_OPTIONS "-Wno-pedantic")
 
 add_executable(basrelief_cli app/main.cpp app/cli.cpp app/relief_command.cpp app/render_command.cpp)
 set_target_properties(basrelief_cli PROPERTIES OUTPUT_NAME basrelief)

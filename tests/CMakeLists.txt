@@ -11,6 +11,8 @@ add_executable(basrelief_tests
   test_geometry.cpp
   test_features.cpp
   test_metrics.cpp
+  test_appearance.cpp
+  test_heatmap.cpp
   test_render.cpp
   test_pipeline.cpp
 )
