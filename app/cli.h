@@ -107,5 +107,6 @@ struct Command {
 Command add_relief_command(CLI::App& app);
 Command add_render_command(CLI::App& app);
 Command add_preview_command(CLI::App& app);
+Command add_compare_command(CLI::App& app);
 
 }  // namespace basrelief::cli

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <iostream>
+#include <nlohmann/json.hpp>
 
 #include "basrelief/export.h"
 #include "basrelief/io.h"
@@ -97,8 +98,8 @@ TEST(Appearance, TheExactHeightsOnThePixelGridConvergeAtSecondOrder) {
 }
 
 TEST(Appearance, AnIntegrableFieldAtBetaZeroShrinksWithResolutionAndFlatteningGrowsIt) {
-  for (const auto& [name, surface] :
-       {std::pair{"sine patch", br::sine_patch()}, std::pair{"spherical cap", br::spherical_cap()}}) {
+  for (const auto& [name, surface] : {std::pair{"sine patch", br::sine_patch()},
+                                      std::pair{"spherical cap", br::spherical_cap()}}) {
     double previous = 0;
     for (int size : {64, 128, 256}) {
       const br::AppearanceError e = analytic_error(surface, size, 0.0);
@@ -148,10 +149,10 @@ TEST(Appearance, TheSameReliefScaledAndSolidHasTheSameError) {
   // Through a binary STL (float coordinates) and back.
   br::testing::TempDir dir;
   br::write_mesh(dir.file("r.stl"), level.relief);
-  const br::AppearanceError read = br::appearance_error(
-      br::relief_top_surface(br::read_mesh(dir.file("r.stl")),
-                             br::ReliefFrame{level.xy_scale, level.z_scale}),
-      image);
+  const br::AppearanceError read =
+      br::appearance_error(br::relief_top_surface(br::read_mesh(dir.file("r.stl")),
+                                                  br::ReliefFrame{level.xy_scale, level.z_scale}),
+                           image);
   EXPECT_EQ(read.pixels, reference.pixels);
   EXPECT_NEAR(read.mean, reference.mean, 1e-3);
   EXPECT_NEAR(read.p95, reference.p95, 1e-3);
@@ -214,4 +215,25 @@ TEST(Appearance, UncoveredObjectPixelsAreCountedNotMeasured) {
   br::NormalImage nothing = flat_image(8, {0, 0, 1});
   nothing.foreground.assign(64, 0);
   EXPECT_THROW(br::appearance_error(half, nothing), br::InvalidInputError);
+}
+
+TEST(Appearance, MakeReliefStatesItAndTheReportCarriesIt) {
+  const br::NormalImage image = br::render_analytic_normals(br::spherical_cap(), 80, 80);
+  br::ReliefOptions o;
+  o.scale.width_mm = 50;
+  o.scale.height = 3;
+  o.solid = true;
+  const br::ReliefResult result = br::make_relief(image, o);
+  const br::ReliefLevel& level = result.levels[0];
+  ASSERT_TRUE(level.appearance.has_value());
+  EXPECT_TRUE(level.appearance->degrees.empty());  // no per-pixel field kept
+  const br::AppearanceError written = br::appearance_error(
+      br::relief_top_surface(level.relief, {level.xy_scale, level.z_scale}), image);
+  EXPECT_NEAR(level.appearance->mean, written.mean, 1e-9);
+  EXPECT_NEAR(level.appearance->p95, written.p95, 1e-9);
+  EXPECT_EQ(level.appearance->pixels, written.pixels);
+  const nlohmann::json report = nlohmann::json::parse(br::relief_report_json(result, 0, o));
+  EXPECT_DOUBLE_EQ(report["appearance_error"]["mean"].get<double>(), level.appearance->mean);
+  EXPECT_EQ(report["appearance_error"]["units"], "degrees");
+  EXPECT_TRUE(report["seconds"].contains("appearance"));
 }

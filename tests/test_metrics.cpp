@@ -2,10 +2,13 @@
 // far fewer facets, the same relief.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
+#include <functional>
 #include <iostream>
 
 #include "basrelief/features.h"
+#include "basrelief/geometry.h"
 #include "basrelief/io.h"
 #include "basrelief/metrics.h"
 #include "basrelief/reconstruct.h"
@@ -156,4 +159,167 @@ TEST(Quality, EquationFiveAgreesLessWithFullResolutionThanTheGradientEnergy) {
   report("paper energy", paper);
   report("gradient energy", gradient);
   EXPECT_LT(gradient.error.rms, paper.error.rms);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Eq. 8: the vertex-to-surface distance
+
+namespace {
+
+// A plaque of n x n quads over [0, n]^2 at heights z(x, y).
+br::ReliefMesh grid_surface(int n, const std::function<double(double, double)>& z) {
+  br::ReliefMesh m;
+  m.vertices.resize((n + 1) * (n + 1), 3);
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) m.vertices.row(j * (n + 1) + i) << i, j, z(i, j);
+  m.triangles.resize(2 * n * n, 3);
+  int f = 0;
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      const int a = j * (n + 1) + i, b = a + 1, c = a + n + 2, d = a + n + 1;
+      m.triangles.row(f++) << a, b, c;
+      m.triangles.row(f++) << a, c, d;
+    }
+  return m;
+}
+
+br::ReliefMesh one_triangle(Eigen::Vector3d a, Eigen::Vector3d b, Eigen::Vector3d c) {
+  br::ReliefMesh m;
+  m.vertices.resize(3, 3);
+  m.vertices << a.transpose(), b.transpose(), c.transpose();
+  m.triangles.resize(1, 3);
+  m.triangles << 0, 1, 2;
+  return m;
+}
+
+br::ReliefMesh points(std::initializer_list<Eigen::Vector3d> ps) {
+  br::ReliefMesh m;
+  m.vertices.resize(static_cast<Eigen::Index>(ps.size()), 3);
+  Eigen::Index i = 0;
+  for (const Eigen::Vector3d& p : ps) m.vertices.row(i++) = p.transpose();
+  return m;
+}
+
+double bump(double x, double y) {
+  return 3 * std::exp(-((x - 5) * (x - 5) + (y - 5) * (y - 5)) / 8);
+}
+
+}  // namespace
+
+TEST(SurfaceDistance, AMeshAgainstItselfIsZero) {
+  const br::ReliefMesh m = grid_surface(10, bump);
+  const br::SurfaceDistance d = br::surface_distance(m, m);
+  ASSERT_EQ(d.per_vertex.size(), 121u);
+  EXPECT_LT(d.max, 1e-12);
+  EXPECT_LT(d.rms, 1e-12);
+  EXPECT_EQ(d.reference_triangles, 200u);
+}
+
+TEST(SurfaceDistance, ACopyShiftedAlongZBySIsSAway) {
+  const double s = 0.37;
+  // A plane: every vertex exactly s from the shifted plane.
+  const br::ReliefMesh flat = grid_surface(6, [](double, double) { return 1.0; });
+  br::ReliefMesh shifted = flat;
+  shifted.vertices.col(2).array() += s;
+  const br::SurfaceDistance d = br::surface_distance(flat, shifted);
+  EXPECT_NEAR(d.max, s, 1e-12);
+  EXPECT_NEAR(d.mean, s, 1e-12);
+  EXPECT_NEAR(d.rms, s, 1e-12);
+  // A relief: s where it is flat (its ground), less on the slopes, whose nearest point of the
+  // shifted copy is across, not straight above.
+  const br::ReliefMesh relief = grid_surface(10, bump);
+  br::ReliefMesh up = relief;
+  up.vertices.col(2).array() += s;
+  const br::SurfaceDistance r = br::surface_distance(relief, up);
+  EXPECT_NEAR(r.max, s, 1e-9);
+  EXPECT_LT(r.mean, s);
+  for (double x : r.per_vertex) EXPECT_LE(x, s + 1e-12);
+  // Vertex (3, 5) sits on a slope: strictly closer than s.
+  EXPECT_LT(r.per_vertex[5 * 11 + 3], 0.95 * s);
+}
+
+TEST(SurfaceDistance, AVertexAboveATriangleIsItsPerpendicularDistance) {
+  const br::ReliefMesh big = one_triangle({0, 0, 0}, {100, 0, 0}, {0, 100, 0});
+  // Above the inside: the height, not the distance to a corner (sqrt(30^2 + 30^2 + 2^2)).
+  const br::SurfaceDistance d =
+      br::surface_distance(points({{30, 30, 2}, {130, 0, 0}, {50, -3, 4}, {-3, -4, 0}}), big);
+  EXPECT_NEAR(d.per_vertex[0], 2.0, 1e-12);
+  EXPECT_NEAR(d.per_vertex[1], 30.0, 1e-12);  // beyond a corner: to the corner
+  EXPECT_NEAR(d.per_vertex[2], 5.0, 1e-12);   // beside an edge: to the edge (3-4-5)
+  EXPECT_NEAR(d.per_vertex[3], 5.0, 1e-12);   // to the corner at the origin
+  // A tilted triangle: the perpendicular distance to its plane x + y + z = 30.
+  const br::ReliefMesh tilted = one_triangle({30, 0, 0}, {0, 30, 0}, {0, 0, 30});
+  const br::SurfaceDistance t =
+      br::surface_distance(points({{10, 10, 10 + 3 * std::sqrt(3.0)}}), tilted);
+  EXPECT_NEAR(t.max, 3.0, 1e-12);
+}
+
+TEST(SurfaceDistance, IsNormalisedByTheReferencesBoundingBoxDiagonal) {
+  // The reference's box is 3 x 4 x 12 (diagonal 13); the measured mesh's own box does not count.
+  br::ReliefMesh reference = one_triangle({0, 0, 0}, {3, 0, 0}, {0, 4, 0});
+  reference.vertices.conservativeResize(4, 3);
+  reference.vertices.row(3) << 0, 0, 12;  // unused by any triangle, still in the box
+  EXPECT_NEAR(br::bounding_box_diagonal(reference), 13.0, 1e-12);
+  const br::SurfaceDistance d =
+      br::surface_distance(points({{1, 1, 6.5}, {1, 1, 1.3}, {1000, 1, 0}}), reference);
+  EXPECT_NEAR(d.diagonal, 13.0, 1e-12);
+  EXPECT_NEAR(d.per_vertex[0], 6.5, 1e-12);
+  EXPECT_NEAR(d.max_relative, d.max / 13.0, 1e-15);
+  EXPECT_NEAR(d.mean_relative, d.mean / 13.0, 1e-15);
+  EXPECT_NEAR(d.rms_relative, d.rms / 13.0, 1e-15);
+  EXPECT_NEAR(d.max, std::hypot(997.0, 1.0), 1e-9);  // to the corner (3, 0, 0)
+}
+
+TEST(SurfaceDistance, TheSymmetricDistanceIsTheLargerDirection) {
+  // A unit square inside a 3 x 1 strip in the same plane: from the square nothing is away, from
+  // the strip its far corner (3, 1) is 2 from the square's nearest point (1, 1).
+  const br::ReliefMesh square = grid_surface(1, [](double, double) { return 0.0; });
+  br::ReliefMesh strip = grid_surface(1, [](double, double) { return 0.0; });
+  strip.vertices.col(0) *= 3;
+  const br::SymmetricSurfaceDistance s = br::symmetric_surface_distance(square, strip);
+  EXPECT_NEAR(s.forward.max, 0.0, 1e-12);
+  EXPECT_NEAR(s.backward.max, 2.0, 1e-12);
+  EXPECT_EQ(s.max, std::max(s.forward.max, s.backward.max));
+  EXPECT_NEAR(s.max_relative, 2.0 / std::sqrt(10.0), 1e-12);  // the strip's diagonal
+  const br::SymmetricSurfaceDistance other = br::symmetric_surface_distance(strip, square);
+  EXPECT_NEAR(other.max, 2.0, 1e-12);
+  EXPECT_NEAR(other.forward.max, 2.0, 1e-12);
+}
+
+TEST(SurfaceDistance, BadMeshesAreRefused) {
+  const br::ReliefMesh m = grid_surface(2, bump);
+  EXPECT_THROW(br::surface_distance(br::ReliefMesh{}, m), br::InvalidInputError);
+  EXPECT_THROW(br::surface_distance(m, points({{0, 0, 0}})), br::InvalidInputError);
+  // Only a zero-area triangle: nothing to measure against.
+  EXPECT_THROW(br::surface_distance(m, one_triangle({0, 0, 0}, {1, 1, 1}, {2, 2, 2})),
+               br::InvalidInputError);
+  br::ReliefMesh nan = m;
+  nan.vertices(0, 2) = std::nan("");
+  EXPECT_THROW(br::surface_distance(nan, m), br::InvalidInputError);
+  EXPECT_THROW(br::surface_distance(m, nan), br::InvalidInputError);
+  br::ReliefMesh bad_index = m;
+  bad_index.triangles(0, 0) = 999;
+  EXPECT_THROW(br::surface_distance(m, bad_index), br::InvalidInputError);
+}
+
+TEST(SurfaceDistance, AnAdaptiveLevelAgainstItsFullResolutionRelief) {
+  // The paper's Fig. 7 measure on an analytic scene: small against the height, and no larger
+  // than the height error on the grid (a vertical gap bounds the distance to the surface).
+  const br::NormalImage image = br::render_analytic_normals(br::spherical_cap(), 128, 128);
+  const br::PlanarMesh full = br::full_grid_mesh(image);
+  const br::ReliefParams params;
+  const Eigen::VectorXd z_full = br::reconstruct_heights(full, params);
+  const br::ReliefMesh reference = br::lift(full, z_full);
+  const br::PlanarMesh adaptive = br::adaptive_mesh(
+      image,
+      br::density_from_distance(br::feature_distance(br::detect_features(image)), 5.0 / 9.0));
+  const br::ReliefMesh level = br::lift(adaptive, br::reconstruct_heights(adaptive, params));
+  const br::SurfaceDistance d = br::surface_distance(level, reference);
+  const std::vector<double> grid(z_full.data(), z_full.data() + z_full.size());
+  const br::HeightError h = br::height_error(level, grid, image.foreground, 128, 128);
+  std::cout << "cap 128 px, k = 5/9 against full: D_H max " << d.max << " px ("
+            << 100 * d.max_relative << "% of the diagonal), mean " << d.mean
+            << ", height error max " << h.max * h.reference_range << " px\n";
+  EXPECT_GT(d.max, 0);
+  EXPECT_LT(d.max_relative, 0.01);
 }

@@ -38,9 +38,9 @@ VertexColours heat_colours(const std::vector<double>& values, const ColourScale&
 
 /// What a heat-map picture shows besides the colours.
 struct HeatmapOptions {
-  int size = 1024;     ///< Pixels of the drawing's longest side (the colour bar is added beside).
-  std::string title;   ///< Drawn above the picture (ASCII).
-  std::string units;   ///< Unit of the values, written under the colour bar, e.g. "mm".
+  int size = 1024;       ///< Pixels of the drawing's longest side (the colour bar is added beside).
+  std::string title;     ///< Drawn above the picture (ASCII).
+  std::string units;     ///< Unit of the values, written under the colour bar, e.g. "mm".
   double max_value = 0;  ///< Top of the scale; 0 = the largest value.
   /// Mesh pictures: the view, turned from straight above (+z) by these angles (degrees), e.g.
   /// azimuth -20, elevation -50 for the oblique view of the relief previews.

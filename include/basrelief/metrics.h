@@ -113,7 +113,7 @@ struct AppearanceOptions {
 /// object's pixels, in degrees.
 struct AppearanceError {
   double mean = 0, median = 0, p95 = 0, max = 0, rms = 0;  ///< Degrees, over the measured pixels.
-  std::size_t pixels = 0;     ///< Object pixels measured.
+  std::size_t pixels = 0;                                  ///< Object pixels measured.
   std::size_t uncovered = 0;  ///< Object pixels no triangle of the relief covers (not measured).
   /// With keep_field: width * height angles in degrees, row-major from the top row; NaN on the
   /// background and on uncovered pixels.

@@ -157,6 +157,9 @@ struct ReliefLevel {
   /// What the user should know about this level (one line each), e.g. a triangle budget that
   /// could not be met. The library never prints: front ends show these.
   std::vector<std::string> warnings;
+  /// How well the relief reproduces the image's normals: appearance_error of the relief in its
+  /// pixel frame (before output scale and solid), without the per-pixel field.
+  std::optional<AppearanceError> appearance;
 };
 
 /// The outcome of make_relief.

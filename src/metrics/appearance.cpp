@@ -1,9 +1,12 @@
 // The appearance error: how well a relief's surface reproduces the normals it was made from, and
 // getting a written relief back into the pixel frame where that is measured.
+#include <omp.h>
+
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <utility>
 
 #include "basrelief/metrics.h"
 
@@ -19,81 +22,155 @@ struct PixelCover {
   double area = 0;
 };
 
-struct Point2 {
-  double c[2];  // x, y
+// A convex polygon in the plane: a triangle clipped by a pixel's four sides has at most 7 points.
+struct Polygon {
+  double x[8], y[8];
+  int n = 0;
 };
-using Polygon = std::array<Point2, 10>;  // a triangle clipped by 4 lines has <= 7 points
 
-// Keeps the part of `in` (n points) where sign * (p[axis] - bound) >= 0 (Sutherland-Hodgman).
-int clip(const Polygon& in, int n, int axis, double bound, double sign, Polygon& out) {
-  int m = 0;
-  for (int i = 0; i < n; ++i) {
-    const Point2& a = in[i];
-    const Point2& b = in[(i + 1) % n];
-    const double da = sign * (a.c[axis] - bound), db = sign * (b.c[axis] - bound);
-    if (da >= 0) out[m++] = a;
-    if ((da >= 0) != (db >= 0)) {
-      const double t = da / (da - db);
-      out[m++] = {{a.c[0] + (b.c[0] - a.c[0]) * t, a.c[1] + (b.c[1] - a.c[1]) * t}};
+// Keeps the part of `in` where sign * (coordinate - bound) >= 0 (Sutherland-Hodgman), the
+// coordinate being x or y.
+void clip(const Polygon& in, bool along_x, double bound, double sign, Polygon& out) {
+  out.n = 0;
+  const double* u = along_x ? in.x : in.y;
+  for (int i = 0, j = in.n - 1; i < in.n; j = i++) {
+    // The edge from point j to point i.
+    const double dj = sign * (u[j] - bound), di = sign * (u[i] - bound);
+    if ((dj >= 0) != (di >= 0)) {
+      const double t = dj / (dj - di);
+      out.x[out.n] = in.x[j] + (in.x[i] - in.x[j]) * t;
+      out.y[out.n] = in.y[j] + (in.y[i] - in.y[j]) * t;
+      ++out.n;
+    }
+    if (di >= 0) {
+      out.x[out.n] = in.x[i];
+      out.y[out.n] = in.y[i];
+      ++out.n;
     }
   }
-  return m;
 }
 
-double area_of(const Polygon& p, int n) {
+double area_of(const Polygon& p) {
   double twice = 0;
-  for (int i = 0; i < n; ++i) {
-    const Point2& a = p[i];
-    const Point2& b = p[(i + 1) % n];
-    twice += a.c[0] * b.c[1] - b.c[0] * a.c[1];
-  }
+  for (int i = 0, j = p.n - 1; i < p.n; j = i++) twice += p.x[j] * p.y[i] - p.x[i] * p.y[j];
   return 0.5 * std::abs(twice);
 }
 
-// Every facet's unit normal and gradient spread over the pixel squares it overlaps. Pixel
-// (col, row) is the square [col, col + 1] x [height - row - 1, height - row].
-std::vector<PixelCover> cover_pixels(const ReliefMesh& relief, int width, int height) {
-  std::vector<PixelCover> cover(static_cast<std::size_t>(width) * height);
-  for (Eigen::Index f = 0; f < relief.triangles.rows(); ++f) {
+// Rows a facet's bounding box touches, clamped to the image (empty when r0 > r1).
+std::pair<int, int> rows_of(const ReliefMesh& relief, Eigen::Index f, int height) {
+  double lo = 1e300, hi = -1e300;
+  for (int k = 0; k < 3; ++k) {
+    const double y = relief.vertices(relief.triangles(f, k), 1);
+    lo = std::min(lo, y);
+    hi = std::max(hi, y);
+  }
+  if (!std::isfinite(lo) || !std::isfinite(hi)) return {1, 0};
+  const double top = std::clamp(std::floor(height - hi), 0.0, static_cast<double>(height));
+  const double bottom = std::clamp(std::ceil(height - lo) - 1, -1.0, height - 1.0);
+  return {static_cast<int>(top), static_cast<int>(bottom)};
+}
+
+// Adds facet f's share of every object pixel in rows [row_lo, row_hi] to `cover`.
+void cover_by_facet(const ReliefMesh& relief, Eigen::Index f,
+                    const std::vector<std::uint8_t>& object, int width, int height, int row_lo,
+                    int row_hi, std::vector<PixelCover>& cover) {
+  {
     const Eigen::Vector3d a = relief.vertices.row(relief.triangles(f, 0));
     const Eigen::Vector3d b = relief.vertices.row(relief.triangles(f, 1));
     const Eigen::Vector3d c = relief.vertices.row(relief.triangles(f, 2));
     const Eigen::Vector3d n = (b - a).cross(c - a);
     // Facets seen from below or edge-on are no part of a height field's surface.
-    if (!(n.z() > 0) || !n.allFinite()) continue;
+    if (!(n.z() > 0) || !n.allFinite()) return;
     const Eigen::Vector3d unit = n.normalized();
     const Eigen::Vector2d gradient(-n.x() / n.z(), -n.y() / n.z());
     const double min_x = std::min({a.x(), b.x(), c.x()}), max_x = std::max({a.x(), b.x(), c.x()});
     const double min_y = std::min({a.y(), b.y(), c.y()}), max_y = std::max({a.y(), b.y(), c.y()});
     const int c0 = std::max(0, static_cast<int>(std::floor(min_x)));
     const int c1 = std::min(width - 1, static_cast<int>(std::ceil(max_x)) - 1);
-    const int r0 = std::max(0, static_cast<int>(std::floor(height - max_y)));
-    const int r1 = std::min(height - 1, static_cast<int>(std::ceil(height - min_y)) - 1);
-    Polygon triangle{};
-    triangle[0] = {{a.x(), a.y()}};
-    triangle[1] = {{b.x(), b.y()}};
-    triangle[2] = {{c.x(), c.y()}};
+    const int r0 = std::max(row_lo, static_cast<int>(std::floor(height - max_y)));
+    const int r1 = std::min(row_hi, static_cast<int>(std::ceil(height - min_y)) - 1);
+    Polygon triangle;
+    triangle.n = 3;
+    triangle.x[0] = a.x(), triangle.y[0] = a.y();
+    triangle.x[1] = b.x(), triangle.y[1] = b.y();
+    triangle.x[2] = c.x(), triangle.y[2] = c.y();
+    // Edge functions e_k(x, y) = ex_k x + ey_k y + e0_k, >= 0 inside (counter-clockwise). Over a
+    // unit square they range from e(corner) + min(0, ex) + min(0, ey) to the same with max.
+    double ex[3], ey[3], e0[3];
+    const Eigen::Vector3d* corner[3] = {&a, &b, &c};
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector3d& p = *corner[k];
+      const Eigen::Vector3d& q = *corner[(k + 1) % 3];
+      ex[k] = -(q.y() - p.y());
+      ey[k] = q.x() - p.x();
+      e0[k] = -(ex[k] * p.x() + ey[k] * p.y());
+    }
     for (int r = r0; r <= r1; ++r)
       for (int col = c0; col <= c1; ++col) {
+        const std::size_t i = static_cast<std::size_t>(r) * width + col;
+        if (!object[i]) continue;  // most of a plaque is background: no clipping there
         const double x0 = col, y0 = height - r - 1;
+        bool inside = true, outside = false;
+        for (int k = 0; k < 3; ++k) {
+          const double e = ex[k] * x0 + ey[k] * y0 + e0[k];
+          inside = inside && e + std::min(0.0, ex[k]) + std::min(0.0, ey[k]) >= 0;
+          outside = outside || e + std::max(0.0, ex[k]) + std::max(0.0, ey[k]) <= 0;
+        }
+        if (outside) continue;
         double area;
-        if (min_x >= x0 && max_x <= x0 + 1 && min_y >= y0 && max_y <= y0 + 1) {
+        if (inside) {
+          area = 1;  // the pixel lies in the facet (most pixels under a large facet)
+        } else if (min_x >= x0 && max_x <= x0 + 1 && min_y >= y0 && max_y <= y0 + 1) {
           area = 0.5 * n.z();  // the whole facet lies in this pixel
         } else {
-          Polygon p = triangle, q{};
-          int m = clip(p, 3, 0, x0, 1, q);
-          m = clip(q, m, 0, x0 + 1, -1, p);
-          m = clip(p, m, 1, y0, 1, q);
-          m = clip(q, m, 1, y0 + 1, -1, p);
-          if (m < 3) continue;
-          area = area_of(p, m);
+          // Only the sides the facet crosses need a clip.
+          Polygon p, q;
+          const Polygon* cur = &triangle;
+          auto side = [&](bool along_x, double bound, double sign) {
+            Polygon& next = cur == &p ? q : p;
+            clip(*cur, along_x, bound, sign, next);
+            cur = &next;
+          };
+          if (min_x < x0) side(true, x0, 1);
+          if (max_x > x0 + 1) side(true, x0 + 1, -1);
+          if (min_y < y0) side(false, y0, 1);
+          if (max_y > y0 + 1) side(false, y0 + 1, -1);
+          if (cur->n < 3) continue;
+          area = area_of(*cur);
         }
         if (!(area > 0)) continue;
-        PixelCover& pc = cover[static_cast<std::size_t>(r) * width + col];
+        PixelCover& pc = cover[i];
         pc.normal += area * unit;
         pc.gradient += area * gradient;
         pc.area += area;
       }
+  }
+}
+
+// Every facet's unit normal and gradient spread over the object's pixel squares it overlaps
+// (`object`: width * height flags). Pixel (col, row) is the square [col, col + 1] x
+// [height - row - 1, height - row]. Bands of rows run in parallel; each pixel belongs to one band
+// and adds its facets in index order, so the sums do not depend on the number of threads.
+std::vector<PixelCover> cover_pixels(const ReliefMesh& relief,
+                                     const std::vector<std::uint8_t>& object, int width,
+                                     int height) {
+  std::vector<PixelCover> cover(static_cast<std::size_t>(width) * height);
+  const int bands = std::clamp(4 * omp_get_max_threads(), 1, height);
+  auto band_of = [&](int row) { return static_cast<int>(static_cast<long>(row) * bands / height); };
+  std::vector<std::vector<Eigen::Index>> members(static_cast<std::size_t>(bands));
+  for (Eigen::Index f = 0; f < relief.triangles.rows(); ++f) {
+    const auto [r0, r1] = rows_of(relief, f, height);
+    if (r0 > r1) continue;
+    for (int b = band_of(r0); b <= band_of(r1); ++b)
+      members[static_cast<std::size_t>(b)].push_back(f);
+  }
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int b = 0; b < bands; ++b) {
+    // Rows r with band_of(r) == b.
+    const int lo = static_cast<int>((static_cast<long>(b) * height + bands - 1) / bands);
+    const int hi = static_cast<int>((static_cast<long>(b + 1) * height + bands - 1) / bands) - 1;
+    for (Eigen::Index f : members[static_cast<std::size_t>(b)])
+      cover_by_facet(relief, f, object, width, height, lo, hi, cover);
   }
   return cover;
 }
@@ -114,7 +191,8 @@ constexpr double kCovered = 1e-9;
 AppearanceError appearance_error(const ReliefMesh& relief, const NormalImage& image,
                                  const AppearanceOptions& options) {
   require_image(image);
-  const std::vector<PixelCover> cover = cover_pixels(relief, image.width, image.height);
+  const std::vector<PixelCover> cover =
+      cover_pixels(relief, image.foreground, image.width, image.height);
   AppearanceError e;
   if (options.keep_field) e.degrees.assign(image.pixel_count(), std::nanf(""));
   std::vector<double> angles;
@@ -155,7 +233,8 @@ AppearanceError appearance_error(const ReliefMesh& relief, const NormalImage& im
 
 double best_height_scale(const ReliefMesh& relief, const NormalImage& image, double max_slope) {
   require_image(image);
-  const std::vector<PixelCover> cover = cover_pixels(relief, image.width, image.height);
+  const std::vector<PixelCover> cover =
+      cover_pixels(relief, image.foreground, image.width, image.height);
   double gg = 0, gt = 0;
   for (std::size_t i = 0; i < image.pixel_count(); ++i) {
     if (!image.foreground[i] || cover[i].area <= kCovered) continue;
@@ -239,8 +318,8 @@ ReliefFrame fit_relief_frame(const ReliefMesh& written, const std::vector<std::u
       if (!on_centre(x1, width - 0.5) || !on_centre(y0, height - 0.5) ||
           !on_centre(y1, height - 0.5))
         continue;
-      if (any_object && (i + 0.5 > obj_x0 + tol || x1 < obj_x1 - tol || y0 > obj_y0 + tol ||
-                         y1 < obj_y1 - tol))
+      if (any_object &&
+          (i + 0.5 > obj_x0 + tol || x1 < obj_x1 - tol || y0 > obj_y0 + tol || y1 < obj_y1 - tol))
         continue;
       return ReliefFrame{s, s};
     }

@@ -77,7 +77,8 @@ cv::Mat with_colour_bar(const cv::Mat& picture, const ColourScale& scale,
   // The bar spans the picture's height less room for the half-height of the end labels.
   const int bar_x = picture.cols + pad;
   const int bar_top = title_h + digit.height;
-  const int bar_bottom = title_h + picture.rows - digit.height - (options.units.empty() ? 0 : 2 * digit.height);
+  const int bar_bottom =
+      title_h + picture.rows - digit.height - (options.units.empty() ? 0 : 2 * digit.height);
   const int bar_h = std::max(2, bar_bottom - bar_top);
   const auto& lut = turbo();
   for (int y = 0; y < bar_h; ++y) {
@@ -148,7 +149,8 @@ VertexColours heat_colours(const std::vector<double>& values, const ColourScale&
   VertexColours c(static_cast<Eigen::Index>(values.size()), 3);
   for (std::size_t i = 0; i < values.size(); ++i) {
     const auto rgb = heat_colour(values[i], scale);
-    for (int k = 0; k < 3; ++k) c(static_cast<Eigen::Index>(i), k) = rgb[static_cast<std::size_t>(k)];
+    for (int k = 0; k < 3; ++k)
+      c(static_cast<Eigen::Index>(i), k) = rgb[static_cast<std::size_t>(k)];
   }
   return c;
 }
@@ -211,17 +213,23 @@ ColourScale write_mesh_heatmap(const std::string& path, const ReliefMesh& mesh,
     const double det = (p[1].x() - p[0].x()) * (p[2].y() - p[0].y()) -
                        (p[2].x() - p[0].x()) * (p[1].y() - p[0].y());
     if (det == 0) continue;
-    const int x0 = std::max(0, static_cast<int>(std::floor(std::min({p[0].x(), p[1].x(), p[2].x()}))));
-    const int x1 = std::min(w - 1, static_cast<int>(std::ceil(std::max({p[0].x(), p[1].x(), p[2].x()}))));
-    const int y0 = std::max(0, static_cast<int>(std::floor(std::min({p[0].y(), p[1].y(), p[2].y()}))));
-    const int y1 = std::min(h - 1, static_cast<int>(std::ceil(std::max({p[0].y(), p[1].y(), p[2].y()}))));
+    const int x0 =
+        std::max(0, static_cast<int>(std::floor(std::min({p[0].x(), p[1].x(), p[2].x()}))));
+    const int x1 =
+        std::min(w - 1, static_cast<int>(std::ceil(std::max({p[0].x(), p[1].x(), p[2].x()}))));
+    const int y0 =
+        std::max(0, static_cast<int>(std::floor(std::min({p[0].y(), p[1].y(), p[2].y()}))));
+    const int y1 =
+        std::min(h - 1, static_cast<int>(std::ceil(std::max({p[0].y(), p[1].y(), p[2].y()}))));
     for (int y = y0; y <= y1; ++y)
       for (int x = x0; x <= x1; ++x) {
         const double cx = x + 0.5, cy = y + 0.5;
-        const double b1 = ((cx - p[0].x()) * (p[2].y() - p[0].y()) -
-                           (p[2].x() - p[0].x()) * (cy - p[0].y())) / det;
-        const double b2 = ((p[1].x() - p[0].x()) * (cy - p[0].y()) -
-                           (cx - p[0].x()) * (p[1].y() - p[0].y())) / det;
+        const double b1 =
+            ((cx - p[0].x()) * (p[2].y() - p[0].y()) - (p[2].x() - p[0].x()) * (cy - p[0].y())) /
+            det;
+        const double b2 =
+            ((p[1].x() - p[0].x()) * (cy - p[0].y()) - (cx - p[0].x()) * (p[1].y() - p[0].y())) /
+            det;
         const double b0 = 1 - b1 - b2;
         if (b0 < -1e-9 || b1 < -1e-9 || b2 < -1e-9) continue;
         const double z = b0 * p[0].z() + b1 * p[1].z() + b2 * p[2].z();

@@ -3,6 +3,7 @@
 #include <CGAL/AABB_tree.h>
 #include <CGAL/Simple_cartesian.h>
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <utility>
@@ -44,7 +45,8 @@ using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, FacePrimitive>>;
 
 void require_finite(const ReliefMesh& mesh, const char* which) {
   if (!mesh.vertices.allFinite())
-    throw InvalidInputError(std::string("the ") + which + " mesh has a coordinate that is not finite");
+    throw InvalidInputError(std::string("the ") + which +
+                            " mesh has a coordinate that is not finite");
 }
 
 }  // namespace
@@ -64,7 +66,8 @@ SurfaceDistance surface_distance(const ReliefMesh& from, const ReliefMesh& to) {
   for (Eigen::Index f = 0; f < to.triangles.rows(); ++f) {
     bool valid = true;
     for (int k = 0; k < 3; ++k) valid = valid && to.triangles(f, k) >= 0 && to.triangles(f, k) < nv;
-    if (!valid) throw InvalidInputError("the reference mesh has a triangle with a bad vertex index");
+    if (!valid)
+      throw InvalidInputError("the reference mesh has a triangle with a bad vertex index");
     const Eigen::Vector3d a = to.vertices.row(to.triangles(f, 0));
     const Eigen::Vector3d b = to.vertices.row(to.triangles(f, 1));
     const Eigen::Vector3d c = to.vertices.row(to.triangles(f, 2));

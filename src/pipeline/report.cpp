@@ -122,6 +122,15 @@ std::string relief_report_json(const ReliefResult& result, std::size_t index,
                      {"iterations", solve.iterations},
                      {"relative_residual", solve.relative_residual}};
   if (level.error_vs_full) report["error_vs_full"] = error_json(*level.error_vs_full, result.mesh);
+  if (level.appearance)
+    report["appearance_error"] = {{"mean", level.appearance->mean},
+                                  {"median", level.appearance->median},
+                                  {"p95", level.appearance->p95},
+                                  {"max", level.appearance->max},
+                                  {"rms", level.appearance->rms},
+                                  {"pixels", level.appearance->pixels},
+                                  {"uncovered", level.appearance->uncovered},
+                                  {"units", "degrees"}};
   report["params"] = {{"beta", options.params.beta},
                       {"delta", options.params.delta},
                       {"energy", options.params.energy == Energy::Gradient ? "gradient" : "paper"},
