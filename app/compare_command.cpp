@@ -195,7 +195,9 @@ int run_appearance(const CompareCommand& cmd, const Progress& progress) {
     load.normal_y = report->normal_y == "down" ? br::NormalY::Down : br::NormalY::Up;
   br::LoadReport loaded;
   const br::NormalImage image = br::load_normal_image(cmd.normals, load, &loaded);
-  if (load.normal_y == br::NormalY::Auto) progress.note("normal y: " + loaded.normal_y_decision);
+  // Notes wait for the measurement, so that a failure is one line on stderr.
+  std::vector<std::string> notes;
+  if (load.normal_y == br::NormalY::Auto) notes.push_back("normal y: " + loaded.normal_y_decision);
   if (report && (report->width != image.width || report->height != image.height))
     throw br::InvalidInputError("the report is of a " + std::to_string(report->width) + " x " +
                                 std::to_string(report->height) + " image, the normals are " +
@@ -209,9 +211,9 @@ int run_appearance(const CompareCommand& cmd, const Progress& progress) {
   } else {
     frame = br::fit_relief_frame(written, image.foreground, image.width, image.height);
     frame_from = "fitted";
-    progress.note("no --report: x, y fitted to the image (" + fixed(frame.xy_scale) +
-                  " units a pixel); heights taken as scaled alike, which holds unless the relief "
-                  "was made with --height (then give --report, or --fit-height)");
+    notes.push_back("no --report: x, y fitted to the image (" + fixed(frame.xy_scale) +
+                    " units a pixel); heights taken as scaled alike, which holds unless the relief "
+                    "was made with --height (then give --report, or --fit-height)");
   }
   br::ReliefMesh top = br::relief_top_surface(written, frame);
   double height_scale = 1;
@@ -225,6 +227,7 @@ int run_appearance(const CompareCommand& cmd, const Progress& progress) {
     throw br::InvalidInputError(
         "the relief covers none of the image's object pixels: is it a "
         "relief of this image?");
+  for (const std::string& note : notes) progress.note(note);
   std::printf(
       "appearance error of %s against %s: angle between the relief's and the input's "
       "normals over %zu object pixels, in degrees\n",
@@ -258,10 +261,11 @@ int run_appearance(const CompareCommand& cmd, const Progress& progress) {
   if (!cmd.heatmap.empty()) {
     br::HeatmapOptions options;
     options.size = cmd.size;
-    options.max_value = cmd.heatmap_max;
+    // The per-pixel field is in floats: the bar tops out at the maximum printed above.
+    options.max_value = cmd.heatmap_max > 0 ? cmd.heatmap_max : e.max;
     options.units = "degrees";
-    options.title = "appearance error of " + name_of(cmd.mesh) + ": mean " + fixed(e.mean, 3) +
-                    ", max " + fixed(e.max, 3) + " degrees";
+    options.title = "appearance error of " + name_of(cmd.mesh) + ": mean " + fixed(e.mean, 4) +
+                    ", max " + fixed(e.max, 4) + " degrees";
     const br::ColourScale scale =
         br::write_pixel_heatmap(cmd.heatmap, image.width, image.height, e.degrees, options);
     out["heatmap"] = {{"path", cmd.heatmap}, {"scale_min", scale.lo}, {"scale_max", scale.hi}};
