@@ -14,6 +14,9 @@ option(BASRELIEF_BENCH "Build the benchmarks" ON)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+# EXR is read and written with OpenEXR itself: OpenCV refuses EXR unless an environment variable
+# is set, which a library must not do.
+find_package(OpenEXR 3 REQUIRED CONFIG)
 find_package(CGAL REQUIRED)
 find_package(assimp REQUIRED)
 find_package(embree 3 REQUIRED)
@@ -27,6 +30,7 @@ add_compile_options(-Wall -Wextra -Wpedantic)
 
 add_library(basrelief
   src/core/atomic_file.cpp
+  src/core/image_codec.cpp
   src/core/geometry.cpp
   src/io/normal_image.cpp
   src/io/mesh_reader.cpp
@@ -52,7 +56,7 @@ add_library(basrelief
 target_include_directories(basrelief PUBLIC include PRIVATE src)
 target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
-  PRIVATE ${OpenCV_LIBS} z embree CGAL::CGAL assimp::assimp PkgConfig::FFTW3 OpenMP::OpenMP_CXX)
+  PRIVATE ${OpenCV_LIBS} OpenEXR::OpenEXR z embree CGAL::CGAL assimp::assimp PkgConfig::FFTW3 OpenMP::OpenMP_CXX)
 # CGAL's headers are noisy under -Wpedantic; keep warnings for our own code.
 set_source_files_properties(src/export/solid.cpp src/sampling/adaptive_mesh.cpp src/sampling/error_mesh.cpp
   PROPERTIES COMPILE_OPTIONS "-Wno-pedantic")

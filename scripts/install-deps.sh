@@ -6,7 +6,8 @@ set -euo pipefail
 packages=(
   build-essential cmake pkg-config
   libeigen3-dev        # dense/sparse linear algebra, SimplicialLDLT
-  libopencv-dev        # image codecs (PNG/TIFF/EXR), Canny, distance transform
+  libopencv-dev        # image codecs (PNG/TIFF), Canny, distance transform
+  libopenexr-dev       # reading and writing OpenEXR images
   libcgal-dev libgmp-dev libmpfr-dev  # Delaunay / constrained triangulation
   zlib1g-dev           # PNG chunk checks before decoding
   libfftw3-dev         # DCT for the fast Poisson preconditioner

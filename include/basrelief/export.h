@@ -1,12 +1,17 @@
 #pragma once
 /// \file export.h
 /// What leaves basrelief: meshes in real units, closed printable solids, CAM heightmaps and a
-/// shaded picture. Every writer goes through a temporary file that is renamed when complete.
+/// shaded picture. Every writer takes a std::ostream (nothing is written to disk) or a path; the
+/// path form writes the stream form to a temporary file that is renamed when complete, so a
+/// failure never leaves a partial file.
 
 #include <cstddef>
+#include <cstdint>
+#include <iosfwd>
 #include <string>
 #include <vector>
 
+#include "basrelief/io.h"
 #include "basrelief/render.h"
 #include "basrelief/types.h"
 
@@ -30,39 +35,73 @@ double apply_output_scale(ReliefMesh& relief, const OutputScale& scale);
 /// \throw InvalidInputError if base <= 0 or the relief is not a height field with a boundary.
 ReliefMesh make_solid(const ReliefMesh& relief, double base);
 
-/// Writes a mesh by extension: .stl (binary), .ply (binary little-endian), .obj (text).
-/// Returns the bytes written. \throw InvalidInputError for another extension; IOError on failure.
-std::size_t write_mesh(const std::string& path, const ReliefMesh& mesh);
+/// Mesh file formats: binary STL, binary little-endian PLY, text OBJ.
+enum class MeshFormat { Stl, Ply, Obj };
+
+/// The mesh format of a path's extension (.stl, .ply, .obj, any case).
+/// \throw InvalidInputError for another extension.
+MeshFormat mesh_format_of(const std::string& path);
 
 /// True when write_mesh knows the extension of `path`.
 bool is_mesh_extension(const std::string& path);
 
+/// Writes a mesh to a stream (opened in binary mode for STL and PLY). OBJ coordinates are
+/// written in the shortest form that reads back as the same double. Returns the bytes written.
+/// \throw InvalidInputError for triangle indices outside the vertices; IOError if the stream fails.
+std::size_t write_mesh(std::ostream& out, const ReliefMesh& mesh, MeshFormat format);
+
+/// The same to a file, the format chosen by the extension. Returns the bytes written.
+/// \throw InvalidInputError for another extension; IOError on failure.
+std::size_t write_mesh(const std::string& path, const ReliefMesh& mesh);
+
 /// Writes a 16-bit greyscale PNG heightmap of a width x height image: each pixel is the height at
 /// its centre, black = 0, white = the highest point (values below 0 clamp to black). The relief
 /// must be in pixel units. Returns the highest height (the white level).
-/// \throw InvalidInputError unless the path ends in .png; IOError on failure.
+/// \throw InvalidInputError for a size below 1 x 1; IOError if the stream fails.
+double write_heightmap(std::ostream& out, const ReliefMesh& relief, int width, int height);
+
+/// The same to a file. \throw InvalidInputError unless the path ends in .png; IOError on failure.
 double write_heightmap(const std::string& path, const ReliefMesh& relief, int width, int height);
 
-/// A shaded picture of any mesh from a view (ray cast, see render_model): grey Lambertian
-/// shading lit from the viewer's upper left, white background. PNG.
-/// \throw InvalidInputError for an empty mesh or a bad view; IOError on failure.
+/// A shaded PNG picture of any mesh from a view (ray cast, see render_model): grey Lambertian
+/// shading lit from the viewer's upper left, white background.
+/// \throw InvalidInputError for an empty mesh or a bad view; IOError if the stream fails.
+void write_mesh_preview(std::ostream& out, const ReliefMesh& mesh, const RenderOptions& view);
+
+/// The same to a .png file. \throw InvalidInputError for another extension; IOError on failure.
 void write_mesh_preview(const std::string& path, const ReliefMesh& mesh, const RenderOptions& view);
 
-/// The planar mesh drawn over the normal image (as in the paper's Fig. 3): edges between object
-/// vertices dark, the rest light. PNG.
+/// The planar mesh drawn over the normal image (as in the paper's Fig. 3), enlarged up to 4 times
+/// (at most 2048 pixels a side): edges between object vertices dark, the rest light. PNG.
+/// \throw InvalidInputError when the image's or the mesh's arrays do not match their sizes.
+void write_triangulation_picture(std::ostream& out, const NormalImage& image,
+                                 const PlanarMesh& mesh);
+/// The same to a .png file.
 void write_triangulation_picture(const std::string& path, const NormalImage& image,
                                  const PlanarMesh& mesh);
 
-/// A per-pixel mask (1 = set) as a black-on-white PNG, e.g. feature lines.
+/// A per-pixel mask (width * height flags, 1 = set) as a black-on-white PNG, e.g. feature lines.
+/// \throw InvalidInputError when the mask does not hold width * height values.
+void write_mask_picture(std::ostream& out, int width, int height,
+                        const std::vector<std::uint8_t>& mask);
+/// The same to a .png file.
 void write_mask_picture(const std::string& path, int width, int height,
                         const std::vector<std::uint8_t>& mask);
 
 /// A per-pixel scalar field in [0, 1] (e.g. the density rho) as a greyscale PNG, 1 = black.
+/// \throw InvalidInputError when values does not hold width * height values.
+void write_field_picture(std::ostream& out, int width, int height,
+                         const std::vector<float>& values);
+/// The same to a .png file.
 void write_field_picture(const std::string& path, int width, int height,
                          const std::vector<float>& values);
 
-/// A depth image: .exr keeps the float values; .png stores them as 16 bits, 0 = background or the
-/// farthest point, 65535 = the nearest.
+/// A depth image: Exr keeps the float values (one channel, Y); Png stores them as 16 bits,
+/// 0 = background or the farthest point, 65535 = the nearest.
+/// \throw InvalidInputError for Tiff or arrays that do not hold width * height values.
+void write_depth_image(std::ostream& out, int width, int height, const std::vector<float>& depth,
+                       const std::vector<std::uint8_t>& mask, ImageFormat format);
+/// The same to a .png or .exr file.
 void write_depth_image(const std::string& path, int width, int height,
                        const std::vector<float>& depth, const std::vector<std::uint8_t>& mask);
 

@@ -15,6 +15,7 @@
 #include <functional>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace basrelief {
@@ -68,9 +69,26 @@ class Error : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 /// The input (an image, a mesh, an option) is not usable.
+///
+/// parameter() names the option field the error concerns, so that a front end can point at its
+/// own name for it (the CLI appends its flag); it is "" when no single field is to blame. The
+/// names used, as `Struct::field` in the library's headers:
+/// - "max_pixels": LoadOptions::max_pixels (an image larger than the limit).
+/// - "mask_path", "mask_file_bytes", "mask_pixels": LoadOptions' mask fields (a mask of another
+///   size, or more than one of them given).
+/// - "height", "width_mm": OutputScale::height and OutputScale::width_mm.
+/// - "size", "up": RenderOptions::size and RenderOptions::up.
+/// - "max_triangles": ErrorMeshOptions::max_triangles.
+/// - "bits": the bit depth argument of save_normal_image.
 class InvalidInputError : public Error {
  public:
-  using Error::Error;
+  explicit InvalidInputError(const std::string& message, std::string parameter = {})
+      : Error(message), parameter_(std::move(parameter)) {}
+  /// The option field concerned (see above), or "".
+  [[nodiscard]] const std::string& parameter() const noexcept { return parameter_; }
+
+ private:
+  std::string parameter_;
 };
 /// A file could not be read or written.
 class IOError : public Error {

@@ -1,24 +1,16 @@
 #include <algorithm>
 #include <cmath>
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <ostream>
 
 #include "basrelief/export.h"
 #include "basrelief/geometry.h"
 #include "core/atomic_file.h"
+#include "core/image_codec.h"
 
 namespace basrelief {
 
 namespace {
-
-void write_png(const std::string& path, const cv::Mat& image) {
-  std::vector<uchar> buf;
-  if (!cv::imencode(".png", image, buf)) throw IOError("cannot encode '" + path + "'");
-  detail::write_file_atomically(path, [&](std::ostream& out) {
-    out.write(reinterpret_cast<const char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
-  });
-}
 
 void require_png(const std::string& path) {
   if (detail::lower_extension(path) != ".png")
@@ -27,8 +19,10 @@ void require_png(const std::string& path) {
 
 }  // namespace
 
-double write_heightmap(const std::string& path, const ReliefMesh& relief, int width, int height) {
-  require_png(path);
+double write_heightmap(std::ostream& out, const ReliefMesh& relief, int width, int height) {
+  if (width < 1 || height < 1)
+    throw InvalidInputError("a heightmap needs at least 1 x 1 pixels (got " +
+                            std::to_string(width) + " x " + std::to_string(height) + ")");
   const std::vector<double> z = sample_heights_at_pixels(relief, width, height, 0.0);
   const double top = std::max(0.0, *std::max_element(z.begin(), z.end()));
   cv::Mat image(height, width, CV_16UC1);
@@ -38,13 +32,19 @@ double write_heightmap(const std::string& path, const ReliefMesh& relief, int wi
           top > 0 ? std::clamp(z[static_cast<std::size_t>(r) * width + c] / top, 0.0, 1.0) : 0.0;
       image.at<std::uint16_t>(r, c) = static_cast<std::uint16_t>(std::lround(v * 65535.0));
     }
-  write_png(path, image);
+  detail::write_with_opencv(out, image, ".png", "the heightmap");
   return top;
 }
 
-void write_mesh_preview(const std::string& path, const ReliefMesh& mesh,
-                        const RenderOptions& view) {
+double write_heightmap(const std::string& path, const ReliefMesh& relief, int width, int height) {
   require_png(path);
+  double top = 0;
+  detail::write_file_atomically(
+      path, [&](std::ostream& out) { top = write_heightmap(out, relief, width, height); });
+  return top;
+}
+
+void write_mesh_preview(std::ostream& out, const ReliefMesh& mesh, const RenderOptions& view) {
   const RenderedModel rendered = render_model(mesh, view);
   const NormalImage& image = rendered.image;
   const Eigen::Vector3f light = Eigen::Vector3f(-1.0f, 1.0f, 1.5f).normalized();
@@ -56,7 +56,14 @@ void write_mesh_preview(const std::string& path, const ReliefMesh& mesh,
           image.foreground[i] ? 0.12f + 0.88f * std::max(0.0f, image.normals[i].dot(light)) : 1.0f;
       picture.at<std::uint8_t>(r, c) = static_cast<std::uint8_t>(std::lround(255.0f * shade));
     }
-  write_png(path, picture);
+  detail::write_with_opencv(out, picture, ".png", "the preview");
+}
+
+void write_mesh_preview(const std::string& path, const ReliefMesh& mesh,
+                        const RenderOptions& view) {
+  require_png(path);
+  detail::write_file_atomically(path,
+                                [&](std::ostream& out) { write_mesh_preview(out, mesh, view); });
 }
 
 }  // namespace basrelief

@@ -1,6 +1,8 @@
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <bit>
 #include <charconv>
+#include <cstdint>
 #include <cstring>
 #include <ostream>
 
@@ -108,28 +110,49 @@ void write_obj(ByteSink& sink, const ReliefMesh& mesh) {
 
 }  // namespace
 
+MeshFormat mesh_format_of(const std::string& path) {
+  const std::string ext = detail::lower_extension(path);
+  if (ext == ".stl") return MeshFormat::Stl;
+  if (ext == ".ply") return MeshFormat::Ply;
+  if (ext == ".obj") return MeshFormat::Obj;
+  throw InvalidInputError("cannot write '" + path +
+                          "': unknown mesh extension (use .stl, .ply or .obj)");
+}
+
 bool is_mesh_extension(const std::string& path) {
   const std::string ext = detail::lower_extension(path);
   return ext == ".stl" || ext == ".ply" || ext == ".obj";
 }
 
-std::size_t write_mesh(const std::string& path, const ReliefMesh& mesh) {
-  const std::string ext = detail::lower_extension(path);
-  if (!is_mesh_extension(path))
-    throw InvalidInputError("cannot write '" + path +
-                            "': unknown mesh extension (use .stl, .ply or .obj)");
-  std::size_t bytes = 0;
-  detail::write_file_atomically(path, [&](std::ostream& out) {
-    ByteSink sink(out);
-    if (ext == ".stl")
+std::size_t write_mesh(std::ostream& out, const ReliefMesh& mesh, MeshFormat format) {
+  // A bad index would read outside the vertices (STL) or write a file no reader takes.
+  const auto nv = static_cast<int>(std::min<Eigen::Index>(mesh.vertices.rows(), INT32_MAX));
+  if (mesh.triangles.size() > 0 &&
+      (mesh.triangles.minCoeff() < 0 || mesh.triangles.maxCoeff() >= nv))
+    throw InvalidInputError("the mesh has triangle indices outside its " + std::to_string(nv) +
+                            " vertices");
+  ByteSink sink(out);
+  switch (format) {
+    case MeshFormat::Stl:
       write_stl(sink, mesh);
-    else if (ext == ".ply")
+      break;
+    case MeshFormat::Ply:
       write_ply(sink, mesh);
-    else
+      break;
+    case MeshFormat::Obj:
       write_obj(sink, mesh);
-    sink.flush();
-    bytes = sink.written();
-  });
+      break;
+  }
+  sink.flush();
+  if (!out) throw IOError("cannot write the mesh: the stream failed");
+  return sink.written();
+}
+
+std::size_t write_mesh(const std::string& path, const ReliefMesh& mesh) {
+  const MeshFormat format = mesh_format_of(path);
+  std::size_t bytes = 0;
+  detail::write_file_atomically(path,
+                                [&](std::ostream& out) { bytes = write_mesh(out, mesh, format); });
   return bytes;
 }
 

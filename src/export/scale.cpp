@@ -1,14 +1,31 @@
 #include <algorithm>
+#include <cstdio>
 #include <ostream>
+#include <string>
 
 #include "basrelief/export.h"
 #include "core/atomic_file.h"
 
 namespace basrelief {
 
+namespace {
+
+std::string number(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", v);
+  return buf;
+}
+
+}  // namespace
+
 double apply_output_scale(ReliefMesh& relief, const OutputScale& scale) {
-  if (scale.height < 0) throw InvalidInputError("--height must be > 0");
-  if (scale.width_mm < 0) throw InvalidInputError("--width-mm must be > 0");
+  // NaN fails every comparison, so the checks are written to catch it too.
+  if (!(scale.height >= 0))
+    throw InvalidInputError("the target height must be > 0 (got " + number(scale.height) + ")",
+                            "height");
+  if (!(scale.width_mm >= 0))
+    throw InvalidInputError("the target width must be > 0 mm (got " + number(scale.width_mm) + ")",
+                            "width_mm");
   double factor = 1.0;
   if (scale.width_mm > 0) {
     const double extent = relief.vertices.col(0).maxCoeff() - relief.vertices.col(0).minCoeff();
@@ -20,7 +37,7 @@ double apply_output_scale(ReliefMesh& relief, const OutputScale& scale) {
     const double top = relief.vertices.col(2).maxCoeff();
     if (!(top > 1e-12 * std::max(1.0, factor)))
       throw InvalidInputError(
-          "the relief is flat (highest point at 0): cannot scale it to --height");
+          "the relief is flat (highest point at 0): cannot scale it to a target height", "height");
     relief.vertices.col(2) *= scale.height / top;
   }
   return factor;

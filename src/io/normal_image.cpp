@@ -1,115 +1,125 @@
-#include <zlib.h>
-
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
-#include <filesystem>
-#include <fstream>
-#include <iterator>
+#include <limits>
 #include <opencv2/core.hpp>
-#include <opencv2/core/utils/logger.hpp>
-#include <opencv2/imgcodecs.hpp>
-#include <sstream>
+#include <ostream>
 
 #include "basrelief/io.h"
 #include "core/atomic_file.h"
+#include "core/image_codec.h"
 
 namespace basrelief {
 
 namespace {
 
-namespace fs = std::filesystem;
+using detail::DecodedImage;
+using detail::SampleDepth;
 
-// OpenCV prints warnings of its own on decode failures, and since 4.5 refuses EXR unless an
-// environment variable is set before the codec is first used. Both are process-wide, so they are
-// set once, before the first image is read or written.
-void prepare_opencv_codecs() {
-  static const bool done = [] {
-    ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0);
-    cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
-    return true;
-  }();
-  (void)done;
-}
+// Interleaved samples, whatever they came from (a decoded file, a caller's array): every normal
+// image is built from one of these by build_normal_image, so files and arrays are read alike.
+struct SampleView {
+  const void* data = nullptr;
+  std::size_t row_bytes = 0;
+  int width = 0, height = 0, channels = 0;
+  SampleType type = SampleType::UInt8;
+  bool bgr = false;  // colour channels B, G, R (as OpenCV decodes them)
+  FloatEncoding encoding = FloatEncoding::Auto;
+};
 
-std::vector<uchar> read_file_bytes(const std::string& path) {
-  std::error_code ec;
-  if (!fs::exists(path, ec)) throw IOError("cannot read '" + path + "': no such file");
-  if (!fs::is_regular_file(path, ec)) throw IOError("cannot read '" + path + "': not a file");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IOError("cannot read '" + path + "': permission denied");
-  std::vector<uchar> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (bytes.empty()) throw IOError("cannot read '" + path + "': the file is empty");
-  return bytes;
-}
-
-std::uint32_t big_endian_u32(const std::vector<uchar>& b, std::size_t at) {
-  return (std::uint32_t{b[at]} << 24) | (std::uint32_t{b[at + 1]} << 16) |
-         (std::uint32_t{b[at + 2]} << 8) | std::uint32_t{b[at + 3]};
-}
-
-// OpenCV expands grey+alpha PNGs to 4 channels, so their channel count is only visible in the
-// header. Checking the size there also refuses huge images before they are decoded.
-void check_png_header(const std::string& path, const std::vector<uchar>& bytes,
-                      std::size_t max_pixels) {
-  static const uchar signature[8] = {137, 80, 78, 71, 13, 10, 26, 10};
-  if (bytes.size() < 8 || !std::equal(signature, signature + 8, bytes.begin())) return;
-  if (bytes.size() < 33) throw IOError("cannot read '" + path + "': truncated PNG");
-  const std::uint64_t w = big_endian_u32(bytes, 16), h = big_endian_u32(bytes, 20);
-  const int colour_type = bytes[25];
-  if (colour_type == 0)
-    throw InvalidInputError("'" + path +
-                            "' has 1 channel (greyscale); a normal image needs 3 (RGB)");
-  if (colour_type == 4)
-    throw InvalidInputError("'" + path +
-                            "' has 2 channels (grey + alpha); a normal image needs 3 (RGB)");
-  if (w * h > max_pixels)
-    throw InvalidInputError("'" + path + "' is " + std::to_string(w) + " x " + std::to_string(h) +
-                            " pixels, more than --max-pixels " + std::to_string(max_pixels));
-  // libpng prints its own complaint on stderr before failing on a damaged file; walking the
-  // chunks (length, type, data, CRC) up to IEND catches truncation and corruption first.
-  std::size_t at = 8;
-  while (true) {
-    if (at + 12 > bytes.size()) throw IOError("cannot read '" + path + "': truncated PNG");
-    const std::uint32_t length = big_endian_u32(bytes, at);
-    if (length > bytes.size() || at + 12 + length > bytes.size())
-      throw IOError("cannot read '" + path + "': truncated PNG");
-    const uLong crc = crc32(0, bytes.data() + at + 4, static_cast<uInt>(length + 4));
-    if (crc != big_endian_u32(bytes, at + 8 + length))
-      throw IOError("cannot read '" + path + "': corrupt PNG (bad checksum)");
-    const bool end = std::equal(bytes.begin() + static_cast<std::ptrdiff_t>(at + 4),
-                                bytes.begin() + static_cast<std::ptrdiff_t>(at + 8), "IEND");
-    at += 12 + length;
-    if (end) break;
+SampleType sample_type_of(SampleDepth depth) {
+  switch (depth) {
+    case SampleDepth::U8:
+      return SampleType::UInt8;
+    case SampleDepth::U16:
+      return SampleType::UInt16;
+    case SampleDepth::F32:
+      return SampleType::Float32;
+    case SampleDepth::F64:
+      break;
   }
+  return SampleType::Float64;
 }
 
-cv::Mat decode_image(const std::string& path, const std::vector<uchar>& bytes, int flags) {
-  prepare_opencv_codecs();
-  cv::Mat image;
-  try {
-    image = cv::imdecode(bytes, flags);
-  } catch (const cv::Exception&) {
-    image.release();
+std::size_t sample_bytes(SampleType type) {
+  switch (type) {
+    case SampleType::UInt8:
+      return 1;
+    case SampleType::UInt16:
+      return 2;
+    case SampleType::Float32:
+      return 4;
+    case SampleType::Float64:
+      break;
   }
-  if (image.empty())
-    throw IOError("cannot read '" + path + "': not an image in a known format, or truncated");
-  return image;
+  return 8;
 }
 
-std::vector<std::uint8_t> load_mask(const std::string& path, int width, int height) {
-  const cv::Mat mask =
-      decode_image(path, read_file_bytes(path), cv::IMREAD_GRAYSCALE | cv::IMREAD_ANYDEPTH);
-  if (mask.cols != width || mask.rows != height)
-    throw InvalidInputError("mask '" + path + "' is " + std::to_string(mask.cols) + " x " +
-                            std::to_string(mask.rows) + " but the normal image is " +
-                            std::to_string(width) + " x " + std::to_string(height));
-  cv::Mat m8;
-  mask.convertTo(m8, CV_32F);
-  std::vector<std::uint8_t> fg(static_cast<std::size_t>(width) * height);
-  for (int r = 0; r < height; ++r)
-    for (int c = 0; c < width; ++c)
-      fg[static_cast<std::size_t>(r) * width + c] = m8.at<float>(r, c) > 0 ? 1 : 0;
+std::string too_many_pixels(const std::string& name, std::int64_t w, std::int64_t h,
+                            std::size_t max_pixels) {
+  return name + " is " + std::to_string(w) + " x " + std::to_string(h) +
+         " pixels, more than the limit of " + std::to_string(max_pixels);
+}
+
+bool exceeds(std::int64_t w, std::int64_t h, std::size_t max_pixels) {
+  return static_cast<std::uint64_t>(w) * static_cast<std::uint64_t>(h) > max_pixels;
+}
+
+// Flags 1 = object from a mask given in any of the three ways.
+std::vector<std::uint8_t> mask_from_options(const LoadOptions& options, int width, int height) {
+  const std::size_t n = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
+  const std::string image_size = std::to_string(width) + " x " + std::to_string(height);
+  if (!options.mask_pixels.empty()) {
+    if (options.mask_pixels.size() != n)
+      throw InvalidInputError("the mask has " + std::to_string(options.mask_pixels.size()) +
+                                  " values but the normal image has " + image_size + " pixels",
+                              "mask_pixels");
+    std::vector<std::uint8_t> fg(n);
+    for (std::size_t i = 0; i < n; ++i) fg[i] = options.mask_pixels[i] ? 1 : 0;
+    return fg;
+  }
+  const bool from_file = !options.mask_path.empty();
+  const std::string name = from_file ? "mask '" + options.mask_path + "'" : "the mask";
+  const char* field = from_file ? "mask_path" : "mask_file_bytes";
+  std::vector<std::uint8_t> file_bytes;
+  if (from_file) file_bytes = detail::read_file_bytes(options.mask_path, name);
+  const std::vector<std::uint8_t>& bytes = from_file ? file_bytes : options.mask_file_bytes;
+  const auto wrong_size = [&](std::int64_t w, std::int64_t h) {
+    return InvalidInputError(name + " is " + std::to_string(w) + " x " + std::to_string(h) +
+                                 " but the normal image is " + image_size,
+                             field);
+  };
+  // Checked from the header first, so that a huge mask is refused before it is decoded.
+  const detail::ImageHeader header = detail::read_image_header(bytes.data(), bytes.size(), name);
+  if (header.width > 0 && (header.width != width || header.height != height))
+    throw wrong_size(header.width, header.height);
+  const DecodedImage mask = detail::decode_image(bytes.data(), bytes.size(), name, true);
+  if (mask.width != width || mask.height != height) throw wrong_size(mask.width, mask.height);
+  std::vector<std::uint8_t> fg(n);
+  const auto read = [&](auto sample) {
+    using T = decltype(sample);
+    for (int r = 0; r < height; ++r) {
+      const T* row = reinterpret_cast<const T*>(static_cast<const char*>(mask.data) +
+                                                static_cast<std::size_t>(r) * mask.row_bytes);
+      for (int c = 0; c < width; ++c)
+        fg[static_cast<std::size_t>(r) * width + c] =
+            row[static_cast<std::ptrdiff_t>(c) * mask.channels] > 0 ? 1 : 0;
+    }
+  };
+  switch (mask.depth) {
+    case SampleDepth::U8:
+      read(std::uint8_t{});
+      break;
+    case SampleDepth::U16:
+      read(std::uint16_t{});
+      break;
+    case SampleDepth::F32:
+      read(float{});
+      break;
+    case SampleDepth::F64:
+      read(double{});
+      break;
+  }
   return fg;
 }
 
@@ -162,125 +172,87 @@ std::string format_double(double v) {
   return buf;
 }
 
-}  // namespace
-
-double slope_curl_rms(const NormalImage& image, bool flip_y, double max_slope) {
-  const int w = image.width, h = image.height;
-  std::vector<Eigen::Vector2f> slope(image.pixel_count(), Eigen::Vector2f::Zero());
-  for (std::size_t i = 0; i < slope.size(); ++i) {
-    const Eigen::Vector3f& n = image.normals[i];
-    const float nz = std::max(n.z(), 1e-3f);
-    Eigen::Vector2f g(-n.x() / nz, (flip_y ? n.y() : -n.y()) / nz);
-    const float len = g.norm();
-    if (len > max_slope) g *= static_cast<float>(max_slope) / len;
-    slope[i] = g;
-  }
-  double sum = 0;
-  std::size_t count = 0;
-  for (int r = 0; r + 1 < h; ++r) {
-    for (int c = 0; c + 1 < w; ++c) {
-      const std::size_t a = image.index(c, r), b = a + 1, d = a + w, e = d + 1;  // d, e: row below
-      if (!(image.foreground[a] && image.foreground[b] && image.foreground[d] &&
-            image.foreground[e]))
-        continue;
-      // Row r lies above row r + 1 (y up), so d/dy is (row r) - (row r+1).
-      const double dgy_dx = 0.5 * ((slope[b].y() + slope[e].y()) - (slope[a].y() + slope[d].y()));
-      const double dgx_dy = 0.5 * ((slope[a].x() + slope[b].x()) - (slope[d].x() + slope[e].x()));
-      const double curl = dgy_dx - dgx_dy;
-      sum += curl * curl;
-      ++count;
-    }
-  }
-  return count ? std::sqrt(sum / static_cast<double>(count)) : 0.0;
-}
-
-NormalImage load_normal_image(const std::string& path, const LoadOptions& options,
-                              LoadReport* report) {
-  LoadReport local;
-  LoadReport& rep = report ? *report : local;
-  rep = LoadReport{};
-
-  const std::vector<uchar> bytes = read_file_bytes(path);
-  check_png_header(path, bytes, options.max_pixels);
-  const cv::Mat raw = decode_image(path, bytes, cv::IMREAD_UNCHANGED);
-  rep.channels = raw.channels();
-  if (raw.channels() == 1)
-    throw InvalidInputError("'" + path + "' has 1 channel; a normal image needs 3 (RGB)");
-  if (raw.channels() == 2)
-    throw InvalidInputError("'" + path + "' has 2 channels; a normal image needs 3 (RGB)");
-  if (raw.channels() > 4)
-    throw InvalidInputError("'" + path + "' has " + std::to_string(raw.channels()) +
+// The one implementation behind every way in: samples to normals, background, repairs, y.
+// `name` is how messages refer to the image ("'normals.png'", "the image").
+NormalImage build_normal_image(const SampleView& px, const std::string& name,
+                               const LoadOptions& options, LoadReport& rep) {
+  const int ch = px.channels;
+  rep.channels = ch;
+  if (ch == 1) throw InvalidInputError(name + " has 1 channel; a normal image needs 3 (RGB)");
+  if (ch == 2) throw InvalidInputError(name + " has 2 channels; a normal image needs 3 (RGB)");
+  if (ch < 1 || ch > 4)
+    throw InvalidInputError(name + " has " + std::to_string(ch) +
                             " channels; a normal image needs 3 (RGB) or 4 (RGBA)");
-  if (static_cast<std::size_t>(raw.cols) * static_cast<std::size_t>(raw.rows) > options.max_pixels)
-    throw InvalidInputError("'" + path + "' is " + std::to_string(raw.cols) + " x " +
-                            std::to_string(raw.rows) + " pixels, more than --max-pixels " +
-                            std::to_string(options.max_pixels));
-  if (raw.cols < 2 || raw.rows < 2)
-    throw InvalidInputError("'" + path + "' is smaller than 2 x 2 pixels");
+  if (exceeds(px.width, px.height, options.max_pixels))
+    throw InvalidInputError(too_many_pixels(name, px.width, px.height, options.max_pixels),
+                            "max_pixels");
+  if (px.width < 2 || px.height < 2)
+    throw InvalidInputError(name + " is smaller than 2 x 2 pixels");
 
-  const int w = raw.cols, h = raw.rows, ch = raw.channels();
+  const int w = px.width, h = px.height;
   NormalImage image;
   image.width = w;
   image.height = h;
   const std::size_t n = image.pixel_count();
   std::vector<Eigen::Vector3f> encoded(n);
   std::vector<float> alpha(ch == 4 ? n : 0);
-  // Channel values in [0,1] (or raw floats), read straight from the decoded samples.
+  const int red = px.bgr ? 2 : 0, blue = px.bgr ? 0 : 2;
+  // Channel values in [0,1] (or raw floats), read straight from the samples.
   auto read = [&](auto sample, float scale) {
     using T = decltype(sample);
     for (int r = 0; r < h; ++r) {
-      const T* row = raw.ptr<T>(r);
+      const T* row = reinterpret_cast<const T*>(static_cast<const char*>(px.data) +
+                                                static_cast<std::size_t>(r) * px.row_bytes);
       for (int c = 0; c < w; ++c) {
-        const T* px = row + static_cast<std::ptrdiff_t>(c) * ch;
+        const T* p = row + static_cast<std::ptrdiff_t>(c) * ch;
         const std::size_t i = static_cast<std::size_t>(r) * w + c;
-        // OpenCV stores BGR(A).
-        encoded[i] = Eigen::Vector3f(static_cast<float>(px[2]), static_cast<float>(px[1]),
-                                     static_cast<float>(px[0])) *
+        encoded[i] = Eigen::Vector3f(static_cast<float>(p[red]), static_cast<float>(p[1]),
+                                     static_cast<float>(p[blue])) *
                      scale;
-        if (ch == 4) alpha[i] = static_cast<float>(px[3]) * scale;
+        if (ch == 4) alpha[i] = static_cast<float>(p[3]) * scale;
       }
     }
   };
-  switch (raw.depth()) {
-    case CV_8U:
+  const bool is_float = px.type == SampleType::Float32 || px.type == SampleType::Float64;
+  switch (px.type) {
+    case SampleType::UInt8:
       rep.bits = 8;
       read(std::uint8_t{}, 1.0f / 255.0f);
       break;
-    case CV_16U:
+    case SampleType::UInt16:
       rep.bits = 16;
       read(std::uint16_t{}, 1.0f / 65535.0f);
       break;
-    case CV_32F:
+    case SampleType::Float32:
       rep.bits = 32;
       read(float{}, 1.0f);
       break;
-    case CV_64F:
+    case SampleType::Float64:
       rep.bits = 64;
       read(double{}, 1.0f);
       break;
-    default:
-      throw InvalidInputError("'" + path +
-                              "' has an unsupported sample type (use 8/16-bit or float)");
   }
   bool any_negative = false;
-  if (rep.bits >= 32) {
+  if (is_float) {
     for (std::size_t i = 0; i < n; ++i) {
-      if (!encoded[i].allFinite())
-        throw InvalidInputError("'" + path + "' has NaN or infinite values (pixel " +
+      if (!encoded[i].allFinite() || (ch == 4 && !std::isfinite(alpha[i])))
+        throw InvalidInputError(name + " has NaN or infinite values (pixel " +
                                 std::to_string(i % w) + ", " + std::to_string(i / w) + ")");
       any_negative = any_negative || encoded[i].minCoeff() < -1e-3f;
     }
   }
   // Float images are usually stored in [0,1] like integer ones, but some tools write the raw
   // components in [-1,1]; a clearly negative value can only mean the latter.
-  const bool raw_components = rep.bits >= 32 && any_negative;
+  const bool raw_components = is_float && (px.encoding == FloatEncoding::Components ||
+                                           (px.encoding == FloatEncoding::Auto && any_negative));
   image.normals.resize(n);
   for (std::size_t i = 0; i < n; ++i)
     image.normals[i] =
         raw_components ? encoded[i] : Eigen::Vector3f((2.0f * encoded[i]).array() - 1.0f);
 
-  if (!options.mask_path.empty()) {
-    image.foreground = load_mask(options.mask_path, w, h);
+  if (!options.mask_path.empty() || !options.mask_file_bytes.empty() ||
+      !options.mask_pixels.empty()) {
+    image.foreground = mask_from_options(options, w, h);
     rep.background_from = "mask";
   } else if (ch == 4 && *std::min_element(alpha.begin(), alpha.end()) < 0.5f) {
     image.foreground.resize(n);
@@ -319,7 +291,7 @@ NormalImage load_normal_image(const std::string& path, const LoadOptions& option
     if (repaired) ++rep.repaired_pixels;
   }
   if (rep.foreground_pixels == 0)
-    throw InvalidInputError("'" + path + "' has no foreground: every pixel is background");
+    throw InvalidInputError(name + " has no foreground: every pixel is background");
 
   bool flip = false;
   switch (options.normal_y) {
@@ -352,39 +324,190 @@ NormalImage load_normal_image(const std::string& path, const LoadOptions& option
   return image;
 }
 
-void save_normal_image(const std::string& path, const NormalImage& image, int bits) {
+void check_mask_given_once(const LoadOptions& options) {
+  const int ways = int{!options.mask_path.empty()} + int{!options.mask_file_bytes.empty()} +
+                   int{!options.mask_pixels.empty()};
+  if (ways > 1)
+    throw InvalidInputError(
+        "the mask is given more than one way (a file, file bytes, pixels); give one",
+        !options.mask_pixels.empty() ? "mask_pixels" : "mask_file_bytes");
+}
+
+NormalImage decode_bytes(const std::uint8_t* data, std::size_t size, const std::string& name,
+                         const LoadOptions& options, LoadReport* report) {
+  LoadReport local;
+  LoadReport& rep = report ? *report : local;
+  rep = LoadReport{};
+  check_mask_given_once(options);
+  if (data == nullptr || size == 0) throw IOError("cannot read " + name + ": no bytes");
+  const detail::ImageHeader header = detail::read_image_header(data, size, name);
+  // OpenCV expands grey+alpha PNGs to 4 channels, so their channel count is only visible in the
+  // header. Checking the size there also refuses huge images before they are decoded.
+  if (header.png_colour_type == 0)
+    throw InvalidInputError(name + " has 1 channel (greyscale); a normal image needs 3 (RGB)");
+  if (header.png_colour_type == 4)
+    throw InvalidInputError(name + " has 2 channels (grey + alpha); a normal image needs 3 (RGB)");
+  if (exceeds(header.width, header.height, options.max_pixels))
+    throw InvalidInputError(too_many_pixels(name, header.width, header.height, options.max_pixels),
+                            "max_pixels");
+  const DecodedImage decoded = detail::decode_image(data, size, name, false);
+  SampleView view;
+  view.data = decoded.data;
+  view.row_bytes = decoded.row_bytes;
+  view.width = decoded.width;
+  view.height = decoded.height;
+  view.channels = decoded.channels;
+  view.type = sample_type_of(decoded.depth);
+  view.bgr = decoded.bgr;
+  return build_normal_image(view, name, options, rep);
+}
+
+}  // namespace
+
+double slope_curl_rms(const NormalImage& image, bool flip_y, double max_slope) {
+  const int w = image.width, h = image.height;
+  std::vector<Eigen::Vector2f> slope(image.pixel_count(), Eigen::Vector2f::Zero());
+  for (std::size_t i = 0; i < slope.size(); ++i) {
+    const Eigen::Vector3f& n = image.normals[i];
+    const float nz = std::max(n.z(), 1e-3f);
+    Eigen::Vector2f g(-n.x() / nz, (flip_y ? n.y() : -n.y()) / nz);
+    const float len = g.norm();
+    if (len > max_slope) g *= static_cast<float>(max_slope) / len;
+    slope[i] = g;
+  }
+  double sum = 0;
+  std::size_t count = 0;
+  for (int r = 0; r + 1 < h; ++r) {
+    for (int c = 0; c + 1 < w; ++c) {
+      const std::size_t a = image.index(c, r), b = a + 1, d = a + w, e = d + 1;  // d, e: row below
+      if (!(image.foreground[a] && image.foreground[b] && image.foreground[d] &&
+            image.foreground[e]))
+        continue;
+      // Row r lies above row r + 1 (y up), so d/dy is (row r) - (row r+1).
+      const double dgy_dx = 0.5 * ((slope[b].y() + slope[e].y()) - (slope[a].y() + slope[d].y()));
+      const double dgx_dy = 0.5 * ((slope[a].x() + slope[b].x()) - (slope[d].x() + slope[e].x()));
+      const double curl = dgy_dx - dgx_dy;
+      sum += curl * curl;
+      ++count;
+    }
+  }
+  return count ? std::sqrt(sum / static_cast<double>(count)) : 0.0;
+}
+
+NormalImage load_normal_image(const std::string& path, const LoadOptions& options,
+                              LoadReport* report) {
+  const std::string name = "'" + path + "'";
+  check_mask_given_once(options);
+  const std::vector<std::uint8_t> bytes = detail::read_file_bytes(path, name);
+  return decode_bytes(bytes.data(), bytes.size(), name, options, report);
+}
+
+NormalImage decode_normal_image(const std::uint8_t* data, std::size_t size,
+                                const LoadOptions& options, LoadReport* report) {
+  return decode_bytes(data, size, "the image", options, report);
+}
+
+NormalImage normal_image_from_samples(const PixelSamples& samples, const LoadOptions& options,
+                                      LoadReport* report) {
+  LoadReport local;
+  LoadReport& rep = report ? *report : local;
+  rep = LoadReport{};
+  check_mask_given_once(options);
+  const std::string name = "the image";
+  if (samples.data == nullptr) throw InvalidInputError(name + " has no samples (null data)");
+  if (samples.width <= 0 || samples.height <= 0)
+    throw InvalidInputError(name + " is " + std::to_string(samples.width) + " x " +
+                            std::to_string(samples.height) + " pixels");
+  if (samples.channels == 3 || samples.channels == 4) {
+    // Checked here, before the size below is computed from them.
+    if (exceeds(samples.width, samples.height, options.max_pixels))
+      throw InvalidInputError(
+          too_many_pixels(name, samples.width, samples.height, options.max_pixels), "max_pixels");
+    const std::size_t row_bytes = static_cast<std::size_t>(samples.width) *
+                                  static_cast<std::size_t>(samples.channels) *
+                                  sample_bytes(samples.type);
+    const std::size_t expected = row_bytes * static_cast<std::size_t>(samples.height);
+    if (samples.size_bytes != expected)
+      throw InvalidInputError(
+          name + " has " + std::to_string(samples.size_bytes) + " bytes of samples; " +
+          std::to_string(samples.width) + " x " + std::to_string(samples.height) + " x " +
+          std::to_string(samples.channels) + " samples take " + std::to_string(expected));
+  }
+  SampleView view;
+  view.data = samples.data;
+  view.row_bytes = static_cast<std::size_t>(samples.width) *
+                   static_cast<std::size_t>(std::max(samples.channels, 0)) *
+                   sample_bytes(samples.type);
+  view.width = samples.width;
+  view.height = samples.height;
+  view.channels = samples.channels;
+  view.type = samples.type;
+  view.encoding = samples.float_encoding;
+  return build_normal_image(view, name, options, rep);
+}
+
+ImageFormat image_format_of(const std::string& path) {
   const std::string ext = detail::lower_extension(path);
-  const bool exr = ext == ".exr";
-  if (!exr && ext != ".png" && ext != ".tif" && ext != ".tiff")
-    throw InvalidInputError("cannot write '" + path + "': use .png, .tif or .exr");
+  if (ext == ".png") return ImageFormat::Png;
+  if (ext == ".tif" || ext == ".tiff") return ImageFormat::Tiff;
+  if (ext == ".exr") return ImageFormat::Exr;
+  throw InvalidInputError("cannot write '" + path + "': use .png, .tif or .exr");
+}
+
+void save_normal_image(std::ostream& out, const NormalImage& image, ImageFormat format, int bits) {
+  const bool exr = format == ImageFormat::Exr;
   if (!exr && bits != 8 && bits != 16)
-    throw InvalidInputError("normal images are written with 8 or 16 bits");
-  prepare_opencv_codecs();
-  const int depth = exr ? CV_32F : (bits == 8 ? CV_8U : CV_16U);
-  const double scale = exr ? 1.0 : (bits == 8 ? 255.0 : 65535.0);
-  cv::Mat out(image.height, image.width, CV_MAKETYPE(depth, 4));
+    throw InvalidInputError(
+        "normal images are written with 8 or 16 bits (got " + std::to_string(bits) + ")", "bits");
+  if (image.width <= 0 || image.height <= 0 || image.normals.size() != image.pixel_count() ||
+      image.foreground.size() != image.pixel_count())
+    throw InvalidInputError("the normal image's size does not match its pixels");
+  const char* what = exr ? "the normal image (EXR)" : "the normal image";
+  auto encoded = [&](std::size_t i) {
+    return image.foreground[i] ? Eigen::Vector3f((image.normals[i].array() + 1.0f) * 0.5f)
+                               : Eigen::Vector3f::Zero();
+  };
+  if (exr) {
+    std::vector<float> rgba(4 * image.pixel_count());
+    for (std::size_t i = 0; i < image.pixel_count(); ++i) {
+      const Eigen::Vector3f e = encoded(i);
+      rgba[4 * i] = e.x();
+      rgba[4 * i + 1] = e.y();
+      rgba[4 * i + 2] = e.z();
+      rgba[4 * i + 3] = image.foreground[i] ? 1.0f : 0.0f;
+    }
+    detail::write_exr(out, image.width, image.height, {"R", "G", "B", "A"}, rgba, what);
+    return;
+  }
+  const int depth = bits == 8 ? CV_8U : CV_16U;
+  const double scale = bits == 8 ? 255.0 : 65535.0;
+  cv::Mat picture(image.height, image.width, CV_MAKETYPE(depth, 4));
   for (int r = 0; r < image.height; ++r) {
     for (int c = 0; c < image.width; ++c) {
       const std::size_t i = image.index(c, r);
-      const bool fg = image.foreground[i] != 0;
-      const Eigen::Vector3f e =
-          fg ? Eigen::Vector3f((image.normals[i].array() + 1.0f) * 0.5f) : Eigen::Vector3f::Zero();
-      const double px[4] = {e.z() * scale, e.y() * scale, e.x() * scale, fg ? scale : 0.0};
+      const Eigen::Vector3f e = encoded(i);
+      // OpenCV stores BGR(A).
+      const double px[4] = {e.z() * scale, e.y() * scale, e.x() * scale,
+                            image.foreground[i] ? scale : 0.0};
       for (int k = 0; k < 4; ++k) {
-        if (depth == CV_32F)
-          out.ptr<float>(r)[4 * c + k] = static_cast<float>(px[k]);
-        else if (depth == CV_16U)
-          out.ptr<std::uint16_t>(r)[4 * c + k] = cv::saturate_cast<std::uint16_t>(px[k]);
+        if (depth == CV_16U)
+          picture.ptr<std::uint16_t>(r)[4 * c + k] = cv::saturate_cast<std::uint16_t>(px[k]);
         else
-          out.ptr<std::uint8_t>(r)[4 * c + k] = cv::saturate_cast<std::uint8_t>(px[k]);
+          picture.ptr<std::uint8_t>(r)[4 * c + k] = cv::saturate_cast<std::uint8_t>(px[k]);
       }
     }
   }
-  std::vector<uchar> buf;
-  if (!cv::imencode(ext, out, buf)) throw IOError("cannot encode '" + path + "'");
-  detail::write_file_atomically(path, [&](std::ostream& os) {
-    os.write(reinterpret_cast<const char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
-  });
+  detail::write_with_opencv(out, picture, format == ImageFormat::Png ? ".png" : ".tif", what);
+}
+
+void save_normal_image(const std::string& path, const NormalImage& image, int bits) {
+  const ImageFormat format = image_format_of(path);
+  // Checked before the temporary file is made.
+  if (format != ImageFormat::Exr && bits != 8 && bits != 16)
+    throw InvalidInputError(
+        "normal images are written with 8 or 16 bits (got " + std::to_string(bits) + ")", "bits");
+  detail::write_file_atomically(
+      path, [&](std::ostream& out) { save_normal_image(out, image, format, bits); });
 }
 
 }  // namespace basrelief

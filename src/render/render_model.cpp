@@ -50,7 +50,7 @@ Camera camera_for(const RenderOptions& o) {
   cam.back = back.normalized();
   const Eigen::Vector3d r = up.cross(cam.back);
   if (r.norm() < 1e-6)
-    throw InvalidInputError("the view looks along the up vector; choose another --up");
+    throw InvalidInputError("the view looks along the up vector; choose another up vector", "up");
   cam.right = r.normalized();
   cam.up = cam.back.cross(cam.right);
   return cam;
@@ -74,7 +74,9 @@ bool is_model_path(const std::string& path) {
 
 RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options) {
   if (options.size < 8 || options.size > 16384)
-    throw InvalidInputError("--size must be between 8 and 16384");
+    throw InvalidInputError("the image size must be between 8 and 16384 pixels (got " +
+                                std::to_string(options.size) + ")",
+                            "size");
   if (model.triangles.rows() == 0 || model.vertices.rows() == 0)
     throw InvalidInputError("the model has no triangles");
   if (!model.vertices.allFinite())

@@ -45,9 +45,11 @@ ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int 
   if (width < 2 || height < 2 || heights.size() != static_cast<std::size_t>(width) * height)
     throw InvalidInputError("error_driven_mesh: heights must have width * height values");
   if (!(options.max_error > 0) && options.max_triangles == 0)
-    throw InvalidInputError("error-driven meshing needs --max-error or --triangles");
+    throw InvalidInputError("error-driven meshing needs a largest error or a triangle budget");
   if (options.max_triangles != 0 && options.max_triangles < 2)
-    throw InvalidInputError("--triangles must be at least 2");
+    throw InvalidInputError("the triangle budget must be at least 2 (got " +
+                                std::to_string(options.max_triangles) + ")",
+                            "max_triangles");
   auto centre = [&](int pixel) {
     return Kernel::Point_2((pixel % width) + 0.5, height - (pixel / width) - 0.5);
   };

@@ -1,0 +1,378 @@
+#include "core/image_codec.h"
+
+#include <IexBaseExc.h>
+#include <ImfChannelList.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfIO.h>
+#include <ImfInputFile.h>
+#include <ImfOutputFile.h>
+#include <zlib.h>
+
+#include <algorithm>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <limits>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <ostream>
+
+#include "basrelief/types.h"
+
+namespace basrelief::detail {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+bool starts_with(const std::uint8_t* data, std::size_t size, const char* magic, std::size_t n) {
+  return size >= n && std::memcmp(data, magic, n) == 0;
+}
+
+std::uint32_t big_endian_u32(const std::uint8_t* b) {
+  return (std::uint32_t{b[0]} << 24) | (std::uint32_t{b[1]} << 16) | (std::uint32_t{b[2]} << 8) |
+         std::uint32_t{b[3]};
+}
+
+// Reads unsigned integers of either byte order, as TIFF stores them.
+struct Reader {
+  const std::uint8_t* data;
+  std::size_t size;
+  bool big_endian;
+  [[nodiscard]] bool has(std::uint64_t at, std::uint64_t n) const {
+    return at <= size && n <= size - at;
+  }
+  [[nodiscard]] std::uint64_t get(std::uint64_t at, int bytes) const {
+    std::uint64_t v = 0;
+    for (int k = 0; k < bytes; ++k) {
+      const std::uint64_t b = data[at + static_cast<std::uint64_t>(k)];
+      v |= big_endian ? b << (8 * (bytes - 1 - k)) : b << (8 * k);
+    }
+    return v;
+  }
+};
+
+void read_png_header(const std::uint8_t* data, std::size_t size, const std::string& name,
+                     ImageHeader& header) {
+  if (size < 33) throw IOError("cannot read " + name + ": truncated PNG");
+  header.width = big_endian_u32(data + 16);
+  header.height = big_endian_u32(data + 20);
+  header.png_colour_type = data[25];
+  // libpng prints its own complaint on stderr before failing on a damaged file; walking the
+  // chunks (length, type, data, CRC) up to IEND catches truncation and corruption first.
+  std::size_t at = 8;
+  while (true) {
+    if (size - at < 12) throw IOError("cannot read " + name + ": truncated PNG");
+    const std::uint32_t length = big_endian_u32(data + at);
+    if (length > size - at - 12) throw IOError("cannot read " + name + ": truncated PNG");
+    const uLong crc = crc32(0, data + at + 4, static_cast<uInt>(length + 4));
+    if (crc != big_endian_u32(data + at + 8 + length))
+      throw IOError("cannot read " + name + ": corrupt PNG (bad checksum)");
+    const bool end = std::memcmp(data + at + 4, "IEND", 4) == 0;
+    at += 12 + length;
+    if (end) break;
+  }
+}
+
+// The first image's width and length tags (256, 257), classic TIFF or BigTIFF. Missing tags are
+// left at 0 for the decoder to refuse.
+void read_tiff_header(const std::uint8_t* data, std::size_t size, const std::string& name,
+                      ImageHeader& header) {
+  const Reader in{data, size, data[0] == 'M'};
+  const auto truncated = [&] { return IOError("cannot read " + name + ": truncated TIFF"); };
+  if (!in.has(0, 8)) throw truncated();
+  const bool big = in.get(2, 2) == 43;
+  if (big && !in.has(0, 16)) throw truncated();
+  const std::uint64_t ifd = big ? in.get(8, 8) : in.get(4, 4);
+  const int count_bytes = big ? 8 : 2, entry_bytes = big ? 20 : 12, value_at = big ? 12 : 8;
+  if (!in.has(ifd, static_cast<std::uint64_t>(count_bytes))) throw truncated();
+  const std::uint64_t entries = in.get(ifd, count_bytes);
+  if (entries > size / static_cast<std::uint64_t>(entry_bytes) ||
+      !in.has(ifd + static_cast<std::uint64_t>(count_bytes),
+              entries * static_cast<std::uint64_t>(entry_bytes)))
+    throw truncated();
+  for (std::uint64_t e = 0; e < entries; ++e) {
+    const std::uint64_t at =
+        ifd + static_cast<std::uint64_t>(count_bytes) + e * static_cast<std::uint64_t>(entry_bytes);
+    const std::uint64_t tag = in.get(at, 2), type = in.get(at + 2, 2);
+    if (tag != 256 && tag != 257) continue;
+    // SHORT (3), LONG (4) or LONG8 (16), left-justified in the value field.
+    const int bytes = type == 3 ? 2 : type == 4 ? 4 : type == 16 ? 8 : 0;
+    if (bytes == 0) continue;
+    const auto v = static_cast<std::int64_t>(
+        std::min<std::uint64_t>(in.get(at + value_at, bytes), 1ull << 40));
+    (tag == 256 ? header.width : header.height) = v;
+  }
+}
+
+// The dataWindow attribute of the first header: name\0 type\0 size value ... \0.
+void read_exr_header(const std::uint8_t* data, std::size_t size, const std::string& name,
+                     ImageHeader& header) {
+  const auto truncated = [&] { return IOError("cannot read " + name + ": truncated OpenEXR"); };
+  std::size_t at = 8;
+  auto read_string = [&]() -> std::string {
+    const auto* end = static_cast<const std::uint8_t*>(std::memchr(data + at, 0, size - at));
+    if (!end) throw truncated();
+    std::string s(reinterpret_cast<const char*>(data + at),
+                  static_cast<std::size_t>(end - data - at));
+    at += s.size() + 1;
+    return s;
+  };
+  while (true) {
+    if (at >= size) throw truncated();
+    const std::string attribute = read_string();
+    if (attribute.empty())
+      throw IOError("cannot read " + name + ": corrupt OpenEXR (no data window)");
+    const std::string type = read_string();
+    if (size - at < 4) throw truncated();
+    const Reader in{data, size, false};
+    const std::uint64_t length = in.get(at, 4);
+    at += 4;
+    if (length > size - at) throw truncated();
+    if (attribute == "dataWindow" && type == "box2i" && length == 16) {
+      auto i32 = [&](std::size_t k) {
+        return static_cast<std::int64_t>(static_cast<std::int32_t>(in.get(at + 4 * k, 4)));
+      };
+      header.width = i32(2) - i32(0) + 1;
+      header.height = i32(3) - i32(1) + 1;
+      if (header.width <= 0 || header.height <= 0)
+        throw IOError("cannot read " + name + ": corrupt OpenEXR (empty data window)");
+      return;
+    }
+    at += length;
+  }
+}
+
+// Reads an EXR file held in memory; OpenEXR's own readers take a file name or an IStream.
+class MemoryIStream : public Imf::IStream {
+ public:
+  MemoryIStream(const std::uint8_t* data, std::size_t size)
+      : Imf::IStream("memory"), data_(data), size_(size) {}
+  bool read(char c[], int n) override {
+    if (n < 0 || static_cast<std::uint64_t>(n) > size_ - std::min<std::uint64_t>(at_, size_))
+      throw Iex::InputExc("unexpected end of file");
+    std::memcpy(c, data_ + at_, static_cast<std::size_t>(n));
+    at_ += static_cast<std::uint64_t>(n);
+    return at_ < size_;
+  }
+  std::uint64_t tellg() override { return at_; }
+  void seekg(std::uint64_t pos) override { at_ = pos; }
+
+ private:
+  const std::uint8_t* data_;
+  std::uint64_t size_, at_ = 0;
+};
+
+// OpenEXR seeks back to write the offset table, so it writes to memory first. Its OutputFile
+// writes that table in its destructor and swallows any exception there: failures are recorded.
+class MemoryOStream : public Imf::OStream {
+ public:
+  MemoryOStream() : Imf::OStream("memory") {}
+  void write(const char c[], int n) override {
+    try {
+      const std::size_t end = static_cast<std::size_t>(at_) + static_cast<std::size_t>(n);
+      if (end > bytes_.size()) bytes_.resize(end);
+      std::memcpy(bytes_.data() + at_, c, static_cast<std::size_t>(n));
+      at_ = end;
+    } catch (...) {
+      failed_ = true;
+      throw;
+    }
+  }
+  std::uint64_t tellp() override { return at_; }
+  void seekp(std::uint64_t pos) override { at_ = pos; }
+  [[nodiscard]] const std::vector<char>& bytes() const { return bytes_; }
+  [[nodiscard]] bool failed() const { return failed_; }
+
+ private:
+  std::vector<char> bytes_;
+  std::uint64_t at_ = 0;
+  bool failed_ = false;
+};
+
+// An exception's message on one line (OpenEXR's may span several).
+std::string one_line(const char* what) {
+  std::string s(what);
+  std::replace(s.begin(), s.end(), '\n', ' ');
+  return s;
+}
+
+DecodedImage decode_exr(const std::uint8_t* data, std::size_t size, const std::string& name,
+                        bool grey) {
+  try {
+    MemoryIStream stream(data, size);
+    Imf::InputFile file(stream);
+    if (!file.isComplete()) throw IOError("cannot read " + name + ": truncated OpenEXR");
+    const Imf::Header& header = file.header();
+    const Imath::Box2i window = header.dataWindow();
+    const Imf::ChannelList& list = header.channels();
+    auto has = [&](const char* c) { return list.findChannel(c) != nullptr; };
+    std::vector<const char*> names;
+    if (has("R") && has("G") && has("B"))
+      names = {"R", "G", "B"};
+    else if (has("Y"))
+      names = {"Y"};
+    else
+      throw InvalidInputError(name + " has no colour channels (R, G, B or Y)");
+    if (has("A") && !grey) names.push_back("A");
+    const int w = window.max.x - window.min.x + 1, h = window.max.y - window.min.y + 1;
+    const std::size_t ch = names.size();
+    auto pixels = std::make_shared<std::vector<float>>(static_cast<std::size_t>(w) * h * ch);
+    Imf::FrameBuffer frame;
+    for (std::size_t k = 0; k < ch; ++k)
+      frame.insert(names[k], Imf::Slice::Make(Imf::FLOAT, pixels->data() + k, window,
+                                              ch * sizeof(float), ch * sizeof(float) * w));
+    file.setFrameBuffer(frame);
+    file.readPixels(window.min.y, window.max.y);
+
+    DecodedImage out;
+    out.width = w;
+    out.height = h;
+    out.depth = SampleDepth::F32;
+    if (grey && ch == 3) {
+      // A mask: nonzero where any colour channel is.
+      auto reduced = std::make_shared<std::vector<float>>(static_cast<std::size_t>(w) * h);
+      for (std::size_t i = 0; i < reduced->size(); ++i)
+        (*reduced)[i] = std::max({(*pixels)[3 * i], (*pixels)[3 * i + 1], (*pixels)[3 * i + 2]});
+      pixels = reduced;
+    }
+    out.channels = grey ? 1 : static_cast<int>(ch);
+    out.data = pixels->data();
+    out.row_bytes =
+        static_cast<std::size_t>(w) * static_cast<std::size_t>(out.channels) * sizeof(float);
+    out.owner = pixels;
+    return out;
+  } catch (const Error&) {
+    throw;
+  } catch (const std::bad_alloc&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw IOError("cannot read " + name + ": not a readable OpenEXR image (" + one_line(e.what()) +
+                  ")");
+  }
+}
+
+DecodedImage decode_with_opencv(const std::uint8_t* data, std::size_t size, const std::string& name,
+                                bool grey) {
+  // A header over the caller's bytes: imdecode does not copy them.
+  const cv::Mat bytes(1, static_cast<int>(std::min<std::size_t>(size, INT32_MAX)), CV_8U,
+                      const_cast<std::uint8_t*>(data));
+  auto image = std::make_shared<cv::Mat>();
+  try {
+    *image = cv::imdecode(bytes,
+                          grey ? cv::IMREAD_GRAYSCALE | cv::IMREAD_ANYDEPTH : cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception&) {
+    image->release();
+  }
+  if (image->empty())
+    throw IOError("cannot read " + name + ": not an image in a known format, or truncated");
+  DecodedImage out;
+  out.width = image->cols;
+  out.height = image->rows;
+  out.channels = image->channels();
+  out.bgr = true;
+  switch (image->depth()) {
+    case CV_8U:
+      out.depth = SampleDepth::U8;
+      break;
+    case CV_16U:
+      out.depth = SampleDepth::U16;
+      break;
+    case CV_32F:
+      out.depth = SampleDepth::F32;
+      break;
+    case CV_64F:
+      out.depth = SampleDepth::F64;
+      break;
+    default:
+      throw InvalidInputError(name + " has an unsupported sample type (use 8/16-bit or float)");
+  }
+  out.data = image->data;
+  out.row_bytes = image->step[0];
+  out.owner = image;
+  return out;
+}
+
+}  // namespace
+
+ImageHeader read_image_header(const std::uint8_t* data, std::size_t size, const std::string& name) {
+  ImageHeader header;
+  if (starts_with(data, size, "\x89PNG\r\n\x1a\n", 8)) {
+    header.format = FileFormat::Png;
+    read_png_header(data, size, name, header);
+  } else if (starts_with(data, size, "II*\0", 4) || starts_with(data, size, "MM\0*", 4) ||
+             starts_with(data, size, "II+\0", 4) || starts_with(data, size, "MM\0+", 4)) {
+    header.format = FileFormat::Tiff;
+    read_tiff_header(data, size, name, header);
+  } else if (starts_with(data, size, "\x76\x2f\x31\x01", 4)) {
+    header.format = FileFormat::Exr;
+    read_exr_header(data, size, name, header);
+  }
+  return header;
+}
+
+DecodedImage decode_image(const std::uint8_t* data, std::size_t size, const std::string& name,
+                          bool grey) {
+  if (starts_with(data, size, "\x76\x2f\x31\x01", 4)) return decode_exr(data, size, name, grey);
+  return decode_with_opencv(data, size, name, grey);
+}
+
+void write_with_opencv(std::ostream& out, const cv::Mat& image, const char* ext,
+                       const std::string& what) {
+  std::vector<uchar> buf;
+  bool encoded = false;
+  try {
+    encoded = cv::imencode(ext, image, buf);
+  } catch (const cv::Exception&) {
+    encoded = false;
+  }
+  if (!encoded) throw IOError("cannot encode " + what);
+  out.write(reinterpret_cast<const char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
+  if (!out) throw IOError("cannot write " + what + ": the stream failed");
+}
+
+void write_exr(std::ostream& out, int width, int height, const std::vector<std::string>& names,
+               const std::vector<float>& interleaved, const std::string& what) {
+  const std::size_t ch = names.size();
+  MemoryOStream memory;
+  try {
+    Imf::Header header(width, height);
+    header.compression() = Imf::ZIP_COMPRESSION;
+    Imf::FrameBuffer frame;
+    for (std::size_t k = 0; k < ch; ++k) {
+      header.channels().insert(names[k], Imf::Channel(Imf::FLOAT));
+      // OpenEXR's slices take a non-const pointer for reading and writing alike.
+      frame.insert(
+          names[k],
+          Imf::Slice(Imf::FLOAT,
+                     const_cast<char*>(reinterpret_cast<const char*>(interleaved.data() + k)),
+                     ch * sizeof(float), ch * sizeof(float) * width));
+    }
+    Imf::OutputFile file(memory, header);
+    file.setFrameBuffer(frame);
+    file.writePixels(height);
+  } catch (const std::bad_alloc&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw IOError("cannot encode " + what + " (" + one_line(e.what()) + ")");
+  }
+  if (memory.failed()) throw IOError("cannot encode " + what);
+  out.write(memory.bytes().data(), static_cast<std::streamsize>(memory.bytes().size()));
+  if (!out) throw IOError("cannot write " + what + ": the stream failed");
+}
+
+std::vector<std::uint8_t> read_file_bytes(const std::string& path, const std::string& name) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw IOError("cannot read " + name + ": no such file");
+  if (!fs::is_regular_file(path, ec)) throw IOError("cannot read " + name + ": not a file");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw IOError("cannot read " + name + ": permission denied");
+  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)),
+                                  std::istreambuf_iterator<char>());
+  if (bytes.empty()) throw IOError("cannot read " + name + ": the file is empty");
+  return bytes;
+}
+
+}  // namespace basrelief::detail
