@@ -6,6 +6,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <random>
 
 #include "basrelief/io.h"
 #include "basrelief/render.h"
@@ -41,6 +42,161 @@ double max_angle_deg(const br::NormalImage& a, const br::NormalImage& b) {
 
 void write_bytes(const std::string& path, const std::string& bytes) {
   std::ofstream(path, std::ios::binary) << bytes;
+}
+
+std::vector<std::uint8_t> file_bytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+void expect_same_image(const br::NormalImage& a, const br::NormalImage& b,
+                       const std::string& what) {
+  ASSERT_EQ(a.width, b.width) << what;
+  ASSERT_EQ(a.height, b.height) << what;
+  EXPECT_TRUE(a.foreground == b.foreground) << what;
+  std::size_t differ = 0;
+  for (std::size_t i = 0; i < a.normals.size(); ++i) differ += a.normals[i] != b.normals[i];
+  EXPECT_EQ(differ, 0u) << what << ": normals differ";
+}
+
+void expect_same_report(const br::LoadReport& a, const br::LoadReport& b, const std::string& what) {
+  EXPECT_EQ(a.channels, b.channels) << what;
+  EXPECT_EQ(a.bits, b.bits) << what;
+  EXPECT_EQ(a.background_from, b.background_from) << what;
+  EXPECT_EQ(a.foreground_pixels, b.foreground_pixels) << what;
+  EXPECT_EQ(a.repaired_pixels, b.repaired_pixels) << what;
+  EXPECT_EQ(a.flipped_y, b.flipped_y) << what;
+  EXPECT_EQ(a.normal_y_decision, b.normal_y_decision) << what;
+}
+
+// A float EXR holding the raw components in [-1,1] (BGR, as OpenCV writes), written by OpenCV so
+// that the reader is checked against another implementation. Background pixels hold (0,0,1).
+void write_raw_component_exr(const std::string& path, const br::NormalImage& image, bool alpha) {
+  ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0);  // test process only: OpenCV writes the fixture
+  cv::Mat raw(image.height, image.width, alpha ? CV_32FC4 : CV_32FC3);
+  for (int r = 0; r < image.height; ++r)
+    for (int c = 0; c < image.width; ++c) {
+      const std::size_t i = image.index(c, r);
+      const Eigen::Vector3f n = image.foreground[i] ? image.normals[i] : Eigen::Vector3f::UnitZ();
+      float* px = raw.ptr<float>(r) + c * raw.channels();
+      px[0] = n.z();
+      px[1] = n.y();
+      px[2] = n.x();
+      if (alpha) px[3] = image.foreground[i] ? 1.0f : 0.0f;
+    }
+  ASSERT_TRUE(cv::imwrite(path, raw));
+}
+
+// The file's samples as OpenCV decodes them, reordered to R, G, B(, A): what a caller holding a
+// numpy array of the same image would pass.
+struct Samples {
+  cv::Mat rgb;
+  br::PixelSamples view() const {
+    br::PixelSamples s;
+    s.data = rgb.data;
+    s.size_bytes = rgb.total() * rgb.elemSize();
+    s.width = rgb.cols;
+    s.height = rgb.rows;
+    s.channels = rgb.channels();
+    switch (rgb.depth()) {
+      case CV_8U:
+        s.type = br::SampleType::UInt8;
+        break;
+      case CV_16U:
+        s.type = br::SampleType::UInt16;
+        break;
+      case CV_32F:
+        s.type = br::SampleType::Float32;
+        break;
+      default:
+        s.type = br::SampleType::Float64;
+    }
+    return s;
+  }
+};
+
+Samples samples_of(const std::string& path, bool as_double = false) {
+  ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0);  // test process only: OpenCV reads the fixture
+  const cv::Mat stored = cv::imread(path, cv::IMREAD_UNCHANGED);
+  Samples s;
+  cv::cvtColor(stored, s.rgb, stored.channels() == 4 ? cv::COLOR_BGRA2RGBA : cv::COLOR_BGR2RGB);
+  if (as_double) s.rgb.convertTo(s.rgb, CV_MAKETYPE(CV_64F, s.rgb.channels()));
+  return s;
+}
+
+// Runs f, which must throw one of the library's input errors (never another exception or a
+// crash); returns the message.
+template <class F>
+std::string error_of(F&& f) {
+  try {
+    f();
+  } catch (const br::IOError& e) {
+    return e.what();
+  } catch (const br::InvalidInputError& e) {
+    return e.what();
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << "unexpected exception: " << e.what();
+    return e.what();
+  }
+  ADD_FAILURE() << "no exception";
+  return "";
+}
+
+// A PNG of nothing but a header claiming width x height RGB pixels (valid chunk CRCs).
+std::vector<std::uint8_t> png_header_only(std::uint32_t width, std::uint32_t height) {
+  std::string png("\x89PNG\r\n\x1a\n", 8);
+  auto be32 = [](std::string& s, std::uint32_t v) {
+    for (int k = 3; k >= 0; --k) s.push_back(static_cast<char>((v >> (8 * k)) & 0xff));
+  };
+  auto chunk = [&](const char* type, const std::string& data) {
+    be32(png, static_cast<std::uint32_t>(data.size()));
+    const std::string body = std::string(type, 4) + data;
+    png += body;
+    be32(png, static_cast<std::uint32_t>(crc32(0, reinterpret_cast<const Bytef*>(body.data()),
+                                               static_cast<uInt>(body.size()))));
+  };
+  std::string ihdr;
+  be32(ihdr, width);
+  be32(ihdr, height);
+  ihdr += std::string("\x08\x02\x00\x00\x00", 5);  // 8-bit RGB
+  chunk("IHDR", ihdr);
+  chunk("IEND", "");
+  return {png.begin(), png.end()};
+}
+
+// A little-endian TIFF whose only directory claims width x height 8-bit RGB pixels, and no data.
+std::vector<std::uint8_t> tiff_header_only(std::uint32_t width, std::uint32_t height) {
+  std::vector<std::uint8_t> t = {'I', 'I', 42, 0, 8, 0, 0, 0};
+  auto le = [&](std::uint64_t v, int bytes) {
+    for (int k = 0; k < bytes; ++k) t.push_back(static_cast<std::uint8_t>((v >> (8 * k)) & 0xff));
+  };
+  le(3, 2);  // entries
+  for (auto [tag, value] : {std::pair{256u, width}, std::pair{257u, height}, std::pair{277u, 3u}}) {
+    le(tag, 2);
+    le(4, 2);  // LONG
+    le(1, 4);
+    le(value, 4);
+  }
+  le(0, 4);  // no next directory
+  return t;
+}
+
+// An EXR header (magic, version, attributes) whose data window is width x height, and no pixels.
+std::vector<std::uint8_t> exr_header_only(std::int32_t width, std::int32_t height) {
+  std::vector<std::uint8_t> e = {0x76, 0x2f, 0x31, 0x01, 2, 0, 0, 0};
+  auto text = [&](const std::string& s) {
+    for (char c : s) e.push_back(static_cast<std::uint8_t>(c));
+    e.push_back(0);
+  };
+  auto le32 = [&](std::int32_t v) {
+    for (int k = 0; k < 4; ++k) e.push_back(static_cast<std::uint8_t>((v >> (8 * k)) & 0xff));
+  };
+  text("dataWindow");
+  text("box2i");
+  le32(16);
+  for (std::int32_t v : {0, 0, width - 1, height - 1}) le32(v);
+  e.push_back(0);
+  return e;
 }
 
 }  // namespace
@@ -211,4 +367,351 @@ TEST(Io, ReadMeshRejectsMissingAndFaceless) {
   const br::ReliefMesh tri = br::read_mesh(dir.file("tri.obj"));
   EXPECT_EQ(tri.vertices.rows(), 3);
   EXPECT_EQ(tri.triangles.rows(), 1);
+}
+
+// The file formats the reader knows, each written by the library (or, for raw components, by
+// OpenCV), with what a decoder must find in them.
+struct Fixture {
+  std::string file;
+  int bits;
+  std::string background_from;
+};
+
+std::vector<Fixture> write_fixtures(const TempDir& dir, const br::NormalImage& image) {
+  br::save_normal_image(dir.file("n8.png"), image, 8);
+  br::save_normal_image(dir.file("n16.png"), image, 16);
+  br::save_normal_image(dir.file("n16.tif"), image, 16);
+  br::save_normal_image(dir.file("n8.tif"), image, 8);
+  br::save_normal_image(dir.file("unit.exr"), image);
+  write_raw_component_exr(dir.file("raw.exr"), image, false);
+  write_raw_component_exr(dir.file("raw-alpha.exr"), image, true);
+  // No alpha: the background comes from the rule (black pixels connected to the border).
+  cv::Mat rgb(image.height, image.width, CV_8UC3);
+  for (int r = 0; r < image.height; ++r)
+    for (int c = 0; c < image.width; ++c) {
+      const std::size_t i = image.index(c, r);
+      const Eigen::Vector3f e = image.foreground[i]
+                                    ? Eigen::Vector3f((image.normals[i].array() + 1) * 127.5f)
+                                    : Eigen::Vector3f::Zero();
+      rgb.at<cv::Vec3b>(r, c) =
+          cv::Vec3b(cv::saturate_cast<uchar>(e.z()), cv::saturate_cast<uchar>(e.y()),
+                    cv::saturate_cast<uchar>(e.x()));
+    }
+  cv::imwrite(dir.file("rgb.png"), rgb);
+  return {{"n8.png", 8, "alpha"},         {"n16.png", 16, "alpha"},  {"n16.tif", 16, "alpha"},
+          {"n8.tif", 8, "alpha"},         {"unit.exr", 32, "alpha"}, {"raw.exr", 32, "rule"},
+          {"raw-alpha.exr", 32, "alpha"}, {"rgb.png", 8, "rule"}};
+}
+
+TEST(Io, DecodingBytesEqualsLoadingTheFile) {
+  TempDir dir;
+  const br::NormalImage image = asymmetric_scene(40);
+  for (const Fixture& f : write_fixtures(dir, image)) {
+    for (br::NormalY y : {br::NormalY::Auto, br::NormalY::Down}) {
+      br::LoadOptions options;
+      options.normal_y = y;
+      br::LoadReport from_file, from_bytes;
+      const br::NormalImage a = br::load_normal_image(dir.file(f.file), options, &from_file);
+      const std::vector<std::uint8_t> bytes = file_bytes(dir.file(f.file));
+      const br::NormalImage b =
+          br::decode_normal_image(bytes.data(), bytes.size(), options, &from_bytes);
+      expect_same_image(a, b, f.file);
+      expect_same_report(from_file, from_bytes, f.file);
+      EXPECT_EQ(from_file.bits, f.bits) << f.file;
+      EXPECT_EQ(from_file.background_from, f.background_from) << f.file;
+    }
+    // And the file holds the scene (8 bits quantise, floats do not).
+    br::LoadOptions up;
+    up.normal_y = br::NormalY::Up;
+    const br::NormalImage loaded = br::load_normal_image(dir.file(f.file), up);
+    EXPECT_LT(max_angle_deg(loaded, image), f.bits == 8    ? 0.7
+                                            : f.bits == 16 ? 0.01
+                                                           : 1e-3)
+        << f.file;
+  }
+}
+
+TEST(Io, SamplesGiveTheSameImageAsTheFile) {
+  TempDir dir;
+  const br::NormalImage image = asymmetric_scene(40);
+  for (const Fixture& f : write_fixtures(dir, image)) {
+    for (bool as_double : {false, true}) {
+      if (as_double && f.bits != 32) continue;
+      const Samples samples = samples_of(dir.file(f.file), as_double);
+      br::LoadReport from_file, from_samples;
+      const br::NormalImage a = br::load_normal_image(dir.file(f.file), {}, &from_file);
+      const br::NormalImage b = br::normal_image_from_samples(samples.view(), {}, &from_samples);
+      const std::string what = f.file + (as_double ? " as double" : "");
+      expect_same_image(a, b, what);
+      from_samples.bits = as_double ? 32 : from_samples.bits;  // the only thing that differs
+      expect_same_report(from_file, from_samples, what);
+    }
+  }
+}
+
+TEST(Io, FloatEncodingOfSamplesIsHonoured) {
+  // Every pixel holds the same numbers; read as components or as channel values they are
+  // different normals, known in closed form.
+  const Eigen::Vector3f v(0.36f, 0.48f, 0.8f);
+  std::vector<float> rgb(4 * 4 * 3);
+  for (std::size_t i = 0; i < rgb.size(); ++i) rgb[i] = v[static_cast<int>(i % 3)];
+  br::PixelSamples s;
+  s.data = rgb.data();
+  s.size_bytes = rgb.size() * sizeof(float);
+  s.width = s.height = 4;
+  s.type = br::SampleType::Float32;
+  br::LoadOptions options;
+  options.normal_y = br::NormalY::Up;
+  options.background_angle_deg = 0;
+  s.float_encoding = br::FloatEncoding::Components;
+  const br::NormalImage components = br::normal_image_from_samples(s, options);
+  s.float_encoding = br::FloatEncoding::Unit;
+  const br::NormalImage unit = br::normal_image_from_samples(s, options);
+  s.float_encoding = br::FloatEncoding::Auto;  // no negative value: read as channel values
+  const br::NormalImage automatic = br::normal_image_from_samples(s, options);
+  const Eigen::Vector3f expected_unit = (2.0f * v.array() - 1.0f).matrix().normalized();
+  for (std::size_t i = 0; i < 16; ++i) {
+    EXPECT_LT((components.normals[i] - v).norm(), 1e-6f);
+    EXPECT_LT((unit.normals[i] - expected_unit).norm(), 1e-6f);
+    EXPECT_EQ(automatic.normals[i], unit.normals[i]);
+  }
+  // Negated, Auto sees negative values and reads components.
+  for (float& x : rgb) x = -x;
+  rgb[2] = 0.8f;  // keep n_z > 0 where it is checked below
+  const br::NormalImage negative = br::normal_image_from_samples(s, options);
+  EXPECT_LT((negative.normals[0] - Eigen::Vector3f(-0.36f, -0.48f, 0.8f)).norm(), 1e-6f);
+}
+
+TEST(Io, MaskAsFileBytesOrPixelsGivesTheSameForeground) {
+  TempDir dir;
+  const br::NormalImage image = asymmetric_scene(32);
+  br::save_normal_image(dir.file("n.png"), image, 16);
+  cv::Mat mask(32, 32, CV_8UC1, cv::Scalar(0));
+  cv::rectangle(mask, {8, 8}, {15, 15}, cv::Scalar(255), cv::FILLED);
+  cv::imwrite(dir.file("mask.png"), mask);
+  ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0);  // test process only: OpenCV writes the fixtures
+  cv::Mat float_mask;
+  mask.convertTo(float_mask, CV_32F, 1.0 / 255);
+  cv::imwrite(dir.file("mask-grey.exr"), float_mask);  // a Y channel
+  cv::Mat colour_mask;
+  cv::cvtColor(float_mask, colour_mask, cv::COLOR_GRAY2BGR);
+  cv::imwrite(dir.file("mask-rgb.exr"), colour_mask);  // R, G, B channels
+
+  std::vector<std::uint8_t> expected(32 * 32, 0);
+  for (int r = 8; r < 16; ++r)
+    for (int c = 8; c < 16; ++c) expected[static_cast<std::size_t>(r) * 32 + c] = 1;
+
+  const std::vector<std::uint8_t> bytes = file_bytes(dir.file("n.png"));
+  for (const char* file : {"mask.png", "mask-grey.exr", "mask-rgb.exr"}) {
+    br::LoadOptions by_path, by_bytes;
+    by_path.mask_path = dir.file(file);
+    by_bytes.mask_file_bytes = file_bytes(dir.file(file));
+    br::LoadReport report;
+    const br::NormalImage a = br::load_normal_image(dir.file("n.png"), by_path, &report);
+    EXPECT_EQ(report.background_from, "mask");
+    EXPECT_TRUE(a.foreground == expected) << file;
+    const br::NormalImage b = br::decode_normal_image(bytes.data(), bytes.size(), by_bytes);
+    expect_same_image(a, b, file);
+  }
+  br::LoadOptions by_pixels;
+  by_pixels.mask_pixels = expected;
+  for (auto& flag : by_pixels.mask_pixels) flag *= 7;  // nonzero = object
+  const br::NormalImage c = br::load_normal_image(dir.file("n.png"), by_pixels);
+  EXPECT_TRUE(c.foreground == expected);
+  // The samples path takes the same mask options.
+  const br::NormalImage d =
+      br::normal_image_from_samples(samples_of(dir.file("n.png")).view(), by_pixels);
+  expect_same_image(c, d, "samples with mask pixels");
+}
+
+TEST(Io, MaskGivenWronglyIsRefusedNamingItsField) {
+  TempDir dir;
+  br::save_normal_image(dir.file("n.png"), asymmetric_scene(32), 16);
+  cv::imwrite(dir.file("small.png"), cv::Mat(10, 10, CV_8UC1, cv::Scalar(255)));
+  auto parameter_of = [&](const br::LoadOptions& options) -> std::string {
+    try {
+      br::load_normal_image(dir.file("n.png"), options);
+    } catch (const br::InvalidInputError& e) {
+      EXPECT_EQ(std::string(e.what()).find("--"), std::string::npos) << e.what();
+      return e.parameter();
+    }
+    return "no InvalidInputError";
+  };
+  br::LoadOptions two_ways;
+  two_ways.mask_path = dir.file("small.png");
+  two_ways.mask_pixels.assign(32 * 32, 1);
+  EXPECT_EQ(parameter_of(two_ways), "mask_pixels");
+  br::LoadOptions short_pixels;
+  short_pixels.mask_pixels.assign(31 * 32, 1);
+  EXPECT_EQ(parameter_of(short_pixels), "mask_pixels");
+  br::LoadOptions small_bytes;
+  small_bytes.mask_file_bytes = file_bytes(dir.file("small.png"));
+  EXPECT_EQ(parameter_of(small_bytes), "mask_file_bytes");
+  br::LoadOptions small_file;
+  small_file.mask_path = dir.file("small.png");
+  EXPECT_EQ(parameter_of(small_file), "mask_path");
+  // A huge mask is refused from its header, before it is decoded.
+  br::LoadOptions huge;
+  huge.mask_file_bytes = png_header_only(200000, 200000);
+  EXPECT_EQ(parameter_of(huge), "mask_file_bytes");
+  br::LoadOptions garbage;
+  garbage.mask_file_bytes = {1, 2, 3, 4, 5};
+  EXPECT_THROW(br::load_normal_image(dir.file("n.png"), garbage), br::IOError);
+}
+
+TEST(Io, ImagesOverTheLimitAreRefusedFromTheirHeader) {
+  // Headers claiming 20000 x 20000 pixels with no data behind them: without the header check
+  // they would reach a decoder (and fail as unreadable, after allocating for them).
+  for (const auto& [what, bytes] : {std::pair{"PNG", png_header_only(20000, 20000)},
+                                    std::pair{"TIFF", tiff_header_only(20000, 20000)},
+                                    std::pair{"EXR", exr_header_only(20000, 20000)}}) {
+    try {
+      br::decode_normal_image(bytes.data(), bytes.size());
+      ADD_FAILURE() << what << ": accepted";
+    } catch (const br::InvalidInputError& e) {
+      EXPECT_EQ(e.parameter(), "max_pixels") << what;
+      EXPECT_EQ(std::string(e.what()),
+                "the image is 20000 x 20000 pixels, more than the limit of 16777216")
+          << what;
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << what << ": " << e.what();
+    }
+  }
+  // Raw samples too, before their size is used.
+  std::vector<std::uint8_t> rgb(3 * 64 * 64, 128);
+  br::PixelSamples s;
+  s.data = rgb.data();
+  s.size_bytes = rgb.size();
+  s.width = s.height = 64;
+  br::LoadOptions small;
+  small.max_pixels = 1000;
+  try {
+    br::normal_image_from_samples(s, small);
+    ADD_FAILURE() << "samples over the limit accepted";
+  } catch (const br::InvalidInputError& e) {
+    EXPECT_EQ(e.parameter(), "max_pixels");
+  }
+}
+
+TEST(Io, BadSamplesAreRefused) {
+  std::vector<std::uint16_t> rgba(4 * 8 * 8, 40000);
+  br::PixelSamples s;
+  s.data = rgba.data();
+  s.size_bytes = rgba.size() * sizeof(std::uint16_t);
+  s.width = s.height = 8;
+  s.channels = 4;
+  s.type = br::SampleType::UInt16;
+  EXPECT_NO_THROW(br::normal_image_from_samples(s));
+  for (auto change : std::vector<std::function<void(br::PixelSamples&)>>{
+           [](br::PixelSamples& b) { b.data = nullptr; },
+           [](br::PixelSamples& b) { b.size_bytes -= 2; },
+           [](br::PixelSamples& b) { b.type = br::SampleType::UInt8; },  // size no longer fits
+           [](br::PixelSamples& b) { b.channels = 2; }, [](br::PixelSamples& b) { b.channels = 5; },
+           [](br::PixelSamples& b) { b.width = 0; }, [](br::PixelSamples& b) { b.height = -3; },
+           [](br::PixelSamples& b) {
+             b.width = 1;
+             b.height = 64;
+           }}) {
+    br::PixelSamples bad = s;
+    change(bad);
+    EXPECT_THROW(br::normal_image_from_samples(bad), br::InvalidInputError);
+  }
+  std::vector<float> nan(3 * 4 * 4, 0.5f);
+  nan[7] = std::numeric_limits<float>::quiet_NaN();
+  br::PixelSamples f;
+  f.data = nan.data();
+  f.size_bytes = nan.size() * sizeof(float);
+  f.width = f.height = 4;
+  f.type = br::SampleType::Float32;
+  EXPECT_THROW(br::normal_image_from_samples(f), br::InvalidInputError);
+}
+
+TEST(Io, TruncatedOrDamagedBytesThrowLibraryErrors) {
+  TempDir dir;
+  const br::NormalImage image = asymmetric_scene(24);
+  std::mt19937 random(7);
+  for (const Fixture& f : write_fixtures(dir, image)) {
+    const std::vector<std::uint8_t> bytes = file_bytes(dir.file(f.file));
+    // Every strict prefix is refused.
+    for (std::size_t n = 0; n < bytes.size(); n += (n < 64 ? 1 : 1 + bytes.size() / 61)) {
+      const std::string message = error_of([&] { br::decode_normal_image(bytes.data(), n); });
+      EXPECT_EQ(message.find("--"), std::string::npos) << message;
+      EXPECT_EQ(message.find('\n'), std::string::npos) << message;
+    }
+    // Damaged bytes either still decode or are refused by a library error; nothing else.
+    for (int trial = 0; trial < 60; ++trial) {
+      std::vector<std::uint8_t> damaged = bytes;
+      const int flips = 1 + trial % 8;
+      for (int k = 0; k < flips; ++k)
+        damaged[random() % damaged.size()] ^= static_cast<std::uint8_t>(1 + random() % 255);
+      try {
+        br::decode_normal_image(damaged.data(), damaged.size());
+      } catch (const br::Error& e) {
+        EXPECT_EQ(std::string(e.what()).find('\n'), std::string::npos) << e.what();
+      } catch (const std::exception& e) {
+        ADD_FAILURE() << f.file << ": " << e.what();
+      }
+    }
+  }
+  for (const std::string& garbage :
+       {std::string("\x89PNG\r\n\x1a\n") + std::string(40, 'x'), std::string("II*\0garbage"),
+        std::string("MM\0*\0\0\0\x08\xff\xff"), std::string("\x76\x2f\x31\x01\x02\0\0\0x"),
+        std::string("not an image at all")}) {
+    const auto* data = reinterpret_cast<const std::uint8_t*>(garbage.data());
+    error_of([&] { br::decode_normal_image(data, garbage.size()); });
+  }
+}
+
+TEST(Io, ExrRoundTripKeepsNormalsToFloatPrecision) {
+  TempDir dir;
+  const br::NormalImage image = asymmetric_scene(48);
+  br::save_normal_image(dir.file("n.exr"), image);
+  br::LoadOptions options;
+  options.normal_y = br::NormalY::Up;
+  const br::NormalImage back = br::load_normal_image(dir.file("n.exr"), options);
+  EXPECT_TRUE(back.foreground == image.foreground);
+  float worst = 0;
+  for (std::size_t i = 0; i < image.normals.size(); ++i)
+    if (image.foreground[i])
+      worst = std::max(worst, (back.normals[i] - image.normals[i]).cwiseAbs().maxCoeff());
+  EXPECT_LT(worst, 4 * std::numeric_limits<float>::epsilon());
+  // The stream form writes the same bytes as the file form.
+  std::ostringstream stream;
+  br::save_normal_image(stream, image, br::ImageFormat::Exr);
+  const std::vector<std::uint8_t> file = file_bytes(dir.file("n.exr"));
+  EXPECT_TRUE(std::string(file.begin(), file.end()) == stream.str());
+}
+
+TEST(Io, SaveNormalImageToAStreamWritesTheFileBytes) {
+  TempDir dir;
+  const br::NormalImage image = asymmetric_scene(20);
+  for (const auto& [name, format, bits] :
+       {std::tuple{"a.png", br::ImageFormat::Png, 8}, std::tuple{"b.png", br::ImageFormat::Png, 16},
+        std::tuple{"c.tif", br::ImageFormat::Tiff, 16},
+        std::tuple{"d.TIFF", br::ImageFormat::Tiff, 8},
+        std::tuple{"e.exr", br::ImageFormat::Exr, 16}}) {
+    EXPECT_EQ(br::image_format_of(name), format);
+    br::save_normal_image(dir.file(name), image, bits);
+    std::ostringstream stream;
+    br::save_normal_image(stream, image, format, bits);
+    const std::vector<std::uint8_t> file = file_bytes(dir.file(name));
+    EXPECT_TRUE(std::string(file.begin(), file.end()) == stream.str()) << name;
+    // Read back from memory, the stream's bytes are the image.
+    const std::string& s = stream.str();
+    br::LoadOptions up;
+    up.normal_y = br::NormalY::Up;
+    const br::NormalImage back =
+        br::decode_normal_image(reinterpret_cast<const std::uint8_t*>(s.data()), s.size(), up);
+    EXPECT_LT(max_angle_deg(image, back), bits == 8 ? 0.7 : 0.01) << name;
+  }
+  EXPECT_THROW(br::image_format_of("n.jpg"), br::InvalidInputError);
+  std::ostringstream unused;
+  try {
+    br::save_normal_image(unused, image, br::ImageFormat::Png, 12);
+    ADD_FAILURE() << "12 bits accepted";
+  } catch (const br::InvalidInputError& e) {
+    EXPECT_EQ(e.parameter(), "bits");
+  }
+  EXPECT_THROW(br::save_normal_image(dir.file("n.png"), image, 12), br::InvalidInputError);
+  EXPECT_FALSE(std::filesystem::exists(dir.file("n.png")));
 }
