@@ -5,6 +5,7 @@
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <set>
+#include <sstream>
 
 #include "basrelief/export.h"
 #include "basrelief/geometry.h"
@@ -62,6 +63,16 @@ std::multiset<std::array<int, 3>> matched_triangles(const br::ReliefMesh& read,
     out.insert(t);
   }
   return out;
+}
+
+std::string file_text(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+cv::Mat decode_png(const std::string& bytes) {
+  const std::vector<uchar> buf(bytes.begin(), bytes.end());
+  return cv::imdecode(buf, cv::IMREAD_UNCHANGED);
 }
 
 std::multiset<std::array<int, 3>> own_triangles(const br::ReliefMesh& m) {
@@ -191,4 +202,168 @@ TEST(Export, WritersFailCleanly) {
   EXPECT_THROW(br::write_heightmap(dir.file("h.jpg"), relief, 16, 16), br::InvalidInputError);
   EXPECT_THROW(br::make_solid(relief, 0.0), br::InvalidInputError);
   EXPECT_EQ(dir.entries(), 0u);
+}
+
+TEST(Export, MeshFormatComesFromTheExtension) {
+  EXPECT_EQ(br::mesh_format_of("a.stl"), br::MeshFormat::Stl);
+  EXPECT_EQ(br::mesh_format_of("dir.v2/a.STL"), br::MeshFormat::Stl);
+  EXPECT_EQ(br::mesh_format_of("a.Ply"), br::MeshFormat::Ply);
+  EXPECT_EQ(br::mesh_format_of("a.obj"), br::MeshFormat::Obj);
+  for (const char* bad : {"a.off", "a", "stl", "a.stl.gz"})
+    EXPECT_THROW(br::mesh_format_of(bad), br::InvalidInputError) << bad;
+}
+
+TEST(Export, StreamMeshWritersWriteTheBytesOfThePathWriters) {
+  TempDir dir;
+  const br::ReliefMesh relief = br::make_solid(cap_relief(20, false), 1.0);
+  for (const auto& [name, format] :
+       {std::pair{"m.stl", br::MeshFormat::Stl}, std::pair{"m.ply", br::MeshFormat::Ply},
+        std::pair{"m.obj", br::MeshFormat::Obj}}) {
+    const std::size_t to_file = br::write_mesh(dir.file(name), relief);
+    std::ostringstream stream(std::ios::binary);
+    const std::size_t to_stream = br::write_mesh(stream, relief, format);
+    EXPECT_EQ(to_stream, to_file) << name;
+    EXPECT_EQ(stream.str().size(), to_stream) << name;
+    EXPECT_TRUE(stream.str() == file_text(dir.file(name))) << name;
+    // Both read back to the mesh written.
+    std::ofstream(dir.file(std::string("copy-") + name), std::ios::binary) << stream.str();
+    for (const std::string& path : {dir.file(name), dir.file(std::string("copy-") + name)})
+      EXPECT_TRUE(matched_triangles(br::read_mesh(path), relief) == own_triangles(relief)) << path;
+  }
+}
+
+TEST(Export, StreamPicturesWriteTheBytesOfThePathWriters) {
+  TempDir dir;
+  const int size = 32;
+  const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), size, size);
+  const br::PlanarMesh planar = br::full_grid_mesh(image);
+  const br::ReliefMesh relief = br::lift(planar, br::reconstruct_heights(planar, {}));
+  std::vector<float> field(size * size);
+  for (std::size_t i = 0; i < field.size(); ++i) field[i] = static_cast<float>(i % 97) / 96.0f;
+  br::RenderOptions view;
+  view.size = 40;
+
+  std::ostringstream heightmap;
+  const double top_stream = br::write_heightmap(heightmap, relief, size, size);
+  const double top_file = br::write_heightmap(dir.file("h.png"), relief, size, size);
+  EXPECT_EQ(top_stream, top_file);
+  std::ostringstream preview, triangulation, mask, density, depth_png, depth_exr;
+  br::write_mesh_preview(preview, relief, view);
+  br::write_mesh_preview(dir.file("p.png"), relief, view);
+  br::write_triangulation_picture(triangulation, image, planar);
+  br::write_triangulation_picture(dir.file("t.png"), image, planar);
+  br::write_mask_picture(mask, size, size, image.foreground);
+  br::write_mask_picture(dir.file("m.png"), size, size, image.foreground);
+  br::write_field_picture(density, size, size, field);
+  br::write_field_picture(dir.file("d.png"), size, size, field);
+  br::write_depth_image(depth_png, size, size, field, image.foreground, br::ImageFormat::Png);
+  br::write_depth_image(dir.file("z.png"), size, size, field, image.foreground);
+  br::write_depth_image(depth_exr, size, size, field, image.foreground, br::ImageFormat::Exr);
+  br::write_depth_image(dir.file("z.exr"), size, size, field, image.foreground);
+
+  for (const auto& [file, stream, width, type] :
+       {std::tuple{"h.png", &heightmap, size, CV_16UC1}, std::tuple{"p.png", &preview, 40, CV_8UC1},
+        std::tuple{"t.png", &triangulation, 4 * size, CV_8UC3},
+        std::tuple{"m.png", &mask, size, CV_8UC1}, std::tuple{"d.png", &density, size, CV_8UC1},
+        std::tuple{"z.png", &depth_png, size, CV_16UC1}}) {
+    EXPECT_TRUE(stream->str() == file_text(dir.file(file))) << file;
+    const cv::Mat decoded = decode_png(stream->str());
+    EXPECT_EQ(decoded.cols, width) << file;
+    EXPECT_EQ(decoded.type(), type) << file;
+  }
+  EXPECT_TRUE(depth_exr.str() == file_text(dir.file("z.exr")));
+  // The mask picture is the mask: set pixels black.
+  const cv::Mat m = decode_png(mask.str());
+  for (int r = 0; r < size; ++r)
+    for (int c = 0; c < size; ++c)
+      EXPECT_EQ(m.at<uchar>(r, c), image.foreground[image.index(c, r)] ? 0 : 255);
+}
+
+TEST(Export, DepthExrKeepsTheFloatValues) {
+  TempDir dir;
+  const int w = 7, h = 5;
+  std::vector<float> depth(w * h);
+  std::vector<std::uint8_t> mask(w * h, 1);
+  for (std::size_t i = 0; i < depth.size(); ++i)
+    depth[i] = std::ldexp(1.0f + static_cast<float>(i) / 3.0f, static_cast<int>(i) - 12);
+  depth[3] = -2.5e-7f;
+  depth[4] = 6.02e23f;
+  br::write_depth_image(dir.file("z.exr"), w, h, depth, mask);
+  // Read back by another implementation (OpenCV's EXR codec, allowed in this test process).
+  ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0);
+  const cv::Mat back = cv::imread(dir.file("z.exr"), cv::IMREAD_UNCHANGED);
+  ASSERT_EQ(back.type(), CV_32FC1);
+  ASSERT_EQ(back.cols, w);
+  ASSERT_EQ(back.rows, h);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c)
+      EXPECT_EQ(back.at<float>(r, c), depth[static_cast<std::size_t>(r) * w + c]) << r << ", " << c;
+}
+
+TEST(Export, StreamWritersRefuseBadArraysAndReportFailedStreams) {
+  const br::ReliefMesh relief = cap_relief(8, false);
+  std::ofstream closed;  // never opened: every write fails
+  EXPECT_THROW(br::write_mesh(closed, relief, br::MeshFormat::Stl), br::IOError);
+  EXPECT_THROW(br::write_heightmap(closed, relief, 8, 8), br::IOError);
+  EXPECT_THROW(br::write_mask_picture(closed, 2, 2, {1, 0, 0, 1}), br::IOError);
+
+  std::ostringstream out;
+  br::ReliefMesh bad = relief;
+  bad.triangles(0, 1) = static_cast<int>(bad.vertices.rows());
+  EXPECT_THROW(br::write_mesh(out, bad, br::MeshFormat::Obj), br::InvalidInputError);
+  bad.triangles(0, 1) = -1;
+  EXPECT_THROW(br::write_mesh(out, bad, br::MeshFormat::Stl), br::InvalidInputError);
+  EXPECT_THROW(br::write_mask_picture(out, 3, 3, {1, 0, 0, 1}), br::InvalidInputError);
+  EXPECT_THROW(br::write_field_picture(out, 0, 4, {}), br::InvalidInputError);
+  EXPECT_THROW(br::write_depth_image(out, 2, 2, {1, 2, 3, 4}, {1, 1, 1}, br::ImageFormat::Exr),
+               br::InvalidInputError);
+  EXPECT_THROW(br::write_depth_image(out, 2, 2, {1, 2, 3, 4}, {1, 1, 1, 1}, br::ImageFormat::Tiff),
+               br::InvalidInputError);
+  EXPECT_TRUE(out.str().empty());
+}
+
+// Library messages speak of values; parameter() names the option field for a front end to map
+// to its own name (the CLI's flags).
+TEST(Export, ErrorsNameOptionFieldsNotFlags) {
+  auto field_of = [](auto&& f) -> std::string {
+    try {
+      f();
+    } catch (const br::InvalidInputError& e) {
+      EXPECT_EQ(std::string(e.what()).find("--"), std::string::npos) << e.what();
+      return e.parameter();
+    }
+    return "no InvalidInputError";
+  };
+  const br::ReliefMesh relief = cap_relief(16, false);
+  br::ReliefMesh copy = relief;
+  EXPECT_EQ(field_of([&] { br::apply_output_scale(copy, {.height = -1.0}); }), "height");
+  EXPECT_EQ(field_of([&] { br::apply_output_scale(copy, {.width_mm = -3.0}); }), "width_mm");
+  EXPECT_EQ(field_of([&] {
+              br::apply_output_scale(copy, {.height = std::numeric_limits<double>::quiet_NaN()});
+            }),
+            "height");
+  br::ReliefMesh flat = relief;
+  flat.vertices.col(2).setZero();
+  EXPECT_EQ(field_of([&] { br::apply_output_scale(flat, {.height = 2.0}); }), "height");
+
+  br::RenderOptions tiny;
+  tiny.size = 4;
+  EXPECT_EQ(field_of([&] { br::render_model(relief, tiny); }), "size");
+  br::RenderOptions along_up;
+  along_up.use_angles = true;
+  along_up.elevation_deg = 90;  // looking straight down the up axis
+  EXPECT_EQ(field_of([&] { br::render_model(relief, along_up); }), "up");
+
+  const std::vector<double> heights(16 * 16, 1.0);
+  br::ErrorMeshOptions one;
+  one.max_triangles = 1;
+  EXPECT_EQ(field_of([&] { br::error_driven_mesh(heights, 16, 16, one); }), "max_triangles");
+  EXPECT_EQ(field_of([&] { br::error_driven_mesh(heights, 16, 16, {}); }), "");
+
+  TempDir dir;
+  br::save_normal_image(dir.file("n.png"),
+                        br::render_analytic_normals(br::medallion_scene(), 40, 40), 8);
+  br::LoadOptions small;
+  small.max_pixels = 1000;
+  EXPECT_EQ(field_of([&] { br::load_normal_image(dir.file("n.png"), small); }), "max_pixels");
 }
