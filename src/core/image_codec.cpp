@@ -254,6 +254,11 @@ DecodedImage decode_exr(const std::uint8_t* data, std::size_t size, const std::s
   }
 }
 
+// OpenCV still prints to stderr when a file's header reads but its data does not (a damaged TIFF
+// strip, a short BMP): it writes "imdecode_(...): can't read data" to std::cerr whatever its log
+// level, and a warning through its logger. Silencing the logger would change the whole process's
+// OpenCV logging and still leave the std::cerr line, so it is left alone; the header checks
+// (PNG chunk CRCs, TIFF and EXR headers) keep truncated files from reaching a decoder at all.
 DecodedImage decode_with_opencv(const std::uint8_t* data, std::size_t size, const std::string& name,
                                 bool grey) {
   // A header over the caller's bytes: imdecode does not copy them.
