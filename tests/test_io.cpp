@@ -181,6 +181,33 @@ std::vector<std::uint8_t> tiff_header_only(std::uint32_t width, std::uint32_t he
   return t;
 }
 
+// An uncompressed 4 x 4 8-bit RGB TIFF with its directory first and the strip last (OpenCV puts
+// the directory last), pixel (c, r) = (100 + 10 c, 100 + 10 r, 230).
+std::vector<std::uint8_t> directory_first_tiff() {
+  std::vector<std::uint8_t> t = {'I', 'I', 42, 0, 8, 0, 0, 0};
+  auto le = [&](std::uint64_t v, int bytes) {
+    for (int k = 0; k < bytes; ++k) t.push_back(static_cast<std::uint8_t>((v >> (8 * k)) & 0xff));
+  };
+  const std::uint32_t bits_at = 8 + 2 + 10 * 12 + 4, strip_at = bits_at + 6;
+  le(10, 2);
+  const std::uint32_t entries[10][3] = {
+      {256, 3, 4},        {257, 3, 4}, {258, 3, bits_at}, {259, 3, 1},  {262, 3, 2},
+      {273, 4, strip_at}, {277, 3, 3}, {278, 3, 4},       {279, 4, 48}, {284, 3, 1}};
+  for (const auto& [tag, type, value] : entries) {
+    le(tag, 2);
+    le(type, 2);
+    le(tag == 258 ? 3 : 1, 4);
+    le(value, type == 3 && tag != 258 ? 2 : 4);
+    if (type == 3 && tag != 258) le(0, 2);
+  }
+  le(0, 4);
+  for (int k = 0; k < 3; ++k) le(8, 2);
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c)
+      for (int v : {100 + 10 * c, 100 + 10 * r, 230}) t.push_back(static_cast<std::uint8_t>(v));
+  return t;
+}
+
 // An EXR header (magic, version, attributes) whose data window is width x height, and no pixels.
 std::vector<std::uint8_t> exr_header_only(std::int32_t width, std::int32_t height) {
   std::vector<std::uint8_t> e = {0x76, 0x2f, 0x31, 0x01, 2, 0, 0, 0};
@@ -714,4 +741,26 @@ TEST(Io, SaveNormalImageToAStreamWritesTheFileBytes) {
   }
   EXPECT_THROW(br::save_normal_image(dir.file("n.png"), image, 12), br::InvalidInputError);
   EXPECT_FALSE(std::filesystem::exists(dir.file("n.png")));
+}
+
+TEST(Io, TiffWithItsDirectoryFirstReadsAndTruncatedIsRefusedFromTheHeader) {
+  const std::vector<std::uint8_t> tiff = directory_first_tiff();
+  br::LoadOptions options;
+  options.normal_y = br::NormalY::Up;
+  options.background_angle_deg = 0;
+  const br::NormalImage image = br::decode_normal_image(tiff.data(), tiff.size(), options);
+  ASSERT_EQ(image.width, 4);
+  ASSERT_EQ(image.height, 4);
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) {
+      const Eigen::Vector3f channel(100.0f + 10 * c, 100.0f + 10 * r, 230.0f);
+      const Eigen::Vector3f expected =
+          (2.0f * channel.array() / 255.0f - 1.0f).matrix().normalized();
+      EXPECT_LT((image.normals[image.index(c, r)] - expected).norm(), 1e-6f) << c << ", " << r;
+    }
+  // Cut inside the strip: the directory reads, the pixels are missing. Refused before OpenCV
+  // (which would print its own complaint on stderr) sees it.
+  const std::string message =
+      error_of([&] { br::decode_normal_image(tiff.data(), tiff.size() - 20); });
+  EXPECT_NE(message.find("truncated TIFF"), std::string::npos) << message;
 }

@@ -77,7 +77,8 @@ void read_png_header(const std::uint8_t* data, std::size_t size, const std::stri
 }
 
 // The first image's width and length tags (256, 257), classic TIFF or BigTIFF. Missing tags are
-// left at 0 for the decoder to refuse.
+// left at 0 for the decoder to refuse. The strips or tiles the directory points to must lie inside
+// the bytes: libtiff would fail on them only after OpenCV printed its own complaint.
 void read_tiff_header(const std::uint8_t* data, std::size_t size, const std::string& name,
                       ImageHeader& header) {
   const Reader in{data, size, data[0] == 'M'};
@@ -87,24 +88,48 @@ void read_tiff_header(const std::uint8_t* data, std::size_t size, const std::str
   if (big && !in.has(0, 16)) throw truncated();
   const std::uint64_t ifd = big ? in.get(8, 8) : in.get(4, 4);
   const int count_bytes = big ? 8 : 2, entry_bytes = big ? 20 : 12, value_at = big ? 12 : 8;
+  const int field_bytes = big ? 8 : 4;
   if (!in.has(ifd, static_cast<std::uint64_t>(count_bytes))) throw truncated();
   const std::uint64_t entries = in.get(ifd, count_bytes);
   if (entries > size / static_cast<std::uint64_t>(entry_bytes) ||
       !in.has(ifd + static_cast<std::uint64_t>(count_bytes),
               entries * static_cast<std::uint64_t>(entry_bytes)))
     throw truncated();
+  // The values of an entry of SHORT (3), LONG (4) or LONG8 (16) integers: inside the entry's
+  // value field when they fit, else at the offset it holds.
+  const auto values = [&](std::uint64_t at) {
+    const std::uint64_t type = in.get(at + 2, 2), count = in.get(at + 4, big ? 8 : 4);
+    const int bytes = type == 3 ? 2 : type == 4 ? 4 : type == 16 ? 8 : 0;
+    std::vector<std::uint64_t> out;
+    if (bytes == 0) return out;
+    if (count > size / static_cast<std::uint64_t>(bytes)) throw truncated();
+    std::uint64_t from = at + static_cast<std::uint64_t>(value_at);
+    if (count * static_cast<std::uint64_t>(bytes) > static_cast<std::uint64_t>(field_bytes))
+      from = in.get(from, field_bytes);
+    if (!in.has(from, count * static_cast<std::uint64_t>(bytes))) throw truncated();
+    out.resize(count);
+    for (std::uint64_t k = 0; k < count; ++k)
+      out[k] = in.get(from + k * static_cast<std::uint64_t>(bytes), bytes);
+    return out;
+  };
+  std::vector<std::uint64_t> offsets, counts;
   for (std::uint64_t e = 0; e < entries; ++e) {
     const std::uint64_t at =
         ifd + static_cast<std::uint64_t>(count_bytes) + e * static_cast<std::uint64_t>(entry_bytes);
-    const std::uint64_t tag = in.get(at, 2), type = in.get(at + 2, 2);
-    if (tag != 256 && tag != 257) continue;
-    // SHORT (3), LONG (4) or LONG8 (16), left-justified in the value field.
-    const int bytes = type == 3 ? 2 : type == 4 ? 4 : type == 16 ? 8 : 0;
-    if (bytes == 0) continue;
-    const auto v = static_cast<std::int64_t>(
-        std::min<std::uint64_t>(in.get(at + value_at, bytes), 1ull << 40));
-    (tag == 256 ? header.width : header.height) = v;
+    const std::uint64_t tag = in.get(at, 2);
+    if (tag == 256 || tag == 257) {
+      const std::vector<std::uint64_t> v = values(at);
+      if (!v.empty())
+        (tag == 256 ? header.width : header.height) =
+            static_cast<std::int64_t>(std::min<std::uint64_t>(v[0], 1ull << 40));
+    } else if (tag == 273 || tag == 324) {  // StripOffsets, TileOffsets
+      offsets = values(at);
+    } else if (tag == 279 || tag == 325) {  // StripByteCounts, TileByteCounts
+      counts = values(at);
+    }
   }
+  for (std::size_t k = 0; k < std::min(offsets.size(), counts.size()); ++k)
+    if (!in.has(offsets[k], counts[k])) throw truncated();
 }
 
 // The dataWindow attribute of the first header: name\0 type\0 size value ... \0.
