@@ -37,7 +37,7 @@ struct LoadOptions {
 
 /// What load_normal_image found and decided, for the user and the report.
 struct LoadReport {
-  int channels = 0;             ///< Channels in the file (3 or 4).
+  int channels = 0;             ///< Channels in the file or the samples (3 or 4).
   int bits = 0;                 ///< 8, 16, 32 (float) or 64 (double).
   std::string background_from;  ///< "alpha", "mask", "rule" or "none".
   std::size_t foreground_pixels = 0;
@@ -81,7 +81,8 @@ enum class FloatEncoding {
 /// Channels are R, G, B (x, y, z) and optionally A, which is in [0,1] (scaled to the integer
 /// type's range) whatever the encoding.
 struct PixelSamples {
-  const void* data = nullptr;  ///< height * width * channels samples, row-major from the top.
+  /// height * width * channels samples, row-major from the top; read during the call, not kept.
+  const void* data = nullptr;
   std::size_t size_bytes = 0;  ///< Bytes at data: height * width * channels * sizeof(sample).
   int width = 0;
   int height = 0;
