@@ -13,7 +13,8 @@ add_executable(basrelief_tests
   test_metrics.cpp
   test_render.cpp
 )
-target_link_libraries(basrelief_tests PRIVATE basrelief GTest::gtest_main ${OpenCV_LIBS} z)
+# OpenEXR writes the EXR files OpenCV cannot (tiles, offset data windows, half floats).
+target_link_libraries(basrelief_tests PRIVATE basrelief GTest::gtest_main ${OpenCV_LIBS} OpenEXR::OpenEXR z)
 target_compile_definitions(basrelief_tests PRIVATE
   BASRELIEF_DATA_DIR="${BASRELIEF_DATA_DIR}")
 gtest_discover_tests(basrelief_tests DISCOVERY_TIMEOUT 60)

@@ -1,4 +1,10 @@
 // Reading normal images: encodings, conventions, background, repairs and every bad input.
+#include <Imath/half.h>
+#include <ImfChannelList.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfOutputFile.h>
+#include <ImfTiledOutputFile.h>
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -763,4 +769,64 @@ TEST(Io, TiffWithItsDirectoryFirstReadsAndTruncatedIsRefusedFromTheHeader) {
   const std::string message =
       error_of([&] { br::decode_normal_image(tiff.data(), tiff.size() - 20); });
   EXPECT_NE(message.find("truncated TIFF"), std::string::npos) << message;
+}
+
+// EXR files OpenCV does not write: a data window away from the origin, tiles, half floats, written
+// here with OpenEXR itself. Pixel (c, r) holds the raw components (0.1 c - 0.15, 0.1 r - 0.1, 0.9).
+TEST(Io, ExrWithOffsetWindowTilesOrHalfFloatsIsRead) {
+  TempDir dir;
+  const int w = 4, h = 3;
+  const Imath::Box2i window({10, 20}, {10 + w - 1, 20 + h - 1});
+  std::vector<float> rgb(3 * w * h);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      float* px = &rgb[3 * static_cast<std::size_t>(r * w + c)];
+      px[0] = 0.1f * c - 0.15f;
+      px[1] = 0.1f * r - 0.1f;
+      px[2] = 0.9f;
+    }
+  for (const auto& [name, tiled, type] :
+       {std::tuple{"offset.exr", false, Imf::FLOAT}, std::tuple{"tiled.exr", true, Imf::FLOAT},
+        std::tuple{"half.exr", false, Imf::HALF}}) {
+    Imf::Header header(window, window);
+    if (tiled) header.setTileDescription(Imf::TileDescription(2, 2));
+    // OpenEXR writes from a buffer of the file's own type.
+    const std::vector<half> halves(rgb.begin(), rgb.end());
+    const bool is_half = type == Imf::HALF;
+    char* base = is_half ? reinterpret_cast<char*>(const_cast<half*>(halves.data()))
+                         : reinterpret_cast<char*>(rgb.data());
+    const std::size_t bytes = is_half ? sizeof(half) : sizeof(float);
+    Imf::FrameBuffer frame;
+    for (int k = 0; k < 3; ++k) {
+      const char* channel = k == 0 ? "R" : k == 1 ? "G" : "B";
+      header.channels().insert(channel, Imf::Channel(type));
+      frame.insert(channel,
+                   Imf::Slice::Make(type, base + k * bytes, window, 3 * bytes, 3 * bytes * w));
+    }
+    if (tiled) {
+      Imf::TiledOutputFile file(dir.file(name).c_str(), header);
+      file.setFrameBuffer(frame);
+      file.writeTiles(0, file.numXTiles() - 1, 0, file.numYTiles() - 1);
+    } else {
+      Imf::OutputFile file(dir.file(name).c_str(), header);
+      file.setFrameBuffer(frame);
+      file.writePixels(h);
+    }
+    br::LoadOptions options;
+    options.normal_y = br::NormalY::Up;
+    options.background_angle_deg = 0;
+    br::LoadReport report;
+    const br::NormalImage image = br::load_normal_image(dir.file(name), options, &report);
+    ASSERT_EQ(image.width, w) << name;
+    ASSERT_EQ(image.height, h) << name;
+    EXPECT_EQ(report.bits, 32) << name;
+    const float tolerance = type == Imf::HALF ? 2e-3f : 1e-6f;
+    for (int r = 0; r < h; ++r)
+      for (int c = 0; c < w; ++c) {
+        const float* px = &rgb[3 * static_cast<std::size_t>(r * w + c)];
+        const Eigen::Vector3f expected = Eigen::Vector3f(px[0], px[1], px[2]).normalized();
+        EXPECT_LT((image.normals[image.index(c, r)] - expected).norm(), tolerance)
+            << name << " " << c << ", " << r;
+      }
+  }
 }
