@@ -12,9 +12,11 @@ add_executable(basrelief_tests
   test_features.cpp
   test_metrics.cpp
   test_render.cpp
+  test_pipeline.cpp
 )
 # OpenEXR writes the EXR files OpenCV cannot (tiles, offset data windows, half floats).
-target_link_libraries(basrelief_tests PRIVATE basrelief GTest::gtest_main ${OpenCV_LIBS} OpenEXR::OpenEXR z)
+target_link_libraries(basrelief_tests PRIVATE basrelief GTest::gtest_main ${OpenCV_LIBS} OpenEXR::OpenEXR z
+  nlohmann_json::nlohmann_json)
 target_compile_definitions(basrelief_tests PRIVATE
   BASRELIEF_DATA_DIR="${BASRELIEF_DATA_DIR}")
 gtest_discover_tests(basrelief_tests DISCOVERY_TIMEOUT 60)
@@ -27,3 +29,13 @@ target_compile_definitions(basrelief_cli_tests PRIVATE
   BASRELIEF_EXAMPLE="${PROJECT_SOURCE_DIR}/examples/medallion.png")
 add_dependencies(basrelief_cli_tests basrelief_cli)
 gtest_discover_tests(basrelief_cli_tests DISCOVERY_TIMEOUT 60)
+
+if(BASRELIEF_INSTALL)
+  # Installs the build tree into a temporary prefix and builds README.md's library snippet
+  # against it with find_package and with pkg-config (tests/consumer/run.cmake).
+  add_test(NAME install_consumer
+    COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+      -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install-consumer -DCXX=${CMAKE_CXX_COMPILER}
+      -DCONFIG=$<CONFIG> -DGENERATOR=${CMAKE_GENERATOR} -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.cmake)
+  set_tests_properties(install_consumer PROPERTIES LABELS install TIMEOUT 300)
+endif()

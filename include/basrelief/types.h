@@ -70,21 +70,22 @@ class Error : public std::runtime_error {
 };
 /// The input (an image, a mesh, an option) is not usable.
 ///
-/// parameter() names the option field the error concerns, so that a front end can point at its
-/// own name for it (the CLI appends its flag); it is "" when no single field is to blame. The
-/// names used, as `Struct::field` in the library's headers:
-/// - "max_pixels": LoadOptions::max_pixels (an image larger than the limit).
+/// parameter() names the option concerned, as a field of the options struct that holds it (the
+/// pipeline's ReliefOptions where the option is one of its fields), or is empty when no single
+/// option is to blame. Front ends use it to name their own flag (the CLI appends it); the message
+/// itself speaks of values. The names used by the I/O and output stages:
+/// - "max_pixels": LoadOptions::max_pixels (an image or samples larger than the limit).
 /// - "mask_path", "mask_file_bytes", "mask_pixels": LoadOptions' mask fields (a mask of another
 ///   size, or more than one of them given).
-/// - "height", "width_mm": OutputScale::height and OutputScale::width_mm.
+/// - "scale.height", "scale.width_mm": OutputScale::height and OutputScale::width_mm.
 /// - "size", "up": RenderOptions::size and RenderOptions::up.
-/// - "max_triangles": ErrorMeshOptions::max_triangles.
+/// - "triangles": a triangle budget (ErrorMeshOptions::max_triangles, ReliefOptions::triangles).
 /// - "bits": the bit depth argument of save_normal_image.
 class InvalidInputError : public Error {
  public:
   explicit InvalidInputError(const std::string& message, std::string parameter = {})
       : Error(message), parameter_(std::move(parameter)) {}
-  /// The option field concerned (see above), or "".
+  /// The option concerned (see above), or "".
   [[nodiscard]] const std::string& parameter() const noexcept { return parameter_; }
 
  private:
