@@ -1,19 +1,29 @@
-cmake_minimum_required(VERSION 3.20)
+# 3.21 for PROJECT_IS_TOP_LEVEL (Debian 12 has 3.25).
+cmake_minimum_required(VERSION 3.21)
 project(basrelief VERSION 0.1.0 LANGUAGES CXX)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
-if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
-  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+if(PROJECT_IS_TOP_LEVEL)
+  if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+    set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+  endif()
+  set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 endif()
-set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
-option(BASRELIEF_TESTS "Build the tests" ON)
-option(BASRELIEF_BENCH "Build the benchmarks" ON)
+# Tests and benchmarks are for basrelief's own development: off when it is a subproject.
+option(BASRELIEF_TESTS "Build the tests" ${PROJECT_IS_TOP_LEVEL})
+option(BASRELIEF_BENCH "Build the benchmarks" ${PROJECT_IS_TOP_LEVEL})
+option(BASRELIEF_INSTALL "Generate the install rules" ON)
+
+include(GNUInstallDirs)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+# EXR is read and written with OpenEXR itself: OpenCV refuses EXR unless an environment variable
+# is set, which a library must not do.
+find_package(OpenEXR 3 REQUIRED CONFIG)
 find_package(CGAL REQUIRED)
 find_package(assimp REQUIRED)
 find_package(embree 3 REQUIRED)
@@ -25,8 +35,11 @@ pkg_check_modules(FFTW3 REQUIRED IMPORTED_TARGET fftw3)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 
-add_library(basrelief
+# Shared, so that consumers link only basrelief and Eigen: OpenCV, CGAL, Embree, Assimp, FFTW and
+# OpenMP stay private dependencies of libbasrelief.so (see cmake/install.cmake).
+add_library(basrelief SHARED
   src/core/atomic_file.cpp
+  src/core/image_codec.cpp
   src/core/geometry.cpp
   src/io/normal_image.cpp
   src/io/mesh_reader.cpp
@@ -55,10 +68,18 @@ add_library(basrelief
   src/pipeline/pipeline.cpp
   src/pipeline/report.cpp
 )
-target_include_directories(basrelief PUBLIC include PRIVATE src)
+add_library(basrelief::basrelief ALIAS basrelief)
+target_include_directories(basrelief
+  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+         $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  PRIVATE src)
+target_compile_features(basrelief PUBLIC cxx_std_20)
+# While the version is 0.x every minor version may break the ABI.
+set_target_properties(basrelief PROPERTIES
+  VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
-  PRIVATE ${OpenCV_LIBS} z embree CGAL::CGAL assimp::assimp PkgConfig::FFTW3 OpenMP::OpenMP_CXX
+  PRIVATE ${OpenCV_LIBS} OpenEXR::OpenEXR z embree CGAL::CGAL assimp::assimp PkgConfig::FFTW3 OpenMP::OpenMP_CXX
     nlohmann_json::nlohmann_json)
 # CGAL's headers are noisy under -Wpedantic; keep warnings for our own code.
 set_source_files_properties(src/export/solid.cpp src/sampling/adaptive_mesh.cpp src/sampling/error_mesh.cpp
@@ -72,6 +93,10 @@ target_link_libraries(basrelief_cli PRIVATE basrelief CLI11::CLI11 nlohmann_json
 # Renders the example normal image that ships in examples/.
 add_executable(make_example_scene examples/make_example_scene.cpp)
 target_link_libraries(make_example_scene PRIVATE basrelief)
+
+if(BASRELIEF_INSTALL)
+  include(cmake/install.cmake)
+endif()
 
 if(BASRELIEF_TESTS)
   enable_testing()

@@ -6,15 +6,17 @@ set -euo pipefail
 packages=(
   build-essential cmake pkg-config
   libeigen3-dev        # dense/sparse linear algebra, SimplicialLDLT
-  libopencv-dev        # image codecs (PNG/TIFF/EXR), Canny, distance transform
+  libopencv-dev        # image codecs (PNG/TIFF), Canny, distance transform
+  libopenexr-dev       # reading and writing OpenEXR images
   libcgal-dev libgmp-dev libmpfr-dev  # Delaunay / constrained triangulation
   zlib1g-dev           # PNG chunk checks before decoding
   libfftw3-dev         # DCT for the fast Poisson preconditioner
   libassimp-dev        # reading meshes (OBJ, PLY, STL, OFF, glTF)
   libembree-dev        # ray casting for rendering models (issue 4)
-  libsuitesparse-dev   # CHOLMOD, for solver comparisons
-  libcli11-dev nlohmann-json3-dev libspdlog-dev
-  libgtest-dev libbenchmark-dev
+  libcli11-dev         # the CLI's options
+  nlohmann-json3-dev   # the CLI's report, the benchmarks
+  libgtest-dev         # tests
+  python3-dev python3-pybind11 python3-numpy python3-pytest  # the Python module and its tests
 )
 
 missing=()

@@ -69,14 +69,24 @@ class Error : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 /// The input (an image, a mesh, an option) is not usable.
+///
+/// parameter() names the option concerned, as a field of the options struct that holds it (the
+/// pipeline's ReliefOptions where the option is one of its fields), or is empty when no single
+/// option is to blame. Front ends use it to name their own flag (the CLI appends it); the message
+/// itself speaks of values. The names used by the I/O and output stages:
+/// - "max_pixels": LoadOptions::max_pixels (an image or samples larger than the limit).
+/// - "mask_path", "mask_file_bytes", "mask_pixels": LoadOptions' mask fields (a mask of another
+///   size, or more than one of them given).
+/// - "scale.height", "scale.width_mm": OutputScale::height and OutputScale::width_mm.
+/// - "size", "up": RenderOptions::size and RenderOptions::up.
+/// - "triangles": a triangle budget (ErrorMeshOptions::max_triangles, ReliefOptions::triangles).
+/// - "bits": the bit depth argument of save_normal_image.
 class InvalidInputError : public Error {
  public:
-  /// `parameter` names the option concerned, as a field of the options struct that holds it
-  /// (e.g. "beta", "triangles", "scale.height", "max_pixels"), or is empty. Front ends use it to
-  /// name their own flag; the message itself speaks of values.
   explicit InvalidInputError(const std::string& message, std::string parameter = {})
       : Error(message), parameter_(std::move(parameter)) {}
-  [[nodiscard]] const std::string& parameter() const { return parameter_; }
+  /// The option concerned (see above), or "".
+  [[nodiscard]] const std::string& parameter() const noexcept { return parameter_; }
 
  private:
   std::string parameter_;
