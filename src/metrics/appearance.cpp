@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <utility>
 
 #include "basrelief/metrics.h"
@@ -70,10 +71,19 @@ std::pair<int, int> rows_of(const ReliefMesh& relief, Eigen::Index f, int height
   return {static_cast<int>(top), static_cast<int>(bottom)};
 }
 
-// Adds facet f's share of every object pixel in rows [row_lo, row_hi] to `cover`.
-void cover_by_facet(const ReliefMesh& relief, Eigen::Index f,
-                    const std::vector<std::uint8_t>& object, int width, int height, int row_lo,
-                    int row_hi, std::vector<PixelCover>& cover) {
+// The object pixels' covers: slot[i] is pixel i's entry in `cover`, -1 on the background (a
+// plaque's background would otherwise cost 48 bytes a pixel for nothing).
+struct Coverage {
+  std::vector<std::int32_t> slot;
+  std::vector<PixelCover> cover;
+  [[nodiscard]] const PixelCover* at(std::size_t i) const {
+    return slot[i] < 0 ? nullptr : &cover[static_cast<std::size_t>(slot[i])];
+  }
+};
+
+// Adds facet f's share of every object pixel in rows [row_lo, row_hi] to `coverage`.
+void cover_by_facet(const ReliefMesh& relief, Eigen::Index f, int width, int height, int row_lo,
+                    int row_hi, Coverage& coverage) {
   {
     const Eigen::Vector3d a = relief.vertices.row(relief.triangles(f, 0));
     const Eigen::Vector3d b = relief.vertices.row(relief.triangles(f, 1));
@@ -108,7 +118,8 @@ void cover_by_facet(const ReliefMesh& relief, Eigen::Index f,
     for (int r = r0; r <= r1; ++r)
       for (int col = c0; col <= c1; ++col) {
         const std::size_t i = static_cast<std::size_t>(r) * width + col;
-        if (!object[i]) continue;  // most of a plaque is background: no clipping there
+        const std::int32_t slot = coverage.slot[i];
+        if (slot < 0) continue;  // most of a plaque is background: no clipping there
         const double x0 = col, y0 = height - r - 1;
         bool inside = true, outside = false;
         for (int k = 0; k < 3; ++k) {
@@ -139,7 +150,7 @@ void cover_by_facet(const ReliefMesh& relief, Eigen::Index f,
           area = area_of(*cur);
         }
         if (!(area > 0)) continue;
-        PixelCover& pc = cover[i];
+        PixelCover& pc = coverage.cover[static_cast<std::size_t>(slot)];
         pc.normal += area * unit;
         pc.gradient += area * gradient;
         pc.area += area;
@@ -151,10 +162,17 @@ void cover_by_facet(const ReliefMesh& relief, Eigen::Index f,
 // (`object`: width * height flags). Pixel (col, row) is the square [col, col + 1] x
 // [height - row - 1, height - row]. Bands of rows run in parallel; each pixel belongs to one band
 // and adds its facets in index order, so the sums do not depend on the number of threads.
-std::vector<PixelCover> cover_pixels(const ReliefMesh& relief,
-                                     const std::vector<std::uint8_t>& object, int width,
-                                     int height) {
-  std::vector<PixelCover> cover(static_cast<std::size_t>(width) * height);
+Coverage cover_pixels(const ReliefMesh& relief, const std::vector<std::uint8_t>& object, int width,
+                      int height) {
+  Coverage coverage;
+  coverage.slot.assign(object.size(), -1);
+  std::int32_t used = 0;
+  for (std::size_t i = 0; i < object.size(); ++i)
+    if (object[i]) {
+      if (used == INT32_MAX) throw InvalidInputError("the image has too many object pixels");
+      coverage.slot[i] = used++;
+    }
+  coverage.cover.resize(static_cast<std::size_t>(used));
   const int bands = std::clamp(4 * omp_get_max_threads(), 1, height);
   auto band_of = [&](int row) { return static_cast<int>(static_cast<long>(row) * bands / height); };
   std::vector<std::vector<Eigen::Index>> members(static_cast<std::size_t>(bands));
@@ -170,9 +188,9 @@ std::vector<PixelCover> cover_pixels(const ReliefMesh& relief,
     const int lo = static_cast<int>((static_cast<long>(b) * height + bands - 1) / bands);
     const int hi = static_cast<int>((static_cast<long>(b + 1) * height + bands - 1) / bands) - 1;
     for (Eigen::Index f : members[static_cast<std::size_t>(b)])
-      cover_by_facet(relief, f, object, width, height, lo, hi, cover);
+      cover_by_facet(relief, f, width, height, lo, hi, coverage);
   }
-  return cover;
+  return coverage;
 }
 
 void require_image(const NormalImage& image) {
@@ -191,19 +209,19 @@ constexpr double kCovered = 1e-9;
 AppearanceError appearance_error(const ReliefMesh& relief, const NormalImage& image,
                                  const AppearanceOptions& options) {
   require_image(image);
-  const std::vector<PixelCover> cover =
-      cover_pixels(relief, image.foreground, image.width, image.height);
+  const Coverage coverage = cover_pixels(relief, image.foreground, image.width, image.height);
   AppearanceError e;
   if (options.keep_field) e.degrees.assign(image.pixel_count(), std::nanf(""));
   std::vector<double> angles;
   angles.reserve(image.pixel_count());
   for (std::size_t i = 0; i < image.pixel_count(); ++i) {
     if (!image.foreground[i]) continue;
-    if (cover[i].area <= kCovered || cover[i].normal.squaredNorm() == 0) {
+    const PixelCover* pc = coverage.at(i);
+    if (!pc || pc->area <= kCovered || pc->normal.squaredNorm() == 0) {
       ++e.uncovered;
       continue;
     }
-    const Eigen::Vector3d m = cover[i].normal;
+    const Eigen::Vector3d m = pc->normal;
     const Eigen::Vector3d n = image.normals[i].cast<double>();
     // atan2 of sine and cosine stays accurate for the small angles that matter here.
     const double angle = std::atan2(m.cross(n).norm(), m.dot(n)) * 180.0 / M_PI;
@@ -233,16 +251,16 @@ AppearanceError appearance_error(const ReliefMesh& relief, const NormalImage& im
 
 double best_height_scale(const ReliefMesh& relief, const NormalImage& image, double max_slope) {
   require_image(image);
-  const std::vector<PixelCover> cover =
-      cover_pixels(relief, image.foreground, image.width, image.height);
+  const Coverage coverage = cover_pixels(relief, image.foreground, image.width, image.height);
   double gg = 0, gt = 0;
   for (std::size_t i = 0; i < image.pixel_count(); ++i) {
-    if (!image.foreground[i] || cover[i].area <= kCovered) continue;
+    const PixelCover* pc = coverage.at(i);
+    if (!pc || pc->area <= kCovered) continue;
     const Eigen::Vector3f& n = image.normals[i];
     if (!(n.z() > 0)) continue;
     const Eigen::Vector2d target(-n.x() / n.z(), -n.y() / n.z());
     if (target.norm() > max_slope) continue;
-    const Eigen::Vector2d g = cover[i].gradient / cover[i].area;
+    const Eigen::Vector2d g = pc->gradient / pc->area;
     gg += g.squaredNorm();
     gt += g.dot(target);
   }
