@@ -99,6 +99,8 @@ std::string flag_of(const std::string& parameter) {
       {"mesh", "--mesh"},
       {"canny_low", "--canny-low"},
       {"canny_high", "--canny-high"},
+      {"mask_path", "--mask"},
+      {"bits", "--bits"},
   };
   const auto it = flags.find(parameter);
   return it == flags.end() ? std::string() : it->second;

@@ -13,12 +13,14 @@
 #include "basrelief/types.h"
 #include "cli.h"
 #include "heap.h"
+#include "output_files.h"
 
 namespace br = basrelief;
 namespace cli = basrelief::cli;
 
 int main(int argc, char** argv) {
   basrelief::cli::prepare_heap();
+  basrelief::cli::install_signal_cleanup();
   CLI::App app{"basrelief: bas-relief meshes from normal images"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "basrelief 0.1.0");

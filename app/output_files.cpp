@@ -3,9 +3,11 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <mutex>
 #include <regex>
 
@@ -81,9 +83,11 @@ void OutputFiles::declare(const std::string& target, const std::string& what) {
   o.key = key;
   const fs::path p(target);
   const fs::path folder = p.has_parent_path() ? p.parent_path() : fs::path(".");
-  o.staging = (folder /
-               ("." + p.filename().string() + ".basrelief-" + std::to_string(::getpid()) + ".part"))
-                  .string();
+  // Built by appending: GCC 12 warns falsely (-Wrestrict) on "." + std::string.
+  std::string name = ".";
+  name += p.filename().string();
+  name += ".basrelief-" + std::to_string(::getpid()) + ".part";
+  o.staging = (folder / name).string();
   outputs_.push_back(std::move(o));
 }
 
@@ -96,6 +100,30 @@ std::string OutputFiles::stage(const std::string& target) {
       return o.staging;
     }
   throw Error("internal: output '" + target + "' was not declared");
+}
+
+std::size_t OutputFiles::write(const std::string& target,
+                               const std::function<void(std::ostream&)>& fill) {
+  const std::string staging = stage(target);
+  std::ofstream out(staging, std::ios::binary | std::ios::trunc);
+  if (!out) throw IOError("cannot write '" + target + "': permission denied or invalid path");
+  fill(out);
+  out.flush();
+  if (!out) throw IOError("cannot write '" + target + "': write failed (disk full?)");
+  return static_cast<std::size_t>(out.tellp());
+}
+
+int OutputFiles::remove_stale() const {
+  std::vector<std::string> folders;
+  for (const Output& o : outputs_) {
+    const fs::path p(o.target);
+    const std::string folder = p.has_parent_path() ? p.parent_path().string() : ".";
+    if (std::find(folders.begin(), folders.end(), folder) == folders.end())
+      folders.push_back(folder);
+  }
+  int removed = 0;
+  for (const std::string& folder : folders) removed += remove_stale_staging_files(folder);
+  return removed;
 }
 
 void OutputFiles::commit() {

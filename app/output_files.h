@@ -4,6 +4,9 @@
 // has been written. A failure, SIGINT or SIGTERM removes the staging files; a run killed outright
 // (SIGKILL) leaves them under a recognisable name that the next run into the same folder removes.
 
+#include <cstddef>
+#include <functional>
+#include <iosfwd>
 #include <string>
 #include <vector>
 
@@ -23,6 +26,14 @@ class OutputFiles {
 
   /// The path to write a declared output to (a staging file in the target's folder).
   std::string stage(const std::string& target);
+
+  /// Writes a declared output's staging file with `fill`. Returns the bytes written.
+  /// \throw IOError if it cannot be written.
+  std::size_t write(const std::string& target, const std::function<void(std::ostream&)>& fill);
+
+  /// Removes what killed runs left in the folders of the declared outputs
+  /// (remove_stale_staging_files). Returns how many files.
+  int remove_stale() const;
 
   /// Renames every staged file over its target. \throw IOError if a rename fails (the rest are
   /// then removed, and the targets already renamed stay: rename is the one step that cannot be

@@ -9,6 +9,7 @@
 #include "basrelief/render.h"
 #include "basrelief/report.h"
 #include "cli.h"
+#include "output_files.h"
 
 namespace basrelief::cli {
 
@@ -69,11 +70,6 @@ void validate_command(const ReliefCommand& cmd) {
     require_writable(*path, what);
   }
   if (!cmd.report.empty()) require_writable(cmd.report, "report");
-  std::error_code ec;
-  for (const std::string* out : {&cmd.output, &cmd.heightmap, &cmd.preview, &cmd.report,
-                                 &cmd.save_features, &cmd.save_density, &cmd.save_triangulation})
-    if (!out->empty() && fs::exists(cmd.input, ec) && fs::equivalent(cmd.input, *out, ec))
-      throw br::InvalidInputError("output '" + *out + "' would overwrite the input");
   if (cmd.max_pixels == 0) throw br::InvalidInputError("--max-pixels must be > 0");
   const bool full = cmd.full || cmd.mesh == "full";
   if (cmd.full && cmd.mesh != "adaptive" && cmd.mesh != "full")
@@ -174,10 +170,32 @@ br::NormalImage input_image(const ReliefCommand& cmd, Progress& progress, br::Lo
   return image;
 }
 
+// Every output of the run, with the suffix of each level, declared before any work.
+void declare_outputs(const ReliefCommand& cmd, const br::ReliefOptions& options,
+                     OutputFiles& files) {
+  std::vector<std::string> suffixes = {""};
+  if (options.mesh == br::MeshMode::Adaptive && options.levels.size() > 1) {
+    suffixes.clear();
+    for (const br::DensityLevel& level : options.levels) suffixes.push_back("-k" + level.name);
+  }
+  if (!cmd.save_features.empty()) files.declare(cmd.save_features, "feature picture");
+  for (const std::string& suffix : suffixes)
+    for (const auto& [path, what] : {std::pair{&cmd.output, "mesh"},
+                                     {&cmd.heightmap, "heightmap"},
+                                     {&cmd.preview, "preview"},
+                                     {&cmd.report, "report"},
+                                     {&cmd.save_density, "density picture"},
+                                     {&cmd.save_triangulation, "triangulation picture"}})
+      if (!path->empty()) files.declare(with_suffix(*path, suffix), what);
+}
+
 int run_relief(const ReliefCommand& cmd) {
   validate_command(cmd);
   br::ReliefOptions options = relief_options(cmd);
   br::validate(options);
+  OutputFiles files({cmd.input, cmd.mask});
+  declare_outputs(cmd, options, files);
+  files.remove_stale();
   Progress progress(cmd.quiet);
   options.progress = progress.callback();
   const auto start = Clock::now();
@@ -188,7 +206,9 @@ int run_relief(const ReliefCommand& cmd) {
   const br::ReliefResult result = br::make_relief(image, options);
 
   if (!cmd.save_features.empty())
-    br::write_mask_picture(cmd.save_features, image.width, image.height, result.features.feature);
+    files.write(cmd.save_features, [&](std::ostream& out) {
+      br::write_mask_picture(out, image.width, image.height, result.features.feature);
+    });
   for (std::size_t i = 0; i < result.levels.size(); ++i) {
     const br::ReliefLevel& level = result.levels[i];
     for (const std::string& warning : level.warnings)
@@ -202,32 +222,39 @@ int run_relief(const ReliefCommand& cmd) {
     context.output_path = with_suffix(cmd.output, suffix);
     context.seconds_before = {{"load", load_seconds}};
     if (!cmd.save_density.empty())
-      br::write_field_picture(with_suffix(cmd.save_density, suffix), image.width, image.height,
-                              level.density);
-    const std::string heightmap = with_suffix(cmd.heightmap, suffix);
-    if (!heightmap.empty()) {
-      br::write_heightmap(heightmap, br::lift(level.planar, level.heights), image.width,
-                          image.height);
-      context.bytes_written.emplace_back("heightmap", fs::file_size(heightmap));
-    }
+      files.write(with_suffix(cmd.save_density, suffix), [&](std::ostream& out) {
+        br::write_field_picture(out, image.width, image.height, level.density);
+      });
+    if (!cmd.heightmap.empty())
+      context.bytes_written.emplace_back(
+          "heightmap", files.write(with_suffix(cmd.heightmap, suffix), [&](std::ostream& out) {
+            br::write_heightmap(out, br::lift(level.planar, level.heights), image.width,
+                                image.height);
+          }));
     if (!cmd.save_triangulation.empty())
-      br::write_triangulation_picture(with_suffix(cmd.save_triangulation, suffix), image,
-                                      level.planar);
-    context.bytes_written.emplace_back("mesh", br::write_mesh(context.output_path, level.relief));
-    const std::string preview = with_suffix(cmd.preview, suffix);
-    if (!preview.empty()) {
-      br::write_mesh_preview(
-          preview, level.relief,
-          preview_view(cmd.preview_oblique, std::max(image.width, image.height)));
-      context.bytes_written.emplace_back("preview", fs::file_size(preview));
-    }
+      files.write(with_suffix(cmd.save_triangulation, suffix), [&](std::ostream& out) {
+        br::write_triangulation_picture(out, image, level.planar);
+      });
+    const br::MeshFormat format = br::mesh_format_of(cmd.output);
+    context.bytes_written.emplace_back(
+        "mesh", files.write(context.output_path,
+                            [&](std::ostream& out) { br::write_mesh(out, level.relief, format); }));
+    if (!cmd.preview.empty())
+      context.bytes_written.emplace_back(
+          "preview", files.write(with_suffix(cmd.preview, suffix), [&](std::ostream& out) {
+            br::write_mesh_preview(
+                out, level.relief,
+                preview_view(cmd.preview_oblique, std::max(image.width, image.height)));
+          }));
     progress.end();
     context.seconds_after = {{"write", seconds_since(write_start)},
                              {"total", seconds_since(start)}};
     if (!cmd.report.empty())
-      br::write_text_file(with_suffix(cmd.report, suffix),
-                          br::relief_report_json(result, i, options, context));
+      files.write(with_suffix(cmd.report, suffix), [&](std::ostream& out) {
+        out << br::relief_report_json(result, i, options, context);
+      });
   }
+  files.commit();
   return 0;
 }
 

@@ -4,6 +4,7 @@
 #include "basrelief/io.h"
 #include "basrelief/render.h"
 #include "cli.h"
+#include "output_files.h"
 
 namespace basrelief::cli {
 
@@ -31,7 +32,12 @@ int run_preview(const PreviewCommand& cmd) {
   br::RenderOptions options = render_options(cmd.view);
   if (cmd.oblique && !options.use_angles) options = preview_view(true, cmd.view.size);
   options.flat = true;
-  br::write_mesh_preview(cmd.output, br::read_mesh(cmd.input), options);
+  OutputFiles files({cmd.input});
+  files.declare(cmd.output, "preview");
+  files.remove_stale();
+  const br::ReliefMesh mesh = br::read_mesh(cmd.input);
+  files.write(cmd.output, [&](std::ostream& out) { br::write_mesh_preview(out, mesh, options); });
+  files.commit();
   return 0;
 }
 
@@ -52,6 +58,11 @@ int run_render(const RenderCommand& cmd) {
     require_writable(cmd.mask, "mask");
   }
   if (cmd.bits != 8 && cmd.bits != 16) throw br::InvalidInputError("--bits must be 8 or 16");
+  OutputFiles files({cmd.input});
+  files.declare(cmd.output, "normal image");
+  if (!cmd.depth.empty()) files.declare(cmd.depth, "depth image");
+  if (!cmd.mask.empty()) files.declare(cmd.mask, "mask");
+  files.remove_stale();
   Progress progress(cmd.quiet);
   progress.begin("read");
   const br::ReliefMesh model = br::read_mesh(cmd.input);
@@ -61,17 +72,24 @@ int run_render(const RenderCommand& cmd) {
   progress.end();
   if (std::count(rendered.image.foreground.begin(), rendered.image.foreground.end(), 1) == 0)
     throw br::InvalidInputError("the model is not in view");
-  br::save_normal_image(cmd.output, rendered.image, cmd.bits);
+  const br::NormalImage& image = rendered.image;
+  files.write(cmd.output, [&](std::ostream& out) {
+    br::save_normal_image(out, image, br::image_format_of(cmd.output), cmd.bits);
+  });
   if (!cmd.depth.empty())
-    br::write_depth_image(cmd.depth, rendered.image.width, rendered.image.height, rendered.depth,
-                          rendered.image.foreground);
-  if (!cmd.mask.empty())
-    br::write_mask_picture(cmd.mask, rendered.image.width, rendered.image.height, [&] {
-      std::vector<std::uint8_t> background(rendered.image.foreground.size());
-      for (std::size_t i = 0; i < background.size(); ++i)
-        background[i] = !rendered.image.foreground[i];
-      return background;  // write_mask_picture draws set pixels black
-    }());
+    files.write(cmd.depth, [&](std::ostream& out) {
+      br::write_depth_image(out, image.width, image.height, rendered.depth, image.foreground,
+                            br::image_format_of(cmd.depth));
+    });
+  if (!cmd.mask.empty()) {
+    std::vector<std::uint8_t> background(image.foreground.size());
+    for (std::size_t i = 0; i < background.size(); ++i) background[i] = !image.foreground[i];
+    // write_mask_picture draws set pixels black: the object comes out white.
+    files.write(cmd.mask, [&](std::ostream& out) {
+      br::write_mask_picture(out, image.width, image.height, background);
+    });
+  }
+  files.commit();
   return 0;
 }
 
