@@ -69,6 +69,17 @@ class Error : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 /// The input (an image, a mesh, an option) is not usable.
+///
+/// parameter() names the option field the error concerns, so that a front end can point at its
+/// own name for it (the CLI appends its flag); it is "" when no single field is to blame. The
+/// names used, as `Struct::field` in the library's headers:
+/// - "max_pixels": LoadOptions::max_pixels (an image larger than the limit).
+/// - "mask_path", "mask_file_bytes", "mask_pixels": LoadOptions' mask fields (a mask of another
+///   size, or more than one of them given).
+/// - "height", "width_mm": OutputScale::height and OutputScale::width_mm.
+/// - "size", "up": RenderOptions::size and RenderOptions::up.
+/// - "max_triangles": ErrorMeshOptions::max_triangles.
+/// - "bits": the bit depth argument of save_normal_image.
 class InvalidInputError : public Error {
  public:
   /// `parameter` names the option concerned, as a field of the options struct that holds it
@@ -76,7 +87,8 @@ class InvalidInputError : public Error {
   /// name their own flag; the message itself speaks of values.
   explicit InvalidInputError(const std::string& message, std::string parameter = {})
       : Error(message), parameter_(std::move(parameter)) {}
-  [[nodiscard]] const std::string& parameter() const { return parameter_; }
+  /// The option field concerned (see above), or "".
+  [[nodiscard]] const std::string& parameter() const noexcept { return parameter_; }
 
  private:
   std::string parameter_;
