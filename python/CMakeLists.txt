@@ -15,7 +15,8 @@ set(_basrelief_python_default OFF)
 if(pybind11_FOUND AND Python3_NumPy_FOUND AND CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
   set(_basrelief_python_default ON)
 endif()
-option(BASRELIEF_PYTHON "Build the Python module (needs python3-dev, python3-pybind11, python3-numpy)"
+option(BASRELIEF_PYTHON
+  "Build the Python module (needs python3-dev, python3-pybind11, python3-numpy)"
   ${_basrelief_python_default})
 if(NOT BASRELIEF_PYTHON)
   return()
@@ -59,7 +60,7 @@ if(BASRELIEF_TESTS)
       COMMAND "${Python3_EXECUTABLE}" -m pytest -q -p no:cacheprovider
         "${PROJECT_SOURCE_DIR}/tests/python"
       WORKING_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}")
-    set_tests_properties(python_tests PROPERTIES
-      ENVIRONMENT "PYTHONPATH=${CMAKE_CURRENT_BINARY_DIR};BASRELIEF_SOURCE_DIR=${PROJECT_SOURCE_DIR};BASRELIEF_DATA_DIR=${BASRELIEF_DATA_DIR}")
+    set_tests_properties(python_tests PROPERTIES ENVIRONMENT
+      "PYTHONPATH=${CMAKE_CURRENT_BINARY_DIR};BASRELIEF_SOURCE_DIR=${PROJECT_SOURCE_DIR};BASRELIEF_DATA_DIR=${BASRELIEF_DATA_DIR}")
   endif()
 endif()

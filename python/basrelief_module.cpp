@@ -271,6 +271,14 @@ void apply_options(ReliefCall& call, const py::dict& kwargs, const std::string& 
                                                 {"dct", br::SolverKind::Dct},
                                                 {"direct", br::SolverKind::Direct}},
                                                "solver");
+    } else if (name == "tolerance") {
+      o.params.tolerance = number(name, value);
+      if (!(o.params.tolerance > 0) || !(o.params.tolerance < 1))
+        invalid("tolerance must be in (0, 1)", "tolerance");
+    } else if (name == "max_iterations") {
+      const long long n = integer(name, value);
+      if (n < 1 || n > 100000000) invalid("max_iterations must be in [1, 1e8]", "max_iterations");
+      o.params.max_iterations = static_cast<int>(n);
     } else if (name == "cutout") {
       o.cutout = flag(name, value);
     } else if (name == "diagonal") {
@@ -375,14 +383,16 @@ py::array_t<bool> mask_array(const std::vector<std::uint8_t>& mask, int width, i
   return out;
 }
 
-// An (H, W) mask: bool or uint8, nonzero = object.
-std::vector<std::uint8_t> mask_pixels(const py::handle& mask, int width, int height) {
+// An (H, W) mask: bool or uint8, nonzero = object; of the image's size when that is known
+// (width > 0), else the library compares the sizes.
+std::vector<std::uint8_t> mask_pixels(const py::handle& mask, int width = 0, int height = 0) {
   py::array a = py::array::ensure(mask);
-  if (!a || a.ndim() != 2 || a.shape(0) != height || a.shape(1) != width)
-    invalid("mask must be an array of shape (" + std::to_string(height) + ", " +
-                std::to_string(width) + "), the image's height and width",
+  if (!a || a.ndim() != 2 || (width > 0 && (a.shape(0) != height || a.shape(1) != width)))
+    invalid(width > 0 ? "mask must be an array of shape (" + std::to_string(height) + ", " +
+                            std::to_string(width) + "), the image's height and width"
+                      : std::string("mask must be an (H, W) array"),
             "mask");
-  std::vector<std::uint8_t> out(static_cast<std::size_t>(width) * height);
+  std::vector<std::uint8_t> out(static_cast<std::size_t>(a.size()));
   if (py::isinstance<py::array_t<bool>>(a)) {
     auto m = py::array_t<bool, py::array::c_style>::ensure(a);
     std::transform(m.data(), m.data() + out.size(), out.begin(),
@@ -397,110 +407,56 @@ std::vector<std::uint8_t> mask_pixels(const py::handle& mask, int width, int hei
   return out;
 }
 
-// TEMPORARY, until branch io-memory's normal_image_from_samples (io.h) is merged: the decoding
-// of samples the library will own. Channel values c decode as 2c - 1 (integers scaled to [0,1]);
-// float arrays with a value below -0.001 are taken as components (the rule of float files);
-// background from the mask, else alpha < 0.5, else normals (0,0,0) or facing the viewer.
-template <class T>
-br::NormalImage temporary_image_from_samples(const T* data, int width, int height, int channels,
-                                             double scale, const std::string& encoding,
-                                             br::NormalY normal_y,
-                                             const std::vector<std::uint8_t>& mask,
-                                             br::LoadReport& report) {
-  const std::size_t n = static_cast<std::size_t>(width) * height;
-  bool components = encoding == "components";
-  if (encoding == "auto" && std::is_floating_point_v<T>)
-    components = std::any_of(data, data + n * channels, [](T v) { return v < T(-0.001); });
-  br::NormalImage image;
-  image.width = width;
-  image.height = height;
-  image.normals.resize(n);
-  image.foreground.assign(n, 1);
-  for (std::size_t i = 0; i < n; ++i) {
-    const T* s = data + i * channels;
-    Eigen::Vector3f v;
-    for (int c = 0; c < 3; ++c) {
-      const double x = static_cast<double>(s[c]) / scale;
-      if (!std::isfinite(x)) invalid("the normals hold NaN or infinite values", "normals");
-      v[c] = static_cast<float>(components ? x : 2 * x - 1);
-    }
-    bool object = true;
-    if (!mask.empty())
-      object = mask[i] != 0;
-    else if (channels == 4)
-      object = static_cast<double>(s[3]) / scale >= 0.5;
-    else
-      object = v.norm() > 0.01f && v.normalized().z() < std::cos(2.0 * M_PI / 180);
-    if (object) {
-      const float norm = v.norm();
-      if (!(norm > 0)) v = Eigen::Vector3f::UnitZ();
-      v /= std::max(norm, 1e-12f);
-      if (v.z() < 0.02f) {
-        v.z() = 0.02f;
-        v.normalize();
-        ++report.repaired_pixels;
-      }
-    } else {
-      v = Eigen::Vector3f::UnitZ();
-    }
-    image.normals[i] = v;
-    image.foreground[i] = object;
-  }
-  report.channels = channels;
-  report.bits = static_cast<int>(8 * sizeof(T));
-  report.background_from = !mask.empty() ? "mask" : channels == 4 ? "alpha" : "rule";
-  report.foreground_pixels = static_cast<std::size_t>(
-      std::count(image.foreground.begin(), image.foreground.end(), std::uint8_t{1}));
-  if (report.foreground_pixels == 0) invalid("the image has no foreground pixels", "normals");
-  report.flipped_y = normal_y == br::NormalY::Down;
-  if (normal_y == br::NormalY::Auto) {
-    report.curl_as_up = br::slope_curl_rms(image, false);
-    report.curl_as_down = br::slope_curl_rms(image, true);
-    report.flipped_y = report.curl_as_down < report.curl_as_up;
-  }
-  report.normal_y_decision = report.flipped_y ? "down" : "up";
-  if (report.flipped_y)
-    for (Eigen::Vector3f& n : image.normals) n.y() = -n.y();
-  return image;
+// The library's sample type of an array, or nothing.
+std::optional<br::SampleType> sample_type(const py::array& a) {
+  if (py::isinstance<py::array_t<std::uint8_t>>(a)) return br::SampleType::UInt8;
+  if (py::isinstance<py::array_t<std::uint16_t>>(a)) return br::SampleType::UInt16;
+  if (py::isinstance<py::array_t<float>>(a)) return br::SampleType::Float32;
+  if (py::isinstance<py::array_t<double>>(a)) return br::SampleType::Float64;
+  return std::nullopt;
 }
 
-// An (H, W, 3) or (H, W, 4) array of normals as the library's image, decoded as files are.
+br::FloatEncoding float_encoding(const std::string& encoding) {
+  if (encoding == "unit") return br::FloatEncoding::Unit;
+  if (encoding == "components") return br::FloatEncoding::Components;
+  return br::FloatEncoding::Auto;
+}
+
+// An (H, W, 3) or (H, W, 4) array of normals as the library's image, decoded as files are
+// (normal_image_from_samples: the same encodings, background rule, repairs and y decision).
 br::NormalImage image_from_array(const py::handle& normals, const py::handle& mask,
                                  const ReliefCall& call, br::LoadReport& report) {
   py::array a = py::array::ensure(normals);
   if (!a) invalid("normals must be an array of shape (H, W, 3) or (H, W, 4)", "normals");
   if (a.ndim() != 3 || (a.shape(2) != 3 && a.shape(2) != 4))
     invalid("normals must be an array of shape (H, W, 3) or (H, W, 4), not " +
-                std::string(py::str(py::tuple(a.attr("shape")))),
+                std::string(py::str(a.attr("shape"))),
             "normals");
-  if (a.shape(0) < 2 || a.shape(1) < 2 || a.shape(0) > (1 << 20) || a.shape(1) > (1 << 20))
-    invalid("the image must be at least 2 x 2 pixels", "normals");
-  const int height = static_cast<int>(a.shape(0)), width = static_cast<int>(a.shape(1));
-  const int channels = static_cast<int>(a.shape(2));
-  if (static_cast<std::size_t>(width) * height > call.max_pixels)
-    invalid("the image has " + std::to_string(static_cast<std::size_t>(width) * height) +
-                " pixels, more than the limit of " + std::to_string(call.max_pixels),
-            "max_pixels");
-  const std::vector<std::uint8_t> object =
-      mask.is_none() ? std::vector<std::uint8_t>{} : mask_pixels(mask, width, height);
-  const bool is_float =
-      py::isinstance<py::array_t<float>>(a) || py::isinstance<py::array_t<double>>(a);
+  const std::optional<br::SampleType> type = sample_type(a);
+  if (!type)
+    invalid("normals must be a uint8, uint16, float32 or float64 array, not " +
+                std::string(py::str(a.dtype())),
+            "normals");
+  const bool is_float = *type == br::SampleType::Float32 || *type == br::SampleType::Float64;
   if (!is_float && call.encoding == "components")
     invalid("encoding 'components' needs a float array; integer arrays hold channel values",
             "encoding");
-  auto decode = [&](auto tag, double scale) {
-    using T = decltype(tag);
-    auto c = py::array_t<T, py::array::c_style>::ensure(a);
-    return temporary_image_from_samples(c.data(), width, height, channels, scale, call.encoding,
-                                        call.normal_y, object, report);
-  };
-  if (py::isinstance<py::array_t<std::uint8_t>>(a)) return decode(std::uint8_t{}, 255.0);
-  if (py::isinstance<py::array_t<std::uint16_t>>(a)) return decode(std::uint16_t{}, 65535.0);
-  if (py::isinstance<py::array_t<float>>(a)) return decode(float{}, 1.0);
-  if (py::isinstance<py::array_t<double>>(a)) return decode(double{}, 1.0);
-  invalid("normals must be a uint8, uint16, float32 or float64 array, not " +
-              std::string(py::str(a.dtype())),
-          "normals");
+  if (a.shape(0) > (1 << 24) || a.shape(1) > (1 << 24))
+    invalid("the image has more than 2^24 rows or columns", "max_pixels");
+  a = py::array::ensure(a, py::array::c_style);  // a copy only when not C-ordered
+  br::PixelSamples samples;
+  samples.data = a.data();
+  samples.size_bytes = static_cast<std::size_t>(a.nbytes());
+  samples.height = static_cast<int>(a.shape(0));
+  samples.width = static_cast<int>(a.shape(1));
+  samples.channels = static_cast<int>(a.shape(2));
+  samples.type = *type;
+  samples.float_encoding = float_encoding(call.encoding);
+  br::LoadOptions load;
+  load.normal_y = call.normal_y;
+  load.max_pixels = call.max_pixels;
+  if (!mask.is_none()) load.mask_pixels = mask_pixels(mask, samples.width, samples.height);
+  return br::normal_image_from_samples(samples, load, &report);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -763,19 +719,45 @@ bool is_path(const py::handle& value) {
          py::isinstance(value, py::module_::import("os").attr("PathLike"));
 }
 
-py::tuple load_normal_image(const fs::path& path, const py::object& normal_y,
+bool is_bytes(const py::handle& value) {
+  return py::isinstance<py::bytes>(value) || py::isinstance<py::bytearray>(value) ||
+         py::isinstance<py::memoryview>(value);
+}
+
+std::vector<std::uint8_t> bytes_of(const py::handle& value) {
+  const py::buffer_info info = py::reinterpret_borrow<py::buffer>(value).request();
+  if (info.itemsize != 1 || info.ndim != 1 || info.strides[0] != 1)
+    throw py::type_error("expected a contiguous buffer of bytes");
+  const auto* p = static_cast<const std::uint8_t*>(info.ptr);
+  return {p, p + info.size};
+}
+
+py::tuple load_normal_image(const py::object& path, const py::object& normal_y,
                             const py::object& mask, long long max_pixels) {
   br::LoadOptions load;
   load.normal_y = normal_y_of(normal_y);
   if (max_pixels <= 0) invalid("max_pixels must be > 0", "max_pixels");
   load.max_pixels = static_cast<std::size_t>(max_pixels);
-  if (!mask.is_none()) {
-    if (!is_path(mask)) throw py::type_error("mask must be a path or None");
+  if (is_path(mask))
     load.mask_path = mask.cast<fs::path>().string();
-  }
+  else if (is_bytes(mask))
+    load.mask_file_bytes = bytes_of(mask);
+  else if (!mask.is_none())
+    load.mask_pixels = mask_pixels(mask);
   br::LoadReport report;
-  const br::NormalImage image =
-      without_gil(nullptr, [&] { return br::load_normal_image(path.string(), load, &report); });
+  br::NormalImage image;
+  if (is_path(path)) {
+    const std::string file = path.cast<fs::path>().string();
+    image = without_gil(nullptr, [&] { return br::load_normal_image(file, load, &report); });
+  } else if (is_bytes(path)) {
+    const std::vector<std::uint8_t> bytes = bytes_of(path);
+    image = without_gil(nullptr, [&] {
+      return br::decode_normal_image(bytes.data(), bytes.size(), load, &report);
+    });
+  } else {
+    throw py::type_error("path must be a path or the bytes of an image file, not " +
+                         type_name(path));
+  }
   py::dict info;
   info["channels"] = report.channels;
   info["bits"] = report.bits;
@@ -853,6 +835,8 @@ Options (keywords; None means "off"):
   energy          'gradient' (isotropic, default) or 'paper' (Eq. 5).
   max_slope       Largest target slope; steeper (silhouette) normals are clamped. Default 5.
   solver          'auto', 'mg' (multigrid CG), 'dct' (DCT-preconditioned CG) or 'direct'.
+  tolerance       CG: relative residual to reach. Default 1e-7.
+  max_iterations  CG: raise SolverError after this many iterations. Default 2000.
   cutout          Keep only the object and a rim, not a plaque over the whole image.
   diagonal        Split of the pixel quads of full grids: 'rising' (default) or 'falling'.
   triangles       Adaptive: about this many facets (within 2%); error: at most this many.
@@ -1014,12 +998,16 @@ PYBIND11_MODULE(_basrelief, m) {
                                "the last update (or the construction) had to redo.");
   }
 
-  m.def("load_normal_image", &load_normal_image, py::arg("path"), py::arg("normal_y") = "auto",
-        py::arg("mask") = py::none(), py::arg("max_pixels") = 1LL << 24,
-        R"(Reads a normal image file (PNG 8/16-bit, TIFF, OpenEXR) and finds its background.
+  m.def(
+      "load_normal_image", &load_normal_image, py::arg("path"), py::arg("normal_y") = "auto",
+      py::arg("mask") = py::none(), py::arg("max_pixels") = 1LL << 24,
+      R"(load_normal_image(path, normal_y='auto', mask=None, max_pixels=2**24) -> (normals, foreground, info)
 
-normal_y: 'auto' (decided from the data), 'up' or 'down'. mask: an optional mask image path
-(nonzero = object), overriding alpha and the background rule.
+Reads a normal image (PNG 8/16-bit, TIFF, OpenEXR) and finds its background, as the command
+line does. path: a file path, or the bytes of such a file (bytes, bytearray, memoryview).
+normal_y: 'auto' (decided from the data), 'up' or 'down'. mask: optional, nonzero = object,
+overriding alpha and the background rule: a mask image path, its bytes, or an (H, W) bool or
+uint8 array.
 Returns (normals, foreground, info): (H, W, 3) float32 unit normals (the components; background
 (0, 0, 1)), (H, W) bool, and a dict of what was found and decided (channels, bits,
 background_from, foreground_pixels, repaired_pixels, flipped_y, normal_y_decision, curl_as_up,

@@ -83,6 +83,8 @@ def relief(
     energy: Literal["gradient", "paper"] = "gradient",
     max_slope: float = 5.0,
     solver: Literal["auto", "mg", "dct", "direct"] = "auto",
+    tolerance: float = 1e-7,
+    max_iterations: int = 2000,
     cutout: bool = False,
     diagonal: Literal["rising", "falling"] = "rising",
     triangles: Optional[int] = None,
@@ -115,6 +117,8 @@ def relief(
     energy: Literal["gradient", "paper"] = "gradient",
     max_slope: float = 5.0,
     solver: Literal["auto", "mg", "dct", "direct"] = "auto",
+    tolerance: float = 1e-7,
+    max_iterations: int = 2000,
     cutout: bool = False,
     diagonal: Literal["rising", "falling"] = "rising",
     triangles: Optional[int] = None,
@@ -156,6 +160,10 @@ class ReliefSession:
         energy: Literal["gradient", "paper"] = "gradient",
         max_slope: float = 5.0,
         solver: Literal["auto", "mg", "dct", "direct"] = "auto",
+        tolerance: float = 1e-7,
+        max_iterations: int = 2000,
+    tolerance: float = 1e-7,
+    max_iterations: int = 2000,
         cutout: bool = False,
         diagonal: Literal["rising", "falling"] = "rising",
         triangles: Optional[int] = None,
@@ -191,6 +199,8 @@ class ReliefSession:
         energy: Literal["gradient", "paper"] = ...,
         max_slope: float = ...,
         solver: Literal["auto", "mg", "dct", "direct"] = ...,
+        tolerance: float = ...,
+        max_iterations: int = ...,
         cutout: bool = ...,
         diagonal: Literal["rising", "falling"] = ...,
         triangles: Optional[int] = ...,
@@ -213,9 +223,9 @@ class ReliefSession:
     def last_update(self) -> "ReliefSession.Update": ...
 
 def load_normal_image(
-    path: PathLike,
+    path: Union[PathLike, bytes, bytearray, memoryview],
     normal_y: NormalY = "auto",
-    mask: Optional[PathLike] = None,
+    mask: Union[PathLike, bytes, bytearray, memoryview, npt.ArrayLike, None] = None,
     max_pixels: int = 1 << 24,
 ) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.bool_], dict]: ...
 def render(
