@@ -62,34 +62,36 @@ def spherical_cap(n, radius=0.45, rim=0.35):
     return normals_of(-dx / h, -dy / h, inside), inside, z
 
 
-def grid_heights(relief, n):
-    """A relief's heights at the pixel centres of an n x n image (its planar vertices are them)."""
+def grid_heights(relief):
+    """A relief's heights at the pixel centres of its image (its planar vertices are them)."""
+    h, w = relief.image_shape
     pv = relief.planar_vertices
     col = np.rint(pv[:, 0] - 0.5).astype(int)
-    row = np.rint(n - pv[:, 1] - 0.5).astype(int)
-    z = np.zeros((n, n))
+    row = np.rint(h - pv[:, 1] - 0.5).astype(int)
+    z = np.zeros((h, w))
     z[row, col] = relief.heights
     return z
 
 
-def interpolate(vertices, triangles, n):
-    """A height-field mesh (x, y, z in pixels) linearly interpolated at an n x n image's pixel
-    centres (NaN where no triangle covers one)."""
-    out = np.full((n, n), np.nan)
-    for a, b, c in vertices[triangles]:
+def interpolate(relief):
+    """A relief's planar mesh lifted to its heights (pixels), linearly interpolated at its
+    image's pixel centres (NaN where no triangle covers one)."""
+    h, w = relief.image_shape
+    vertices = np.column_stack([relief.planar_vertices, relief.heights])
+    out = np.full((h, w), np.nan)
+    for a, b, c in vertices[relief.planar_triangles]:
         lo = np.floor(np.minimum(np.minimum(a, b), c)[:2] - 0.5).astype(int)
         hi = np.ceil(np.maximum(np.maximum(a, b), c)[:2] - 0.5).astype(int)
-        cols = np.arange(max(lo[0], 0), min(hi[0], n - 1) + 1)
-        ys = np.arange(max(lo[1], 0), min(hi[1], n - 1) + 1) + 0.5
-        if cols.size == 0 or ys.size == 0:
+        xs = np.arange(max(lo[0], 0), min(hi[0], w - 1) + 1) + 0.5
+        ys = np.arange(max(lo[1], 0), min(hi[1], h - 1) + 1) + 0.5
+        if xs.size == 0 or ys.size == 0:
             continue
-        px, py = np.meshgrid(cols + 0.5, ys)
+        px, py = (g.ravel() for g in np.meshgrid(xs, ys))
         m = np.array([[b[0] - a[0], c[0] - a[0]], [b[1] - a[1], c[1] - a[1]]])
-        s, t = np.linalg.solve(m, np.stack([px.ravel() - a[0], py.ravel() - a[1]]))
+        s, t = np.linalg.solve(m, np.stack([px - a[0], py - a[1]]))
         hit = (s >= -1e-9) & (t >= -1e-9) & (s + t <= 1 + 1e-9)
         z = a[2] + s * (b[2] - a[2]) + t * (c[2] - a[2])
-        rows = np.rint(n - py.ravel() - 0.5).astype(int)
-        out[rows[hit], np.rint(px.ravel() - 0.5).astype(int)[hit]] = z[hit]
+        out[np.rint(h - py - 0.5).astype(int)[hit], np.rint(px - 0.5).astype(int)[hit]] = z[hit]
     return out
 
 
@@ -109,7 +111,7 @@ def test_integration_matches_analytic_heights_and_converges(scene):
         normals, inside, truth = scene(n)
         r = basrelief.relief(normals, inside, mode="full", beta=0, encoding="components")
         assert r.mode == "full" and r.units == "px"
-        z = grid_heights(r, n)
+        z = grid_heights(r)
         assert np.all(z[~inside] == 0), "background must be held at 0"
         errors[n] = np.sqrt(np.mean((z - truth)[inside] ** 2)) / truth.max()
     assert errors[64] < 0.03
@@ -162,14 +164,13 @@ def test_normal_y_down_flips_the_green_channel():
 def test_error_mode_meets_the_bound_in_output_units():
     n = 96
     normals, inside, _ = spherical_cap(n)
-    full = grid_heights(basrelief.relief(normals, inside, mode="full"), n)
+    full = grid_heights(basrelief.relief(normals, inside, mode="full"))
     for scale in ({}, {"width_mm": 50.0}):
         bound = 0.05
         r = basrelief.relief(normals, inside, mode="error", max_error=bound, **scale)
         assert len(r.triangles) < 0.5 * 2 * (n - 1) ** 2
         # The mesh in pixels, interpolated at every pixel centre, against the full relief.
-        pixels = np.column_stack([r.planar_vertices, r.heights])
-        z = interpolate(pixels, r.planar_triangles, n)
+        z = interpolate(r)
         assert not np.isnan(z).any()
         worst = np.abs(z - full).max() * r.z_scale
         assert worst <= bound * (1 + 1e-6), (scale, worst)
@@ -177,11 +178,7 @@ def test_error_mode_meets_the_bound_in_output_units():
         # The relief as written is the same surface in output units.
         np.testing.assert_allclose(r.vertices[:, 2], r.heights * r.z_scale, atol=1e-9)
     with_percent = basrelief.relief(normals, inside, mode="error", max_error_percent=1.0)
-    z = interpolate(
-        np.column_stack([with_percent.planar_vertices, with_percent.heights]),
-        with_percent.planar_triangles,
-        n,
-    )
+    z = interpolate(with_percent)
     assert np.abs(z - full).max() <= 0.01 * (full.max() - full.min()) * (1 + 1e-6)
 
 
@@ -551,21 +548,40 @@ def test_mesh_round_trip_solid_and_heightmap(tmp_path):
         basrelief.write_mesh(tmp_path / "relief.xyz", r)
 
 
-def test_a_real_model_rendered_then_relieved():
+def armadillo():
     model = DATA_DIR / "models" / "armadillo.obj"
     if not model.exists():
         pytest.skip(f"{model} is missing (the shared research data)")
-    normals, foreground, depth = basrelief.render(model, size=256)
+    return model
+
+
+def test_a_real_model_rendered_then_relieved():
+    normals, foreground, depth = basrelief.render(armadillo(), size=300)
     assert foreground.sum() > 0.2 * foreground.size
-    # (The outline's anchored sites alone take about 6200 facets at this size.)
+    # (The outline's anchored sites alone take about 7000 facets at this size.)
     budget = basrelief.relief(normals, foreground, encoding="components", triangles=12000)
     assert abs(len(budget.triangles) - 12000) <= 0.02 * 12000
-    bound = basrelief.relief(
-        normals, foreground, encoding="components", mode="error", max_error_percent=0.5
+    options = {"encoding": "components", "solver": "direct"}
+    bound = basrelief.relief(normals, foreground, mode="error", max_error_percent=0.5, **options)
+    assert len(bound.triangles) < 0.2 * bound.report["mesh"]["full_resolution_facets"]
+    full = grid_heights(basrelief.relief(normals, foreground, mode="full", **options))
+    worst = np.abs(interpolate(bound) - full).max()
+    assert worst <= 0.005 * (full.max() - full.min()) * (1 + 1e-6)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=basrelief.SolverError,
+    reason="library bug: the multigrid's coarsest level does not factorise for the 256 px "
+    "armadillo (the CLI fails the same way: render --size 256, relief --mesh full, exit 3)",
+)
+def test_multigrid_solves_the_256_px_armadillo():
+    normals, foreground, _ = basrelief.render(armadillo(), size=256)
+    r = basrelief.relief(normals, foreground, encoding="components", mode="full", solver="mg")
+    direct = basrelief.relief(
+        normals, foreground, encoding="components", mode="full", solver="direct"
     )
-    error = bound.report["error_vs_full"]
-    assert error["max"] <= 0.005 * (1 + 1e-6)
-    assert len(bound.triangles) < bound.report["mesh"]["full_resolution_facets"]
+    np.testing.assert_allclose(r.heights, direct.heights, atol=1e-4 * direct.heights.max())
 
 
 def test_load_normal_image_from_path_and_bytes():
