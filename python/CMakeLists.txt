@@ -30,9 +30,6 @@ include(GNUInstallDirs)
 set(BASRELIEF_PYTHON_INSTALL_DIR "${CMAKE_INSTALL_LIBDIR}/python3/dist-packages" CACHE PATH
   "Where `cmake --install` puts the basrelief Python package (relative to the prefix, or absolute)")
 
-# A shared module links the static library: it must be position-independent.
-set_target_properties(basrelief PROPERTIES POSITION_INDEPENDENT_CODE ON)
-
 set(_package_dir "${CMAKE_CURRENT_BINARY_DIR}/basrelief")
 pybind11_add_module(_basrelief MODULE basrelief_module.cpp)
 target_link_libraries(_basrelief PRIVATE basrelief)
@@ -44,9 +41,21 @@ foreach(file IN LISTS _package_files)
   configure_file(basrelief/${file} "${_package_dir}/${file}" COPYONLY)
 endforeach()
 
-install(TARGETS _basrelief LIBRARY DESTINATION "${BASRELIEF_PYTHON_INSTALL_DIR}/basrelief")
-list(TRANSFORM _package_files PREPEND basrelief/)
-install(FILES ${_package_files} DESTINATION "${BASRELIEF_PYTHON_INSTALL_DIR}/basrelief")
+if(BASRELIEF_INSTALL)
+  # The installed module finds libbasrelief.so through a RUNPATH relative to itself (as the CLI
+  # does), wherever the tree is installed.
+  if(IS_ABSOLUTE "${BASRELIEF_PYTHON_INSTALL_DIR}")
+    set(_python_dir "${BASRELIEF_PYTHON_INSTALL_DIR}/basrelief")
+  else()
+    set(_python_dir "${CMAKE_INSTALL_PREFIX}/${BASRELIEF_PYTHON_INSTALL_DIR}/basrelief")
+  endif()
+  file(RELATIVE_PATH _python_to_lib "${_python_dir}" "${CMAKE_INSTALL_FULL_LIBDIR}")
+  set_target_properties(_basrelief PROPERTIES
+    INSTALL_RPATH "$ORIGIN/${_python_to_lib}" INSTALL_RPATH_USE_LINK_PATH ON)
+  install(TARGETS _basrelief LIBRARY DESTINATION "${BASRELIEF_PYTHON_INSTALL_DIR}/basrelief")
+  list(TRANSFORM _package_files PREPEND basrelief/)
+  install(FILES ${_package_files} DESTINATION "${BASRELIEF_PYTHON_INSTALL_DIR}/basrelief")
+endif()
 
 # The tests: Debian's pytest on the module in the build tree (skipped when pytest is missing).
 if(BASRELIEF_TESTS)
@@ -60,7 +69,16 @@ if(BASRELIEF_TESTS)
       COMMAND "${Python3_EXECUTABLE}" -m pytest -q -p no:cacheprovider
         "${PROJECT_SOURCE_DIR}/tests/python"
       WORKING_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}")
-    set_tests_properties(python_tests PROPERTIES ENVIRONMENT
+    set_tests_properties(python_tests PROPERTIES LABELS python ENVIRONMENT
       "PYTHONPATH=${CMAKE_CURRENT_BINARY_DIR};BASRELIEF_SOURCE_DIR=${PROJECT_SOURCE_DIR};BASRELIEF_DATA_DIR=${BASRELIEF_DATA_DIR}")
+  endif()
+  if(BASRELIEF_INSTALL)
+    # The module as installed: a fresh prefix, the README's PYTHONPATH, nothing from the build.
+    add_test(NAME python_installed
+      COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR}
+        -DPREFIX=${CMAKE_CURRENT_BINARY_DIR}/installed -DPYTHON=${Python3_EXECUTABLE}
+        -DPACKAGE_DIR=${BASRELIEF_PYTHON_INSTALL_DIR} -DCONFIG=$<CONFIG>
+        -P ${CMAKE_CURRENT_SOURCE_DIR}/test_installed.cmake)
+    set_tests_properties(python_installed PROPERTIES LABELS "install;python" TIMEOUT 300)
   endif()
 endif()
