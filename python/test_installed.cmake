@@ -42,7 +42,8 @@ r = basrelief.relief(n, inside, mode="full", beta=0)
 assert r.heights.max() > 5, r.heights.max()
 print(basrelief.__version__, len(r.triangles), "triangles")
 ]=])
-execute_process(COMMAND "${PYTHON}" -c "${script}" "${PREFIX}"
+# Run from the prefix: `python -c` puts its working directory first on sys.path.
+execute_process(COMMAND "${PYTHON}" -c "${script}" "${PREFIX}" WORKING_DIRECTORY "${PREFIX}"
   RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE out)
 if(NOT rc EQUAL 0)
   message(FATAL_ERROR "the installed module failed (${rc}):\n${out}")
