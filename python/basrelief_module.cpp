@@ -9,7 +9,6 @@
 #include <pybind11/stl/filesystem.h>
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cstring>
 #include <filesystem>
@@ -97,7 +96,6 @@ class ProgressBridge {
   static constexpr std::chrono::milliseconds kInterval{20};
 
   void set_callback(py::object callback) { callback_ = std::move(callback); }
-  [[nodiscard]] const py::object& callback() const { return callback_; }
 
   // A std::function that holds only a pointer: the library copies it freely without the GIL.
   br::ProgressCallback function() {
@@ -538,7 +536,7 @@ class Session {
     // Later images are read with the convention this one was found to have.
     if (call_.normal_y == br::NormalY::Auto)
       call_.normal_y = load_.flipped_y ? br::NormalY::Down : br::NormalY::Up;
-    br::ReliefOptions options = library_options();
+    br::ReliefOptions options = library_options(call_);
     session_ = without_gil(bridge_.get(), [&] {
       return std::make_unique<br::ReliefSession>(std::move(image), std::move(options));
     });
@@ -546,70 +544,58 @@ class Session {
 
   py::object level() {
     check_usable();
-    if (level_.is_none()) {
-      const br::ReliefLevel& level = session_->level();
-      br::ReliefResult result;
-      result.width = session_->image().width;
-      result.height = session_->image().height;
-      result.mesh = session_->options().mesh;
-      result.levels.push_back(level);
-      br::ReportContext context;
-      context.load = load_;
-      level_ = py::cast(relief_of(result, 0, session_->options(), context));
-    }
-    return level_;
+    return current_level();
   }
 
   py::object set_normals(const py::object& normals, const py::object& mask) {
-    check_usable();
-    ReliefCall call = call_;
+    const Entry entry(*this);
     br::LoadReport load;
     if (mask.is_none()) {
       // The foreground stays the session's: decode with it as the mask.
       const br::NormalImage& current = session_->image();
-      py::array_t<bool> foreground = mask_array(current.foreground, current.width, current.height);
-      br::NormalImage image = image_from_array(normals, foreground, call, load);
-      if (image.width != current.width || image.height != current.height)
+      const py::array a = py::array::ensure(normals);
+      if (a && a.ndim() == 3 && (a.shape(0) != current.height || a.shape(1) != current.width))
         invalid("the normals must have the session's size, " + std::to_string(current.height) +
-                    " x " + std::to_string(current.width),
+                    " x " + std::to_string(current.width) + " pixels",
                 "normals");
+      py::array_t<bool> foreground = mask_array(current.foreground, current.width, current.height);
+      br::NormalImage image = image_from_array(normals, foreground, call_, load);
       update([&] { session_->set_normals(std::move(image.normals)); });
     } else {
-      br::NormalImage image = image_from_array(normals, mask, call, load);
+      br::NormalImage image = image_from_array(normals, mask, call_, load);
       update([&] { session_->set_image(std::move(image)); });
       load_ = load;
     }
-    return level();
+    return current_level();
   }
 
   py::object set_options(const py::kwargs& kwargs) {
-    check_usable();
-    ReliefCall call = call_;
-    apply_options(call, kwargs, "set_options");
+    const Entry entry(*this);
+    ReliefCall next = call_;
+    apply_options(next, kwargs, "set_options");
     for (const char* fixed : {"normal_y", "encoding", "max_pixels"})
       if (kwargs.contains(fixed))
         invalid(std::string(fixed) + " is how images are read: give it when the session is made",
                 fixed);
-    if (call.options.levels.size() != 1)
+    if (next.options.levels.size() != 1)
       invalid("a session keeps one level of detail: give one k", "levels");
-    br::validate(call.options);
-    std::swap(call_, call);
-    bridge_->set_callback(call_.progress);
-    br::ReliefOptions options = library_options();
+    br::validate(next.options);
+    br::ReliefOptions options = library_options(next);
+    bridge_->set_callback(next.progress);  // this update already reports to the new callback
     try {
       update([&] { session_->set_options(std::move(options)); });
-    } catch (const br::InvalidInputError&) {
-      std::swap(call_, call);
+    } catch (...) {
       bridge_->set_callback(call_.progress);
       throw;
     }
-    return level();
+    call_ = std::move(next);
+    return current_level();
   }
 
   py::object remesh() {
-    check_usable();
+    const Entry entry(*this);
     update([&] { session_->remesh(); });
-    return level();
+    return current_level();
   }
 
   py::object last_update() const {
@@ -624,8 +610,25 @@ class Session {
   }
 
  private:
-  br::ReliefOptions library_options() const {
-    br::ReliefOptions options = call_.options;
+  // Marks the session busy for the length of a call that updates it: a session is not to be
+  // entered meanwhile, from another thread (updates release the GIL) or from the progress
+  // callback. The GIL makes the check and the mark one step.
+  class Entry {
+   public:
+    explicit Entry(Session& session) : session_(session) {
+      session_.check_usable();
+      session_.busy_ = true;
+    }
+    ~Entry() { session_.busy_ = false; }
+    Entry(const Entry&) = delete;
+    Entry& operator=(const Entry&) = delete;
+
+   private:
+    Session& session_;
+  };
+
+  br::ReliefOptions library_options(const ReliefCall& call) const {
+    br::ReliefOptions options = call.options;
     options.progress = bridge_->function();
     return options;
   }
@@ -638,11 +641,27 @@ class Session {
           "new one");
   }
 
-  // A library update with the GIL released; the session is not to be entered meanwhile (from
-  // another thread or from the progress callback).
+  // The current relief as Python sees it, converted once per update.
+  py::object current_level() {
+    if (level_.is_none()) {
+      br::ReliefResult result;
+      result.width = session_->image().width;
+      result.height = session_->image().height;
+      result.mesh = session_->options().mesh;
+      result.levels.push_back(session_->level());
+      br::ReportContext context;
+      context.load = load_;
+      level_ = py::cast(relief_of(result, 0, session_->options(), context));
+    }
+    return level_;
+  }
+
+  // A library update with the GIL released. The library refuses bad inputs before it changes
+  // anything (and a relief it cannot scale leaves the last relief in place), so after an
+  // InvalidInputError the session is still usable; after anything else (Ctrl-C, an exception
+  // from progress, a failed solve) it may be half updated.
   template <class Work>
   void update(Work&& work) {
-    busy_ = true;
     level_ = py::none();
     try {
       without_gil(bridge_.get(), [&] {
@@ -650,14 +669,11 @@ class Session {
         return 0;
       });
     } catch (const br::InvalidInputError&) {
-      busy_ = false;  // refused before any work: the session is as it was
       throw;
     } catch (...) {
-      busy_ = false;
       broken_ = true;
       throw;
     }
-    busy_ = false;
   }
 
   ReliefCall call_;
@@ -665,7 +681,7 @@ class Session {
   br::LoadReport load_;
   std::unique_ptr<br::ReliefSession> session_;
   py::object level_ = py::none();
-  std::atomic<bool> busy_{false};
+  bool busy_ = false;
   bool broken_ = false;
 };
 

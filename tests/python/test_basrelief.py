@@ -458,6 +458,26 @@ def test_session_options_redo_only_what_they_change():
     assert session.remesh().mode == "adaptive"
 
 
+def test_session_new_foreground_rebuilds_the_mesh():
+    n = 64
+    normals, inside, _ = spherical_cap(n)
+    smaller, small_inside, _ = spherical_cap(n, rim=0.3)
+    session = basrelief.ReliefSession(normals, inside, mode="full", cutout=True)
+    first = len(session.level.triangles)
+    level = session.set_normals(smaller, small_inside)
+    assert session.last_update.remeshed and session.last_update.refactored
+    fresh = basrelief.relief(smaller, small_inside, mode="full", cutout=True)
+    assert len(level.triangles) == len(fresh.triangles) < first
+    np.testing.assert_allclose(level.heights, fresh.heights, atol=1e-9)
+    assert level.report["input"]["foreground_pixels"] == small_inside.sum()
+    with pytest.raises(basrelief.InvalidInputError) as caught:
+        session.set_normals(normals[:-1])
+    assert caught.value.parameter == "normals"
+    with pytest.raises(basrelief.InvalidInputError):
+        session.set_options(encoding="unit")
+    assert session.set_options(delta=5).heights.max() > 0  # still usable
+
+
 def test_session_refuses_reentry_and_interrupted_sessions():
     first, inside, _ = spherical_cap(48)
     holder = {}
