@@ -589,13 +589,8 @@ def test_a_real_model_rendered_then_relieved():
     assert worst <= 0.005 * (full.max() - full.min()) * (1 + 1e-6)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=basrelief.SolverError,
-    reason="library bug: the multigrid's coarsest level does not factorise for the 256 px "
-    "armadillo (the CLI fails the same way: render --size 256, relief --mesh full, exit 3)",
-)
-def test_multigrid_solves_the_256_px_armadillo():
+def test_multigrid_and_direct_solves_agree_on_the_256_px_armadillo():
+    # This image once made the multigrid's coarsest level singular (exit 3 from the CLI).
     normals, foreground, _ = basrelief.render(armadillo(), size=256)
     r = basrelief.relief(normals, foreground, encoding="components", mode="full", solver="mg")
     direct = basrelief.relief(
