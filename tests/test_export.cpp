@@ -336,15 +336,15 @@ TEST(Export, ErrorsNameOptionFieldsNotFlags) {
   };
   const br::ReliefMesh relief = cap_relief(16, false);
   br::ReliefMesh copy = relief;
-  EXPECT_EQ(field_of([&] { br::apply_output_scale(copy, {.height = -1.0}); }), "height");
-  EXPECT_EQ(field_of([&] { br::apply_output_scale(copy, {.width_mm = -3.0}); }), "width_mm");
+  EXPECT_EQ(field_of([&] { br::apply_output_scale(copy, {.height = -1.0}); }), "scale.height");
+  EXPECT_EQ(field_of([&] { br::apply_output_scale(copy, {.width_mm = -3.0}); }), "scale.width_mm");
   EXPECT_EQ(field_of([&] {
               br::apply_output_scale(copy, {.height = std::numeric_limits<double>::quiet_NaN()});
             }),
-            "height");
+            "scale.height");
   br::ReliefMesh flat = relief;
   flat.vertices.col(2).setZero();
-  EXPECT_EQ(field_of([&] { br::apply_output_scale(flat, {.height = 2.0}); }), "height");
+  EXPECT_EQ(field_of([&] { br::apply_output_scale(flat, {.height = 2.0}); }), "scale.height");
 
   br::RenderOptions tiny;
   tiny.size = 4;
@@ -357,7 +357,7 @@ TEST(Export, ErrorsNameOptionFieldsNotFlags) {
   const std::vector<double> heights(16 * 16, 1.0);
   br::ErrorMeshOptions one;
   one.max_triangles = 1;
-  EXPECT_EQ(field_of([&] { br::error_driven_mesh(heights, 16, 16, one); }), "max_triangles");
+  EXPECT_EQ(field_of([&] { br::error_driven_mesh(heights, 16, 16, one); }), "triangles");
   EXPECT_EQ(field_of([&] { br::error_driven_mesh(heights, 16, 16, {}); }), "");
 
   TempDir dir;

@@ -22,10 +22,10 @@ double apply_output_scale(ReliefMesh& relief, const OutputScale& scale) {
   // NaN fails every comparison, so the checks are written to catch it too.
   if (!(scale.height >= 0))
     throw InvalidInputError("the target height must be > 0 (got " + number(scale.height) + ")",
-                            "height");
+                            "scale.height");
   if (!(scale.width_mm >= 0))
     throw InvalidInputError("the target width must be > 0 mm (got " + number(scale.width_mm) + ")",
-                            "width_mm");
+                            "scale.width_mm");
   double factor = 1.0;
   if (scale.width_mm > 0) {
     const double extent = relief.vertices.col(0).maxCoeff() - relief.vertices.col(0).minCoeff();
@@ -37,7 +37,8 @@ double apply_output_scale(ReliefMesh& relief, const OutputScale& scale) {
     const double top = relief.vertices.col(2).maxCoeff();
     if (!(top > 1e-12 * std::max(1.0, factor)))
       throw InvalidInputError(
-          "the relief is flat (highest point at 0): cannot scale it to a target height", "height");
+          "the relief is flat (highest point at 0): cannot scale it to a target height",
+          "scale.height");
     relief.vertices.col(2) *= scale.height / top;
   }
   return factor;

@@ -49,7 +49,7 @@ ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int 
   if (options.max_triangles != 0 && options.max_triangles < 2)
     throw InvalidInputError("the triangle budget must be at least 2 (got " +
                                 std::to_string(options.max_triangles) + ")",
-                            "max_triangles");
+                            "triangles");
   auto centre = [&](int pixel) {
     return Kernel::Point_2((pixel % width) + 0.5, height - (pixel / width) - 0.5);
   };
