@@ -13,6 +13,7 @@
 #include "basrelief/io.h"
 #include "basrelief/metrics.h"
 #include "cli.h"
+#include "output_files.h"
 
 namespace basrelief::cli {
 
@@ -63,17 +64,9 @@ void validate_command(const CompareCommand& cmd) {
     throw br::InvalidInputError("--heatmap '" + cmd.heatmap + "' must end in .png");
   if (!cmd.colored.empty() && lower_ext(cmd.colored) != ".ply")
     throw br::InvalidInputError("--colored '" + cmd.colored + "' must end in .ply");
-  std::error_code ec;
   for (const auto& [path, what] :
-       {std::pair{&cmd.json, "--json"}, {&cmd.heatmap, "--heatmap"}, {&cmd.colored, "--colored"}}) {
-    if (path->empty()) continue;
-    require_writable(*path, what);
-    for (const std::string* input :
-         {&cmd.mesh, &cmd.reference, &cmd.normals, &cmd.mask, &cmd.report})
-      if (!input->empty() && fs::exists(*input, ec) && fs::equivalent(*input, *path, ec))
-        throw br::InvalidInputError(std::string(what) + " '" + *path +
-                                    "' would overwrite an input");
-  }
+       {std::pair{&cmd.json, "--json"}, {&cmd.heatmap, "--heatmap"}, {&cmd.colored, "--colored"}})
+    if (!path->empty()) require_writable(*path, what);
 }
 
 Json distance_json(const br::SurfaceDistance& d) {
@@ -100,7 +93,7 @@ void print_distance(const std::string& from, const std::string& to, const br::Su
   std::printf("  %-5s %14s %14s\n", "rms", fixed(d.rms).c_str(), fixed(d.rms_relative).c_str());
 }
 
-int run_distance(const CompareCommand& cmd, const Progress& progress) {
+int run_distance(const CompareCommand& cmd, const Progress& progress, OutputFiles& files) {
   const br::ReliefMesh mesh = br::read_mesh(cmd.mesh);
   const br::ReliefMesh reference = br::read_mesh(cmd.reference);
   Json out;
@@ -140,17 +133,21 @@ int run_distance(const CompareCommand& cmd, const Progress& progress) {
       options.azimuth_deg = -20;
       options.elevation_deg = -50;
     }
-    const br::ColourScale scale =
-        br::write_mesh_heatmap(cmd.heatmap, mesh, forward.per_vertex, options);
+    br::ColourScale scale;
+    files.write(cmd.heatmap, [&](std::ostream& o) {
+      scale = br::write_mesh_heatmap(o, mesh, forward.per_vertex, options);
+    });
     out["heatmap"] = {{"path", cmd.heatmap}, {"scale_min", scale.lo}, {"scale_max", scale.hi}};
     progress.note("heat map: " + cmd.heatmap + " (colour bar 0 to " + fixed(scale.hi) + ")");
   }
   if (!cmd.colored.empty()) {
     const br::ColourScale scale = br::colour_scale(forward.per_vertex, cmd.heatmap_max);
-    br::write_colored_ply(cmd.colored, mesh, br::heat_colours(forward.per_vertex, scale));
+    files.write(cmd.colored, [&](std::ostream& o) {
+      br::write_colored_ply(o, mesh, br::heat_colours(forward.per_vertex, scale));
+    });
     out["colored"] = {{"path", cmd.colored}, {"scale_min", scale.lo}, {"scale_max", scale.hi}};
   }
-  if (!cmd.json.empty()) br::write_text_file(cmd.json, out.dump(2) + "\n");
+  if (!cmd.json.empty()) files.write(cmd.json, [&](std::ostream& o) { o << out.dump(2) << "\n"; });
   return 0;
 }
 
@@ -182,7 +179,7 @@ ReportFacts read_report(const std::string& path) {
   return facts;
 }
 
-int run_appearance(const CompareCommand& cmd, const Progress& progress) {
+int run_appearance(const CompareCommand& cmd, const Progress& progress, OutputFiles& files) {
   std::optional<ReportFacts> report;
   if (!cmd.report.empty()) report = read_report(cmd.report);
   br::LoadOptions load;
@@ -266,18 +263,29 @@ int run_appearance(const CompareCommand& cmd, const Progress& progress) {
     options.units = "degrees";
     options.title = "appearance error of " + name_of(cmd.mesh) + ": mean " + fixed(e.mean, 4) +
                     ", max " + fixed(e.max, 4) + " degrees";
-    const br::ColourScale scale =
-        br::write_pixel_heatmap(cmd.heatmap, image.width, image.height, e.degrees, options);
+    br::ColourScale scale;
+    files.write(cmd.heatmap, [&](std::ostream& o) {
+      scale = br::write_pixel_heatmap(o, image.width, image.height, e.degrees, options);
+    });
     out["heatmap"] = {{"path", cmd.heatmap}, {"scale_min", scale.lo}, {"scale_max", scale.hi}};
   }
-  if (!cmd.json.empty()) br::write_text_file(cmd.json, out.dump(2) + "\n");
+  if (!cmd.json.empty()) files.write(cmd.json, [&](std::ostream& o) { o << out.dump(2) << "\n"; });
   return 0;
 }
 
 int run_compare(const CompareCommand& cmd) {
   validate_command(cmd);
+  // The outputs are one transaction: all written, or none (see output_files.h).
+  OutputFiles files({cmd.mesh, cmd.reference, cmd.normals, cmd.mask, cmd.report});
+  if (!cmd.json.empty()) files.declare(cmd.json, "JSON");
+  if (!cmd.heatmap.empty()) files.declare(cmd.heatmap, "heat map");
+  if (!cmd.colored.empty()) files.declare(cmd.colored, "coloured mesh");
+  files.remove_stale();
   const Progress progress(cmd.quiet);
-  return cmd.normals.empty() ? run_distance(cmd, progress) : run_appearance(cmd, progress);
+  const int code = cmd.normals.empty() ? run_distance(cmd, progress, files)
+                                       : run_appearance(cmd, progress, files);
+  files.commit();
+  return code;
 }
 
 }  // namespace

@@ -1,11 +1,14 @@
 #pragma once
 /// \file heatmap.h
 /// Showing an error on a relief: a colour scale, heat-map pictures with a colour bar and its
-/// numbers (as in the paper's Fig. 7), and a mesh with vertex colours for MeshLab.
+/// numbers (as in the paper's Fig. 7), and a mesh with vertex colours for MeshLab. As in
+/// export.h, every writer takes a std::ostream or a path (written to a temporary file, renamed
+/// when complete).
 
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <iosfwd>
 #include <string>
 #include <vector>
 
@@ -48,24 +51,40 @@ struct HeatmapOptions {
 };
 
 /// A mesh coloured by a value per vertex (interpolated across each triangle), shaded, seen along
-/// -z (turned by options' angles), orthographic, with a colour bar and its scale. PNG.
-/// Returns the scale used. \throw InvalidInputError for an empty mesh, values not one per vertex,
-/// a size out of [16, 16384] or a path not ending in .png; IOError if it cannot be written.
+/// -z (turned by options' angles), orthographic, with a colour bar and its scale, as a PNG.
+/// Returns the scale used. \throw InvalidInputError for an empty mesh, values not one per vertex
+/// or a size out of [16, 16384]; IOError if the stream fails.
+ColourScale write_mesh_heatmap(std::ostream& out, const ReliefMesh& mesh,
+                               const std::vector<double>& per_vertex,
+                               const HeatmapOptions& options = {});
+
+/// The same to a file. \throw as the stream form; InvalidInputError for a path not ending in
+/// .png; IOError if it cannot be written.
 ColourScale write_mesh_heatmap(const std::string& path, const ReliefMesh& mesh,
                                const std::vector<double>& per_vertex,
                                const HeatmapOptions& options = {});
 
 /// A per-pixel field (width * height values, row-major from the top; NaN = not drawn, white)
-/// coloured, scaled to options.size, with a colour bar and its scale. PNG. Returns the scale.
-/// \throw as write_mesh_heatmap.
+/// coloured, scaled to options.size, with a colour bar and its scale, as a PNG. Returns the
+/// scale. \throw InvalidInputError for values not width * height or a bad size; IOError if the
+/// stream fails.
+ColourScale write_pixel_heatmap(std::ostream& out, int width, int height,
+                                const std::vector<float>& values,
+                                const HeatmapOptions& options = {});
+
+/// The same to a file. \throw as the stream form; InvalidInputError for a path not ending in .png.
 ColourScale write_pixel_heatmap(const std::string& path, int width, int height,
                                 const std::vector<float>& values,
                                 const HeatmapOptions& options = {});
 
 /// Writes a binary little-endian PLY with a colour per vertex (uchar red, green, blue), as
 /// MeshLab reads it. Returns the bytes written.
-/// \throw InvalidInputError for colours not one row per vertex or a path not ending in .ply;
-///        IOError on failure.
+/// \throw InvalidInputError for colours not one row per vertex; IOError if the stream fails.
+std::size_t write_colored_ply(std::ostream& out, const ReliefMesh& mesh,
+                              const VertexColours& colours);
+
+/// The same to a file. \throw as the stream form; InvalidInputError for a path not ending in .ply;
+/// IOError if it cannot be written.
 std::size_t write_colored_ply(const std::string& path, const ReliefMesh& mesh,
                               const VertexColours& colours);
 

@@ -10,10 +10,8 @@ namespace basrelief {
 static_assert(std::endian::native == std::endian::little,
               "the PLY writer assumes a little-endian machine");
 
-std::size_t write_colored_ply(const std::string& path, const ReliefMesh& mesh,
+std::size_t write_colored_ply(std::ostream& out, const ReliefMesh& mesh,
                               const VertexColours& colours) {
-  if (detail::lower_extension(path) != ".ply")
-    throw InvalidInputError("cannot write '" + path + "': a coloured mesh is written as .ply");
   if (colours.rows() != mesh.vertices.rows())
     throw InvalidInputError("a coloured mesh needs one colour per vertex (" +
                             std::to_string(mesh.vertices.rows()) + " vertices, " +
@@ -43,10 +41,19 @@ std::size_t write_colored_ply(const std::string& path, const ReliefMesh& mesh,
     put(std::uint8_t{3});
     for (int k = 0; k < 3; ++k) put(static_cast<std::int32_t>(mesh.triangles(f, k)));
   }
-  detail::write_file_atomically(path, [&](std::ostream& out) {
-    out.write(body.data(), static_cast<std::streamsize>(body.size()));
-  });
+  out.write(body.data(), static_cast<std::streamsize>(body.size()));
+  if (!out) throw IOError("cannot write the coloured mesh: the stream failed");
   return body.size();
+}
+
+std::size_t write_colored_ply(const std::string& path, const ReliefMesh& mesh,
+                              const VertexColours& colours) {
+  if (detail::lower_extension(path) != ".ply")
+    throw InvalidInputError("cannot write '" + path + "': a coloured mesh is written as .ply");
+  std::size_t bytes = 0;
+  detail::write_file_atomically(
+      path, [&](std::ostream& out) { bytes = write_colored_ply(out, mesh, colours); });
+  return bytes;
 }
 
 }  // namespace basrelief

@@ -42,9 +42,12 @@ std::string label(double value) {
   return text;
 }
 
-void check_picture_request(const std::string& path, const HeatmapOptions& options) {
+void check_path(const std::string& path) {
   if (detail::lower_extension(path) != ".png")
     throw InvalidInputError("cannot write '" + path + "': heat maps are written as .png");
+}
+
+void check_size(const HeatmapOptions& options) {
   if (options.size < 16 || options.size > 16384)
     throw InvalidInputError("a heat map's size must be 16 to 16384 pixels", "size");
 }
@@ -103,12 +106,11 @@ cv::Mat with_colour_bar(const cv::Mat& picture, const ColourScale& scale,
   return canvas;
 }
 
-void write_png(const std::string& path, const cv::Mat& image) {
+void write_png(std::ostream& out, const cv::Mat& image) {
   std::vector<uchar> buf;
-  if (!cv::imencode(".png", image, buf)) throw IOError("cannot encode '" + path + "'");
-  detail::write_file_atomically(path, [&](std::ostream& out) {
-    out.write(reinterpret_cast<const char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
-  });
+  if (!cv::imencode(".png", image, buf)) throw IOError("cannot encode the heat map as PNG");
+  out.write(reinterpret_cast<const char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
+  if (!out) throw IOError("cannot write the heat map: the stream failed");
 }
 
 }  // namespace
@@ -158,7 +160,27 @@ VertexColours heat_colours(const std::vector<double>& values, const ColourScale&
 ColourScale write_mesh_heatmap(const std::string& path, const ReliefMesh& mesh,
                                const std::vector<double>& per_vertex,
                                const HeatmapOptions& options) {
-  check_picture_request(path, options);
+  check_path(path);
+  ColourScale scale;
+  detail::write_file_atomically(
+      path, [&](std::ostream& out) { scale = write_mesh_heatmap(out, mesh, per_vertex, options); });
+  return scale;
+}
+
+ColourScale write_pixel_heatmap(const std::string& path, int width, int height,
+                                const std::vector<float>& values, const HeatmapOptions& options) {
+  check_path(path);
+  ColourScale scale;
+  detail::write_file_atomically(path, [&](std::ostream& out) {
+    scale = write_pixel_heatmap(out, width, height, values, options);
+  });
+  return scale;
+}
+
+ColourScale write_mesh_heatmap(std::ostream& out, const ReliefMesh& mesh,
+                               const std::vector<double>& per_vertex,
+                               const HeatmapOptions& options) {
+  check_size(options);
   if (mesh.triangles.rows() == 0) throw InvalidInputError("cannot draw an empty mesh");
   if (per_vertex.size() != static_cast<std::size_t>(mesh.vertices.rows()))
     throw InvalidInputError("a mesh heat map needs one value per vertex");
@@ -244,13 +266,13 @@ ColourScale write_mesh_heatmap(const std::string& path, const ReliefMesh& mesh,
                                                 cv::saturate_cast<uchar>(rgb[0] * shade));
       }
   }
-  write_png(path, with_colour_bar(picture, scale, options));
+  write_png(out, with_colour_bar(picture, scale, options));
   return scale;
 }
 
-ColourScale write_pixel_heatmap(const std::string& path, int width, int height,
+ColourScale write_pixel_heatmap(std::ostream& out, int width, int height,
                                 const std::vector<float>& values, const HeatmapOptions& options) {
-  check_picture_request(path, options);
+  check_size(options);
   if (width <= 0 || height <= 0 ||
       values.size() != static_cast<std::size_t>(width) * static_cast<std::size_t>(height))
     throw InvalidInputError("a pixel heat map needs width * height values");
@@ -268,7 +290,7 @@ ColourScale write_pixel_heatmap(const std::string& path, int width, int height,
              cv::Size(std::max(1, static_cast<int>(std::lround(width * factor))),
                       std::max(1, static_cast<int>(std::lround(height * factor)))),
              0, 0, cv::INTER_NEAREST);
-  write_png(path, with_colour_bar(picture, scale, options));
+  write_png(out, with_colour_bar(picture, scale, options));
   return scale;
 }
 
