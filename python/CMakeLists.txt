@@ -31,7 +31,8 @@ set(BASRELIEF_PYTHON_INSTALL_DIR "${CMAKE_INSTALL_LIBDIR}/python3/dist-packages"
   "Where `cmake --install` puts the basrelief Python package (relative to the prefix, or absolute)")
 
 set(_package_dir "${CMAKE_CURRENT_BINARY_DIR}/basrelief")
-pybind11_add_module(_basrelief MODULE basrelief_module.cpp)
+# NO_EXTRAS: no link-time optimisation of the thin binding (the work is in libbasrelief.so).
+pybind11_add_module(_basrelief MODULE NO_EXTRAS basrelief_module.cpp)
 target_link_libraries(_basrelief PRIVATE basrelief)
 target_compile_definitions(_basrelief PRIVATE BASRELIEF_VERSION="${PROJECT_VERSION}")
 set_target_properties(_basrelief PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${_package_dir}")
