@@ -107,9 +107,19 @@ std::size_t OutputFiles::write(const std::string& target,
   const std::string staging = stage(target);
   std::ofstream out(staging, std::ios::binary | std::ios::trunc);
   if (!out) throw IOError("cannot write '" + target + "': permission denied or invalid path");
-  fill(out);
-  out.flush();
-  if (!out) throw IOError("cannot write '" + target + "': write failed (disk full?)");
+  // The stream only says that it failed; errno says why (no space, file too large).
+  errno = 0;
+  auto failed = [&] {
+    return IOError("cannot write '" + target + "': " +
+                   (errno ? std::string(std::strerror(errno)) : std::string("write failed")));
+  };
+  try {
+    fill(out);
+    out.flush();
+  } catch (const IOError&) {
+    throw failed();
+  }
+  if (!out) throw failed();
   return static_cast<std::size_t>(out.tellp());
 }
 

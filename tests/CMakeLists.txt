@@ -30,6 +30,17 @@ target_compile_definitions(basrelief_cli_tests PRIVATE
 add_dependencies(basrelief_cli_tests basrelief_cli)
 gtest_discover_tests(basrelief_cli_tests DISCOVERY_TIMEOUT 60)
 
+# The CLI's output transaction: end to end, and app/output_files.cpp itself.
+add_executable(basrelief_cli_output_tests test_cli_outputs.cpp ${PROJECT_SOURCE_DIR}/app/output_files.cpp)
+target_include_directories(basrelief_cli_output_tests PRIVATE ${PROJECT_SOURCE_DIR}/app)
+target_link_libraries(basrelief_cli_output_tests PRIVATE basrelief GTest::gtest_main)
+target_compile_definitions(basrelief_cli_output_tests PRIVATE
+  BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
+  BASRELIEF_DATA_DIR="${BASRELIEF_DATA_DIR}"
+  BASRELIEF_EXAMPLE="${PROJECT_SOURCE_DIR}/examples/medallion.png")
+add_dependencies(basrelief_cli_output_tests basrelief_cli)
+gtest_discover_tests(basrelief_cli_output_tests DISCOVERY_TIMEOUT 60)
+
 if(BASRELIEF_INSTALL)
   # Installs the build tree into a temporary prefix and builds README.md's library snippet
   # against it with find_package and with pkg-config (tests/consumer/run.cmake).
