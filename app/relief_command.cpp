@@ -137,6 +137,7 @@ br::ReliefOptions relief_options(const ReliefCommand& cmd) {
   o.compare_with_full = o.mesh == br::MeshMode::Adaptive &&
                         (cmd.compare_full || (!cmd.report.empty() && !cmd.no_compare_full));
   o.keep_density = !cmd.save_density.empty();
+  o.measure_appearance = !cmd.report.empty();
   return o;
 }
 

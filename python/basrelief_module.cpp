@@ -318,6 +318,8 @@ void apply_options(ReliefCall& call, const py::dict& kwargs, const std::string& 
       o.base = positive_or_none(name, value, "base");
     } else if (name == "compare_full") {
       o.compare_with_full = flag(name, value);
+    } else if (name == "appearance") {
+      o.measure_appearance = flag(name, value);
     } else if (name == "normal_y") {
       call.normal_y = normal_y_of(value);
     } else if (name == "encoding") {
@@ -868,6 +870,7 @@ Options (keywords; None means "off"):
   solid           Close the relief with walls and a flat bottom (printable).
   base            With solid: thickness under the lowest point (default 5% of the width).
   compare_full    Adaptive: also solve at full resolution and report the error against it.
+  appearance      State the appearance error (angle to the input normals) in the report.
   normal_y        Green channel of the array: 'up' (OpenGL, default), 'down' (DirectX) or 'auto'
                   (the sign whose slope field is closer to curl-free).
   encoding        Float arrays: 'auto' (default), 'unit' (channel values c in [0, 1], read as
@@ -883,7 +886,7 @@ Options (keywords; None means "off"):
 )";
 
 constexpr const char* kReliefDoc =
-    R"(relief(normals, mask=None, *, mode='adaptive', k=5/9, beta=0.1, delta=15, energy='gradient', max_slope=5, cutout=False, triangles=None, max_error=None, max_error_percent=None, density_scale=1, seed=1, cvt_iterations=3, width_mm=None, height=None, solid=False, base=None, compare_full=False, normal_y='up', encoding='auto', progress=None, ...) -> Relief | list[Relief]
+    R"(relief(normals, mask=None, *, mode='adaptive', k=5/9, beta=0.1, delta=15, energy='gradient', max_slope=5, cutout=False, triangles=None, max_error=None, max_error_percent=None, density_scale=1, seed=1, cvt_iterations=3, width_mm=None, height=None, solid=False, base=None, compare_full=False, appearance=False, normal_y='up', encoding='auto', progress=None, ...) -> Relief | list[Relief]
 
 Builds the bas-relief of a normal image.
 

@@ -223,6 +223,8 @@ TEST(Appearance, MakeReliefStatesItAndTheReportCarriesIt) {
   o.scale.width_mm = 50;
   o.scale.height = 3;
   o.solid = true;
+  EXPECT_FALSE(br::make_relief(image, o).levels[0].appearance.has_value());  // on request only
+  o.measure_appearance = true;
   const br::ReliefResult result = br::make_relief(image, o);
   const br::ReliefLevel& level = result.levels[0];
   ASSERT_TRUE(level.appearance.has_value());

@@ -92,6 +92,9 @@ struct ReliefOptions {
   bool compare_with_full = false;
   /// Keep each adaptive level's density rho in the result (for pictures).
   bool keep_density = false;
+  /// State each level's appearance error (ReliefLevel::appearance): about a tenth of a run's CPU
+  /// time, so on request (the CLI asks with --report).
+  bool measure_appearance = false;
 
   /// Called from the long stages (stage name, fraction done in [0, 1]); may be empty. Called on
   /// the thread that called make_relief.
@@ -157,8 +160,9 @@ struct ReliefLevel {
   /// What the user should know about this level (one line each), e.g. a triangle budget that
   /// could not be met. The library never prints: front ends show these.
   std::vector<std::string> warnings;
-  /// How well the relief reproduces the image's normals: appearance_error of the relief in its
-  /// pixel frame (before output scale and solid), without the per-pixel field.
+  /// With measure_appearance: how well the relief reproduces the image's normals,
+  /// appearance_error of the relief in its pixel frame (before output scale and solid), without
+  /// the per-pixel field.
   std::optional<AppearanceError> appearance;
 };
 

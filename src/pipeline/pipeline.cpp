@@ -194,9 +194,11 @@ void finish_level(const NormalImage& image, const ReliefOptions& options,
                   const GridFacetCount& full_count, const std::vector<double>* full_heights,
                   ReliefLevel& level) {
   ReliefMesh relief = lift(level.planar, level.heights);
-  const auto appearance_start = Clock::now();
-  level.appearance = appearance_error(relief, image, AppearanceOptions{.keep_field = false});
-  level.seconds.emplace_back("appearance", seconds_since(appearance_start));
+  if (options.measure_appearance) {
+    const auto appearance_start = Clock::now();
+    level.appearance = appearance_error(relief, image, AppearanceOptions{.keep_field = false});
+    level.seconds.emplace_back("appearance", seconds_since(appearance_start));
+  }
   if (full_heights)
     level.error_vs_full =
         height_error(relief, *full_heights, image.foreground, image.width, image.height);
