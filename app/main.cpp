@@ -36,7 +36,11 @@ int main(int argc, char** argv) {
   } catch (const CLI::CallForVersion& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    std::fprintf(stderr, "basrelief: %s (see basrelief relief --help)\n", e.what());
+    // The subcommand the error belongs to, when one was recognised before it.
+    std::string help = "basrelief --help";
+    for (const cli::Command& command : commands)
+      if (command.app->count() > 0) help = "basrelief " + command.app->get_name() + " --help";
+    std::fprintf(stderr, "basrelief: %s (see %s)\n", e.what(), help.c_str());
     return 2;
   }
 

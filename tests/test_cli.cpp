@@ -331,3 +331,16 @@ TEST(Cli, HelpAndVersionExitZero) {
   EXPECT_EQ(run("--version", logs).exit_code, 0);
   EXPECT_EQ(run("", logs).exit_code, 2);
 }
+
+TEST(Cli, ParseErrorsPointAtTheirSubcommandsHelp) {
+  // Regression: every parse error said "see basrelief relief --help", whatever the subcommand.
+  TempDir logs;
+  CliRun r = run("render --size 64", logs);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("see basrelief render --help"), std::string::npos) << r.err;
+  r = run("preview", logs);
+  EXPECT_NE(r.err.find("see basrelief preview --help"), std::string::npos) << r.err;
+  r = run("", logs);
+  EXPECT_NE(r.err.find("see basrelief --help"), std::string::npos) << r.err;
+  EXPECT_EQ(lines(r.err), 1u);
+}
