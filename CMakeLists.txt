@@ -31,6 +31,9 @@ include(GNUInstallDirs)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+# EXR is read and written with OpenEXR itself: OpenCV refuses EXR unless an environment variable
+# is set, which a library must not do.
+find_package(OpenEXR 3 REQUIRED CONFIG)
 find_package(CGAL REQUIRED)
 find_package(assimp REQUIRED)  # tests and bench_read only: the reference the mesh readers are checked against
 find_package(embree 3 REQUIRED)
@@ -46,6 +49,7 @@ add_compile_options(-Wall -Wextra -Wpedantic)
 # OpenMP stay private dependencies of libbasrelief.so (see cmake/install.cmake).
 add_library(basrelief SHARED
   src/core/atomic_file.cpp
+  src/core/image_codec.cpp
   src/core/geometry.cpp
   src/io/normal_image.cpp
   src/io/mesh_reader.cpp
@@ -66,7 +70,11 @@ add_library(basrelief SHARED
   src/export/heightmap.cpp
   src/export/scale.cpp
   src/export/pictures.cpp
+  src/export/colored_mesh.cpp
   src/metrics/height_error.cpp
+  src/metrics/surface_distance.cpp
+  src/metrics/appearance.cpp
+  src/metrics/heatmap.cpp
   src/pipeline/pipeline.cpp
   src/pipeline/report.cpp
 )
@@ -81,13 +89,14 @@ set_target_properties(basrelief PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
-  PRIVATE ${OpenCV_LIBS} z embree CGAL::CGAL PkgConfig::FFTW3 OpenMP::OpenMP_CXX
+  PRIVATE ${OpenCV_LIBS} OpenEXR::OpenEXR z embree CGAL::CGAL PkgConfig::FFTW3 OpenMP::OpenMP_CXX
     nlohmann_json::nlohmann_json)
 # CGAL's headers are noisy under -Wpedantic; keep warnings for our own code.
 set_source_files_properties(src/export/solid.cpp src/sampling/adaptive_mesh.cpp src/sampling/error_mesh.cpp
-  PROPERTIES COMPILE_OPTIONS "-Wno-pedantic")
+  src/metrics/surface_distance.cpp PROPERTIES COMPILE_OPTIONS "-Wno-pedantic")
 
-add_executable(basrelief_cli app/main.cpp app/cli.cpp app/relief_command.cpp app/render_command.cpp)
+add_executable(basrelief_cli app/main.cpp app/cli.cpp app/output_files.cpp app/relief_command.cpp
+  app/render_command.cpp app/compare_command.cpp)
 set_target_properties(basrelief_cli PROPERTIES OUTPUT_NAME basrelief)
 target_link_libraries(basrelief_cli PRIVATE basrelief CLI11::CLI11 nlohmann_json::nlohmann_json)
 
@@ -109,3 +118,4 @@ endif()
 if(BASRELIEF_FUZZ)
   add_subdirectory(tests/fuzz)
 endif()
+add_subdirectory(python)

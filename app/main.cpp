@@ -13,18 +13,21 @@
 #include "basrelief/types.h"
 #include "cli.h"
 #include "heap.h"
+#include "output_files.h"
 
 namespace br = basrelief;
 namespace cli = basrelief::cli;
 
 int main(int argc, char** argv) {
   basrelief::cli::prepare_heap();
+  basrelief::cli::install_signal_cleanup();
   CLI::App app{"basrelief: bas-relief meshes from normal images"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "basrelief 0.1.0");
 
   const std::vector<cli::Command> commands = {
-      cli::add_relief_command(app), cli::add_render_command(app), cli::add_preview_command(app)};
+      cli::add_relief_command(app), cli::add_render_command(app), cli::add_preview_command(app),
+      cli::add_compare_command(app)};
 
   try {
     app.parse(argc, argv);
@@ -33,7 +36,11 @@ int main(int argc, char** argv) {
   } catch (const CLI::CallForVersion& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    std::fprintf(stderr, "basrelief: %s (see basrelief relief --help)\n", e.what());
+    // The subcommand the error belongs to, when one was recognised before it.
+    std::string help = "basrelief --help";
+    for (const cli::Command& command : commands)
+      if (command.app->count() > 0) help = "basrelief " + command.app->get_name() + " --help";
+    std::fprintf(stderr, "basrelief: %s (see %s)\n", e.what(), help.c_str());
     return 2;
   }
 

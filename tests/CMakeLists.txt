@@ -11,16 +11,19 @@ add_executable(basrelief_tests
   test_geometry.cpp
   test_features.cpp
   test_metrics.cpp
+  test_appearance.cpp
+  test_heatmap.cpp
   test_render.cpp
   test_pipeline.cpp
 )
-target_link_libraries(basrelief_tests PRIVATE basrelief GTest::gtest_main ${OpenCV_LIBS} z
+# OpenEXR writes the EXR files OpenCV cannot (tiles, offset data windows, half floats).
+target_link_libraries(basrelief_tests PRIVATE basrelief GTest::gtest_main ${OpenCV_LIBS} OpenEXR::OpenEXR z
   nlohmann_json::nlohmann_json)
 target_compile_definitions(basrelief_tests PRIVATE
   BASRELIEF_DATA_DIR="${BASRELIEF_DATA_DIR}")
 gtest_discover_tests(basrelief_tests DISCOVERY_TIMEOUT 60)
 
-add_executable(basrelief_cli_tests test_cli.cpp)
+add_executable(basrelief_cli_tests test_cli.cpp test_cli_compare.cpp)
 target_link_libraries(basrelief_cli_tests PRIVATE basrelief GTest::gtest_main nlohmann_json::nlohmann_json ${OpenCV_LIBS} z)
 target_compile_definitions(basrelief_cli_tests PRIVATE
   BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
@@ -39,6 +42,17 @@ target_compile_definitions(basrelief_robustness_tests PRIVATE
 add_dependencies(basrelief_robustness_tests basrelief_cli)
 # A hang is a failure: no test here takes more than a few seconds.
 gtest_discover_tests(basrelief_robustness_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
+
+# The CLI's output transaction: end to end, and app/output_files.cpp itself.
+add_executable(basrelief_cli_output_tests test_cli_outputs.cpp ${PROJECT_SOURCE_DIR}/app/output_files.cpp)
+target_include_directories(basrelief_cli_output_tests PRIVATE ${PROJECT_SOURCE_DIR}/app)
+target_link_libraries(basrelief_cli_output_tests PRIVATE basrelief GTest::gtest_main)
+target_compile_definitions(basrelief_cli_output_tests PRIVATE
+  BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
+  BASRELIEF_DATA_DIR="${BASRELIEF_DATA_DIR}"
+  BASRELIEF_EXAMPLE="${PROJECT_SOURCE_DIR}/examples/medallion.png")
+add_dependencies(basrelief_cli_output_tests basrelief_cli)
+gtest_discover_tests(basrelief_cli_output_tests DISCOVERY_TIMEOUT 60)
 
 if(BASRELIEF_INSTALL)
   # Installs the build tree into a temporary prefix and builds README.md's library snippet
