@@ -1,6 +1,7 @@
 // libFuzzer harness: mesh writing and reading back (issue 9). The bytes make a small mesh
 // (coordinates from a small grid, so that vertices and triangles repeat, or any double at all;
-// indices in range); it is written as STL, PLY or OBJ and read back. The file must hold the same
+// indices in range, or now and then any int, which writing must refuse); it is written as STL,
+// PLY or OBJ and read back. The file must hold the same
 // triangles as the mesh (coordinates as the format stores them: float for STL and PLY, exact for
 // OBJ), less those with a repeated corner and repeats; or, when none is left or a coordinate is
 // not finite there, reading must refuse it with InvalidInputError.
@@ -54,8 +55,22 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
                                 ? in.ConsumeIntegralInRange(-2, 2) * 0.5
                                 : std::bit_cast<double>(in.ConsumeIntegral<std::uint64_t>());
   mesh.triangles.resize(nf, 3);
+  bool in_range = true;
   for (int f = 0; f < nf; ++f)
-    for (int k = 0; k < 3; ++k) mesh.triangles(f, k) = in.ConsumeIntegralInRange(0, nv - 1);
+    for (int k = 0; k < 3; ++k) {
+      const bool any = in.ConsumeIntegralInRange(0, 15) == 0;
+      mesh.triangles(f, k) = any ? in.ConsumeIntegral<int>() : in.ConsumeIntegralInRange(0, nv - 1);
+      in_range = in_range && mesh.triangles(f, k) >= 0 && mesh.triangles(f, k) < nv;
+    }
+  const br::fuzz::Scratch file(kExtensions[format]);
+  if (!in_range) {
+    try {
+      br::write_mesh(file.path, mesh);
+    } catch (const br::InvalidInputError&) {
+      return 0;
+    }
+    std::abort();  // wrote a mesh whose triangles refer to vertices it does not have
+  }
 
   // What the file should hold.
   auto stored = [&](int v) {
@@ -84,7 +99,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   std::sort(want.begin(), want.end());
 
-  const br::fuzz::Scratch file(kExtensions[format]);
   try {
     br::write_mesh(file.path, mesh);
   } catch (const br::Error&) {

@@ -1,14 +1,11 @@
-// libFuzzer harness: normal image and mask decoding, then the pipeline (make_relief) on the
-// small image (issue 9). The first byte picks the image's extension, the y convention and
-// whether a mask is given; with a mask, the next two bytes give its length and it follows; the
-// second byte picks the mesh mode, cutout and solid. Images above 64 x 64 pixels are refused by
-// the size limit, as the CLI refuses ones above --max-pixels. A decoded image must hold unit
-// normals facing the viewer and a mask of its size; each relief must be finite, its triangles
+// libFuzzer harness: normal image and mask decoding from memory (decode_normal_image, mask file
+// bytes), then the pipeline (make_relief) on the small image (issue 9). The first byte picks the
+// y convention and whether a mask is given; with a mask, the next two bytes give its length and it
+// follows; the second byte picks the mesh mode, cutout and solid. Images above 64 x 64 pixels are
+// refused by the size limit, as the CLI refuses ones above --max-pixels. A decoded image must hold
+// unit normals facing the viewer and a mask of its size; each relief must be finite, its triangles
 // valid indices; a solid must be closed (every edge used twice). Anything else must be one of the
 // library's errors.
-//
-// TODO: decode from memory with decode_normal_image(data, size, options, report) once it is in
-// main (the io helper adds it); until then the bytes go through a scratch file.
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
@@ -17,7 +14,6 @@
 
 #include "basrelief/io.h"
 #include "basrelief/pipeline.h"
-#include "fuzz_util.h"
 
 namespace br = basrelief;
 
@@ -40,27 +36,22 @@ void check_mesh(const br::ReliefMesh& m, bool closed) {
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size < 2) return 0;
-  static const char* const kExtensions[] = {".png", ".tif", ".exr", ".png"};
   const int choice = data[0], mode = data[1];
   data += 2;
   size -= 2;
   br::LoadOptions options;
   options.max_pixels = 64 * 64;
   options.normal_y = static_cast<br::NormalY>((choice >> 2) % 3);
-  const br::fuzz::Scratch image_file(kExtensions[choice % 4]);
-  const br::fuzz::Scratch mask_file(".png");
   if (choice & 0x20) {
     if (size < 2) return 0;
     const std::size_t mask_size = std::min<std::size_t>(data[0] | (data[1] << 8), size - 2);
-    br::fuzz::write_file(mask_file.path, data + 2, mask_size);
-    options.mask_path = mask_file.path;
+    options.mask_file_bytes.assign(data + 2, data + 2 + mask_size);
     data += 2 + mask_size;
     size -= 2 + mask_size;
   }
-  br::fuzz::write_file(image_file.path, data, size);
   br::NormalImage image;
   try {
-    image = br::load_normal_image(image_file.path, options);
+    image = br::decode_normal_image(data, size, options);
   } catch (const br::Error&) {
     return 0;
   }

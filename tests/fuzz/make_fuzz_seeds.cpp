@@ -146,7 +146,7 @@ int main(int argc, char** argv) {
   cv::imwrite((tmp / "n.tif").string(), bgr);
   cv::imwrite((tmp / "mask.png").string(), mask);
   const std::string mask_bytes = slurp(tmp / "mask.png");
-  // First byte: extension, y convention, mask; second: mesh mode, cutout, solid.
+  // First byte: y convention, mask; second: mesh mode, cutout, solid.
   auto head = [](int format, int mode) {
     return std::string{static_cast<char>(format), static_cast<char>(mode)};
   };
