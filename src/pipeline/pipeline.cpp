@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <stdexcept>
 #include <utility>
 
 #include "basrelief/geometry.h"
@@ -189,6 +190,30 @@ void error_level_mesh(const NormalImage& image, const ReliefOptions& options,
   level.heights = relief.vertices.col(2);
 }
 
+// The last look before a mesh leaves the library: what was asked for is what is there. A
+// failure here is a bug of ours, not bad input (std::logic_error; the CLI's exit 1).
+void check_written_relief(const ReliefMesh& relief, const ReliefOptions& options,
+                          const ReliefLevel& level) {
+  auto fail = [](const std::string& what) {
+    throw std::logic_error("the relief to be written " + what);
+  };
+  if (!relief.vertices.allFinite()) fail("has non-finite coordinates");
+  const double extent = relief.vertices.col(0).maxCoeff() - relief.vertices.col(0).minCoeff();
+  if (options.scale.width_mm > 0 &&
+      std::abs(extent - options.scale.width_mm) > 1e-9 * options.scale.width_mm)
+    fail("is " + std::to_string(extent) + " mm wide, not " +
+         std::to_string(options.scale.width_mm));
+  if (options.scale.height > 0 &&
+      std::abs(level.z_max - options.scale.height) > 1e-9 * options.scale.height)
+    fail("is " + std::to_string(level.z_max) + " high, not " +
+         std::to_string(options.scale.height));
+  if (options.solid) {
+    if (!count_edge_uses(relief.triangles).closed_manifold())
+      fail("is not a closed, consistently oriented solid");
+    if (!(signed_volume(relief) > 0)) fail("is a solid turned inside out");
+  }
+}
+
 // Output units, solid and sizes of a level whose planar mesh and heights are set.
 void finish_level(const NormalImage& image, const ReliefOptions& options,
                   const GridFacetCount& full_count, const std::vector<double>* full_heights,
@@ -231,6 +256,9 @@ void finish_level(const NormalImage& image, const ReliefOptions& options,
     stats.solid_facets = static_cast<std::size_t>(relief.triangles.rows());
     level.seconds.emplace_back("solid", solid.done());
   }
+  const auto check_start = Clock::now();
+  check_written_relief(relief, options, level);
+  level.seconds.emplace_back("check", seconds_since(check_start));
   level.relief = std::move(relief);
 }
 
