@@ -63,3 +63,12 @@ sanitize: deps
 	  ASAN_OPTIONS=halt_on_error=1:abort_on_error=0:detect_leaks=1:strict_string_checks=1 \
 	  UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
 	  ctest --output-on-failure -j2 -LE install
+
+# The end-to-end CLI tests with every run of the command under valgrind's memcheck (the release
+# build as `make test` makes it): an invalid read or write, a use of an uninitialised value or a
+# definite leak makes the run exit 99, which fails its test. About 40 times slower than the tests.
+VALGRIND := valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite
+.PHONY: valgrind
+valgrind: build
+	@cd $(BUILD) && BASRELIEF_NO_HUGEPAGES=1 BASRELIEF_TEST_CLI_WRAPPER="$(VALGRIND)" \
+	  ctest --output-on-failure -j$(JOBS) -R '^Cli(Outputs|Compare)?\.' --timeout 3000

@@ -27,7 +27,7 @@ struct CliRun {
 CliRun run(const std::string& args, const TempDir& logs) {
   const std::string err_path = logs.file("stderr.txt");
   const std::string command =
-      std::string(BASRELIEF_CLI) + " " + args + " 2> " + err_path + " > /dev/null";
+      br::testing::cli_command(BASRELIEF_CLI) + " " + args + " 2> " + err_path + " > /dev/null";
   const int status = std::system(command.c_str());
   CliRun r;
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;

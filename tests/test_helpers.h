@@ -4,6 +4,7 @@
 #include <zlib.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -12,6 +13,13 @@
 #include "basrelief/types.h"
 
 namespace basrelief::testing {
+
+/// The shell command that runs the CLI at `cli`: behind $BASRELIEF_TEST_CLI_WRAPPER when that is
+/// set (`make valgrind` puts valgrind there), so the end-to-end tests double as memory checks.
+inline std::string cli_command(const std::string& cli) {
+  const char* wrapper = std::getenv("BASRELIEF_TEST_CLI_WRAPPER");
+  return (wrapper && *wrapper) ? std::string(wrapper) + " " + cli : cli;
+}
 
 /// A fresh folder under the system temp dir, removed with the object.
 class TempDir {
