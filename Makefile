@@ -67,7 +67,8 @@ sanitize: deps
 # The end-to-end CLI tests with every run of the command under valgrind's memcheck (the release
 # build as `make test` makes it): an invalid read or write, a use of an uninitialised value or a
 # definite leak makes the run exit 99, which fails its test. About 40 times slower than the tests.
-VALGRIND := valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite
+VALGRIND := valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite \
+  --show-possibly-lost=no
 .PHONY: valgrind
 valgrind: build
 	@cd $(BUILD) && BASRELIEF_NO_HUGEPAGES=1 BASRELIEF_TEST_CLI_WRAPPER="$(VALGRIND)" \
