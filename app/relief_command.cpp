@@ -21,7 +21,8 @@ namespace {
 struct ReliefCommand {
   std::string input, output, mask, heightmap, preview, report;
   std::string save_features, save_density, save_triangulation;
-  std::string normal_y = "auto", energy = "gradient", solver = "auto", diagonal = "rising";
+  std::string normal_y = "auto", energy = "gradient", solver = "auto", diagonal = "rising",
+              facet_target = "pixels";
   std::string mesh = "adaptive", k = "5/9";
   bool full = false, cutout = false, solid = false, quiet = false, compare_full = false,
        no_compare_full = false;
@@ -122,6 +123,8 @@ br::ReliefOptions relief_options(const ReliefCommand& cmd) {
   o.params.delta = cmd.delta;
   o.params.max_slope = cmd.max_slope;
   o.params.energy = cmd.energy == "gradient" ? br::Energy::Gradient : br::Energy::Paper;
+  o.params.facet_target =
+      cmd.facet_target == "pixels" ? br::FacetTarget::Pixels : br::FacetTarget::Vertices;
   const std::map<std::string, br::SolverKind> solvers = {{"auto", br::SolverKind::Auto},
                                                          {"mg", br::SolverKind::Multigrid},
                                                          {"dct", br::SolverKind::Dct},
@@ -320,6 +323,12 @@ Command add_relief_command(CLI::App& app) {
   relief
       ->add_option("--energy", cmd.energy, "Facet energy: paper (Eq. 5) or gradient (isotropic P1)")
       ->check(CLI::IsMember({"paper", "gradient"}))
+      ->capture_default_str();
+  relief
+      ->add_option("--facet-target", cmd.facet_target,
+                   "Adaptive facets' target slope: pixels (mean of the full-resolution facets "
+                   "under it) or vertices (the paper's average of three vertex normals)")
+      ->check(CLI::IsMember({"pixels", "vertices"}))
       ->capture_default_str();
   relief
       ->add_option("--beta", cmd.beta, "Style: pull toward delta (0 = pure integration), per px^2")

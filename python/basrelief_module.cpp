@@ -260,6 +260,10 @@ void apply_options(ReliefCall& call, const py::dict& kwargs, const std::string& 
       o.params.energy = choice<br::Energy>(
           name, value, {{"gradient", br::Energy::Gradient}, {"paper", br::Energy::Paper}},
           "energy");
+    } else if (name == "facet_target") {
+      o.params.facet_target = choice<br::FacetTarget>(
+          name, value, {{"pixels", br::FacetTarget::Pixels}, {"vertices", br::FacetTarget::Vertices}},
+          "facet_target");
     } else if (name == "max_slope") {
       o.params.max_slope = number(name, value);
     } else if (name == "solver") {
@@ -852,6 +856,8 @@ Options (keywords; None means "off"):
   delta           Height the relief is pulled toward, in pixels. Default 15.
   energy          'gradient' (isotropic, default) or 'paper' (Eq. 5).
   max_slope       Largest target slope; steeper (silhouette) normals are clamped. Default 5.
+  facet_target    Adaptive facets' target slope: 'pixels' (mean of the full-resolution facets
+                  under each, default) or 'vertices' (the paper's average of three normals).
   solver          'auto', 'mg' (multigrid CG), 'dct' (DCT-preconditioned CG) or 'direct'.
   tolerance       CG: relative residual to reach. Default 1e-7.
   max_iterations  CG: raise SolverError after this many iterations. Default 2000.
@@ -886,7 +892,7 @@ Options (keywords; None means "off"):
 )";
 
 constexpr const char* kReliefDoc =
-    R"(relief(normals, mask=None, *, mode='adaptive', k=5/9, beta=0.1, delta=15, energy='gradient', max_slope=5, cutout=False, triangles=None, max_error=None, max_error_percent=None, density_scale=1, seed=1, cvt_iterations=3, width_mm=None, height=None, solid=False, base=None, compare_full=False, appearance=False, normal_y='up', encoding='auto', progress=None, ...) -> Relief | list[Relief]
+    R"(relief(normals, mask=None, *, mode='adaptive', k=5/9, beta=0.1, delta=15, energy='gradient', max_slope=5, facet_target='pixels', cutout=False, triangles=None, max_error=None, max_error_percent=None, density_scale=1, seed=1, cvt_iterations=3, width_mm=None, height=None, solid=False, base=None, compare_full=False, appearance=False, normal_y='up', encoding='auto', progress=None, ...) -> Relief | list[Relief]
 
 Builds the bas-relief of a normal image.
 

@@ -3,6 +3,7 @@
 
 #include <Eigen/Dense>
 #include <iostream>
+#include <tuple>
 
 #include "basrelief/reconstruct.h"
 #include "basrelief/render.h"
@@ -275,6 +276,76 @@ TEST(Reconstruct, SlopesAreClampedAtSilhouettes) {
   const br::Points2 slopes = br::facet_target_slopes(mesh, 3.0);
   EXPECT_LE(slopes.rowwise().norm().maxCoeff(), 3.0 + 1e-12);
   EXPECT_GT(slopes.rowwise().norm().maxCoeff(), 2.9);
+}
+
+TEST(Reconstruct, PixelTargetsOnTheGridAreTheVertexAverage) {
+  // On the pixel grid each facet covers exactly its own centroid, so the two targets agree.
+  const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 48, 40);
+  for (bool cutout : {false, true}) {
+    br::GridMeshOptions options;
+    options.cutout = cutout;
+    const br::PlanarMesh mesh = br::full_grid_mesh(image, options);
+    const br::Points2 vertices = br::facet_target_slopes(mesh, 3.0);
+    const br::Points2 pixels = br::facet_target_slopes(mesh, image, 3.0);
+    ASSERT_EQ(pixels.rows(), vertices.rows());
+    EXPECT_LT((pixels - vertices).cwiseAbs().maxCoeff(), 1e-12) << "cutout " << cutout;
+    EXPECT_GT(vertices.cwiseAbs().maxCoeff(), 1.0);  // not a flat image
+  }
+}
+
+TEST(Reconstruct, PixelTargetOfACoarseFacetIsTheMeanOfTheGridFacetsUnderIt) {
+  // A slope that grows along x: g = (x / 20, 0) at each pixel, so the grid facet slopes are the
+  // means of three pixels' and the big facet's target is their mean, known in closed form.
+  const int w = 41, h = 21;
+  br::NormalImage image;
+  image.width = w;
+  image.height = h;
+  image.normals.resize(image.pixel_count());
+  image.foreground.assign(image.pixel_count(), 1);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const double g = (c + 0.5) / 20.0;  // slope -n_x / n_z
+      image.normals[image.index(c, r)] = Eigen::Vector3f(static_cast<float>(-g), 0, 1).normalized();
+    }
+  // Two triangles covering the rectangle between pixel centres (0.5, 0.5) and (40.5, 20.5).
+  br::PlanarMesh mesh;
+  mesh.vertices.resize(4, 2);
+  mesh.vertices << 0.5, 0.5, 40.5, 0.5, 40.5, 20.5, 0.5, 20.5;
+  mesh.triangles.resize(2, 3);
+  mesh.triangles << 0, 1, 3, 1, 2, 3;  // split by the falling diagonal: no centroid lies on it
+  mesh.normals.resize(4, 3);
+  for (int v = 0; v < 4; ++v) {
+    const double g = mesh.vertices(v, 0) / 20.0;
+    mesh.normals.row(v) = Eigen::RowVector3d(-g, 0, 1).normalized();
+  }
+  mesh.fixed.assign(4, 0);
+  const br::Points2 slopes = br::facet_target_slopes(mesh, image, 10.0);
+  // Quad (u, v) of the 40 x 20 quads (u = column of its left pixels) has two grid facets: the
+  // lower right one (pixels u, u + 1, u + 1; centroid u + 2/3, v + 1/3) and the upper left one
+  // (u, u + 1, u; centroid u + 1/3, v + 2/3); each one's slope from its three pixels' normals.
+  auto n = [](int c) { return Eigen::Vector3d(-(c + 0.5) / 20.0, 0, 1).normalized(); };
+  auto slope = [](const Eigen::Vector3d& s) { return -s.x() / s.z(); };
+  for (int f = 0; f < 2; ++f) {
+    double sum = 0;
+    int count = 0;
+    for (int v = 0; v < 20; ++v)
+      for (int u = 0; u < 40; ++u) {
+        const double lower_right = slope(n(u) + n(u + 1) + n(u + 1)),
+                     upper_left = slope(n(u) + n(u + 1) + n(u));
+        for (const auto& [cx, cy, g] : {std::tuple{u + 2.0 / 3, v + 1.0 / 3, lower_right},
+                                        std::tuple{u + 1.0 / 3, v + 2.0 / 3, upper_left}}) {
+          // Facet 0 lies under the diagonal from (40, 0) to (0, 20).
+          const bool lower_left = cx * 20.0 + cy * 40.0 < 800.0;
+          if (lower_left != (f == 0)) continue;
+          sum += g;
+          ++count;
+        }
+      }
+    EXPECT_NEAR(slopes(f, 0), sum / count, 1e-5) << "facet " << f;
+    EXPECT_NEAR(slopes(f, 1), 0.0, 1e-6);
+  }
+  // The vertex average would say otherwise (its mean x is that of three corners).
+  EXPECT_GT(std::abs(br::facet_target_slopes(mesh, 10.0)(0, 0) - slopes(0, 0)), 0.05);
 }
 
 TEST(Reconstruct, InvalidParametersAreRejected) {

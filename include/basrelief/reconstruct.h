@@ -27,6 +27,18 @@ enum class SolverKind {
   Direct,     ///< Sparse LDL^T factorisation (Eigen SimplicialLDLT), for any mesh.
 };
 
+/// Where a facet's target slope comes from.
+enum class FacetTarget {
+  /// The mean of the slopes of the full-resolution grid's facets whose centroids it covers (each
+  /// grid facet's slope from its three pixels, clamped, as on the grid itself). On the grid this
+  /// is Vertices exactly; on a coarser mesh it is what the full-resolution energy asks of a facet
+  /// that must stay planar (the sum of |G - g_i|^2 over the grid facets is least at their mean).
+  /// Measured: adaptive reliefs 30-45% closer (RMS) to the full-resolution one (METHOD.md).
+  Pixels,
+  /// The paper's letter: the normalised average of the facet's three vertex normals.
+  Vertices,
+};
+
 /// The parameters of the relief (Eq. 5) and of its solve.
 struct ReliefParams {
   double beta = 0.1;    ///< Style: weight pulling heights toward delta, per square pixel.
@@ -36,6 +48,8 @@ struct ReliefParams {
   Energy energy = Energy::Gradient;
   /// Largest target slope |g| = |(n_x, n_y)| / n_z; steeper (silhouette) normals are clamped.
   double max_slope = 5.0;
+  /// Needs the normal image (facet_target_slopes with an image); without one, Vertices.
+  FacetTarget facet_target = FacetTarget::Pixels;
   SolverKind solver = SolverKind::Auto;
   double tolerance = 1e-7;    ///< CG: relative residual to reach.
   int max_iterations = 2000;  ///< CG: give up (SolverError) after this many iterations.
@@ -44,6 +58,14 @@ struct ReliefParams {
 /// Target slope g_f = (-n_x, -n_y) / n_z of every facet, from the normalised average of its three
 /// vertex normals, clamped to |g| <= max_slope. #F by 2.
 Points2 facet_target_slopes(const PlanarMesh& mesh, double max_slope);
+
+/// Target slope of every facet as FacetTarget::Pixels defines it: the mean over the grid facets
+/// of `image` (rising diagonal, as full_grid_mesh splits by default) whose centroids lie in the
+/// facet, each grid facet's slope taken as facet_target_slopes takes it on the grid. A facet
+/// covering no grid-facet centroid (a sliver) keeps the average of its vertex normals. The mesh
+/// must lie in the image's METHOD.md coordinates. #F by 2.
+/// \throw InvalidInputError if max_slope <= 0 or the image's normals do not match its size.
+Points2 facet_target_slopes(const PlanarMesh& mesh, const NormalImage& image, double max_slope);
 
 /// Timings and figures of one solve.
 struct SolveReport {

@@ -129,12 +129,16 @@ BlendingSolver factor(const PlanarMesh& planar, const ReliefOptions& options) {
   return BlendingSolver(planar, options.params);
 }
 
-// Target slopes from the mesh's normals, one solve; heights and figures into the level.
+// Target slopes, one solve; heights and figures into the level. `image` is given for adaptive
+// meshes only: on the pixel grid FacetTarget::Pixels is the vertex average exactly, and cheaper so.
 Eigen::VectorXd solve_heights(BlendingSolver& solver, const PlanarMesh& planar,
-                              const ReliefOptions& options, ReliefLevel& level) {
+                              const ReliefOptions& options, ReliefLevel& level,
+                              const NormalImage* image = nullptr) {
   Stage solve(options, "solve");
-  Eigen::VectorXd heights = solver.solve(facet_target_slopes(planar, options.params.max_slope),
-                                         options.params.delta, options.progress);
+  const Points2 slopes = image && options.params.facet_target == FacetTarget::Pixels
+                             ? facet_target_slopes(planar, *image, options.params.max_slope)
+                             : facet_target_slopes(planar, options.params.max_slope);
+  Eigen::VectorXd heights = solver.solve(slopes, options.params.delta, options.progress);
   solve.done();
   level.solve = solver.report();
   return heights;
@@ -405,7 +409,7 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options)
     ReliefLevel level;
     level.planar = adaptive_level_mesh(image, options, field, density, level);
     BlendingSolver solver = factor(level.planar, options);
-    level.heights = solve_heights(solver, level.planar, options, level);
+    level.heights = solve_heights(solver, level.planar, options, level, &image);
     record_solver_times(level);
     finish_level(image, options, full_count, reference.empty() ? nullptr : &reference, level);
     if (options.levels.size() == 1) level.name.clear();
@@ -478,7 +482,8 @@ struct ReliefSession::Impl {
     next.k = level.k;
     next.density_scale = level.density_scale;
     next.resample_rounds = level.resample_rounds;
-    const Eigen::VectorXd heights = solve_heights(*solver, solve_mesh, options, next);
+    const Eigen::VectorXd heights = solve_heights(
+        *solver, solve_mesh, options, next, options.mesh == MeshMode::Adaptive ? &image : nullptr);
     record_solver_times(next);
     if (options.mesh == MeshMode::Error) {
       reference.assign(heights.data(), heights.data() + heights.size());

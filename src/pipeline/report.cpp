@@ -134,7 +134,10 @@ std::string relief_report_json(const ReliefResult& result, std::size_t index,
   report["params"] = {{"beta", options.params.beta},
                       {"delta", options.params.delta},
                       {"energy", options.params.energy == Energy::Gradient ? "gradient" : "paper"},
-                      {"max_slope", options.params.max_slope}};
+                      {"max_slope", options.params.max_slope},
+                      {"facet_target", options.params.facet_target == FacetTarget::Pixels
+                                           ? "pixels"
+                                           : "vertices"}};
   report["heights"] = {{"min", level.z_min},
                        {"max", level.z_max},
                        {"units", level.units},

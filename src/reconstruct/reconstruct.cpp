@@ -1,6 +1,7 @@
 #include "basrelief/reconstruct.h"
 
 #include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
 
 #include "reconstruct/assembly.h"
@@ -21,6 +22,67 @@ Points2 facet_target_slopes(const PlanarMesh& mesh, double max_slope) {
     const double len = g.norm();
     if (len > max_slope) g *= max_slope / len;
     slopes.row(f) = g.transpose();
+  }
+  return slopes;
+}
+
+Points2 facet_target_slopes(const PlanarMesh& mesh, const NormalImage& image, double max_slope) {
+  Points2 slopes = facet_target_slopes(mesh, max_slope);
+  if (image.normals.size() != image.pixel_count())
+    throw InvalidInputError("the normal image's normals do not match its size");
+  const int w = image.width, h = image.height;
+  auto slope_of = [&](const Eigen::Vector3f& a, const Eigen::Vector3f& b, const Eigen::Vector3f& c) {
+    const Eigen::Vector3d n = a.cast<double>() + b.cast<double>() + c.cast<double>();
+    const double nz = std::max(n.z(), 1e-9 * n.norm() + 1e-300);
+    Eigen::Vector2d g(-n.x() / nz, -n.y() / nz);
+    const double len = g.norm();
+    if (len > max_slope) g *= max_slope / len;
+    return g;
+  };
+#pragma omp parallel for schedule(dynamic, 256)
+  for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f) {
+    Eigen::Vector2d p[3];
+    for (int k = 0; k < 3; ++k) p[k] = mesh.vertices.row(mesh.triangles(f, k)).transpose();
+    const double area2 = (p[1] - p[0]).x() * (p[2] - p[0]).y() - (p[1] - p[0]).y() * (p[2] - p[0]).x();
+    if (!(std::abs(area2) > 0)) continue;
+    auto inside = [&](const Eigen::Vector2d& q) {
+      for (int k = 0; k < 3; ++k) {
+        const Eigen::Vector2d a = p[k], b = p[(k + 1) % 3];
+        const double e = (b - a).x() * (q - a).y() - (b - a).y() * (q - a).x();
+        if (e * area2 < 0) return false;
+      }
+      return true;
+    };
+    const double xmin = std::min({p[0].x(), p[1].x(), p[2].x()}),
+                 xmax = std::max({p[0].x(), p[1].x(), p[2].x()}),
+                 ymin = std::min({p[0].y(), p[1].y(), p[2].y()}),
+                 ymax = std::max({p[0].y(), p[1].y(), p[2].y()});
+    // Quads of the grid by their upper-left pixel (c, r); its centre is x = c + 0.5,
+    // y = h - r - 0.5, the quad spans [x, x + 1] by [y - 1, y].
+    const int c0 = std::max(0, static_cast<int>(std::floor(xmin - 1.5))),
+              c1 = std::min(w - 2, static_cast<int>(std::ceil(xmax - 0.5)));
+    const int r0 = std::max(0, static_cast<int>(std::floor(h - 0.5 - ymax))),
+              r1 = std::min(h - 2, static_cast<int>(std::ceil(h + 0.5 - ymin)));
+    Eigen::Vector2d sum = Eigen::Vector2d::Zero();
+    int count = 0;
+    for (int r = r0; r <= r1; ++r)
+      for (int c = c0; c <= c1; ++c) {
+        const double x = c + 0.5, y = h - r - 1.5;  // the quad's lower-left corner
+        const Eigen::Vector3f &ul = image.normals[image.index(c, r)],
+                              &ur = image.normals[image.index(c + 1, r)],
+                              &ll = image.normals[image.index(c, r + 1)],
+                              &lr = image.normals[image.index(c + 1, r + 1)];
+        // The rising diagonal (lower-left to upper-right) splits the quad, as full_grid_mesh does.
+        if (inside({x + 2.0 / 3, y + 1.0 / 3})) {
+          sum += slope_of(ll, lr, ur);
+          ++count;
+        }
+        if (inside({x + 1.0 / 3, y + 2.0 / 3})) {
+          sum += slope_of(ll, ur, ul);
+          ++count;
+        }
+      }
+    if (count > 0) slopes.row(f) = (sum / count).transpose();
   }
   return slopes;
 }
