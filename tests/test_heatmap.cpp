@@ -155,6 +155,28 @@ TEST(Heatmap, APixelFieldIsDrawnWithItsMaximumInTheTopColour) {
   EXPECT_GE(count_colour(picture, br::heat_colour(0.5, scale)), 14u * 256u);
 }
 
+TEST(Heatmap, ALongTitleFitsInThePicture) {
+  // Regression: compare's title (two file names and the figures) ran off the right edge.
+  std::vector<float> field(16, 0.5f);
+  br::testing::TempDir dir;
+  br::HeatmapOptions options;
+  options.size = 256;
+  options.title = std::string(60, 'W');
+  br::write_pixel_heatmap(dir.file("p.png"), 4, 4, field, options);
+  const cv::Mat picture = cv::imread(dir.file("p.png"), cv::IMREAD_GRAYSCALE);
+  ASSERT_FALSE(picture.empty());
+  // The title band (above the picture) has ink, none of it in the last columns.
+  int ink = 0, ink_at_edge = 0;
+  for (int r = 0; r < 24; ++r)
+    for (int c = 0; c < picture.cols; ++c)
+      if (picture.at<std::uint8_t>(r, c) < 128) {
+        ++ink;
+        if (c >= picture.cols - 4) ++ink_at_edge;
+      }
+  EXPECT_GT(ink, 0);
+  EXPECT_EQ(ink_at_edge, 0);
+}
+
 TEST(Heatmap, BadRequestsAreRefused) {
   const br::ReliefMesh mesh = bump_grid(2);
   br::testing::TempDir dir;

@@ -73,9 +73,14 @@ cv::Mat with_colour_bar(const cv::Mat& picture, const ColourScale& scale,
   const int height = title_h + picture.rows + pad + digit.height;
   cv::Mat canvas(height, picture.cols + panel_w, CV_8UC3, cv::Scalar(255, 255, 255));
   picture.copyTo(canvas(cv::Rect(0, title_h, picture.cols, picture.rows)));
-  if (!options.title.empty())
+  if (!options.title.empty()) {
+    // A long title (file names, figures) is set smaller rather than cut at the right edge.
+    const int room = canvas.cols - 2 * pad;
+    const int wide = cv::getTextSize(options.title, face, font, thick, &baseline).width;
+    const double title_font = wide > room ? font * room / wide : font;
     cv::putText(canvas, options.title, cv::Point(pad, title_h - pad / 2 - digit.height / 2), face,
-                font, cv::Scalar(0, 0, 0), thick, cv::LINE_AA);
+                title_font, cv::Scalar(0, 0, 0), thick, cv::LINE_AA);
+  }
 
   // The bar spans the picture's height less room for the half-height of the end labels.
   const int bar_x = picture.cols + pad;
