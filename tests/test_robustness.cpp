@@ -204,10 +204,12 @@ std::vector<Format> every_format(const br::ReliefMesh& m) {
           {".obj", obj(m)}};
 }
 
-// Runs the CLI; returns its exit status and its peak resident memory in MB.
+// Runs the CLI; returns its exit status, its peak resident memory in MB and its CPU time. A run
+// still going after two minutes is killed (SIGALRM: exit_code -1), so a hang fails its test.
 struct Measured {
   int exit_code = -1;
   double peak_mb = 0;
+  double cpu_seconds = 0;
 };
 Measured run_measured(const std::vector<std::string>& args, const std::string& err = "/dev/null") {
   const pid_t pid = ::fork();
@@ -219,13 +221,16 @@ Measured run_measured(const std::vector<std::string>& args, const std::string& e
     for (auto& a : copy) argv.push_back(a.data());
     argv.push_back(nullptr);
     if (!std::freopen(err.c_str(), "w", stderr)) ::_exit(126);
+    ::alarm(120);
     ::execv(cli.c_str(), argv.data());
     ::_exit(127);
   }
   int status = 0;
   rusage usage{};
   ::wait4(pid, &status, 0, &usage);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, usage.ru_maxrss / 1024.0};
+  const auto seconds = [](const timeval& t) { return t.tv_sec + t.tv_usec * 1e-6; };
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, usage.ru_maxrss / 1024.0,
+          seconds(usage.ru_utime) + seconds(usage.ru_stime)};
 }
 
 }  // namespace
@@ -848,5 +853,67 @@ TEST(ReadMesh, NumbersReadAsStrtodReadsThem) {
         found = true;
       }
     EXPECT_TRUE(found) << numbers[i];
+  }
+}
+
+// Issue 9: no input of a few KB and no option value makes a run take more than 10 s of CPU or
+// a gigabyte of memory (beyond what the image it describes needs: these describe at most 200k
+// pixels). Each case once ran for minutes or took gigabytes, or is its neighbour; the outcome is
+// a relief (0) or a refusal (2), never a crash. 10 s is a bound on runaway work, not a speed goal:
+// every case takes well under a second here.
+TEST(Robustness, SmallInputsAndExtremeOptionValuesStayBounded) {
+  TempDir dir;
+  const std::string small = dir.file("small.png"), strip = dir.file("strip.png"),
+                    octa = dir.file("octa.obj");
+  br::save_normal_image(small, br::render_analytic_normals(br::medallion_scene(), 64, 64), 8);
+  br::save_normal_image(strip, br::render_analytic_normals(br::elliptic_bump(), 2, 100000), 8);
+  write_bytes(octa, obj(octahedron()));
+  const std::string out = dir.file("r.stl");
+  auto relief = [&](const std::string& in, std::vector<std::string> extra) {
+    std::vector<std::string> cmd = {"relief", in, "-o", out, "-q"};
+    cmd.insert(cmd.end(), extra.begin(), extra.end());
+    return cmd;
+  };
+  const std::vector<std::vector<std::string>> cases = {
+      relief(strip, {}),  // 2 x 100000: over 5 minutes before the sites were capped
+      relief(strip, {"--mesh", "error", "--triangles", "150000"}),
+      relief(small, {"--mesh", "error", "--triangles", "1000000"}),  // more than the grid has
+      relief(small, {"--mesh", "error", "--max-error", "1e-300"}),
+      relief(small, {"--triangles", "7938"}),  // all of the grid
+      relief(small, {"--triangles", "100000000"}),
+      relief(small, {"--density-scale", "1e6"}),  // 10+ GB before
+      relief(small, {"--density-scale", "inf"}),
+      relief(small, {"--density-scale", "1e-300"}),
+      relief(small, {"--k", "1/1000"}),
+      relief(small, {"--k", "1000"}),
+      relief(small, {"--k", "1/2,5/9,5/7,1,3/2,2,5/2,3"}),
+      relief(small, {"--cvt-iterations", "1000000"}),
+      relief(small, {"--beta", "1e300"}),
+      relief(small, {"--beta", "1e-300"}),
+      relief(small, {"--delta", "1e300"}),
+      relief(small, {"--max-slope", "1e300"}),
+      relief(small, {"--max-slope", "1e-300"}),
+      relief(small, {"--height", "1e308"}),  // an STL of infinite coordinates before
+      relief(small, {"--height", "1e-300"}),
+      relief(small, {"--width-mm", "1e300", "--solid"}),
+      relief(small, {"--solid", "--base", "1e300"}),
+      relief(small, {"--canny-low", "1e300", "--canny-high", "1e301"}),
+      relief(small, {"--max-pixels", "1"}),
+      relief(octa, {"--size", "100000"}),
+      relief(octa, {"--size", "1"}),
+      {"render", octa, "-o", dir.file("n.png"), "--size", "100000"},
+      {"render", octa, "-o", dir.file("n.png"), "--elevation", "1e300"},
+      {"preview", octa, "-o", dir.file("p.png"), "--size", "100000"},
+  };
+  for (const std::vector<std::string>& cmd : cases) {
+    std::string line;
+    for (const std::string& a : cmd) line += (a.rfind(dir.path().string(), 0) == 0 ? "FILE" : a) + " ";
+    SCOPED_TRACE(line);
+    const Measured r = run_measured(cmd, dir.file("err.txt"));
+    const std::string err = read_bytes(dir.file("err.txt"));
+    EXPECT_TRUE(r.exit_code == 0 || r.exit_code == 2) << r.exit_code << ": " << err;
+    EXPECT_LT(r.cpu_seconds, 10.0);
+    EXPECT_LT(r.peak_mb, 1024.0);
+    if (r.exit_code == 2) EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
   }
 }

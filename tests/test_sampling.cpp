@@ -292,6 +292,28 @@ TEST(ErrorMesh, AchievedMaxErrorIsAtMostTheRequestedOne) {
   }
 }
 
+TEST(ErrorMesh, ABoundBelowRoundingEndsWithEveryPixelAVertexOnce) {
+  // Regression: with max_error 1e-300 the rounding error (1e-15) at pixels already inserted
+  // made them the worst again and again: a 64 x 64 relief never finished and took 1.6 GB.
+  // Heights no plane fits (a hash of the pixel) need every pixel, each once.
+  const int size = 32;
+  std::vector<double> noise(size * size);
+  for (std::size_t i = 0; i < noise.size(); ++i)
+    noise[i] = std::abs(std::fmod(std::sin(static_cast<double>(i) * 12.9898) * 43758.5453, 1.0));
+  br::ErrorMeshOptions options;
+  options.max_error = 1e-300;
+  br::ErrorMeshReport report;
+  const br::ReliefMesh mesh = br::error_driven_mesh(noise, size, size, options, &report);
+  EXPECT_EQ(mesh.vertices.rows(), size * size);
+  EXPECT_EQ(report.insertions, static_cast<std::size_t>(size * size - 4));
+  EXPECT_EQ(report.max_error, 0.0);
+  // A relief with flat ground stops once what is left is exact.
+  const std::vector<double> heights = br::analytic_heights(br::medallion_scene(), size, size);
+  const br::ReliefMesh relief = br::error_driven_mesh(heights, size, size, options, &report);
+  EXPECT_LT(relief.vertices.rows(), size * size);
+  EXPECT_LE(max_error_over_pixels(relief, heights, size, size), 1e-12);
+}
+
 TEST(ErrorMesh, TriangleBudgetIsMetWithinOnePercent) {
   const int size = 128;
   const std::vector<double> heights = br::analytic_heights(br::medallion_scene(), size, size);

@@ -34,16 +34,24 @@ class SiteGrid {
 
   [[nodiscard]] double cell() const { return cell_; }
 
-  // Some site close to p (from the nearest non-empty ring of cells), as a search start.
+  // Some site close to p (from the nearest non-empty ring of cells), as a search start. Only
+  // each ring's border is visited, so the cost is at most the number of cells.
   [[nodiscard]] int any_near(float px, float py) const {
     const int c = std::clamp(static_cast<int>(px * inv_cell_), 0, cols_ - 1);
     const int r = std::clamp(static_cast<int>(py * inv_cell_), 0, rows_ - 1);
-    for (int ring = 0; ring < std::max(cols_, rows_); ++ring)
-      for (int gr = std::max(0, r - ring); gr <= std::min(rows_ - 1, r + ring); ++gr)
-        for (int gc = std::max(0, c - ring); gc <= std::min(cols_ - 1, c + ring); ++gc) {
-          const std::size_t g = static_cast<std::size_t>(gr) * cols_ + gc;
-          if (start_[g + 1] > start_[g]) return id_[start_[g]];
-        }
+    auto site_in = [&](int gr, int gc) {
+      if (gr < 0 || gc < 0 || gr >= rows_ || gc >= cols_) return -1;
+      const std::size_t g = static_cast<std::size_t>(gr) * cols_ + gc;
+      return start_[g + 1] > start_[g] ? id_[start_[g]] : -1;
+    };
+    for (int ring = 0; ring < std::max(cols_, rows_); ++ring) {
+      for (int gc = c - ring; gc <= c + ring; ++gc)
+        for (int gr : {r - ring, r + ring})
+          if (const int s = site_in(gr, gc); s >= 0) return s;
+      for (int gr = r - ring + 1; gr <= r + ring - 1; ++gr)
+        for (int gc : {c - ring, c + ring})
+          if (const int s = site_in(gr, gc); s >= 0) return s;
+    }
     return 0;
   }
 
@@ -112,10 +120,17 @@ std::vector<double> lloyd_relaxation(const CvtDomain& domain, CvtSites& sites, i
     {
       Accumulator& a = acc[static_cast<std::size_t>(omp_get_thread_num())];
       a.reset(n);
+      // The search starts from the nearest site of the pixel before (in the row) or above (at
+      // a row's start): a ring search per row cost O(rows x distance^2) and took minutes on a
+      // 2 x 100000 strip with sites thousands of pixels apart. The answer does not depend on
+      // the start (ties go to the lower index).
+      int row_start = -1;
 #pragma omp for schedule(static)
       for (int r = 0; r < h; ++r) {
         const double y = h - r - 0.5;
-        int hint = coarse.any_near(0.5f, static_cast<float>(y));
+        if (row_start < 0) row_start = coarse.any_near(0.5f, static_cast<float>(y));
+        int hint = row_start;
+        bool first = true;
         for (int c = 0; c < w; ++c) {
           const std::size_t i = static_cast<std::size_t>(r) * w + c;
           if (!domain.active[i]) continue;
@@ -126,6 +141,10 @@ std::vector<double> lloyd_relaxation(const CvtDomain& domain, CvtSites& sites, i
           float best_d2 = (hx * hx + hy * hy) * (1 + 1e-6f) + 1e-6f;
           (best_d2 <= 16 * fine.cell() * fine.cell() ? fine : coarse).refine(px, py, best, best_d2);
           hint = best;
+          if (first) {
+            row_start = best;
+            first = false;
+          }
           const double weight = domain.rho[i];
           a.energy += weight * static_cast<double>(best_d2);
           const Eigen::Vector2d p(c + 0.5, y);

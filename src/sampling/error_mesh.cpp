@@ -54,6 +54,11 @@ ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int 
     return Kernel::Point_2((pixel % width) + 0.5, height - (pixel / width) - 0.5);
   };
   std::vector<int> inserted;  // pixel of each vertex, in insertion order
+  // Pixels that are vertices are never candidates: their error is 0 up to rounding, and with a
+  // bound below the rounding (1e-300) they were chosen again and again, each time growing the
+  // lists (a 64 x 64 image took 1.6 GB and never finished). Every insertion now adds a new
+  // pixel, so the loop ends after at most width * height of them.
+  std::vector<std::uint8_t> is_vertex(heights.size(), 0);
 
   // Largest error over the pixel centres inside face f (edges included), and where.
   auto scan = [&](Delaunay::Face_handle f, int& worst_pixel) {
@@ -101,7 +106,9 @@ ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int 
       const int c1 = std::min(width - 1, static_cast<int>(std::floor(xr - 0.5 + 1e-9)));
       const double row_z = p[0][2] + gy * (y - p[0][1]) + gx * (c0 + 0.5 - p[0][0]);
       const double* h_row = heights.data() + static_cast<std::size_t>(r) * width;
+      const std::uint8_t* vertex_row = is_vertex.data() + static_cast<std::size_t>(r) * width;
       for (int c = c0; c <= c1; ++c) {
+        if (vertex_row[c]) continue;
         const double e = std::abs(row_z + gx * (c - c0) - h_row[c]);
         if (e > worst) {
           worst = e;
@@ -129,6 +136,7 @@ ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int 
     } while (++circulator != done);
   };
   for (int pixel : {0, width - 1, (height - 1) * width + width - 1, (height - 1) * width}) {
+    is_vertex[static_cast<std::size_t>(pixel)] = 1;
     inserted.push_back(pixel);
     Delaunay::Vertex_handle v = dt.insert(centre(pixel));
     v->info() = static_cast<int>(inserted.size()) - 1;
@@ -169,6 +177,7 @@ ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int 
     if (options.max_error > 0 && top.error <= options.max_error) break;
     if (options.max_triangles > 0 && dt.number_of_faces() >= options.max_triangles) break;
     queue.pop();
+    is_vertex[static_cast<std::size_t>(top.pixel)] = 1;
     inserted.push_back(top.pixel);
     Delaunay::Vertex_handle v = dt.insert(centre(top.pixel), top.face);
     v->info() = static_cast<int>(inserted.size()) - 1;
