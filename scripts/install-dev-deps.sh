@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs the Debian packages the sanitizer and fuzz runs need on top of scripts/install-deps.sh
-# (.ci/run calls it): clang with libFuzzer and its sanitizer runtimes, and clang's OpenMP.
+# (.ci/run calls it): clang with libFuzzer and its sanitizer runtimes, clang's OpenMP, valgrind.
 # Safe to run again: it only calls apt-get when a package is not installed.
 set -euo pipefail
 
@@ -8,6 +8,7 @@ packages=(
   clang            # libFuzzer harnesses (tests/fuzz), -DBASRELIEF_FUZZ=ON
   libclang-rt-dev  # libFuzzer and the ASan/UBSan runtimes for clang
   libomp-dev       # OpenMP for clang (the library uses it)
+  valgrind         # make valgrind: the end-to-end CLI tests under memcheck
 )
 
 missing=()
