@@ -51,7 +51,9 @@ add_library(basrelief SHARED
   src/core/atomic_file.cpp
   src/core/image_codec.cpp
   src/core/geometry.cpp
+  src/io/image_input.cpp
   src/io/normal_image.cpp
+  src/io/depth_image.cpp
   src/io/mesh_reader.cpp
   src/render/analytic.cpp
   src/render/render_model.cpp

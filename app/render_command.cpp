@@ -78,8 +78,8 @@ int run_render(const RenderCommand& cmd) {
   });
   if (!cmd.depth.empty())
     files.write(cmd.depth, [&](std::ostream& out) {
-      br::write_depth_image(out, image.width, image.height, rendered.depth, image.foreground,
-                            br::image_format_of(cmd.depth));
+      br::write_depth_image(out, image.width, image.height, br::depth_image_of(rendered).heights,
+                            image.foreground, br::image_format_of(cmd.depth));
     });
   if (!cmd.mask.empty()) {
     std::vector<std::uint8_t> background(image.foreground.size());
@@ -104,7 +104,8 @@ Command add_render_command(CLI::App& app) {
       ->add_option("-o,--output", render_cmd.output, "Normal image: .png (8/16-bit), .tif or .exr")
       ->required();
   render->add_option("--depth", render_cmd.depth,
-                     "Also write depth: .png (16-bit, nearest = white) or .exr");
+                     "Also write depth: .png (16-bit: 0 = background, 1 = farthest, 65535 = "
+                     "nearest) or .exr (float, in pixels; NaN = background)");
   render->add_option("--mask", render_cmd.mask,
                      "Also write the silhouette mask as a PNG (object white)");
   render->add_option("--bits", render_cmd.bits, "Bits per channel of a PNG normal image")

@@ -100,8 +100,9 @@ void write_field_picture(std::ostream& out, int width, int height,
 void write_field_picture(const std::string& path, int width, int height,
                          const std::vector<float>& values);
 
-/// A depth image: Exr keeps the float values (one channel, Y); Png stores them as 16 bits,
-/// 0 = background or the farthest point, 65535 = the nearest.
+/// A depth image: Exr keeps the float values (one channel, Y) and writes NaN on the background;
+/// Png stores them as 16 bits, 0 = background, 1 = the object's farthest point, 65535 = its
+/// nearest (load_depth_image finds the background of either).
 /// \throw InvalidInputError for Tiff or arrays that do not hold width * height values.
 void write_depth_image(std::ostream& out, int width, int height, const std::vector<float>& depth,
                        const std::vector<std::uint8_t>& mask, ImageFormat format);

@@ -1,6 +1,7 @@
 #pragma once
 /// \file io.h
-/// Reading inputs: normal images (PNG 8/16-bit, TIFF, OpenEXR) with their masks, and meshes.
+/// Reading inputs: normal images and depth images (PNG 8/16-bit, TIFF, OpenEXR) with their masks,
+/// and meshes.
 
 #include <cstddef>
 #include <cstdint>
@@ -124,6 +125,84 @@ void save_normal_image(std::ostream& out, const NormalImage& image, ImageFormat 
 /// The same to a file, the format chosen by the extension; written to a temporary file, then
 /// renamed. \throw IOError if it cannot be written; InvalidInputError for an unknown extension.
 void save_normal_image(const std::string& path, const NormalImage& image, int bits = 16);
+
+/// How a depth image's values become heights (see load_depth_image).
+struct DepthLoadOptions {
+  /// An optional mask (nonzero = object), which overrides alpha, NaN and the background rule.
+  /// Give it at most one way, as LoadOptions' mask.
+  std::string mask_path;
+  std::vector<std::uint8_t> mask_file_bytes;
+  std::vector<std::uint8_t> mask_pixels;  ///< width * height flags, row-major from the top.
+  /// Larger values are nearer the viewer; with invert, smaller ones are (a distance image).
+  bool invert = false;
+  /// Height of one grey step (integer images) or of one unit (float images), in pixels of
+  /// height. 0 = automatic: integer images: the whole code range (255 or 65535 steps) is half the
+  /// image's longer side; float images: 1 (values are pixels, as `render --depth` writes EXR),
+  /// unless every object value lies in [0, 1] (a normalised map): then 1.0 is half the longer
+  /// side, as for integers.
+  double depth_scale = 0;
+  /// Images with more pixels than this are refused, from the header where it tells (PNG, TIFF,
+  /// EXR), before anything is decoded.
+  std::size_t max_pixels = std::size_t{1} << 24;
+};
+
+/// What load_depth_image found and decided.
+struct DepthLoadReport {
+  int channels = 0;             ///< In the file or the samples: 1, 2 (grey + alpha), 3 or 4.
+  int bits = 0;                 ///< 8, 16, 32 (float) or 64 (double).
+  std::string background_from;  ///< "mask", "alpha", "nan", "rule" or "none".
+  std::size_t foreground_pixels = 0;
+  std::size_t nan_pixels = 0;           ///< NaN values (always background).
+  double depth_scale = 0;               ///< Pixels of height per unit of value, as used.
+  std::string depth_scale_from;         ///< How it was chosen, for the user.
+  double ground = 0;                    ///< The value (after invert) at height 0.
+  double value_min = 0, value_max = 0;  ///< Of the object's values (after invert).
+  /// What the user should know (one line each), e.g. an object mostly below its background.
+  std::vector<std::string> warnings;
+};
+
+/// Reads a depth image file: the file's bytes through decode_depth_image. Messages name the file.
+/// \throw IOError if the file is missing, unreadable, truncated or not an image.
+/// \throw InvalidInputError as decode_depth_image.
+DepthImage load_depth_image(const std::string& path, const DepthLoadOptions& options = {},
+                            DepthLoadReport* report = nullptr);
+
+/// Decodes a depth image from the bytes of an 8/16-bit PNG (grey, grey + alpha, or RGB(A) with
+/// R = G = B), an 8/16-bit or 32-bit float TIFF, or an OpenEXR file (its Y channel, or R = G = B),
+/// and finds its background, as depth_image_from_samples does.
+/// \throw IOError if the bytes are empty, truncated, corrupt or not an image.
+/// \throw InvalidInputError as depth_image_from_samples, and for too many pixels in the header.
+DepthImage decode_depth_image(const std::uint8_t* data, std::size_t size,
+                              const DepthLoadOptions& options = {},
+                              DepthLoadReport* report = nullptr);
+
+/// A depth image from raw samples (channels 1, 2 = grey + alpha, 3 or 4 with R = G = B), with the
+/// same rules as the files. Values v become heights (v' - ground) * depth_scale, with v' = v, or
+/// -v with invert, and ground the background's value (the rule) or else the smallest object v'.
+/// Background: the mask if given; else alpha < 0.5 if there is a non-opaque alpha channel; else
+/// the NaN pixels if there are any; else the border-connected constant value: the value held by
+/// at least a quarter of the border pixels (the most frequent one) and every pixel of that value
+/// connected to the border through such pixels. NaN pixels are background whatever the rule.
+/// \throw InvalidInputError for null data or a size that does not match, other channel counts,
+///        colour (R, G, B differ), infinite values, more than max_pixels pixels, fewer than 2 x 2,
+///        a mask of another size or given more than one way, a depth_scale that is not > 0 and
+///        finite (parameter "depth_scale"), heights too large for a float, or no foreground.
+/// \throw IOError if a mask file cannot be read.
+DepthImage depth_image_from_samples(const PixelSamples& samples,
+                                    const DepthLoadOptions& options = {},
+                                    DepthLoadReport* report = nullptr);
+
+/// What an image holds, for front ends that take either.
+enum class ImageKind { Normals, Depth };
+
+/// Normals or depth: 1 or 2 channels (grey, grey + alpha) are depth; 3 or 4 are normals unless
+/// R = G = B at every pixel (a grey picture saved as colour), which is depth. Decodes the image
+/// only when its header does not tell (PNG's colour type does, except for RGB).
+/// \throw IOError and InvalidInputError as decode_depth_image.
+ImageKind image_kind(const std::uint8_t* data, std::size_t size,
+                     std::size_t max_pixels = std::size_t{1} << 24);
+/// The same for a file.
+ImageKind image_kind(const std::string& path, std::size_t max_pixels = std::size_t{1} << 24);
 
 /// Reads a triangle mesh (OBJ, PLY, STL, OFF, glTF/GLB) with Assimp, identical vertices joined.
 /// \throw IOError if unreadable; InvalidInputError if it has no triangles.

@@ -78,6 +78,10 @@ struct RenderedModel {
 /// along the up vector, or an absurd size.
 RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options = {});
 
+/// The rendered depth as a depth image: heights in pixels of height (depth / pixel_size), 0 at
+/// the model's farthest point, and the render's mask.
+DepthImage depth_image_of(const RenderedModel& rendered);
+
 /// True for the extensions read_mesh reads (obj, ply, stl, off, gltf, glb).
 bool is_model_path(const std::string& path);
 

@@ -45,6 +45,26 @@ struct NormalImage {
   }
 };
 
+/// A depth image: a height field over the image grid, with its object mask.
+struct DepthImage {
+  int width = 0;
+  int height = 0;
+  /// width * height heights, row-major from the top row, in pixels of height (the unit of x and
+  /// y), larger = nearer the viewer. Object heights are measured from the ground (the
+  /// background's level); background pixels hold 0.
+  std::vector<float> heights;
+  /// width * height flags: 1 = object (foreground), 0 = background (held at height 0).
+  std::vector<std::uint8_t> foreground;
+
+  [[nodiscard]] std::size_t pixel_count() const {
+    return static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
+  }
+  [[nodiscard]] std::size_t index(int col, int row) const {
+    return static_cast<std::size_t>(row) * static_cast<std::size_t>(width) +
+           static_cast<std::size_t>(col);
+  }
+};
+
 /// A triangulated domain in the image plane, before any height is known.
 /// Serves both the full pixel grid and adaptive (resampled) meshes.
 struct PlanarMesh {

@@ -1,4 +1,6 @@
 #include <algorithm>
+#include <cmath>
+#include <limits>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 #include <ostream>
@@ -115,19 +117,30 @@ void write_depth_image(std::ostream& out, int width, int height, const std::vect
   require_pixels(width, height, depth.size(), "the depth image");
   require_pixels(width, height, mask.size(), "the depth image's mask");
   if (format == ImageFormat::Exr) {
-    detail::write_exr(out, width, height, {"Y"}, depth, "the depth image");
+    // NaN marks the background, so that the object's farthest point (at 0) stays apart from it.
+    std::vector<float> values(depth);
+    for (std::size_t i = 0; i < values.size(); ++i)
+      if (!mask[i]) values[i] = std::numeric_limits<float>::quiet_NaN();
+    detail::write_exr(out, width, height, {"Y"}, values, "the depth image");
     return;
   }
   if (format != ImageFormat::Png) throw InvalidInputError("depth images are written as PNG or EXR");
-  float top = 0;
+  // The object's values from 1 (its farthest point) to 65535 (its nearest), so that 0 is the
+  // background alone and a reader finds it by value.
+  float low = std::numeric_limits<float>::infinity(), top = -low;
   for (std::size_t i = 0; i < depth.size(); ++i)
-    if (mask[i]) top = std::max(top, depth[i]);
+    if (mask[i] && std::isfinite(depth[i])) {
+      low = std::min(low, depth[i]);
+      top = std::max(top, depth[i]);
+    }
+  const double range = top > low ? static_cast<double>(top) - low : 0.0;
   cv::Mat picture(height, width, CV_16UC1);
   for (int r = 0; r < height; ++r)
     for (int c = 0; c < width; ++c) {
       const std::size_t i = static_cast<std::size_t>(r) * width + c;
+      const double t = range > 0 && std::isfinite(depth[i]) ? (depth[i] - low) / range : 1.0;
       picture.at<std::uint16_t>(r, c) =
-          mask[i] && top > 0 ? cv::saturate_cast<std::uint16_t>(65535.0 * depth[i] / top) : 0;
+          mask[i] ? cv::saturate_cast<std::uint16_t>(1.0 + 65534.0 * t) : 0;
     }
   detail::write_with_opencv(out, picture, ".png", "the depth image");
 }

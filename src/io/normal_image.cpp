@@ -8,120 +8,17 @@
 #include "basrelief/io.h"
 #include "core/atomic_file.h"
 #include "core/image_codec.h"
+#include "io/image_input.h"
 
 namespace basrelief {
 
 namespace {
 
 using detail::DecodedImage;
+using detail::exceeds;
 using detail::SampleDepth;
-
-// Interleaved samples, whatever they came from (a decoded file, a caller's array): every normal
-// image is built from one of these by build_normal_image, so files and arrays are read alike.
-struct SampleView {
-  const void* data = nullptr;
-  std::size_t row_bytes = 0;
-  int width = 0, height = 0, channels = 0;
-  SampleType type = SampleType::UInt8;
-  bool bgr = false;  // colour channels B, G, R (as OpenCV decodes them)
-  FloatEncoding encoding = FloatEncoding::Auto;
-};
-
-SampleType sample_type_of(SampleDepth depth) {
-  switch (depth) {
-    case SampleDepth::U8:
-      return SampleType::UInt8;
-    case SampleDepth::U16:
-      return SampleType::UInt16;
-    case SampleDepth::F32:
-      return SampleType::Float32;
-    case SampleDepth::F64:
-      break;
-  }
-  return SampleType::Float64;
-}
-
-std::size_t sample_bytes(SampleType type) {
-  switch (type) {
-    case SampleType::UInt8:
-      return 1;
-    case SampleType::UInt16:
-      return 2;
-    case SampleType::Float32:
-      return 4;
-    case SampleType::Float64:
-      break;
-  }
-  return 8;
-}
-
-std::string too_many_pixels(const std::string& name, std::int64_t w, std::int64_t h,
-                            std::size_t max_pixels) {
-  return name + " is " + std::to_string(w) + " x " + std::to_string(h) +
-         " pixels, more than the limit of " + std::to_string(max_pixels);
-}
-
-bool exceeds(std::int64_t w, std::int64_t h, std::size_t max_pixels) {
-  return static_cast<std::uint64_t>(w) * static_cast<std::uint64_t>(h) > max_pixels;
-}
-
-// Flags 1 = object from a mask given in any of the three ways.
-std::vector<std::uint8_t> mask_from_options(const LoadOptions& options, int width, int height) {
-  const std::size_t n = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
-  const std::string image_size = std::to_string(width) + " x " + std::to_string(height);
-  if (!options.mask_pixels.empty()) {
-    if (options.mask_pixels.size() != n)
-      throw InvalidInputError("the mask has " + std::to_string(options.mask_pixels.size()) +
-                                  " values but the normal image has " + image_size + " pixels",
-                              "mask_pixels");
-    std::vector<std::uint8_t> fg(n);
-    for (std::size_t i = 0; i < n; ++i) fg[i] = options.mask_pixels[i] ? 1 : 0;
-    return fg;
-  }
-  const bool from_file = !options.mask_path.empty();
-  const std::string name = from_file ? "mask '" + options.mask_path + "'" : "the mask";
-  const char* field = from_file ? "mask_path" : "mask_file_bytes";
-  std::vector<std::uint8_t> file_bytes;
-  if (from_file) file_bytes = detail::read_file_bytes(options.mask_path, name);
-  const std::vector<std::uint8_t>& bytes = from_file ? file_bytes : options.mask_file_bytes;
-  const auto wrong_size = [&](std::int64_t w, std::int64_t h) {
-    return InvalidInputError(name + " is " + std::to_string(w) + " x " + std::to_string(h) +
-                                 " but the normal image is " + image_size,
-                             field);
-  };
-  // Checked from the header first, so that a huge mask is refused before it is decoded.
-  const detail::ImageHeader header = detail::read_image_header(bytes.data(), bytes.size(), name);
-  if (header.width > 0 && (header.width != width || header.height != height))
-    throw wrong_size(header.width, header.height);
-  const DecodedImage mask = detail::decode_image(bytes.data(), bytes.size(), name, true);
-  if (mask.width != width || mask.height != height) throw wrong_size(mask.width, mask.height);
-  std::vector<std::uint8_t> fg(n);
-  const auto read = [&](auto sample) {
-    using T = decltype(sample);
-    for (int r = 0; r < height; ++r) {
-      const T* row = reinterpret_cast<const T*>(static_cast<const char*>(mask.data) +
-                                                static_cast<std::size_t>(r) * mask.row_bytes);
-      for (int c = 0; c < width; ++c)
-        fg[static_cast<std::size_t>(r) * width + c] =
-            row[static_cast<std::ptrdiff_t>(c) * mask.channels] > 0 ? 1 : 0;
-    }
-  };
-  switch (mask.depth) {
-    case SampleDepth::U8:
-      read(std::uint8_t{});
-      break;
-    case SampleDepth::U16:
-      read(std::uint16_t{});
-      break;
-    case SampleDepth::F32:
-      read(float{});
-      break;
-    case SampleDepth::F64:
-      read(double{});
-      break;
-  }
-  return fg;
-}
+using detail::SampleView;
+using detail::too_many_pixels;
 
 // The background rule of METHOD.md: black or (nearly) flat-facing pixels connected to the border.
 std::vector<std::uint8_t> border_connected_background(const std::vector<Eigen::Vector3f>& encoded,
@@ -252,7 +149,7 @@ NormalImage build_normal_image(const SampleView& px, const std::string& name,
 
   if (!options.mask_path.empty() || !options.mask_file_bytes.empty() ||
       !options.mask_pixels.empty()) {
-    image.foreground = mask_from_options(options, w, h);
+    image.foreground = detail::mask_from_options(options, w, h, "the normal image");
     rep.background_from = "mask";
   } else if (ch == 4 && *std::min_element(alpha.begin(), alpha.end()) < 0.5f) {
     image.foreground.resize(n);
@@ -324,21 +221,12 @@ NormalImage build_normal_image(const SampleView& px, const std::string& name,
   return image;
 }
 
-void check_mask_given_once(const LoadOptions& options) {
-  const int ways = int{!options.mask_path.empty()} + int{!options.mask_file_bytes.empty()} +
-                   int{!options.mask_pixels.empty()};
-  if (ways > 1)
-    throw InvalidInputError(
-        "the mask is given more than one way (a file, file bytes, pixels); give one",
-        !options.mask_pixels.empty() ? "mask_pixels" : "mask_file_bytes");
-}
-
 NormalImage decode_bytes(const std::uint8_t* data, std::size_t size, const std::string& name,
                          const LoadOptions& options, LoadReport* report) {
   LoadReport local;
   LoadReport& rep = report ? *report : local;
   rep = LoadReport{};
-  check_mask_given_once(options);
+  detail::check_mask_given_once(options);
   if (data == nullptr || size == 0) throw IOError("cannot read " + name + ": no bytes");
   const detail::ImageHeader header = detail::read_image_header(data, size, name);
   // OpenCV expands grey+alpha PNGs to 4 channels, so their channel count is only visible in the
@@ -357,7 +245,7 @@ NormalImage decode_bytes(const std::uint8_t* data, std::size_t size, const std::
   view.width = decoded.width;
   view.height = decoded.height;
   view.channels = decoded.channels;
-  view.type = sample_type_of(decoded.depth);
+  view.type = detail::sample_type_of(decoded.depth);
   view.bgr = decoded.bgr;
   return build_normal_image(view, name, options, rep);
 }
@@ -397,7 +285,7 @@ double slope_curl_rms(const NormalImage& image, bool flip_y, double max_slope) {
 NormalImage load_normal_image(const std::string& path, const LoadOptions& options,
                               LoadReport* report) {
   const std::string name = "'" + path + "'";
-  check_mask_given_once(options);
+  detail::check_mask_given_once(options);
   const std::vector<std::uint8_t> bytes = detail::read_file_bytes(path, name);
   return decode_bytes(bytes.data(), bytes.size(), name, options, report);
 }
@@ -412,7 +300,7 @@ NormalImage normal_image_from_samples(const PixelSamples& samples, const LoadOpt
   LoadReport local;
   LoadReport& rep = report ? *report : local;
   rep = LoadReport{};
-  check_mask_given_once(options);
+  detail::check_mask_given_once(options);
   const std::string name = "the image";
   if (samples.data == nullptr) throw InvalidInputError(name + " has no samples (null data)");
   if (samples.width <= 0 || samples.height <= 0)
@@ -425,7 +313,7 @@ NormalImage normal_image_from_samples(const PixelSamples& samples, const LoadOpt
           too_many_pixels(name, samples.width, samples.height, options.max_pixels), "max_pixels");
     const std::size_t row_bytes = static_cast<std::size_t>(samples.width) *
                                   static_cast<std::size_t>(samples.channels) *
-                                  sample_bytes(samples.type);
+                                  detail::sample_bytes(samples.type);
     const std::size_t expected = row_bytes * static_cast<std::size_t>(samples.height);
     if (samples.size_bytes != expected)
       throw InvalidInputError(
@@ -437,7 +325,7 @@ NormalImage normal_image_from_samples(const PixelSamples& samples, const LoadOpt
   view.data = samples.data;
   view.row_bytes = static_cast<std::size_t>(samples.width) *
                    static_cast<std::size_t>(std::max(samples.channels, 0)) *
-                   sample_bytes(samples.type);
+                   detail::sample_bytes(samples.type);
   view.width = samples.width;
   view.height = samples.height;
   view.channels = samples.channels;

@@ -256,4 +256,21 @@ RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options
   return out;
 }
 
+DepthImage depth_image_of(const RenderedModel& rendered) {
+  const NormalImage& image = rendered.image;
+  if (rendered.depth.size() != image.pixel_count() ||
+      image.foreground.size() != image.pixel_count())
+    throw InvalidInputError("the rendered depth does not match the image's size");
+  if (!(rendered.pixel_size > 0)) throw InvalidInputError("the render's pixel size must be > 0");
+  DepthImage depth;
+  depth.width = image.width;
+  depth.height = image.height;
+  depth.foreground = image.foreground;
+  depth.heights.assign(image.pixel_count(), 0.0f);
+  for (std::size_t i = 0; i < depth.heights.size(); ++i)
+    if (image.foreground[i])
+      depth.heights[i] = static_cast<float>(rendered.depth[i] / rendered.pixel_size);
+  return depth;
+}
+
 }  // namespace basrelief

@@ -1,0 +1,382 @@
+// Depth images: grey values (8/16-bit, float) to heights in pixels, with their background.
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+
+#include "basrelief/io.h"
+#include "core/image_codec.h"
+#include "io/image_input.h"
+
+namespace basrelief {
+
+namespace {
+
+using detail::DecodedImage;
+using detail::SampleView;
+
+bool same(float a, float b) { return a == b || (std::isnan(a) && std::isnan(b)); }
+
+std::string format_value(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+// The grey value and alpha of every pixel, read straight from the samples.
+struct GreyValues {
+  std::vector<float> value;
+  std::vector<float> alpha;  // empty without an alpha channel; in [0, 1]
+};
+
+GreyValues read_grey(const SampleView& px, const std::string& name) {
+  const int ch = px.channels, w = px.width, h = px.height;
+  const std::size_t n = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
+  GreyValues out;
+  out.value.resize(n);
+  const bool has_alpha = ch == 2 || ch == 4;
+  if (has_alpha) out.alpha.resize(n);
+  const int alpha_channel = ch == 2 ? 1 : 3;
+  auto read = [&](auto sample, float alpha_scale) {
+    using T = decltype(sample);
+    for (int r = 0; r < h; ++r) {
+      const T* row = reinterpret_cast<const T*>(static_cast<const char*>(px.data) +
+                                                static_cast<std::size_t>(r) * px.row_bytes);
+      for (int c = 0; c < w; ++c) {
+        const T* p = row + static_cast<std::ptrdiff_t>(c) * ch;
+        const std::size_t i = static_cast<std::size_t>(r) * w + c;
+        const float v = static_cast<float>(p[0]);
+        if (ch >= 3 && !(same(v, static_cast<float>(p[1])) && same(v, static_cast<float>(p[2]))))
+          throw InvalidInputError(name + " has colour (R, G and B differ at pixel " +
+                                  std::to_string(c) + ", " + std::to_string(r) +
+                                  "): a depth image is grey");
+        out.value[i] = v;
+        if (has_alpha) out.alpha[i] = static_cast<float>(p[alpha_channel]) * alpha_scale;
+      }
+    }
+  };
+  switch (px.type) {
+    case SampleType::UInt8:
+      read(std::uint8_t{}, 1.0f / 255.0f);
+      break;
+    case SampleType::UInt16:
+      read(std::uint16_t{}, 1.0f / 65535.0f);
+      break;
+    case SampleType::Float32:
+      read(float{}, 1.0f);
+      break;
+    case SampleType::Float64:
+      read(double{}, 1.0f);
+      break;
+  }
+  return out;
+}
+
+// The background rule: the value most of the border holds (at least a quarter of it), and every
+// pixel of that value connected to the border through such pixels. Returns false when no value
+// holds enough of the border.
+bool border_constant_background(const std::vector<float>& value, int w, int h,
+                                std::vector<std::uint8_t>& fg, float& constant) {
+  std::vector<float> border;
+  border.reserve(2 * static_cast<std::size_t>(w + h));
+  auto at = [&](int c, int r) { return static_cast<std::size_t>(r) * w + c; };
+  for (int c = 0; c < w; ++c) {
+    border.push_back(value[at(c, 0)]);
+    border.push_back(value[at(c, h - 1)]);
+  }
+  for (int r = 1; r + 1 < h; ++r) {
+    border.push_back(value[at(0, r)]);
+    border.push_back(value[at(w - 1, r)]);
+  }
+  std::sort(border.begin(), border.end());
+  std::size_t best = 0, run = 0;
+  for (std::size_t k = 0; k < border.size(); ++k) {
+    run = (k > 0 && border[k] == border[k - 1]) ? run + 1 : 1;
+    if (run > best) {
+      best = run;
+      constant = border[k];
+    }
+  }
+  if (4 * best < border.size()) return false;
+  std::vector<std::size_t> stack;
+  auto push = [&](std::size_t i) {
+    if (fg[i] && value[i] == constant) {
+      fg[i] = 0;
+      stack.push_back(i);
+    }
+  };
+  for (int c = 0; c < w; ++c) {
+    push(at(c, 0));
+    push(at(c, h - 1));
+  }
+  for (int r = 0; r < h; ++r) {
+    push(at(0, r));
+    push(at(w - 1, r));
+  }
+  while (!stack.empty()) {
+    const std::size_t i = stack.back();
+    stack.pop_back();
+    const int r = static_cast<int>(i / w), c = static_cast<int>(i % w);
+    if (c > 0) push(i - 1);
+    if (c + 1 < w) push(i + 1);
+    if (r > 0) push(i - w);
+    if (r + 1 < h) push(i + w);
+  }
+  return true;
+}
+
+DepthImage build_depth_image(const SampleView& px, const std::string& name,
+                             const DepthLoadOptions& options, DepthLoadReport& rep) {
+  const int ch = px.channels;
+  if (rep.channels == 0) rep.channels = ch;
+  if (ch < 1 || ch > 4)
+    throw InvalidInputError(name + " has " + std::to_string(ch) +
+                            " channels; a depth image has 1 (grey) or 2 (grey + alpha)");
+  if (detail::exceeds(px.width, px.height, options.max_pixels))
+    throw InvalidInputError(detail::too_many_pixels(name, px.width, px.height, options.max_pixels),
+                            "max_pixels");
+  if (px.width < 2 || px.height < 2)
+    throw InvalidInputError(name + " is smaller than 2 x 2 pixels");
+  if (!(std::isfinite(options.depth_scale) && options.depth_scale >= 0 &&
+        options.depth_scale < 1e30))
+    throw InvalidInputError("the depth scale must be a number > 0 (or 0 for automatic)",
+                            "depth_scale");
+
+  const int w = px.width, h = px.height;
+  const bool is_float = px.type == SampleType::Float32 || px.type == SampleType::Float64;
+  rep.bits = px.type == SampleType::UInt8     ? 8
+             : px.type == SampleType::UInt16  ? 16
+             : px.type == SampleType::Float32 ? 32
+                                              : 64;
+  GreyValues grey = read_grey(px, name);
+  std::vector<float>& value = grey.value;
+  const std::size_t n = value.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    if (std::isinf(value[i]))
+      throw InvalidInputError(name + " has infinite values (pixel " + std::to_string(i % w) + ", " +
+                              std::to_string(i / w) + ")");
+    if (!grey.alpha.empty() && !std::isfinite(grey.alpha[i]))
+      throw InvalidInputError(name + " has a NaN or infinite alpha (pixel " +
+                              std::to_string(i % w) + ", " + std::to_string(i / w) + ")");
+    if (std::isnan(value[i])) ++rep.nan_pixels;
+  }
+
+  DepthImage image;
+  image.width = w;
+  image.height = h;
+  image.foreground.assign(n, 1);
+  bool ground_from_rule = false;
+  float constant = 0;
+  const detail::MaskSource mask = detail::mask_source(options);
+  if (mask.given()) {
+    image.foreground = detail::mask_from_source(mask, w, h, "the depth image");
+    rep.background_from = "mask";
+  } else if (!grey.alpha.empty() &&
+             *std::min_element(grey.alpha.begin(), grey.alpha.end()) < 0.5f) {
+    for (std::size_t i = 0; i < n; ++i) image.foreground[i] = grey.alpha[i] >= 0.5f ? 1 : 0;
+    rep.background_from = "alpha";
+  } else if (rep.nan_pixels > 0) {
+    rep.background_from = "nan";
+  } else {
+    ground_from_rule = border_constant_background(value, w, h, image.foreground, constant);
+    const bool any =
+        std::find(image.foreground.begin(), image.foreground.end(), 0) != image.foreground.end();
+    rep.background_from = any ? "rule" : "none";
+  }
+  // NaN holds no height: background whatever else says.
+  for (std::size_t i = 0; i < n; ++i)
+    if (std::isnan(value[i])) image.foreground[i] = 0;
+
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!image.foreground[i]) continue;
+    ++rep.foreground_pixels;
+    lo = std::min(lo, static_cast<double>(value[i]));
+    hi = std::max(hi, static_cast<double>(value[i]));
+  }
+  if (rep.foreground_pixels == 0)
+    throw InvalidInputError(name + " has no foreground: every pixel is background");
+
+  const double sign = options.invert ? -1.0 : 1.0;
+  const double half_side = 0.5 * std::max(w, h);
+  double scale = options.depth_scale;
+  if (scale > 0) {
+    rep.depth_scale_from = "given";
+  } else if (!is_float) {
+    const double steps = rep.bits == 8 ? 255.0 : 65535.0;
+    scale = half_side / steps;
+    rep.depth_scale_from = "automatic: the " + std::to_string(rep.bits) + "-bit range (" +
+                           format_value(steps) + " steps) is half the longer side, " +
+                           format_value(half_side) + " px";
+  } else if (lo >= 0 && hi <= 1) {
+    scale = half_side;
+    rep.depth_scale_from =
+        "automatic: float values in [0, 1] (a normalised map); 1.0 is half the "
+        "longer side, " +
+        format_value(half_side) + " px";
+  } else {
+    scale = 1.0;
+    rep.depth_scale_from = "automatic: float values are pixels";
+  }
+  rep.depth_scale = scale;
+  rep.value_min = options.invert ? -hi : lo;
+  rep.value_max = options.invert ? -lo : hi;
+  rep.ground = ground_from_rule ? sign * constant : rep.value_min;
+
+  image.heights.assign(n, 0.0f);
+  std::size_t below = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!image.foreground[i]) continue;
+    const double z = (sign * value[i] - rep.ground) * scale;
+    if (!(std::abs(z) < 1e30))
+      throw InvalidInputError(name + "'s heights are too large (" + format_value(z) +
+                                  " px at pixel " + std::to_string(i % w) + ", " +
+                                  std::to_string(i / w) + ")",
+                              "depth_scale");
+    image.heights[i] = static_cast<float>(z);
+    if (z < 0) ++below;
+  }
+  if (2 * below > rep.foreground_pixels)
+    rep.warnings.push_back(
+        "most of the object lies below its background (value " + format_value(rep.ground) +
+        "): larger values are read as nearer; is the image inverted (a distance image)?");
+  return image;
+}
+
+DepthImage decode_depth_bytes(const std::uint8_t* data, std::size_t size, const std::string& name,
+                              const DepthLoadOptions& options, DepthLoadReport* report) {
+  DepthLoadReport local;
+  DepthLoadReport& rep = report ? *report : local;
+  rep = DepthLoadReport{};
+  detail::check_mask_given_once(options);
+  if (data == nullptr || size == 0) throw IOError("cannot read " + name + ": no bytes");
+  const detail::ImageHeader header = detail::read_image_header(data, size, name);
+  if (detail::exceeds(header.width, header.height, options.max_pixels))
+    throw InvalidInputError(
+        detail::too_many_pixels(name, header.width, header.height, options.max_pixels),
+        "max_pixels");
+  const DecodedImage decoded = detail::decode_image(data, size, name, false);
+  // OpenCV expands grey + alpha PNGs to four channels; the header tells what the file holds.
+  if (header.png_colour_type == 0) rep.channels = 1;
+  if (header.png_colour_type == 4) rep.channels = 2;
+  SampleView view;
+  view.data = decoded.data;
+  view.row_bytes = decoded.row_bytes;
+  view.width = decoded.width;
+  view.height = decoded.height;
+  view.channels = decoded.channels;
+  view.type = detail::sample_type_of(decoded.depth);
+  view.bgr = decoded.bgr;
+  return build_depth_image(view, name, options, rep);
+}
+
+// True when every pixel of a 3- or 4-channel image has R = G = B.
+bool grey_colour(const DecodedImage& d) {
+  if (d.channels < 3) return true;
+  auto all_equal = [&](auto sample) {
+    using T = decltype(sample);
+    for (int r = 0; r < d.height; ++r) {
+      const T* row = reinterpret_cast<const T*>(static_cast<const char*>(d.data) +
+                                                static_cast<std::size_t>(r) * d.row_bytes);
+      for (int c = 0; c < d.width; ++c) {
+        const T* p = row + static_cast<std::ptrdiff_t>(c) * d.channels;
+        if (!(same(static_cast<float>(p[0]), static_cast<float>(p[1])) &&
+              same(static_cast<float>(p[0]), static_cast<float>(p[2]))))
+          return false;
+      }
+    }
+    return true;
+  };
+  switch (d.depth) {
+    case detail::SampleDepth::U8:
+      return all_equal(std::uint8_t{});
+    case detail::SampleDepth::U16:
+      return all_equal(std::uint16_t{});
+    case detail::SampleDepth::F32:
+      return all_equal(float{});
+    case detail::SampleDepth::F64:
+      break;
+  }
+  return all_equal(double{});
+}
+
+ImageKind kind_of_bytes(const std::uint8_t* data, std::size_t size, const std::string& name,
+                        std::size_t max_pixels) {
+  if (data == nullptr || size == 0) throw IOError("cannot read " + name + ": no bytes");
+  const detail::ImageHeader header = detail::read_image_header(data, size, name);
+  if (header.png_colour_type == 0 || header.png_colour_type == 4) return ImageKind::Depth;
+  if (detail::exceeds(header.width, header.height, max_pixels))
+    throw InvalidInputError(detail::too_many_pixels(name, header.width, header.height, max_pixels),
+                            "max_pixels");
+  const DecodedImage decoded = detail::decode_image(data, size, name, false);
+  if (detail::exceeds(decoded.width, decoded.height, max_pixels))
+    throw InvalidInputError(
+        detail::too_many_pixels(name, decoded.width, decoded.height, max_pixels), "max_pixels");
+  return grey_colour(decoded) ? ImageKind::Depth : ImageKind::Normals;
+}
+
+}  // namespace
+
+DepthImage load_depth_image(const std::string& path, const DepthLoadOptions& options,
+                            DepthLoadReport* report) {
+  const std::string name = "'" + path + "'";
+  detail::check_mask_given_once(options);
+  const std::vector<std::uint8_t> bytes = detail::read_file_bytes(path, name);
+  return decode_depth_bytes(bytes.data(), bytes.size(), name, options, report);
+}
+
+DepthImage decode_depth_image(const std::uint8_t* data, std::size_t size,
+                              const DepthLoadOptions& options, DepthLoadReport* report) {
+  return decode_depth_bytes(data, size, "the image", options, report);
+}
+
+DepthImage depth_image_from_samples(const PixelSamples& samples, const DepthLoadOptions& options,
+                                    DepthLoadReport* report) {
+  DepthLoadReport local;
+  DepthLoadReport& rep = report ? *report : local;
+  rep = DepthLoadReport{};
+  detail::check_mask_given_once(options);
+  const std::string name = "the image";
+  if (samples.data == nullptr) throw InvalidInputError(name + " has no samples (null data)");
+  if (samples.width <= 0 || samples.height <= 0)
+    throw InvalidInputError(name + " is " + std::to_string(samples.width) + " x " +
+                            std::to_string(samples.height) + " pixels");
+  if (samples.channels < 1 || samples.channels > 4)
+    throw InvalidInputError(name + " has " + std::to_string(samples.channels) +
+                            " channels; a depth image has 1 (grey) or 2 (grey + alpha)");
+  // Checked here, before the size below is computed from them.
+  if (detail::exceeds(samples.width, samples.height, options.max_pixels))
+    throw InvalidInputError(
+        detail::too_many_pixels(name, samples.width, samples.height, options.max_pixels),
+        "max_pixels");
+  const std::size_t row_bytes = static_cast<std::size_t>(samples.width) *
+                                static_cast<std::size_t>(samples.channels) *
+                                detail::sample_bytes(samples.type);
+  const std::size_t expected = row_bytes * static_cast<std::size_t>(samples.height);
+  if (samples.size_bytes != expected)
+    throw InvalidInputError(
+        name + " has " + std::to_string(samples.size_bytes) + " bytes of samples; " +
+        std::to_string(samples.width) + " x " + std::to_string(samples.height) + " x " +
+        std::to_string(samples.channels) + " samples take " + std::to_string(expected));
+  SampleView view;
+  view.data = samples.data;
+  view.row_bytes = row_bytes;
+  view.width = samples.width;
+  view.height = samples.height;
+  view.channels = samples.channels;
+  view.type = samples.type;
+  return build_depth_image(view, name, options, rep);
+}
+
+ImageKind image_kind(const std::uint8_t* data, std::size_t size, std::size_t max_pixels) {
+  return kind_of_bytes(data, size, "the image", max_pixels);
+}
+
+ImageKind image_kind(const std::string& path, std::size_t max_pixels) {
+  const std::string name = "'" + path + "'";
+  const std::vector<std::uint8_t> bytes = detail::read_file_bytes(path, name);
+  return kind_of_bytes(bytes.data(), bytes.size(), name, max_pixels);
+}
+
+}  // namespace basrelief

@@ -1,0 +1,67 @@
+#pragma once
+// What the image readers of the io stage share (normal images and depth images): a view of
+// interleaved samples, size limits, and masks given in one of three ways.
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "basrelief/io.h"
+#include "core/image_codec.h"
+
+namespace basrelief::detail {
+
+/// Interleaved samples, whatever they came from (a decoded file, a caller's array): every image
+/// is built from one of these, so files and arrays are read alike.
+struct SampleView {
+  const void* data = nullptr;
+  std::size_t row_bytes = 0;
+  int width = 0, height = 0, channels = 0;
+  SampleType type = SampleType::UInt8;
+  bool bgr = false;  ///< Colour channels B, G, R (as OpenCV decodes them).
+  FloatEncoding encoding = FloatEncoding::Auto;
+};
+
+SampleType sample_type_of(SampleDepth depth);
+std::size_t sample_bytes(SampleType type);
+
+/// "NAME is W x H pixels, more than the limit of N".
+std::string too_many_pixels(const std::string& name, std::int64_t w, std::int64_t h,
+                            std::size_t max_pixels);
+bool exceeds(std::int64_t w, std::int64_t h, std::size_t max_pixels);
+
+/// A mask given as a file, the bytes of one, or per-pixel flags (at most one of them).
+struct MaskSource {
+  const std::string& path;
+  const std::vector<std::uint8_t>& file_bytes;
+  const std::vector<std::uint8_t>& pixels;
+  [[nodiscard]] bool given() const {
+    return !path.empty() || !file_bytes.empty() || !pixels.empty();
+  }
+};
+
+template <class Options>
+MaskSource mask_source(const Options& options) {
+  return {options.mask_path, options.mask_file_bytes, options.mask_pixels};
+}
+
+/// \throw InvalidInputError if the mask is given more than one way.
+void check_mask_given_once(const MaskSource& mask);
+template <class Options>
+void check_mask_given_once(const Options& options) {
+  check_mask_given_once(mask_source(options));
+}
+
+/// Flags 1 = object from the mask, which must be width x height; `image` names the image in
+/// messages ("the normal image").
+/// \throw InvalidInputError for a mask of another size; IOError if its file cannot be read.
+std::vector<std::uint8_t> mask_from_source(const MaskSource& mask, int width, int height,
+                                           const std::string& image);
+template <class Options>
+std::vector<std::uint8_t> mask_from_options(const Options& options, int width, int height,
+                                            const std::string& image) {
+  return mask_from_source(mask_source(options), width, height, image);
+}
+
+}  // namespace basrelief::detail
