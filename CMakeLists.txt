@@ -77,6 +77,9 @@ add_library(basrelief SHARED
   src/metrics/surface_distance.cpp
   src/metrics/appearance.cpp
   src/metrics/heatmap.cpp
+  src/methods/depth_filters.cpp
+  src/methods/weyrich2007.cpp
+  src/methods/sun2009.cpp
   src/pipeline/pipeline.cpp
   src/pipeline/report.cpp
 )

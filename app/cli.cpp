@@ -101,6 +101,20 @@ std::string flag_of(const std::string& parameter) {
       {"canny_high", "--canny-high"},
       {"mask_path", "--mask"},
       {"bits", "--bits"},
+      {"method", "--method"},
+      {"depth_scale", "--depth-scale"},
+      {"depth_filter.blur_sigma", "--blur"},
+      {"depth_filter.gamma", "--gamma"},
+      {"weyrich.alpha", "--weyrich-alpha"},
+      {"weyrich.tau", "--weyrich-tau"},
+      {"weyrich.silhouette_step", "--weyrich-step"},
+      {"weyrich.unsharp_sigma", "--weyrich-sigma"},
+      {"weyrich.unsharp_gain", "--weyrich-gain"},
+      {"sun.windows", "--sun-windows"},
+      {"sun.clip", "--sun-clip"},
+      {"sun.bins", "--sun-bins"},
+      {"sun.weight_power", "--sun-weight"},
+      {"sun.height", "--sun-height"},
   };
   const auto it = flags.find(parameter);
   return it == flags.end() ? std::string() : it->second;

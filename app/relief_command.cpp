@@ -23,7 +23,14 @@ struct ReliefCommand {
   std::string save_features, save_density, save_triangulation;
   std::string normal_y = "auto", energy = "gradient", solver = "auto", diagonal = "rising",
               facet_target = "pixels";
-  std::string mesh = "adaptive", k = "5/9";
+  std::string mesh, k = "5/9";  // mesh "": adaptive with the paper's method, else full
+  std::string input_kind = "auto", method = "paper";
+  bool invert = false;
+  double depth_scale = 0;
+  br::DepthFilter filter;
+  br::Weyrich2007Options weyrich;
+  br::Sun2009Options sun;
+  std::string sun_windows = "0.125,0.25,0.5";
   bool full = false, cutout = false, solid = false, quiet = false, compare_full = false,
        no_compare_full = false;
   double beta = 0.1, delta = 15.0, max_slope = 5.0;
@@ -54,6 +61,14 @@ std::string with_suffix(const std::string& path, const std::string& suffix) {
   return (p.parent_path() / (p.stem().string() + suffix + p.extension().string())).string();
 }
 
+// The mesh mode asked for, or the default: the paper's adaptive mesh with its own method, the
+// full grid with the others (their heights are on the grid already).
+std::string mesh_of(const ReliefCommand& cmd) {
+  if (cmd.full) return "full";
+  if (!cmd.mesh.empty()) return cmd.mesh;
+  return cmd.method == "paper" ? "adaptive" : "full";
+}
+
 // What only the command line can get wrong: paths, extensions, flags that contradict.
 void validate_command(const ReliefCommand& cmd) {
   if (!br::is_mesh_extension(cmd.output))
@@ -72,17 +87,18 @@ void validate_command(const ReliefCommand& cmd) {
   }
   if (!cmd.report.empty()) require_writable(cmd.report, "report");
   if (cmd.max_pixels == 0) throw br::InvalidInputError("--max-pixels must be > 0");
-  const bool full = cmd.full || cmd.mesh == "full";
-  if (cmd.full && cmd.mesh != "adaptive" && cmd.mesh != "full")
+  const std::string mesh = mesh_of(cmd);
+  const bool full = mesh == "full";
+  if (cmd.full && !cmd.mesh.empty() && cmd.mesh != "full")
     throw br::InvalidInputError("--full contradicts --mesh " + cmd.mesh);
   if (full && (cmd.triangles || !cmd.save_features.empty() || !cmd.save_density.empty()))
     throw br::InvalidInputError(
         "--triangles, --save-features and --save-density need --mesh adaptive");
   if (cmd.triangles && *cmd.triangles < 2)
     throw br::InvalidInputError("--triangles must be at least 2");
-  if (cmd.mesh == "error" && (!cmd.save_features.empty() || !cmd.save_density.empty()))
+  if (mesh == "error" && (!cmd.save_features.empty() || !cmd.save_density.empty()))
     throw br::InvalidInputError("--save-features and --save-density need --mesh adaptive");
-  if (cmd.mesh != "error" && !cmd.max_error.empty())
+  if (mesh != "error" && !cmd.max_error.empty())
     throw br::InvalidInputError("--max-error needs --mesh error");
   if (cmd.base && !(*cmd.base > 0)) throw br::InvalidInputError("--base must be > 0");
   if (cmd.height && !(*cmd.height > 0)) throw br::InvalidInputError("--height must be > 0");
@@ -92,9 +108,27 @@ void validate_command(const ReliefCommand& cmd) {
 // The command's options as the library's.
 br::ReliefOptions relief_options(const ReliefCommand& cmd) {
   br::ReliefOptions o;
-  o.mesh = (cmd.full || cmd.mesh == "full") ? br::MeshMode::Full
-           : cmd.mesh == "error"            ? br::MeshMode::Error
-                                            : br::MeshMode::Adaptive;
+  const std::string mesh = mesh_of(cmd);
+  o.mesh = mesh == "full"    ? br::MeshMode::Full
+           : mesh == "error" ? br::MeshMode::Error
+                             : br::MeshMode::Adaptive;
+  const std::map<std::string, br::Method> methods = {{"paper", br::Method::Paper},
+                                                     {"direct", br::Method::Direct},
+                                                     {"weyrich2007", br::Method::Weyrich2007},
+                                                     {"sun2009", br::Method::Sun2009}};
+  o.method = methods.at(cmd.method);
+  o.depth_filter = cmd.filter;
+  o.weyrich = cmd.weyrich;
+  o.sun = cmd.sun;
+  o.sun.windows.clear();
+  for (const std::string& part : split_list(cmd.sun_windows)) {
+    try {
+      o.sun.windows.push_back(br::parse_fraction(part));
+    } catch (const br::InvalidInputError&) {
+      throw br::InvalidInputError("--sun-windows takes fractions such as 1/8,1/4,1/2, not '" +
+                                  cmd.sun_windows + "'");
+    }
+  }
   o.cutout = cmd.cutout;
   o.diagonal = cmd.diagonal == "falling" ? br::GridDiagonal::Falling : br::GridDiagonal::Rising;
   o.levels.clear();
@@ -144,34 +178,83 @@ br::ReliefOptions relief_options(const ReliefCommand& cmd) {
   return o;
 }
 
-// The normal image of the input: read, or rendered when the input is a 3D model.
-br::NormalImage input_image(const ReliefCommand& cmd, Progress& progress, br::LoadReport& loaded,
-                            double& seconds) {
-  br::NormalImage image;
+// The input as the library takes it: a normal image or a depth image, read, or rendered when
+// the input is a 3D model.
+struct Input {
+  bool is_depth = false;
+  br::NormalImage normals;
+  br::DepthImage depth;
+  br::LoadReport loaded;
+  br::DepthLoadReport depth_loaded;
+  double seconds = 0;
+};
+
+Input read_input(const ReliefCommand& cmd, Progress& progress) {
+  Input in;
+  const bool depth_method = cmd.method != "paper";
   if (br::is_model_path(cmd.input)) {
+    if (cmd.invert || cmd.depth_scale != 0)
+      throw br::InvalidInputError("--invert and --depth-scale are for depth image files");
+    in.is_depth = cmd.input_kind == "depth" || (cmd.input_kind == "auto" && depth_method);
     progress.begin("render");
-    image = br::render_model(br::read_mesh(cmd.input), render_options(cmd.view)).image;
-    seconds = progress.end();
-    loaded.background_from = "render";
-    loaded.normal_y_decision = "up (rendered from the model)";
-    loaded.foreground_pixels =
-        static_cast<std::size_t>(std::count(image.foreground.begin(), image.foreground.end(), 1));
-    if (loaded.foreground_pixels == 0) throw br::InvalidInputError("the model is not in view");
-  } else {
-    br::LoadOptions load;
-    load.normal_y = cmd.normal_y == "up"     ? br::NormalY::Up
-                    : cmd.normal_y == "down" ? br::NormalY::Down
-                                             : br::NormalY::Auto;
+    const br::RenderedModel rendered =
+        br::render_model(br::read_mesh(cmd.input), render_options(cmd.view));
+    in.seconds = progress.end();
+    const std::size_t seen = static_cast<std::size_t>(
+        std::count(rendered.image.foreground.begin(), rendered.image.foreground.end(), 1));
+    if (seen == 0) throw br::InvalidInputError("the model is not in view");
+    if (in.is_depth) {
+      in.depth = br::depth_image_of(rendered);
+      in.depth_loaded.background_from = "render";
+      in.depth_loaded.foreground_pixels = seen;
+      in.depth_loaded.depth_scale = 1;
+      in.depth_loaded.depth_scale_from = "rendered: heights in pixels";
+    } else {
+      in.normals = rendered.image;
+      in.loaded.background_from = "render";
+      in.loaded.normal_y_decision = "up (rendered from the model)";
+      in.loaded.foreground_pixels = seen;
+    }
+    return in;
+  }
+  in.is_depth = cmd.input_kind == "depth" ||
+                (cmd.input_kind == "auto" &&
+                 br::image_kind(cmd.input, cmd.max_pixels) == br::ImageKind::Depth);
+  if (!in.is_depth && depth_method)
+    throw br::InvalidInputError("--method " + cmd.method + " needs a depth image; '" + cmd.input +
+                                "' is read as normals (--input depth reads it as depth)");
+  if (!in.is_depth && (cmd.invert || cmd.depth_scale != 0))
+    throw br::InvalidInputError("--invert and --depth-scale are for depth images; '" + cmd.input +
+                                "' is read as normals (--input depth reads it as depth)");
+  if (in.is_depth) {
+    br::DepthLoadOptions load;
     load.mask_path = cmd.mask;
     load.max_pixels = cmd.max_pixels;
+    load.invert = cmd.invert;
+    load.depth_scale = cmd.depth_scale;
     progress.begin("load");
-    image = br::load_normal_image(cmd.input, load, &loaded);
-    seconds = progress.end();
-    progress.note("normal y: " + loaded.normal_y_decision);
+    in.depth = br::load_depth_image(cmd.input, load, &in.depth_loaded);
+    in.seconds = progress.end();
+    progress.note("depth: background from " + in.depth_loaded.background_from + "; scale " +
+                  std::to_string(in.depth_loaded.depth_scale) + " px per unit (" +
+                  in.depth_loaded.depth_scale_from + ")");
+    for (const std::string& warning : in.depth_loaded.warnings)
+      progress.note("warning: " + warning);
+    return in;
   }
-  if (loaded.repaired_pixels > 0)
-    progress.note("repaired " + std::to_string(loaded.repaired_pixels) + " invalid normals");
-  return image;
+  br::LoadOptions load;
+  load.normal_y = cmd.normal_y == "up"     ? br::NormalY::Up
+                  : cmd.normal_y == "down" ? br::NormalY::Down
+                                           : br::NormalY::Auto;
+  load.mask_path = cmd.mask;
+  load.max_pixels = cmd.max_pixels;
+  progress.begin("load");
+  in.normals = br::load_normal_image(cmd.input, load, &in.loaded);
+  in.seconds = progress.end();
+  progress.note("normal y: " + in.loaded.normal_y_decision);
+  if (in.loaded.repaired_pixels > 0)
+    progress.note("repaired " + std::to_string(in.loaded.repaired_pixels) + " invalid normals");
+  return in;
 }
 
 // Every output of the run, with the suffix of each level, declared before any work.
@@ -204,14 +287,14 @@ int run_relief(const ReliefCommand& cmd) {
   options.progress = progress.callback();
   const auto start = Clock::now();
 
-  br::LoadReport loaded;
-  double load_seconds = 0;
-  const br::NormalImage image = input_image(cmd, progress, loaded, load_seconds);
-  const br::ReliefResult result = br::make_relief(image, options);
+  const Input input = read_input(cmd, progress);
+  const br::ReliefResult result = input.is_depth ? br::make_relief(input.depth, options)
+                                                 : br::make_relief(input.normals, options);
+  const int width = result.width, height = result.height;
 
   if (!cmd.save_features.empty())
     files.write(cmd.save_features, [&](std::ostream& out) {
-      br::write_mask_picture(out, image.width, image.height, result.features.feature);
+      br::write_mask_picture(out, width, height, result.features.feature);
     });
   for (std::size_t i = 0; i < result.levels.size(); ++i) {
     const br::ReliefLevel& level = result.levels[i];
@@ -222,22 +305,27 @@ int run_relief(const ReliefCommand& cmd) {
     const auto write_start = Clock::now();
     br::ReportContext context;
     context.input_path = cmd.input;
-    context.load = loaded;
+    context.load = input.loaded;
+    if (input.is_depth) context.depth_load = input.depth_loaded;
     context.output_path = with_suffix(cmd.output, suffix);
-    context.seconds_before = {{"load", load_seconds}};
+    context.seconds_before = {{"load", input.seconds}};
     if (!cmd.save_density.empty())
       files.write(with_suffix(cmd.save_density, suffix), [&](std::ostream& out) {
-        br::write_field_picture(out, image.width, image.height, level.density);
+        br::write_field_picture(out, width, height, level.density);
       });
     if (!cmd.heightmap.empty())
       context.bytes_written.emplace_back(
           "heightmap", files.write(with_suffix(cmd.heightmap, suffix), [&](std::ostream& out) {
-            br::write_heightmap(out, br::lift(level.planar, level.heights), image.width,
-                                image.height);
+            br::write_heightmap(out, br::lift(level.planar, level.heights), width, height);
           }));
     if (!cmd.save_triangulation.empty())
       files.write(with_suffix(cmd.save_triangulation, suffix), [&](std::ostream& out) {
-        br::write_triangulation_picture(out, image, level.planar);
+        // A depth input is drawn over the normals its relief was measured against.
+        br::write_triangulation_picture(out,
+                                        input.is_depth ? br::normals_from_depth(br::filter_depth(
+                                                             input.depth, options.depth_filter))
+                                                       : input.normals,
+                                        level.planar);
       });
     const br::MeshFormat format = br::mesh_format_of(cmd.output);
     context.bytes_written.emplace_back(
@@ -246,9 +334,8 @@ int run_relief(const ReliefCommand& cmd) {
     if (!cmd.preview.empty())
       context.bytes_written.emplace_back(
           "preview", files.write(with_suffix(cmd.preview, suffix), [&](std::ostream& out) {
-            br::write_mesh_preview(
-                out, level.relief,
-                preview_view(cmd.preview_oblique, std::max(image.width, image.height)));
+            br::write_mesh_preview(out, level.relief,
+                                   preview_view(cmd.preview_oblique, std::max(width, height)));
           }));
     progress.end();
     context.seconds_after = {{"write", seconds_since(write_start)},
@@ -267,8 +354,11 @@ int run_relief(const ReliefCommand& cmd) {
 Command add_relief_command(CLI::App& app) {
   auto cmd_ptr = std::make_shared<ReliefCommand>();
   ReliefCommand& cmd = *cmd_ptr;
-  CLI::App* relief = app.add_subcommand("relief", "Build a relief mesh from a normal image");
-  relief->add_option("INPUT", cmd.input, "Normal image: PNG (8/16-bit), TIFF or OpenEXR")
+  CLI::App* relief =
+      app.add_subcommand("relief", "Build a relief mesh from a normal image or a depth image");
+  relief
+      ->add_option("INPUT", cmd.input,
+                   "Normal image or depth image: PNG (8/16-bit), TIFF or OpenEXR; or a 3D model")
       ->required();
   relief->add_option("-o,--output", cmd.output, "Output mesh: .stl (binary), .ply (binary) or .obj")
       ->required();
@@ -279,11 +369,82 @@ Command add_relief_command(CLI::App& app) {
       ->capture_default_str();
   relief->add_option("--mask", cmd.mask, "Mask image: nonzero = object (overrides alpha)");
   relief
+      ->add_option("--input", cmd.input_kind,
+                   "What INPUT holds: normals, depth, or auto (1-channel images, and RGB with "
+                   "R = G = B, are depth; 3-channel ones normals; a model renders depth for "
+                   "the depth methods)")
+      ->check(CLI::IsMember({"auto", "normals", "depth"}))
+      ->capture_default_str();
+  relief
+      ->add_option("--method", cmd.method,
+                   "paper (this paper's: normals, mesh, global blending; on a depth input, the "
+                   "depth's normals), direct (the depth is the relief), weyrich2007 (gradient "
+                   "compression, Weyrich et al. 2007) or sun2009 (adaptive histogram "
+                   "equalisation, Sun et al. 2009)")
+      ->check(CLI::IsMember({"paper", "direct", "weyrich2007", "sun2009"}))
+      ->capture_default_str();
+  relief->add_flag("--invert", cmd.invert,
+                   "Depth input: smaller values are nearer (a distance image)");
+  relief->add_option("--depth-scale", cmd.depth_scale,
+                     "Depth input: height of one grey step (integers) or unit (floats) in pixels "
+                     "(default: 8/16-bit: the whole range is half the longer side; float: 1, or "
+                     "values in [0,1] as integers)");
+  relief->add_option(
+      "--blur", cmd.filter.blur_sigma,
+      "Depth input: Gaussian blur of the heights, sigma in pixels (over the object)");
+  relief
+      ->add_option("--gamma", cmd.filter.gamma,
+                   "Depth input: heights h become top * (h / top)^G (< 1 lifts low parts)")
+      ->capture_default_str();
+  relief
+      ->add_option("--weyrich-alpha", cmd.weyrich.alpha,
+                   "weyrich2007: compression C(x) = ln(1 + a x) / a of the slope x")
+      ->capture_default_str();
+  relief
+      ->add_option("--weyrich-tau", cmd.weyrich.tau,
+                   "weyrich2007: silhouette threshold: steeper slopes are removed (our choice of "
+                   "default)")
+      ->capture_default_str();
+  relief
+      ->add_option("--weyrich-step", cmd.weyrich.silhouette_step,
+                   "weyrich2007: slope left at a silhouette, 0 = none (our reading of the paper)")
+      ->capture_default_str();
+  relief
+      ->add_option("--weyrich-sigma", cmd.weyrich.unsharp_sigma,
+                   "weyrich2007: unsharp mask's blur, pixels (our reading of the paper)")
+      ->capture_default_str();
+  relief
+      ->add_option("--weyrich-gain", cmd.weyrich.unsharp_gain,
+                   "weyrich2007: unsharp mask's gain, 0 = off (our reading of the paper)")
+      ->capture_default_str();
+  relief
+      ->add_option("--sun-windows", cmd.sun_windows,
+                   "sun2009: window sizes, fractions of the longer side, averaged; >= 1 = the "
+                   "whole image (our reading of the paper)")
+      ->capture_default_str();
+  relief
+      ->add_option("--sun-clip", cmd.sun.clip,
+                   "sun2009: bins limited to c x the mean: 1 = linear, 0 = none (our reading of "
+                   "the paper)")
+      ->capture_default_str();
+  relief
+      ->add_option("--sun-bins", cmd.sun.bins, "sun2009: histogram bins (our reading of the paper)")
+      ->capture_default_str();
+  relief
+      ->add_option("--sun-weight", cmd.sun.weight_power,
+                   "sun2009: gradient weight (slope + 0.05)^p, 0 = unit weights (our reading of "
+                   "the paper)")
+      ->capture_default_str();
+  relief
+      ->add_option("--sun-height", cmd.sun.height,
+                   "sun2009: relief height in pixels (0 = 4% of the longer side)")
+      ->capture_default_str();
+  relief
       ->add_option("--mesh", cmd.mesh,
                    "adaptive (the paper's feature-aware resampling), full (pixel grid) or error "
-                   "(full solve, then the smallest mesh for --max-error or --triangles)")
-      ->check(CLI::IsMember({"adaptive", "full", "error"}))
-      ->capture_default_str();
+                   "(full solve, then the smallest mesh for --max-error or --triangles); default: "
+                   "adaptive with --method paper, else full")
+      ->check(CLI::IsMember({"adaptive", "full", "error"}));
   relief->add_flag("--full", cmd.full, "Same as --mesh full");
   relief
       ->add_option(

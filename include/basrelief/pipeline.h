@@ -4,6 +4,8 @@
 ///
 ///     image -> [features -> distance -> density] -> planar mesh -> blending solve -> heights
 ///           -> [error-driven remeshing] -> output scale -> [solid] -> ReliefLevel
+///     depth -> filters -> method (methods.h): heights on the pixel grid
+///           -> [full grid | error-driven mesh] -> output scale -> [solid] -> ReliefLevel
 ///
 /// make_relief() runs it once; ReliefSession keeps the planar mesh and the factorised blending
 /// system so that edited normals or a new delta cost only a right-hand side and a solve (the
@@ -20,6 +22,7 @@
 
 #include "basrelief/export.h"
 #include "basrelief/features.h"
+#include "basrelief/methods.h"
 #include "basrelief/metrics.h"
 #include "basrelief/reconstruct.h"
 #include "basrelief/sampling.h"
@@ -51,6 +54,16 @@ DensityLevel parse_density_level(const std::string& text);
 
 /// Everything make_relief needs besides the image. Units: pixels unless said otherwise.
 struct ReliefOptions {
+  /// How heights are computed. Paper takes a normal image (or a depth image's normals); the
+  /// others take a depth image (make_relief's DepthImage overload).
+  Method method = Method::Paper;
+  /// Depth images: filters applied before any method (blur, gamma).
+  DepthFilter depth_filter;
+  Weyrich2007Options weyrich;  ///< Method::Weyrich2007's parameters.
+  Sun2009Options sun;          ///< Method::Sun2009's parameters.
+
+  /// Adaptive needs a method that solves for heights on the mesh (Paper); Direct, Weyrich2007
+  /// and Sun2009 give heights on the pixel grid, which Full and Error mesh.
   MeshMode mesh = MeshMode::Adaptive;
   /// Keep only the object and a rim of background vertices (else a plaque over the whole image).
   bool cutout = false;
@@ -169,6 +182,7 @@ struct ReliefLevel {
 /// The outcome of make_relief.
 struct ReliefResult {
   int width = 0, height = 0;  ///< Of the image.
+  Method method = Method::Paper;
   MeshMode mesh = MeshMode::Adaptive;
   FeatureMap features;  ///< Adaptive: the feature lines used by every level.
   StageTimes seconds;   ///< Stages shared by all levels (features, distance, full reference).
@@ -177,9 +191,21 @@ struct ReliefResult {
 
 /// Builds the relief(s) of a normal image: mesh, solve, error-driven remeshing, output scale and
 /// solid, with the figures of every stage. Deterministic for given options.
-/// \throw InvalidInputError for bad options (parameter() names the option) or an image without
-///        foreground; SolverError if a valid problem does not solve.
+/// \throw InvalidInputError for bad options (parameter() names the option; a method other than
+///        Paper needs a depth image: parameter "method") or an image without foreground;
+///        SolverError if a valid problem does not solve.
 ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options = {});
+
+/// Builds the relief of a depth image: the depth filters, then options.method's heights on the
+/// pixel grid (Direct, Weyrich2007, Sun2009), meshed as make_relief meshes the paper's
+/// full-resolution relief (Full or Error mode), with the same output scale, solid and figures.
+/// The level's appearance error is measured against the filtered depth's normals. Method::Paper
+/// runs the paper's pipeline on the filtered depth's normals (normals_from_depth), in any mesh
+/// mode, and says so in the level's warnings.
+/// \throw InvalidInputError for bad options (Adaptive with a method other than Paper: parameter
+///        "mesh"), a depth image without foreground or whose arrays do not match its size;
+///        SolverError if Weyrich2007's integration does not solve.
+ReliefResult make_relief(const DepthImage& depth, const ReliefOptions& options = {});
 
 /// A relief kept live for editing: the image, the options, the planar mesh and the factorised
 /// blending system of the first level. Edits that keep the mesh and the matrix (new normals,

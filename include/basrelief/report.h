@@ -5,6 +5,7 @@
 /// Python module's report dict are this text.
 
 #include <cstddef>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -22,6 +23,8 @@ constexpr int kReportSchemaVersion = 1;
 struct ReportContext {
   std::string input_path;  ///< Empty for an image built in memory.
   LoadReport load;         ///< How the image was read (see load_normal_image).
+  /// How a depth image was read (see load_depth_image), for a depth input.
+  std::optional<DepthLoadReport> depth_load;
   std::string output_path;
   /// Bytes of each file written, by role ("mesh", "heightmap", "preview"), in order.
   std::vector<std::pair<std::string, std::size_t>> bytes_written;

@@ -331,6 +331,15 @@ void validate(const ReliefOptions& o) {
   require(f.canny_low < 0 || f.canny_high < 0 || f.canny_low <= f.canny_high,
           "the low Canny threshold must not exceed the high one", "canny_low");
   require(o.solid || o.base == 0, "a base thickness needs a solid", "base");
+  validate(o.depth_filter);
+  if (o.method == Method::Weyrich2007) validate(o.weyrich);
+  if (o.method == Method::Sun2009) validate(o.sun);
+  require(o.method == Method::Paper || o.mesh != MeshMode::Adaptive,
+          std::string("the adaptive mesh needs the paper's method, which solves for heights on the "
+                      "mesh; ") +
+              method_name(o.method) +
+              " gives heights on the pixel grid: use the full or the error-driven mesh",
+          "mesh");
 }
 
 // A budget the image cannot give is refused instead of silently missed: the pixel grid (with the
@@ -350,6 +359,10 @@ void require_reachable_budget(const NormalImage& image, const ReliefOptions& opt
 
 ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options) {
   validate(options);
+  if (options.method != Method::Paper)
+    throw InvalidInputError(
+        std::string(method_name(options.method)) + " works on a depth image, not a normal image",
+        "method");
   require_foreground(image);
   require_reachable_budget(image, options);
   ReliefResult result;
@@ -416,6 +429,102 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options)
     result.levels.push_back(std::move(level));
   }
   result.features = std::move(field.features);
+  return result;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Depth images: a method's heights on the pixel grid, meshed like the full-resolution relief.
+
+namespace {
+
+// Heights of a planar mesh's vertices, which sit at pixel centres, from heights on the grid.
+Eigen::VectorXd heights_at_vertices(const PlanarMesh& planar, const Eigen::VectorXd& grid,
+                                    int width, int height) {
+  Eigen::VectorXd z(planar.vertices.rows());
+  for (Eigen::Index v = 0; v < planar.vertices.rows(); ++v) {
+    const int c = static_cast<int>(std::floor(planar.vertices(v, 0)));
+    const int r = static_cast<int>(std::floor(height - planar.vertices(v, 1)));
+    z[v] = grid[static_cast<Eigen::Index>(r) * width + c];
+  }
+  return z;
+}
+
+}  // namespace
+
+ReliefResult make_relief(const DepthImage& depth, const ReliefOptions& options) {
+  validate(options);
+  if (depth.width < 2 || depth.height < 2)
+    throw InvalidInputError("the depth image must be at least 2 x 2 pixels");
+  if (depth.heights.size() != depth.pixel_count() || depth.foreground.size() != depth.pixel_count())
+    throw InvalidInputError("the depth image's heights or mask do not match its size");
+  if (std::find(depth.foreground.begin(), depth.foreground.end(), 1) == depth.foreground.end())
+    throw InvalidInputError("the depth image has no foreground pixels");
+  for (std::size_t i = 0; i < depth.pixel_count(); ++i)
+    if (depth.foreground[i] && !std::isfinite(depth.heights[i]))
+      throw InvalidInputError("the depth image's height at pixel " +
+                              std::to_string(i % static_cast<std::size_t>(depth.width)) + ", " +
+                              std::to_string(i / static_cast<std::size_t>(depth.width)) +
+                              " is not finite");
+
+  StageTimes shared;
+  Stage filter_stage(options, "filter");
+  const DepthImage filtered = filter_depth(depth, options.depth_filter);
+  // The normals the relief is measured against (appearance) and its planar mesh carries.
+  const NormalImage image = normals_from_depth(filtered);
+  shared.emplace_back("filter", filter_stage.done());
+
+  if (options.method == Method::Paper) {
+    ReliefOptions paper = options;
+    ReliefResult result = make_relief(image, paper);
+    result.seconds.insert(result.seconds.begin(), shared.begin(), shared.end());
+    for (ReliefLevel& level : result.levels)
+      level.warnings.push_back(
+          "the paper's method ran on normals computed from the depth (central differences)");
+    return result;
+  }
+  require_reachable_budget(image, options);
+
+  ReliefResult result;
+  result.width = depth.width;
+  result.height = depth.height;
+  result.method = options.method;
+  result.mesh = options.mesh;
+  result.seconds = shared;
+  ReliefLevel level;
+  const char* name = method_name(options.method);
+  Stage method_stage(options, name);
+  Eigen::VectorXd grid_heights;
+  switch (options.method) {
+    case Method::Direct:
+      grid_heights = direct_heights(filtered);
+      break;
+    case Method::Weyrich2007:
+      grid_heights = weyrich2007(filtered, options.weyrich, &level.solve);
+      break;
+    case Method::Sun2009:
+      grid_heights = sun2009(filtered, options.sun);
+      break;
+    case Method::Paper:
+      break;
+  }
+  level.seconds.emplace_back(name, method_stage.done());
+  if (options.method == Method::Weyrich2007) record_solver_times(level);
+
+  const GridFacetCount count = count_grid_facets(image, grid_options(options, options.cutout));
+  if (options.mesh == MeshMode::Full) {
+    Stage mesh(options, "mesh");
+    level.planar = full_grid_mesh(image, grid_options(options, options.cutout));
+    level.heights = heights_at_vertices(level.planar, grid_heights, depth.width, depth.height);
+    level.seconds.emplace_back("mesh", mesh.done());
+    level.error_vs_full = zero_error(level.heights, image);
+    finish_level(image, options, count, nullptr, level);
+  } else {
+    error_level_mesh(image, options, grid_heights, level);
+    const std::vector<double> reference(grid_heights.data(),
+                                        grid_heights.data() + grid_heights.size());
+    finish_level(image, options, count, &reference, level);
+  }
+  result.levels.push_back(std::move(level));
   return result;
 }
 

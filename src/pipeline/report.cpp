@@ -54,16 +54,54 @@ std::string relief_report_json(const ReliefResult& result, std::size_t index,
   Json report;
   report["schema"] = "basrelief-report";
   report["schema_version"] = kReportSchemaVersion;
-  report["input"] = {{"path", context.input_path},
-                     {"width", result.width},
-                     {"height", result.height},
-                     {"channels", load.channels},
-                     {"bits", load.bits},
-                     {"background_from", load.background_from},
-                     {"foreground_pixels", load.foreground_pixels},
-                     {"repaired_pixels", load.repaired_pixels},
-                     {"normal_y", load.flipped_y ? "down" : "up"},
-                     {"normal_y_decision", load.normal_y_decision}};
+  if (context.depth_load) {
+    const DepthLoadReport& d = *context.depth_load;
+    report["input"] = {{"path", context.input_path},
+                       {"kind", "depth"},
+                       {"width", result.width},
+                       {"height", result.height},
+                       {"channels", d.channels},
+                       {"bits", d.bits},
+                       {"background_from", d.background_from},
+                       {"foreground_pixels", d.foreground_pixels},
+                       {"nan_pixels", d.nan_pixels},
+                       {"depth_scale_px", d.depth_scale},
+                       {"depth_scale_from", d.depth_scale_from},
+                       {"ground_value", d.ground},
+                       {"value_min", d.value_min},
+                       {"value_max", d.value_max},
+                       {"warnings", d.warnings}};
+  } else {
+    report["input"] = {{"path", context.input_path},
+                       {"kind", "normals"},
+                       {"width", result.width},
+                       {"height", result.height},
+                       {"channels", load.channels},
+                       {"bits", load.bits},
+                       {"background_from", load.background_from},
+                       {"foreground_pixels", load.foreground_pixels},
+                       {"repaired_pixels", load.repaired_pixels},
+                       {"normal_y", load.flipped_y ? "down" : "up"},
+                       {"normal_y_decision", load.normal_y_decision}};
+  }
+  Json method = {{"name", method_name(result.method)},
+                 {"blur_sigma_px", options.depth_filter.blur_sigma},
+                 {"gamma", options.depth_filter.gamma}};
+  if (result.method == Method::Weyrich2007)
+    method["weyrich2007"] = {{"alpha", options.weyrich.alpha},
+                             {"tau", options.weyrich.tau},
+                             {"silhouette_step", options.weyrich.silhouette_step},
+                             {"unsharp_sigma_px", options.weyrich.unsharp_sigma},
+                             {"unsharp_gain", options.weyrich.unsharp_gain}};
+  if (result.method == Method::Sun2009)
+    method["sun2009"] = {{"windows", options.sun.windows},
+                         {"clip", options.sun.clip},
+                         {"bins", options.sun.bins},
+                         {"weight_power", options.sun.weight_power},
+                         {"weight_floor", options.sun.weight_floor},
+                         {"slope_cap", options.sun.slope_cap},
+                         {"height_px", options.sun.height}};
+  report["method"] = method;
   if (result.mesh == MeshMode::Adaptive)
     report["features"] = {{"pixels", result.features.count},
                           {"canny_low", result.features.canny_low},
@@ -131,13 +169,12 @@ std::string relief_report_json(const ReliefResult& result, std::size_t index,
                                   {"pixels", level.appearance->pixels},
                                   {"uncovered", level.appearance->uncovered},
                                   {"units", "degrees"}};
-  report["params"] = {{"beta", options.params.beta},
-                      {"delta", options.params.delta},
-                      {"energy", options.params.energy == Energy::Gradient ? "gradient" : "paper"},
-                      {"max_slope", options.params.max_slope},
-                      {"facet_target", options.params.facet_target == FacetTarget::Pixels
-                                           ? "pixels"
-                                           : "vertices"}};
+  report["params"] = {
+      {"beta", options.params.beta},
+      {"delta", options.params.delta},
+      {"energy", options.params.energy == Energy::Gradient ? "gradient" : "paper"},
+      {"max_slope", options.params.max_slope},
+      {"facet_target", options.params.facet_target == FacetTarget::Pixels ? "pixels" : "vertices"}};
   report["heights"] = {{"min", level.z_min},
                        {"max", level.z_max},
                        {"units", level.units},
