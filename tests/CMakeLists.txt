@@ -15,6 +15,7 @@ add_executable(basrelief_tests
   test_heatmap.cpp
   test_render.cpp
   test_pipeline.cpp
+  test_methods.cpp
 )
 # OpenEXR writes the EXR files OpenCV cannot (tiles, offset data windows, half floats).
 target_link_libraries(basrelief_tests PRIVATE basrelief GTest::gtest_main ${OpenCV_LIBS} OpenEXR::OpenEXR z

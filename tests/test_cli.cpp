@@ -8,6 +8,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
+#include "basrelief/export.h"
 #include "basrelief/geometry.h"
 #include "basrelief/io.h"
 #include "basrelief/render.h"
@@ -343,4 +344,110 @@ TEST(Cli, ParseErrorsPointAtTheirSubcommandsHelp) {
   r = run("", logs);
   EXPECT_NE(r.err.find("see basrelief --help"), std::string::npos) << r.err;
   EXPECT_EQ(lines(r.err), 1u);
+}
+
+// Depth images and the depth-based methods (issue 11), end to end.
+TEST(Cli, DepthInputsRunEveryMethodThroughEveryOutput) {
+  TempDir out, logs;
+  br::write_mesh(out.file("ball.obj"), br::uv_sphere(32, 16));
+  CliRun r = run("render " + out.file("ball.obj") + " -o " + out.file("n.png") +
+                     " --size 64 --depth " + out.file("d.png") + " -q",
+                 logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  ASSERT_EQ(run("render " + out.file("ball.obj") + " -o " + out.file("n2.png") +
+                    " --size 64 --depth " + out.file("d.exr") + " -q",
+                logs)
+                .exit_code,
+            0);
+  r = relief(out.file("d.png") + " --method direct --mesh error --max-error 0.5% --solid -o " +
+                 out.file("direct.stl") + " --report " + out.file("direct.json"),
+             logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("depth: background from rule"), std::string::npos) << r.err;
+  nlohmann::json report = read_json(out.file("direct.json"));
+  EXPECT_EQ(report["input"]["kind"], "depth");
+  EXPECT_EQ(report["input"]["background_from"], "rule");
+  EXPECT_EQ(report["method"]["name"], "direct");
+  EXPECT_LE(report["mesh"]["max_error_percent_of_height"].get<double>(), 0.5 + 1e-9);
+  EXPECT_TRUE(
+      br::count_edge_uses(br::read_mesh(out.file("direct.stl")).triangles).closed_manifold());
+
+  r = relief(out.file("d.exr") + " --method weyrich2007 -o " + out.file("w.ply") + " --heightmap " +
+                 out.file("w.png") + " --preview " + out.file("wp.png") + " --report " +
+                 out.file("w.json") + " -q",
+             logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  report = read_json(out.file("w.json"));
+  EXPECT_EQ(report["input"]["background_from"], "nan");
+  EXPECT_EQ(report["method"]["weyrich2007"]["alpha"], 10.0);
+  EXPECT_EQ(report["mesh"]["mode"], "full");  // the default for a method other than the paper's
+  EXPECT_EQ(cv::imread(out.file("w.png"), cv::IMREAD_UNCHANGED).type(), CV_16UC1);
+
+  r = relief(out.file("d.png") + " --method sun2009 --height 3 --width-mm 40 -o " +
+                 out.file("s.obj") + " -q",
+             logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NEAR(br::read_mesh(out.file("s.obj")).vertices.col(2).maxCoeff(), 3.0, 1e-6);
+
+  // The paper's method on a depth image runs on its normals, and says so.
+  r = relief(out.file("d.png") + " -o " + out.file("p.stl"), logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("normals computed from the depth"), std::string::npos) << r.err;
+
+  // A model renders depth for the depth methods, or with --input depth.
+  r = relief(out.file("ball.obj") + " --size 48 --method direct -o " + out.file("m.stl") +
+                 " --report " + out.file("m.json") + " -q",
+             logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  report = read_json(out.file("m.json"));
+  EXPECT_EQ(report["input"]["kind"], "depth");
+  EXPECT_EQ(report["input"]["background_from"], "render");
+  // A unit sphere rendered 48 px wide with 5% margins shows a hemisphere 21.6 px deep, in pixels.
+  EXPECT_NEAR(report["heights"]["max"].get<double>(), 48 * 0.9 / 2, 1.0);
+}
+
+TEST(Cli, BadDepthInputsGetOneLineExitTwoAndNoOutput) {
+  TempDir in, logs, out;
+  br::save_normal_image(in.file("normals.png"),
+                        br::render_analytic_normals(br::spherical_cap(), 32, 32), 16);
+  cv::Mat depth(32, 32, CV_16UC1, cv::Scalar(0));
+  depth(cv::Rect(8, 8, 16, 16)).setTo(30000);
+  cv::imwrite(in.file("d.png"), depth);
+  cv::Mat colour(16, 16, CV_8UC3, cv::Scalar(10, 200, 30));
+  cv::imwrite(in.file("colour.png"), colour);
+  cv::imwrite(in.file("flat.png"), cv::Mat(16, 16, CV_16UC1, cv::Scalar(7)));
+  cv::Mat inf(16, 16, CV_32FC1, cv::Scalar(1));
+  inf.at<float>(5, 5) = std::numeric_limits<float>::infinity();
+  cv::imwrite(in.file("inf.tif"), inf);
+  {
+    std::ifstream g(in.file("d.png"), std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(g)), std::istreambuf_iterator<char>());
+    std::ofstream(in.file("truncated.png"), std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+  }
+  const std::string d = in.file("d.png"), o = " -o " + out.file("out.stl");
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"colour as depth", in.file("colour.png") + " --input depth" + o},
+      {"normals with a depth method", in.file("normals.png") + " --method direct" + o},
+      {"invert on normals", in.file("normals.png") + " --invert" + o},
+      {"all background", in.file("flat.png") + " --method direct" + o},
+      {"infinite depth", in.file("inf.tif") + " --method direct" + o},
+      {"truncated depth", in.file("truncated.png") + " --method direct" + o},
+      {"negative depth scale", d + " --method direct --depth-scale -1" + o},
+      {"negative blur", d + " --method direct --blur -1" + o},
+      {"zero gamma", d + " --method direct --gamma 0" + o},
+      {"adaptive with direct", d + " --method direct --mesh adaptive" + o},
+      {"unknown method", d + " --method magic" + o},
+      {"unknown input kind", d + " --input heights" + o},
+      {"clip below 1", d + " --method sun2009 --sun-clip 0.5" + o},
+      {"windows not numbers", d + " --method sun2009 --sun-windows a,b" + o},
+      {"zero alpha", d + " --method weyrich2007 --weyrich-alpha 0" + o},
+      {"depth too large", d + " --method direct --max-pixels 100" + o},
+  };
+  for (const auto& [what, args] : cases) {
+    const CliRun r = relief(args, logs);
+    EXPECT_EQ(r.exit_code, 2) << what << ": " << r.err;
+    EXPECT_EQ(lines(r.err), 1u) << what << ": " << r.err;
+    EXPECT_EQ(r.err.rfind("basrelief: ", 0), 0u) << what << ": " << r.err;
+    EXPECT_EQ(out.entries(), 0u) << what << " left a file behind";
+  }
 }

@@ -14,6 +14,7 @@
 #include <opencv2/imgproc.hpp>
 #include <random>
 
+#include "basrelief/export.h"
 #include "basrelief/io.h"
 #include "basrelief/render.h"
 #include "test_helpers.h"
@@ -829,4 +830,279 @@ TEST(Io, ExrWithOffsetWindowTilesOrHalfFloatsIsRead) {
             << name << " " << c << ", " << r;
       }
   }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Depth images (issue 11).
+
+namespace {
+
+// A W x H 16-bit heightmap: a flat border of `ground` around a bump whose values are known.
+cv::Mat depth_bump(int w, int h, std::uint16_t ground) {
+  cv::Mat m(h, w, CV_16UC1, cv::Scalar(ground));
+  for (int r = 4; r < h - 4; ++r)
+    for (int c = 4; c < w - 4; ++c)
+      m.at<std::uint16_t>(r, c) = static_cast<std::uint16_t>(ground + 100 + 37 * r + 11 * c);
+  return m;
+}
+
+}  // namespace
+
+TEST(DepthIo, SixteenBitPngKeepsItsStepsAndFindsTheBorderConstant) {
+  TempDir dir;
+  const cv::Mat m = depth_bump(40, 30, 500);
+  ASSERT_TRUE(cv::imwrite(dir.file("d.png"), m));
+  br::DepthLoadOptions options;
+  options.depth_scale = 0.25;  // px per step
+  br::DepthLoadReport report;
+  const br::DepthImage d = br::load_depth_image(dir.file("d.png"), options, &report);
+  ASSERT_EQ(d.width, 40);
+  ASSERT_EQ(d.height, 30);
+  EXPECT_EQ(report.channels, 1);
+  EXPECT_EQ(report.bits, 16);
+  EXPECT_EQ(report.background_from, "rule");
+  EXPECT_EQ(report.ground, 500);
+  EXPECT_EQ(report.depth_scale, 0.25);
+  EXPECT_EQ(report.foreground_pixels, 32u * 22u);
+  for (int r = 0; r < 30; ++r)
+    for (int c = 0; c < 40; ++c) {
+      const std::size_t i = d.index(c, r);
+      const bool inside = r >= 4 && r < 26 && c >= 4 && c < 36;
+      EXPECT_EQ(d.foreground[i], inside ? 1 : 0) << c << ", " << r;
+      // Heights are the steps above the ground times the scale, exactly.
+      EXPECT_EQ(d.heights[i], inside ? 0.25f * (m.at<std::uint16_t>(r, c) - 500) : 0.0f);
+    }
+  // The same from bytes and from samples.
+  const std::vector<std::uint8_t> bytes = file_bytes(dir.file("d.png"));
+  const br::DepthImage from_bytes = br::decode_depth_image(bytes.data(), bytes.size(), options);
+  EXPECT_TRUE(from_bytes.heights == d.heights && from_bytes.foreground == d.foreground);
+  br::PixelSamples s;
+  s.data = m.data;
+  s.size_bytes = m.total() * m.elemSize();
+  s.width = m.cols;
+  s.height = m.rows;
+  s.channels = 1;
+  s.type = br::SampleType::UInt16;
+  const br::DepthImage from_samples = br::depth_image_from_samples(s, options);
+  EXPECT_TRUE(from_samples.heights == d.heights && from_samples.foreground == d.foreground);
+}
+
+TEST(DepthIo, AutomaticScaleMakesTheIntegerRangeHalfTheLongerSide) {
+  TempDir dir;
+  cv::Mat m8(20, 64, CV_8UC1, cv::Scalar(0));
+  m8(cv::Rect(10, 5, 20, 10)).setTo(255);
+  ASSERT_TRUE(cv::imwrite(dir.file("d8.png"), m8));
+  br::DepthLoadReport report;
+  const br::DepthImage d8 = br::load_depth_image(dir.file("d8.png"), {}, &report);
+  EXPECT_DOUBLE_EQ(report.depth_scale, 32.0 / 255.0);
+  EXPECT_FLOAT_EQ(d8.heights[d8.index(15, 8)], 32.0f);
+  const cv::Mat m16 = depth_bump(64, 20, 0);
+  ASSERT_TRUE(cv::imwrite(dir.file("d16.tif"), m16));
+  const br::DepthImage d16 = br::load_depth_image(dir.file("d16.tif"), {}, &report);
+  EXPECT_EQ(report.bits, 16);
+  EXPECT_DOUBLE_EQ(report.depth_scale, 32.0 / 65535.0);
+  EXPECT_FLOAT_EQ(d16.heights[d16.index(10, 10)],
+                  static_cast<float>(m16.at<std::uint16_t>(10, 10) * 32.0 / 65535.0));
+}
+
+TEST(DepthIo, FloatTiffAndExrAreReadAsPixelsWithNanBackground) {
+  TempDir dir;
+  const int w = 16, h = 12;
+  cv::Mat f(h, w, CV_32FC1, cv::Scalar(std::numeric_limits<float>::quiet_NaN()));
+  for (int r = 3; r < 9; ++r)
+    for (int c = 2; c < 13; ++c) f.at<float>(r, c) = 7.5f + 0.25f * c - 0.5f * r;
+  ASSERT_TRUE(cv::imwrite(dir.file("d.tif"), f));
+  std::vector<float> values(f.begin<float>(), f.end<float>());
+  std::vector<std::uint8_t> mask(values.size());
+  for (std::size_t i = 0; i < values.size(); ++i) mask[i] = !std::isnan(values[i]);
+  br::write_depth_image(dir.file("d.exr"), w, h, values, mask);
+  float lowest = INFINITY;
+  for (float v : values)
+    if (!std::isnan(v)) lowest = std::min(lowest, v);
+  for (const char* name : {"d.tif", "d.exr"}) {
+    br::DepthLoadReport report;
+    const br::DepthImage d = br::load_depth_image(dir.file(name), {}, &report);
+    EXPECT_EQ(report.bits, 32) << name;
+    EXPECT_EQ(report.background_from, "nan") << name;
+    EXPECT_EQ(report.depth_scale, 1.0) << name;
+    EXPECT_EQ(report.nan_pixels, static_cast<std::size_t>(w * h - 6 * 11)) << name;
+    EXPECT_TRUE(d.foreground == mask) << name;
+    // Measured from the object's farthest point.
+    for (std::size_t i = 0; i < values.size(); ++i)
+      EXPECT_EQ(d.heights[i], mask[i] ? values[i] - lowest : 0.0f) << name << " " << i;
+  }
+}
+
+TEST(DepthIo, RenderedDepthPngAndExrReadBackAsTheRender) {
+  TempDir dir;
+  br::RenderOptions view;
+  view.size = 48;
+  const br::RenderedModel rendered = br::render_model(br::uv_sphere(24, 12), view);
+  const br::DepthImage truth = br::depth_image_of(rendered);
+  br::write_depth_image(dir.file("d.png"), truth.width, truth.height, truth.heights,
+                        truth.foreground);
+  br::write_depth_image(dir.file("d.exr"), truth.width, truth.height, truth.heights,
+                        truth.foreground);
+  float low = INFINITY, top = -INFINITY;
+  for (std::size_t i = 0; i < truth.heights.size(); ++i)
+    if (truth.foreground[i]) {
+      low = std::min(low, truth.heights[i]);
+      top = std::max(top, truth.heights[i]);
+    }
+  // The PNG: background 0 apart from the farthest point (1), so the mask comes back exactly;
+  // with the scale that maps its 65534 steps to the depth range, so do the heights.
+  br::DepthLoadOptions png_options;
+  png_options.depth_scale = (top - low) / 65534.0;
+  br::DepthLoadReport report;
+  const br::DepthImage png = br::load_depth_image(dir.file("d.png"), png_options, &report);
+  EXPECT_EQ(report.background_from, "rule");
+  EXPECT_TRUE(png.foreground == truth.foreground);
+  const br::DepthImage exr = br::load_depth_image(dir.file("d.exr"), {}, &report);
+  EXPECT_EQ(report.background_from, "nan");
+  EXPECT_TRUE(exr.foreground == truth.foreground);
+  double worst_png = 0, worst_exr = 0;
+  for (std::size_t i = 0; i < truth.heights.size(); ++i) {
+    if (!truth.foreground[i]) continue;
+    worst_png = std::max(worst_png, std::abs(double{png.heights[i]} - (truth.heights[i] - low)));
+    worst_exr = std::max(worst_exr, std::abs(double{exr.heights[i]} - (truth.heights[i] - low)));
+  }
+  EXPECT_LT(worst_png, 1.0 * png_options.depth_scale + 1e-4 * top);  // one step (and rounding)
+  EXPECT_LT(worst_exr, 1e-5 * top);
+  EXPECT_GT(top - low, 10.0f);  // a sphere 43 px across is about 21 px deep: heights in pixels
+}
+
+TEST(DepthIo, AlphaMaskInvertAndGreyColourImages) {
+  TempDir dir;
+  // Grey + alpha: the helper writes grey 0x80, alpha 0xff everywhere: opaque alpha says nothing,
+  // and by the rule the constant image is all background.
+  write_grey_alpha_png(dir.file("ga.png"), 8, 8);
+  br::DepthLoadReport report;
+  EXPECT_THROW(br::load_depth_image(dir.file("ga.png"), {}, &report), br::InvalidInputError);
+  EXPECT_EQ(report.channels, 2);
+  EXPECT_EQ(report.background_from, "rule");
+  EXPECT_EQ(br::image_kind(dir.file("ga.png")), br::ImageKind::Depth);
+
+  // BGRA with a transparent border: alpha is the background.
+  cv::Mat bgra(10, 12, CV_8UC4, cv::Scalar(90, 90, 90, 0));
+  bgra(cv::Rect(3, 2, 5, 6)).setTo(cv::Scalar(140, 140, 140, 255));
+  ASSERT_TRUE(cv::imwrite(dir.file("grey-rgba.png"), bgra));
+  br::DepthLoadOptions scaled;
+  scaled.depth_scale = 2;
+  const br::DepthImage alpha = br::load_depth_image(dir.file("grey-rgba.png"), scaled, &report);
+  EXPECT_EQ(report.background_from, "alpha");
+  EXPECT_EQ(report.foreground_pixels, 30u);
+  EXPECT_EQ(alpha.heights[alpha.index(4, 4)], 0.0f);  // ground = the object's lowest value
+  EXPECT_EQ(br::image_kind(dir.file("grey-rgba.png")), br::ImageKind::Depth);
+
+  // A distance image: the object is darker (nearer) than its white border. Without invert it
+  // lies below its background, which is said; with invert it rises from it.
+  cv::Mat far(10, 10, CV_8UC1, cv::Scalar(255));
+  far(cv::Rect(2, 2, 6, 6)).setTo(100);
+  far.at<std::uint8_t>(4, 4) = 50;
+  ASSERT_TRUE(cv::imwrite(dir.file("far.png"), far));
+  const br::DepthImage below = br::load_depth_image(dir.file("far.png"), scaled, &report);
+  ASSERT_EQ(report.warnings.size(), 1u);
+  EXPECT_NE(report.warnings[0].find("inverted"), std::string::npos);
+  EXPECT_EQ(below.heights[below.index(3, 3)], -310.0f);
+  scaled.invert = true;
+  const br::DepthImage inverted = br::load_depth_image(dir.file("far.png"), scaled, &report);
+  EXPECT_TRUE(report.warnings.empty());
+  EXPECT_EQ(report.ground, -255);
+  EXPECT_EQ(inverted.heights[inverted.index(3, 3)], 310.0f);
+  EXPECT_EQ(inverted.heights[inverted.index(4, 4)], 410.0f);
+  EXPECT_EQ(inverted.heights[inverted.index(0, 0)], 0.0f);
+
+  // A mask file overrides the rule.
+  cv::Mat mask(10, 10, CV_8UC1, cv::Scalar(0));
+  mask(cv::Rect(4, 4, 2, 2)).setTo(255);
+  ASSERT_TRUE(cv::imwrite(dir.file("mask.png"), mask));
+  br::DepthLoadOptions masked;
+  masked.mask_path = dir.file("mask.png");
+  br::load_depth_image(dir.file("far.png"), masked, &report);
+  EXPECT_EQ(report.background_from, "mask");
+  EXPECT_EQ(report.foreground_pixels, 4u);
+}
+
+TEST(DepthIo, ImageKindTellsNormalsFromDepth) {
+  TempDir dir;
+  const br::NormalImage normals = br::render_analytic_normals(br::gaussian_bump(), 16, 16);
+  br::save_normal_image(dir.file("n.png"), normals);
+  EXPECT_EQ(br::image_kind(dir.file("n.png")), br::ImageKind::Normals);
+  br::save_normal_image(dir.file("n.exr"), normals);
+  EXPECT_EQ(br::image_kind(dir.file("n.exr")), br::ImageKind::Normals);
+  ASSERT_TRUE(cv::imwrite(dir.file("g.png"), depth_bump(16, 16, 0)));
+  EXPECT_EQ(br::image_kind(dir.file("g.png")), br::ImageKind::Depth);
+  ASSERT_TRUE(cv::imwrite(dir.file("g.tif"), depth_bump(16, 16, 0)));
+  EXPECT_EQ(br::image_kind(dir.file("g.tif")), br::ImageKind::Depth);
+  cv::Mat grey_rgb;
+  cv::cvtColor(depth_bump(16, 16, 0), grey_rgb, cv::COLOR_GRAY2BGR);
+  ASSERT_TRUE(cv::imwrite(dir.file("grey-rgb.png"), grey_rgb));
+  EXPECT_EQ(br::image_kind(dir.file("grey-rgb.png")), br::ImageKind::Depth);
+  // A grey picture saved as colour reads as depth; a colour one does not.
+  EXPECT_NO_THROW(br::load_depth_image(dir.file("grey-rgb.png")));
+  EXPECT_THROW(br::load_depth_image(dir.file("n.png")), br::InvalidInputError);
+}
+
+TEST(DepthIo, BadDepthInputsThrowClearErrors) {
+  TempDir dir;
+  EXPECT_THROW(br::load_depth_image(dir.file("missing.png")), br::IOError);
+  write_bytes(dir.file("text.png"), "not an image");
+  EXPECT_THROW(br::load_depth_image(dir.file("text.png")), br::IOError);
+  ASSERT_TRUE(cv::imwrite(dir.file("d.png"), depth_bump(20, 20, 0)));
+  const std::vector<std::uint8_t> bytes = file_bytes(dir.file("d.png"));
+  EXPECT_THROW(br::decode_depth_image(bytes.data(), bytes.size() / 2), br::IOError);
+  EXPECT_THROW(br::decode_depth_image(nullptr, 0), br::IOError);
+  // Constant: the whole border is the background and the flood fill takes everything.
+  ASSERT_TRUE(cv::imwrite(dir.file("flat.png"), cv::Mat(8, 8, CV_16UC1, cv::Scalar(9))));
+  EXPECT_THROW(br::load_depth_image(dir.file("flat.png")), br::InvalidInputError);
+  ASSERT_TRUE(cv::imwrite(dir.file("tiny.png"), cv::Mat(1, 8, CV_16UC1, cv::Scalar(9))));
+  EXPECT_THROW(br::load_depth_image(dir.file("tiny.png")), br::InvalidInputError);
+  cv::Mat inf(8, 8, CV_32FC1, cv::Scalar(1));
+  inf.at<float>(3, 3) = std::numeric_limits<float>::infinity();
+  ASSERT_TRUE(cv::imwrite(dir.file("inf.tif"), inf));
+  EXPECT_THROW(br::load_depth_image(dir.file("inf.tif")), br::InvalidInputError);
+  for (double scale : {-1.0, std::nan(""), std::numeric_limits<double>::infinity()}) {
+    br::DepthLoadOptions o;
+    o.depth_scale = scale;
+    try {
+      br::load_depth_image(dir.file("d.png"), o);
+      ADD_FAILURE() << scale << " accepted";
+    } catch (const br::InvalidInputError& e) {
+      EXPECT_EQ(e.parameter(), "depth_scale");
+    }
+  }
+  br::DepthLoadOptions huge_scale;
+  huge_scale.depth_scale = 1e29;  // finite, but the heights overflow a float
+  EXPECT_THROW(br::load_depth_image(dir.file("d.png"), huge_scale), br::InvalidInputError);
+  // Sizes from the header, before decoding.
+  for (const auto& bytes_of : {png_header_only(20000, 20000), tiff_header_only(20000, 20000),
+                               exr_header_only(20000, 20000)}) {
+    try {
+      br::decode_depth_image(bytes_of.data(), bytes_of.size());
+      ADD_FAILURE() << "accepted";
+    } catch (const br::InvalidInputError& e) {
+      EXPECT_EQ(e.parameter(), "max_pixels");
+    }
+  }
+  // Samples: null, wrong size, channels.
+  std::vector<float> grey(64, 1.0f);
+  br::PixelSamples s;
+  s.data = grey.data();
+  s.size_bytes = grey.size() * sizeof(float);
+  s.width = s.height = 8;
+  s.channels = 1;
+  s.type = br::SampleType::Float32;
+  s.size_bytes -= 1;
+  EXPECT_THROW(br::depth_image_from_samples(s), br::InvalidInputError);
+  s.size_bytes += 1;
+  s.channels = 5;
+  EXPECT_THROW(br::depth_image_from_samples(s), br::InvalidInputError);
+  s.channels = 1;
+  s.data = nullptr;
+  EXPECT_THROW(br::depth_image_from_samples(s), br::InvalidInputError);
+  br::DepthLoadOptions twice;
+  twice.mask_path = "a.png";
+  twice.mask_pixels.assign(64, 1);
+  s.data = grey.data();
+  EXPECT_THROW(br::depth_image_from_samples(s, twice), br::InvalidInputError);
 }

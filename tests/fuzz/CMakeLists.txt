@@ -3,7 +3,7 @@
 #   build-fuzz/tests/fuzz/fuzz_model -max_total_time=60 build-fuzz/tests/fuzz/corpus/model
 # (.ci/run does this for each). Seeds are written by make_fuzz_seeds from small generated
 # inputs, no external data.
-foreach(harness fuzz_model fuzz_mesh_roundtrip fuzz_normal_image)
+foreach(harness fuzz_model fuzz_mesh_roundtrip fuzz_normal_image fuzz_depth_image)
   add_executable(${harness} ${harness}.cpp)
   target_link_libraries(${harness} PRIVATE basrelief)
   target_link_options(${harness} PRIVATE -fsanitize=fuzzer)

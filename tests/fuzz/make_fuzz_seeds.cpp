@@ -1,6 +1,8 @@
 // Writes the fuzzers' seed corpora from small generated inputs (no external data):
-//   make_fuzz_seeds DIR  ->  DIR/model, DIR/mesh_roundtrip, DIR/normal_image
+//   make_fuzz_seeds DIR  ->  DIR/model, DIR/mesh_roundtrip, DIR/normal_image, DIR/depth_image
 // Model seeds start with the harness's format byte (0 ply, 1 stl, 2 off, 3 obj, 4 glb, 5 gltf).
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -8,6 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "basrelief/export.h"
 #include "basrelief/io.h"
@@ -96,7 +99,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   const fs::path root = argv[1];
-  for (const char* d : {"model", "mesh_roundtrip", "normal_image"})
+  for (const char* d : {"model", "mesh_roundtrip", "normal_image", "depth_image"})
     fs::create_directories(root / d);
   const fs::path tmp = root / "tmp";
   fs::create_directories(tmp);
@@ -164,6 +167,42 @@ int main(int argc, char** argv) {
       {"png16-mask-full-cutout-solid", with_mask(0, 1 | 4 | 8, slurp(tmp / "n16.png"))},
       {"tif-mask-down-adaptive-solid", with_mask(1 | 4, 8, slurp(tmp / "n.tif"))}};
   for (const auto& [name, bytes] : images) put(root / "normal_image" / name, bytes);
+
+  // Depth images: the scene's heights as 8/16-bit PNG and TIFF, float TIFF with NaN background,
+  // the render's EXR, grey + alpha; first byte: invert, scale, mask; second: method, mesh, ...
+  const std::vector<double> z = br::analytic_heights(br::medallion_scene(), 24, 20);
+  double top = 0;
+  for (double v : z) top = std::max(top, v);
+  cv::Mat d8(20, 24, CV_8UC1), d16(20, 24, CV_16UC1), df(20, 24, CV_32FC1), dga(20, 24, CV_8UC4);
+  std::vector<float> depth(z.size());
+  for (int r = 0; r < 20; ++r)
+    for (int c = 0; c < 24; ++c) {
+      const std::size_t i = static_cast<std::size_t>(r) * 24 + c;
+      const double t = top > 0 ? z[i] / top : 0;
+      d8.at<uchar>(r, c) = static_cast<uchar>(255 * t);
+      d16.at<std::uint16_t>(r, c) = static_cast<std::uint16_t>(65535 * t);
+      df.at<float>(r, c) = image.foreground[i] ? static_cast<float>(z[i]) : NAN;
+      const uchar g = static_cast<uchar>(255 * t);
+      dga.at<cv::Vec4b>(r, c) = cv::Vec4b(g, g, g, image.foreground[i] ? 255 : 0);
+      depth[i] = static_cast<float>(z[i]);
+    }
+  cv::imwrite((tmp / "d8.png").string(), d8);
+  cv::imwrite((tmp / "d16.png").string(), d16);
+  cv::imwrite((tmp / "d16.tif").string(), d16);
+  cv::imwrite((tmp / "df.tif").string(), df);
+  cv::imwrite((tmp / "dga.png").string(), dga);
+  br::write_depth_image((tmp / "d.exr").string(), 24, 20, depth, image.foreground);
+  br::write_depth_image((tmp / "d.png").string(), 24, 20, depth, image.foreground);
+  const std::pair<std::string, std::string> depths[] = {
+      {"png8-direct-full", head(0, 1) + slurp(tmp / "d8.png")},
+      {"png16-weyrich-error-solid", head(2, 2 | 4 | 16) + slurp(tmp / "d16.png")},
+      {"tif16-sun-full-cutout", head(4, 3 | 8) + slurp(tmp / "d16.tif")},
+      {"tif-float-paper-adaptive", head(0, 0 | 0x40) + slurp(tmp / "df.tif")},
+      {"exr-weyrich-filters", head(0, 2 | 32) + slurp(tmp / "d.exr")},
+      {"png-render-invert-sun", head(1, 3 | 4) + slurp(tmp / "d.png")},
+      {"grey-alpha-direct-solid", head(0, 1 | 16) + slurp(tmp / "dga.png")},
+      {"png16-mask-direct-error", with_mask(0, 1 | 4, slurp(tmp / "d16.png"))}};
+  for (const auto& [name, bytes] : depths) put(root / "depth_image" / name, bytes);
   fs::remove_all(tmp);
   return 0;
 }
