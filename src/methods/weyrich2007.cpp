@@ -69,12 +69,24 @@ Eigen::VectorXd weyrich2007(const DepthImage& depth, const Weyrich2007Options& o
       }
     }
 
-  // 2-3. Silhouettes, then attenuation of the magnitude (the direction is kept).
+  // 2-3. Silhouettes, then attenuation of the magnitude (the direction is kept). A pixel whose
+  // forward neighbour is missing along one axis (the last column or row, the object's edge)
+  // takes its magnitude with that axis' backward difference, so that a plane's pixels are all
+  // compressed alike.
   const double a = options.alpha;
+  std::vector<double> magnitude_of(n, 0.0);
+#pragma omp parallel for schedule(static)
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const std::size_t i = depth.index(c, r);
+      const double x = has_x[i] ? gx[i] : (c > 0 && has_x[i - 1] ? gx[i - 1] : 0.0);
+      const double u = has_u[i] ? gu[i] : (r > 0 && has_u[i - w] ? gu[i - w] : 0.0);
+      magnitude_of[i] = std::hypot(x, u);
+    }
 #pragma omp parallel for schedule(static)
   for (std::size_t i = 0; i < n; ++i) {
-    const double g = std::hypot(static_cast<double>(gx[i]), static_cast<double>(gu[i]));
-    if (!(g > 0)) continue;
+    const double g = magnitude_of[i];
+    if (!(g > 0) || !(has_x[i] || has_u[i])) continue;
     double magnitude;
     if (g > options.tau) {
       magnitude = options.silhouette_step;
