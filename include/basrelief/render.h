@@ -79,7 +79,7 @@ struct RenderedModel {
 RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options = {});
 
 /// The rendered depth as a depth image: heights in pixels of height (depth / pixel_size), 0 at
-/// the model's farthest point, and the render's mask.
+/// the farthest point seen (as load_depth_image measures a file's), and the render's mask.
 DepthImage depth_image_of(const RenderedModel& rendered);
 
 /// True for the extensions read_mesh reads (obj, ply, stl, off, gltf, glb).

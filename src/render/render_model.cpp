@@ -267,9 +267,13 @@ DepthImage depth_image_of(const RenderedModel& rendered) {
   depth.height = image.height;
   depth.foreground = image.foreground;
   depth.heights.assign(image.pixel_count(), 0.0f);
+  // From the farthest point seen, as a depth file is read: the object rests on the ground.
+  double lowest = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < depth.heights.size(); ++i)
+    if (image.foreground[i]) lowest = std::min(lowest, static_cast<double>(rendered.depth[i]));
   for (std::size_t i = 0; i < depth.heights.size(); ++i)
     if (image.foreground[i])
-      depth.heights[i] = static_cast<float>(rendered.depth[i] / rendered.pixel_size);
+      depth.heights[i] = static_cast<float>((rendered.depth[i] - lowest) / rendered.pixel_size);
   return depth;
 }
 
