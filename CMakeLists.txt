@@ -108,6 +108,9 @@ target_link_libraries(basrelief_cli PRIVATE basrelief CLI11::CLI11 nlohmann_json
 # Renders the example normal image that ships in examples/.
 add_executable(make_example_scene examples/make_example_scene.cpp)
 target_link_libraries(make_example_scene PRIVATE basrelief)
+# Several reliefs in one picture (scripts/methods.sh).
+add_executable(side_by_side examples/side_by_side.cpp)
+target_link_libraries(side_by_side PRIVATE basrelief)
 
 if(BASRELIEF_INSTALL)
   include(cmake/install.cmake)

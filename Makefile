@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS ?= $(shell nproc)
 PREFIX ?= /usr/local
 
-.PHONY: all deps build demo test bench install clean
+.PHONY: all deps build demo test bench install clean methods
 
 all: build
 
@@ -33,6 +33,12 @@ bench: build
 	@$(BUILD)/bench/bench_render
 	@echo
 	@$(BUILD)/bench/bench_error --plot $(BUILD)/bench_error.svg
+	@echo
+	@$(BUILD)/bench/bench_direct
+
+# Every method (paper, direct, weyrich2007, sun2009) on every shared model, pictures side by side.
+methods: build
+	@bash scripts/methods.sh methods
 
 # The CLI, headers, libbasrelief.so, the CMake package and basrelief.pc under $(PREFIX).
 install: build
@@ -40,7 +46,7 @@ install: build
 	@if [ "$$(id -u)" -eq 0 ] && command -v ldconfig >/dev/null; then ldconfig; fi
 
 clean:
-	rm -rf $(BUILD) demo
+	rm -rf $(BUILD) demo methods
 
 # AddressSanitizer + UndefinedBehaviorSanitizer build of everything, then the whole suite; the
 # first error stops the test that hit it. The CLI's heap reservation is skipped: under ASan its

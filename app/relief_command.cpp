@@ -196,6 +196,8 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
     if (cmd.invert || cmd.depth_scale != 0)
       throw br::InvalidInputError("--invert and --depth-scale are for depth image files");
     in.is_depth = cmd.input_kind == "depth" || (cmd.input_kind == "auto" && depth_method);
+    if (!in.is_depth && (cmd.filter.blur_sigma != 0 || cmd.filter.gamma != 1))
+      throw br::InvalidInputError("--blur and --gamma are for depth inputs (--input depth)");
     progress.begin("render");
     const br::RenderedModel rendered =
         br::render_model(br::read_mesh(cmd.input), render_options(cmd.view));
@@ -223,9 +225,11 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
   if (!in.is_depth && depth_method)
     throw br::InvalidInputError("--method " + cmd.method + " needs a depth image; '" + cmd.input +
                                 "' is read as normals (--input depth reads it as depth)");
-  if (!in.is_depth && (cmd.invert || cmd.depth_scale != 0))
-    throw br::InvalidInputError("--invert and --depth-scale are for depth images; '" + cmd.input +
-                                "' is read as normals (--input depth reads it as depth)");
+  if (!in.is_depth &&
+      (cmd.invert || cmd.depth_scale != 0 || cmd.filter.blur_sigma != 0 || cmd.filter.gamma != 1))
+    throw br::InvalidInputError(
+        "--invert, --depth-scale, --blur and --gamma are for depth images; '" + cmd.input +
+        "' is read as normals (--input depth reads it as depth)");
   if (in.is_depth) {
     br::DepthLoadOptions load;
     load.mask_path = cmd.mask;
@@ -397,13 +401,15 @@ Command add_relief_command(CLI::App& app) {
                    "Depth input: heights h become top * (h / top)^G (< 1 lifts low parts)")
       ->capture_default_str();
   relief
-      ->add_option("--weyrich-alpha", cmd.weyrich.alpha,
-                   "weyrich2007: compression C(x) = ln(1 + a x) / a of the slope x")
+      ->add_option(
+          "--weyrich-alpha", cmd.weyrich.alpha,
+          "weyrich2007: alpha, the compression C(x) = ln(1 + alpha x) / alpha of the slope x")
       ->capture_default_str();
   relief
-      ->add_option("--weyrich-tau", cmd.weyrich.tau,
-                   "weyrich2007: silhouette threshold: steeper slopes are removed (our choice of "
-                   "default)")
+      ->add_option(
+          "--weyrich-tau", cmd.weyrich.tau,
+          "weyrich2007: tau, the silhouette threshold: steeper slopes are removed (default: "
+          "our choice; the paper gives none)")
       ->capture_default_str();
   relief
       ->add_option("--weyrich-step", cmd.weyrich.silhouette_step,

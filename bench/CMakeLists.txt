@@ -21,6 +21,13 @@ target_link_libraries(bench_error PRIVATE basrelief nlohmann_json::nlohmann_json
 target_compile_definitions(bench_error PRIVATE
   BASRELIEF_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 
+# Heightmaps to meshes and the depth-based methods (issue 11); renders its inputs with the command.
+add_executable(bench_direct bench_direct.cpp)
+target_link_libraries(bench_direct PRIVATE basrelief nlohmann_json::nlohmann_json)
+target_compile_definitions(bench_direct PRIVATE BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
+  BASRELIEF_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+add_dependencies(bench_direct basrelief_cli)
+
 # Mesh reading: basrelief's own parsers against Assimp (the reader they replaced).
 add_executable(bench_read bench_read.cpp)
 target_link_libraries(bench_read PRIVATE basrelief assimp::assimp nlohmann_json::nlohmann_json)
@@ -28,6 +35,6 @@ target_compile_definitions(bench_read PRIVATE
   BASRELIEF_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 
 # The command's heap set-up (app/heap.h), shared with the forked children.
-foreach(bench bench_full bench_adaptive bench_error bench_render bench_read)
+foreach(bench bench_full bench_adaptive bench_error bench_render bench_read bench_direct)
   target_include_directories(${bench} PRIVATE ${PROJECT_SOURCE_DIR}/app)
 endforeach()

@@ -199,7 +199,9 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options 
 /// Builds the relief of a depth image: the depth filters, then options.method's heights on the
 /// pixel grid (Direct, Weyrich2007, Sun2009), meshed as make_relief meshes the paper's
 /// full-resolution relief (Full or Error mode), with the same output scale, solid and figures.
-/// The level's appearance error is measured against the filtered depth's normals. Method::Paper
+/// The level's appearance error is measured against the filtered depth's normals; in Error mode
+/// error_vs_full is stated with compare_with_full or measure_appearance (error_mesh always holds
+/// the largest error). Method::Paper
 /// runs the paper's pipeline on the filtered depth's normals (normals_from_depth), in any mesh
 /// mode, and says so in the level's warnings.
 /// \throw InvalidInputError for bad options (Adaptive with a method other than Paper: parameter

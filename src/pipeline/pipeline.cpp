@@ -228,9 +228,12 @@ void finish_level(const NormalImage& image, const ReliefOptions& options,
     level.appearance = appearance_error(relief, image, AppearanceOptions{.keep_field = false});
     level.seconds.emplace_back("appearance", seconds_since(appearance_start));
   }
-  if (full_heights)
+  if (full_heights) {
+    const auto compare_start = Clock::now();
     level.error_vs_full =
         height_error(relief, *full_heights, image.foreground, image.width, image.height);
+    level.seconds.emplace_back("compare", seconds_since(compare_start));
+  }
   const double top = level.heights.size() ? level.heights.maxCoeff() : 0.0;
   const double x_extent = relief.vertices.col(0).maxCoeff() - relief.vertices.col(0).minCoeff();
   level.xy_scale = apply_output_scale(relief, options.scale);
@@ -468,7 +471,11 @@ ReliefResult make_relief(const DepthImage& depth, const ReliefOptions& options) 
 
   StageTimes shared;
   Stage filter_stage(options, "filter");
-  const DepthImage filtered = filter_depth(depth, options.depth_filter);
+  // Without a filter the depth is used as it is (a copy costs 0.2 s at 4096 px).
+  DepthImage filtered_copy;
+  const bool filtering = options.depth_filter.blur_sigma != 0 || options.depth_filter.gamma != 1;
+  if (filtering) filtered_copy = filter_depth(depth, options.depth_filter);
+  const DepthImage& filtered = filtering ? filtered_copy : depth;
   // The normals the relief is measured against (appearance) and its planar mesh carries.
   const NormalImage image = normals_from_depth(filtered);
   shared.emplace_back("filter", filter_stage.done());
@@ -520,9 +527,12 @@ ReliefResult make_relief(const DepthImage& depth, const ReliefOptions& options) 
     finish_level(image, options, count, nullptr, level);
   } else {
     error_level_mesh(image, options, grid_heights, level);
-    const std::vector<double> reference(grid_heights.data(),
-                                        grid_heights.data() + grid_heights.size());
-    finish_level(image, options, count, &reference, level);
+    // The error mesh states its largest error itself; the full comparison (RMS, p99, near the
+    // outline) is a pass over every pixel (1.3 s at 4096 px), so it is made on request.
+    std::vector<double> reference;
+    if (options.compare_with_full || options.measure_appearance)
+      reference.assign(grid_heights.data(), grid_heights.data() + grid_heights.size());
+    finish_level(image, options, count, reference.empty() ? nullptr : &reference, level);
   }
   result.levels.push_back(std::move(level));
   return result;
