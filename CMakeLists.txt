@@ -30,7 +30,11 @@ endif()
 include(GNUInstallDirs)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+# core and imgproc only (Canny, distance transform, drawing): imgcodecs pulls in GDAL and some 120
+# more shared libraries, which cost every run of the command 0.1 s of dynamic loading. PNG and TIFF
+# are read and written with libpng and libtiff themselves (tests/ finds imgcodecs for its fixtures).
+find_package(OpenCV REQUIRED COMPONENTS core imgproc)
+find_package(PNG REQUIRED)
 # EXR is read and written with OpenEXR itself: OpenCV refuses EXR unless an environment variable
 # is set, which a library must not do.
 find_package(OpenEXR 3 REQUIRED CONFIG)
@@ -42,6 +46,8 @@ find_package(CLI11 REQUIRED)
 find_package(OpenMP REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(FFTW3 REQUIRED IMPORTED_TARGET fftw3)
+# libtiff 4.5 for TIFFOpenOptions: handlers of each handle's own instead of global ones.
+pkg_check_modules(TIFF REQUIRED IMPORTED_TARGET libtiff-4>=4.5)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 
@@ -50,6 +56,8 @@ add_compile_options(-Wall -Wextra -Wpedantic)
 add_library(basrelief SHARED
   src/core/atomic_file.cpp
   src/core/image_codec.cpp
+  src/core/png_codec.cpp
+  src/core/tiff_codec.cpp
   src/core/geometry.cpp
   src/io/normal_image.cpp
   src/io/mesh_reader.cpp
@@ -89,7 +97,7 @@ set_target_properties(basrelief PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
-  PRIVATE ${OpenCV_LIBS} OpenEXR::OpenEXR z embree CGAL::CGAL PkgConfig::FFTW3 OpenMP::OpenMP_CXX
+  PRIVATE ${OpenCV_LIBS} PNG::PNG PkgConfig::TIFF OpenEXR::OpenEXR z embree CGAL::CGAL PkgConfig::FFTW3 OpenMP::OpenMP_CXX
     nlohmann_json::nlohmann_json)
 # CGAL's headers are noisy under -Wpedantic; keep warnings for our own code.
 set_source_files_properties(src/export/solid.cpp src/sampling/adaptive_mesh.cpp src/sampling/error_mesh.cpp

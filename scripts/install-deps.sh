@@ -6,7 +6,9 @@ set -euo pipefail
 packages=(
   build-essential cmake pkg-config
   libeigen3-dev        # dense/sparse linear algebra, SimplicialLDLT
-  libopencv-dev        # image codecs (PNG/TIFF), Canny, distance transform
+  libopencv-dev        # Canny, distance transform, drawing; the tests' independent image codecs
+  libpng-dev           # reading and writing PNG images
+  libtiff-dev          # reading and writing TIFF images (4.5 or later: TIFFOpenOptions)
   libopenexr-dev       # reading and writing OpenEXR images
   libcgal-dev libgmp-dev libmpfr-dev  # Delaunay / constrained triangulation
   zlib1g-dev           # PNG chunk checks before decoding

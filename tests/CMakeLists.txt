@@ -1,4 +1,7 @@
 find_package(GTest REQUIRED)
+# imgcodecs writes fixtures and reads our files back as an independent decoder; the library itself
+# does not link it.
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 include(GoogleTest)
 
 set(BASRELIEF_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "Shared real models and normal maps")

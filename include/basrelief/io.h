@@ -22,8 +22,9 @@ enum class NormalY {
 struct LoadOptions {
   NormalY normal_y = NormalY::Auto;
   /// An optional mask (nonzero = object), which overrides alpha and the background rule. Give it
-  /// at most one way: an image file, the bytes of one, or a ready per-pixel array.
-  std::string mask_path;                      ///< Mask image file (PNG, TIFF, EXR, ...).
+  /// at most one way: an image file, the bytes of one, or a ready per-pixel array. A colour mask
+  /// is object wherever any of its colour channels is nonzero (its alpha is not read).
+  std::string mask_path;                      ///< Mask image file (PNG, TIFF or EXR).
   std::vector<std::uint8_t> mask_file_bytes;  ///< The bytes of such a file.
   std::vector<std::uint8_t> mask_pixels;      ///< width * height flags, row-major from the top.
   /// Images with more pixels than this are refused (memory grows ~ 500 bytes a pixel). Files are
@@ -55,13 +56,14 @@ struct LoadReport {
 NormalImage load_normal_image(const std::string& path, const LoadOptions& options = {},
                               LoadReport* report = nullptr);
 
-/// Decodes a normal image from the `size` bytes of a PNG (8/16-bit), TIFF or OpenEXR file (other
-/// formats OpenCV reads are accepted too) and finds its background, as normal_image_from_samples
-/// does. PNG, TIFF and EXR sizes are checked against max_pixels from the header, before decoding.
-/// EXR: the R, G, B (and A) channels, as floats.
-/// \throw IOError if the bytes are empty, truncated, corrupt or not an image.
-/// \throw InvalidInputError as normal_image_from_samples, and for an image whose header shows 1
-///        or 2 channels or too many pixels.
+/// Decodes a normal image from the `size` bytes of a PNG (8/16-bit), TIFF (8/16-bit or float
+/// samples, strips or tiles, any compression libtiff decodes) or OpenEXR file and finds its
+/// background, as normal_image_from_samples does. PNG, TIFF and EXR sizes are checked against
+/// max_pixels from the header, before decoding. EXR: the R, G, B (and A) channels, as floats.
+/// \throw IOError if the bytes are empty, truncated, corrupt or not a PNG, TIFF or EXR image.
+/// \throw InvalidInputError as normal_image_from_samples, for an image whose header shows 1
+///        or 2 channels or too many pixels, and for a TIFF of palette, CMYK, YCbCr, white-is-zero,
+///        signed or sub-byte samples.
 NormalImage decode_normal_image(const std::uint8_t* data, std::size_t size,
                                 const LoadOptions& options = {}, LoadReport* report = nullptr);
 

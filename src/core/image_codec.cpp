@@ -15,11 +15,10 @@
 #include <fstream>
 #include <iterator>
 #include <limits>
-#include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <ostream>
 
 #include "basrelief/types.h"
+#include "core/raster_codecs.h"
 
 namespace basrelief::detail {
 
@@ -60,8 +59,8 @@ void read_png_header(const std::uint8_t* data, std::size_t size, const std::stri
   header.width = big_endian_u32(data + 16);
   header.height = big_endian_u32(data + 20);
   header.png_colour_type = data[25];
-  // libpng prints its own complaint on stderr before failing on a damaged file; walking the
-  // chunks (length, type, data, CRC) up to IEND catches truncation and corruption first.
+  // Walking the chunks (length, type, data, CRC) up to IEND tells truncation and corruption
+  // apart, and in a clearer message than the decoder's.
   std::size_t at = 8;
   while (true) {
     if (size - at < 12) throw IOError("cannot read " + name + ": truncated PNG");
@@ -78,7 +77,7 @@ void read_png_header(const std::uint8_t* data, std::size_t size, const std::stri
 
 // The first image's width and length tags (256, 257), classic TIFF or BigTIFF. Missing tags are
 // left at 0 for the decoder to refuse. The strips or tiles the directory points to must lie inside
-// the bytes: libtiff would fail on them only after OpenCV printed its own complaint.
+// the bytes: a file cut short is refused as truncated before the decoder sees it.
 void read_tiff_header(const std::uint8_t* data, std::size_t size, const std::string& name,
                       ImageHeader& header) {
   const Reader in{data, size, data[0] == 'M'};
@@ -225,7 +224,7 @@ std::string one_line(const char* what) {
 }
 
 DecodedImage decode_exr(const std::uint8_t* data, std::size_t size, const std::string& name,
-                        bool grey) {
+                        bool grey, std::uint64_t max_pixels) {
   try {
     MemoryIStream stream(data, size);
     Imf::InputFile file(stream);
@@ -242,6 +241,8 @@ DecodedImage decode_exr(const std::uint8_t* data, std::size_t size, const std::s
     else
       throw InvalidInputError(name + " has no colour channels (R, G, B or Y)");
     if (has("A") && !grey) names.push_back("A");
+    check_image_size(std::int64_t{window.max.x} - window.min.x + 1,
+                     std::int64_t{window.max.y} - window.min.y + 1, max_pixels, name);
     const int w = window.max.x - window.min.x + 1, h = window.max.y - window.min.y + 1;
     const std::size_t ch = names.size();
     auto pixels = std::make_shared<std::vector<float>>(static_cast<std::size_t>(w) * h * ch);
@@ -279,49 +280,48 @@ DecodedImage decode_exr(const std::uint8_t* data, std::size_t size, const std::s
   }
 }
 
-// OpenCV still prints to stderr when a file's header reads but its data does not (a damaged TIFF
-// strip, a short BMP): it writes "imdecode_(...): can't read data" to std::cerr whatever its log
-// level, and a warning through its logger. Silencing the logger would change the whole process's
-// OpenCV logging and still leave the std::cerr line, so it is left alone; the header checks
-// (PNG chunk CRCs, TIFF and EXR headers) keep truncated files from reaching a decoder at all.
-DecodedImage decode_with_opencv(const std::uint8_t* data, std::size_t size, const std::string& name,
-                                bool grey) {
-  // A header over the caller's bytes: imdecode does not copy them.
-  const cv::Mat bytes(1, static_cast<int>(std::min<std::size_t>(size, INT32_MAX)), CV_8U,
-                      const_cast<std::uint8_t*>(data));
-  auto image = std::make_shared<cv::Mat>();
-  try {
-    *image = cv::imdecode(bytes,
-                          grey ? cv::IMREAD_GRAYSCALE | cv::IMREAD_ANYDEPTH : cv::IMREAD_UNCHANGED);
-  } catch (const cv::Exception&) {
-    image->release();
+// One channel holding the largest colour sample of each pixel (alpha left out).
+template <class T>
+void reduce_to_grey(const DecodedImage& in, T* out) {
+  const int colours = in.channels >= 3 ? 3 : 1;
+  for (int r = 0; r < in.height; ++r) {
+    const T* row = reinterpret_cast<const T*>(static_cast<const std::uint8_t*>(in.data) +
+                                              static_cast<std::size_t>(r) * in.row_bytes);
+    for (int c = 0; c < in.width; ++c) {
+      const T* p = row + static_cast<std::ptrdiff_t>(c) * in.channels;
+      T v = p[0];
+      for (int k = 1; k < colours; ++k) v = std::max(v, p[k]);
+      out[static_cast<std::size_t>(r) * in.width + c] = v;
+    }
   }
-  if (image->empty())
-    throw IOError("cannot read " + name + ": not an image in a known format, or truncated");
+}
+
+DecodedImage to_grey(const DecodedImage& in) {
+  if (in.channels == 1) return in;
+  const std::size_t sample = sample_size(in.depth);
+  const std::size_t row_bytes = static_cast<std::size_t>(in.width) * sample;
+  auto pixels =
+      std::make_shared<std::vector<std::uint8_t>>(row_bytes * static_cast<std::size_t>(in.height));
+  switch (in.depth) {
+    case SampleDepth::U8:
+      reduce_to_grey(in, pixels->data());
+      break;
+    case SampleDepth::U16:
+      reduce_to_grey(in, reinterpret_cast<std::uint16_t*>(pixels->data()));
+      break;
+    case SampleDepth::F32:
+      reduce_to_grey(in, reinterpret_cast<float*>(pixels->data()));
+      break;
+    case SampleDepth::F64:
+      reduce_to_grey(in, reinterpret_cast<double*>(pixels->data()));
+      break;
+  }
   DecodedImage out;
-  out.width = image->cols;
-  out.height = image->rows;
-  out.channels = image->channels();
-  out.bgr = true;
-  switch (image->depth()) {
-    case CV_8U:
-      out.depth = SampleDepth::U8;
-      break;
-    case CV_16U:
-      out.depth = SampleDepth::U16;
-      break;
-    case CV_32F:
-      out.depth = SampleDepth::F32;
-      break;
-    case CV_64F:
-      out.depth = SampleDepth::F64;
-      break;
-    default:
-      throw InvalidInputError(name + " has an unsupported sample type (use 8/16-bit or float)");
-  }
-  out.data = image->data;
-  out.row_bytes = image->step[0];
-  out.owner = image;
+  static_cast<ImageSamples&>(out) = in;
+  out.channels = 1;
+  out.data = pixels->data();
+  out.row_bytes = row_bytes;
+  out.owner = pixels;
   return out;
 }
 
@@ -344,23 +344,76 @@ ImageHeader read_image_header(const std::uint8_t* data, std::size_t size, const 
 }
 
 DecodedImage decode_image(const std::uint8_t* data, std::size_t size, const std::string& name,
-                          bool grey) {
-  if (starts_with(data, size, "\x76\x2f\x31\x01", 4)) return decode_exr(data, size, name, grey);
-  return decode_with_opencv(data, size, name, grey);
+                          bool grey, std::uint64_t max_pixels) {
+  if (starts_with(data, size, "\x76\x2f\x31\x01", 4))
+    return decode_exr(data, size, name, grey, max_pixels);
+  DecodedImage image;
+  if (starts_with(data, size, "\x89PNG\r\n\x1a\n", 8))
+    image = decode_png(data, size, name, max_pixels);
+  else if (starts_with(data, size, "II*\0", 4) || starts_with(data, size, "MM\0*", 4) ||
+           starts_with(data, size, "II+\0", 4) || starts_with(data, size, "MM\0+", 4))
+    image = decode_tiff(data, size, name, max_pixels);
+  else
+    throw IOError("cannot read " + name + ": not a PNG, TIFF or OpenEXR image");
+  return grey ? to_grey(image) : image;
 }
 
-void write_with_opencv(std::ostream& out, const cv::Mat& image, const char* ext,
-                       const std::string& what) {
-  std::vector<uchar> buf;
-  bool encoded = false;
-  try {
-    encoded = cv::imencode(ext, image, buf);
-  } catch (const cv::Exception&) {
-    encoded = false;
+std::vector<std::uint8_t> encode_image(FileFormat format, const ImageSamples& image,
+                                       const std::string& what) {
+  if (image.width < 1 || image.height < 1 || image.channels < 1 || image.channels > 4 ||
+      image.data == nullptr ||
+      image.row_bytes < static_cast<std::size_t>(image.width) *
+                            static_cast<std::size_t>(image.channels) * sample_size(image.depth))
+    throw IOError("cannot encode " + what + ": not an image of 1 to 4 channels");
+  switch (format) {
+    case FileFormat::Png:
+      return encode_png(image, what);
+    case FileFormat::Tiff:
+      return encode_tiff(image, what);
+    case FileFormat::Exr:
+    case FileFormat::Other:
+      break;
   }
-  if (!encoded) throw IOError("cannot encode " + what);
-  out.write(reinterpret_cast<const char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
+  throw IOError("cannot encode " + what + ": PNG and TIFF only");
+}
+
+void write_image(std::ostream& out, FileFormat format, const ImageSamples& image,
+                 const std::string& what) {
+  const std::vector<std::uint8_t> bytes = encode_image(format, image, what);
+  out.write(reinterpret_cast<const char*>(bytes.data()),
+            static_cast<std::streamsize>(bytes.size()));
   if (!out) throw IOError("cannot write " + what + ": the stream failed");
+}
+
+void check_image_size(std::int64_t width, std::int64_t height, std::uint64_t max_pixels,
+                      const std::string& name) {
+  if (width < 1 || height < 1 || width > INT32_MAX || height > INT32_MAX)
+    throw IOError("cannot read " + name + ": corrupt image size (" + std::to_string(width) + " x " +
+                  std::to_string(height) + ")");
+  if (static_cast<std::uint64_t>(width) * static_cast<std::uint64_t>(height) > max_pixels)
+    throw InvalidInputError(name + " is " + std::to_string(width) + " x " + std::to_string(height) +
+                                " pixels, more than the limit of " + std::to_string(max_pixels),
+                            "max_pixels");
+}
+
+std::size_t sample_size(SampleDepth depth) {
+  switch (depth) {
+    case SampleDepth::U8:
+      return 1;
+    case SampleDepth::U16:
+      return 2;
+    case SampleDepth::F32:
+      return 4;
+    case SampleDepth::F64:
+      break;
+  }
+  return 8;
+}
+
+std::string tidy_message(const char* message) {
+  std::string s = one_line(message);
+  while (!s.empty() && (s.back() == '.' || s.back() == ' ')) s.pop_back();
+  return s.empty() ? "unreadable data" : s;
 }
 
 void write_exr(std::ostream& out, int width, int height, const std::vector<std::string>& names,

@@ -1,6 +1,5 @@
 #include <algorithm>
 #include <cmath>
-#include <opencv2/core.hpp>
 #include <ostream>
 
 #include "basrelief/export.h"
@@ -25,14 +24,13 @@ double write_heightmap(std::ostream& out, const ReliefMesh& relief, int width, i
                             std::to_string(width) + " x " + std::to_string(height) + ")");
   const std::vector<double> z = sample_heights_at_pixels(relief, width, height, 0.0);
   const double top = std::max(0.0, *std::max_element(z.begin(), z.end()));
-  cv::Mat image(height, width, CV_16UC1);
-  for (int r = 0; r < height; ++r)
-    for (int c = 0; c < width; ++c) {
-      const double v =
-          top > 0 ? std::clamp(z[static_cast<std::size_t>(r) * width + c] / top, 0.0, 1.0) : 0.0;
-      image.at<std::uint16_t>(r, c) = static_cast<std::uint16_t>(std::lround(v * 65535.0));
-    }
-  detail::write_with_opencv(out, image, ".png", "the heightmap");
+  std::vector<std::uint16_t> image(z.size());
+  for (std::size_t i = 0; i < z.size(); ++i) {
+    const double v = top > 0 ? std::clamp(z[i] / top, 0.0, 1.0) : 0.0;
+    image[i] = static_cast<std::uint16_t>(std::lround(v * 65535.0));
+  }
+  detail::write_image(out, detail::FileFormat::Png,
+                      detail::packed_samples(width, height, 1, image.data()), "the heightmap");
   return top;
 }
 
@@ -48,15 +46,15 @@ void write_mesh_preview(std::ostream& out, const ReliefMesh& mesh, const RenderO
   const RenderedModel rendered = render_model(mesh, view);
   const NormalImage& image = rendered.image;
   const Eigen::Vector3f light = Eigen::Vector3f(-1.0f, 1.0f, 1.5f).normalized();
-  cv::Mat picture(image.height, image.width, CV_8UC1);
-  for (int r = 0; r < image.height; ++r)
-    for (int c = 0; c < image.width; ++c) {
-      const std::size_t i = image.index(c, r);
-      const float shade =
-          image.foreground[i] ? 0.12f + 0.88f * std::max(0.0f, image.normals[i].dot(light)) : 1.0f;
-      picture.at<std::uint8_t>(r, c) = static_cast<std::uint8_t>(std::lround(255.0f * shade));
-    }
-  detail::write_with_opencv(out, picture, ".png", "the preview");
+  std::vector<std::uint8_t> picture(image.pixel_count());
+  for (std::size_t i = 0; i < picture.size(); ++i) {
+    const float shade =
+        image.foreground[i] ? 0.12f + 0.88f * std::max(0.0f, image.normals[i].dot(light)) : 1.0f;
+    picture[i] = static_cast<std::uint8_t>(std::lround(255.0f * shade));
+  }
+  detail::write_image(out, detail::FileFormat::Png,
+                      detail::packed_samples(image.width, image.height, 1, picture.data()),
+                      "the preview");
 }
 
 void write_mesh_preview(const std::string& path, const ReliefMesh& mesh,

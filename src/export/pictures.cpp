@@ -5,7 +5,7 @@
 
 #include "basrelief/export.h"
 #include "core/atomic_file.h"
-#include "core/image_codec.h"
+#include "core/cv_png.h"
 
 namespace basrelief {
 
@@ -64,7 +64,7 @@ void write_triangulation_picture(std::ostream& out, const NormalImage& image,
       cv::line(picture, to_image(a), to_image(b),
                object ? cv::Scalar(60, 30, 30) : cv::Scalar(170, 170, 170), 1, cv::LINE_AA, 4);
     }
-  detail::write_with_opencv(out, picture, ".png", "the triangulation picture");
+  detail::write_png(out, picture, "the triangulation picture");
 }
 
 void write_triangulation_picture(const std::string& path, const NormalImage& image,
@@ -81,7 +81,7 @@ void write_mask_picture(std::ostream& out, int width, int height,
   for (int r = 0; r < height; ++r)
     for (int c = 0; c < width; ++c)
       picture.at<uchar>(r, c) = mask[static_cast<std::size_t>(r) * width + c] ? 0 : 255;
-  detail::write_with_opencv(out, picture, ".png", "the mask picture");
+  detail::write_png(out, picture, "the mask picture");
 }
 
 void write_mask_picture(const std::string& path, int width, int height,
@@ -100,7 +100,7 @@ void write_field_picture(std::ostream& out, int width, int height,
       picture.at<uchar>(r, c) = cv::saturate_cast<uchar>(
           255.0f *
           (1.0f - std::clamp(values[static_cast<std::size_t>(r) * width + c], 0.0f, 1.0f)));
-  detail::write_with_opencv(out, picture, ".png", "the field picture");
+  detail::write_png(out, picture, "the field picture");
 }
 
 void write_field_picture(const std::string& path, int width, int height,
@@ -129,7 +129,7 @@ void write_depth_image(std::ostream& out, int width, int height, const std::vect
       picture.at<std::uint16_t>(r, c) =
           mask[i] && top > 0 ? cv::saturate_cast<std::uint16_t>(65535.0 * depth[i] / top) : 0;
     }
-  detail::write_with_opencv(out, picture, ".png", "the depth image");
+  detail::write_png(out, picture, "the depth image");
 }
 
 void write_depth_image(const std::string& path, int width, int height,

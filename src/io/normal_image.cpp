@@ -2,8 +2,8 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
-#include <opencv2/core.hpp>
 #include <ostream>
+#include <type_traits>
 
 #include "basrelief/io.h"
 #include "core/atomic_file.h"
@@ -23,7 +23,6 @@ struct SampleView {
   std::size_t row_bytes = 0;
   int width = 0, height = 0, channels = 0;
   SampleType type = SampleType::UInt8;
-  bool bgr = false;  // colour channels B, G, R (as OpenCV decodes them)
   FloatEncoding encoding = FloatEncoding::Auto;
 };
 
@@ -93,7 +92,8 @@ std::vector<std::uint8_t> mask_from_options(const LoadOptions& options, int widt
   const detail::ImageHeader header = detail::read_image_header(bytes.data(), bytes.size(), name);
   if (header.width > 0 && (header.width != width || header.height != height))
     throw wrong_size(header.width, header.height);
-  const DecodedImage mask = detail::decode_image(bytes.data(), bytes.size(), name, true);
+  const DecodedImage mask =
+      detail::decode_image(bytes.data(), bytes.size(), name, true, options.max_pixels);
   if (mask.width != width || mask.height != height) throw wrong_size(mask.width, mask.height);
   std::vector<std::uint8_t> fg(n);
   const auto read = [&](auto sample) {
@@ -196,7 +196,6 @@ NormalImage build_normal_image(const SampleView& px, const std::string& name,
   const std::size_t n = image.pixel_count();
   std::vector<Eigen::Vector3f> encoded(n);
   std::vector<float> alpha(ch == 4 ? n : 0);
-  const int red = px.bgr ? 2 : 0, blue = px.bgr ? 0 : 2;
   // Channel values in [0,1] (or raw floats), read straight from the samples.
   auto read = [&](auto sample, float scale) {
     using T = decltype(sample);
@@ -206,8 +205,8 @@ NormalImage build_normal_image(const SampleView& px, const std::string& name,
       for (int c = 0; c < w; ++c) {
         const T* p = row + static_cast<std::ptrdiff_t>(c) * ch;
         const std::size_t i = static_cast<std::size_t>(r) * w + c;
-        encoded[i] = Eigen::Vector3f(static_cast<float>(p[red]), static_cast<float>(p[1]),
-                                     static_cast<float>(p[blue])) *
+        encoded[i] = Eigen::Vector3f(static_cast<float>(p[0]), static_cast<float>(p[1]),
+                                     static_cast<float>(p[2])) *
                      scale;
         if (ch == 4) alpha[i] = static_cast<float>(p[3]) * scale;
       }
@@ -341,8 +340,8 @@ NormalImage decode_bytes(const std::uint8_t* data, std::size_t size, const std::
   check_mask_given_once(options);
   if (data == nullptr || size == 0) throw IOError("cannot read " + name + ": no bytes");
   const detail::ImageHeader header = detail::read_image_header(data, size, name);
-  // OpenCV expands grey+alpha PNGs to 4 channels, so their channel count is only visible in the
-  // header. Checking the size there also refuses huge images before they are decoded.
+  // Grey PNGs are refused from the header, with the channels named. Checking the size there also
+  // refuses huge images before they are decoded.
   if (header.png_colour_type == 0)
     throw InvalidInputError(name + " has 1 channel (greyscale); a normal image needs 3 (RGB)");
   if (header.png_colour_type == 4)
@@ -350,7 +349,7 @@ NormalImage decode_bytes(const std::uint8_t* data, std::size_t size, const std::
   if (exceeds(header.width, header.height, options.max_pixels))
     throw InvalidInputError(too_many_pixels(name, header.width, header.height, options.max_pixels),
                             "max_pixels");
-  const DecodedImage decoded = detail::decode_image(data, size, name, false);
+  const DecodedImage decoded = detail::decode_image(data, size, name, false, options.max_pixels);
   SampleView view;
   view.data = decoded.data;
   view.row_bytes = decoded.row_bytes;
@@ -358,7 +357,6 @@ NormalImage decode_bytes(const std::uint8_t* data, std::size_t size, const std::
   view.height = decoded.height;
   view.channels = decoded.channels;
   view.type = sample_type_of(decoded.depth);
-  view.bgr = decoded.bgr;
   return build_normal_image(view, name, options, rep);
 }
 
@@ -479,25 +477,32 @@ void save_normal_image(std::ostream& out, const NormalImage& image, ImageFormat 
     detail::write_exr(out, image.width, image.height, {"R", "G", "B", "A"}, rgba, what);
     return;
   }
-  const int depth = bits == 8 ? CV_8U : CV_16U;
+  // R, G, B, A of `bits` bits; alpha is the mask.
+  const std::size_t n = image.pixel_count();
   const double scale = bits == 8 ? 255.0 : 65535.0;
-  cv::Mat picture(image.height, image.width, CV_MAKETYPE(depth, 4));
-  for (int r = 0; r < image.height; ++r) {
-    for (int c = 0; c < image.width; ++c) {
-      const std::size_t i = image.index(c, r);
+  const auto quantise = [&](auto* rgba) {
+    using T = std::remove_pointer_t<decltype(rgba)>;
+    for (std::size_t i = 0; i < n; ++i) {
       const Eigen::Vector3f e = encoded(i);
-      // OpenCV stores BGR(A).
-      const double px[4] = {e.z() * scale, e.y() * scale, e.x() * scale,
+      const double px[4] = {e.x() * scale, e.y() * scale, e.z() * scale,
                             image.foreground[i] ? scale : 0.0};
-      for (int k = 0; k < 4; ++k) {
-        if (depth == CV_16U)
-          picture.ptr<std::uint16_t>(r)[4 * c + k] = cv::saturate_cast<std::uint16_t>(px[k]);
-        else
-          picture.ptr<std::uint8_t>(r)[4 * c + k] = cv::saturate_cast<std::uint8_t>(px[k]);
-      }
+      // Rounded half to even, as OpenCV's saturate_cast wrote them; NaN as 0.
+      for (int k = 0; k < 4; ++k)
+        rgba[4 * i + k] = static_cast<T>(std::lrint(px[k] > 0 ? std::min(px[k], scale) : 0.0));
     }
-  }
-  detail::write_with_opencv(out, picture, format == ImageFormat::Png ? ".png" : ".tif", what);
+  };
+  std::vector<std::uint8_t> rgba8(bits == 8 ? 4 * n : 0);
+  std::vector<std::uint16_t> rgba16(bits == 16 ? 4 * n : 0);
+  if (bits == 8)
+    quantise(rgba8.data());
+  else
+    quantise(rgba16.data());
+  const detail::ImageSamples samples =
+      bits == 8 ? detail::packed_samples(image.width, image.height, 4, rgba8.data())
+                : detail::packed_samples(image.width, image.height, 4, rgba16.data());
+  detail::write_image(
+      out, format == ImageFormat::Png ? detail::FileFormat::Png : detail::FileFormat::Tiff, samples,
+      what);
 }
 
 void save_normal_image(const std::string& path, const NormalImage& image, int bits) {

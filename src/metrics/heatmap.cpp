@@ -8,11 +8,11 @@
 #include <cstdio>
 #include <limits>
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <ostream>
 
 #include "core/atomic_file.h"
+#include "core/cv_png.h"
 
 namespace basrelief {
 
@@ -104,13 +104,6 @@ cv::Mat with_colour_bar(const cv::Mat& picture, const ColourScale& scale,
     cv::putText(canvas, options.units, cv::Point(bar_x, bar_top + bar_h + 2 * digit.height), face,
                 font, cv::Scalar(0, 0, 0), thick, cv::LINE_AA);
   return canvas;
-}
-
-void write_png(std::ostream& out, const cv::Mat& image) {
-  std::vector<uchar> buf;
-  if (!cv::imencode(".png", image, buf)) throw IOError("cannot encode the heat map as PNG");
-  out.write(reinterpret_cast<const char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
-  if (!out) throw IOError("cannot write the heat map: the stream failed");
 }
 
 }  // namespace
@@ -266,7 +259,7 @@ ColourScale write_mesh_heatmap(std::ostream& out, const ReliefMesh& mesh,
                                                 cv::saturate_cast<uchar>(rgb[0] * shade));
       }
   }
-  write_png(out, with_colour_bar(picture, scale, options));
+  detail::write_png(out, with_colour_bar(picture, scale, options), "the heat map");
   return scale;
 }
 
@@ -290,7 +283,7 @@ ColourScale write_pixel_heatmap(std::ostream& out, int width, int height,
              cv::Size(std::max(1, static_cast<int>(std::lround(width * factor))),
                       std::max(1, static_cast<int>(std::lround(height * factor)))),
              0, 0, cv::INTER_NEAREST);
-  write_png(out, with_colour_bar(picture, scale, options));
+  detail::write_png(out, with_colour_bar(picture, scale, options), "the heat map");
   return scale;
 }
 

@@ -9,6 +9,7 @@ foreach(harness fuzz_model fuzz_mesh_roundtrip fuzz_normal_image)
   target_link_options(${harness} PRIVATE -fsanitize=fuzzer)
 endforeach()
 
+find_package(OpenCV REQUIRED COMPONENTS core imgcodecs)  # seeds written by another encoder
 add_executable(make_fuzz_seeds make_fuzz_seeds.cpp)
 target_link_libraries(make_fuzz_seeds PRIVATE basrelief)
-target_link_libraries(make_fuzz_seeds PRIVATE ${OpenCV_LIBS})
+target_link_libraries(make_fuzz_seeds PRIVATE ${OpenCV_LIBS} PkgConfig::TIFF)

@@ -1,0 +1,32 @@
+#pragma once
+// The PNG (libpng) and TIFF (libtiff) codecs behind decode_image and encode_image, and the checks
+// they share. Each returns samples as image_codec.h describes them.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/image_codec.h"
+
+namespace basrelief::detail {
+
+DecodedImage decode_png(const std::uint8_t* data, std::size_t size, const std::string& name,
+                        std::uint64_t max_pixels);
+std::vector<std::uint8_t> encode_png(const ImageSamples& image, const std::string& what);
+
+DecodedImage decode_tiff(const std::uint8_t* data, std::size_t size, const std::string& name,
+                         std::uint64_t max_pixels);
+std::vector<std::uint8_t> encode_tiff(const ImageSamples& image, const std::string& what);
+
+/// \throw InvalidInputError (parameter "max_pixels") when width * height > max_pixels, IOError
+/// when a side is not positive or beyond what an int holds.
+void check_image_size(std::int64_t width, std::int64_t height, std::uint64_t max_pixels,
+                      const std::string& name);
+
+/// Bytes of one sample.
+std::size_t sample_size(SampleDepth depth);
+
+/// A library message (libpng's, libtiff's) on one line and without a trailing full stop.
+std::string tidy_message(const char* message);
+
+}  // namespace basrelief::detail
