@@ -8,6 +8,7 @@ set(BASRELIEF_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "Shared
 
 add_executable(basrelief_tests
   test_io.cpp
+  test_image_codec.cpp
   test_sampling.cpp
   test_reconstruct.cpp
   test_export.cpp
@@ -20,8 +21,11 @@ add_executable(basrelief_tests
   test_pipeline.cpp
 )
 # OpenEXR writes the EXR files OpenCV cannot (tiles, offset data windows, half floats).
+# libpng and libtiff write the files of other writers' layouts (interlaced, tiled, planes, ...);
+# test_image_codec.cpp tests the codecs of src/core directly.
 target_link_libraries(basrelief_tests PRIVATE basrelief GTest::gtest_main ${OpenCV_LIBS} OpenEXR::OpenEXR z
-  nlohmann_json::nlohmann_json)
+  nlohmann_json::nlohmann_json PNG::PNG PkgConfig::TIFF)
+target_include_directories(basrelief_tests PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_compile_definitions(basrelief_tests PRIVATE
   BASRELIEF_DATA_DIR="${BASRELIEF_DATA_DIR}")
 gtest_discover_tests(basrelief_tests DISCOVERY_TIMEOUT 60)
@@ -37,7 +41,7 @@ gtest_discover_tests(basrelief_cli_tests DISCOVERY_TIMEOUT 60)
 
 # Hostile and broken inputs (issue 9). Links Assimp to compare the mesh readers with it.
 add_executable(basrelief_robustness_tests test_robustness.cpp)
-target_link_libraries(basrelief_robustness_tests PRIVATE basrelief GTest::gtest_main assimp::assimp)
+target_link_libraries(basrelief_robustness_tests PRIVATE basrelief GTest::gtest_main assimp::assimp z)
 target_compile_definitions(basrelief_robustness_tests PRIVATE
   BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
   BASRELIEF_DATA_DIR="${BASRELIEF_DATA_DIR}"

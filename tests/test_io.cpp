@@ -402,8 +402,8 @@ TEST(Io, ReadMeshRejectsMissingAndFaceless) {
   EXPECT_EQ(tri.triangles.rows(), 1);
 }
 
-// The file formats the reader knows, each written by the library (or, for raw components, by
-// OpenCV), with what a decoder must find in them.
+// The file formats the reader knows, each written by the library (or, for raw components, an RGB
+// PNG and a TIFF of OpenCV's layout, by OpenCV), with what a decoder must find in them.
 struct Fixture {
   std::string file;
   int bits;
@@ -431,9 +431,22 @@ std::vector<Fixture> write_fixtures(const TempDir& dir, const br::NormalImage& i
                     cv::saturate_cast<uchar>(e.x()));
     }
   cv::imwrite(dir.file("rgb.png"), rgb);
+  // OpenCV's TIFF: 16-bit B, G, R, A stored as R, G, B and a fourth sample without ExtraSamples.
+  cv::Mat bgra(image.height, image.width, CV_16UC4);
+  for (int r = 0; r < image.height; ++r)
+    for (int c = 0; c < image.width; ++c) {
+      const std::size_t i = image.index(c, r);
+      const Eigen::Vector3f e = image.foreground[i]
+                                    ? Eigen::Vector3f((image.normals[i].array() + 1) * 32767.5f)
+                                    : Eigen::Vector3f::Zero();
+      bgra.at<cv::Vec4w>(r, c) = cv::Vec4w(
+          cv::saturate_cast<std::uint16_t>(e.z()), cv::saturate_cast<std::uint16_t>(e.y()),
+          cv::saturate_cast<std::uint16_t>(e.x()), image.foreground[i] ? 65535 : 0);
+    }
+  cv::imwrite(dir.file("opencv16.tif"), bgra);
   return {{"n8.png", 8, "alpha"},         {"n16.png", 16, "alpha"},  {"n16.tif", 16, "alpha"},
           {"n8.tif", 8, "alpha"},         {"unit.exr", 32, "alpha"}, {"raw.exr", 32, "rule"},
-          {"raw-alpha.exr", 32, "alpha"}, {"rgb.png", 8, "rule"}};
+          {"raw-alpha.exr", 32, "alpha"}, {"rgb.png", 8, "rule"},    {"opencv16.tif", 16, "alpha"}};
 }
 
 TEST(Io, DecodingBytesEqualsLoadingTheFile) {
@@ -764,8 +777,8 @@ TEST(Io, TiffWithItsDirectoryFirstReadsAndTruncatedIsRefusedFromTheHeader) {
           (2.0f * channel.array() / 255.0f - 1.0f).matrix().normalized();
       EXPECT_LT((image.normals[image.index(c, r)] - expected).norm(), 1e-6f) << c << ", " << r;
     }
-  // Cut inside the strip: the directory reads, the pixels are missing. Refused before OpenCV
-  // (which would print its own complaint on stderr) sees it.
+  // Cut inside the strip: the directory reads, the pixels are missing. Refused from the header,
+  // before the decoder sees it, as truncated rather than damaged.
   const std::string message =
       error_of([&] { br::decode_normal_image(tiff.data(), tiff.size() - 20); });
   EXPECT_NE(message.find("truncated TIFF"), std::string::npos) << message;
