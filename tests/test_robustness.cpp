@@ -8,6 +8,7 @@
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
+#include <zlib.h>
 
 #include <Eigen/Geometry>
 #include <algorithm>
@@ -18,6 +19,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <random>
 #include <set>
 #include <sstream>
 
@@ -228,6 +230,41 @@ Measured run_measured(const std::vector<std::string>& args, const std::string& e
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, usage.ru_maxrss / 1024.0};
 }
 
+bool is_image_path(const std::string& path) {
+  const std::string ext = std::filesystem::path(path).extension().string();
+  return ext == ".png" || ext == ".tif" || ext == ".tiff" || ext == ".exr";
+}
+
+// The command's stderr must be exactly one line of its own.
+::testing::AssertionResult one_line_of_ours(const std::string& err) {
+  if (std::count(err.begin(), err.end(), '\n') != 1 || err.back() != '\n' ||
+      err.rfind("basrelief: ", 0) != 0)
+    return ::testing::AssertionFailure() << "stderr:\n" << err;
+  return ::testing::AssertionSuccess();
+}
+
+// The PNG with the bytes of its image data changed and the chunk's CRC made right again, so that
+// only the decoder can tell.
+std::string damage_png_data(std::string png, std::mt19937& random, int flips) {
+  std::size_t at = 8;
+  auto u8 = [&](std::size_t i) {
+    return static_cast<std::uint32_t>(static_cast<std::uint8_t>(png[i]));
+  };
+  while (at + 12 <= png.size()) {
+    const std::uint32_t n = (u8(at) << 24) | (u8(at + 1) << 16) | (u8(at + 2) << 8) | u8(at + 3);
+    if (png.compare(at + 4, 4, "IDAT") == 0 && n > 0) {
+      for (int k = 0; k < flips; ++k)
+        png[at + 8 + random() % n] ^= static_cast<char>(1 + random() % 255);
+      const auto crc = static_cast<std::uint32_t>(
+          crc32(0, reinterpret_cast<const Bytef*>(png.data() + at + 4), n + 4));
+      for (int k = 0; k < 4; ++k) png[at + 8 + n + k] = static_cast<char>(crc >> (24 - 8 * k));
+      break;
+    }
+    at += 12 + n;
+  }
+  return png;
+}
+
 }  // namespace
 
 // Every file under tests/regressions/ once crashed, hung, aborted or blew up memory; each must
@@ -293,6 +330,14 @@ TEST(Regressions, EveryFileIsDescribedAndFailsCleanly) {
     if (name == "README.md") continue;
     SCOPED_TRACE(name);
     EXPECT_NE(readme.find(name), std::string::npos) << "not in tests/regressions/README.md";
+    if (is_image_path(name)) {
+      try {
+        br::load_normal_image(entry.path().string());
+      } catch (const br::Error& e) {
+        EXPECT_EQ(std::string(e.what()).find('\n'), std::string::npos);
+      }
+      continue;
+    }
     if (!br::is_model_path(name)) continue;
     try {
       const br::ReliefMesh m = br::read_mesh(entry.path().string());
@@ -849,4 +894,83 @@ TEST(ReadMesh, NumbersReadAsStrtodReadsThem) {
       }
     EXPECT_TRUE(found) << numbers[i];
   }
+}
+
+// End to end: each kept image that must fail (damage behind a valid header, which OpenCV's
+// decoders reported on stderr themselves) gives exit 2 and one line of our own, as the input and
+// as the mask, and leaves no output. A TIFF and a PNG cut short too.
+TEST(Regressions, BadImagesGiveOneLineAndExitTwo) {
+  TempDir dir;
+  const std::string good = dir.file("good.png");
+  br::save_normal_image(good, br::render_analytic_normals(br::medallion_scene(), 24, 24), 8);
+  br::save_normal_image(dir.file("good.tif"),
+                        br::render_analytic_normals(br::medallion_scene(), 24, 24), 16);
+  for (const char* name : {"good.png", "good.tif"}) {
+    const std::string bytes = read_bytes(dir.file(name));
+    write_bytes(dir.file(std::string("cut-") + name), bytes.substr(0, bytes.size() * 2 / 3));
+  }
+  std::vector<std::string> inputs = {dir.file("cut-good.png"), dir.file("cut-good.tif")};
+  for (const auto& entry : std::filesystem::directory_iterator(kRegressions))
+    if (is_image_path(entry.path().string())) inputs.push_back(entry.path().string());
+  std::size_t tried = 0;
+  for (const std::string& in : inputs) {
+    SCOPED_TRACE(in);
+    EXPECT_THROW(br::load_normal_image(in), br::IOError);
+    const std::string out = dir.file("out");
+    std::filesystem::create_directory(out);
+    for (const std::vector<std::string>& cmd :
+         {std::vector<std::string>{"relief", in, "-o", out + "/r.stl", "-q"},
+          {"relief", good, "--mask", in, "-o", out + "/r.stl", "-q"}}) {
+      const Measured r = run_measured(cmd, dir.file("err.txt"));
+      const std::string err = read_bytes(dir.file("err.txt"));
+      EXPECT_EQ(r.exit_code, 2) << err;
+      EXPECT_TRUE(one_line_of_ours(err)) << cmd[1] << " " << cmd[2];
+      EXPECT_EQ(err.find("cannot read"), 11u) << err;
+      EXPECT_TRUE(std::filesystem::is_empty(out)) << "an output was left";
+      ++tried;
+    }
+  }
+  EXPECT_GE(tried, 10u);
+}
+
+// End to end, damage anywhere in the data: the command either reads the image (and prints
+// nothing with -q) or refuses it with one line of its own; never a line from a codec.
+TEST(Images, DamagedImagesPrintNothingButOurOneLine) {
+  TempDir dir;
+  const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 24, 20);
+  std::mt19937 random(17);
+  int refused = 0, read = 0;
+  for (const auto& [name, bits] : {std::pair{"n.png", 8}, std::pair{"n16.png", 16},
+                                   std::pair{"n.tif", 8}, std::pair{"n16.tif", 16}}) {
+    br::save_normal_image(dir.file(name), image, bits);
+    const std::string bytes = read_bytes(dir.file(name));
+    const bool png = std::string(name).find(".png") != std::string::npos;
+    for (int trial = 0; trial < 8; ++trial) {
+      std::string damaged = bytes;
+      if (png) {
+        damaged = damage_png_data(bytes, random, 1 + trial);
+      } else {
+        for (int k = 0; k <= trial; ++k)  // after the 8-byte header: strips and the directory
+          damaged[8 + random() % (damaged.size() - 8)] ^= static_cast<char>(1 + random() % 255);
+      }
+      const std::string in = dir.file(std::string("d-") + name);
+      write_bytes(in, damaged);
+      const std::string out = dir.file("r.stl");
+      const Measured r =
+          run_measured({"relief", in, "-o", out, "--mesh", "full", "-q"}, dir.file("err.txt"));
+      const std::string err = read_bytes(dir.file("err.txt"));
+      SCOPED_TRACE(std::string(name) + " trial " + std::to_string(trial));
+      if (r.exit_code == 0) {
+        EXPECT_EQ(err, "");
+        ++read;
+      } else {
+        EXPECT_EQ(r.exit_code, 2) << err;
+        EXPECT_TRUE(one_line_of_ours(err));
+        ++refused;
+      }
+      std::filesystem::remove(out);
+    }
+  }
+  EXPECT_GT(refused, 8);
+  std::printf("damaged images: %d refused, %d read\n", refused, read);
 }
