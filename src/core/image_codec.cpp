@@ -15,6 +15,7 @@
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <new>
 #include <ostream>
 
 #include "basrelief/types.h"
@@ -394,6 +395,13 @@ void check_image_size(std::int64_t width, std::int64_t height, std::uint64_t max
     throw InvalidInputError(name + " is " + std::to_string(width) + " x " + std::to_string(height) +
                                 " pixels, more than the limit of " + std::to_string(max_pixels),
                             "max_pixels");
+}
+
+std::size_t image_bytes(std::size_t row_bytes, std::int64_t height) {
+  if (height > 0 &&
+      row_bytes > std::numeric_limits<std::size_t>::max() / 2 / static_cast<std::size_t>(height))
+    throw std::bad_alloc();
+  return row_bytes * static_cast<std::size_t>(height);
 }
 
 std::size_t sample_size(SampleDepth depth) {

@@ -132,8 +132,7 @@ DecodedImage decode_png(const std::uint8_t* data, std::size_t size, const std::s
                        static_cast<std::size_t>(depth / 8))
     throw IOError("cannot read " + name + ": unexpected PNG layout");
 
-  auto pixels =
-      std::make_shared<std::vector<std::uint8_t>>(row_bytes * static_cast<std::size_t>(height));
+  auto pixels = std::make_shared<std::vector<std::uint8_t>>(image_bytes(row_bytes, height));
   std::vector<png_bytep> rows(static_cast<std::size_t>(height));
   for (std::size_t r = 0; r < rows.size(); ++r) rows[r] = pixels->data() + r * row_bytes;
   if (!png_guarded(s.png, [&] {

@@ -23,6 +23,9 @@ std::vector<std::uint8_t> encode_tiff(const ImageSamples& image, const std::stri
 void check_image_size(std::int64_t width, std::int64_t height, std::uint64_t max_pixels,
                       const std::string& name);
 
+/// row_bytes * height, or std::bad_alloc when that does not fit in memory's address range.
+std::size_t image_bytes(std::size_t row_bytes, std::int64_t height);
+
 /// Bytes of one sample.
 std::size_t sample_size(SampleDepth depth);
 

@@ -172,7 +172,8 @@ DecodedImage decode_tiff(const std::uint8_t* data, std::size_t size, const std::
                        : (photometric == PHOTOMETRIC_MINISBLACK || photometric == PHOTOMETRIC_RGB)
                            ? "grey or RGB"
                            : "an unusual photometric interpretation";
-    throw refuse(std::string(kind) + " with " + std::to_string(spp) + " samples per pixel");
+    throw refuse(std::string(kind) + " with " + std::to_string(spp) +
+                 (spp == 1 ? " sample" : " samples") + " per pixel");
   }
   if (planar != PLANARCONFIG_CONTIG && planar != PLANARCONFIG_SEPARATE)
     throw damaged("unknown planar configuration");
@@ -186,7 +187,7 @@ DecodedImage decode_tiff(const std::uint8_t* data, std::size_t size, const std::
   // Samples of a pixel in one strip or tile: all of them, or one when each plane is apart.
   const std::size_t per_chunk = planes ? 1 : spp;
   const std::size_t plane_count = planes ? spp : 1;
-  auto pixels = std::make_shared<std::vector<std::uint8_t>>(row_bytes * height);
+  auto pixels = std::make_shared<std::vector<std::uint8_t>>(image_bytes(row_bytes, height));
   std::uint8_t* out = pixels->data();
   // Copies a chunk of cw x ch pixels (per_chunk samples each) to (x0, y0), channel c0, clipped.
   const auto place = [&](const std::uint8_t* chunk, std::uint32_t cw, std::uint32_t ch,
