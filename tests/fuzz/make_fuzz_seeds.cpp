@@ -1,6 +1,9 @@
 // Writes the fuzzers' seed corpora from small generated inputs (no external data):
 //   make_fuzz_seeds DIR  ->  DIR/model, DIR/mesh_roundtrip, DIR/normal_image
 // Model seeds start with the harness's format byte (0 ply, 1 stl, 2 off, 3 obj, 4 glb, 5 gltf).
+#include <tiffio.h>
+
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -8,6 +11,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "basrelief/export.h"
 #include "basrelief/io.h"
@@ -88,6 +92,38 @@ std::string gltf_triangle() {
          R"("type":"VEC3","max":[1,1,0],"min":[0,0,0]}]})";
 }
 
+// The image as TIFF in layouts basrelief's encoder does not write, for the fuzzer to start from:
+// 16 x 16 tiles, one plane a channel, Deflate, big-endian ("wb"), 16-bit RGB.
+void write_libtiff_variant(const fs::path& path, const br::NormalImage& image) {
+  TIFF* tif = TIFFOpen(path.c_str(), "wb");
+  if (!tif) return;
+  const std::uint32_t w = static_cast<std::uint32_t>(image.width), t = 16;
+  const std::uint32_t h = static_cast<std::uint32_t>(image.height);
+  TIFFSetField(tif, TIFFTAG_IMAGEWIDTH, w);
+  TIFFSetField(tif, TIFFTAG_IMAGELENGTH, h);
+  TIFFSetField(tif, TIFFTAG_SAMPLESPERPIXEL, 3);
+  TIFFSetField(tif, TIFFTAG_BITSPERSAMPLE, 16);
+  TIFFSetField(tif, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_RGB);
+  TIFFSetField(tif, TIFFTAG_PLANARCONFIG, PLANARCONFIG_SEPARATE);
+  TIFFSetField(tif, TIFFTAG_COMPRESSION, COMPRESSION_ADOBE_DEFLATE);
+  TIFFSetField(tif, TIFFTAG_TILEWIDTH, t);
+  TIFFSetField(tif, TIFFTAG_TILELENGTH, t);
+  std::vector<std::uint16_t> tile(t * t);
+  for (std::uint16_t k = 0; k < 3; ++k)
+    for (std::uint32_t y = 0; y < h; y += t)
+      for (std::uint32_t x = 0; x < w; x += t) {
+        for (std::uint32_t r = 0; r < t; ++r)
+          for (std::uint32_t c = 0; c < t; ++c) {
+            const int col = static_cast<int>(std::min(x + c, w - 1));
+            const int row = static_cast<int>(std::min(y + r, h - 1));
+            tile[r * t + c] = static_cast<std::uint16_t>(
+                32767.5f * (image.normals[image.index(col, row)][k] + 1.0f));
+          }
+        TIFFWriteTile(tif, tile.data(), x, y, 0, k);
+      }
+  TIFFClose(tif);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -134,6 +170,9 @@ int main(int argc, char** argv) {
   br::save_normal_image((tmp / "n8.png").string(), image, 8);
   br::save_normal_image((tmp / "n16.png").string(), image, 16);
   br::save_normal_image((tmp / "n.exr").string(), image);
+  br::save_normal_image((tmp / "n8.tif").string(), image, 8);
+  br::save_normal_image((tmp / "n16.tif").string(), image, 16);
+  write_libtiff_variant(tmp / "tiled.tif", image);
   cv::Mat bgr(image.height, image.width, CV_8UC3), mask(image.height, image.width, CV_8UC1);
   for (int r = 0; r < image.height; ++r)
     for (int c = 0; c < image.width; ++c) {
@@ -162,7 +201,10 @@ int main(int argc, char** argv) {
       {"tif-error", head(1, 2) + slurp(tmp / "n.tif")},
       {"exr-adaptive-cutout", head(2, 4) + slurp(tmp / "n.exr")},
       {"png16-mask-full-cutout-solid", with_mask(0, 1 | 4 | 8, slurp(tmp / "n16.png"))},
-      {"tif-mask-down-adaptive-solid", with_mask(1 | 4, 8, slurp(tmp / "n.tif"))}};
+      {"tif-mask-down-adaptive-solid", with_mask(1 | 4, 8, slurp(tmp / "n.tif"))},
+      {"tif8-full", head(0, 1) + slurp(tmp / "n8.tif")},
+      {"tif16-adaptive", head(0, 0) + slurp(tmp / "n16.tif")},
+      {"tif-tiled-planes-full", head(0, 1) + slurp(tmp / "tiled.tif")}};
   for (const auto& [name, bytes] : images) put(root / "normal_image" / name, bytes);
   fs::remove_all(tmp);
   return 0;
