@@ -42,6 +42,8 @@ find_package(CLI11 REQUIRED)
 find_package(OpenMP REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(FFTW3 REQUIRED IMPORTED_TARGET fftw3)
+# 3MF output (lib3mf, the 3MF Consortium's library; Debian ships version 1).
+pkg_check_modules(LIB3MF REQUIRED IMPORTED_TARGET lib3MF)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 
@@ -89,7 +91,7 @@ set_target_properties(basrelief PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
-  PRIVATE ${OpenCV_LIBS} OpenEXR::OpenEXR z embree CGAL::CGAL PkgConfig::FFTW3 OpenMP::OpenMP_CXX
+  PRIVATE ${OpenCV_LIBS} OpenEXR::OpenEXR z embree CGAL::CGAL PkgConfig::FFTW3 PkgConfig::LIB3MF OpenMP::OpenMP_CXX
     nlohmann_json::nlohmann_json)
 # CGAL's headers are noisy under -Wpedantic; keep warnings for our own code.
 set_source_files_properties(src/export/solid.cpp src/sampling/adaptive_mesh.cpp src/sampling/error_mesh.cpp

@@ -10,7 +10,9 @@ packages=(
   libopenexr-dev       # reading and writing OpenEXR images
   libcgal-dev libgmp-dev libmpfr-dev  # Delaunay / constrained triangulation
   zlib1g-dev           # PNG chunk checks before decoding
+  unzip                # tests: unpacking 3MF files
   libfftw3-dev         # DCT for the fast Poisson preconditioner
+  lib3mf-dev libzip-dev  # 3MF output (the 3MF Consortium's library; its .pc links -lzip)
   libassimp-dev        # tests and bench: the reference reader the mesh parsers are checked against
   libembree-dev        # ray casting for rendering models (issue 4)
   libcli11-dev         # the CLI's options

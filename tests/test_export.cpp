@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <set>
@@ -204,11 +205,84 @@ TEST(Export, WritersFailCleanly) {
   EXPECT_EQ(dir.entries(), 0u);
 }
 
+namespace {
+
+// One member of a zip file, read by Info-ZIP's unzip (independent of the libraries that wrote
+// it; minizip 1.1 refuses the zip64 local headers libzip writes, which unzip, Python's zipfile
+// and slicers read).
+std::string unzip_member(const std::string& zip, const std::string& name) {
+  std::string bytes;
+  FILE* pipe = ::popen(("unzip -p '" + zip + "' '" + name + "' 2>/dev/null").c_str(), "r");
+  if (!pipe) return bytes;
+  char buffer[65536];
+  std::size_t n = 0;
+  while ((n = std::fread(buffer, 1, sizeof buffer, pipe)) > 0) bytes.append(buffer, n);
+  ::pclose(pipe);
+  return bytes;
+}
+
+// The values of attribute `name` of every element `tag` in XML text, in order.
+std::vector<double> attribute_values(const std::string& xml, const std::string& tag,
+                                     const std::string& name) {
+  std::vector<double> values;
+  for (std::size_t at = xml.find("<" + tag + " "); at != std::string::npos;
+       at = xml.find("<" + tag + " ", at + 1)) {
+    const std::size_t end = xml.find('>', at);
+    const std::size_t a = xml.find(" " + name + "=\"", at);
+    if (a == std::string::npos || a > end) continue;
+    values.push_back(std::stod(xml.substr(a + name.size() + 3)));
+  }
+  return values;
+}
+
+}  // namespace
+
+TEST(Export, ThreeMfHoldsTheMeshInMillimetres) {
+  TempDir dir;
+  const br::ReliefMesh relief = br::make_solid(cap_relief(24, false), 1.5);
+  const std::string path = dir.file("m.3mf");
+  const std::size_t bytes = br::write_mesh(path, relief);
+  EXPECT_EQ(bytes, std::filesystem::file_size(path));
+  // The package: content types, the relationship to the model, the model.
+  EXPECT_NE(unzip_member(path, "\\[Content_Types\\].xml")  // unzip reads [ ] as a pattern
+                .find("application/vnd.ms-package.3dmanufacturing-3dmodel+xml"),
+            std::string::npos);
+  EXPECT_NE(unzip_member(path, "_rels/.rels").find("/3D/3dmodel.model"), std::string::npos);
+  const std::string model = unzip_member(path, "3D/3dmodel.model");
+  ASSERT_FALSE(model.empty());
+  EXPECT_NE(model.find("unit=\"millimeter\""), std::string::npos);
+  EXPECT_NE(model.find("<item objectid=\"1\""), std::string::npos);  // one build item
+  const std::vector<double> x = attribute_values(model, "vertex", "x"),
+                            y = attribute_values(model, "vertex", "y"),
+                            z = attribute_values(model, "vertex", "z");
+  const std::vector<double> v1 = attribute_values(model, "triangle", "v1"),
+                            v2 = attribute_values(model, "triangle", "v2"),
+                            v3 = attribute_values(model, "triangle", "v3");
+  ASSERT_EQ(x.size(), static_cast<std::size_t>(relief.vertices.rows()));
+  ASSERT_EQ(v1.size(), static_cast<std::size_t>(relief.triangles.rows()));
+  for (std::size_t v = 0; v < x.size(); ++v) {
+    const auto i = static_cast<Eigen::Index>(v);
+    EXPECT_NEAR(x[v], relief.vertices(i, 0), 1e-5);
+    EXPECT_NEAR(y[v], relief.vertices(i, 1), 1e-5);
+    EXPECT_NEAR(z[v], relief.vertices(i, 2), 1e-5);
+  }
+  for (std::size_t f = 0; f < v1.size(); ++f) {
+    const auto i = static_cast<Eigen::Index>(f);
+    EXPECT_EQ(v1[f], relief.triangles(i, 0));
+    EXPECT_EQ(v2[f], relief.triangles(i, 1));
+    EXPECT_EQ(v3[f], relief.triangles(i, 2));
+  }
+  // The same mesh, the same bytes (lib3mf's UUIDs are derived from the mesh, not drawn).
+  br::write_mesh(dir.file("again.3mf"), relief);
+  EXPECT_TRUE(file_text(path) == file_text(dir.file("again.3mf")));
+}
+
 TEST(Export, MeshFormatComesFromTheExtension) {
   EXPECT_EQ(br::mesh_format_of("a.stl"), br::MeshFormat::Stl);
   EXPECT_EQ(br::mesh_format_of("dir.v2/a.STL"), br::MeshFormat::Stl);
   EXPECT_EQ(br::mesh_format_of("a.Ply"), br::MeshFormat::Ply);
   EXPECT_EQ(br::mesh_format_of("a.obj"), br::MeshFormat::Obj);
+  EXPECT_EQ(br::mesh_format_of("a.3MF"), br::MeshFormat::ThreeMf);
   for (const char* bad : {"a.off", "a", "stl", "a.stl.gz"})
     EXPECT_THROW(br::mesh_format_of(bad), br::InvalidInputError) << bad;
 }

@@ -39,10 +39,12 @@ double output_z_scale(const OutputScale& scale, double top, double x_extent);
 /// \throw InvalidInputError if base <= 0 or the relief is not a height field with a boundary.
 ReliefMesh make_solid(const ReliefMesh& relief, double base);
 
-/// Mesh file formats: binary STL, binary little-endian PLY, text OBJ.
-enum class MeshFormat { Stl, Ply, Obj };
+/// Mesh file formats: binary STL, binary little-endian PLY, text OBJ, and 3MF (the zipped XML
+/// package slicers prefer: one mesh object, one build item, unit millimetre, so the coordinates
+/// are taken as millimetres).
+enum class MeshFormat { Stl, Ply, Obj, ThreeMf };
 
-/// The mesh format of a path's extension (.stl, .ply, .obj, any case).
+/// The mesh format of a path's extension (.stl, .ply, .obj, .3mf, any case).
 /// \throw InvalidInputError for another extension.
 MeshFormat mesh_format_of(const std::string& path);
 

@@ -1,8 +1,11 @@
+#include <lib3mf/Model/COM/NMR_DLLInterfaces.h>
+
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <bit>
 #include <charconv>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <ostream>
 
@@ -108,6 +111,79 @@ void write_obj(ByteSink& sink, const ReliefMesh& mesh) {
   }
 }
 
+// A UUID (version 4 layout) from a 64-bit hash of the mesh and a salt: lib3mf would draw random
+// ones, and the same relief must give the same bytes.
+std::string mesh_uuid(std::uint64_t hash, std::uint64_t salt) {
+  std::uint64_t a = hash ^ (salt * 0x9e3779b97f4a7c15ull), b = a * 0xff51afd7ed558ccdull + salt;
+  a ^= a >> 33;
+  b ^= b >> 29;
+  char text[40];
+  std::snprintf(text, sizeof text, "%08x-%04x-4%03x-%04x-%012llx", static_cast<unsigned>(a >> 32),
+                static_cast<unsigned>((a >> 16) & 0xffff), static_cast<unsigned>(a & 0xfff),
+                static_cast<unsigned>(0x8000 | ((b >> 48) & 0x3fff)),
+                static_cast<unsigned long long>(b & 0xffffffffffffull));
+  return text;
+}
+
+// 3MF through lib3mf (the 3MF Consortium's reference implementation, from Debian): the package
+// layout (content types, relationships, the model part) is what slicers check, and a library
+// that writes it for a living gets it right. One mesh object, one build item, millimetres.
+std::size_t write_3mf(std::ostream& out, const ReliefMesh& mesh) {
+  using namespace NMR;
+  auto check = [](LIB3MFRESULT result, const char* what) {
+    if (result != LIB3MF_OK) throw IOError(std::string("cannot write the 3MF file: ") + what);
+  };
+  PLib3MFModel* model = nullptr;
+  check(lib3mf_createmodel(&model), "no model");
+  struct Release {
+    PLib3MFBase* p;
+    ~Release() {
+      if (p) lib3mf_release(p);
+    }
+  } release_model{model};
+  check(lib3mf_model_setunit(model, MODELUNIT_MILLIMETER), "unit");
+  PLib3MFModelMeshObject* object = nullptr;
+  check(lib3mf_model_addmeshobject(model, &object), "mesh object");
+  Release release_object{object};
+  check(lib3mf_object_setnameutf8(object, "relief"), "name");
+  std::vector<MODELMESHVERTEX> vertices(static_cast<std::size_t>(mesh.vertices.rows()));
+  for (Eigen::Index v = 0; v < mesh.vertices.rows(); ++v)
+    for (int k = 0; k < 3; ++k)
+      vertices[static_cast<std::size_t>(v)].m_fPosition[k] =
+          static_cast<float>(mesh.vertices(v, k));
+  std::vector<MODELMESHTRIANGLE> triangles(static_cast<std::size_t>(mesh.triangles.rows()));
+  for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f)
+    for (int k = 0; k < 3; ++k)
+      triangles[static_cast<std::size_t>(f)].m_nIndices[k] =
+          static_cast<DWORD>(mesh.triangles(f, k));
+  check(lib3mf_meshobject_setgeometry(object, vertices.data(), static_cast<DWORD>(vertices.size()),
+                                      triangles.data(), static_cast<DWORD>(triangles.size())),
+        "geometry");
+  PLib3MFModelBuildItem* item = nullptr;
+  check(lib3mf_model_addbuilditem(model, object, nullptr, &item), "build item");
+  Release release_item{item};
+  std::uint64_t hash = 1469598103934665603ull;  // FNV-1a over the geometry's bytes
+  auto mix = [&hash](const void* data, std::size_t n) {
+    const auto* p = static_cast<const unsigned char*>(data);
+    for (std::size_t i = 0; i < n; ++i) hash = (hash ^ p[i]) * 1099511628211ull;
+  };
+  mix(vertices.data(), vertices.size() * sizeof(MODELMESHVERTEX));
+  mix(triangles.data(), triangles.size() * sizeof(MODELMESHTRIANGLE));
+  check(lib3mf_object_setuuidutf8(object, mesh_uuid(hash, 1).c_str()), "object UUID");
+  check(lib3mf_builditem_setuuidutf8(item, mesh_uuid(hash, 2).c_str()), "item UUID");
+  check(lib3mf_model_setbuilduuidutf8(model, mesh_uuid(hash, 3).c_str()), "build UUID");
+  PLib3MFModelWriter* writer = nullptr;
+  check(lib3mf_model_querywriter(model, "3mf", &writer), "writer");
+  Release release_writer{writer};
+  ULONG64 size = 0;
+  check(lib3mf_writer_getstreamsize(writer, &size), "size");
+  std::vector<BYTE> bytes(static_cast<std::size_t>(size));
+  check(lib3mf_writer_writetobuffer(writer, bytes.data(), size), "package");
+  out.write(reinterpret_cast<const char*>(bytes.data()),
+            static_cast<std::streamsize>(bytes.size()));
+  return bytes.size();
+}
+
 }  // namespace
 
 MeshFormat mesh_format_of(const std::string& path) {
@@ -115,13 +191,14 @@ MeshFormat mesh_format_of(const std::string& path) {
   if (ext == ".stl") return MeshFormat::Stl;
   if (ext == ".ply") return MeshFormat::Ply;
   if (ext == ".obj") return MeshFormat::Obj;
+  if (ext == ".3mf") return MeshFormat::ThreeMf;
   throw InvalidInputError("cannot write '" + path +
-                          "': unknown mesh extension (use .stl, .ply or .obj)");
+                          "': unknown mesh extension (use .stl, .3mf, .ply or .obj)");
 }
 
 bool is_mesh_extension(const std::string& path) {
   const std::string ext = detail::lower_extension(path);
-  return ext == ".stl" || ext == ".ply" || ext == ".obj";
+  return ext == ".stl" || ext == ".ply" || ext == ".obj" || ext == ".3mf";
 }
 
 std::size_t write_mesh(std::ostream& out, const ReliefMesh& mesh, MeshFormat format) {
@@ -131,6 +208,14 @@ std::size_t write_mesh(std::ostream& out, const ReliefMesh& mesh, MeshFormat for
       (mesh.triangles.minCoeff() < 0 || mesh.triangles.maxCoeff() >= nv))
     throw InvalidInputError("the mesh has triangle indices outside its " + std::to_string(nv) +
                             " vertices");
+  if (format == MeshFormat::ThreeMf) {
+    // lib3mf counts vertices and triangles in 32 bits.
+    if (mesh.triangles.rows() > UINT32_MAX || mesh.vertices.rows() > UINT32_MAX)
+      throw InvalidInputError("the mesh is too large for a 3MF file");
+    const std::size_t bytes = write_3mf(out, mesh);
+    if (!out) throw IOError("cannot write the mesh: the stream failed");
+    return bytes;
+  }
   ByteSink sink(out);
   switch (format) {
     case MeshFormat::Stl:
@@ -142,6 +227,8 @@ std::size_t write_mesh(std::ostream& out, const ReliefMesh& mesh, MeshFormat for
     case MeshFormat::Obj:
       write_obj(sink, mesh);
       break;
+    case MeshFormat::ThreeMf:
+      break;  // written above
   }
   sink.flush();
   if (!out) throw IOError("cannot write the mesh: the stream failed");
