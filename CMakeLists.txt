@@ -48,6 +48,8 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(FFTW3 REQUIRED IMPORTED_TARGET fftw3)
 # libtiff 4.5 for TIFFOpenOptions: handlers of each handle's own instead of global ones.
 pkg_check_modules(TIFF REQUIRED IMPORTED_TARGET libtiff-4>=4.5)
+# 3MF output (lib3mf, the 3MF Consortium's library; Debian ships version 1).
+pkg_check_modules(LIB3MF REQUIRED IMPORTED_TARGET lib3MF)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 
@@ -97,7 +99,8 @@ set_target_properties(basrelief PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
-  PRIVATE ${OpenCV_LIBS} PNG::PNG PkgConfig::TIFF OpenEXR::OpenEXR z embree CGAL::CGAL PkgConfig::FFTW3 OpenMP::OpenMP_CXX
+  PRIVATE ${OpenCV_LIBS} PNG::PNG PkgConfig::TIFF OpenEXR::OpenEXR z embree CGAL::CGAL PkgConfig::FFTW3
+    PkgConfig::LIB3MF OpenMP::OpenMP_CXX
     nlohmann_json::nlohmann_json)
 # CGAL's headers are noisy under -Wpedantic; keep warnings for our own code.
 set_source_files_properties(src/export/solid.cpp src/sampling/adaptive_mesh.cpp src/sampling/error_mesh.cpp
