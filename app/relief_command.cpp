@@ -174,6 +174,31 @@ br::NormalImage input_image(const ReliefCommand& cmd, Progress& progress, br::Lo
   return image;
 }
 
+std::string number(double v, int digits = 3) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.*g", digits, v);
+  return text;
+}
+
+// The line that says what a mesh file holds: its triangles, its size, its height and how far it
+// is from the full-resolution relief where that is known.
+std::string mesh_summary(const std::string& path, const br::ReliefLevel& level) {
+  const br::ReliefMesh& m = level.relief;
+  const Eigen::Vector3d lo = m.vertices.colwise().minCoeff(), hi = m.vertices.colwise().maxCoeff();
+  std::string line = "wrote " + path + ": " + std::to_string(m.triangles.rows()) + " triangles, " +
+                     number(hi.x() - lo.x(), 4) + " x " + number(hi.y() - lo.y(), 4) + " x " +
+                     number(hi.z() - lo.z(), 4) + " " + level.units + ", relief height " +
+                     number(level.z_max - level.z_min, 4) + " " + level.units;
+  if (level.error_mesh.height_range_px > 0)
+    line +=
+        ", max error " + number(level.error_mesh.max_error_px * level.z_scale) + " " + level.units;
+  else if (level.error_vs_full && level.error_vs_full->reference_range > 0 &&
+           level.error_vs_full->max > 0)
+    line += ", max error vs full resolution " + number(100 * level.error_vs_full->max) +
+            "% of the height (RMS " + number(100 * level.error_vs_full->rms) + "%)";
+  return line;
+}
+
 // Every output of the run, with the suffix of each level, declared before any work.
 void declare_outputs(const ReliefCommand& cmd, const br::ReliefOptions& options,
                      OutputFiles& files) {
@@ -213,6 +238,7 @@ int run_relief(const ReliefCommand& cmd) {
     files.write(cmd.save_features, [&](std::ostream& out) {
       br::write_mask_picture(out, image.width, image.height, result.features.feature);
     });
+  std::vector<std::string> summary;
   for (std::size_t i = 0; i < result.levels.size(); ++i) {
     const br::ReliefLevel& level = result.levels[i];
     for (const std::string& warning : level.warnings)
@@ -243,6 +269,9 @@ int run_relief(const ReliefCommand& cmd) {
     context.bytes_written.emplace_back(
         "mesh", files.write(context.output_path,
                             [&](std::ostream& out) { br::write_mesh(out, level.relief, format); }));
+    summary.push_back(mesh_summary(context.output_path, level));
+    for (const std::string* path : {&cmd.heightmap, &cmd.preview, &cmd.report})
+      if (!path->empty()) summary.push_back("wrote " + with_suffix(*path, suffix));
     if (!cmd.preview.empty())
       context.bytes_written.emplace_back(
           "preview", files.write(with_suffix(cmd.preview, suffix), [&](std::ostream& out) {
@@ -259,6 +288,7 @@ int run_relief(const ReliefCommand& cmd) {
       });
   }
   files.commit();
+  for (const std::string& line : summary) progress.note(line);
   return 0;
 }
 

@@ -183,6 +183,32 @@ std::string file_bytes(const std::string& path) {
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
+TEST(Cli, EndsWithOneLinePerFileWritten) {
+  TempDir out, logs;
+  const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.stl") +
+                              " --k 1/2,5/9 --width-mm 80 --height 4 --heightmap " +
+                              out.file("h.png") + " --report " + out.file("r.json"),
+                          logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (const char* suffix : {"-k1_2", "-k5_9"}) {
+    const nlohmann::json report = read_json(out.file(std::string("r") + suffix + ".json"));
+    // The mesh's line names its path, its triangles (as the report counts them), its size and
+    // height in the output units, and its error against full resolution (the report has one).
+    const std::string line = "wrote " + out.file(std::string("m") + suffix + ".stl") + ": " +
+                             std::to_string(report["mesh"]["facets"].get<long>()) +
+                             " triangles, 80 x ";
+    EXPECT_NE(r.err.find(line), std::string::npos) << line << "\n" << r.err;
+    EXPECT_NE(r.err.find("relief height 4 mm, max error vs full resolution"), std::string::npos)
+        << r.err;
+    for (const char* other : {"h", "r"}) {
+      const std::string name =
+          out.file(std::string(other) + suffix) + (other[0] == 'h' ? ".png" : ".json");
+      EXPECT_NE(r.err.find("wrote " + name + "\n"), std::string::npos) << name << "\n" << r.err;
+    }
+  }
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1 + 6) << r.err;  // + the y note
+}
+
 TEST(Cli, LevelsOfDetailShareTheInputAndShrinkWithK) {
   TempDir out, logs;
   const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.ply") +
