@@ -209,6 +209,44 @@ TEST(Cli, EndsWithOneLinePerFileWritten) {
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1 + 6) << r.err;  // + the y note
 }
 
+// The README's printable example as a slicer takes it (Debian's prusa-slicer, when installed):
+// read at its size in millimetres, closed, sliced without a warning, as STL and as 3MF.
+TEST(Cli, PrusaSlicerSlicesThePrintableExample) {
+  if (std::system("command -v prusa-slicer > /dev/null 2>&1") != 0)
+    GTEST_SKIP() << "prusa-slicer is not installed";
+  TempDir out, logs;
+  for (const char* name : {"m.stl", "m.3mf"}) {
+    SCOPED_TRACE(name);
+    const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file(name) +
+                                " --width-mm 80 --height 4 --solid --base 2 -q",
+                            logs);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const std::string log = out.file("slicer.txt");
+    const std::string info = "prusa-slicer --info " + out.file(name) + " > " + log + " 2>&1";
+    ASSERT_EQ(std::system(info.c_str()), 0);
+    std::stringstream text;
+    text << std::ifstream(log).rdbuf();
+    auto value = [&](const std::string& key) {
+      const std::size_t at = text.str().find(key + " = ");
+      return at == std::string::npos ? -1.0 : std::stod(text.str().substr(at + key.size() + 3));
+    };
+    EXPECT_NEAR(value("size_x"), 80.0, 1e-3) << text.str();
+    EXPECT_NEAR(value("size_z"), 6.0, 1e-3) << text.str();  // relief 4 + base 2
+    EXPECT_NE(text.str().find("manifold = yes"), std::string::npos) << text.str();
+    const std::string slice = "prusa-slicer --export-gcode " + out.file(name) + " --output " +
+                              out.file("m.gcode") + " > " + log + " 2>&1";
+    ASSERT_EQ(std::system(slice.c_str()), 0);
+    std::stringstream sliced;
+    sliced << std::ifstream(log).rdbuf();
+    std::string lower = sliced.str();
+    std::transform(lower.begin(), lower.end(), lower.begin(), ::tolower);
+    EXPECT_EQ(lower.find("warning"), std::string::npos) << sliced.str();
+    EXPECT_EQ(lower.find("error"), std::string::npos) << sliced.str();
+    EXPECT_GT(std::filesystem::file_size(out.file("m.gcode")), 100000u);
+    std::filesystem::remove(out.file("m.gcode"));
+  }
+}
+
 TEST(Cli, LevelsOfDetailShareTheInputAndShrinkWithK) {
   TempDir out, logs;
   const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.ply") +
