@@ -34,6 +34,7 @@ struct ReliefCommand {
   std::optional<long> triangles;
   std::string max_error;  // "E" in output height units or "E%" of the relief's height
   std::optional<double> height, width_mm, base;
+  std::string units;  // "mm", "px", or empty: mm for .stl and .3mf, px otherwise
   std::size_t max_pixels = std::size_t{1} << 24;
   ViewOptions view;  // when INPUT is a 3D model
   bool preview_oblique = false;
@@ -55,10 +56,21 @@ std::string with_suffix(const std::string& path, const std::string& suffix) {
 }
 
 // What only the command line can get wrong: paths, extensions, flags that contradict.
+// Slicers read STL and 3MF coordinates as millimetres: a 1024 px image taken 1:1 is a 1 m plaque
+// no printer takes. 100 mm fits every common bed and is a usual plaque size.
+constexpr double kDefaultWidthMm = 100;
+
+std::string output_units(const ReliefCommand& cmd) {
+  if (!cmd.units.empty()) return cmd.units;
+  if (cmd.width_mm) return "mm";
+  const std::string ext = lower_ext(cmd.output);
+  return ext == ".stl" || ext == ".3mf" ? "mm" : "px";
+}
+
 void validate_command(const ReliefCommand& cmd) {
   if (!br::is_mesh_extension(cmd.output))
     throw br::InvalidInputError("output '" + cmd.output +
-                                "' has no known mesh extension (use .stl, .ply or .obj)");
+                                "' has no known mesh extension (use .stl, .3mf, .ply or .obj)");
   require_writable(cmd.output, "mesh");
   for (const auto& [path, what] : {std::pair{&cmd.heightmap, "--heightmap"},
                                    {&cmd.preview, "--preview"},
@@ -87,6 +99,8 @@ void validate_command(const ReliefCommand& cmd) {
   if (cmd.base && !(*cmd.base > 0)) throw br::InvalidInputError("--base must be > 0");
   if (cmd.height && !(*cmd.height > 0)) throw br::InvalidInputError("--height must be > 0");
   if (cmd.width_mm && !(*cmd.width_mm > 0)) throw br::InvalidInputError("--width-mm must be > 0");
+  if (cmd.width_mm && cmd.units == "px")
+    throw br::InvalidInputError("--width-mm contradicts --units px");
 }
 
 // The command's options as the library's.
@@ -132,6 +146,7 @@ br::ReliefOptions relief_options(const ReliefCommand& cmd) {
   o.params.solver = solvers.at(cmd.solver);
   o.scale.height = cmd.height.value_or(0.0);
   o.scale.width_mm = cmd.width_mm.value_or(0.0);
+  if (!cmd.width_mm && output_units(cmd) == "mm") o.scale.width_mm = kDefaultWidthMm;
   o.solid = cmd.solid;
   o.base = cmd.base.value_or(0.0);
   if (o.base > 0 && !o.solid) throw br::InvalidInputError("--base only makes sense with --solid");
@@ -232,6 +247,10 @@ int run_relief(const ReliefCommand& cmd) {
   br::LoadReport loaded;
   double load_seconds = 0;
   const br::NormalImage image = input_image(cmd, progress, loaded, load_seconds);
+  if (!cmd.width_mm && output_units(cmd) == "mm")
+    progress.note("units: mm, " + number(kDefaultWidthMm) + " mm wide (" +
+                  (cmd.units.empty() ? "the default for " + lower_ext(cmd.output) : "--units mm") +
+                  "; --width-mm sets the width, --units px keeps pixels)");
   const br::ReliefResult result = br::make_relief(image, options);
 
   if (!cmd.save_features.empty())
@@ -300,7 +319,9 @@ Command add_relief_command(CLI::App& app) {
   CLI::App* relief = app.add_subcommand("relief", "Build a relief mesh from a normal image");
   relief->add_option("INPUT", cmd.input, "Normal image: PNG (8/16-bit), TIFF or OpenEXR")
       ->required();
-  relief->add_option("-o,--output", cmd.output, "Output mesh: .stl (binary), .ply (binary) or .obj")
+  relief
+      ->add_option("-o,--output", cmd.output,
+                   "Output mesh: .stl (binary), .3mf, .ply (binary) or .obj")
       ->required();
   relief
       ->add_option("--normal-y", cmd.normal_y,
@@ -375,6 +396,11 @@ Command add_relief_command(CLI::App& app) {
   relief->add_option("--height", cmd.height,
                      "Rescale so the highest point is H (mm with --width-mm)");
   relief->add_option("--width-mm", cmd.width_mm, "Scale the whole relief to this width in mm");
+  relief
+      ->add_option("--units", cmd.units,
+                   "mm or px; default mm for .stl and .3mf (100 mm wide unless --width-mm), px for "
+                   ".ply and .obj")
+      ->check(CLI::IsMember({"mm", "px"}));
   relief->add_flag("--solid", cmd.solid,
                    "Close the relief with walls and a flat bottom (printable)");
   relief->add_option("--base", cmd.base,

@@ -7,6 +7,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
+#include <tuple>
 
 #include "basrelief/geometry.h"
 #include "basrelief/io.h"
@@ -207,6 +208,33 @@ TEST(Cli, EndsWithOneLinePerFileWritten) {
     }
   }
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1 + 6) << r.err;  // + the y note
+}
+
+TEST(Cli, StlAnd3mfAreInMillimetresByDefault) {
+  // A 256 px example taken 1:1 made a 255 mm plaque that PrusaSlicer refused ("could not fit").
+  TempDir out, logs;
+  const auto x_extent = [](const br::ReliefMesh& m) {
+    return m.vertices.col(0).maxCoeff() - m.vertices.col(0).minCoeff();
+  };
+  for (const auto& [name, args, extent, units] :
+       {std::tuple{"m.stl", "", 100.0, "mm"}, std::tuple{"m.ply", "", 255.0, "px"},
+        std::tuple{"p.stl", " --units px", 255.0, "px"},
+        std::tuple{"w.ply", " --units mm", 100.0, "mm"}}) {
+    SCOPED_TRACE(name);
+    const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file(name) + args +
+                                " --report " + out.file("r.json"),
+                            logs);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NEAR(x_extent(br::read_mesh(out.file(name))), extent, 1e-3 * extent);
+    EXPECT_EQ(read_json(out.file("r.json"))["heights"]["units"], units);
+    EXPECT_EQ(r.err.find("units: mm, 100 mm wide") != std::string::npos, std::string(units) == "mm")
+        << r.err;
+  }
+  EXPECT_EQ(relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("x.stl") +
+                       " --units px --width-mm 50",
+                   logs)
+                .exit_code,
+            2);
 }
 
 // The README's printable example as a slicer takes it (Debian's prusa-slicer, when installed):
