@@ -28,6 +28,15 @@ int main(int argc, char** argv) {
   const std::vector<cli::Command> commands = {
       cli::add_relief_command(app), cli::add_render_command(app), cli::add_preview_command(app),
       cli::add_compare_command(app)};
+  const char* exit_codes =
+      "Exit codes: 0 done; 2 bad input, a bad option value or an output that cannot be written "
+      "(one line on stderr, nothing written); 3 the solver failed on a valid problem; 1 a bug "
+      "(please report it).";
+  app.footer(exit_codes);
+  for (const cli::Command& command : commands) {
+    command.app->set_version_flag("--version", "basrelief 0.1.0");
+    command.app->footer(exit_codes);
+  }
 
   try {
     app.parse(argc, argv);

@@ -422,6 +422,22 @@ TEST(Cli, HelpAndVersionExitZero) {
   EXPECT_EQ(run("relief --help", logs).exit_code, 0);
   EXPECT_EQ(run("--version", logs).exit_code, 0);
   EXPECT_EQ(run("", logs).exit_code, 2);
+  // Every subcommand has --version and lists the exit codes in its help.
+  for (const char* sub : {"", "relief ", "render ", "preview ", "compare "}) {
+    const std::string out = logs.file("out.txt");
+    EXPECT_EQ(std::system((br::testing::cli_command(BASRELIEF_CLI) + " " + sub + "--version > " +
+                           out + " 2>&1")
+                              .c_str()),
+              0)
+        << sub;
+    std::stringstream version;
+    version << std::ifstream(out).rdbuf();
+    EXPECT_EQ(version.str().rfind("basrelief ", 0), 0u) << sub << version.str();
+    std::system((br::testing::cli_command(BASRELIEF_CLI) + " " + sub + "--help > " + out).c_str());
+    std::stringstream help;
+    help << std::ifstream(out).rdbuf();
+    EXPECT_NE(help.str().find("Exit codes: 0 done; 2 bad input"), std::string::npos) << sub;
+  }
 }
 
 TEST(Cli, ParseErrorsPointAtTheirSubcommandsHelp) {
