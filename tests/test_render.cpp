@@ -112,6 +112,40 @@ TEST(Render, NamedViewsLookAlongTheirAxes) {
   EXPECT_NEAR(static_cast<double>(m.image.width) / m.image.height, 0.5, 0.05);
 }
 
+TEST(Render, EveryViewOfAZUpModelIsThatOfItsYUpTwin) {
+  // Regression: --up 0,0,1 failed with the default view ("looks along the up vector") and the
+  // named views did not turn with the up axis. A model turned so that its up is +z, rendered
+  // with up = z, must give the image of the original with up = y, for every view and angle.
+  const br::ReliefMesh y_up = box(2.0, 1.0, 0.5);
+  br::ReliefMesh z_up = y_up;
+  const Eigen::Matrix3d turn =
+      Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  for (Eigen::Index v = 0; v < z_up.vertices.rows(); ++v)
+    z_up.vertices.row(v) = (turn * y_up.vertices.row(v).transpose()).transpose();
+  ASSERT_NEAR((turn * Eigen::Vector3d::UnitY() - Eigen::Vector3d::UnitZ()).norm(), 0, 1e-12);
+  for (const char* view : {"front", "back", "left", "right", "top", "bottom", "angles"}) {
+    br::RenderOptions options;
+    options.size = 96;
+    options.flat = true;
+    options.view = std::string(view) == "angles" ? "front" : view;
+    options.use_angles = std::string(view) == "angles";
+    options.azimuth_deg = 30;
+    options.elevation_deg = 20;
+    const br::RenderedModel a = br::render_model(y_up, options);
+    options.up = Eigen::Vector3d::UnitZ();
+    const br::RenderedModel b = br::render_model(z_up, options);
+    ASSERT_EQ(a.image.width, b.image.width) << view;
+    ASSERT_EQ(a.image.height, b.image.height) << view;
+    std::size_t differ = 0;
+    for (std::size_t i = 0; i < a.image.pixel_count(); ++i)
+      if (a.image.foreground[i] != b.image.foreground[i] ||
+          (a.image.normals[i] - b.image.normals[i]).norm() > 1e-4f)
+        ++differ;
+    // Rays at a silhouette may hit or miss by rounding.
+    EXPECT_LE(differ, a.image.pixel_count() / 200) << view;
+  }
+}
+
 TEST(Render, FlatNormalsAreFacetNormals) {
   const br::ReliefMesh sphere = br::uv_sphere(12, 6);
   br::RenderOptions options;

@@ -60,7 +60,9 @@ struct RenderOptions {
   bool use_angles = false;     ///< Use azimuth/elevation instead of view.
   double azimuth_deg = 0;      ///< Around the up axis, 0 = front (camera on +z), 90 = right.
   double elevation_deg = 0;    ///< Above the horizon.
-  Eigen::Vector3d up = Eigen::Vector3d::UnitY();  ///< Model up (top/bottom views use -z/+z).
+  /// The model's up axis. Views and angles are those of a y-up model turned with it (the
+  /// smallest rotation taking +y to `up`): with up = z, front looks along +y, top along -z.
+  Eigen::Vector3d up = Eigen::Vector3d::UnitY();
   double margin = 0.05;  ///< Empty border, a fraction of the longest side, each side.
   bool flat = false;     ///< Facet normals instead of angle-weighted vertex normals.
 };
@@ -74,7 +76,7 @@ struct RenderedModel {
 };
 
 /// Orthographic render of a triangle mesh, fitted to the frame with the margin.
-/// 	hrow InvalidInputError for an empty model, a non-finite or flat (zero-size) one, a view
+/// \throw InvalidInputError for an empty model, a non-finite or flat (zero-size) one, a view
 /// along the up vector, or an absurd size.
 RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options = {});
 

@@ -74,7 +74,7 @@ struct AdaptiveMeshReport {
 /// of the outline is a site fixed in place (object pixels free in height, background ones held
 /// at 0), so no triangle crosses the outline and the mesh covers every object pixel centre.
 /// Vertex normals are bilinear samples of the image.
-/// 	hrow InvalidInputError for an image without object pixels or a density of the wrong size.
+/// \throw InvalidInputError for an image without object pixels or a density of the wrong size.
 PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& rho,
                          const AdaptiveMeshOptions& options = {},
                          AdaptiveMeshReport* report = nullptr);

@@ -20,16 +20,24 @@ struct Camera {
 };
 
 Camera camera_for(const RenderOptions& o) {
-  Eigen::Vector3d up = o.up.normalized();
-  Eigen::Vector3d back;  // from the model toward the camera
+  // Views are defined for a y-up model and turned with the model's up axis (the smallest
+  // rotation taking +y to it), so that with --up 0,0,1 "front" looks at a z-up model from the
+  // side, as it does a y-up one, and "top" from above.
+  if (!(o.up.norm() > 0)) throw InvalidInputError("the up vector must not be zero", "up");
+  const Eigen::Vector3d model_up = o.up.normalized();
+  const Eigen::Matrix3d turn =
+      model_up.y() < -1 + 1e-12
+          ? Eigen::Matrix3d(Eigen::Vector3d(1, -1, -1).asDiagonal())
+          : Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitY(), model_up)
+                .toRotationMatrix();
+  Eigen::Vector3d up = Eigen::Vector3d::UnitY();
+  Eigen::Vector3d back;  // from the model toward the camera, y-up frame
   if (o.use_angles) {
     const double az = o.azimuth_deg * M_PI / 180, el = o.elevation_deg * M_PI / 180;
-    // Frame around the up axis: up = y maps "front" to +z and "right" to +x.
-    const Eigen::Vector3d any =
-        std::abs(up.z()) < 0.9 ? Eigen::Vector3d::UnitZ() : Eigen::Vector3d::UnitX();
-    const Eigen::Vector3d front = (any - any.dot(up) * up).normalized();
-    const Eigen::Vector3d side = up.cross(front);
-    back = std::cos(el) * (std::cos(az) * front + std::sin(az) * side) + std::sin(el) * up;
+    // Azimuth 0 is the front (+z), 90 the right (+x).
+    back = std::cos(el) *
+               (std::cos(az) * Eigen::Vector3d::UnitZ() + std::sin(az) * Eigen::Vector3d::UnitX()) +
+           std::sin(el) * Eigen::Vector3d::UnitY();
   } else if (o.view == "front") {
     back = Eigen::Vector3d::UnitZ();
   } else if (o.view == "back") {
@@ -48,6 +56,8 @@ Camera camera_for(const RenderOptions& o) {
     throw InvalidInputError("unknown view '" + o.view +
                             "' (front, back, left, right, top, bottom)");
   }
+  back = turn * back;
+  up = turn * up;
   Camera cam;
   cam.back = back.normalized();
   const Eigen::Vector3d r = up.cross(cam.back);
