@@ -1038,6 +1038,8 @@ TEST(Robustness, SmallInputsAndExtremeOptionValuesStayBounded) {
     EXPECT_TRUE(r.exit_code == 0 || r.exit_code == 2) << r.exit_code << ": " << err;
     EXPECT_LT(r.cpu_seconds, 10.0);
     EXPECT_LT(r.peak_mb, 1024.0);
-    if (r.exit_code == 2) EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+    if (r.exit_code == 2) {
+      EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+    }
   }
 }
