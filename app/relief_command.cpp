@@ -277,8 +277,10 @@ int run_relief(const ReliefCommand& cmd) {
     if (!cmd.heightmap.empty())
       context.bytes_written.emplace_back(
           "heightmap", files.write(with_suffix(cmd.heightmap, suffix), [&](std::ostream& out) {
-            br::write_heightmap(out, br::lift(level.planar, level.heights), image.width,
-                                image.height);
+            context.heightmap_z_white =
+                level.z_scale * br::write_heightmap(out, br::lift(level.planar, level.heights),
+                                                    image.width, image.height,
+                                                    {level.z_scale, level.units});
           }));
     if (!cmd.save_triangulation.empty())
       files.write(with_suffix(cmd.save_triangulation, suffix), [&](std::ostream& out) {

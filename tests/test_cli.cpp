@@ -275,6 +275,37 @@ TEST(Cli, PrusaSlicerSlicesThePrintableExample) {
   }
 }
 
+TEST(Cli, HeightmapSaysItsZRangeInTheOutputUnits) {
+  TempDir out, logs;
+  const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.stl") +
+                              " --mesh full --width-mm 80 --height 4 --heightmap " +
+                              out.file("h.png") + " --report " + out.file("r.json") + " -q",
+                          logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  // The PNG's tEXt chunks: keyword, NUL, text.
+  std::stringstream bytes;
+  bytes << std::ifstream(out.file("h.png"), std::ios::binary).rdbuf();
+  auto text = [&](const std::string& key) {
+    const std::string tag = "tEXt" + key + std::string(1, '\0');
+    const std::size_t at = bytes.str().find(tag);
+    if (at == std::string::npos) return std::string();
+    // The chunk's length is the 4 bytes before its type.
+    const auto* p = reinterpret_cast<const unsigned char*>(bytes.str().data() + at - 4);
+    const std::size_t length = (std::size_t{p[0]} << 24) | (p[1] << 16) | (p[2] << 8) | p[3];
+    return bytes.str().substr(at + tag.size(), length - key.size() - 1);
+  };
+  EXPECT_EQ(text("basrelief:units"), "mm");
+  EXPECT_EQ(text("basrelief:z_black"), "0");
+  ASSERT_FALSE(text("basrelief:z_white").empty());
+  // The highest pixel: --height on the pixel grid (an adaptive mesh's top vertex need not sit on
+  // a pixel centre, and the heightmap samples pixel centres).
+  EXPECT_NEAR(std::stod(text("basrelief:z_white")), 4.0, 1e-6);
+  EXPECT_NE(text("Comment").find("white = 4 mm"), std::string::npos) << text("Comment");
+  const nlohmann::json report = read_json(out.file("r.json"));
+  EXPECT_NEAR(report["heightmap"]["z_white"].get<double>(), 4.0, 1e-6);
+  EXPECT_EQ(report["heightmap"]["units"], "mm");
+}
+
 TEST(Cli, LevelsOfDetailShareTheInputAndShrinkWithK) {
   TempDir out, logs;
   const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.ply") +

@@ -60,14 +60,24 @@ std::size_t write_mesh(std::ostream& out, const ReliefMesh& mesh, MeshFormat for
 /// \throw InvalidInputError for another extension; IOError on failure.
 std::size_t write_mesh(const std::string& path, const ReliefMesh& mesh);
 
+/// What a heightmap's grey levels mean in the output's units, written into the PNG (tEXt chunks
+/// "basrelief:units", "basrelief:z_black", "basrelief:z_white" and a "Comment") so a CAM program
+/// can be set up without guessing: z_white = the white level (pixels) times z_scale.
+struct HeightmapUnits {
+  double z_scale = 1;        ///< Output height units per pixel of height.
+  std::string units = "px";  ///< "mm" or "px".
+};
+
 /// Writes a 16-bit greyscale PNG heightmap of a width x height image: each pixel is the height at
 /// its centre, black = 0, white = the highest point (values below 0 clamp to black). The relief
 /// must be in pixel units. Returns the highest height (the white level).
 /// \throw InvalidInputError for a size below 1 x 1; IOError if the stream fails.
-double write_heightmap(std::ostream& out, const ReliefMesh& relief, int width, int height);
+double write_heightmap(std::ostream& out, const ReliefMesh& relief, int width, int height,
+                       const HeightmapUnits& units = {});
 
 /// The same to a file. \throw InvalidInputError unless the path ends in .png; IOError on failure.
-double write_heightmap(const std::string& path, const ReliefMesh& relief, int width, int height);
+double write_heightmap(const std::string& path, const ReliefMesh& relief, int width, int height,
+                       const HeightmapUnits& units = {});
 
 /// A shaded PNG picture of any mesh from a view (ray cast, see render_model): grey Lambertian
 /// shading lit from the viewer's upper left, white background.

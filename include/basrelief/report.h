@@ -5,6 +5,7 @@
 /// Python module's report dict are this text.
 
 #include <cstddef>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -27,6 +28,8 @@ struct ReportContext {
   std::vector<std::pair<std::string, std::size_t>> bytes_written;
   StageTimes seconds_before;  ///< Stages before make_relief (e.g. "load"), in order.
   StageTimes seconds_after;   ///< Stages after it (e.g. "write", "total"), in order.
+  /// A heightmap written: the height its white stands for, in the level's output units.
+  std::optional<double> heightmap_z_white;
 };
 
 /// The report of level `level` of `result` as indented JSON text (ends with a newline).

@@ -40,6 +40,8 @@ struct ImageSamples {
   SampleDepth depth = SampleDepth::U8;
   const void* data = nullptr;
   std::size_t row_bytes = 0;  ///< Distance between the starts of two rows.
+  /// PNG only: tEXt chunks (keyword, Latin-1 text) written before the image data.
+  std::vector<std::pair<std::string, std::string>> text;
 };
 
 /// The samples of a packed buffer of T (std::uint8_t, std::uint16_t, float or double): rows of

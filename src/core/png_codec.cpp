@@ -166,6 +166,14 @@ std::vector<std::uint8_t> encode_png(const ImageSamples& image, const std::strin
   if (!s.png) throw std::bad_alloc();
   s.info = png_create_info_struct(s.png);
   if (!s.info) throw std::bad_alloc();
+  // Outside the guarded call: a longjmp out of it must not skip a destructor.
+  std::vector<png_text> chunks(image.text.size());
+  for (std::size_t k = 0; k < image.text.size(); ++k) {
+    chunks[k].compression = PNG_TEXT_COMPRESSION_NONE;
+    chunks[k].key = const_cast<png_charp>(image.text[k].first.c_str());
+    chunks[k].text = const_cast<png_charp>(image.text[k].second.c_str());
+    chunks[k].text_length = image.text[k].second.size();
+  }
   const bool written = png_guarded(s.png, [&] {
     png_set_write_fn(s.png, &context, write_bytes, flush_bytes);
     png_set_IHDR(s.png, s.info, static_cast<png_uint_32>(image.width),
@@ -177,6 +185,8 @@ std::vector<std::uint8_t> encode_png(const ImageSamples& image, const std::strin
     png_set_filter(s.png, PNG_FILTER_TYPE_BASE, PNG_FILTER_SUB);
     png_set_compression_level(s.png, Z_BEST_SPEED);
     png_set_compression_strategy(s.png, Z_RLE);
+    if (!chunks.empty())
+      png_set_text(s.png, s.info, chunks.data(), static_cast<int>(chunks.size()));
     png_write_info(s.png, s.info);
     if (bits == 16 && kLittleEndian) png_set_swap(s.png);
     const auto* base = static_cast<const std::uint8_t*>(image.data);

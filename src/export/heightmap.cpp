@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <ostream>
 
 #include "basrelief/export.h"
@@ -18,7 +19,8 @@ void require_png(const std::string& path) {
 
 }  // namespace
 
-double write_heightmap(std::ostream& out, const ReliefMesh& relief, int width, int height) {
+double write_heightmap(std::ostream& out, const ReliefMesh& relief, int width, int height,
+                       const HeightmapUnits& units) {
   if (width < 1 || height < 1)
     throw InvalidInputError("a heightmap needs at least 1 x 1 pixels (got " +
                             std::to_string(width) + " x " + std::to_string(height) + ")");
@@ -29,16 +31,24 @@ double write_heightmap(std::ostream& out, const ReliefMesh& relief, int width, i
     const double v = top > 0 ? std::clamp(z[i] / top, 0.0, 1.0) : 0.0;
     image[i] = static_cast<std::uint16_t>(std::lround(v * 65535.0));
   }
-  detail::write_image(out, detail::FileFormat::Png,
-                      detail::packed_samples(width, height, 1, image.data()), "the heightmap");
+  detail::ImageSamples samples = detail::packed_samples(width, height, 1, image.data());
+  char white[32];
+  std::snprintf(white, sizeof white, "%.9g", top * units.z_scale);
+  samples.text = {{"basrelief:units", units.units},
+                  {"basrelief:z_black", "0"},
+                  {"basrelief:z_white", white},
+                  {"Comment", "heightmap: black = 0 " + units.units + ", white = " + white + " " +
+                                  units.units + ", linear"}};
+  detail::write_image(out, detail::FileFormat::Png, samples, "the heightmap");
   return top;
 }
 
-double write_heightmap(const std::string& path, const ReliefMesh& relief, int width, int height) {
+double write_heightmap(const std::string& path, const ReliefMesh& relief, int width, int height,
+                       const HeightmapUnits& units) {
   require_png(path);
   double top = 0;
   detail::write_file_atomically(
-      path, [&](std::ostream& out) { top = write_heightmap(out, relief, width, height); });
+      path, [&](std::ostream& out) { top = write_heightmap(out, relief, width, height, units); });
   return top;
 }
 

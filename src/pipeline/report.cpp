@@ -148,6 +148,9 @@ std::string relief_report_json(const ReliefResult& result, std::size_t index,
   Json bytes = Json::object();
   for (const auto& [role, count] : context.bytes_written) bytes[role] = count;
   report["bytes_written"] = bytes;
+  if (context.heightmap_z_white)
+    report["heightmap"] = {
+        {"z_black", 0.0}, {"z_white", *context.heightmap_z_white}, {"units", level.units}};
   Json seconds = Json::object();
   add_times(seconds, context.seconds_before);
   add_times(seconds, result.seconds);
