@@ -41,6 +41,7 @@ struct ReliefCommand {
   std::optional<long> triangles;
   std::string max_error;  // "E" in output height units or "E%" of the relief's height
   std::optional<double> height, width_mm, base;
+  std::string units;  // "mm", "px", or empty: mm for .stl and .3mf, px otherwise
   std::size_t max_pixels = std::size_t{1} << 24;
   ViewOptions view;  // when INPUT is a 3D model
   bool preview_oblique = false;
@@ -70,10 +71,21 @@ std::string mesh_of(const ReliefCommand& cmd) {
 }
 
 // What only the command line can get wrong: paths, extensions, flags that contradict.
+// Slicers read STL and 3MF coordinates as millimetres: a 1024 px image taken 1:1 is a 1 m plaque
+// no printer takes. 100 mm fits every common bed and is a usual plaque size.
+constexpr double kDefaultWidthMm = 100;
+
+std::string output_units(const ReliefCommand& cmd) {
+  if (!cmd.units.empty()) return cmd.units;
+  if (cmd.width_mm) return "mm";
+  const std::string ext = lower_ext(cmd.output);
+  return ext == ".stl" || ext == ".3mf" ? "mm" : "px";
+}
+
 void validate_command(const ReliefCommand& cmd) {
   if (!br::is_mesh_extension(cmd.output))
     throw br::InvalidInputError("output '" + cmd.output +
-                                "' has no known mesh extension (use .stl, .ply or .obj)");
+                                "' has no known mesh extension (use .stl, .3mf, .ply or .obj)");
   require_writable(cmd.output, "mesh");
   for (const auto& [path, what] : {std::pair{&cmd.heightmap, "--heightmap"},
                                    {&cmd.preview, "--preview"},
@@ -103,6 +115,8 @@ void validate_command(const ReliefCommand& cmd) {
   if (cmd.base && !(*cmd.base > 0)) throw br::InvalidInputError("--base must be > 0");
   if (cmd.height && !(*cmd.height > 0)) throw br::InvalidInputError("--height must be > 0");
   if (cmd.width_mm && !(*cmd.width_mm > 0)) throw br::InvalidInputError("--width-mm must be > 0");
+  if (cmd.width_mm && cmd.units == "px")
+    throw br::InvalidInputError("--width-mm contradicts --units px");
 }
 
 // The command's options as the library's.
@@ -166,6 +180,7 @@ br::ReliefOptions relief_options(const ReliefCommand& cmd) {
   o.params.solver = solvers.at(cmd.solver);
   o.scale.height = cmd.height.value_or(0.0);
   o.scale.width_mm = cmd.width_mm.value_or(0.0);
+  if (!cmd.width_mm && output_units(cmd) == "mm") o.scale.width_mm = kDefaultWidthMm;
   o.solid = cmd.solid;
   o.base = cmd.base.value_or(0.0);
   if (o.base > 0 && !o.solid) throw br::InvalidInputError("--base only makes sense with --solid");
@@ -261,6 +276,31 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
   return in;
 }
 
+std::string number(double v, int digits = 3) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.*g", digits, v);
+  return text;
+}
+
+// The line that says what a mesh file holds: its triangles, its size, its height and how far it
+// is from the full-resolution relief where that is known.
+std::string mesh_summary(const std::string& path, const br::ReliefLevel& level) {
+  const br::ReliefMesh& m = level.relief;
+  const Eigen::Vector3d lo = m.vertices.colwise().minCoeff(), hi = m.vertices.colwise().maxCoeff();
+  std::string line = "wrote " + path + ": " + std::to_string(m.triangles.rows()) + " triangles, " +
+                     number(hi.x() - lo.x(), 4) + " x " + number(hi.y() - lo.y(), 4) + " x " +
+                     number(hi.z() - lo.z(), 4) + " " + level.units + ", relief height " +
+                     number(level.z_max - level.z_min, 4) + " " + level.units;
+  if (level.error_mesh.height_range_px > 0)
+    line +=
+        ", max error " + number(level.error_mesh.max_error_px * level.z_scale) + " " + level.units;
+  else if (level.error_vs_full && level.error_vs_full->reference_range > 0 &&
+           level.error_vs_full->max > 0)
+    line += ", max error vs full resolution " + number(100 * level.error_vs_full->max) +
+            "% of the height (RMS " + number(100 * level.error_vs_full->rms) + "%)";
+  return line;
+}
+
 // Every output of the run, with the suffix of each level, declared before any work.
 void declare_outputs(const ReliefCommand& cmd, const br::ReliefOptions& options,
                      OutputFiles& files) {
@@ -292,6 +332,10 @@ int run_relief(const ReliefCommand& cmd) {
   const auto start = Clock::now();
 
   const Input input = read_input(cmd, progress);
+  if (!cmd.width_mm && output_units(cmd) == "mm")
+    progress.note("units: mm, " + number(kDefaultWidthMm) + " mm wide (" +
+                  (cmd.units.empty() ? "the default for " + lower_ext(cmd.output) : "--units mm") +
+                  "; --width-mm sets the width, --units px keeps pixels)");
   const br::ReliefResult result = input.is_depth ? br::make_relief(input.depth, options)
                                                  : br::make_relief(input.normals, options);
   const int width = result.width, height = result.height;
@@ -300,6 +344,7 @@ int run_relief(const ReliefCommand& cmd) {
     files.write(cmd.save_features, [&](std::ostream& out) {
       br::write_mask_picture(out, width, height, result.features.feature);
     });
+  std::vector<std::string> summary;
   for (std::size_t i = 0; i < result.levels.size(); ++i) {
     const br::ReliefLevel& level = result.levels[i];
     for (const std::string& warning : level.warnings)
@@ -320,7 +365,9 @@ int run_relief(const ReliefCommand& cmd) {
     if (!cmd.heightmap.empty())
       context.bytes_written.emplace_back(
           "heightmap", files.write(with_suffix(cmd.heightmap, suffix), [&](std::ostream& out) {
-            br::write_heightmap(out, br::lift(level.planar, level.heights), width, height);
+            context.heightmap_z_white =
+                level.z_scale * br::write_heightmap(out, br::lift(level.planar, level.heights),
+                                                    width, height, {level.z_scale, level.units});
           }));
     if (!cmd.save_triangulation.empty())
       files.write(with_suffix(cmd.save_triangulation, suffix), [&](std::ostream& out) {
@@ -335,6 +382,9 @@ int run_relief(const ReliefCommand& cmd) {
     context.bytes_written.emplace_back(
         "mesh", files.write(context.output_path,
                             [&](std::ostream& out) { br::write_mesh(out, level.relief, format); }));
+    summary.push_back(mesh_summary(context.output_path, level));
+    for (const std::string* path : {&cmd.heightmap, &cmd.preview, &cmd.report})
+      if (!path->empty()) summary.push_back("wrote " + with_suffix(*path, suffix));
     if (!cmd.preview.empty())
       context.bytes_written.emplace_back(
           "preview", files.write(with_suffix(cmd.preview, suffix), [&](std::ostream& out) {
@@ -350,6 +400,7 @@ int run_relief(const ReliefCommand& cmd) {
       });
   }
   files.commit();
+  for (const std::string& line : summary) progress.note(line);
   return 0;
 }
 
@@ -364,7 +415,9 @@ Command add_relief_command(CLI::App& app) {
       ->add_option("INPUT", cmd.input,
                    "Normal image or depth image: PNG (8/16-bit), TIFF or OpenEXR; or a 3D model")
       ->required();
-  relief->add_option("-o,--output", cmd.output, "Output mesh: .stl (binary), .ply (binary) or .obj")
+  relief
+      ->add_option("-o,--output", cmd.output,
+                   "Output mesh: .stl (binary), .3mf, .ply (binary) or .obj")
       ->required();
   relief
       ->add_option("--normal-y", cmd.normal_y,
@@ -512,6 +565,11 @@ Command add_relief_command(CLI::App& app) {
   relief->add_option("--height", cmd.height,
                      "Rescale so the highest point is H (mm with --width-mm)");
   relief->add_option("--width-mm", cmd.width_mm, "Scale the whole relief to this width in mm");
+  relief
+      ->add_option("--units", cmd.units,
+                   "mm or px; default mm for .stl and .3mf (100 mm wide unless --width-mm), px for "
+                   ".ply and .obj")
+      ->check(CLI::IsMember({"mm", "px"}));
   relief->add_flag("--solid", cmd.solid,
                    "Close the relief with walls and a flat bottom (printable)");
   relief->add_option("--base", cmd.base,

@@ -6,11 +6,15 @@ set -euo pipefail
 packages=(
   build-essential cmake pkg-config
   libeigen3-dev        # dense/sparse linear algebra, SimplicialLDLT
-  libopencv-dev        # image codecs (PNG/TIFF), Canny, distance transform
+  libopencv-dev        # Canny, distance transform, drawing; the tests' independent image codecs
+  libpng-dev           # reading and writing PNG images
+  libtiff-dev          # reading and writing TIFF images (4.5 or later: TIFFOpenOptions)
   libopenexr-dev       # reading and writing OpenEXR images
   libcgal-dev libgmp-dev libmpfr-dev  # Delaunay / constrained triangulation
   zlib1g-dev           # PNG chunk checks before decoding
+  unzip                # tests: unpacking 3MF files
   libfftw3-dev         # DCT for the fast Poisson preconditioner
+  lib3mf-dev libzip-dev  # 3MF output (the 3MF Consortium's library; its .pc links -lzip)
   libassimp-dev        # tests and bench: the reference reader the mesh parsers are checked against
   libembree-dev        # ray casting for rendering models (issue 4)
   libcli11-dev         # the CLI's options

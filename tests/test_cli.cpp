@@ -7,6 +7,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
+#include <tuple>
 
 #include "basrelief/export.h"
 #include "basrelief/geometry.h"
@@ -184,6 +185,128 @@ std::string file_bytes(const std::string& path) {
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
+TEST(Cli, EndsWithOneLinePerFileWritten) {
+  TempDir out, logs;
+  const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.stl") +
+                              " --k 1/2,5/9 --width-mm 80 --height 4 --heightmap " +
+                              out.file("h.png") + " --report " + out.file("r.json"),
+                          logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (const char* suffix : {"-k1_2", "-k5_9"}) {
+    const nlohmann::json report = read_json(out.file(std::string("r") + suffix + ".json"));
+    // The mesh's line names its path, its triangles (as the report counts them), its size and
+    // height in the output units, and its error against full resolution (the report has one).
+    const std::string line = "wrote " + out.file(std::string("m") + suffix + ".stl") + ": " +
+                             std::to_string(report["mesh"]["facets"].get<long>()) +
+                             " triangles, 80 x ";
+    EXPECT_NE(r.err.find(line), std::string::npos) << line << "\n" << r.err;
+    EXPECT_NE(r.err.find("relief height 4 mm, max error vs full resolution"), std::string::npos)
+        << r.err;
+    for (const char* other : {"h", "r"}) {
+      const std::string name =
+          out.file(std::string(other) + suffix) + (other[0] == 'h' ? ".png" : ".json");
+      EXPECT_NE(r.err.find("wrote " + name + "\n"), std::string::npos) << name << "\n" << r.err;
+    }
+  }
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1 + 6) << r.err;  // + the y note
+}
+
+TEST(Cli, StlAnd3mfAreInMillimetresByDefault) {
+  // A 256 px example taken 1:1 made a 255 mm plaque that PrusaSlicer refused ("could not fit").
+  TempDir out, logs;
+  const auto x_extent = [](const br::ReliefMesh& m) {
+    return m.vertices.col(0).maxCoeff() - m.vertices.col(0).minCoeff();
+  };
+  for (const auto& [name, args, extent, units] :
+       {std::tuple{"m.stl", "", 100.0, "mm"}, std::tuple{"m.ply", "", 255.0, "px"},
+        std::tuple{"p.stl", " --units px", 255.0, "px"},
+        std::tuple{"w.ply", " --units mm", 100.0, "mm"}}) {
+    SCOPED_TRACE(name);
+    const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file(name) + args +
+                                " --report " + out.file("r.json"),
+                            logs);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NEAR(x_extent(br::read_mesh(out.file(name))), extent, 1e-3 * extent);
+    EXPECT_EQ(read_json(out.file("r.json"))["heights"]["units"], units);
+    EXPECT_EQ(r.err.find("units: mm, 100 mm wide") != std::string::npos, std::string(units) == "mm")
+        << r.err;
+  }
+  EXPECT_EQ(relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("x.stl") +
+                       " --units px --width-mm 50",
+                   logs)
+                .exit_code,
+            2);
+}
+
+// The README's printable example as a slicer takes it (Debian's prusa-slicer, when installed):
+// read at its size in millimetres, closed, sliced without a warning, as STL and as 3MF.
+TEST(Cli, PrusaSlicerSlicesThePrintableExample) {
+  if (std::system("command -v prusa-slicer > /dev/null 2>&1") != 0)
+    GTEST_SKIP() << "prusa-slicer is not installed";
+  TempDir out, logs;
+  for (const char* name : {"m.stl", "m.3mf"}) {
+    SCOPED_TRACE(name);
+    const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file(name) +
+                                " --width-mm 80 --height 4 --solid --base 2 -q",
+                            logs);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const std::string log = out.file("slicer.txt");
+    const std::string info = "prusa-slicer --info " + out.file(name) + " > " + log + " 2>&1";
+    ASSERT_EQ(std::system(info.c_str()), 0);
+    std::stringstream text;
+    text << std::ifstream(log).rdbuf();
+    auto value = [&](const std::string& key) {
+      const std::size_t at = text.str().find(key + " = ");
+      return at == std::string::npos ? -1.0 : std::stod(text.str().substr(at + key.size() + 3));
+    };
+    EXPECT_NEAR(value("size_x"), 80.0, 1e-3) << text.str();
+    EXPECT_NEAR(value("size_z"), 6.0, 1e-3) << text.str();  // relief 4 + base 2
+    EXPECT_NE(text.str().find("manifold = yes"), std::string::npos) << text.str();
+    const std::string slice = "prusa-slicer --export-gcode " + out.file(name) + " --output " +
+                              out.file("m.gcode") + " > " + log + " 2>&1";
+    ASSERT_EQ(std::system(slice.c_str()), 0);
+    std::stringstream sliced;
+    sliced << std::ifstream(log).rdbuf();
+    std::string lower = sliced.str();
+    std::transform(lower.begin(), lower.end(), lower.begin(), ::tolower);
+    EXPECT_EQ(lower.find("warning"), std::string::npos) << sliced.str();
+    EXPECT_EQ(lower.find("error"), std::string::npos) << sliced.str();
+    EXPECT_GT(std::filesystem::file_size(out.file("m.gcode")), 100000u);
+    std::filesystem::remove(out.file("m.gcode"));
+  }
+}
+
+TEST(Cli, HeightmapSaysItsZRangeInTheOutputUnits) {
+  TempDir out, logs;
+  const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.stl") +
+                              " --mesh full --width-mm 80 --height 4 --heightmap " +
+                              out.file("h.png") + " --report " + out.file("r.json") + " -q",
+                          logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  // The PNG's tEXt chunks: keyword, NUL, text.
+  std::stringstream bytes;
+  bytes << std::ifstream(out.file("h.png"), std::ios::binary).rdbuf();
+  auto text = [&](const std::string& key) {
+    const std::string tag = "tEXt" + key + std::string(1, '\0');
+    const std::size_t at = bytes.str().find(tag);
+    if (at == std::string::npos) return std::string();
+    // The chunk's length is the 4 bytes before its type.
+    const auto* p = reinterpret_cast<const unsigned char*>(bytes.str().data() + at - 4);
+    const std::size_t length = (std::size_t{p[0]} << 24) | (p[1] << 16) | (p[2] << 8) | p[3];
+    return bytes.str().substr(at + tag.size(), length - key.size() - 1);
+  };
+  EXPECT_EQ(text("basrelief:units"), "mm");
+  EXPECT_EQ(text("basrelief:z_black"), "0");
+  ASSERT_FALSE(text("basrelief:z_white").empty());
+  // The highest pixel: --height on the pixel grid (an adaptive mesh's top vertex need not sit on
+  // a pixel centre, and the heightmap samples pixel centres).
+  EXPECT_NEAR(std::stod(text("basrelief:z_white")), 4.0, 1e-6);
+  EXPECT_NE(text("Comment").find("white = 4 mm"), std::string::npos) << text("Comment");
+  const nlohmann::json report = read_json(out.file("r.json"));
+  EXPECT_NEAR(report["heightmap"]["z_white"].get<double>(), 4.0, 1e-6);
+  EXPECT_EQ(report["heightmap"]["units"], "mm");
+}
+
 TEST(Cli, LevelsOfDetailShareTheInputAndShrinkWithK) {
   TempDir out, logs;
   const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.ply") +
@@ -331,6 +454,22 @@ TEST(Cli, HelpAndVersionExitZero) {
   EXPECT_EQ(run("relief --help", logs).exit_code, 0);
   EXPECT_EQ(run("--version", logs).exit_code, 0);
   EXPECT_EQ(run("", logs).exit_code, 2);
+  // Every subcommand has --version and lists the exit codes in its help.
+  for (const char* sub : {"", "relief ", "render ", "preview ", "compare "}) {
+    const std::string out = logs.file("out.txt");
+    EXPECT_EQ(std::system((br::testing::cli_command(BASRELIEF_CLI) + " " + sub + "--version > " +
+                           out + " 2>&1")
+                              .c_str()),
+              0)
+        << sub;
+    std::stringstream version;
+    version << std::ifstream(out).rdbuf();
+    EXPECT_EQ(version.str().rfind("basrelief ", 0), 0u) << sub << version.str();
+    std::system((br::testing::cli_command(BASRELIEF_CLI) + " " + sub + "--help > " + out).c_str());
+    std::stringstream help;
+    help << std::ifstream(out).rdbuf();
+    EXPECT_NE(help.str().find("Exit codes: 0 done; 2 bad input"), std::string::npos) << sub;
+  }
 }
 
 TEST(Cli, ParseErrorsPointAtTheirSubcommandsHelp) {
@@ -395,7 +534,7 @@ TEST(Cli, DepthInputsRunEveryMethodThroughEveryOutput) {
   EXPECT_NE(r.err.find("normals computed from the depth"), std::string::npos) << r.err;
 
   // A model renders depth for the depth methods, or with --input depth.
-  r = relief(out.file("ball.obj") + " --size 48 --method direct -o " + out.file("m.stl") +
+  r = relief(out.file("ball.obj") + " --size 48 --method direct -o " + out.file("m.ply") +
                  " --report " + out.file("m.json") + " -q",
              logs);
   ASSERT_EQ(r.exit_code, 0) << r.err;

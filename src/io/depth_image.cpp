@@ -256,10 +256,7 @@ DepthImage decode_depth_bytes(const std::uint8_t* data, std::size_t size, const 
     throw InvalidInputError(
         detail::too_many_pixels(name, header.width, header.height, options.max_pixels),
         "max_pixels");
-  const DecodedImage decoded = detail::decode_image(data, size, name, false);
-  // OpenCV expands grey + alpha PNGs to four channels; the header tells what the file holds.
-  if (header.png_colour_type == 0) rep.channels = 1;
-  if (header.png_colour_type == 4) rep.channels = 2;
+  const DecodedImage decoded = detail::decode_image(data, size, name, false, options.max_pixels);
   SampleView view;
   view.data = decoded.data;
   view.row_bytes = decoded.row_bytes;
@@ -267,7 +264,6 @@ DepthImage decode_depth_bytes(const std::uint8_t* data, std::size_t size, const 
   view.height = decoded.height;
   view.channels = decoded.channels;
   view.type = detail::sample_type_of(decoded.depth);
-  view.bgr = decoded.bgr;
   return build_depth_image(view, name, options, rep);
 }
 
@@ -309,10 +305,7 @@ ImageKind kind_of_bytes(const std::uint8_t* data, std::size_t size, const std::s
   if (detail::exceeds(header.width, header.height, max_pixels))
     throw InvalidInputError(detail::too_many_pixels(name, header.width, header.height, max_pixels),
                             "max_pixels");
-  const DecodedImage decoded = detail::decode_image(data, size, name, false);
-  if (detail::exceeds(decoded.width, decoded.height, max_pixels))
-    throw InvalidInputError(
-        detail::too_many_pixels(name, decoded.width, decoded.height, max_pixels), "max_pixels");
+  const DecodedImage decoded = detail::decode_image(data, size, name, false, max_pixels);
   return grey_colour(decoded) ? ImageKind::Depth : ImageKind::Normals;
 }
 

@@ -68,7 +68,8 @@ std::vector<std::uint8_t> mask_from_source(const MaskSource& options, int width,
   const detail::ImageHeader header = detail::read_image_header(bytes.data(), bytes.size(), name);
   if (header.width > 0 && (header.width != width || header.height != height))
     throw wrong_size(header.width, header.height);
-  const DecodedImage mask = detail::decode_image(bytes.data(), bytes.size(), name, true);
+  const DecodedImage mask =
+      detail::decode_image(bytes.data(), bytes.size(), name, true, options.max_pixels);
   if (mask.width != width || mask.height != height) throw wrong_size(mask.width, mask.height);
   std::vector<std::uint8_t> fg(n);
   const auto read = [&](auto sample) {

@@ -19,7 +19,6 @@ struct SampleView {
   std::size_t row_bytes = 0;
   int width = 0, height = 0, channels = 0;
   SampleType type = SampleType::UInt8;
-  bool bgr = false;  ///< Colour channels B, G, R (as OpenCV decodes them).
   FloatEncoding encoding = FloatEncoding::Auto;
 };
 
@@ -36,6 +35,7 @@ struct MaskSource {
   const std::string& path;
   const std::vector<std::uint8_t>& file_bytes;
   const std::vector<std::uint8_t>& pixels;
+  std::size_t max_pixels;  ///< A mask file larger than this is refused before it is decoded.
   [[nodiscard]] bool given() const {
     return !path.empty() || !file_bytes.empty() || !pixels.empty();
   }
@@ -43,7 +43,7 @@ struct MaskSource {
 
 template <class Options>
 MaskSource mask_source(const Options& options) {
-  return {options.mask_path, options.mask_file_bytes, options.mask_pixels};
+  return {options.mask_path, options.mask_file_bytes, options.mask_pixels, options.max_pixels};
 }
 
 /// \throw InvalidInputError if the mask is given more than one way.
