@@ -31,3 +31,4 @@ target_compile_definitions(bench_read PRIVATE
 foreach(bench bench_full bench_adaptive bench_error bench_render bench_read)
   target_include_directories(${bench} PRIVATE ${PROJECT_SOURCE_DIR}/app)
 endforeach()
+add_subdirectory(paper)

@@ -1,0 +1,455 @@
+// report.md from the report's JSON document alone: every number printed here is read from it,
+// so the tables and report.json cannot disagree.
+#include <algorithm>
+#include <cmath>
+#include <cstdarg>
+#include <cstdio>
+#include <string>
+
+#include "paper.h"
+
+namespace paper {
+namespace {
+
+std::string format(const char* f, ...) {
+  char buffer[1024];
+  va_list args;
+  va_start(args, f);
+  std::vsnprintf(buffer, sizeof buffer, f, args);
+  va_end(args);
+  return buffer;
+}
+
+double num(const Json& j, const char* key) {
+  return j.contains(key) && j[key].is_number() ? j[key].get<double>() : NAN;
+}
+
+// Fixed decimals, "-" for a missing value.
+std::string fixed(double v, int decimals) {
+  return std::isfinite(v) ? format("%.*f", decimals, v) : "-";
+}
+// A fraction as a percentage.
+std::string percent(double fraction, int decimals) {
+  return std::isfinite(fraction) ? format("%.*f%%", decimals, 100 * fraction) : "-";
+}
+std::string megabytes(const Json& sizes, const char* key) {
+  return sizes.contains(key) ? format("%.2f", sizes[key].get<double>() / 1e6) : "-";
+}
+std::string integer(const Json& j, const char* key) {
+  return j.contains(key) ? format("%lld", j[key].get<long long>()) : "-";
+}
+std::string stage(const Json& level, const char* name) {
+  const Json& s = level["stage_seconds"];
+  return s.contains(name) ? fixed(s[name].get<double>(), 3) : "-";
+}
+std::string image(const std::string& file, int width) {
+  return format("<img src=\"%s\" width=\"%d\">", file.c_str(), width);
+}
+
+std::string header(const std::vector<std::string>& columns) {
+  std::string out = "|", rule = "|";
+  for (const std::string& c : columns) {
+    out += " " + c + " |";
+    rule += c.empty() || c[0] == '!' ? "---|" : "---:|";
+  }
+  return out + "\n" + rule + "\n";
+}
+std::string row(const std::vector<std::string>& cells) {
+  std::string out = "|";
+  for (const std::string& c : cells) out += " " + c + " |";
+  return out + "\n";
+}
+
+// The level of one model and energy by label ("full", "k=5/9"), or null.
+const Json* level_of(const Json& model, const std::string& energy, const std::string& label) {
+  if (!model.contains("energies") || !model["energies"].contains(energy)) return nullptr;
+  for (const Json& l : model["energies"][energy]["levels"])
+    if (l["label"] == label) return &l;
+  return nullptr;
+}
+
+void environment_section(const Json& r, std::string& md) {
+  const Json& env = r["environment"];
+  const Json& run = r["run"];
+  const Json& m = env["machine"];
+  const std::string invoked = run["invoked_as"].get<std::string>();
+  md += "Made on " + run["started"].get<std::string>() + " by `" +
+        (invoked.empty() ? run["command"].get<std::string>() : invoked) + "`";
+  if (!invoked.empty()) md += " (which ran `" + run["command"].get<std::string>() + "`)";
+  md += format(", in %.0f s.\n\n", num(run, "seconds"));
+  md += "- **Repository**: commit `" + env["git"]["commit"].get<std::string>() + "`";
+  if (env["git"]["uncommitted_changes"].get<bool>()) md += " with uncommitted changes";
+  md += "\n";
+  const double cores = m["cores"].get<double>();
+  md += format("- **Machine**: %s, %d cores, %.1f GiB, %s.\n", m["cpu"].get<std::string>().c_str(),
+               static_cast<int>(cores), m["memory_gib"].get<double>(),
+               m["os"].get<std::string>().c_str());
+  if (run["load_average_start"].is_array()) {
+    const Json& a = run["load_average_start"];
+    md += format("- **Load average** at the start %.2f, %.2f, %.2f (1, 5, 15 min)",
+                 a[0].get<double>(), a[1].get<double>(), a[2].get<double>());
+    if (run.contains("load_average_end") && run["load_average_end"].is_array())
+      md += format(", at the end %.2f", run["load_average_end"][0].get<double>());
+    md += a[0].get<double>() > 0.5 * cores
+              ? format(": the machine was loaded by other work (%.1f runnable jobs on %d cores), "
+                       "so the times are longer than an idle machine's.\n",
+                       a[0].get<double>(), static_cast<int>(cores))
+              : ".\n";
+  }
+  md += "- **Libraries** (the headers this build compiled against):";
+  bool first = true;
+  for (const auto& [name, version] : env["libraries"].items()) {
+    md += (first ? " " : ", ") + name + " " + version.get<std::string>();
+    first = false;
+  }
+  md += ".\n";
+  const Json& st = run["settings"];
+  md += format("- **Settings**: %s; models rendered at %d px on the longest side (%s); beta 0.1, "
+               "delta 15 (the defaults), a plaque over the whole image.\n",
+               st["smoke"].get<bool>() ? "**smoke run on a synthetic image**" : "shared models",
+               st["size"].get<int>(), st["view"].get<std::string>().c_str());
+  md += "\n";
+}
+
+void inputs_section(const Json& r, std::string& md) {
+  md += "## Inputs\n\n";
+  if (r.contains("levels") && !r["levels"].empty()) {
+    md += header({"!model", "!file", "model triangles", "image (px)", "object pixels",
+                  "render s"});
+    for (const Json& m : r["levels"]) {
+      const Json& in = m["input"];
+      md += row({in["name"].get<std::string>(), "`" + in["file"].get<std::string>() + "`",
+                 integer(in, "model_triangles"),
+                 format("%d x %d", in["width"].get<int>(), in["height"].get<int>()),
+                 integer(in, "object_pixels"), fixed(num(in, "render_seconds"), 3)});
+    }
+    md += "\n";
+  }
+  for (const Json& s : r["skipped"])
+    md += "- Skipped **" + s["model"].get<std::string>() + "**: " +
+          s["reason"].get<std::string>() + "\n";
+  for (const Json& f : r["failures"])
+    md += "- **Failed**: " + f["model"].get<std::string>() + " in section " +
+          f["section"].get<std::string>() + ": " + f["error"].get<std::string>() + "\n";
+  md += "\n";
+}
+
+const std::vector<std::string> kLabels = {"full", "k=1/2", "k=5/9", "k=5/7"};
+
+void levels_section(const Json& r, std::string& md) {
+  const Json& paper = r["paper"]["fig6"];
+  const Json& main = r["levels"].front();
+  const std::string name = main["input"]["name"].get<std::string>();
+  md += "## Fig. 6 and Fig. 1: levels of detail\n\n";
+  md += "The paper's own figures (" + paper["caption"].get<std::string>() +
+        "; model: " + paper["model"].get<std::string>() +
+        "). The paper counts the facets of the relief without resampling, which is the object "
+        "only: compare them with the **object facets** column (facets with a vertex free to "
+        "move; the plaque's background adds the rest of **facets**).\n\n";
+  md += "\"time\" is make_relief's wall time in this process (features, meshing, assembly, "
+        "factorisation, solve, checks; not reading or rendering the model, not writing files, "
+        "not the full-resolution reference used to measure the error). Sizes are the binary STL "
+        "and binary PLY that write_mesh makes, counted in memory (MB = 10^6 bytes). Stage "
+        "columns are seconds; resample includes seeding, CVT and Delaunay.\n\n";
+  for (const std::string energy : {"gradient", "paper"}) {
+    if (!main["energies"].contains(energy)) continue;
+    const Json& e = main["energies"][energy];
+    const int runs = e.contains("timing_runs") ? e["timing_runs"].get<int>() : 1;
+    md += "**" + name + ", " + energy + " energy**" +
+          (energy == "paper" ? " (Eq. 5, the paper's)" : " (the default)") +
+          (runs > 1 ? format(", times are medians of %d runs", runs) : ", one run") + ":\n\n";
+    md += header({"!level", "facets", "object facets", "object ratio", "features", "distance",
+                  "resample", "assemble", "factor", "solve", "check", "time s", "STL MB",
+                  "PLY MB", "paper's facets", "paper's s"});
+    for (const std::string& label : kLabels) {
+      const Json* l = level_of(main, energy, label);
+      if (!l) continue;
+      std::string paper_facets = "-", paper_seconds = "-";
+      for (const Json& p : paper["rows"])
+        if (p["label"] == label) {
+          paper_facets = format("%lldk", p["facets"].get<long long>() / 1000);
+          paper_seconds = fixed(p["seconds"].get<double>(), 1);
+        }
+      md += row({label, integer(*l, "facets"), integer(*l, "object_facets"),
+                 fixed(num(*l, "object_facet_ratio"), 3), stage(*l, "features"),
+                 stage(*l, "distance"), stage(*l, "resample"), stage(*l, "assemble"),
+                 stage(*l, "factor"), stage(*l, "solve"), stage(*l, "check"),
+                 fixed(num(*l, "seconds"), 3), megabytes((*l)["sizes"], "stl_bytes"),
+                 megabytes((*l)["sizes"], "ply_bytes"), paper_facets, paper_seconds});
+    }
+    md += "\n";
+  }
+  md += "Table 1 of the paper gives its times for whole runs (\"Ours\"):";
+  for (const auto& [model, seconds] : r["paper"]["table1_ours_seconds"].items())
+    md += format(" %s %.2f s,", model.c_str(), seconds.get<double>());
+  md.back() = '.';
+  md += " The machine, solver (TAUCS Cholesky) and image sizes differ, so only the ratios between "
+        "levels compare.\n\n";
+
+  md += "**Every model** (one run each";
+  md += r["levels"].size() > 1 ? ", except the times above" : "";
+  md += "):\n\n";
+  md += header({"!model", "!energy", "!level", "facets", "object facets", "object ratio",
+                "time s", "STL MB", "PLY MB"});
+  for (const Json& m : r["levels"])
+    for (const std::string energy : {"gradient", "paper"})
+      for (const std::string& label : kLabels) {
+        const Json* l = level_of(m, energy, label);
+        if (!l) continue;
+        md += row({m["input"]["name"].get<std::string>(), energy, label, integer(*l, "facets"),
+                   integer(*l, "object_facets"), fixed(num(*l, "object_facet_ratio"), 3),
+                   fixed(num(*l, "seconds"), 3), megabytes((*l)["sizes"], "stl_bytes"),
+                   megabytes((*l)["sizes"], "ply_bytes")});
+      }
+  md += "\n";
+}
+
+void distance_section(const Json& r, std::string& md) {
+  md += "## Fig. 7: D_H of each level against the full-resolution relief\n\n";
+  md += "D_H is Eq. 8 (surface_distance): for every vertex of the level, the distance to the "
+        "nearest point of the full-resolution relief's surface (same energy, beta, delta), in "
+        "% of that relief's bounding-box diagonal, as the paper normalises. Beside it the height "
+        "error on the pixel grid (compare_with_full / HeightError: object pixels, % of the full "
+        "relief's height range), which does not shrink with the plaque's size as the diagonal "
+        "does. \"error mode\" is `--mesh error` (MeshMode::Error) with options.triangles set to "
+        "the adaptive level's facet count; its time includes its own full-resolution solve.\n\n";
+  md += header({"!model", "!energy", "!level", "facets", "D_H max", "D_H mean", "D_H RMS",
+                "height RMS", "height max", "error mode facets", "D_H max", "D_H RMS",
+                "height RMS", "height max", "error mode s"});
+  for (const Json& m : r["levels"])
+    for (const std::string energy : {"gradient", "paper"})
+      for (const std::string& label : kLabels) {
+        const Json* l = level_of(m, energy, label);
+        if (!l || !l->contains("dh")) continue;
+        const Json& d = (*l)["dh"];
+        const Json& h = (*l)["error_vs_full"];
+        const Json& em = (*l)["error_mode"];
+        md += row({m["input"]["name"].get<std::string>(), energy, label, integer(*l, "facets"),
+                   percent(num(d, "max_relative"), 3), percent(num(d, "mean_relative"), 4),
+                   percent(num(d, "rms_relative"), 4), percent(num(h, "rms"), 3),
+                   percent(num(h, "max"), 2), integer(em, "facets"),
+                   percent(num(em["dh"], "max_relative"), 4),
+                   percent(num(em["dh"], "rms_relative"), 5),
+                   percent(num(em["error_vs_full"], "rms"), 4),
+                   percent(num(em["error_vs_full"], "max"), 3), fixed(num(em, "seconds"), 3)});
+      }
+  md += "\n";
+
+  // Means over the models, per energy and level: what the defaults are chosen from.
+  md += "Means over the models measured:\n\n";
+  md += header({"!energy", "!level", "models", "adaptive D_H max", "adaptive height RMS",
+                "error mode D_H max", "error mode height RMS"});
+  for (const std::string energy : {"gradient", "paper"})
+    for (const std::string label : {"k=1/2", "k=5/9", "k=5/7"}) {
+      double n = 0, a = 0, b = 0, c = 0, d = 0;
+      for (const Json& m : r["levels"]) {
+        const Json* l = level_of(m, energy, label);
+        if (!l || !l->contains("dh")) continue;
+        n += 1;
+        a += num((*l)["dh"], "max_relative");
+        b += num((*l)["error_vs_full"], "rms");
+        c += num((*l)["error_mode"]["dh"], "max_relative");
+        d += num((*l)["error_mode"]["error_vs_full"], "rms");
+      }
+      if (n == 0) continue;
+      md += row({energy, label, format("%.0f", n), percent(a / n, 3), percent(b / n, 3),
+                 percent(c / n, 4), percent(d / n, 4)});
+    }
+  md += "\n";
+
+  const Json& main = r["levels"].front();
+  for (const std::string energy : {"gradient", "paper"}) {
+    if (!main["energies"].contains(energy) || !main["energies"][energy].contains("heatmaps"))
+      continue;
+    const Json& h = main["energies"][energy]["heatmaps"];
+    md += format("**%s, %s energy**: D_H per vertex, one colour scale from 0 to %.3f px (the "
+                 "largest of the six; the full relief's diagonal is %.1f px). Top: the full "
+                 "relief, then the adaptive levels; bottom: the error-driven meshes at the same "
+                 "facet counts.\n\n",
+                 main["input"]["name"].get<std::string>().c_str(), energy.c_str(),
+                 num(h, "scale_max"),
+                 num((*level_of(main, energy, "k=5/9"))["dh"], "diagonal"));
+    std::vector<std::string> top = {image(h["full_preview"].get<std::string>(), 200)},
+                             bottom = {"(full resolution)"};
+    for (const Json& p : h["pictures"]) {
+      const std::string label = p["label"].get<std::string>();
+      (label.rfind("error", 0) == 0 ? bottom : top).push_back(image(p["file"], 200));
+    }
+    md += header({"!full", "!k = 1/2", "!k = 5/9", "!k = 5/7"});
+    md += row(top) + row(bottom) + "\n";
+  }
+}
+
+void size_section(const Json& r, std::string& md) {
+  const Json& main = r["levels"].front();
+  const Json* full = level_of(main, "gradient", "full");
+  const Json* k59 = level_of(main, "gradient", "k=5/9");
+  if (!full || !k59) return;
+  const Json& claim = r["paper"]["size_claim"];
+  md += "## The size claim\n\n";
+  md += "The paper: \"" + claim["text"].get<std::string>() + "\" (a ratio of " +
+        fixed(claim["others_mb"].get<double>() / claim["ours_mb"].get<double>(), 1) +
+        "). Measured on the " + main["input"]["name"].get<std::string>() +
+        " (gradient energy), full resolution against k = 5/9, as a plaque and as a cut-out "
+        "(object and rim only, closer to the paper's object-only 686k facets):\n\n";
+  md += header({"!relief", "facets", "STL MB", "PLY MB", "full / k=5/9 (STL)",
+                "full / k=5/9 (PLY)"});
+  auto size_of = [](const Json& l, const char* key) { return l["sizes"][key].get<double>(); };
+  md += row({"plaque, full", integer(*full, "facets"), megabytes((*full)["sizes"], "stl_bytes"),
+             megabytes((*full)["sizes"], "ply_bytes"), "", ""});
+  md += row({"plaque, k=5/9", integer(*k59, "facets"), megabytes((*k59)["sizes"], "stl_bytes"),
+             megabytes((*k59)["sizes"], "ply_bytes"),
+             fixed(size_of(*full, "stl_bytes") / size_of(*k59, "stl_bytes"), 2),
+             fixed(size_of(*full, "ply_bytes") / size_of(*k59, "ply_bytes"), 2)});
+  if (main.contains("cutout") && main["cutout"].size() == 2) {
+    const Json& cf = main["cutout"][0];
+    const Json& ck = main["cutout"][1];
+    md += row({"cut-out, full", integer(cf, "facets"), megabytes(cf["sizes"], "stl_bytes"),
+               megabytes(cf["sizes"], "ply_bytes"), "", ""});
+    md += row({"cut-out, k=5/9", integer(ck, "facets"), megabytes(ck["sizes"], "stl_bytes"),
+               megabytes(ck["sizes"], "ply_bytes"),
+               fixed(size_of(cf, "stl_bytes") / size_of(ck, "stl_bytes"), 2),
+               fixed(size_of(cf, "ply_bytes") / size_of(ck, "ply_bytes"), 2)});
+  }
+  md += "\n";
+}
+
+void triangulation_section(const Json& r, std::string& md) {
+  const Json& f = r["fig3"];
+  md += "## Fig. 3: planar triangulations\n\n";
+  md += format("The %s rendered at %d px (%d x %d, so that the triangles can be seen; the "
+               "levels above use the same meshing at %d px), at the paper's Fig. 3 values k = "
+               "5/8, 5/9, 1/2 and at Fig. 6's 5/7. Dark edges join object vertices.\n\n",
+               f["model"].get<std::string>().c_str(), f["size"].get<int>(),
+               f["input"]["width"].get<int>(), f["input"]["height"].get<int>(),
+               r["run"]["settings"]["size"].get<int>());
+  std::vector<std::string> labels, pictures, counts;
+  for (const Json& row_json : f["rows"]) {
+    labels.push_back("!k = " + row_json["k"].get<std::string>());
+    pictures.push_back(image(row_json["picture"], 240));
+    counts.push_back(format("%lld facets, %lld object facets (ratio %.3f)",
+                            row_json["facets"].get<long long>(),
+                            row_json["object_facets"].get<long long>(),
+                            row_json["object_facet_ratio"].get<double>()));
+  }
+  md += header(labels) + row(pictures) + row(counts) + "\n";
+  if (r.contains("levels") && !r["levels"].empty()) {
+    const Json& main = r["levels"].front();
+    std::string links;
+    for (const std::string label : {"k=1/2", "k=5/9", "k=5/7"}) {
+      const Json* l = level_of(main, "gradient", label);
+      if (l && l->contains("triangulation_picture"))
+        links += " [" + label + "](" + (*l)["triangulation_picture"].get<std::string>() + ")";
+    }
+    if (!links.empty())
+      md += "The triangulations of the " + main["input"]["name"].get<std::string>() +
+            " at full size:" + links + ".\n\n";
+  }
+}
+
+void style_table(const Json& fig, const std::string& varied, std::string& md) {
+  md += header({"!" + varied, "facets", "relief height px", "appearance mean", "median", "p95",
+                "max", "time s", "!front", "!oblique"});
+  for (const Json& l : fig["rows"]) {
+    const Json& a = l["appearance_degrees"];
+    md += row({fixed(num(l, varied.c_str()), 2), integer(l, "facets"),
+               fixed(num(l, "relief_height_px"), 2), fixed(num(a, "mean"), 2) + " deg",
+               fixed(num(a, "median"), 2), fixed(num(a, "p95"), 2), fixed(num(a, "max"), 1),
+               fixed(num(l, "seconds"), 3), image(l["preview_front"], 200),
+               image(l["preview_oblique"], 200)});
+  }
+  md += "\n";
+}
+
+void style_section(const Json& r, std::string& md) {
+  md += "## Fig. 8 and Fig. 9: delta and beta\n\n";
+  md += "The " + r["fig8"]["model"].get<std::string>() +
+        " at k = 5/9 (adaptive, gradient energy, plaque; the paper's Fig. 8 is its Oldman, Fig. 9 "
+        "its Buddha). Relief height: highest minus lowest point, pixels. Appearance error "
+        "(appearance_error, measure_appearance): per object pixel the angle between the input "
+        "normal and the relief's normal, degrees. Previews as `basrelief relief --preview "
+        "[--oblique]` draws them.\n\n";
+  md += "**Fig. 8**: beta = 0.1, delta = 1, 6, 11, 16.\n\n";
+  style_table(r["fig8"], "delta", md);
+  md += "**Fig. 9**: delta = 15, beta = 0.01, 0.1, 0.5, 1.0.\n\n";
+  style_table(r["fig9"], "beta", md);
+}
+
+void outline_section(const Json& r, std::string& md) {
+  const Json& o = r["outline"];
+  md += "## Small images with much outline\n\n";
+  md += format("Each model rendered at %d px (longest side), gradient energy, beta 0.1, delta "
+               "15, plaque. Adaptive: k = 5/9 with options.triangles = %.0f%% of the full mesh's "
+               "facets (plaque included); error mode (`--mesh error`) with options.triangles = "
+               "the adaptive mesh's facet count. Height errors are compare_with_full's "
+               "(HeightError): object pixels, %% of the full relief's height range; \"outline\" "
+               "is the RMS over object pixels within 5 px of the background, \"interior\" over "
+               "the rest. D_H max in %% of the full relief's diagonal. Rerun this section alone "
+               "with `make paper ONLY=outline` (or `basrelief_paper --only outline`).\n\n",
+               o["size"].get<int>(), 100 * o["fraction"].get<double>());
+  md += header({"!model", "image", "full facets", "adaptive facets", "RMS", "max", "p99",
+                "RMS outline", "RMS interior", "D_H max", "error mode facets", "RMS", "max",
+                "RMS outline", "D_H max"});
+  double lo_rms = INFINITY, hi_rms = 0, lo_max = INFINITY, hi_max = 0, lo_e = INFINITY, hi_e = 0;
+  for (const Json& x : o["rows"]) {
+    const Json& a = x["adaptive"];
+    const Json& e = x["error_mode"];
+    const Json& ha = a["error_vs_full"];
+    const Json& he = e["error_vs_full"];
+    lo_rms = std::min(lo_rms, num(ha, "rms"));
+    hi_rms = std::max(hi_rms, num(ha, "rms"));
+    lo_max = std::min(lo_max, num(ha, "max"));
+    hi_max = std::max(hi_max, num(ha, "max"));
+    lo_e = std::min(lo_e, num(he, "rms"));
+    hi_e = std::max(hi_e, num(he, "rms"));
+    md += row({x["input"]["name"].get<std::string>(),
+               format("%d x %d", x["input"]["width"].get<int>(), x["input"]["height"].get<int>()),
+               integer(x["full"], "facets"), integer(a, "facets"), percent(num(ha, "rms"), 2),
+               percent(num(ha, "max"), 1), percent(num(ha, "p99"), 2),
+               percent(num(ha, "rms_near_outline"), 2), percent(num(ha, "rms_interior"), 2),
+               percent(num(a["dh"], "max_relative"), 3), integer(e, "facets"),
+               percent(num(he, "rms"), 3), percent(num(he, "max"), 3),
+               percent(num(he, "rms_near_outline"), 3), percent(num(e["dh"], "max_relative"), 4)});
+  }
+  md += "\n";
+  if (!o["rows"].empty())
+    md += "Over these models the adaptive relief lands " + percent(lo_rms, 2) + " to " +
+          percent(hi_rms, 2) + " RMS from the full one (max " + percent(lo_max, 1) + " to " +
+          percent(hi_max, 1) + "); the error-driven mesh at the same facet count " +
+          percent(lo_e, 3) + " to " + percent(hi_e, 3) + " RMS.\n\n";
+  for (const Json& x : o["rows"])
+    if (x["adaptive"].contains("heatmap")) {
+      md += "Where the distance is, " + x["input"]["name"].get<std::string>() +
+            " (D_H per vertex, one scale): adaptive " +
+            image(x["adaptive"]["heatmap"].get<std::string>(), 300) + " error mode " +
+            image(x["error_mode"]["heatmap"].get<std::string>(), 300) + "\n\n";
+    }
+}
+
+}  // namespace
+
+std::string markdown(const Json& r) {
+  std::string md = "# basrelief: the paper's Section 5, measured\n\n";
+  environment_section(r, md);
+  md += "Every number below comes from this run (report.json holds them all; runs/ holds the "
+        "library's own report of each run) except those labelled as the paper's, which are "
+        "quoted from its text.\n\n";
+  if (r["models_measured"].empty()) {
+    md += "**Nothing was measured**: no model was found under `" +
+          r["run"]["settings"]["data"].get<std::string>() + "/models`.\n\n";
+    inputs_section(r, md);
+    return md;
+  }
+  inputs_section(r, md);
+  if (r.contains("levels") && !r["levels"].empty()) {
+    levels_section(r, md);
+    distance_section(r, md);
+    size_section(r, md);
+  }
+  if (r.contains("fig3")) triangulation_section(r, md);
+  if (r.contains("fig8")) style_section(r, md);
+  if (r.contains("outline")) outline_section(r, md);
+  return md;
+}
+
+}  // namespace paper

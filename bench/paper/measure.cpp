@@ -1,0 +1,592 @@
+// The runs of the paper report: each section renders its inputs, calls make_relief, measures the
+// results with the library's metrics and writers, and records every figure in the document.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <functional>
+#include <optional>
+#include <ostream>
+#include <streambuf>
+
+#include "basrelief/export.h"
+#include "basrelief/heatmap.h"
+#include "basrelief/io.h"
+#include "basrelief/metrics.h"
+#include "basrelief/pipeline.h"
+#include "basrelief/render.h"
+#include "basrelief/report.h"
+#include "paper.h"
+
+namespace paper {
+namespace br = basrelief;
+namespace fs = std::filesystem;
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n == 0 ? 0.0 : n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+void note(const std::string& text) {
+  std::fprintf(stderr, "paper: %s\n", text.c_str());
+  std::fflush(stderr);
+}
+
+// The shared models the report measures, in its order: the seven the issue names, then the
+// public-domain Nefertiti. The first present one is the main model (figures of one model).
+struct ModelFile {
+  std::string name, file;
+};
+const std::vector<ModelFile> kDefaultModels = {
+    {"armadillo", "armadillo.obj"}, {"dragon", "dragon.obj"},
+    {"happy-buddha", "happy-buddha.obj"}, {"lucy", "lucy.obj"},
+    {"bunny", "stanford-bunny.obj"},   {"lion", "lion.off"},
+    {"feline", "feline.obj"},         {"nefertiti", "nefertiti-lowres.obj"}};
+
+// An input of the report: a name and a normal image at any size.
+struct Source {
+  std::string name, file;
+  std::size_t model_triangles = 0;
+  std::function<br::NormalImage(int size)> image;
+};
+
+// The view every model is rendered from: the library's default (front, +y up, 5% margin).
+br::RenderOptions view_of_size(int size) {
+  br::RenderOptions view;
+  view.size = size;
+  return view;
+}
+
+// The views of the relief previews, as `basrelief relief --preview [--oblique]` draws them.
+br::RenderOptions preview_view(bool oblique, int size) {
+  br::RenderOptions view;
+  view.size = size;
+  view.margin = 0.02;
+  view.flat = true;
+  if (oblique) {
+    view.use_angles = true;
+    view.azimuth_deg = -20;
+    view.elevation_deg = -50;
+  }
+  return view;
+}
+
+// Counts what is written to it and keeps nothing: file sizes without the disk.
+class CountingBuffer : public std::streambuf {
+ protected:
+  int_type overflow(int_type c) override { return traits_type::not_eof(c); }
+  std::streamsize xsputn(const char*, std::streamsize n) override { return n; }
+};
+
+Json mesh_sizes(const br::ReliefMesh& mesh) {
+  CountingBuffer buffer;
+  std::ostream out(&buffer);
+  Json j;
+  for (const auto& [key, format] :
+       {std::pair{"stl", br::MeshFormat::Stl}, std::pair{"ply", br::MeshFormat::Ply}}) {
+    const auto start = Clock::now();
+    const std::size_t bytes = br::write_mesh(out, mesh, format);
+    j[std::string(key) + "_bytes"] = bytes;
+    j[std::string(key) + "_write_seconds"] = seconds_since(start);
+  }
+  return j;
+}
+
+const char* energy_name(br::Energy e) { return e == br::Energy::Paper ? "paper" : "gradient"; }
+
+// One call of make_relief and its wall time. The full-resolution reference that
+// compare_with_full adds is a measurement, not part of making the relief: its stage is taken
+// out of `seconds`.
+struct Run {
+  br::ReliefOptions options;
+  br::ReliefResult result;
+  double seconds = 0;
+  [[nodiscard]] const br::ReliefLevel& level() const { return result.levels.front(); }
+};
+
+Run run(const br::NormalImage& image, const br::ReliefOptions& options) {
+  Run r;
+  r.options = options;
+  const auto start = Clock::now();
+  r.result = br::make_relief(image, options);
+  r.seconds = seconds_since(start);
+  for (const auto& [stage, seconds] : r.result.seconds)
+    if (stage == "full_reference") r.seconds -= seconds;
+  return r;
+}
+
+br::ReliefOptions adaptive_options(const std::string& k, br::Energy energy) {
+  br::ReliefOptions o;
+  o.levels = {br::parse_density_level(k)};
+  o.params.energy = energy;
+  return o;
+}
+
+br::ReliefOptions full_options(br::Energy energy) {
+  br::ReliefOptions o;
+  o.mesh = br::MeshMode::Full;
+  o.params.energy = energy;
+  return o;
+}
+
+br::ReliefOptions error_options(std::size_t triangles, br::Energy energy) {
+  br::ReliefOptions o;
+  o.mesh = br::MeshMode::Error;
+  o.triangles = triangles;
+  o.params.energy = energy;
+  return o;
+}
+
+Json height_error_json(const br::HeightError& e) {
+  return {{"rms", e.rms},
+          {"max", e.max},
+          {"p99", e.p99},
+          {"rms_near_outline", e.rms_near_outline},
+          {"rms_interior", e.rms_interior},
+          {"reference_range_px", e.reference_range},
+          {"pixels", e.pixels}};
+}
+
+Json distance_json(const br::SurfaceDistance& d) {
+  return {{"max", d.max},
+          {"mean", d.mean},
+          {"rms", d.rms},
+          {"diagonal", d.diagonal},
+          {"max_relative", d.max_relative},
+          {"mean_relative", d.mean_relative},
+          {"rms_relative", d.rms_relative},
+          {"vertices", d.per_vertex.size()},
+          {"reference_triangles", d.reference_triangles}};
+}
+
+// Everything a level's tables need, from one run; the library's own report of it is kept in
+// runs/ (`report_file`, relative to the output folder).
+Json level_json(const Run& r, const std::string& label, const Settings& s,
+                const std::string& report_file) {
+  const br::ReliefLevel& level = r.level();
+  Json j;
+  j["label"] = label;
+  j["mode"] = br::mesh_mode_name(r.options.mesh);
+  if (r.options.mesh == br::MeshMode::Adaptive) j["k"] = level.k;
+  j["energy"] = energy_name(r.options.params.energy);
+  j["beta"] = r.options.params.beta;
+  j["delta"] = r.options.params.delta;
+  j["cutout"] = r.options.cutout;
+  if (r.options.triangles) j["triangle_budget"] = r.options.triangles;
+  j["vertices"] = level.stats.vertices;
+  j["facets"] = level.stats.facets;
+  j["object_facets"] = level.stats.object_facets;
+  j["full_facets"] = level.stats.full_facets;
+  j["full_object_facets"] = level.stats.full_object_facets;
+  j["facet_ratio"] = level.stats.facet_ratio;
+  j["object_facet_ratio"] = level.stats.object_facet_ratio;
+  Json stages = Json::object();
+  for (const auto* times : {&r.result.seconds, &level.seconds})
+    for (const auto& [stage, seconds] : *times) stages[stage] = seconds;
+  j["stage_seconds"] = stages;
+  j["seconds"] = r.seconds;
+  j["solver"] = level.solve.solver;
+  j["iterations"] = level.solve.iterations;
+  j["height_min_px"] = level.heights.size() ? level.heights.minCoeff() : 0.0;
+  j["height_max_px"] = level.heights.size() ? level.heights.maxCoeff() : 0.0;
+  if (level.error_vs_full) j["error_vs_full"] = height_error_json(*level.error_vs_full);
+  if (level.appearance)
+    j["appearance_degrees"] = {{"mean", level.appearance->mean},
+                               {"median", level.appearance->median},
+                               {"p95", level.appearance->p95},
+                               {"max", level.appearance->max},
+                               {"rms", level.appearance->rms},
+                               {"pixels", level.appearance->pixels}};
+  j["warnings"] = level.warnings;
+  j["sizes"] = mesh_sizes(level.relief);
+  br::write_text_file((fs::path(s.out) / report_file).string(),
+                      br::relief_report_json(r.result, 0, r.options));
+  j["report"] = report_file;
+  return j;
+}
+
+// A file name from a label: "k=5/9" -> "k5_9".
+std::string slug(std::string text) {
+  std::string out;
+  for (char c : text) {
+    if (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.')
+      out += c;
+    else if (c == '/' || c == ' ')
+      out += '_';
+  }
+  return out;
+}
+
+struct Context {
+  const Settings& settings;
+  Json& doc;
+  std::string path(const std::string& relative) const {
+    return (fs::path(settings.out) / relative).string();
+  }
+  void skip(const std::string& section, const std::string& name, const std::string& why) {
+    doc["skipped"].push_back({{"section", section}, {"model", name}, {"reason", why}});
+    note("skipped " + name + " (" + section + "): " + why);
+  }
+  void fail(const std::string& section, const std::string& name, const std::string& why) {
+    doc["failures"].push_back({{"section", section}, {"model", name}, {"error", why}});
+    note("FAILED " + name + " (" + section + "): " + why);
+  }
+};
+
+Json input_json(const Source& source, const br::NormalImage& image, double render_seconds) {
+  const auto object =
+      static_cast<std::size_t>(std::count(image.foreground.begin(), image.foreground.end(), 1));
+  return {{"name", source.name},
+          {"file", source.file},
+          {"model_triangles", source.model_triangles},
+          {"width", image.width},
+          {"height", image.height},
+          {"object_pixels", object},
+          {"render_seconds", render_seconds}};
+}
+
+// --- Fig. 6, Fig. 1, Fig. 7 and the size claim --------------------------------------------------
+
+const std::vector<std::string> kLevels = {"1/2", "5/9", "5/7"};
+
+// Kept for the main model's heat maps (Fig. 7): one energy's meshes and distances.
+struct HeatmapSet {
+  std::string energy;
+  br::ReliefMesh full;
+  std::vector<std::tuple<std::string, br::ReliefMesh, std::vector<double>>> maps;
+};
+
+void write_heatmaps(Context& c, const HeatmapSet& set, const std::string& prefix, Json& out) {
+  double top = 0;
+  for (const auto& [label, mesh, d] : set.maps)
+    for (double v : d) top = std::max(top, v);
+  out["scale_max"] = top;
+  br::write_mesh_preview(c.path(prefix + "-full.png"), set.full,
+                         preview_view(false, c.settings.picture_size));
+  out["full_preview"] = prefix + "-full.png";
+  for (const auto& [label, mesh, d] : set.maps) {
+    br::HeatmapOptions o;
+    o.size = c.settings.picture_size;
+    o.max_value = top;
+    o.units = "px";
+    o.title = label + " (" + set.energy + "): D_H to the full relief";
+    const std::string file = prefix + "-" + slug(label) + ".png";
+    br::write_mesh_heatmap(c.path(file), mesh, d, o);
+    out["pictures"].push_back({{"label", label}, {"file", file}});
+  }
+}
+
+void levels_of_model(Context& c, const Source& source, bool main_model, Json& model) {
+  const Settings& s = c.settings;
+  const auto render_start = Clock::now();
+  const br::NormalImage image = source.image(s.size);
+  model["input"] = input_json(source, image, seconds_since(render_start));
+  const std::string stem = slug(source.name);
+  if (main_model) {
+    br::save_normal_image(c.path("pictures/" + stem + "-normals.png"), image, 8);
+    model["input"]["picture"] = "pictures/" + stem + "-normals.png";
+  }
+  for (const br::Energy energy : {br::Energy::Gradient, br::Energy::Paper}) {
+    const std::string e = energy_name(energy);
+    note(source.name + ": " + e + " energy, full resolution");
+    Json rows = Json::array();
+    const std::string runs = "runs/" + stem + "-" + e + "-";
+    const Run full = run(image, full_options(energy));
+    Json full_row = level_json(full, "full", s, runs + "full.json");
+    const bool timed = main_model && energy == br::Energy::Gradient && s.repeats > 1;
+    auto repeat_times = [&](const br::ReliefOptions& options, Json& row) {
+      std::vector<double> times = {row["seconds"].get<double>()};
+      for (int i = 1; i < s.repeats; ++i) {
+        br::ReliefOptions again = options;
+        again.compare_with_full = false;
+        times.push_back(run(image, again).seconds);
+      }
+      row["seconds_runs"] = times;
+      row["seconds"] = median(times);
+    };
+    if (timed) repeat_times(full.options, full_row);
+    rows.push_back(full_row);
+    HeatmapSet maps{e, full.level().relief, {}};
+    for (const std::string& k : kLevels) {
+      note(source.name + ": " + e + " energy, k = " + k + " and the error-driven mesh");
+      br::ReliefOptions options = adaptive_options(k, energy);
+      options.compare_with_full = true;
+      const Run adaptive = run(image, options);
+      Json row = level_json(adaptive, "k=" + k, s, runs + "k" + slug(k) + ".json");
+      if (timed) repeat_times(options, row);
+      const auto d_start = Clock::now();
+      br::SurfaceDistance d = br::surface_distance(adaptive.level().relief, full.level().relief);
+      row["distance_seconds"] = seconds_since(d_start);
+      row["dh"] = distance_json(d);
+      if (main_model && energy == br::Energy::Gradient) {
+        const std::string file = "pictures/" + stem + "-triangulation-k" + slug(k) + ".png";
+        br::write_triangulation_picture(c.path(file), image, adaptive.level().planar);
+        row["triangulation_picture"] = file;
+      }
+      // The error-driven mesh at the same facet count (plaque and all).
+      const Run error = run(image, error_options(adaptive.level().stats.facets, energy));
+      Json error_row = level_json(error, "error at k=" + k, s, runs + "error-k" + slug(k) + ".json");
+      br::SurfaceDistance de = br::surface_distance(error.level().relief, full.level().relief);
+      error_row["dh"] = distance_json(de);
+      row["error_mode"] = error_row;
+      if (main_model) {
+        maps.maps.emplace_back("k=" + k, adaptive.level().relief, std::move(d.per_vertex));
+        maps.maps.emplace_back("error at k=" + k, error.level().relief, std::move(de.per_vertex));
+      }
+      rows.push_back(row);
+    }
+    model["energies"][e] = {{"levels", rows}};
+    if (timed) model["energies"][e]["timing_runs"] = s.repeats;
+    if (main_model) {
+      Json heatmaps;
+      write_heatmaps(c, maps, "pictures/" + stem + "-dh-" + e, heatmaps);
+      model["energies"][e]["heatmaps"] = heatmaps;
+    }
+  }
+  if (main_model) {
+    // The size claim: the paper's full relief is object only (686k facets), so the cut-out is
+    // measured beside the default plaque.
+    note(source.name + ": cut-out at full resolution and k = 5/9 (size claim)");
+    Json cutout = Json::array();
+    br::ReliefOptions full_cut = full_options(br::Energy::Gradient);
+    full_cut.cutout = true;
+    cutout.push_back(
+        level_json(run(image, full_cut), "full, cut-out", s, "runs/" + stem + "-cutout-full.json"));
+    br::ReliefOptions k_cut = adaptive_options("5/9", br::Energy::Gradient);
+    k_cut.cutout = true;
+    cutout.push_back(
+        level_json(run(image, k_cut), "k=5/9, cut-out", s, "runs/" + stem + "-cutout-k5_9.json"));
+    model["cutout"] = cutout;
+  }
+}
+
+// --- Fig. 8 and Fig. 9 -----------------------------------------------------------------------------
+
+Json style_row(Context& c, const br::NormalImage& image, const std::string& stem, double beta,
+               double delta, const std::string& figure) {
+  br::ReliefOptions o;  // the defaults: adaptive at k = 5/9, gradient energy, plaque
+  o.params.beta = beta;
+  o.params.delta = delta;
+  o.measure_appearance = true;
+  const Run r = run(image, o);
+  char name[96];
+  std::snprintf(name, sizeof name, "%s-%s-beta%g-delta%g", stem.c_str(), figure.c_str(), beta,
+                delta);
+  Json row = level_json(r, std::string("beta=") + std::to_string(beta) + " delta=" +
+                               std::to_string(delta),
+                        c.settings, std::string("runs/") + name + ".json");
+  row["relief_height_px"] = r.level().z_max - r.level().z_min;
+  for (const bool oblique : {false, true}) {
+    const std::string file = std::string("pictures/") + name + (oblique ? "-oblique" : "-front") +
+                             ".png";
+    br::write_mesh_preview(c.path(file), r.level().relief,
+                           preview_view(oblique, c.settings.picture_size));
+    row[oblique ? "preview_oblique" : "preview_front"] = file;
+  }
+  return row;
+}
+
+void style(Context& c, const Source& source) {
+  const br::NormalImage image = source.image(c.settings.size);
+  const std::string stem = slug(source.name);
+  Json fig8 = {{"model", source.name}, {"rows", Json::array()}};
+  for (const double delta : {1.0, 6.0, 11.0, 16.0}) {
+    note(source.name + ": Fig. 8, delta = " + std::to_string(delta));
+    fig8["rows"].push_back(style_row(c, image, stem, 0.1, delta, "fig8"));
+  }
+  Json fig9 = {{"model", source.name}, {"rows", Json::array()}};
+  for (const double beta : {0.01, 0.1, 0.5, 1.0}) {
+    note(source.name + ": Fig. 9, beta = " + std::to_string(beta));
+    fig9["rows"].push_back(style_row(c, image, stem, beta, 15.0, "fig9"));
+  }
+  c.doc["fig8"] = fig8;
+  c.doc["fig9"] = fig9;
+}
+
+// --- Fig. 3 ----------------------------------------------------------------------------------------
+
+// The planar triangulations, drawn on a small render so that the triangles can be seen (the
+// picture writer enlarges up to 4 times).
+void triangulation(Context& c, const Source& source, int size) {
+  const br::NormalImage image = source.image(size);
+  const std::string stem = slug(source.name);
+  Json fig3 = {{"model", source.name}, {"size", size}, {"rows", Json::array()}};
+  fig3["input"] = input_json(source, image, 0);
+  for (const std::string k : {"1/2", "5/9", "5/8", "5/7"}) {
+    note(source.name + ": Fig. 3, k = " + k + " at " + std::to_string(size) + " px");
+    const Run r = run(image, adaptive_options(k, br::Energy::Gradient));
+    const std::string file = "pictures/" + stem + "-fig3-k" + slug(k) + ".png";
+    br::write_triangulation_picture(c.path(file), image, r.level().planar);
+    fig3["rows"].push_back({{"k", k},
+                            {"facets", r.level().stats.facets},
+                            {"object_facets", r.level().stats.object_facets},
+                            {"vertices", r.level().stats.vertices},
+                            {"object_facet_ratio", r.level().stats.object_facet_ratio},
+                            {"picture", file}});
+  }
+  c.doc["fig3"] = fig3;
+}
+
+// --- Small images with much outline ---------------------------------------------------------------
+
+void outline_of_model(Context& c, const Source& source, bool main_model, Json& rows) {
+  const Settings& s = c.settings;
+  const br::NormalImage image = source.image(s.outline_size);
+  const std::string stem = slug(source.name) + "-outline";
+  note(source.name + ": " + std::to_string(s.outline_size) + " px, full, adaptive and error");
+  const Run full = run(image, full_options(br::Energy::Gradient));
+  const auto budget = static_cast<std::size_t>(
+      std::lround(s.outline_fraction * static_cast<double>(full.level().stats.facets)));
+  br::ReliefOptions options;  // adaptive at k = 5/9 with the budget, gradient energy, plaque
+  options.triangles = budget;
+  options.compare_with_full = true;
+  const Run adaptive = run(image, options);
+  const Run error = run(image, error_options(adaptive.level().stats.facets, br::Energy::Gradient));
+  Json row;
+  row["input"] = input_json(source, image, 0);
+  row["budget"] = budget;
+  row["full"] = level_json(full, "full", s, "runs/" + stem + "-full.json");
+  row["adaptive"] = level_json(adaptive, "adaptive", s, "runs/" + stem + "-adaptive.json");
+  row["error_mode"] = level_json(error, "error", s, "runs/" + stem + "-error.json");
+  br::SurfaceDistance da = br::surface_distance(adaptive.level().relief, full.level().relief);
+  br::SurfaceDistance de = br::surface_distance(error.level().relief, full.level().relief);
+  row["adaptive"]["dh"] = distance_json(da);
+  row["error_mode"]["dh"] = distance_json(de);
+  if (main_model) {
+    // Where the distance is: both heat maps on one scale.
+    const double top = std::max(da.max, de.max);
+    for (const auto& [label, r, d] :
+         {std::tuple{"adaptive", &adaptive, &da}, std::tuple{"error", &error, &de}}) {
+      br::HeatmapOptions o;
+      o.size = s.picture_size;
+      o.max_value = top;
+      o.units = "px";
+      o.title = std::string(label) + " at " + std::to_string(r->level().stats.facets) +
+                " facets: D_H to the full relief";
+      const std::string file = "pictures/" + stem + "-dh-" + label + ".png";
+      br::write_mesh_heatmap(c.path(file), r->level().relief, d->per_vertex, o);
+      row[label == std::string("adaptive") ? "adaptive" : "error_mode"]["heatmap"] = file;
+    }
+  }
+  rows.push_back(row);
+}
+
+std::vector<Source> sources(Context& c) {
+  const Settings& s = c.settings;
+  std::vector<Source> out;
+  if (s.smoke) {
+    Source medallion;
+    medallion.name = "medallion (synthetic)";
+    medallion.file = "render_analytic_normals(medallion_scene())";
+    medallion.image = [](int size) {
+      return br::render_analytic_normals(br::medallion_scene(), size, size);
+    };
+    out.push_back(std::move(medallion));
+    return out;
+  }
+  std::vector<ModelFile> files;
+  if (s.models.empty()) {
+    files = kDefaultModels;
+  } else {
+    for (const std::string& f : s.models) files.push_back({fs::path(f).stem().string(), f});
+  }
+  for (const ModelFile& f : files) {
+    const fs::path path = fs::path(s.data) / "models" / f.file;
+    std::error_code ec;
+    if (!fs::is_regular_file(path, ec)) {
+      c.skip("all", f.name, "absent: " + path.string());
+      continue;
+    }
+    try {
+      auto mesh = std::make_shared<br::ReliefMesh>(br::read_mesh(path.string()));
+      Source source;
+      source.name = f.name;
+      source.file = "models/" + f.file;
+      source.model_triangles = static_cast<std::size_t>(mesh->triangles.rows());
+      source.image = [mesh](int size) { return br::render_model(*mesh, view_of_size(size)).image; };
+      out.push_back(std::move(source));
+    } catch (const br::Error& e) {
+      c.skip("all", f.name, std::string("cannot be read: ") + e.what());
+    }
+  }
+  return out;
+}
+
+// Runs `work` for one model of a section; a failure is recorded and the report goes on.
+void guarded(Context& c, const std::string& section, const std::string& name,
+             const std::function<void()>& work) {
+  try {
+    work();
+  } catch (const std::exception& e) {
+    c.fail(section, name, e.what());
+  }
+}
+
+}  // namespace
+
+bool wants(const Settings& s, const std::string& section) {
+  return s.only.empty() || s.only.count(section) > 0;
+}
+
+Json measure(const Settings& s) {
+  Json doc;
+  doc["skipped"] = Json::array();
+  doc["failures"] = Json::array();
+  Context c{s, doc};
+  fs::create_directories(fs::path(s.out) / "pictures");
+  fs::create_directories(fs::path(s.out) / "runs");
+  const std::vector<Source> inputs = sources(c);
+  doc["models_measured"] = Json::array();
+  for (const Source& source : inputs) doc["models_measured"].push_back(source.name);
+  if (inputs.empty()) return doc;
+  const Source& main_source = inputs.front();
+  // Fig. 3's small render: a quarter of the main size (the paper's pictures are small too).
+  const int fig3_size = std::max(32, s.size / 4);
+
+  if (wants(s, "levels")) {
+    const auto start = Clock::now();
+    doc["levels"] = Json::array();
+    for (std::size_t i = 0; i < inputs.size(); ++i) {
+      guarded(c, "levels", inputs[i].name, [&] {
+        Json model;
+        levels_of_model(c, inputs[i], i == 0, model);
+        doc["levels"].push_back(model);
+      });
+    }
+    doc["section_seconds"]["levels"] = seconds_since(start);
+  }
+  if (wants(s, "style")) {
+    const auto start = Clock::now();
+    guarded(c, "style", main_source.name, [&] { style(c, main_source); });
+    doc["section_seconds"]["style"] = seconds_since(start);
+  }
+  if (wants(s, "triangulation")) {
+    const auto start = Clock::now();
+    guarded(c, "triangulation", main_source.name,
+            [&] { triangulation(c, main_source, fig3_size); });
+    doc["section_seconds"]["triangulation"] = seconds_since(start);
+  }
+  if (wants(s, "outline")) {
+    const auto start = Clock::now();
+    Json rows = Json::array();
+    for (std::size_t i = 0; i < inputs.size(); ++i)
+      guarded(c, "outline", inputs[i].name,
+              [&] { outline_of_model(c, inputs[i], i == 0, rows); });
+    doc["outline"] = {{"size", s.outline_size},
+                      {"fraction", s.outline_fraction},
+                      {"rows", rows}};
+    doc["section_seconds"]["outline"] = seconds_since(start);
+  }
+  return doc;
+}
+
+}  // namespace paper
