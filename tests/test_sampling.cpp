@@ -1,7 +1,11 @@
 // The full pixel grid as a planar mesh.
 #include <gtest/gtest.h>
 
+#include <set>
+#include <utility>
+
 #include "basrelief/geometry.h"
+#include "basrelief/pipeline.h"
 #include "basrelief/render.h"
 #include "basrelief/sampling.h"
 
@@ -314,6 +318,41 @@ TEST(ErrorMesh, PlanesTakeTwoTriangles) {
   options.max_error = 1e-6;
   EXPECT_EQ(br::error_driven_mesh(plane, w, h, options).triangles.rows(), 2);
   EXPECT_EQ(br::error_driven_mesh(zero, w, h, options).triangles.rows(), 2);
+}
+
+// Regression: with a triangle budget and only rounding residues left (a plane; the flat ground
+// of the 96 px medallion plaque at a budget of 10000, found by the paper report), a vertex's own
+// pixel was chosen again and again and the same point inserted forever (gigabytes, no end).
+// Before the fix these calls did not return.
+TEST(ErrorMesh, ATriangleBudgetOnAPlaneEndsWithDistinctVertices) {
+  const int w = 32, h = 32;
+  std::vector<double> plane(w * h);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c)
+      plane[static_cast<std::size_t>(r) * w + c] = 0.1 * (c + 0.5) + 0.3 * (h - r - 0.5);
+  for (const std::size_t budget : {100, 1000, 1900}) {
+    br::ErrorMeshOptions options;
+    options.max_triangles = budget;
+    const br::ReliefMesh mesh = br::error_driven_mesh(plane, w, h, options);
+    std::set<std::pair<double, double>> points;
+    for (Eigen::Index v = 0; v < mesh.vertices.rows(); ++v)
+      points.emplace(mesh.vertices(v, 0), mesh.vertices(v, 1));
+    EXPECT_EQ(points.size(), static_cast<std::size_t>(mesh.vertices.rows())) << budget;
+    EXPECT_LE(mesh.vertices.rows(), w * h);
+    EXPECT_LE(mesh.triangles.rows(), static_cast<Eigen::Index>(budget) + 1);
+  }
+  br::ReliefOptions options;
+  options.mesh = br::MeshMode::Error;
+  options.triangles = 10000;
+  const br::ReliefResult result =
+      br::make_relief(br::render_analytic_normals(br::medallion_scene(), 96, 96), options);
+  const br::ReliefLevel& level = result.levels.front();
+  EXPECT_LE(level.stats.vertices, 96u * 96u);
+  EXPECT_LE(level.stats.facets, 10001u);
+  // Fewer triangles than the budget only once every pixel is on the mesh exactly.
+  if (level.stats.facets < 10000) {
+    EXPECT_EQ(level.error_mesh.max_error_px, 0.0);
+  }
 }
 
 TEST(ErrorMesh, BackgroundVerticesAreExactlyZeroAndOutputIsDeterministic) {

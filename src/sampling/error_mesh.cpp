@@ -54,6 +54,10 @@ ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int 
     return Kernel::Point_2((pixel % width) + 0.5, height - (pixel / width) - 0.5);
   };
   std::vector<int> inserted;  // pixel of each vertex, in insertion order
+  // A vertex's own pixel has no error, but evaluating the face's plane there can leave a
+  // rounding residue (1e-16): where every other error is as small (a plane, flat ground), that
+  // pixel would be chosen again and again, inserting the same point forever.
+  std::vector<std::uint8_t> is_vertex(heights.size(), 0);
 
   // Largest error over the pixel centres inside face f (edges included), and where.
   auto scan = [&](Delaunay::Face_handle f, int& worst_pixel) {
@@ -103,7 +107,7 @@ ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int 
       const double* h_row = heights.data() + static_cast<std::size_t>(r) * width;
       for (int c = c0; c <= c1; ++c) {
         const double e = std::abs(row_z + gx * (c - c0) - h_row[c]);
-        if (e > worst) {
+        if (e > worst && !is_vertex[static_cast<std::size_t>(r) * width + c]) {
           worst = e;
           worst_pixel = r * width + c;
         }
@@ -130,6 +134,7 @@ ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int 
   };
   for (int pixel : {0, width - 1, (height - 1) * width + width - 1, (height - 1) * width}) {
     inserted.push_back(pixel);
+    is_vertex[static_cast<std::size_t>(pixel)] = 1;
     Delaunay::Vertex_handle v = dt.insert(centre(pixel));
     v->info() = static_cast<int>(inserted.size()) - 1;
   }
@@ -170,6 +175,7 @@ ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int 
     if (options.max_triangles > 0 && dt.number_of_faces() >= options.max_triangles) break;
     queue.pop();
     inserted.push_back(top.pixel);
+    is_vertex[static_cast<std::size_t>(top.pixel)] = 1;
     Delaunay::Vertex_handle v = dt.insert(centre(top.pixel), top.face);
     v->info() = static_cast<int>(inserted.size()) - 1;
     ++rep.insertions;
