@@ -2,11 +2,11 @@
 // OpenCV, CGAL, Embree and OpenEXR private, so their versions are read here from the same headers
 // the build compiled it against (one CMake configuration finds both).
 #include <CGAL/version.h>
+#include <OpenEXR/OpenEXRConfig.h>
 #include <embree3/rtcore_config.h>
 #include <sys/utsname.h>
 
 #include <Eigen/Core>
-#include <OpenEXR/OpenEXRConfig.h>
 #include <array>
 #include <cstdio>
 #include <fstream>
@@ -70,15 +70,14 @@ Json environment() {
                   {"cores", std::thread::hardware_concurrency()},
                   {"memory_gib", memory_gib()},
                   {"os", std::string(os.sysname) + " " + os.release + " " + os.machine}};
-  e["libraries"] = {
-      {"basrelief", BASRELIEF_VERSION},
-      {"Eigen", PAPER_STRING(EIGEN_WORLD_VERSION) "." PAPER_STRING(
-                    EIGEN_MAJOR_VERSION) "." PAPER_STRING(EIGEN_MINOR_VERSION)},
-      {"CGAL", PAPER_STRING(CGAL_VERSION)},
-      {"OpenCV", CV_VERSION},
-      {"Embree", RTC_VERSION_STRING},
-      {"OpenEXR", OPENEXR_VERSION_STRING},
-      {"compiler", __VERSION__}};
+  e["libraries"] = {{"basrelief", BASRELIEF_VERSION},
+                    {"Eigen", PAPER_STRING(EIGEN_WORLD_VERSION) "." PAPER_STRING(
+                                  EIGEN_MAJOR_VERSION) "." PAPER_STRING(EIGEN_MINOR_VERSION)},
+                    {"CGAL", PAPER_STRING(CGAL_VERSION)},
+                    {"OpenCV", CV_VERSION},
+                    {"Embree", RTC_VERSION_STRING},
+                    {"OpenEXR", OPENEXR_VERSION_STRING},
+                    {"compiler", __VERSION__}};
   const std::string git = "git -C '" + std::string(BASRELIEF_SOURCE_DIR) + "' ";
   const std::string commit = first_line_of(git + "rev-parse HEAD");
   e["git"] = {{"commit", commit.empty() ? "unknown (not a git checkout)" : commit},

@@ -170,24 +170,25 @@ int main(int argc, char** argv) {
   doc["schema"] = "basrelief-paper-report";
   doc["schema_version"] = 1;
   doc["environment"] = paper::environment();
-  doc["run"] = {{"command", command},
-                {"invoked_as", invoked_as},
-                {"started", utc_now()},
-                {"load_average_start", paper::load_average()},
-                {"settings",
-                 {{"out", s.out},
-                  {"data", s.data},
-                  {"smoke", s.smoke},
-                  {"sections", s.only.empty() ? paper::kSections
-                                              : std::vector<std::string>(s.only.begin(),
-                                                                         s.only.end())},
-                  {"size", s.size},
-                  {"outline_size", s.outline_size},
-                  {"outline_fraction", s.outline_fraction},
-                  {"repeats", s.repeats},
-                  {"picture_size", s.picture_size},
-                  {"view", "RenderOptions defaults: front (camera on +z), up +y, orthographic, "
-                           "5% margin, smooth normals; size = the longest side"}}}};
+  doc["run"] = {
+      {"command", command},
+      {"invoked_as", invoked_as},
+      {"started", utc_now()},
+      {"load_average_start", paper::load_average()},
+      {"settings",
+       {{"out", s.out},
+        {"data", s.data},
+        {"smoke", s.smoke},
+        {"sections", s.only.empty() ? paper::kSections
+                                    : std::vector<std::string>(s.only.begin(), s.only.end())},
+        {"size", s.size},
+        {"outline_size", s.outline_size},
+        {"outline_fraction", s.outline_fraction},
+        {"repeats", s.repeats},
+        {"picture_size", s.picture_size},
+        {"view",
+         "RenderOptions defaults: front (camera on +z), up +y, orthographic, "
+         "5% margin, smooth normals; size = the longest side"}}}};
   doc["paper"] = published();
   int status = 0;
   try {

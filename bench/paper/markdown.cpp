@@ -91,9 +91,10 @@ void environment_section(const Json& r, std::string& md) {
     if (run.contains("load_average_end") && run["load_average_end"].is_array())
       md += format(", at the end %.2f", run["load_average_end"][0].get<double>());
     md += a[0].get<double>() > 0.5 * cores
-              ? format(": the machine was loaded by other work (%.1f runnable jobs on %d cores), "
-                       "so the times are longer than an idle machine's.\n",
-                       a[0].get<double>(), static_cast<int>(cores))
+              ? format(
+                    ": the machine was loaded by other work (%.1f runnable jobs on %d cores), "
+                    "so the times are longer than an idle machine's.\n",
+                    a[0].get<double>(), static_cast<int>(cores))
               : ".\n";
   }
   md += "- **Libraries** (the headers this build compiled against):";
@@ -104,18 +105,18 @@ void environment_section(const Json& r, std::string& md) {
   }
   md += ".\n";
   const Json& st = run["settings"];
-  md += format("- **Settings**: %s; models rendered at %d px on the longest side (%s); beta 0.1, "
-               "delta 15 (the defaults), a plaque over the whole image.\n",
-               st["smoke"].get<bool>() ? "**smoke run on a synthetic image**" : "shared models",
-               st["size"].get<int>(), st["view"].get<std::string>().c_str());
+  md += format(
+      "- **Settings**: %s; models rendered at %d px on the longest side (%s); beta 0.1, "
+      "delta 15 (the defaults), a plaque over the whole image.\n",
+      st["smoke"].get<bool>() ? "**smoke run on a synthetic image**" : "shared models",
+      st["size"].get<int>(), st["view"].get<std::string>().c_str());
   md += "\n";
 }
 
 void inputs_section(const Json& r, std::string& md) {
   md += "## Inputs\n\n";
   if (r.contains("levels") && !r["levels"].empty()) {
-    md += header({"!model", "!file", "model triangles", "image (px)", "object pixels",
-                  "render s"});
+    md += header({"!model", "!file", "model triangles", "image (px)", "object pixels", "render s"});
     for (const Json& m : r["levels"]) {
       const Json& in = m["input"];
       md += row({in["name"].get<std::string>(), "`" + in["file"].get<std::string>() + "`",
@@ -126,8 +127,8 @@ void inputs_section(const Json& r, std::string& md) {
     md += "\n";
   }
   for (const Json& s : r["skipped"])
-    md += "- Skipped **" + s["model"].get<std::string>() + "**: " +
-          s["reason"].get<std::string>() + "\n";
+    md += "- Skipped **" + s["model"].get<std::string>() + "**: " + s["reason"].get<std::string>() +
+          "\n";
   for (const Json& f : r["failures"])
     md += "- **Failed**: " + f["model"].get<std::string>() + " in section " +
           f["section"].get<std::string>() + ": " + f["error"].get<std::string>() + "\n";
@@ -146,11 +147,12 @@ void levels_section(const Json& r, std::string& md) {
         "). The paper counts the facets of the relief without resampling, which is the object "
         "only: compare them with the **object facets** column (facets with a vertex free to "
         "move; the plaque's background adds the rest of **facets**).\n\n";
-  md += "\"time\" is make_relief's wall time in this process (features, meshing, assembly, "
-        "factorisation, solve, checks; not reading or rendering the model, not writing files, "
-        "not the full-resolution reference used to measure the error). Sizes are the binary STL "
-        "and binary PLY that write_mesh makes, counted in memory (MB = 10^6 bytes). Stage "
-        "columns are seconds; resample includes seeding, CVT and Delaunay.\n\n";
+  md +=
+      "\"time\" is make_relief's wall time in this process (features, meshing, assembly, "
+      "factorisation, solve, checks; not reading or rendering the model, not writing files, "
+      "not the full-resolution reference used to measure the error). Sizes are the binary STL "
+      "and binary PLY that write_mesh makes, counted in memory (MB = 10^6 bytes). Stage "
+      "columns are seconds; resample includes seeding, CVT and Delaunay.\n\n";
   for (const std::string energy : {"gradient", "paper"}) {
     if (!main["energies"].contains(energy)) continue;
     const Json& e = main["energies"][energy];
@@ -159,8 +161,8 @@ void levels_section(const Json& r, std::string& md) {
           (energy == "paper" ? " (Eq. 5, the paper's)" : " (the default)") +
           (runs > 1 ? format(", times are medians of %d runs", runs) : ", one run") + ":\n\n";
     md += header({"!level", "facets", "object facets", "object ratio", "features", "distance",
-                  "resample", "assemble", "factor", "solve", "check", "time s", "STL MB",
-                  "PLY MB", "paper's facets", "paper's s"});
+                  "resample", "assemble", "factor", "solve", "check", "time s", "STL MB", "PLY MB",
+                  "paper's facets", "paper's s"});
     for (const std::string& label : kLabels) {
       const Json* l = level_of(main, energy, label);
       if (!l) continue;
@@ -183,14 +185,15 @@ void levels_section(const Json& r, std::string& md) {
   for (const auto& [model, seconds] : r["paper"]["table1_ours_seconds"].items())
     md += format(" %s %.2f s,", model.c_str(), seconds.get<double>());
   md.back() = '.';
-  md += " The machine, solver (TAUCS Cholesky) and image sizes differ, so only the ratios between "
-        "levels compare.\n\n";
+  md +=
+      " The machine, solver (TAUCS Cholesky) and image sizes differ, so only the ratios between "
+      "levels compare.\n\n";
 
   md += "**Every model** (one run each";
   md += r["levels"].size() > 1 ? ", except the times above" : "";
   md += "):\n\n";
-  md += header({"!model", "!energy", "!level", "facets", "object facets", "object ratio",
-                "time s", "STL MB", "PLY MB"});
+  md += header({"!model", "!energy", "!level", "facets", "object facets", "object ratio", "time s",
+                "STL MB", "PLY MB"});
   for (const Json& m : r["levels"])
     for (const std::string energy : {"gradient", "paper"})
       for (const std::string& label : kLabels) {
@@ -206,16 +209,17 @@ void levels_section(const Json& r, std::string& md) {
 
 void distance_section(const Json& r, std::string& md) {
   md += "## Fig. 7: D_H of each level against the full-resolution relief\n\n";
-  md += "D_H is Eq. 8 (surface_distance): for every vertex of the level, the distance to the "
-        "nearest point of the full-resolution relief's surface (same energy, beta, delta), in "
-        "% of that relief's bounding-box diagonal, as the paper normalises. Beside it the height "
-        "error on the pixel grid (compare_with_full / HeightError: object pixels, % of the full "
-        "relief's height range), which does not shrink with the plaque's size as the diagonal "
-        "does. \"error mode\" is `--mesh error` (MeshMode::Error) with options.triangles set to "
-        "the adaptive level's facet count; its time includes its own full-resolution solve.\n\n";
+  md +=
+      "D_H is Eq. 8 (surface_distance): for every vertex of the level, the distance to the "
+      "nearest point of the full-resolution relief's surface (same energy, beta, delta), in "
+      "% of that relief's bounding-box diagonal, as the paper normalises. Beside it the height "
+      "error on the pixel grid (compare_with_full / HeightError: object pixels, % of the full "
+      "relief's height range), which does not shrink with the plaque's size as the diagonal "
+      "does. \"error mode\" is `--mesh error` (MeshMode::Error) with options.triangles set to "
+      "the adaptive level's facet count; its time includes its own full-resolution solve.\n\n";
   md += header({"!model", "!energy", "!level", "facets", "D_H max", "D_H mean", "D_H RMS",
-                "height RMS", "height max", "error mode facets", "D_H max", "D_H RMS",
-                "height RMS", "height max", "error mode s"});
+                "height RMS", "height max", "error mode facets", "D_H max", "D_H RMS", "height RMS",
+                "height max", "error mode s"});
   for (const Json& m : r["levels"])
     for (const std::string energy : {"gradient", "paper"})
       for (const std::string& label : kLabels) {
@@ -262,13 +266,13 @@ void distance_section(const Json& r, std::string& md) {
     if (!main["energies"].contains(energy) || !main["energies"][energy].contains("heatmaps"))
       continue;
     const Json& h = main["energies"][energy]["heatmaps"];
-    md += format("**%s, %s energy**: D_H per vertex, one colour scale from 0 to %.3f px (the "
-                 "largest of the six; the full relief's diagonal is %.1f px). Top: the full "
-                 "relief, then the adaptive levels; bottom: the error-driven meshes at the same "
-                 "facet counts.\n\n",
-                 main["input"]["name"].get<std::string>().c_str(), energy.c_str(),
-                 num(h, "scale_max"),
-                 num((*level_of(main, energy, "k=5/9"))["dh"], "diagonal"));
+    md += format(
+        "**%s, %s energy**: D_H per vertex, one colour scale from 0 to %.3f px (the "
+        "largest of the six; the full relief's diagonal is %.1f px). Top: the full "
+        "relief, then the adaptive levels; bottom: the error-driven meshes at the same "
+        "facet counts.\n\n",
+        main["input"]["name"].get<std::string>().c_str(), energy.c_str(), num(h, "scale_max"),
+        num((*level_of(main, energy, "k=5/9"))["dh"], "diagonal"));
     std::vector<std::string> top = {image(h["full_preview"].get<std::string>(), 200)},
                              bottom = {"(full resolution)"};
     for (const Json& p : h["pictures"]) {
@@ -292,8 +296,8 @@ void size_section(const Json& r, std::string& md) {
         "). Measured on the " + main["input"]["name"].get<std::string>() +
         " (gradient energy), full resolution against k = 5/9, as a plaque and as a cut-out "
         "(object and rim only, closer to the paper's object-only 686k facets):\n\n";
-  md += header({"!relief", "facets", "STL MB", "PLY MB", "full / k=5/9 (STL)",
-                "full / k=5/9 (PLY)"});
+  md +=
+      header({"!relief", "facets", "STL MB", "PLY MB", "full / k=5/9 (STL)", "full / k=5/9 (PLY)"});
   auto size_of = [](const Json& l, const char* key) { return l["sizes"][key].get<double>(); };
   md += row({"plaque, full", integer(*full, "facets"), megabytes((*full)["sizes"], "stl_bytes"),
              megabytes((*full)["sizes"], "ply_bytes"), "", ""});
@@ -317,20 +321,19 @@ void size_section(const Json& r, std::string& md) {
 void triangulation_section(const Json& r, std::string& md) {
   const Json& f = r["fig3"];
   md += "## Fig. 3: planar triangulations\n\n";
-  md += format("The %s rendered at %d px (%d x %d, so that the triangles can be seen; the "
-               "levels above use the same meshing at %d px), at the paper's Fig. 3 values k = "
-               "5/8, 5/9, 1/2 and at Fig. 6's 5/7. Dark edges join object vertices.\n\n",
-               f["model"].get<std::string>().c_str(), f["size"].get<int>(),
-               f["input"]["width"].get<int>(), f["input"]["height"].get<int>(),
-               r["run"]["settings"]["size"].get<int>());
+  md += format(
+      "The %s rendered at %d px (%d x %d, so that the triangles can be seen; the "
+      "levels above use the same meshing at %d px), at the paper's Fig. 3 values k = "
+      "5/8, 5/9, 1/2 and at Fig. 6's 5/7. Dark edges join object vertices.\n\n",
+      f["model"].get<std::string>().c_str(), f["size"].get<int>(), f["input"]["width"].get<int>(),
+      f["input"]["height"].get<int>(), r["run"]["settings"]["size"].get<int>());
   std::vector<std::string> labels, pictures, counts;
   for (const Json& row_json : f["rows"]) {
     labels.push_back("!k = " + row_json["k"].get<std::string>());
     pictures.push_back(image(row_json["picture"], 240));
-    counts.push_back(format("%lld facets, %lld object facets (ratio %.3f)",
-                            row_json["facets"].get<long long>(),
-                            row_json["object_facets"].get<long long>(),
-                            row_json["object_facet_ratio"].get<double>()));
+    counts.push_back(format(
+        "%lld facets, %lld object facets (ratio %.3f)", row_json["facets"].get<long long>(),
+        row_json["object_facets"].get<long long>(), row_json["object_facet_ratio"].get<double>()));
   }
   md += header(labels) + row(pictures) + row(counts) + "\n";
   if (r.contains("levels") && !r["levels"].empty()) {
@@ -378,15 +381,16 @@ void style_section(const Json& r, std::string& md) {
 void outline_section(const Json& r, std::string& md) {
   const Json& o = r["outline"];
   md += "## Small images with much outline\n\n";
-  md += format("Each model rendered at %d px (longest side), gradient energy, beta 0.1, delta "
-               "15, plaque. Adaptive: k = 5/9 with options.triangles = %.0f%% of the full mesh's "
-               "facets (plaque included); error mode (`--mesh error`) with options.triangles = "
-               "the adaptive mesh's facet count. Height errors are compare_with_full's "
-               "(HeightError): object pixels, %% of the full relief's height range; \"outline\" "
-               "is the RMS over object pixels within 5 px of the background, \"interior\" over "
-               "the rest. D_H max in %% of the full relief's diagonal. Rerun this section alone "
-               "with `make paper ONLY=outline` (or `basrelief_paper --only outline`).\n\n",
-               o["size"].get<int>(), 100 * o["fraction"].get<double>());
+  md += format(
+      "Each model rendered at %d px (longest side), gradient energy, beta 0.1, delta "
+      "15, plaque. Adaptive: k = 5/9 with options.triangles = %.0f%% of the full mesh's "
+      "facets (plaque included); error mode (`--mesh error`) with options.triangles = "
+      "the adaptive mesh's facet count. Height errors are compare_with_full's "
+      "(HeightError): object pixels, %% of the full relief's height range; \"outline\" "
+      "is the RMS over object pixels within 5 px of the background, \"interior\" over "
+      "the rest. D_H max in %% of the full relief's diagonal. Rerun this section alone "
+      "with `make paper ONLY=outline` (or `basrelief_paper --only outline`).\n\n",
+      o["size"].get<int>(), 100 * o["fraction"].get<double>());
   md += header({"!model", "image", "full facets", "adaptive facets", "RMS", "max", "p99",
                 "RMS outline", "RMS interior", "D_H max", "error mode facets", "RMS", "max",
                 "RMS outline", "D_H max"});
@@ -431,9 +435,10 @@ void outline_section(const Json& r, std::string& md) {
 std::string markdown(const Json& r) {
   std::string md = "# basrelief: the paper's Section 5, measured\n\n";
   environment_section(r, md);
-  md += "Every number below comes from this run (report.json holds them all; runs/ holds the "
-        "library's own report of each run) except those labelled as the paper's, which are "
-        "quoted from its text.\n\n";
+  md +=
+      "Every number below comes from this run (report.json holds them all; runs/ holds the "
+      "library's own report of each run) except those labelled as the paper's, which are "
+      "quoted from its text.\n\n";
   if (r["models_measured"].empty()) {
     md += "**Nothing was measured**: no model was found under `" +
           r["run"]["settings"]["data"].get<std::string>() + "/models`.\n\n";

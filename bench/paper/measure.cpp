@@ -46,11 +46,14 @@ void note(const std::string& text) {
 struct ModelFile {
   std::string name, file;
 };
-const std::vector<ModelFile> kDefaultModels = {
-    {"armadillo", "armadillo.obj"}, {"dragon", "dragon.obj"},
-    {"happy-buddha", "happy-buddha.obj"}, {"lucy", "lucy.obj"},
-    {"bunny", "stanford-bunny.obj"},   {"lion", "lion.off"},
-    {"feline", "feline.obj"},         {"nefertiti", "nefertiti-lowres.obj"}};
+const std::vector<ModelFile> kDefaultModels = {{"armadillo", "armadillo.obj"},
+                                               {"dragon", "dragon.obj"},
+                                               {"happy-buddha", "happy-buddha.obj"},
+                                               {"lucy", "lucy.obj"},
+                                               {"bunny", "stanford-bunny.obj"},
+                                               {"lion", "lion.off"},
+                                               {"feline", "feline.obj"},
+                                               {"nefertiti", "nefertiti-lowres.obj"}};
 
 // An input of the report: a name and a normal image at any size.
 struct Source {
@@ -200,12 +203,10 @@ Json level_json(const Run& r, const std::string& label, const Settings& s,
   j["height_max_px"] = level.heights.size() ? level.heights.maxCoeff() : 0.0;
   if (level.error_vs_full) j["error_vs_full"] = height_error_json(*level.error_vs_full);
   if (level.appearance)
-    j["appearance_degrees"] = {{"mean", level.appearance->mean},
-                               {"median", level.appearance->median},
-                               {"p95", level.appearance->p95},
-                               {"max", level.appearance->max},
-                               {"rms", level.appearance->rms},
-                               {"pixels", level.appearance->pixels}};
+    j["appearance_degrees"] = {
+        {"mean", level.appearance->mean}, {"median", level.appearance->median},
+        {"p95", level.appearance->p95},   {"max", level.appearance->max},
+        {"rms", level.appearance->rms},   {"pixels", level.appearance->pixels}};
   j["warnings"] = level.warnings;
   j["sizes"] = mesh_sizes(level.relief);
   br::write_text_file((fs::path(s.out) / report_file).string(),
@@ -334,7 +335,8 @@ void levels_of_model(Context& c, const Source& source, bool main_model, Json& mo
       }
       // The error-driven mesh at the same facet count (plaque and all).
       const Run error = run(image, error_options(adaptive.level().stats.facets, energy));
-      Json error_row = level_json(error, "error at k=" + k, s, runs + "error-k" + slug(k) + ".json");
+      Json error_row =
+          level_json(error, "error at k=" + k, s, runs + "error-k" + slug(k) + ".json");
       br::SurfaceDistance de = br::surface_distance(error.level().relief, full.level().relief);
       error_row["dh"] = distance_json(de);
       row["error_mode"] = error_row;
@@ -369,7 +371,8 @@ void levels_of_model(Context& c, const Source& source, bool main_model, Json& mo
   }
 }
 
-// --- Fig. 8 and Fig. 9 -----------------------------------------------------------------------------
+// --- Fig. 8 and Fig. 9
+// -----------------------------------------------------------------------------
 
 Json style_row(Context& c, const br::NormalImage& image, const std::string& stem, double beta,
                double delta, const std::string& figure) {
@@ -381,13 +384,13 @@ Json style_row(Context& c, const br::NormalImage& image, const std::string& stem
   char name[96];
   std::snprintf(name, sizeof name, "%s-%s-beta%g-delta%g", stem.c_str(), figure.c_str(), beta,
                 delta);
-  Json row = level_json(r, std::string("beta=") + std::to_string(beta) + " delta=" +
-                               std::to_string(delta),
-                        c.settings, std::string("runs/") + name + ".json");
+  Json row =
+      level_json(r, std::string("beta=") + std::to_string(beta) + " delta=" + std::to_string(delta),
+                 c.settings, std::string("runs/") + name + ".json");
   row["relief_height_px"] = r.level().z_max - r.level().z_min;
   for (const bool oblique : {false, true}) {
-    const std::string file = std::string("pictures/") + name + (oblique ? "-oblique" : "-front") +
-                             ".png";
+    const std::string file =
+        std::string("pictures/") + name + (oblique ? "-oblique" : "-front") + ".png";
     br::write_mesh_preview(c.path(file), r.level().relief,
                            preview_view(oblique, c.settings.picture_size));
     row[oblique ? "preview_oblique" : "preview_front"] = file;
@@ -412,7 +415,8 @@ void style(Context& c, const Source& source) {
   c.doc["fig9"] = fig9;
 }
 
-// --- Fig. 3 ----------------------------------------------------------------------------------------
+// --- Fig. 3
+// ----------------------------------------------------------------------------------------
 
 // The planar triangulations, drawn on a small render so that the triangles can be seen (the
 // picture writer enlarges up to 4 times).
@@ -436,7 +440,8 @@ void triangulation(Context& c, const Source& source, int size) {
   c.doc["fig3"] = fig3;
 }
 
-// --- Small images with much outline ---------------------------------------------------------------
+// --- Small images with much outline
+// ---------------------------------------------------------------
 
 void outline_of_model(Context& c, const Source& source, bool main_model, Json& rows) {
   const Settings& s = c.settings;
@@ -579,11 +584,8 @@ Json measure(const Settings& s) {
     const auto start = Clock::now();
     Json rows = Json::array();
     for (std::size_t i = 0; i < inputs.size(); ++i)
-      guarded(c, "outline", inputs[i].name,
-              [&] { outline_of_model(c, inputs[i], i == 0, rows); });
-    doc["outline"] = {{"size", s.outline_size},
-                      {"fraction", s.outline_fraction},
-                      {"rows", rows}};
+      guarded(c, "outline", inputs[i].name, [&] { outline_of_model(c, inputs[i], i == 0, rows); });
+    doc["outline"] = {{"size", s.outline_size}, {"fraction", s.outline_fraction}, {"rows", rows}};
     doc["section_seconds"]["outline"] = seconds_since(start);
   }
   return doc;
