@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <functional>
 #include <iostream>
+#include <optional>
 
 #include "basrelief/features.h"
 #include "basrelief/geometry.h"
@@ -284,6 +285,31 @@ TEST(SurfaceDistance, TheSymmetricDistanceIsTheLargerDirection) {
   const br::SymmetricSurfaceDistance other = br::symmetric_surface_distance(strip, square);
   EXPECT_NEAR(other.max, 2.0, 1e-12);
   EXPECT_NEAR(other.forward.max, 2.0, 1e-12);
+}
+
+TEST(SurfaceDistance, APreparedReferenceGivesTheSameNumbersForEveryMesh) {
+  const br::ReliefMesh relief = grid_surface(10, bump);
+  br::ReliefMesh up = relief;
+  up.vertices.col(2).array() += 0.37;
+  const br::ReliefMesh tilted = one_triangle({30, 0, 0}, {0, 30, 0}, {0, 0, 30});
+  std::optional<br::SurfaceDistanceReference> reference;
+  {
+    br::ReliefMesh copy = up;  // the reference keeps its own copy: this one goes away
+    reference.emplace(copy);
+  }
+  for (const br::ReliefMesh* from : std::vector<const br::ReliefMesh*>{&relief, &tilted, &up}) {
+    const br::SurfaceDistance once = br::surface_distance(*from, up);
+    const br::SurfaceDistance again = reference->distance_from(*from);
+    EXPECT_EQ(again.per_vertex, once.per_vertex);
+    EXPECT_EQ(again.max, once.max);
+    EXPECT_EQ(again.rms, once.rms);
+    EXPECT_EQ(again.diagonal, once.diagonal);
+    EXPECT_EQ(again.max_relative, once.max_relative);
+    EXPECT_EQ(again.reference_triangles, once.reference_triangles);
+  }
+  EXPECT_NEAR(reference->distance_from(relief).max, 0.37, 1e-9);
+  EXPECT_THROW(reference->distance_from(br::ReliefMesh{}), br::InvalidInputError);
+  EXPECT_THROW(br::SurfaceDistanceReference(points({{0, 0, 0}})), br::InvalidInputError);
 }
 
 TEST(SurfaceDistance, BadMeshesAreRefused) {

@@ -7,6 +7,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "basrelief/types.h"
@@ -55,6 +56,29 @@ struct SurfaceDistance {
 /// \throw InvalidInputError if `from` has no vertices, `to` has no triangle of non-zero area,
 ///        or a coordinate is not finite.
 SurfaceDistance surface_distance(const ReliefMesh& from, const ReliefMesh& to);
+
+/// The surface `to` of surface_distance, prepared once (its AABB tree) to measure many meshes
+/// against it, as when every level of detail is compared with one full-resolution relief: the
+/// tree of a 1024 px plaque (1.8M triangles) takes longer to build than a level's queries.
+/// Keeps its own copy of the mesh. Queries only read it, so one reference may serve several
+/// threads at once.
+class SurfaceDistanceReference {
+ public:
+  /// \throw InvalidInputError if `to` has no triangle of non-zero area, a bad vertex index or a
+  ///        coordinate that is not finite.
+  explicit SurfaceDistanceReference(const ReliefMesh& to);
+  ~SurfaceDistanceReference();
+  SurfaceDistanceReference(SurfaceDistanceReference&&) noexcept;
+  SurfaceDistanceReference& operator=(SurfaceDistanceReference&&) noexcept;
+
+  /// surface_distance(from, to), the same numbers, without building the tree again.
+  /// \throw InvalidInputError if `from` has no vertices or a coordinate that is not finite.
+  [[nodiscard]] SurfaceDistance distance_from(const ReliefMesh& from) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 /// The two-sided Hausdorff distance: both directions of Eq. 8.
 struct SymmetricSurfaceDistance {

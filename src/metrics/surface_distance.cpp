@@ -56,33 +56,52 @@ double bounding_box_diagonal(const ReliefMesh& mesh) {
   return (mesh.vertices.colwise().maxCoeff() - mesh.vertices.colwise().minCoeff()).norm();
 }
 
-SurfaceDistance surface_distance(const ReliefMesh& from, const ReliefMesh& to) {
-  if (from.vertices.rows() == 0) throw InvalidInputError("the mesh to measure has no vertices");
-  require_finite(from, "measured");
-  require_finite(to, "reference");
-  const Eigen::Index nv = to.vertices.rows();
+struct SurfaceDistanceReference::Impl {
+  ReliefMesh to;
   std::vector<FacePrimitive::Handle> faces;
-  faces.reserve(static_cast<std::size_t>(to.triangles.rows()));
-  for (Eigen::Index f = 0; f < to.triangles.rows(); ++f) {
+  Tree tree;
+  double diagonal = 0;
+};
+
+SurfaceDistanceReference::SurfaceDistanceReference(const ReliefMesh& to)
+    : impl_(std::make_unique<Impl>()) {
+  require_finite(to, "reference");
+  impl_->to = to;
+  const ReliefMesh& mesh = impl_->to;  // the primitives point into the kept copy
+  const Eigen::Index nv = mesh.vertices.rows();
+  std::vector<FacePrimitive::Handle>& faces = impl_->faces;
+  faces.reserve(static_cast<std::size_t>(mesh.triangles.rows()));
+  for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f) {
     bool valid = true;
-    for (int k = 0; k < 3; ++k) valid = valid && to.triangles(f, k) >= 0 && to.triangles(f, k) < nv;
+    for (int k = 0; k < 3; ++k)
+      valid = valid && mesh.triangles(f, k) >= 0 && mesh.triangles(f, k) < nv;
     if (!valid)
       throw InvalidInputError("the reference mesh has a triangle with a bad vertex index");
-    const Eigen::Vector3d a = to.vertices.row(to.triangles(f, 0));
-    const Eigen::Vector3d b = to.vertices.row(to.triangles(f, 1));
-    const Eigen::Vector3d c = to.vertices.row(to.triangles(f, 2));
-    if ((b - a).cross(c - a).squaredNorm() > 0) faces.emplace_back(&to, static_cast<int>(f));
+    const Eigen::Vector3d a = mesh.vertices.row(mesh.triangles(f, 0));
+    const Eigen::Vector3d b = mesh.vertices.row(mesh.triangles(f, 1));
+    const Eigen::Vector3d c = mesh.vertices.row(mesh.triangles(f, 2));
+    if ((b - a).cross(c - a).squaredNorm() > 0) faces.emplace_back(&mesh, static_cast<int>(f));
   }
   if (faces.empty()) throw InvalidInputError("the reference mesh has no triangle of non-zero area");
-
-  Tree tree(faces.cbegin(), faces.cend());
+  impl_->tree.insert(faces.cbegin(), faces.cend());
   // Built here, not lazily inside the first query, so that the parallel queries only read.
-  tree.build();
-  tree.accelerate_distance_queries();
+  impl_->tree.build();
+  impl_->tree.accelerate_distance_queries();
+  impl_->diagonal = bounding_box_diagonal(mesh);
+}
 
+SurfaceDistanceReference::~SurfaceDistanceReference() = default;
+SurfaceDistanceReference::SurfaceDistanceReference(SurfaceDistanceReference&&) noexcept = default;
+SurfaceDistanceReference& SurfaceDistanceReference::operator=(SurfaceDistanceReference&&) noexcept =
+    default;
+
+SurfaceDistance SurfaceDistanceReference::distance_from(const ReliefMesh& from) const {
+  if (from.vertices.rows() == 0) throw InvalidInputError("the mesh to measure has no vertices");
+  require_finite(from, "measured");
+  const Tree& tree = impl_->tree;
   SurfaceDistance d;
-  d.reference_triangles = faces.size();
-  d.diagonal = bounding_box_diagonal(to);
+  d.reference_triangles = impl_->faces.size();
+  d.diagonal = impl_->diagonal;
   const auto n = static_cast<std::ptrdiff_t>(from.vertices.rows());
   d.per_vertex.resize(static_cast<std::size_t>(n));
 #pragma omp parallel for schedule(dynamic, 4096)
@@ -104,6 +123,13 @@ SurfaceDistance surface_distance(const ReliefMesh& from, const ReliefMesh& to) {
     d.rms_relative = d.rms / d.diagonal;
   }
   return d;
+}
+
+SurfaceDistance surface_distance(const ReliefMesh& from, const ReliefMesh& to) {
+  // The measured mesh is checked first, as before the reference existed as an object.
+  if (from.vertices.rows() == 0) throw InvalidInputError("the mesh to measure has no vertices");
+  require_finite(from, "measured");
+  return SurfaceDistanceReference(to).distance_from(from);
 }
 
 SymmetricSurfaceDistance symmetric_surface_distance(const ReliefMesh& mesh,
