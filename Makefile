@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS ?= $(shell nproc)
 PREFIX ?= /usr/local
 
-.PHONY: all deps build demo test bench install clean
+.PHONY: all deps build demo test bench paper install clean
 
 all: build
 
@@ -33,6 +33,14 @@ bench: build
 	@$(BUILD)/bench/bench_render
 	@echo
 	@$(BUILD)/bench/bench_error --plot $(BUILD)/bench_error.svg
+
+# The paper's Section 5 measured on the shared models (bench/paper/): OUT=folder (default
+# paper-report/), ONLY=section[,section] (levels, style, triangulation, outline) to run part of it.
+OUT ?= paper-report
+ONLY ?=
+paper: build
+	@$(BUILD)/bench/paper/basrelief_paper --out $(OUT) $(if $(ONLY),--only $(ONLY)) \
+	  --invoked-as "make paper$(if $(filter command line,$(origin OUT)), OUT=$(OUT))$(if $(ONLY), ONLY=$(ONLY))"
 
 # The CLI, headers, libbasrelief.so, the CMake package and basrelief.pc under $(PREFIX).
 install: build

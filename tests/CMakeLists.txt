@@ -63,3 +63,13 @@ if(BASRELIEF_INSTALL)
       -DCONFIG=$<CONFIG> -DGENERATOR=${CMAKE_GENERATOR} -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.cmake)
   set_tests_properties(install_consumer PROPERTIES LABELS install TIMEOUT 300)
 endif()
+
+# The paper report program (bench/paper) on its smoke input.
+if(BASRELIEF_BENCH)
+  add_executable(basrelief_paper_tests test_paper_report.cpp)
+  target_link_libraries(basrelief_paper_tests PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
+  target_compile_definitions(basrelief_paper_tests PRIVATE
+    BASRELIEF_PAPER="$<TARGET_FILE:basrelief_paper>")
+  add_dependencies(basrelief_paper_tests basrelief_paper)
+  gtest_discover_tests(basrelief_paper_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endif()

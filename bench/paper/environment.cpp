@@ -4,6 +4,7 @@
 #include <CGAL/version.h>
 #include <OpenEXR/OpenEXRConfig.h>
 #include <embree3/rtcore_config.h>
+#include <sys/resource.h>
 #include <sys/utsname.h>
 
 #include <Eigen/Core>
@@ -69,7 +70,8 @@ Json environment() {
   e["machine"] = {{"cpu", cpu_model()},
                   {"cores", std::thread::hardware_concurrency()},
                   {"memory_gib", memory_gib()},
-                  {"os", std::string(os.sysname) + " " + os.release + " " + os.machine}};
+                  {"os", std::string(os.sysname) + " " + os.release + " " + os.machine},
+                  {"nice", ::getpriority(PRIO_PROCESS, 0)}};
   e["libraries"] = {{"basrelief", BASRELIEF_VERSION},
                     {"Eigen", PAPER_STRING(EIGEN_WORLD_VERSION) "." PAPER_STRING(
                                   EIGEN_MAJOR_VERSION) "." PAPER_STRING(EIGEN_MINOR_VERSION)},

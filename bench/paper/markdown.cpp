@@ -36,7 +36,7 @@ std::string megabytes(const Json& sizes, const char* key) {
   return sizes.contains(key) ? format("%.2f", sizes[key].get<double>() / 1e6) : "-";
 }
 std::string integer(const Json& j, const char* key) {
-  return j.contains(key) ? format("%lld", j[key].get<long long>()) : "-";
+  return j.contains(key) && j[key].is_number() ? format("%lld", j[key].get<long long>()) : "-";
 }
 std::string stage(const Json& level, const char* name) {
   const Json& s = level["stage_seconds"];
@@ -48,9 +48,11 @@ std::string image(const std::string& file, int width) {
 
 std::string header(const std::vector<std::string>& columns) {
   std::string out = "|", rule = "|";
+  // A leading '!' marks a left-aligned (text) column.
   for (const std::string& c : columns) {
-    out += " " + c + " |";
-    rule += c.empty() || c[0] == '!' ? "---|" : "---:|";
+    const bool text = !c.empty() && c[0] == '!';
+    out += " " + (text ? c.substr(1) : c) + " |";
+    rule += text ? "---|" : "---:|";
   }
   return out + "\n" + rule + "\n";
 }
@@ -81,9 +83,10 @@ void environment_section(const Json& r, std::string& md) {
   if (env["git"]["uncommitted_changes"].get<bool>()) md += " with uncommitted changes";
   md += "\n";
   const double cores = m["cores"].get<double>();
-  md += format("- **Machine**: %s, %d cores, %.1f GiB, %s.\n", m["cpu"].get<std::string>().c_str(),
-               static_cast<int>(cores), m["memory_gib"].get<double>(),
-               m["os"].get<std::string>().c_str());
+  md += format("- **Machine**: %s, %d cores, %.1f GiB, %s; this process ran at nice %d.\n",
+               m["cpu"].get<std::string>().c_str(), static_cast<int>(cores),
+               m["memory_gib"].get<double>(), m["os"].get<std::string>().c_str(),
+               m["nice"].get<int>());
   if (run["load_average_start"].is_array()) {
     const Json& a = run["load_average_start"];
     md += format("- **Load average** at the start %.2f, %.2f, %.2f (1, 5, 15 min)",
@@ -212,28 +215,34 @@ void distance_section(const Json& r, std::string& md) {
   md +=
       "D_H is Eq. 8 (surface_distance): for every vertex of the level, the distance to the "
       "nearest point of the full-resolution relief's surface (same energy, beta, delta), in "
-      "% of that relief's bounding-box diagonal, as the paper normalises. Beside it the height "
-      "error on the pixel grid (compare_with_full / HeightError: object pixels, % of the full "
-      "relief's height range), which does not shrink with the plaque's size as the diagonal "
-      "does. \"error mode\" is `--mesh error` (MeshMode::Error) with options.triangles set to "
-      "the adaptive level's facet count; its time includes its own full-resolution solve.\n\n";
-  md += header({"!model", "!energy", "!level", "facets", "D_H max", "D_H mean", "D_H RMS",
-                "height RMS", "height max", "error mode facets", "D_H max", "D_H RMS", "height RMS",
-                "height max", "error mode s"});
+      "% of that relief's bounding-box diagonal, as the paper normalises. \"reverse\" is the "
+      "other direction, from the full relief's vertices to the level's surface (same "
+      "normalisation): it sees what the level misses between its own vertices, and is the only "
+      "one of the two that sees the error-driven mesh's error, whose vertices lie on the full "
+      "relief (its Eq. 8 is zero). Beside them the height error on the pixel grid "
+      "(compare_with_full / HeightError: object pixels, % of the full relief's height range), "
+      "which does not shrink with the plaque's size as the diagonal does. \"error mode\" is "
+      "`--mesh error` (MeshMode::Error) with options.triangles set to the adaptive level's "
+      "facet count; its time includes its own full-resolution solve.\n\n";
+  md += header({"!model", "!energy", "!level", "facets", "D_H max", "D_H RMS", "reverse max",
+                "reverse RMS", "height RMS", "height max", "error mode facets", "D_H max",
+                "reverse max", "reverse RMS", "height RMS", "height max", "error mode s"});
   for (const Json& m : r["levels"])
     for (const std::string energy : {"gradient", "paper"})
       for (const std::string& label : kLabels) {
         const Json* l = level_of(m, energy, label);
         if (!l || !l->contains("dh")) continue;
         const Json& d = (*l)["dh"];
+        const Json& rd = (*l)["dh_reverse"];
         const Json& h = (*l)["error_vs_full"];
         const Json& em = (*l)["error_mode"];
         md += row({m["input"]["name"].get<std::string>(), energy, label, integer(*l, "facets"),
-                   percent(num(d, "max_relative"), 3), percent(num(d, "mean_relative"), 4),
-                   percent(num(d, "rms_relative"), 4), percent(num(h, "rms"), 3),
-                   percent(num(h, "max"), 2), integer(em, "facets"),
+                   percent(num(d, "max_relative"), 3), percent(num(d, "rms_relative"), 4),
+                   percent(num(rd, "max_relative"), 3), percent(num(rd, "rms_relative"), 4),
+                   percent(num(h, "rms"), 3), percent(num(h, "max"), 2), integer(em, "facets"),
                    percent(num(em["dh"], "max_relative"), 4),
-                   percent(num(em["dh"], "rms_relative"), 5),
+                   percent(num(em["dh_reverse"], "max_relative"), 4),
+                   percent(num(em["dh_reverse"], "rms_relative"), 5),
                    percent(num(em["error_vs_full"], "rms"), 4),
                    percent(num(em["error_vs_full"], "max"), 3), fixed(num(em, "seconds"), 3)});
       }
@@ -241,47 +250,52 @@ void distance_section(const Json& r, std::string& md) {
 
   // Means over the models, per energy and level: what the defaults are chosen from.
   md += "Means over the models measured:\n\n";
-  md += header({"!energy", "!level", "models", "adaptive D_H max", "adaptive height RMS",
-                "error mode D_H max", "error mode height RMS"});
+  md += header({"!energy", "!level", "models", "adaptive D_H max", "adaptive reverse max",
+                "adaptive height RMS", "error mode reverse max", "error mode height RMS"});
   for (const std::string energy : {"gradient", "paper"})
     for (const std::string label : {"k=1/2", "k=5/9", "k=5/7"}) {
-      double n = 0, a = 0, b = 0, c = 0, d = 0;
+      double n = 0, a = 0, b = 0, c = 0, d = 0, e = 0;
       for (const Json& m : r["levels"]) {
         const Json* l = level_of(m, energy, label);
         if (!l || !l->contains("dh")) continue;
         n += 1;
         a += num((*l)["dh"], "max_relative");
-        b += num((*l)["error_vs_full"], "rms");
-        c += num((*l)["error_mode"]["dh"], "max_relative");
-        d += num((*l)["error_mode"]["error_vs_full"], "rms");
+        b += num((*l)["dh_reverse"], "max_relative");
+        c += num((*l)["error_vs_full"], "rms");
+        d += num((*l)["error_mode"]["dh_reverse"], "max_relative");
+        e += num((*l)["error_mode"]["error_vs_full"], "rms");
       }
       if (n == 0) continue;
       md += row({energy, label, format("%.0f", n), percent(a / n, 3), percent(b / n, 3),
-                 percent(c / n, 4), percent(d / n, 4)});
+                 percent(c / n, 3), percent(d / n, 4), percent(e / n, 4)});
     }
   md += "\n";
 
-  const Json& main = r["levels"].front();
-  for (const std::string energy : {"gradient", "paper"}) {
-    if (!main["energies"].contains(energy) || !main["energies"][energy].contains("heatmaps"))
-      continue;
-    const Json& h = main["energies"][energy]["heatmaps"];
-    md += format(
-        "**%s, %s energy**: D_H per vertex, one colour scale from 0 to %.3f px (the "
-        "largest of the six; the full relief's diagonal is %.1f px). Top: the full "
-        "relief, then the adaptive levels; bottom: the error-driven meshes at the same "
-        "facet counts.\n\n",
-        main["input"]["name"].get<std::string>().c_str(), energy.c_str(), num(h, "scale_max"),
-        num((*level_of(main, energy, "k=5/9"))["dh"], "diagonal"));
-    std::vector<std::string> top = {image(h["full_preview"].get<std::string>(), 200)},
-                             bottom = {"(full resolution)"};
-    for (const Json& p : h["pictures"]) {
-      const std::string label = p["label"].get<std::string>();
-      (label.rfind("error", 0) == 0 ? bottom : top).push_back(image(p["file"], 200));
+  for (const Json& main : r["levels"])
+    for (const std::string energy : {"gradient", "paper"}) {
+      if (!main["energies"].contains(energy) || !main["energies"][energy].contains("heatmaps"))
+        continue;
+      const Json& h = main["energies"][energy]["heatmaps"];
+      md += format(
+          "**%s, %s energy**, one colour scale from 0 to %.3f px for all nine maps (the full "
+          "relief's diagonal is %.1f px). First row: the full relief, then Eq. 8 on each adaptive "
+          "level's vertices (the paper's Fig. 7); second: the full relief's vertices coloured by "
+          "their distance to the adaptive level; third: the same for the error-driven mesh at the "
+          "same facet count.\n\n",
+          main["input"]["name"].get<std::string>().c_str(), energy.c_str(), num(h, "scale_max"),
+          num((*level_of(main, energy, "k=5/9"))["dh"], "diagonal"));
+      std::vector<std::string> forward = {image(h["full_preview"].get<std::string>(), 200)},
+                               reverse = {"adaptive, reverse"}, error = {"error mode, reverse"};
+      for (const Json& p : h["pictures"]) {
+        const std::string kind = p["kind"].get<std::string>();
+        (kind == "forward"   ? forward
+         : kind == "reverse" ? reverse
+                             : error)
+            .push_back(image(p["file"], 200));
+      }
+      md += header({"!", "!k = 1/2", "!k = 5/9", "!k = 5/7"});
+      md += row(forward) + row(reverse) + row(error) + "\n";
     }
-    md += header({"!full", "!k = 1/2", "!k = 5/9", "!k = 5/7"});
-    md += row(top) + row(bottom) + "\n";
-  }
 }
 
 void size_section(const Json& r, std::string& md) {
@@ -382,23 +396,28 @@ void outline_section(const Json& r, std::string& md) {
   const Json& o = r["outline"];
   md += "## Small images with much outline\n\n";
   md += format(
-      "Each model rendered at %d px (longest side), gradient energy, beta 0.1, delta "
-      "15, plaque. Adaptive: k = 5/9 with options.triangles = %.0f%% of the full mesh's "
-      "facets (plaque included); error mode (`--mesh error`) with options.triangles = "
-      "the adaptive mesh's facet count. Height errors are compare_with_full's "
-      "(HeightError): object pixels, %% of the full relief's height range; \"outline\" "
-      "is the RMS over object pixels within 5 px of the background, \"interior\" over "
-      "the rest. D_H max in %% of the full relief's diagonal. Rerun this section alone "
-      "with `make paper ONLY=outline` (or `basrelief_paper --only outline`).\n\n",
+      "Each model rendered at %d px (longest side), gradient energy, beta 0.1, delta 15, "
+      "plaque. Adaptive: k = 5/9 with options.triangles = %.0f%% of the full mesh's facets "
+      "(plaque included), with the default facet target (pixels) and with the paper's "
+      "(FacetTarget::Vertices, \"vertex target\"); error mode (`--mesh error`) with "
+      "options.triangles = the adaptive mesh's facet count. Height errors are "
+      "compare_with_full's (HeightError): object pixels, %% of the full relief's height range; "
+      "\"outline\" is the RMS over object pixels within 5 px of the background, \"interior\" "
+      "over the rest. Reverse D_H max: from the full relief's vertices to the mesh, %% of the "
+      "full relief's diagonal. Rerun this section alone with `make paper ONLY=outline` (or "
+      "`basrelief_paper --only outline`).\n\n",
       o["size"].get<int>(), 100 * o["fraction"].get<double>());
-  md += header({"!model", "image", "full facets", "adaptive facets", "RMS", "max", "p99",
-                "RMS outline", "RMS interior", "D_H max", "error mode facets", "RMS", "max",
-                "RMS outline", "D_H max"});
+  md +=
+      header({"!model", "image", "full facets", "adaptive facets", "RMS", "max", "p99",
+              "RMS outline", "RMS interior", "reverse D_H max", "vertex target: RMS", "max",
+              "RMS outline", "error mode facets", "RMS", "max", "RMS outline", "reverse D_H max"});
   double lo_rms = INFINITY, hi_rms = 0, lo_max = INFINITY, hi_max = 0, lo_e = INFINITY, hi_e = 0;
   for (const Json& x : o["rows"]) {
     const Json& a = x["adaptive"];
+    const Json& v = x["adaptive_vertex_target"];
     const Json& e = x["error_mode"];
     const Json& ha = a["error_vs_full"];
+    const Json& hv = v["error_vs_full"];
     const Json& he = e["error_vs_full"];
     lo_rms = std::min(lo_rms, num(ha, "rms"));
     hi_rms = std::max(hi_rms, num(ha, "rms"));
@@ -411,9 +430,11 @@ void outline_section(const Json& r, std::string& md) {
                integer(x["full"], "facets"), integer(a, "facets"), percent(num(ha, "rms"), 2),
                percent(num(ha, "max"), 1), percent(num(ha, "p99"), 2),
                percent(num(ha, "rms_near_outline"), 2), percent(num(ha, "rms_interior"), 2),
-               percent(num(a["dh"], "max_relative"), 3), integer(e, "facets"),
-               percent(num(he, "rms"), 3), percent(num(he, "max"), 3),
-               percent(num(he, "rms_near_outline"), 3), percent(num(e["dh"], "max_relative"), 4)});
+               percent(num(a["dh_reverse"], "max_relative"), 3), percent(num(hv, "rms"), 2),
+               percent(num(hv, "max"), 1), percent(num(hv, "rms_near_outline"), 2),
+               integer(e, "facets"), percent(num(he, "rms"), 3), percent(num(he, "max"), 3),
+               percent(num(he, "rms_near_outline"), 3),
+               percent(num(e["dh_reverse"], "max_relative"), 4)});
   }
   md += "\n";
   if (!o["rows"].empty())
@@ -423,8 +444,9 @@ void outline_section(const Json& r, std::string& md) {
           percent(lo_e, 3) + " to " + percent(hi_e, 3) + " RMS.\n\n";
   for (const Json& x : o["rows"])
     if (x["adaptive"].contains("heatmap")) {
-      md += "Where the distance is, " + x["input"]["name"].get<std::string>() +
-            " (D_H per vertex, one scale): adaptive " +
+      md += "Where each mesh leaves the full relief, " + x["input"]["name"].get<std::string>() +
+            " (the full relief's vertices coloured by their distance to the mesh, one scale): "
+            "adaptive " +
             image(x["adaptive"]["heatmap"].get<std::string>(), 300) + " error mode " +
             image(x["error_mode"]["heatmap"].get<std::string>(), 300) + "\n\n";
     }

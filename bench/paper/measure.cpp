@@ -9,6 +9,8 @@
 #include <optional>
 #include <ostream>
 #include <streambuf>
+#include <tuple>
+#include <utility>
 
 #include "basrelief/export.h"
 #include "basrelief/heatmap.h"
@@ -171,6 +173,30 @@ Json distance_json(const br::SurfaceDistance& d) {
           {"reference_triangles", d.reference_triangles}};
 }
 
+// Eq. 8 from the level's vertices to the full relief's surface ("dh"), and the other way
+// ("dh_reverse", from the full relief's vertices to the level's surface, divided by the same
+// full-relief diagonal). The reverse direction matters for the error-driven mesh: its vertices
+// are pixel centres at the full relief's own heights, so Eq. 8 alone is zero for it whatever
+// its error between the vertices. Returns the per-vertex distances of both (the level's
+// vertices, the full relief's vertices).
+std::pair<std::vector<double>, std::vector<double>> distances(
+    const br::ReliefMesh& level, const br::SurfaceDistanceReference& full_surface,
+    const br::ReliefMesh& full, Json& row) {
+  const auto start = Clock::now();
+  br::SurfaceDistance forward = full_surface.distance_from(level);
+  br::SurfaceDistance backward = br::surface_distance(full, level);
+  row["dh"] = distance_json(forward);
+  Json reverse = distance_json(backward);
+  const double diagonal = forward.diagonal;
+  reverse["diagonal"] = diagonal;
+  reverse["max_relative"] = diagonal > 0 ? backward.max / diagonal : 0.0;
+  reverse["mean_relative"] = diagonal > 0 ? backward.mean / diagonal : 0.0;
+  reverse["rms_relative"] = diagonal > 0 ? backward.rms / diagonal : 0.0;
+  row["dh_reverse"] = reverse;
+  row["distance_seconds"] = seconds_since(start);
+  return {std::move(forward.per_vertex), std::move(backward.per_vertex)};
+}
+
 // Everything a level's tables need, from one run; the library's own report of it is kept in
 // runs/ (`report_file`, relative to the output folder).
 Json level_json(const Run& r, const std::string& label, const Settings& s,
@@ -183,6 +209,8 @@ Json level_json(const Run& r, const std::string& label, const Settings& s,
   j["energy"] = energy_name(r.options.params.energy);
   j["beta"] = r.options.params.beta;
   j["delta"] = r.options.params.delta;
+  j["facet_target"] =
+      r.options.params.facet_target == br::FacetTarget::Pixels ? "pixels" : "vertices";
   j["cutout"] = r.options.cutout;
   if (r.options.triangles) j["triangle_budget"] = r.options.triangles;
   j["vertices"] = level.stats.vertices;
@@ -248,7 +276,7 @@ Json input_json(const Source& source, const br::NormalImage& image, double rende
       static_cast<std::size_t>(std::count(image.foreground.begin(), image.foreground.end(), 1));
   return {{"name", source.name},
           {"file", source.file},
-          {"model_triangles", source.model_triangles},
+          {"model_triangles", source.model_triangles ? Json(source.model_triangles) : Json()},
           {"width", image.width},
           {"height", image.height},
           {"object_pixels", object},
@@ -259,30 +287,40 @@ Json input_json(const Source& source, const br::NormalImage& image, double rende
 
 const std::vector<std::string> kLevels = {"1/2", "5/9", "5/7"};
 
-// Kept for the main model's heat maps (Fig. 7): one energy's meshes and distances.
+// Kept for the main model's heat maps (Fig. 7), one energy's: per level, Eq. 8 on the level's
+// vertices ("forward"), and the reverse distance drawn on the full relief for the adaptive level
+// ("reverse") and for the error-driven mesh ("error reverse"; its Eq. 8 is zero).
 struct HeatmapSet {
   std::string energy;
   br::ReliefMesh full;
-  std::vector<std::tuple<std::string, br::ReliefMesh, std::vector<double>>> maps;
+  struct Map {
+    std::string label, kind;
+    br::ReliefMesh mesh;  // empty: the full relief
+    std::vector<double> values;
+  };
+  std::vector<Map> maps;
 };
 
 void write_heatmaps(Context& c, const HeatmapSet& set, const std::string& prefix, Json& out) {
   double top = 0;
-  for (const auto& [label, mesh, d] : set.maps)
-    for (double v : d) top = std::max(top, v);
+  for (const auto& m : set.maps)
+    for (double v : m.values) top = std::max(top, v);
   out["scale_max"] = top;
   br::write_mesh_preview(c.path(prefix + "-full.png"), set.full,
                          preview_view(false, c.settings.picture_size));
   out["full_preview"] = prefix + "-full.png";
-  for (const auto& [label, mesh, d] : set.maps) {
+  out["pictures"] = Json::array();
+  for (const auto& m : set.maps) {
     br::HeatmapOptions o;
     o.size = c.settings.picture_size;
     o.max_value = top;
     o.units = "px";
-    o.title = label + " (" + set.energy + "): D_H to the full relief";
-    const std::string file = prefix + "-" + slug(label) + ".png";
-    br::write_mesh_heatmap(c.path(file), mesh, d, o);
-    out["pictures"].push_back({{"label", label}, {"file", file}});
+    o.title = m.label + " (" + set.energy + "): " +
+              (m.kind == "forward" ? "Eq. 8, its vertices to the full relief"
+                                   : "full relief's vertices to it");
+    const std::string file = prefix + "-" + slug(m.kind) + "-" + slug(m.label) + ".png";
+    br::write_mesh_heatmap(c.path(file), m.mesh.vertices.rows() ? m.mesh : set.full, m.values, o);
+    out["pictures"].push_back({{"label", m.label}, {"kind", m.kind}, {"file", file}});
   }
 }
 
@@ -316,6 +354,12 @@ void levels_of_model(Context& c, const Source& source, bool main_model, Json& mo
     };
     if (timed) repeat_times(full.options, full_row);
     rows.push_back(full_row);
+    const auto surface_start = Clock::now();
+    const br::SurfaceDistanceReference full_surface(full.level().relief);
+    model["energies"][e]["reference_tree_seconds"] = seconds_since(surface_start);
+    // Heat maps for the main model and for the public-domain Nefertiti (the README's figure).
+    const bool heatmaps =
+        main_model || (source.name == "nefertiti" && energy == br::Energy::Gradient);
     HeatmapSet maps{e, full.level().relief, {}};
     for (const std::string& k : kLevels) {
       note(source.name + ": " + e + " energy, k = " + k + " and the error-driven mesh");
@@ -324,10 +368,8 @@ void levels_of_model(Context& c, const Source& source, bool main_model, Json& mo
       const Run adaptive = run(image, options);
       Json row = level_json(adaptive, "k=" + k, s, runs + "k" + slug(k) + ".json");
       if (timed) repeat_times(options, row);
-      const auto d_start = Clock::now();
-      br::SurfaceDistance d = br::surface_distance(adaptive.level().relief, full.level().relief);
-      row["distance_seconds"] = seconds_since(d_start);
-      row["dh"] = distance_json(d);
+      auto [d, d_reverse] =
+          distances(adaptive.level().relief, full_surface, full.level().relief, row);
       if (main_model && energy == br::Energy::Gradient) {
         const std::string file = "pictures/" + stem + "-triangulation-k" + slug(k) + ".png";
         br::write_triangulation_picture(c.path(file), image, adaptive.level().planar);
@@ -337,18 +379,19 @@ void levels_of_model(Context& c, const Source& source, bool main_model, Json& mo
       const Run error = run(image, error_options(adaptive.level().stats.facets, energy));
       Json error_row =
           level_json(error, "error at k=" + k, s, runs + "error-k" + slug(k) + ".json");
-      br::SurfaceDistance de = br::surface_distance(error.level().relief, full.level().relief);
-      error_row["dh"] = distance_json(de);
+      auto [de, de_reverse] =
+          distances(error.level().relief, full_surface, full.level().relief, error_row);
       row["error_mode"] = error_row;
-      if (main_model) {
-        maps.maps.emplace_back("k=" + k, adaptive.level().relief, std::move(d.per_vertex));
-        maps.maps.emplace_back("error at k=" + k, error.level().relief, std::move(de.per_vertex));
+      if (heatmaps) {
+        maps.maps.push_back({"k=" + k, "forward", adaptive.level().relief, std::move(d)});
+        maps.maps.push_back({"k=" + k, "reverse", {}, std::move(d_reverse)});
+        maps.maps.push_back({"error at k=" + k, "error reverse", {}, std::move(de_reverse)});
       }
       rows.push_back(row);
     }
-    model["energies"][e] = {{"levels", rows}};
+    model["energies"][e]["levels"] = rows;
     if (timed) model["energies"][e]["timing_runs"] = s.repeats;
-    if (main_model) {
+    if (heatmaps) {
       Json heatmaps;
       write_heatmaps(c, maps, "pictures/" + stem + "-dh-" + e, heatmaps);
       model["energies"][e]["heatmaps"] = heatmaps;
@@ -449,36 +492,48 @@ void outline_of_model(Context& c, const Source& source, bool main_model, Json& r
   const std::string stem = slug(source.name) + "-outline";
   note(source.name + ": " + std::to_string(s.outline_size) + " px, full, adaptive and error");
   const Run full = run(image, full_options(br::Energy::Gradient));
+  const br::SurfaceDistanceReference full_surface(full.level().relief);
   const auto budget = static_cast<std::size_t>(
       std::lround(s.outline_fraction * static_cast<double>(full.level().stats.facets)));
   br::ReliefOptions options;  // adaptive at k = 5/9 with the budget, gradient energy, plaque
   options.triangles = budget;
   options.compare_with_full = true;
   const Run adaptive = run(image, options);
+  // The same with the paper's facet target (the vertex normals' average), for comparison.
+  br::ReliefOptions vertices = options;
+  vertices.params.facet_target = br::FacetTarget::Vertices;
+  const Run adaptive_vertices = run(image, vertices);
   const Run error = run(image, error_options(adaptive.level().stats.facets, br::Energy::Gradient));
   Json row;
   row["input"] = input_json(source, image, 0);
   row["budget"] = budget;
   row["full"] = level_json(full, "full", s, "runs/" + stem + "-full.json");
   row["adaptive"] = level_json(adaptive, "adaptive", s, "runs/" + stem + "-adaptive.json");
+  row["adaptive_vertex_target"] = level_json(adaptive_vertices, "adaptive, vertex target", s,
+                                             "runs/" + stem + "-adaptive-vertex-target.json");
   row["error_mode"] = level_json(error, "error", s, "runs/" + stem + "-error.json");
-  br::SurfaceDistance da = br::surface_distance(adaptive.level().relief, full.level().relief);
-  br::SurfaceDistance de = br::surface_distance(error.level().relief, full.level().relief);
-  row["adaptive"]["dh"] = distance_json(da);
-  row["error_mode"]["dh"] = distance_json(de);
+  auto [da, da_reverse] =
+      distances(adaptive.level().relief, full_surface, full.level().relief, row["adaptive"]);
+  auto [de, de_reverse] =
+      distances(error.level().relief, full_surface, full.level().relief, row["error_mode"]);
+  distances(adaptive_vertices.level().relief, full_surface, full.level().relief,
+            row["adaptive_vertex_target"]);
   if (main_model) {
-    // Where the distance is: both heat maps on one scale.
-    const double top = std::max(da.max, de.max);
-    for (const auto& [label, r, d] :
-         {std::tuple{"adaptive", &adaptive, &da}, std::tuple{"error", &error, &de}}) {
+    // Where the two meshes leave the full relief: the full relief's vertices coloured by their
+    // distance to each (the error-driven mesh's own vertices are on it), one scale.
+    double top = 0;
+    for (const double v : da_reverse) top = std::max(top, v);
+    for (const double v : de_reverse) top = std::max(top, v);
+    for (const auto& [label, r, d] : {std::tuple{"adaptive", &adaptive, &da_reverse},
+                                      std::tuple{"error", &error, &de_reverse}}) {
       br::HeatmapOptions o;
       o.size = s.picture_size;
       o.max_value = top;
       o.units = "px";
       o.title = std::string(label) + " at " + std::to_string(r->level().stats.facets) +
-                " facets: D_H to the full relief";
-      const std::string file = "pictures/" + stem + "-dh-" + label + ".png";
-      br::write_mesh_heatmap(c.path(file), r->level().relief, d->per_vertex, o);
+                " facets: full relief's vertices to it";
+      const std::string file = "pictures/" + stem + "-reverse-" + label + ".png";
+      br::write_mesh_heatmap(c.path(file), full.level().relief, *d, o);
       row[label == std::string("adaptive") ? "adaptive" : "error_mode"]["heatmap"] = file;
     }
   }
