@@ -129,6 +129,13 @@ TEST_F(PaperReport, LevelsAgreeWithTheTableAndWithTheGrid) {
       EXPECT_LE(e["facets"].get<long>(), level["facets"].get<long>() + 1);
     }
   }
+  // The error against full resolution is compare_with_full's (one level has both).
+  const json& k59 = model["energies"]["gradient"]["levels"][2];
+  ASSERT_TRUE(k59.contains("error_vs_full_by_compare_with_full"));
+  for (const char* key : {"rms", "max", "p99", "rms_near_outline", "reference_range_px"})
+    EXPECT_NEAR(k59["error_vs_full"][key].get<double>(),
+                k59["error_vs_full_by_compare_with_full"][key].get<double>(), 1e-9)
+        << key;
   // The table prints the JSON's facets: "| k=5/9 | facets | object facets |".
   for (const json& level : model["energies"]["gradient"]["levels"]) {
     const std::string cells = "| " + level["label"].get<std::string>() + " | " +

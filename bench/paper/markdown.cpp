@@ -21,7 +21,13 @@ std::string format(const char* f, ...) {
 }
 
 double num(const Json& j, const char* key) {
-  return j.contains(key) && j[key].is_number() ? j[key].get<double>() : NAN;
+  return j.is_object() && j.contains(key) && j[key].is_number() ? j[key].get<double>() : NAN;
+}
+
+// j[key], or null when j has no such member (a const json's operator[] must not miss).
+const Json& field(const Json& j, const char* key) {
+  static const Json none;
+  return j.is_object() && j.contains(key) ? j[key] : none;
 }
 
 // Fixed decimals, "-" for a missing value.
@@ -219,11 +225,15 @@ void distance_section(const Json& r, std::string& md) {
       "other direction, from the full relief's vertices to the level's surface (same "
       "normalisation): it sees what the level misses between its own vertices, and is the only "
       "one of the two that sees the error-driven mesh's error, whose vertices lie on the full "
-      "relief (its Eq. 8 is zero). Beside them the height error on the pixel grid "
-      "(compare_with_full / HeightError: object pixels, % of the full relief's height range), "
-      "which does not shrink with the plaque's size as the diagonal does. \"error mode\" is "
-      "`--mesh error` (MeshMode::Error) with options.triangles set to the adaptive level's "
-      "facet count; its time includes its own full-resolution solve.\n\n";
+      "relief (its Eq. 8 is zero); it is measured for the gradient energy and for the paper "
+      "energy on the heat maps' model (\"-\" elsewhere: it takes most of the report's time). "
+      "Beside them the height error on the pixel grid (HeightError: object pixels, % of the "
+      "full relief's height range), height_error against the full run's heights, which is what "
+      "compare_with_full reports (report.json has both for one level: "
+      "error_vs_full_by_compare_with_full); it does not shrink with the plaque's size as the "
+      "diagonal does. \"error mode\" is `--mesh error` (MeshMode::Error) with "
+      "options.triangles set to the adaptive level's facet count; its time includes its own "
+      "full-resolution solve.\n\n";
   md += header({"!model", "!energy", "!level", "facets", "D_H max", "D_H RMS", "reverse max",
                 "reverse RMS", "height RMS", "height max", "error mode facets", "D_H max",
                 "reverse max", "reverse RMS", "height RMS", "height max", "error mode s"});
@@ -233,7 +243,7 @@ void distance_section(const Json& r, std::string& md) {
         const Json* l = level_of(m, energy, label);
         if (!l || !l->contains("dh")) continue;
         const Json& d = (*l)["dh"];
-        const Json& rd = (*l)["dh_reverse"];
+        const Json& rd = field(*l, "dh_reverse");
         const Json& h = (*l)["error_vs_full"];
         const Json& em = (*l)["error_mode"];
         md += row({m["input"]["name"].get<std::string>(), energy, label, integer(*l, "facets"),
@@ -241,8 +251,8 @@ void distance_section(const Json& r, std::string& md) {
                    percent(num(rd, "max_relative"), 3), percent(num(rd, "rms_relative"), 4),
                    percent(num(h, "rms"), 3), percent(num(h, "max"), 2), integer(em, "facets"),
                    percent(num(em["dh"], "max_relative"), 4),
-                   percent(num(em["dh_reverse"], "max_relative"), 4),
-                   percent(num(em["dh_reverse"], "rms_relative"), 5),
+                   percent(num(field(em, "dh_reverse"), "max_relative"), 4),
+                   percent(num(field(em, "dh_reverse"), "rms_relative"), 5),
                    percent(num(em["error_vs_full"], "rms"), 4),
                    percent(num(em["error_vs_full"], "max"), 3), fixed(num(em, "seconds"), 3)});
       }
@@ -254,20 +264,29 @@ void distance_section(const Json& r, std::string& md) {
                 "adaptive height RMS", "error mode reverse max", "error mode height RMS"});
   for (const std::string energy : {"gradient", "paper"})
     for (const std::string label : {"k=1/2", "k=5/9", "k=5/7"}) {
-      double n = 0, a = 0, b = 0, c = 0, d = 0, e = 0;
+      // Means of each column over the models that have it (reverse distances are measured
+      // for some only).
+      double n = 0;
+      std::vector<double> sum(5, 0.0), count(5, 0.0);
       for (const Json& m : r["levels"]) {
         const Json* l = level_of(m, energy, label);
         if (!l || !l->contains("dh")) continue;
         n += 1;
-        a += num((*l)["dh"], "max_relative");
-        b += num((*l)["dh_reverse"], "max_relative");
-        c += num((*l)["error_vs_full"], "rms");
-        d += num((*l)["error_mode"]["dh_reverse"], "max_relative");
-        e += num((*l)["error_mode"]["error_vs_full"], "rms");
+        const Json& em = (*l)["error_mode"];
+        const double values[5] = {
+            num((*l)["dh"], "max_relative"), num(field(*l, "dh_reverse"), "max_relative"),
+            num((*l)["error_vs_full"], "rms"), num(field(em, "dh_reverse"), "max_relative"),
+            num(em["error_vs_full"], "rms")};
+        for (int i = 0; i < 5; ++i)
+          if (std::isfinite(values[i])) {
+            sum[i] += values[i];
+            count[i] += 1;
+          }
       }
       if (n == 0) continue;
-      md += row({energy, label, format("%.0f", n), percent(a / n, 3), percent(b / n, 3),
-                 percent(c / n, 3), percent(d / n, 4), percent(e / n, 4)});
+      auto mean = [&](int i) { return count[i] > 0 ? sum[i] / count[i] : NAN; };
+      md += row({energy, label, format("%.0f", n), percent(mean(0), 3), percent(mean(1), 3),
+                 percent(mean(2), 3), percent(mean(3), 4), percent(mean(4), 4)});
     }
   md += "\n";
 
@@ -277,13 +296,14 @@ void distance_section(const Json& r, std::string& md) {
         continue;
       const Json& h = main["energies"][energy]["heatmaps"];
       md += format(
-          "**%s, %s energy**, one colour scale from 0 to %.3f px for all nine maps (the full "
-          "relief's diagonal is %.1f px). First row: the full relief, then Eq. 8 on each adaptive "
-          "level's vertices (the paper's Fig. 7); second: the full relief's vertices coloured by "
-          "their distance to the adaptive level; third: the same for the error-driven mesh at the "
-          "same facet count.\n\n",
-          main["input"]["name"].get<std::string>().c_str(), energy.c_str(), num(h, "scale_max"),
-          num((*level_of(main, energy, "k=5/9"))["dh"], "diagonal"));
+          "**%s, %s energy** (the full relief's diagonal is %.1f px). First row: the full "
+          "relief, then Eq. 8 on each adaptive level's vertices (the paper's Fig. 7), colour scale "
+          "0 to %.3f px; second: the full relief's vertices coloured by their distance to the "
+          "adaptive level; third: the same for the error-driven mesh at the same facet count; "
+          "these two rows share the scale 0 to %.3f px.\n\n",
+          main["input"]["name"].get<std::string>().c_str(), energy.c_str(),
+          num((*level_of(main, energy, "k=5/9"))["dh"], "diagonal"), num(h, "scale_max_forward"),
+          num(h, "scale_max_reverse"));
       std::vector<std::string> forward = {image(h["full_preview"].get<std::string>(), 200)},
                                reverse = {"adaptive, reverse"}, error = {"error mode, reverse"};
       for (const Json& p : h["pictures"]) {

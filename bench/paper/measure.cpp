@@ -179,20 +179,27 @@ Json distance_json(const br::SurfaceDistance& d) {
 // are pixel centres at the full relief's own heights, so Eq. 8 alone is zero for it whatever
 // its error between the vertices. Returns the per-vertex distances of both (the level's
 // vertices, the full relief's vertices).
+// The reverse direction costs most of the report's time (1M queries of a 1024 px plaque against
+// a mesh whose large background triangles overlap in the tree), so it is only measured when
+// `reverse` is set.
 std::pair<std::vector<double>, std::vector<double>> distances(
     const br::ReliefMesh& level, const br::SurfaceDistanceReference& full_surface,
-    const br::ReliefMesh& full, Json& row) {
+    const br::ReliefMesh& full, Json& row, bool reverse = true) {
   const auto start = Clock::now();
   br::SurfaceDistance forward = full_surface.distance_from(level);
-  br::SurfaceDistance backward = br::surface_distance(full, level);
   row["dh"] = distance_json(forward);
-  Json reverse = distance_json(backward);
+  if (!reverse) {
+    row["distance_seconds"] = seconds_since(start);
+    return {std::move(forward.per_vertex), {}};
+  }
+  br::SurfaceDistance backward = br::surface_distance(full, level);
+  Json back = distance_json(backward);
   const double diagonal = forward.diagonal;
-  reverse["diagonal"] = diagonal;
-  reverse["max_relative"] = diagonal > 0 ? backward.max / diagonal : 0.0;
-  reverse["mean_relative"] = diagonal > 0 ? backward.mean / diagonal : 0.0;
-  reverse["rms_relative"] = diagonal > 0 ? backward.rms / diagonal : 0.0;
-  row["dh_reverse"] = reverse;
+  back["diagonal"] = diagonal;
+  back["max_relative"] = diagonal > 0 ? backward.max / diagonal : 0.0;
+  back["mean_relative"] = diagonal > 0 ? backward.mean / diagonal : 0.0;
+  back["rms_relative"] = diagonal > 0 ? backward.rms / diagonal : 0.0;
+  row["dh_reverse"] = back;
   row["distance_seconds"] = seconds_since(start);
   return {std::move(forward.per_vertex), std::move(backward.per_vertex)};
 }
@@ -241,6 +248,20 @@ Json level_json(const Run& r, const std::string& label, const Settings& s,
                       br::relief_report_json(r.result, 0, r.options));
   j["report"] = report_file;
   return j;
+}
+
+// The full-resolution relief's heights as height_error takes its reference: one per pixel,
+// row-major from the top, read off the plaque's vertices at the pixel centres (x = col + 0.5,
+// y = height - row - 0.5, types.h). The same reference compare_with_full solves for again.
+std::vector<double> pixel_heights(const br::ReliefMesh& full, int width, int height) {
+  std::vector<double> z(static_cast<std::size_t>(width) * static_cast<std::size_t>(height), 0.0);
+  for (Eigen::Index v = 0; v < full.vertices.rows(); ++v) {
+    const auto col = static_cast<long>(std::floor(full.vertices(v, 0)));
+    const auto row = static_cast<long>(std::floor(height - full.vertices(v, 1)));
+    if (col >= 0 && row >= 0 && col < width && row < height)
+      z[static_cast<std::size_t>(row * width + col)] = full.vertices(v, 2);
+  }
+  return z;
 }
 
 // A file name from a label: "k=5/9" -> "k5_9".
@@ -302,10 +323,15 @@ struct HeatmapSet {
 };
 
 void write_heatmaps(Context& c, const HeatmapSet& set, const std::string& prefix, Json& out) {
-  double top = 0;
+  // One scale for the Eq. 8 maps, one for the reverse maps (adaptive and error-driven side by
+  // side): the reverse distances are several times larger and would leave Eq. 8's maps dark.
+  double top_forward = 0, top_reverse = 0;
   for (const auto& m : set.maps)
-    for (double v : m.values) top = std::max(top, v);
-  out["scale_max"] = top;
+    for (double v : m.values)
+      (m.kind == "forward" ? top_forward : top_reverse) =
+          std::max(m.kind == "forward" ? top_forward : top_reverse, v);
+  out["scale_max_forward"] = top_forward;
+  out["scale_max_reverse"] = top_reverse;
   br::write_mesh_preview(c.path(prefix + "-full.png"), set.full,
                          preview_view(false, c.settings.picture_size));
   out["full_preview"] = prefix + "-full.png";
@@ -313,7 +339,7 @@ void write_heatmaps(Context& c, const HeatmapSet& set, const std::string& prefix
   for (const auto& m : set.maps) {
     br::HeatmapOptions o;
     o.size = c.settings.picture_size;
-    o.max_value = top;
+    o.max_value = m.kind == "forward" ? top_forward : top_reverse;
     o.units = "px";
     o.title = m.label + " (" + set.energy + "): " +
               (m.kind == "forward" ? "Eq. 8, its vertices to the full relief"
@@ -344,11 +370,7 @@ void levels_of_model(Context& c, const Source& source, bool main_model, Json& mo
     const bool timed = main_model && energy == br::Energy::Gradient && s.repeats > 1;
     auto repeat_times = [&](const br::ReliefOptions& options, Json& row) {
       std::vector<double> times = {row["seconds"].get<double>()};
-      for (int i = 1; i < s.repeats; ++i) {
-        br::ReliefOptions again = options;
-        again.compare_with_full = false;
-        times.push_back(run(image, again).seconds);
-      }
+      for (int i = 1; i < s.repeats; ++i) times.push_back(run(image, options).seconds);
       row["seconds_runs"] = times;
       row["seconds"] = median(times);
     };
@@ -361,16 +383,29 @@ void levels_of_model(Context& c, const Source& source, bool main_model, Json& mo
     const bool heatmaps =
         main_model || (source.name == "nefertiti" && energy == br::Energy::Gradient);
     HeatmapSet maps{e, full.level().relief, {}};
+    // The error against full resolution: height_error with the full run's heights, which is
+    // what compare_with_full computes after solving the same grid once more (checked below).
+    const std::vector<double> reference =
+        pixel_heights(full.level().relief, image.width, image.height);
+    const bool reverse = energy == br::Energy::Gradient || main_model;
+    model["energies"][e]["reverse_measured"] = reverse;
     for (const std::string& k : kLevels) {
       note(source.name + ": " + e + " energy, k = " + k + " and the error-driven mesh");
-      br::ReliefOptions options = adaptive_options(k, energy);
-      options.compare_with_full = true;
+      const br::ReliefOptions options = adaptive_options(k, energy);
       const Run adaptive = run(image, options);
       Json row = level_json(adaptive, "k=" + k, s, runs + "k" + slug(k) + ".json");
+      row["error_vs_full"] = height_error_json(br::height_error(
+          adaptive.level().relief, reference, image.foreground, image.width, image.height));
+      if (main_model && energy == br::Energy::Gradient && k == "5/9") {
+        br::ReliefOptions compared = options;
+        compared.compare_with_full = true;
+        row["error_vs_full_by_compare_with_full"] =
+            height_error_json(*run(image, compared).level().error_vs_full);
+      }
       if (timed) repeat_times(options, row);
       auto [d, d_reverse] =
-          distances(adaptive.level().relief, full_surface, full.level().relief, row);
-      if (main_model && energy == br::Energy::Gradient) {
+          distances(adaptive.level().relief, full_surface, full.level().relief, row, reverse);
+      if (main_model && energy == br::Energy::Gradient && k == "5/9") {
         const std::string file = "pictures/" + stem + "-triangulation-k" + slug(k) + ".png";
         br::write_triangulation_picture(c.path(file), image, adaptive.level().planar);
         row["triangulation_picture"] = file;
@@ -380,7 +415,7 @@ void levels_of_model(Context& c, const Source& source, bool main_model, Json& mo
       Json error_row =
           level_json(error, "error at k=" + k, s, runs + "error-k" + slug(k) + ".json");
       auto [de, de_reverse] =
-          distances(error.level().relief, full_surface, full.level().relief, error_row);
+          distances(error.level().relief, full_surface, full.level().relief, error_row, reverse);
       row["error_mode"] = error_row;
       if (heatmaps) {
         maps.maps.push_back({"k=" + k, "forward", adaptive.level().relief, std::move(d)});
