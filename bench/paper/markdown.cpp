@@ -225,8 +225,10 @@ void distance_section(const Json& r, std::string& md) {
       "other direction, from the full relief's vertices to the level's surface (same "
       "normalisation): it sees what the level misses between its own vertices, and is the only "
       "one of the two that sees the error-driven mesh's error, whose vertices lie on the full "
-      "relief (its Eq. 8 is zero); it is measured for the gradient energy and for the paper "
-      "energy on the heat maps' model (\"-\" elsewhere: it takes most of the report's time). "
+      "relief (its Eq. 8 is zero). To keep the run within minutes, the models with heat maps "
+      "get every measurement; the others get the error-driven mesh for the gradient energy "
+      "only, the reverse distance only for it and only at k = 5/9 (\"-\": not measured; the "
+      "reverse queries are most of the report's time). "
       "Beside them the height error on the pixel grid (HeightError: object pixels, % of the "
       "full relief's height range), height_error against the full run's heights, which is what "
       "compare_with_full reports (report.json has both for one level: "
@@ -245,21 +247,22 @@ void distance_section(const Json& r, std::string& md) {
         const Json& d = (*l)["dh"];
         const Json& rd = field(*l, "dh_reverse");
         const Json& h = (*l)["error_vs_full"];
-        const Json& em = (*l)["error_mode"];
-        md += row({m["input"]["name"].get<std::string>(), energy, label, integer(*l, "facets"),
-                   percent(num(d, "max_relative"), 3), percent(num(d, "rms_relative"), 4),
-                   percent(num(rd, "max_relative"), 3), percent(num(rd, "rms_relative"), 4),
-                   percent(num(h, "rms"), 3), percent(num(h, "max"), 2), integer(em, "facets"),
-                   percent(num(em["dh"], "max_relative"), 4),
-                   percent(num(field(em, "dh_reverse"), "max_relative"), 4),
-                   percent(num(field(em, "dh_reverse"), "rms_relative"), 5),
-                   percent(num(em["error_vs_full"], "rms"), 4),
-                   percent(num(em["error_vs_full"], "max"), 3), fixed(num(em, "seconds"), 3)});
+        const Json& em = field(*l, "error_mode");
+        md +=
+            row({m["input"]["name"].get<std::string>(), energy, label, integer(*l, "facets"),
+                 percent(num(d, "max_relative"), 3), percent(num(d, "rms_relative"), 4),
+                 percent(num(rd, "max_relative"), 3), percent(num(rd, "rms_relative"), 4),
+                 percent(num(h, "rms"), 3), percent(num(h, "max"), 2), integer(em, "facets"),
+                 percent(num(field(em, "dh"), "max_relative"), 4),
+                 percent(num(field(em, "dh_reverse"), "max_relative"), 4),
+                 percent(num(field(em, "dh_reverse"), "rms_relative"), 5),
+                 percent(num(field(em, "error_vs_full"), "rms"), 4),
+                 percent(num(field(em, "error_vs_full"), "max"), 3), fixed(num(em, "seconds"), 3)});
       }
   md += "\n";
 
   // Means over the models, per energy and level: what the defaults are chosen from.
-  md += "Means over the models measured:\n\n";
+  md += "Means over the models measured (in brackets: over how many, where fewer):\n\n";
   md += header({"!energy", "!level", "models", "adaptive D_H max", "adaptive reverse max",
                 "adaptive height RMS", "error mode reverse max", "error mode height RMS"});
   for (const std::string energy : {"gradient", "paper"})
@@ -272,11 +275,11 @@ void distance_section(const Json& r, std::string& md) {
         const Json* l = level_of(m, energy, label);
         if (!l || !l->contains("dh")) continue;
         n += 1;
-        const Json& em = (*l)["error_mode"];
+        const Json& em = field(*l, "error_mode");
         const double values[5] = {
             num((*l)["dh"], "max_relative"), num(field(*l, "dh_reverse"), "max_relative"),
             num((*l)["error_vs_full"], "rms"), num(field(em, "dh_reverse"), "max_relative"),
-            num(em["error_vs_full"], "rms")};
+            num(field(em, "error_vs_full"), "rms")};
         for (int i = 0; i < 5; ++i)
           if (std::isfinite(values[i])) {
             sum[i] += values[i];
@@ -284,9 +287,14 @@ void distance_section(const Json& r, std::string& md) {
           }
       }
       if (n == 0) continue;
-      auto mean = [&](int i) { return count[i] > 0 ? sum[i] / count[i] : NAN; };
-      md += row({energy, label, format("%.0f", n), percent(mean(0), 3), percent(mean(1), 3),
-                 percent(mean(2), 3), percent(mean(3), 4), percent(mean(4), 4)});
+      // A mean over fewer models than the row's says over how many.
+      auto mean = [&](int i, int decimals) {
+        if (count[i] == 0) return std::string("-");
+        const std::string m = percent(sum[i] / count[i], decimals);
+        return count[i] < n ? m + format(" (%.0f)", count[i]) : m;
+      };
+      md += row({energy, label, format("%.0f", n), mean(0, 3), mean(1, 3), mean(2, 3), mean(3, 4),
+                 mean(4, 4)});
     }
   md += "\n";
 

@@ -387,8 +387,12 @@ void levels_of_model(Context& c, const Source& source, bool main_model, Json& mo
     // what compare_with_full computes after solving the same grid once more (checked below).
     const std::vector<double> reference =
         pixel_heights(full.level().relief, image.width, image.height);
-    const bool reverse = energy == br::Energy::Gradient || main_model;
-    model["energies"][e]["reverse_measured"] = reverse;
+    // What is measured where, to keep `make paper` within minutes on two cores: everything on
+    // the heat maps' models; elsewhere the error-driven meshes of the gradient energy only, and
+    // the reverse distance (the expensive one) for those at k = 5/9.
+    const bool everything = heatmaps;
+    const bool error_runs = everything || energy == br::Energy::Gradient;
+    model["energies"][e]["error_mode_measured"] = error_runs;
     for (const std::string& k : kLevels) {
       note(source.name + ": " + e + " energy, k = " + k + " and the error-driven mesh");
       const br::ReliefOptions options = adaptive_options(k, energy);
@@ -404,18 +408,22 @@ void levels_of_model(Context& c, const Source& source, bool main_model, Json& mo
       }
       if (timed) repeat_times(options, row);
       auto [d, d_reverse] =
-          distances(adaptive.level().relief, full_surface, full.level().relief, row, reverse);
+          distances(adaptive.level().relief, full_surface, full.level().relief, row, everything);
       if (main_model && energy == br::Energy::Gradient && k == "5/9") {
         const std::string file = "pictures/" + stem + "-triangulation-k" + slug(k) + ".png";
         br::write_triangulation_picture(c.path(file), image, adaptive.level().planar);
         row["triangulation_picture"] = file;
       }
+      if (!error_runs) {
+        rows.push_back(row);
+        continue;
+      }
       // The error-driven mesh at the same facet count (plaque and all).
       const Run error = run(image, error_options(adaptive.level().stats.facets, energy));
       Json error_row =
           level_json(error, "error at k=" + k, s, runs + "error-k" + slug(k) + ".json");
-      auto [de, de_reverse] =
-          distances(error.level().relief, full_surface, full.level().relief, error_row, reverse);
+      auto [de, de_reverse] = distances(error.level().relief, full_surface, full.level().relief,
+                                        error_row, everything || k == "5/9");
       row["error_mode"] = error_row;
       if (heatmaps) {
         maps.maps.push_back({"k=" + k, "forward", adaptive.level().relief, std::move(d)});
@@ -592,7 +600,13 @@ std::vector<Source> sources(Context& c) {
   if (s.models.empty()) {
     files = kDefaultModels;
   } else {
-    for (const std::string& f : s.models) files.push_back({fs::path(f).stem().string(), f});
+    for (const std::string& f : s.models) {
+      // The default list's name for its files ("stanford-bunny.obj" is the bunny).
+      const auto known = std::find_if(kDefaultModels.begin(), kDefaultModels.end(),
+                                      [&](const ModelFile& m) { return m.file == f; });
+      files.push_back(
+          {known != kDefaultModels.end() ? known->name : fs::path(f).stem().string(), f});
+    }
   }
   for (const ModelFile& f : files) {
     const fs::path path = fs::path(s.data) / "models" / f.file;
