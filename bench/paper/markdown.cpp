@@ -168,7 +168,9 @@ void levels_section(const Json& r, std::string& md) {
     const int runs = e.contains("timing_runs") ? e["timing_runs"].get<int>() : 1;
     md += "**" + name + ", " + energy + " energy**" +
           (energy == "paper" ? " (Eq. 5, the paper's)" : " (the default)") +
-          (runs > 1 ? format(", times are medians of %d runs", runs) : ", one run") + ":\n\n";
+          (runs > 1 ? format(", times (and each stage's) are medians of %d runs", runs)
+                    : ", one run") +
+          ":\n\n";
     md += header({"!level", "facets", "object facets", "object ratio", "features", "distance",
                   "resample", "assemble", "factor", "solve", "check", "time s", "STL MB", "PLY MB",
                   "paper's facets", "paper's s"});
@@ -200,19 +202,19 @@ void levels_section(const Json& r, std::string& md) {
 
   md += "**Every model** (one run each";
   md += r["levels"].size() > 1 ? ", except the times above" : "";
-  md += "):\n\n";
-  md += header({"!model", "!energy", "!level", "facets", "object facets", "object ratio", "time s",
-                "STL MB", "PLY MB"});
+  md += "; the meshes, hence facets and sizes, do not depend on the energy):\n\n";
+  md += header({"!model", "!level", "facets", "object facets", "object ratio", "time s (gradient)",
+                "time s (paper)", "STL MB", "PLY MB"});
   for (const Json& m : r["levels"])
-    for (const std::string energy : {"gradient", "paper"})
-      for (const std::string& label : kLabels) {
-        const Json* l = level_of(m, energy, label);
-        if (!l) continue;
-        md += row({m["input"]["name"].get<std::string>(), energy, label, integer(*l, "facets"),
-                   integer(*l, "object_facets"), fixed(num(*l, "object_facet_ratio"), 3),
-                   fixed(num(*l, "seconds"), 3), megabytes((*l)["sizes"], "stl_bytes"),
-                   megabytes((*l)["sizes"], "ply_bytes")});
-      }
+    for (const std::string& label : kLabels) {
+      const Json* g = level_of(m, "gradient", label);
+      const Json* p = level_of(m, "paper", label);
+      if (!g) continue;
+      md += row({m["input"]["name"].get<std::string>(), label, integer(*g, "facets"),
+                 integer(*g, "object_facets"), fixed(num(*g, "object_facet_ratio"), 3),
+                 fixed(num(*g, "seconds"), 3), p ? fixed(num(*p, "seconds"), 3) : "-",
+                 megabytes((*g)["sizes"], "stl_bytes"), megabytes((*g)["sizes"], "ply_bytes")});
+    }
   md += "\n";
 }
 

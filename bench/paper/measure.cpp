@@ -368,11 +368,30 @@ void levels_of_model(Context& c, const Source& source, bool main_model, Json& mo
     const Run full = run(image, full_options(energy));
     Json full_row = level_json(full, "full", s, runs + "full.json");
     const bool timed = main_model && energy == br::Energy::Gradient && s.repeats > 1;
+    // The same run again: the median of the times and of each stage's time (the other figures
+    // are the same every time: the runs are deterministic).
     auto repeat_times = [&](const br::ReliefOptions& options, Json& row) {
       std::vector<double> times = {row["seconds"].get<double>()};
-      for (int i = 1; i < s.repeats; ++i) times.push_back(run(image, options).seconds);
+      std::vector<Json> stages = {row["stage_seconds"]};
+      for (int i = 1; i < s.repeats; ++i) {
+        const Run again = run(image, options);
+        times.push_back(again.seconds);
+        Json j = Json::object();
+        for (const auto* list : {&again.result.seconds, &again.level().seconds})
+          for (const auto& [stage, seconds] : *list) j[stage] = seconds;
+        stages.push_back(j);
+      }
       row["seconds_runs"] = times;
       row["seconds"] = median(times);
+      row["stage_seconds_runs"] = stages;
+      Json medians = Json::object();
+      for (const auto& [stage, first] : stages.front().items()) {
+        std::vector<double> v;
+        for (const Json& j : stages)
+          if (j.contains(stage)) v.push_back(j[stage].get<double>());
+        medians[stage] = median(v);
+      }
+      row["stage_seconds"] = medians;
     };
     if (timed) repeat_times(full.options, full_row);
     rows.push_back(full_row);
