@@ -48,7 +48,7 @@ install: build
 	@if [ "$$(id -u)" -eq 0 ] && command -v ldconfig >/dev/null; then ldconfig; fi
 
 clean:
-	rm -rf $(BUILD) demo
+	rm -rf $(BUILD) demo paper-report
 
 # AddressSanitizer + UndefinedBehaviorSanitizer build of everything, then the whole suite; the
 # first error stops the test that hit it. The CLI's heap reservation is skipped: under ASan its
