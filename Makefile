@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS ?= $(shell nproc)
 PREFIX ?= /usr/local
 
-.PHONY: all deps build demo test bench install clean
+.PHONY: all deps build demo test bench paper install clean
 
 all: build
 
@@ -34,13 +34,21 @@ bench: build
 	@echo
 	@$(BUILD)/bench/bench_error --plot $(BUILD)/bench_error.svg
 
+# The paper's Section 5 measured on the shared models (bench/paper/): OUT=folder (default
+# paper-report/), ONLY=section[,section] (levels, style, triangulation, outline) to run part of it.
+OUT ?= paper-report
+ONLY ?=
+paper: build
+	@$(BUILD)/bench/paper/basrelief_paper --out $(OUT) $(if $(ONLY),--only $(ONLY)) \
+	  --invoked-as "make paper$(if $(filter command line,$(origin OUT)), OUT=$(OUT))$(if $(ONLY), ONLY=$(ONLY))"
+
 # The CLI, headers, libbasrelief.so, the CMake package and basrelief.pc under $(PREFIX).
 install: build
 	@cmake --install $(BUILD) --prefix $(PREFIX)
 	@if [ "$$(id -u)" -eq 0 ] && command -v ldconfig >/dev/null; then ldconfig; fi
 
 clean:
-	rm -rf $(BUILD) demo
+	rm -rf $(BUILD) demo paper-report
 
 # AddressSanitizer + UndefinedBehaviorSanitizer build of everything, then the whole suite; the
 # first error stops the test that hit it. The CLI's heap reservation is skipped: under ASan its
