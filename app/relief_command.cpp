@@ -23,7 +23,7 @@ struct ReliefCommand {
   std::string save_features, save_density, save_triangulation;
   std::string normal_y = "auto", energy = "gradient", solver = "auto", diagonal = "rising",
               facet_target = "pixels";
-  std::string mesh, k = "5/9";  // mesh "": adaptive with the paper's method, else full
+  std::string mesh, k = "5/9";  // mesh "": see mesh_of
   std::string input_kind = "auto", method = "paper";
   bool invert = false;
   double depth_scale = 0;
@@ -31,6 +31,7 @@ struct ReliefCommand {
   br::Weyrich2007Options weyrich;
   br::Sun2009Options sun;
   std::string sun_windows = "0.125,0.25,0.5";
+  bool adaptive_options_given = false;  // an option only the adaptive mesh uses (set after parsing)
   bool full = false, cutout = false, solid = false, quiet = false, compare_full = false,
        no_compare_full = false;
   double beta = 0.1, delta = 15.0, max_slope = 5.0;
@@ -62,12 +63,17 @@ std::string with_suffix(const std::string& path, const std::string& suffix) {
   return (p.parent_path() / (p.stem().string() + suffix + p.extension().string())).string();
 }
 
-// The mesh mode asked for, or the default: the paper's adaptive mesh with its own method, the
-// full grid with the others (their heights are on the grid already).
+// The mesh mode asked for, or the default: the paper's adaptive mesh when an option only it uses
+// is given, else the error-driven mesh within kDefaultMaxErrorPercent (measured by `make paper`:
+// at the same facet count it lands 10-20 times closer to the full-resolution relief than the
+// adaptive mesh, in about the same time at 1024 px; the armadillo at 1024 px: 186k triangles
+// within 0.2% against adaptive k = 5/9's 277k with 6% max error).
+constexpr double kDefaultMaxErrorPercent = 0.2;
+
 std::string mesh_of(const ReliefCommand& cmd) {
   if (cmd.full) return "full";
   if (!cmd.mesh.empty()) return cmd.mesh;
-  return cmd.method == "paper" ? "adaptive" : "full";
+  return cmd.adaptive_options_given ? "adaptive" : "error";
 }
 
 // What only the command line can get wrong: paths, extensions, flags that contradict.
@@ -153,6 +159,8 @@ br::ReliefOptions relief_options(const ReliefCommand& cmd) {
   o.cvt_iterations = cmd.cvt_iterations;
   o.seed = cmd.seed;
   if (cmd.triangles) o.triangles = static_cast<std::size_t>(std::max(0L, *cmd.triangles));
+  if (mesh == "error" && !cmd.triangles && cmd.max_error.empty())
+    o.max_error_fraction = kDefaultMaxErrorPercent / 100.0;
   if (!cmd.max_error.empty()) {
     std::string e = cmd.max_error;
     const bool percent = e.back() == '%';
@@ -502,7 +510,9 @@ Command add_relief_command(CLI::App& app) {
       ->add_option("--mesh", cmd.mesh,
                    "adaptive (the paper's feature-aware resampling), full (pixel grid) or error "
                    "(full solve, then the smallest mesh for --max-error or --triangles); default: "
-                   "adaptive with --method paper, else full")
+                   "error within 0.2% of the height, or adaptive when an option only it uses is "
+                   "given (--k, --density-scale, --cvt-iterations, --seed, --canny-*, "
+                   "--save-features, --save-density, --compare-full, --facet-target)")
       ->check(CLI::IsMember({"adaptive", "full", "error"}));
   relief->add_flag("--full", cmd.full, "Same as --mesh full");
   relief
@@ -584,7 +594,13 @@ Command add_relief_command(CLI::App& app) {
   relief->add_option("--max-pixels", cmd.max_pixels, "Refuse larger images")->capture_default_str();
   add_view_options(relief, cmd.view);
   relief->add_flag("-q,--quiet", cmd.quiet, "No progress or notes on stderr");
-  return {relief, [cmd_ptr] { return run_relief(*cmd_ptr); }};
+  return {relief, [cmd_ptr, relief] {
+            for (const char* name : {"--k", "--density-scale", "--cvt-iterations", "--seed",
+                                     "--canny-low", "--canny-high", "--save-features",
+                                     "--save-density", "--compare-full", "--facet-target"})
+              if (relief->count(name) > 0) cmd_ptr->adaptive_options_given = true;
+            return run_relief(*cmd_ptr);
+          }};
 }
 
 }  // namespace basrelief::cli

@@ -343,10 +343,10 @@ TEST(Cli, LevelsOfDetailShareTheInputAndShrinkWithK) {
 TEST(Cli, TriangleBudgetLandsWithinFivePercent) {
   TempDir out, logs;
   for (long target : {20000L, 60000L}) {
-    const CliRun r =
-        relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.stl") + " -q --triangles " +
-                   std::to_string(target) + " --report " + out.file("r.json"),
-               logs);
+    const CliRun r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("m.stl") +
+                                " -q --mesh adaptive --triangles " + std::to_string(target) +
+                                " --report " + out.file("r.json"),
+                            logs);
     ASSERT_EQ(r.exit_code, 0) << r.err;
     const long facets = read_json(out.file("r.json"))["mesh"]["facets"].get<long>();
     EXPECT_NEAR(static_cast<double>(facets), static_cast<double>(target), 0.05 * target);
@@ -444,14 +444,24 @@ TEST(Cli, ErrorMeshMeetsItsBoundAndReportsIt) {
   EXPECT_LE(report["mesh"]["max_error"].get<double>(), 0.02 + 1e-9);
   EXPECT_NEAR(report["mesh"]["max_error_requested"].get<double>(), 0.02, 1e-9);
   EXPECT_NEAR(report["heights"]["max"].get<double>(), 4.0, 1e-9);
-  EXPECT_EQ(
-      relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("x.stl") + " --mesh error", logs)
-          .exit_code,
-      2);
-  EXPECT_EQ(
-      relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("x.stl") + " --max-error 1", logs)
-          .exit_code,
-      2);
+  // Without a bound or a budget, error mode keeps 0.2% of the relief's height; and it is the mode
+  // of a run that names none.
+  for (const char* args : {" --mesh error", ""}) {
+    r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("d.ply") + args + " --report " +
+                   out.file("d.json") + " -q",
+               logs);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    report = read_json(out.file("d.json"));
+    EXPECT_EQ(report["mesh"]["mode"], "error") << args;
+    EXPECT_LE(report["mesh"]["max_error_percent_of_height"].get<double>(), 0.2 + 1e-9) << args;
+  }
+  // An option only the adaptive mesh uses makes the default adaptive, where --max-error is wrong.
+  for (const char* args : {" --max-error 1 --mesh adaptive", " --max-error 1 --k 5/9",
+                           " --max-error 1 --density-scale 2"})
+    EXPECT_EQ(
+        relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("x.stl") + args, logs).exit_code,
+        2)
+        << args;
   EXPECT_FALSE(std::filesystem::exists(out.file("x.stl")));
 }
 
@@ -525,7 +535,7 @@ TEST(Cli, DepthInputsRunEveryMethodThroughEveryOutput) {
   report = read_json(out.file("w.json"));
   EXPECT_EQ(report["input"]["background_from"], "nan");
   EXPECT_EQ(report["method"]["weyrich2007"]["alpha"], 10.0);
-  EXPECT_EQ(report["mesh"]["mode"], "full");  // the default for a method other than the paper's
+  EXPECT_EQ(report["mesh"]["mode"], "error");  // the default, for every method
   EXPECT_EQ(cv::imread(out.file("w.png"), cv::IMREAD_UNCHANGED).type(), CV_16UC1);
 
   r = relief(out.file("d.png") + " --method sun2009 --height 3 --width-mm 40 -o " +
