@@ -161,6 +161,20 @@ def test_normal_y_down_flips_the_green_channel():
     assert down.report["input"]["normal_y"] == "down"
 
 
+def test_facet_target_reaches_the_solve_and_pixels_is_closer_to_full():
+    # A cap with a steep rim: where the slope is clamped at the outline the vertex average misses
+    # the band (on a smooth patch without one the two targets agree within 0.3%).
+    normals, inside, _ = spherical_cap(128)
+    closer = basrelief.relief(normals, inside, compare_full=True)
+    paper = basrelief.relief(normals, inside, compare_full=True, facet_target="vertices")
+    assert closer.report["params"]["facet_target"] == "pixels"
+    assert paper.report["params"]["facet_target"] == "vertices"
+    np.testing.assert_array_equal(closer.planar_triangles, paper.planar_triangles)
+    assert closer.report["error_vs_full"]["rms"] < paper.report["error_vs_full"]["rms"]
+    with pytest.raises(basrelief.InvalidInputError, match="facet_target"):
+        basrelief.relief(normals, inside, facet_target="corners")
+
+
 def test_error_mode_meets_the_bound_in_output_units():
     n = 96
     normals, inside, _ = spherical_cap(n)
