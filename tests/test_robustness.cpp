@@ -999,11 +999,14 @@ TEST(Robustness, SmallInputsAndExtremeOptionValuesStayBounded) {
     return cmd;
   };
   const std::vector<std::vector<std::string>> cases = {
-      relief(strip, {}),  // 2 x 100000: over 5 minutes before the sites were capped
+      // 2 x 100000: minutes in the CVT's nearest-site search before it started each row from
+      // the row above (the command's default mesh is the error-driven one: ask for adaptive).
+      relief(strip, {"--mesh", "adaptive"}),
+      relief(strip, {}),
       relief(strip, {"--mesh", "error", "--triangles", "150000"}),
       relief(small, {"--mesh", "error", "--triangles", "1000000"}),  // more than the grid has
       relief(small, {"--mesh", "error", "--max-error", "1e-300"}),
-      relief(small, {"--triangles", "7938"}),  // all of the grid
+      relief(small, {"--mesh", "adaptive", "--triangles", "7938"}),  // all of the grid
       relief(small, {"--triangles", "100000000"}),
       relief(small, {"--density-scale", "1e6"}),  // 10+ GB before
       relief(small, {"--density-scale", "inf"}),
