@@ -290,16 +290,17 @@ TEST(Cli, HeightmapSaysItsZRangeInTheOutputUnits) {
                           logs);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   // The PNG's tEXt chunks: keyword, NUL, text.
-  std::stringstream bytes;
-  bytes << std::ifstream(out.file("h.png"), std::ios::binary).rdbuf();
-  auto text = [&](const std::string& key) {
+  std::stringstream file;
+  file << std::ifstream(out.file("h.png"), std::ios::binary).rdbuf();
+  const std::string png = file.str();  // one copy: str() returns a new string each call
+  auto text = [&png](const std::string& key) {
     const std::string tag = "tEXt" + key + std::string(1, '\0');
-    const std::size_t at = bytes.str().find(tag);
-    if (at == std::string::npos) return std::string();
+    const std::size_t at = png.find(tag);
+    if (at == std::string::npos || at < 4) return std::string();
     // The chunk's length is the 4 bytes before its type.
-    const auto* p = reinterpret_cast<const unsigned char*>(bytes.str().data() + at - 4);
+    const auto* p = reinterpret_cast<const unsigned char*>(png.data() + at - 4);
     const std::size_t length = (std::size_t{p[0]} << 24) | (p[1] << 16) | (p[2] << 8) | p[3];
-    return bytes.str().substr(at + tag.size(), length - key.size() - 1);
+    return png.substr(at + tag.size(), length - key.size() - 1);
   };
   EXPECT_EQ(text("basrelief:units"), "mm");
   EXPECT_EQ(text("basrelief:z_black"), "0");
