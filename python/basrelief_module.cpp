@@ -262,7 +262,8 @@ void apply_options(ReliefCall& call, const py::dict& kwargs, const std::string& 
           "energy");
     } else if (name == "facet_target") {
       o.params.facet_target = choice<br::FacetTarget>(
-          name, value, {{"pixels", br::FacetTarget::Pixels}, {"vertices", br::FacetTarget::Vertices}},
+          name, value,
+          {{"pixels", br::FacetTarget::Pixels}, {"vertices", br::FacetTarget::Vertices}},
           "facet_target");
     } else if (name == "max_slope") {
       o.params.max_slope = number(name, value);

@@ -31,8 +31,8 @@ std::string slurp(const std::string& path) {
 
 CompareRun run_cli(const std::string& args, const TempDir& logs) {
   const std::string out = logs.file("stdout.txt"), err = logs.file("stderr.txt");
-  const int status =
-      std::system((br::testing::cli_command(BASRELIEF_CLI) + " " + args + " > " + out + " 2> " + err).c_str());
+  const int status = std::system(
+      (br::testing::cli_command(BASRELIEF_CLI) + " " + args + " > " + out + " 2> " + err).c_str());
   CompareRun r;
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   r.out = slurp(out);

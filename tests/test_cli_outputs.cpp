@@ -29,8 +29,8 @@ struct CliResult {
 // `prefix` runs before the command in the same shell (e.g. a ulimit).
 CliResult run(const std::string& args, const TempDir& logs, const std::string& prefix = "") {
   const std::string err_path = logs.file("stderr.txt");
-  const std::string command =
-      prefix + basrelief::testing::cli_command(BASRELIEF_CLI) + " " + args + " 2> " + err_path + " > /dev/null";
+  const std::string command = prefix + basrelief::testing::cli_command(BASRELIEF_CLI) + " " + args +
+                              " 2> " + err_path + " > /dev/null";
   const int status = std::system(("bash -c '" + command + "'").c_str());
   CliResult r;
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;

@@ -395,9 +395,9 @@ TEST(Session, AdaptiveKeepsItsMeshUntilRemeshed) {
           br::sample_normal(changed, before.vertices(v, 0), before.vertices(v, 1)).transpose();
   // Its facets' targets from the new image's pixels (FacetTarget::Pixels, the default).
   br::BlendingSolver solver(expected_mesh, options.params);
-  const Eigen::VectorXd expected = solver.solve(
-      br::facet_target_slopes(expected_mesh, changed, options.params.max_slope),
-      options.params.delta);
+  const Eigen::VectorXd expected =
+      solver.solve(br::facet_target_slopes(expected_mesh, changed, options.params.max_slope),
+                   options.params.delta);
   EXPECT_LE((level.heights - expected).cwiseAbs().maxCoeff(), 1e-9 * range(expected));
   // The edit moved the relief.
   EXPECT_GT((level.heights - heights_before).cwiseAbs().maxCoeff(), 0.01 * range(expected));

@@ -1034,7 +1034,8 @@ TEST(Robustness, SmallInputsAndExtremeOptionValuesStayBounded) {
   };
   for (const std::vector<std::string>& cmd : cases) {
     std::string line;
-    for (const std::string& a : cmd) line += (a.rfind(dir.path().string(), 0) == 0 ? "FILE" : a) + " ";
+    for (const std::string& a : cmd)
+      line += (a.rfind(dir.path().string(), 0) == 0 ? "FILE" : a) + " ";
     SCOPED_TRACE(line);
     const Measured r = run_measured(cmd, dir.file("err.txt"));
     const std::string err = read_bytes(dir.file("err.txt"));

@@ -31,7 +31,8 @@ Points2 facet_target_slopes(const PlanarMesh& mesh, const NormalImage& image, do
   if (image.normals.size() != image.pixel_count())
     throw InvalidInputError("the normal image's normals do not match its size");
   const int w = image.width, h = image.height;
-  auto slope_of = [&](const Eigen::Vector3f& a, const Eigen::Vector3f& b, const Eigen::Vector3f& c) {
+  auto slope_of = [&](const Eigen::Vector3f& a, const Eigen::Vector3f& b,
+                      const Eigen::Vector3f& c) {
     const Eigen::Vector3d n = a.cast<double>() + b.cast<double>() + c.cast<double>();
     const double nz = std::max(n.z(), 1e-9 * n.norm() + 1e-300);
     Eigen::Vector2d g(-n.x() / nz, -n.y() / nz);
@@ -43,7 +44,8 @@ Points2 facet_target_slopes(const PlanarMesh& mesh, const NormalImage& image, do
   for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f) {
     Eigen::Vector2d p[3];
     for (int k = 0; k < 3; ++k) p[k] = mesh.vertices.row(mesh.triangles(f, k)).transpose();
-    const double area2 = (p[1] - p[0]).x() * (p[2] - p[0]).y() - (p[1] - p[0]).y() * (p[2] - p[0]).x();
+    const double area2 =
+        (p[1] - p[0]).x() * (p[2] - p[0]).y() - (p[1] - p[0]).y() * (p[2] - p[0]).x();
     if (!(std::abs(area2) > 0)) continue;
     auto inside = [&](const Eigen::Vector2d& q) {
       for (int k = 0; k < 3; ++k) {
