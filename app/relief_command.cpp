@@ -22,8 +22,8 @@ struct ReliefCommand {
   std::string input, output, mask, heightmap, preview, report;
   std::string save_features, save_density, save_triangulation;
   std::string normal_y = "auto", energy = "gradient", solver = "auto", diagonal = "rising",
-              facet_target = "pixels";
-  std::string mesh, k = "5/9";  // mesh "": see mesh_of
+              facet_target = "pixels", triangulation;  // triangulation "": data
+  std::string mesh, k = "5/9";                         // mesh "": see mesh_of
   std::string input_kind = "auto", method = "paper";
   bool invert = false;
   double depth_scale = 0;
@@ -118,6 +118,8 @@ void validate_command(const ReliefCommand& cmd) {
     throw br::InvalidInputError("--save-features and --save-density need --mesh adaptive");
   if (mesh != "error" && !cmd.max_error.empty())
     throw br::InvalidInputError("--max-error needs --mesh error");
+  if (mesh != "error" && !cmd.triangulation.empty())
+    throw br::InvalidInputError("--triangulation needs --mesh error");
   if (cmd.base && !(*cmd.base > 0)) throw br::InvalidInputError("--base must be > 0");
   if (cmd.height && !(*cmd.height > 0)) throw br::InvalidInputError("--height must be > 0");
   if (cmd.width_mm && !(*cmd.width_mm > 0)) throw br::InvalidInputError("--width-mm must be > 0");
@@ -151,6 +153,8 @@ br::ReliefOptions relief_options(const ReliefCommand& cmd) {
   }
   o.cutout = cmd.cutout;
   o.diagonal = cmd.diagonal == "falling" ? br::GridDiagonal::Falling : br::GridDiagonal::Rising;
+  o.triangulation = cmd.triangulation == "delaunay" ? br::ErrorMeshTriangulation::Delaunay
+                                                    : br::ErrorMeshTriangulation::DataDependent;
   o.levels.clear();
   for (const std::string& k : split_list(cmd.k)) o.levels.push_back(br::parse_density_level(k));
   o.features.canny_low = cmd.canny_low;
@@ -550,6 +554,11 @@ Command add_relief_command(CLI::App& app) {
                    "Pixel-quad split of the grid: rising (/) or falling (\\)")
       ->check(CLI::IsMember({"rising", "falling"}))
       ->capture_default_str();
+  relief
+      ->add_option("--triangulation", cmd.triangulation,
+                   "With --mesh error: data (diagonals that fit the heights best: fewest "
+                   "triangles; the default) or delaunay (best-shaped triangles, about 20% more)")
+      ->check(CLI::IsMember({"data", "delaunay"}));
   relief
       ->add_option("--energy", cmd.energy, "Facet energy: paper (Eq. 5) or gradient (isotropic P1)")
       ->check(CLI::IsMember({"paper", "gradient"}))

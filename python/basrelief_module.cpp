@@ -289,6 +289,12 @@ void apply_options(ReliefCall& call, const py::dict& kwargs, const std::string& 
           name, value,
           {{"rising", br::GridDiagonal::Rising}, {"falling", br::GridDiagonal::Falling}},
           "diagonal");
+    } else if (name == "triangulation") {
+      o.triangulation =
+          choice<br::ErrorMeshTriangulation>(name, value,
+                                             {{"data", br::ErrorMeshTriangulation::DataDependent},
+                                              {"delaunay", br::ErrorMeshTriangulation::Delaunay}},
+                                             "triangulation");
     } else if (name == "triangles") {
       o.triangles = 0;
       if (!value.is_none()) {
@@ -868,6 +874,8 @@ Options (keywords; None means "off"):
   max_error       Error mode: largest height error in output height units (mm with width_mm,
                   else the units of height, else pixels).
   max_error_percent  Error mode: largest height error in percent of the relief's height range.
+  triangulation   Error mode: 'data' (diagonals that fit the heights: fewest triangles, the
+                  default) or 'delaunay' (best-shaped triangles, about 20% more).
   density_scale   Multiplies the calibrated number of adaptive sites. Default 1.
   seed            Seed of the site sampling (same seed, same mesh). Default 1.
   cvt_iterations  Lloyd iterations at most. Default 3.

@@ -3,6 +3,7 @@
 #include <sys/wait.h>
 
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -445,6 +446,28 @@ TEST(Cli, ErrorMeshMeetsItsBoundAndReportsIt) {
   EXPECT_LE(report["mesh"]["max_error"].get<double>(), 0.02 + 1e-9);
   EXPECT_NEAR(report["mesh"]["max_error_requested"].get<double>(), 0.02, 1e-9);
   EXPECT_NEAR(report["heights"]["max"].get<double>(), 4.0, 1e-9);
+  // The triangulation: data-dependent by default; Delaunay on request, with more triangles for
+  // the same bound; only for the error mesh.
+  std::map<std::string, long> facets;
+  for (const std::string triangulation : {"", "data", "delaunay"}) {
+    r = relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("t.stl") +
+                   " -q --mesh error --max-error 0.5% --report " + out.file("t.json") +
+                   (triangulation.empty() ? "" : " --triangulation " + triangulation),
+               logs);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    report = read_json(out.file("t.json"));
+    EXPECT_EQ(report["mesh"]["triangulation"],
+              triangulation == "delaunay" ? "delaunay" : "data-dependent");
+    EXPECT_LE(report["mesh"]["max_error_percent_of_height"].get<double>(), 0.5 + 1e-9);
+    facets[triangulation] = report["mesh"]["facets"].get<long>();
+  }
+  EXPECT_EQ(facets[""], facets["data"]);
+  EXPECT_LT(facets["data"], facets["delaunay"]);
+  for (const char* args : {" --mesh full --triangulation delaunay", " --triangulation dense"})
+    EXPECT_EQ(
+        relief(std::string(BASRELIEF_EXAMPLE) + " -o " + out.file("x.stl") + args, logs).exit_code,
+        2)
+        << args;
   // Without a bound or a budget, error mode keeps 0.2% of the relief's height; and it is the mode
   // of a run that names none.
   for (const char* args : {" --mesh error", ""}) {

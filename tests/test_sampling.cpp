@@ -1,6 +1,7 @@
 // The full pixel grid as a planar mesh.
 #include <gtest/gtest.h>
 
+#include <map>
 #include <set>
 #include <utility>
 
@@ -441,6 +442,148 @@ TEST(ErrorMesh, ErrorFallsAsTheMeshGrows) {
     EXPECT_LT(rms, previous_rms) << budget;
     previous_rms = rms;
   }
+}
+
+namespace {
+
+constexpr br::ErrorMeshTriangulation kRules[] = {br::ErrorMeshTriangulation::DataDependent,
+                                                 br::ErrorMeshTriangulation::Delaunay};
+
+// A height field that is a triangulation's business: the plaque covered exactly once by
+// counter-clockwise triangles with consistent edges and distinct vertices at pixel centres.
+void expect_valid_plaque(const br::ReliefMesh& mesh, int w, int h) {
+  double area = 0;
+  for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f) {
+    const Eigen::RowVector3d a = mesh.vertices.row(mesh.triangles(f, 0)),
+                             b = mesh.vertices.row(mesh.triangles(f, 1)),
+                             c = mesh.vertices.row(mesh.triangles(f, 2));
+    const double twice = (b.x() - a.x()) * (c.y() - a.y()) - (c.x() - a.x()) * (b.y() - a.y());
+    ASSERT_GT(twice, 0) << "triangle " << f;
+    area += twice / 2;
+  }
+  EXPECT_DOUBLE_EQ(area, (w - 1.0) * (h - 1.0));
+  const br::EdgeCensus census = br::count_edge_uses(mesh.triangles);
+  EXPECT_EQ(census.inconsistent, 0u);
+  EXPECT_EQ(census.non_manifold, 0u);
+  std::set<std::pair<double, double>> points;
+  for (Eigen::Index v = 0; v < mesh.vertices.rows(); ++v) {
+    const double x = mesh.vertices(v, 0), y = mesh.vertices(v, 1);
+    EXPECT_EQ(x - std::floor(x), 0.5);
+    EXPECT_EQ(y - std::floor(y), 0.5);
+    points.emplace(x, y);
+  }
+  EXPECT_EQ(points.size(), static_cast<std::size_t>(mesh.vertices.rows()));
+}
+
+// A ridge along a slanted line: a tent 20 high and 10 wide on each side over the line
+// y = 0.37 x + 20 (pixel centres, y up), 0 elsewhere.
+std::vector<double> slanted_ridge(int w, int h) {
+  std::vector<double> z(static_cast<std::size_t>(w) * h);
+  const double norm = std::sqrt(1 + 0.37 * 0.37);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const double distance = std::abs((h - r - 0.5) - 0.37 * (c + 0.5) - 20) / norm;
+      z[static_cast<std::size_t>(r) * w + c] = std::max(0.0, 20 - 2 * distance);
+    }
+  return z;
+}
+
+}  // namespace
+
+TEST(ErrorMesh, BothTriangulationsHoldTheBoundOnAValidPlaque) {
+  const int size = 128;
+  const std::vector<double> heights = br::analytic_heights(br::medallion_scene(), size, size);
+  for (const br::ErrorMeshTriangulation rule : kRules)
+    for (double bound : {2.0, 0.5, 0.1}) {
+      br::ErrorMeshOptions options;
+      options.max_error = bound;
+      options.triangulation = rule;
+      br::ErrorMeshReport report;
+      const br::ReliefMesh mesh = br::error_driven_mesh(heights, size, size, options, &report);
+      const double achieved = max_error_over_pixels(mesh, heights, size, size);
+      EXPECT_LE(achieved, bound + 1e-9) << bound;
+      EXPECT_NEAR(achieved, report.max_error, 1e-9) << bound;
+      expect_valid_plaque(mesh, size, size);
+    }
+}
+
+// The Delaunay rule's mesh has empty circumcircles: no vertex strictly inside the circle of a
+// triangle next to it (exact, on doubled coordinates, which are small integers).
+TEST(ErrorMesh, TheDelaunayRuleGivesEmptyCircumcircles) {
+  const int size = 96;
+  const std::vector<double> heights = br::analytic_heights(br::medallion_scene(), size, size);
+  br::ErrorMeshOptions options;
+  options.max_error = 0.2;
+  options.triangulation = br::ErrorMeshTriangulation::Delaunay;
+  const br::ReliefMesh mesh = br::error_driven_mesh(heights, size, size, options);
+  auto point = [&](int v) {
+    return std::pair<long long, long long>(std::llround(2 * mesh.vertices(v, 0)),
+                                           std::llround(2 * mesh.vertices(v, 1)));
+  };
+  std::map<std::pair<int, int>, int> opposite;  // directed edge -> the vertex across it
+  for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f)
+    for (int k = 0; k < 3; ++k)
+      opposite[{mesh.triangles(f, k), mesh.triangles(f, (k + 1) % 3)}] =
+          mesh.triangles(f, (k + 2) % 3);
+  std::size_t checked = 0;
+  for (const auto& [edge, c] : opposite) {
+    const auto across = opposite.find({edge.second, edge.first});
+    if (across == opposite.end()) continue;
+    const auto [ax, ay] = point(edge.first);
+    const auto [bx, by] = point(edge.second);
+    const auto [cx, cy] = point(c);
+    const auto [dx, dy] = point(across->second);
+    const long long adx = ax - dx, ady = ay - dy, bdx = bx - dx, bdy = by - dy, cdx = cx - dx,
+                    cdy = cy - dy;
+    const long long det = adx * (bdy * (cdx * cdx + cdy * cdy) - (bdx * bdx + bdy * bdy) * cdy) -
+                          ady * (bdx * (cdx * cdx + cdy * cdy) - (bdx * bdx + bdy * bdy) * cdx) +
+                          (adx * adx + ady * ady) * (bdx * cdy - bdy * cdx);
+    EXPECT_LE(det, 0) << "edge " << edge.first << "-" << edge.second;
+    ++checked;
+  }
+  EXPECT_GT(checked, 100u);
+}
+
+// The four corners of a square are cocircular, so either diagonal is Delaunay: the one along the
+// fold of min(x, y) (or of its mirror) fits exactly, the other misses by half the fold. A rule
+// that breaks ties without looking at the heights fails one of the two.
+TEST(ErrorMesh, CocircularTiesTakeTheDiagonalThatFitsTheHeights) {
+  const int n = 9;
+  for (const bool mirrored : {false, true}) {
+    std::vector<double> fold(n * n);
+    for (int r = 0; r < n; ++r)
+      for (int c = 0; c < n; ++c)
+        fold[static_cast<std::size_t>(r) * n + c] = std::min(mirrored ? n - 1 - c : c, n - 1 - r);
+    for (const br::ErrorMeshTriangulation rule : kRules) {
+      br::ErrorMeshOptions options;
+      options.max_error = 1e-9;
+      options.triangulation = rule;
+      br::ErrorMeshReport report;
+      const br::ReliefMesh mesh = br::error_driven_mesh(fold, n, n, options, &report);
+      EXPECT_EQ(mesh.triangles.rows(), 2) << mirrored;
+      EXPECT_EQ(report.insertions, 0u) << mirrored;
+      EXPECT_LE(max_error_over_pixels(mesh, fold, n, n), 1e-12) << mirrored;
+    }
+  }
+}
+
+// Along a ridge that no pixel row or column follows, Delaunay triangles must stay short across
+// it; data-dependent diagonals run along it (40 triangles against 64 when this was written).
+TEST(ErrorMesh, DataDependentDiagonalsFollowASlantedRidgeWithFewerTriangles) {
+  const int w = 200, h = 120;
+  const std::vector<double> ridge = slanted_ridge(w, h);
+  std::map<br::ErrorMeshTriangulation, long> triangles;
+  for (const br::ErrorMeshTriangulation rule : kRules) {
+    br::ErrorMeshOptions options;
+    options.max_error = 0.5;
+    options.triangulation = rule;
+    const br::ReliefMesh mesh = br::error_driven_mesh(ridge, w, h, options);
+    EXPECT_LE(max_error_over_pixels(mesh, ridge, w, h), 0.5);
+    expect_valid_plaque(mesh, w, h);
+    triangles[rule] = mesh.triangles.rows();
+  }
+  EXPECT_LE(static_cast<double>(triangles[br::ErrorMeshTriangulation::DataDependent]),
+            0.75 * static_cast<double>(triangles[br::ErrorMeshTriangulation::Delaunay]));
 }
 
 TEST(ErrorMesh, NeedsAStopRule) {

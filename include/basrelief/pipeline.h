@@ -37,7 +37,7 @@ enum class MeshMode {
   /// A vertex at every pixel centre.
   Full,
   /// Solve at full resolution, then the smallest mesh of the solved relief within an error bound
-  /// or a triangle budget (greedy Delaunay insertion; see error_driven_mesh).
+  /// or a triangle budget (greedy insertion; see error_driven_mesh).
   Error,
 };
 
@@ -89,6 +89,9 @@ struct ReliefOptions {
   double max_error = 0;
   /// Error mode: largest height error as a fraction of the relief's height range. 0 = off.
   double max_error_fraction = 0;
+  /// Error mode: the diagonals of the mesh (data-dependent: fewest triangles; Delaunay: the
+  /// best-shaped ones).
+  ErrorMeshTriangulation triangulation = ErrorMeshTriangulation::DataDependent;
 
   /// Heights: beta, delta, energy, slope clamp, solver.
   ReliefParams params;
@@ -137,6 +140,7 @@ struct ErrorMeshSummary {
   double requested_px = 0;          ///< The bound in pixels of height (0 = none).
   std::size_t triangle_budget = 0;  ///< 0 = none.
   std::size_t insertions = 0;
+  ErrorMeshTriangulation triangulation = ErrorMeshTriangulation::DataDependent;
   double max_error_px = 0;     ///< Reached, in pixels of height.
   double height_range_px = 0;  ///< Of the full-resolution relief.
 };

@@ -94,11 +94,23 @@ PlanarMesh adaptive_mesh_with_facets(const NormalImage& image, const std::vector
 /// Facets with at least one vertex free to move (not fixed): the object's part of a mesh.
 std::size_t count_object_facets(const PlanarMesh& mesh);
 
-/// Stop rules of error-driven meshing; at least one must be set.
+/// Which diagonal error-driven meshing gives a quadrilateral of two triangles.
+enum class ErrorMeshTriangulation {
+  /// Flip an edge when the Delaunay rule asks for it, and also when the flip lowers the
+  /// quadrilateral's largest error: 13-23% fewer triangles than Delaunay for the same bound on
+  /// the shared models' heightmaps, with long thin triangles along cliffs and ridges.
+  DataDependent,
+  /// Delaunay; of a cocircular quadrilateral's two diagonals, the one with the smaller largest
+  /// error (about 2% fewer triangles than keeping the older edge, as hmm does).
+  Delaunay,
+};
+
+/// Stop rules of error-driven meshing (at least one must be set) and its triangulation.
 struct ErrorMeshOptions {
   double max_error = 0;  ///< Stop once no pixel is farther than this (heights' units); 0 = off.
   std::size_t max_triangles = 0;  ///< Stop once the mesh has this many triangles; 0 = off.
   bool cutout = false;            ///< Drop triangles that cover only background.
+  ErrorMeshTriangulation triangulation = ErrorMeshTriangulation::DataDependent;
   /// Hears ("error mesh", fraction < 1): the larger of the triangles made over the budget and
   /// the logarithmic way from the first error down to the bound; the caller brackets the stage.
   ProgressCallback progress;
@@ -110,12 +122,12 @@ struct ErrorMeshReport {
   double seconds = 0;
 };
 
-/// The smallest mesh of a height field for an error bound or a triangle budget: greedy Delaunay
-/// insertion after Garland and Heckbert (1995), always inserting the pixel centre with the
-/// largest vertical error (a priority queue of one candidate per triangle; CGAL's Delaunay
-/// triangulation). Vertices sit at pixel centres with their exact heights, so background
-/// vertices are exactly 0, flat regions take two triangles, and the bound holds on both sides of
-/// a silhouette. `heights`: width * height values, row-major from the top. Deterministic.
+/// The smallest mesh of a height field for an error bound or a triangle budget: greedy insertion
+/// after Garland and Heckbert (1995), always inserting the pixel centre with the largest vertical
+/// error (one candidate per triangle in a priority queue), into a triangulation whose diagonals
+/// follow options.triangulation. Vertices sit at pixel centres with their exact heights, so
+/// background vertices are exactly 0, flat regions take two triangles, and the bound holds on both
+/// sides of a silhouette. `heights`: width * height values, row-major from the top. Deterministic.
 /// \throw InvalidInputError if neither stop rule is set or sizes do not match.
 ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int height,
                              const ErrorMeshOptions& options, ErrorMeshReport* report = nullptr,

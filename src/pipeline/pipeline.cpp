@@ -162,6 +162,7 @@ void error_level_mesh(const NormalImage& image, const ReliefOptions& options,
   ErrorMeshOptions mesh_options;
   mesh_options.cutout = options.cutout;
   mesh_options.max_triangles = options.triangles;
+  mesh_options.triangulation = options.triangulation;
   mesh_options.progress = options.progress;
   double x_extent = image.width - 1.0;
   Stage stage(options, "error mesh");
@@ -188,6 +189,7 @@ void error_level_mesh(const NormalImage& image, const ReliefOptions& options,
   level.error_mesh.requested_px = mesh_options.max_error;
   level.error_mesh.triangle_budget = mesh_options.max_triangles;
   level.error_mesh.insertions = meshed.insertions;
+  level.error_mesh.triangulation = options.triangulation;
   level.error_mesh.max_error_px = meshed.max_error;
   level.error_mesh.height_range_px = range;
   level.planar = planar_mesh_of(relief, image);

@@ -132,6 +132,8 @@ std::string relief_report_json(const ReliefResult& result, std::size_t index,
       mesh["max_error_requested_px"] = e.requested_px;
       mesh["triangle_budget"] = e.triangle_budget;
       mesh["insertions"] = e.insertions;
+      mesh["triangulation"] =
+          e.triangulation == ErrorMeshTriangulation::Delaunay ? "delaunay" : "data-dependent";
       mesh["max_error_px"] = e.max_error_px;
       mesh["max_error"] = e.max_error_px * level.z_scale;
       mesh["max_error_requested"] = e.requested_px * level.z_scale;

@@ -1,15 +1,21 @@
 // Error-driven meshing of a height field: greedy insertion of the worst pixel (Garland &
-// Heckbert 1995). Every face created by a Delaunay insertion is incident to the new vertex, so
-// after each insertion only that star is rescanned; faces carry a fresh id when (re)created and
-// queue entries with an old id are skipped.
-#include <CGAL/Delaunay_triangulation_2.h>
-#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
-#include <CGAL/Triangulation_face_base_with_info_2.h>
-#include <CGAL/Triangulation_vertex_base_with_info_2.h>
-
+// Heckbert 1995) into a triangulation of pixel centres.
+//
+// The triangulation is written here rather than taken from CGAL's Delaunay_triangulation_2
+// (used until session 3) because what this mesher wins on is a choice CGAL does not let its
+// caller make: which diagonal a quadrilateral takes. Choosing it by the heights (flip an edge
+// when that lowers the quadrilateral's largest error) takes 13-23% fewer triangles for the same
+// bound than Delaunay greedy insertion as hmm does it (README, issue 11). The rest is simpler
+// than a general triangulation: the point to insert is known to lie in (or on an edge of) its
+// triangle, so there is no point location, and on integer pixel coordinates every predicate is
+// exact in integer arithmetic.
+//
+// After each insertion only the new vertex's star changes: its triangles are rescanned and
+// their entries in an indexed max-heap (one candidate per triangle) updated in place.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <queue>
+#include <cstdint>
 
 #include "basrelief/sampling.h"
 
@@ -17,23 +23,461 @@ namespace basrelief {
 
 namespace {
 
-using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
-struct FaceInfo {
-  std::uint64_t id = 0;
-};
-using VertexBase = CGAL::Triangulation_vertex_base_with_info_2<int, Kernel>;  // insertion order
-using FaceBase = CGAL::Triangulation_face_base_with_info_2<FaceInfo, Kernel>;
-using Tds = CGAL::Triangulation_data_structure_2<VertexBase, FaceBase>;
-using Delaunay = CGAL::Delaunay_triangulation_2<Kernel, Tds>;
+using Int = std::int64_t;
+__extension__ typedef __int128 Wide;  // GCC's and Clang's 128-bit integer
 
-struct Candidate {
-  double error;
-  std::uint64_t id;
-  int pixel;
-  Delaunay::Face_handle face;
-  bool operator<(const Candidate& o) const {
-    return error < o.error || (error == o.error && id > o.id);  // deterministic ties
+Int floor_div(Int a, Int b) {  // b != 0
+  const Int q = a / b;
+  return (a % b != 0 && ((a < 0) != (b < 0))) ? q - 1 : q;
+}
+Int ceil_div(Int a, Int b) { return -floor_div(-a, b); }
+
+/// max |z0 + gx i - h[i]| over i < n. Nearly all of the mesher's time
+/// is spent here; the AVX2 clone (chosen at load time where the processor has it) does twice
+/// the pixels per instruction of the SSE2 baseline.
+__attribute__((target_clones("avx2", "default"))) double largest_span_error(const double* h, int n,
+                                                                            double z0, double gx) {
+  double worst = 0;
+#pragma omp simd reduction(max : worst)
+  for (int i = 0; i < n; ++i) {
+    const double e = std::abs(z0 + gx * i - h[i]);
+    worst = e > worst ? e : worst;
   }
+  return worst;
+}
+
+struct Scan {
+  double error = 0;      ///< Largest |plane - height| over the triangle's non-vertex pixels.
+  int pixel = -1;        ///< Where; -1 if the triangle covers no pixel but its corners.
+  bool complete = true;  ///< False if the scan stopped at an error above its limit.
+};
+
+class GreedyMesher {
+ public:
+  GreedyMesher(const std::vector<double>& heights, int width, int height,
+               ErrorMeshTriangulation rule)
+      : heights_(heights.data()), width_(width), height_(height), rule_(rule) {}
+
+  /// The four corners, as two triangles with the better diagonal.
+  void start() {
+    const int w = width_ - 1, h = height_ - 1;
+    const int c0 = add_vertex(0, 0), c1 = add_vertex(w, 0), c2 = add_vertex(w, h),
+              c3 = add_vertex(0, h);
+    const int t0 = new_triangle(), t1 = new_triangle();
+    set_triangle(t0, c0, c1, c2, -1, -1, 3 * t1);
+    set_triangle(t1, c0, c2, c3, 3 * t0 + 2, -1, -1);
+    legalize_from(3 * t0 + 2);  // the diagonal c2 -> c0, seen from c1
+    flush();
+  }
+
+  [[nodiscard]] bool empty() const { return heap_.empty(); }
+  [[nodiscard]] double worst_error() const { return heap_.empty() ? 0.0 : heap_key_[heap_[0]]; }
+  [[nodiscard]] std::size_t triangle_count() const { return vertex_of_.size() / 3; }
+
+  /// Inserts the worst pixel of the worst triangle.
+  void insert_worst() {
+    const int t = heap_[0];
+    const int pixel = candidate_[static_cast<std::size_t>(t)];
+    const int p = add_vertex(pixel % width_, height_ - 1 - pixel / width_);
+    const int a = vertex_of_[3 * t], b = vertex_of_[3 * t + 1], c = vertex_of_[3 * t + 2];
+    const Int o[3] = {orient(a, b, p), orient(b, c, p), orient(c, a, p)};
+    int on_edge = -1;
+    for (int k = 0; k < 3; ++k)
+      if (o[k] == 0) on_edge = k;
+    if (on_edge < 0)
+      split_triangle(t, p);
+    else
+      split_edge(3 * t + on_edge, p);
+    flush();
+  }
+
+  /// The mesh: vertices at pixel centres (x right, y up) in insertion order, triangles
+  /// counter-clockwise.
+  ReliefMesh mesh(bool cutout, const std::vector<std::uint8_t>* foreground) const {
+    ReliefMesh mesh;
+    mesh.vertices.resize(static_cast<Eigen::Index>(x_.size()), 3);
+    for (std::size_t v = 0; v < x_.size(); ++v)
+      mesh.vertices.row(static_cast<Eigen::Index>(v)) << x_[v] + 0.5, y_[v] + 0.5, z_[v];
+    std::vector<std::array<int, 3>> faces;
+    faces.reserve(triangle_count());
+    for (std::size_t t = 0; t < triangle_count(); ++t) {
+      std::array<int, 3> f = {vertex_of_[3 * t], vertex_of_[3 * t + 1], vertex_of_[3 * t + 2]};
+      if (cutout && foreground) {
+        bool object = false;
+        for (int v : f) object |= (*foreground)[pixel_of(v)] != 0;
+        if (!object) continue;
+      }
+      std::rotate(f.begin(), std::min_element(f.begin(), f.end()), f.end());
+      faces.push_back(f);
+    }
+    std::sort(faces.begin(), faces.end());
+    mesh.triangles.resize(static_cast<Eigen::Index>(faces.size()), 3);
+    for (std::size_t f = 0; f < faces.size(); ++f)
+      for (int k = 0; k < 3; ++k) mesh.triangles(static_cast<Eigen::Index>(f), k) = faces[f][k];
+    return mesh;
+  }
+
+ private:
+  // Halfedge h belongs to triangle h / 3 and runs from vertex_of_[h] to the next corner.
+  static int next(int h) { return h % 3 == 2 ? h - 2 : h + 1; }
+  static int prev(int h) { return h % 3 == 0 ? h + 2 : h - 1; }
+
+  std::size_t pixel_of(int v) const {
+    return static_cast<std::size_t>(height_ - 1 - y_[static_cast<std::size_t>(v)]) * width_ +
+           x_[static_cast<std::size_t>(v)];
+  }
+
+  int add_vertex(int x, int y) {
+    x_.push_back(x);
+    y_.push_back(y);
+    const std::size_t pixel = static_cast<std::size_t>(height_ - 1 - y) * width_ + x;
+    z_.push_back(heights_[pixel]);
+    return static_cast<int>(x_.size()) - 1;
+  }
+
+  /// Twice the signed area of (a, b, c): > 0 counter-clockwise.
+  Int orient(int a, int b, int c) const {
+    const auto ua = static_cast<std::size_t>(a), ub = static_cast<std::size_t>(b),
+               uc = static_cast<std::size_t>(c);
+    return Int{x_[ub] - x_[ua]} * (y_[uc] - y_[ua]) - Int{y_[ub] - y_[ua]} * (x_[uc] - x_[ua]);
+  }
+
+  /// > 0 if d lies inside the circle through the counter-clockwise a, b, c; 0 on it. Exact in
+  /// 128 bits for coordinates below 2^30 (checked by error_driven_mesh).
+  Wide in_circle(int a, int b, int c, int d) const {
+    const auto ud = static_cast<std::size_t>(d);
+    auto row = [&](int v, Wide& dx, Wide& dy, Wide& lift) {
+      dx = x_[static_cast<std::size_t>(v)] - x_[ud];
+      dy = y_[static_cast<std::size_t>(v)] - y_[ud];
+      lift = dx * dx + dy * dy;
+    };
+    Wide ax, ay, al, bx, by, bl, cx, cy, cl;
+    row(a, ax, ay, al);
+    row(b, bx, by, bl);
+    row(c, cx, cy, cl);
+    return ax * (by * cl - bl * cy) - ay * (bx * cl - bl * cx) + al * (bx * cy - by * cx);
+  }
+
+  int new_triangle() {
+    const int t = static_cast<int>(triangle_count());
+    vertex_of_.insert(vertex_of_.end(), 3, -1);
+    twin_.insert(twin_.end(), 3, -1);
+    error_.push_back(0);
+    heap_key_.push_back(0);
+    candidate_.push_back(-1);
+    heap_position_.push_back(-1);
+    scanned_.push_back(0);
+    pending_flag_.push_back(0);
+    return t;
+  }
+
+  /// Triangle t becomes (a, b, c); t_ab, t_bc, t_ca: the twins of its edges (-1 on the hull).
+  void set_triangle(int t, int a, int b, int c, int t_ab, int t_bc, int t_ca) {
+    const int corners[3] = {a, b, c}, twins[3] = {t_ab, t_bc, t_ca};
+    for (int k = 0; k < 3; ++k) {
+      vertex_of_[3 * t + k] = corners[k];
+      twin_[3 * t + k] = twins[k];
+      if (twins[k] >= 0) twin_[twins[k]] = 3 * t + k;
+    }
+    const auto ut = static_cast<std::size_t>(t);
+    scanned_[ut] = 0;
+    if (!pending_flag_[ut]) {
+      pending_flag_[ut] = 1;
+      pending_.push_back(t);
+    }
+  }
+
+  void split_triangle(int t, int p) {
+    const int a = vertex_of_[3 * t], b = vertex_of_[3 * t + 1], c = vertex_of_[3 * t + 2];
+    const int t_ab = twin_[3 * t], t_bc = twin_[3 * t + 1], t_ca = twin_[3 * t + 2];
+    const int t1 = new_triangle(), t2 = new_triangle();
+    set_triangle(t, a, b, p, t_ab, 3 * t1 + 2, 3 * t2 + 1);
+    set_triangle(t1, b, c, p, t_bc, 3 * t2 + 2, 3 * t + 1);
+    set_triangle(t2, c, a, p, t_ca, 3 * t + 2, 3 * t1 + 1);
+    legalize_from(3 * t, 3 * t1, 3 * t2);
+  }
+
+  /// p lies on halfedge e (a -> b) of triangle (a, b, c).
+  void split_edge(int e, int p) {
+    const int t = e / 3;
+    const int a = vertex_of_[e], b = vertex_of_[next(e)], c = vertex_of_[prev(e)];
+    const int t_bc = twin_[next(e)], t_ca = twin_[prev(e)];
+    const int g = twin_[e];
+    if (g < 0) {  // on the hull: two triangles
+      const int t1 = new_triangle();
+      set_triangle(t, c, a, p, t_ca, -1, 3 * t1 + 1);
+      set_triangle(t1, b, c, p, t_bc, 3 * t + 2, -1);
+      legalize_from(3 * t, 3 * t1);
+      return;
+    }
+    const int u = g / 3;  // (b, a, d)
+    const int d = vertex_of_[prev(g)];
+    const int t_ad = twin_[next(g)], t_db = twin_[prev(g)];
+    const int t2 = new_triangle(), t3 = new_triangle();
+    set_triangle(t, c, a, p, t_ca, 3 * u + 2, 3 * t2 + 1);
+    set_triangle(t2, b, c, p, t_bc, 3 * t + 2, 3 * t3 + 1);
+    set_triangle(u, a, d, p, t_ad, 3 * t3 + 2, 3 * t + 1);
+    set_triangle(t3, d, b, p, t_db, 3 * t2 + 2, 3 * u + 1);
+    legalize_from(3 * t, 3 * t2, 3 * u, 3 * t3);
+  }
+
+  /// The scan of triangle t, from its stored result when that is current.
+  Scan scan_of(int t) {
+    const auto ut = static_cast<std::size_t>(t);
+    if (!scanned_[ut]) {
+      const Scan s = scan(vertex_of_[3 * t], vertex_of_[3 * t + 1], vertex_of_[3 * t + 2]);
+      store(t, s);
+    }
+    return {error_[ut], candidate_[ut], true};
+  }
+  void store(int t, const Scan& s) {
+    const auto ut = static_cast<std::size_t>(t);
+    error_[ut] = s.error;
+    candidate_[ut] = s.pixel;
+    scanned_[ut] = 1;
+  }
+
+  /// Checks the edges opposite the new vertex, each of them the first halfedge of its triangle
+  /// (so the new vertex is the triangle's third corner), flipping where the rule says. Every
+  /// flip gives the new vertex one more edge and none is ever removed, so this ends after at most
+  /// as many flips as there are vertices, whatever the rule decides.
+  template <typename... Halfedges>
+  void legalize_from(Halfedges... edges) {
+    (stack_.push_back(edges), ...);
+    while (!stack_.empty()) {
+      const int h = stack_.back();
+      stack_.pop_back();
+      legalize(h);
+    }
+  }
+
+  void legalize(int h) {
+    const int g = twin_[h];
+    if (g < 0) return;
+    const int t = h / 3, u = g / 3;
+    const int x = vertex_of_[h], y = vertex_of_[next(h)], p = vertex_of_[prev(h)];
+    const int q = vertex_of_[prev(g)];
+    const Wide circle = in_circle(x, y, p, q);
+    Scan first, second;  // of the flipped triangles (x, q, p) and (q, y, p)
+    if (circle <= 0) {   // the Delaunay rule allows the edge; it may still not be the better one
+      if (circle < 0 && rule_ == ErrorMeshTriangulation::Delaunay) return;
+      if (orient(x, q, p) <= 0 || orient(q, y, p) <= 0) return;  // not a convex quadrilateral
+      const Scan scan_t = scan_of(t), scan_u = scan_of(u);
+      const double current = std::max(scan_t.error, scan_u.error);
+      // Most flips are refused at the pixels that are the worst now: the flipped planes often do
+      // no better there, and a look at two pixels spares a scan of the quadrilateral.
+      for (const int pixel : {scan_t.pixel, scan_u.pixel})
+        if (pixel >= 0 && flipped_error_at(x, y, p, q, pixel) > current) return;
+      first = scan(x, q, p, current);
+      if (!first.complete) return;
+      second = scan(q, y, p, current);
+      if (!second.complete) return;
+      const double flipped = std::max(first.error, second.error);
+      const bool better = flipped < current || (circle == 0 && flipped == current &&
+                                                std::abs(z_[p] - z_[q]) < std::abs(z_[x] - z_[y]));
+      if (!better) return;
+    }
+    const int t_xq = twin_[next(g)], t_qy = twin_[prev(g)];
+    const int t_yp = twin_[next(h)], t_px = twin_[prev(h)];
+    set_triangle(t, x, q, p, t_xq, 3 * u + 2, t_px);
+    set_triangle(u, q, y, p, t_qy, t_yp, 3 * t + 1);
+    if (circle <= 0) {  // scanned above
+      store(t, first);
+      store(u, second);
+    }
+    stack_.push_back(3 * t);
+    stack_.push_back(3 * u);
+  }
+
+  /// |plane - height| at `pixel` (in the quadrilateral x, q, y, p) after flipping diagonal x-y to
+  /// p-q: on the plane of (x, q, p) or of (q, y, p), whichever triangle holds it.
+  double flipped_error_at(int x, int y, int p, int q, int pixel) const {
+    const Int px = pixel % width_, py = height_ - 1 - pixel / width_;
+    const auto uq = static_cast<std::size_t>(q), up = static_cast<std::size_t>(p);
+    const Int side = Int{x_[up] - x_[uq]} * (py - y_[uq]) - Int{y_[up] - y_[uq]} * (px - x_[uq]);
+    return std::abs(plane_at(side >= 0 ? x : y, q, p, px, py) -
+                    heights_[static_cast<std::size_t>(pixel)]);
+  }
+  double plane_at(int a, int b, int c, Int px, Int py) const {
+    const auto ua = static_cast<std::size_t>(a), ub = static_cast<std::size_t>(b),
+               uc = static_cast<std::size_t>(c);
+    const double e1x = x_[ub] - x_[ua], e1y = y_[ub] - y_[ua], e2x = x_[uc] - x_[ua],
+                 e2y = y_[uc] - y_[ua];
+    const double dz1 = z_[ub] - z_[ua], dz2 = z_[uc] - z_[ua];
+    const double det = e1x * e2y - e2x * e1y;
+    const double gx = (dz1 * e2y - dz2 * e1y) / det, gy = (dz2 * e1x - dz1 * e2x) / det;
+    return z_[ua] + gx * static_cast<double>(px - x_[ua]) + gy * static_cast<double>(py - y_[ua]);
+  }
+
+  /// Largest |plane - height| over the pixel centres in the closed triangle (a, b, c), its
+  /// corners excluded (no other vertex lies in it); stops early (complete = false) once a pixel's
+  /// error exceeds `limit`.
+  Scan scan(int a, int b, int c, double limit = HUGE_VAL) const {
+    const int v[3] = {a, b, c};
+    Int px[3], py[3];
+    for (int k = 0; k < 3; ++k) {
+      px[k] = x_[static_cast<std::size_t>(v[k])];
+      py[k] = y_[static_cast<std::size_t>(v[k])];
+    }
+    const double za = z_[static_cast<std::size_t>(a)];
+    const Int det = (px[1] - px[0]) * (py[2] - py[0]) - (px[2] - px[0]) * (py[1] - py[0]);
+    if (det <= 0) return {};
+    const double dz1 = z_[static_cast<std::size_t>(b)] - za,
+                 dz2 = z_[static_cast<std::size_t>(c)] - za;
+    const double gx =
+        (dz1 * static_cast<double>(py[2] - py[0]) - dz2 * static_cast<double>(py[1] - py[0])) /
+        static_cast<double>(det);
+    const double gy =
+        (dz2 * static_cast<double>(px[1] - px[0]) - dz1 * static_cast<double>(px[2] - px[0])) /
+        static_cast<double>(det);
+    const Int y0 = std::min({py[0], py[1], py[2]}), y1 = std::max({py[0], py[1], py[2]});
+    // Calls visit(first pixel, count, plane value at the first) for each row's span, the pixels
+    // with every edge function (b - a) x (point - a) >= 0, until visit returns false.
+    auto for_each_span = [&](auto&& visit) {
+      for (Int y = y0; y <= y1; ++y) {
+        Int lo = 0, hi = width_ - 1;
+        for (int k = 0; k < 3 && lo <= hi; ++k) {
+          const int n = (k + 1) % 3;
+          const Int dy = py[n] - py[k], dx = px[n] - px[k];
+          const Int offset = dx * (y - py[k]) + dy * px[k];  // edge function = offset - dy * x
+          if (dy > 0)
+            hi = std::min(hi, floor_div(offset, dy));
+          else if (dy < 0)
+            lo = std::max(lo, ceil_div(offset, dy));
+          else if (offset < 0)
+            lo = hi + 1;
+        }
+        if (lo > hi) continue;
+        const double z0 =
+            za + gx * static_cast<double>(lo - px[0]) + gy * static_cast<double>(y - py[0]);
+        if (!visit(static_cast<std::size_t>(height_ - 1 - y) * width_ + lo,
+                   static_cast<int>(hi - lo) + 1, z0))
+          return;
+      }
+    };
+    const std::size_t corners[3] = {pixel_of(a), pixel_of(b), pixel_of(c)};
+    auto find_worst = [&](std::size_t start, int n, double z0, Scan& found) {
+      for (int i = 0; i < n; ++i) {
+        const std::size_t pixel = start + static_cast<std::size_t>(i);
+        if (pixel == corners[0] || pixel == corners[1] || pixel == corners[2]) continue;
+        const double e = std::abs(z0 + gx * i - heights_[pixel]);
+        if (e > found.error) {
+          found.error = e;
+          found.pixel = static_cast<int>(pixel);
+        }
+      }
+    };
+    // The largest error, row by row in a vectorised pass that does not skip the corners (their
+    // error is rounding); then where it is, in a scalar pass over the row that holds it.
+    double worst = 0;
+    std::size_t worst_start = 0;
+    int worst_count = 0;
+    double worst_z0 = 0;
+    Scan result;
+    for_each_span([&](std::size_t start, int n, double z0) {
+      const double e = largest_span_error(heights_ + start, n, z0, gx);
+      if (e > worst) {
+        worst = e;
+        worst_start = start;
+        worst_count = n;
+        worst_z0 = z0;
+        if (worst > limit) {
+          result.complete = false;
+          return false;
+        }
+      }
+      return true;
+    });
+    if (worst == 0) return result;
+    find_worst(worst_start, worst_count, worst_z0, result);
+    if (result.error == worst || !result.complete) return result;
+    // The largest error was a corner's rounding: the plane fits the whole triangle to rounding.
+    // Which other pixel is worst is still asked for (a bound of 1e-300 must end with every pixel
+    // a vertex), so look at every row, corners excluded.
+    result = Scan{};
+    for_each_span([&](std::size_t start, int n, double z0) {
+      find_worst(start, n, z0, result);
+      return true;
+    });
+    return result;
+  }
+
+  /// Scans what changed and brings the heap up to date.
+  void flush() {
+    for (int t : pending_) {
+      const auto ut = static_cast<std::size_t>(t);
+      pending_flag_[ut] = 0;
+      scan_of(t);
+      if (candidate_[ut] >= 0 && error_[ut] > 0)
+        heap_update(t);
+      else
+        heap_remove(t);
+    }
+    pending_.clear();
+  }
+
+  // An indexed binary max-heap of triangles by error (then lower index first, so the order does
+  // not depend on the heap's history).
+  // Its keys are copies of the errors made when a triangle is sifted: errors change in legalize
+  // before their triangles are sifted, and sifting one at a time needs the others' keys to be
+  // those the heap was ordered by.
+  bool above(int s, int t) const {
+    const double es = heap_key_[static_cast<std::size_t>(s)],
+                 et = heap_key_[static_cast<std::size_t>(t)];
+    return es > et || (es == et && s < t);
+  }
+  void heap_place(std::size_t i, int t) {
+    heap_[i] = t;
+    heap_position_[static_cast<std::size_t>(t)] = static_cast<int>(i);
+  }
+  void heap_sift(std::size_t i) {
+    const int t = heap_[i];
+    while (i > 0 && above(t, heap_[(i - 1) / 2])) {
+      heap_place(i, heap_[(i - 1) / 2]);
+      i = (i - 1) / 2;
+    }
+    for (;;) {
+      std::size_t child = 2 * i + 1;
+      if (child >= heap_.size()) break;
+      if (child + 1 < heap_.size() && above(heap_[child + 1], heap_[child])) ++child;
+      if (!above(heap_[child], t)) break;
+      heap_place(i, heap_[child]);
+      i = child;
+    }
+    heap_place(i, t);
+  }
+  void heap_update(int t) {
+    heap_key_[static_cast<std::size_t>(t)] = error_[static_cast<std::size_t>(t)];
+    int& position = heap_position_[static_cast<std::size_t>(t)];
+    if (position < 0) {
+      heap_.push_back(t);
+      position = static_cast<int>(heap_.size()) - 1;
+    }
+    heap_sift(static_cast<std::size_t>(position));
+  }
+  void heap_remove(int t) {
+    int& position = heap_position_[static_cast<std::size_t>(t)];
+    if (position < 0) return;
+    const auto i = static_cast<std::size_t>(position);
+    position = -1;
+    const int last = heap_.back();
+    heap_.pop_back();
+    if (i < heap_.size()) {
+      heap_place(i, last);
+      heap_sift(i);
+    }
+  }
+
+  const double* heights_;
+  int width_, height_;
+  ErrorMeshTriangulation rule_;
+  std::vector<int> x_, y_;  // vertex coordinates: column, and row counted up
+  std::vector<double> z_;
+  std::vector<int> vertex_of_, twin_;     // per halfedge
+  std::vector<double> error_, heap_key_;  // per triangle, with its candidate pixel
+  std::vector<int> candidate_, heap_position_;
+  std::vector<std::uint8_t> scanned_, pending_flag_;
+  std::vector<int> pending_, heap_, stack_;
 };
 
 }  // namespace
@@ -44,122 +488,33 @@ ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int 
   const auto start = std::chrono::steady_clock::now();
   if (width < 2 || height < 2 || heights.size() != static_cast<std::size_t>(width) * height)
     throw InvalidInputError("error_driven_mesh: heights must have width * height values");
+  if (width >= (1 << 30) || height >= (1 << 30))
+    throw InvalidInputError("error_driven_mesh: a side of 2^30 pixels or more");
   if (!(options.max_error > 0) && options.max_triangles == 0)
     throw InvalidInputError("error-driven meshing needs a largest error or a triangle budget");
   if (options.max_triangles != 0 && options.max_triangles < 2)
     throw InvalidInputError("the triangle budget must be at least 2 (got " +
                                 std::to_string(options.max_triangles) + ")",
                             "triangles");
-  auto centre = [&](int pixel) {
-    return Kernel::Point_2((pixel % width) + 0.5, height - (pixel / width) - 0.5);
-  };
-  std::vector<int> inserted;  // pixel of each vertex, in insertion order
   // Pixels that are vertices are never candidates: their error is 0 up to rounding, and with a
   // bound below the rounding (1e-300) they were chosen again and again, each time growing the
   // lists (a 64 x 64 image took 1.6 GB and never finished). Every insertion now adds a new
   // pixel, so the loop ends after at most width * height of them.
-  std::vector<std::uint8_t> is_vertex(heights.size(), 0);
-
-  // Largest error over the pixel centres inside face f (edges included), and where.
-  auto scan = [&](Delaunay::Face_handle f, int& worst_pixel) {
-    double p[3][3];
-    for (int k = 0; k < 3; ++k) {
-      const auto& q = f->vertex(k)->point();
-      const int pixel = inserted[static_cast<std::size_t>(f->vertex(k)->info())];
-      p[k][0] = q.x();
-      p[k][1] = q.y();
-      p[k][2] = heights[static_cast<std::size_t>(pixel)];
-    }
-    const double det =
-        (p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[2][0] - p[0][0]) * (p[1][1] - p[0][1]);
-    worst_pixel = -1;
-    if (!(det > 0)) return 0.0;
-    // The face's plane z = z0 + gx (x - x0) + gy (y - y0), evaluated along each row's span.
-    const double e1x = p[1][0] - p[0][0], e1y = p[1][1] - p[0][1], e2x = p[2][0] - p[0][0],
-                 e2y = p[2][1] - p[0][1];
-    const double dz1 = p[1][2] - p[0][2], dz2 = p[2][2] - p[0][2];
-    const double gx = (dz1 * e2y - dz2 * e1y) / det, gy = (e1x * dz2 - e2x * dz1) / det;
-    const double min_y = std::min({p[0][1], p[1][1], p[2][1]}),
-                 max_y = std::max({p[0][1], p[1][1], p[2][1]});
-    const int r0 = std::max(0, static_cast<int>(std::ceil(height - max_y - 0.5 - 1e-9)));
-    const int r1 = std::min(height - 1, static_cast<int>(std::floor(height - min_y - 0.5 + 1e-9)));
-    double worst = 0;
-    for (int r = r0; r <= r1; ++r) {
-      const double y = height - r - 0.5;
-      double xl = 1e300, xr = -1e300;
-      for (int k = 0; k < 3; ++k) {
-        const double* a = p[k];
-        const double* b = p[(k + 1) % 3];
-        const double lo = std::min(a[1], b[1]), hi = std::max(a[1], b[1]);
-        if (y < lo - 1e-9 || y > hi + 1e-9) continue;
-        if (hi - lo < 1e-12) {
-          xl = std::min({xl, a[0], b[0]});
-          xr = std::max({xr, a[0], b[0]});
-        } else {
-          const double t = std::clamp((y - a[1]) / (b[1] - a[1]), 0.0, 1.0);
-          const double x = a[0] + t * (b[0] - a[0]);
-          xl = std::min(xl, x);
-          xr = std::max(xr, x);
-        }
-      }
-      const int c0 = std::max(0, static_cast<int>(std::ceil(xl - 0.5 - 1e-9)));
-      const int c1 = std::min(width - 1, static_cast<int>(std::floor(xr - 0.5 + 1e-9)));
-      const double row_z = p[0][2] + gy * (y - p[0][1]) + gx * (c0 + 0.5 - p[0][0]);
-      const double* h_row = heights.data() + static_cast<std::size_t>(r) * width;
-      const std::uint8_t* vertex_row = is_vertex.data() + static_cast<std::size_t>(r) * width;
-      for (int c = c0; c <= c1; ++c) {
-        if (vertex_row[c]) continue;
-        const double e = std::abs(row_z + gx * (c - c0) - h_row[c]);
-        if (e > worst) {
-          worst = e;
-          worst_pixel = r * width + c;
-        }
-      }
-    }
-    return worst;
-  };
-
-  Delaunay dt;
-  std::priority_queue<Candidate> queue;
-  std::uint64_t next_id = 1;
-  auto refresh_star = [&](Delaunay::Vertex_handle v) {
-    auto circulator = dt.incident_faces(v), done = circulator;
-    if (circulator == nullptr) return;
-    do {
-      if (!dt.is_infinite(circulator)) {
-        Delaunay::Face_handle f = circulator;
-        f->info().id = next_id++;
-        int pixel = -1;
-        const double e = scan(f, pixel);
-        if (pixel >= 0 && e > 0) queue.push({e, f->info().id, pixel, f});
-      }
-    } while (++circulator != done);
-  };
-  for (int pixel : {0, width - 1, (height - 1) * width + width - 1, (height - 1) * width}) {
-    is_vertex[static_cast<std::size_t>(pixel)] = 1;
-    inserted.push_back(pixel);
-    Delaunay::Vertex_handle v = dt.insert(centre(pixel));
-    v->info() = static_cast<int>(inserted.size()) - 1;
-  }
-  for (auto f = dt.finite_faces_begin(); f != dt.finite_faces_end(); ++f) {
-    f->info().id = next_id++;
-    int pixel = -1;
-    const double e = scan(f, pixel);
-    if (pixel >= 0 && e > 0) queue.push({e, f->info().id, pixel, f});
-  }
+  GreedyMesher mesher(heights, width, height, options.triangulation);
+  mesher.start();
 
   ErrorMeshReport local;
   ErrorMeshReport& rep = report ? *report : local;
   rep = ErrorMeshReport{};
   // Progress: the larger of the share of the triangle budget used and the share of the way,
   // in log(error), from the first error down to the bound; reported in steps of about 1%.
-  const double first_error = queue.empty() ? 0.0 : queue.top().error;
+  const double first_error = mesher.worst_error();
   double reported = 0;
   auto progress = [&](double error) {
     if (!options.progress) return;
     double f = 0;
     if (options.max_triangles > 0)
-      f = static_cast<double>(dt.number_of_faces()) / static_cast<double>(options.max_triangles);
+      f = static_cast<double>(mesher.triangle_count()) / static_cast<double>(options.max_triangles);
     if (options.max_error > 0 && first_error > options.max_error && error > 0)
       f = std::max(f, std::log(first_error / error) / std::log(first_error / options.max_error));
     f = std::clamp(f, 0.0, 0.99);
@@ -168,52 +523,16 @@ ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int 
       options.progress("error mesh", f);
     }
   };
-  while (!queue.empty()) {
-    const Candidate top = queue.top();
-    if (top.face->info().id != top.id) {
-      queue.pop();  // the face was replaced since
-      continue;
-    }
-    if (options.max_error > 0 && top.error <= options.max_error) break;
-    if (options.max_triangles > 0 && dt.number_of_faces() >= options.max_triangles) break;
-    queue.pop();
-    is_vertex[static_cast<std::size_t>(top.pixel)] = 1;
-    inserted.push_back(top.pixel);
-    Delaunay::Vertex_handle v = dt.insert(centre(top.pixel), top.face);
-    v->info() = static_cast<int>(inserted.size()) - 1;
+  while (!mesher.empty()) {
+    const double error = mesher.worst_error();
+    if (options.max_error > 0 && error <= options.max_error) break;
+    if (options.max_triangles > 0 && mesher.triangle_count() >= options.max_triangles) break;
+    mesher.insert_worst();
     ++rep.insertions;
-    refresh_star(v);
-    if ((rep.insertions & 1023) == 0) progress(top.error);
+    if ((rep.insertions & 1023) == 0) progress(error);
   }
-  // The largest remaining error: the first valid queue entry.
-  while (!queue.empty() && queue.top().face->info().id != queue.top().id) queue.pop();
-  rep.max_error = queue.empty() ? 0.0 : queue.top().error;
-
-  ReliefMesh mesh;
-  mesh.vertices.resize(static_cast<Eigen::Index>(inserted.size()), 3);
-  for (std::size_t v = 0; v < inserted.size(); ++v) {
-    const int pixel = inserted[v];
-    mesh.vertices.row(static_cast<Eigen::Index>(v)) << (pixel % width) + 0.5,
-        height - (pixel / width) - 0.5, heights[static_cast<std::size_t>(pixel)];
-  }
-  std::vector<std::array<int, 3>> faces;
-  faces.reserve(dt.number_of_faces());
-  for (auto f = dt.finite_faces_begin(); f != dt.finite_faces_end(); ++f) {
-    std::array<int, 3> t = {f->vertex(0)->info(), f->vertex(1)->info(), f->vertex(2)->info()};
-    if (options.cutout && foreground) {
-      bool object = false;
-      for (int k = 0; k < 3; ++k)
-        object |=
-            (*foreground)[static_cast<std::size_t>(inserted[static_cast<std::size_t>(t[k])])] != 0;
-      if (!object) continue;
-    }
-    std::rotate(t.begin(), std::min_element(t.begin(), t.end()), t.end());
-    faces.push_back(t);
-  }
-  std::sort(faces.begin(), faces.end());
-  mesh.triangles.resize(static_cast<Eigen::Index>(faces.size()), 3);
-  for (std::size_t f = 0; f < faces.size(); ++f)
-    for (int k = 0; k < 3; ++k) mesh.triangles(static_cast<Eigen::Index>(f), k) = faces[f][k];
+  rep.max_error = mesher.worst_error();
+  ReliefMesh mesh = mesher.mesh(options.cutout, foreground);
   rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return mesh;
 }

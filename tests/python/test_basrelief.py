@@ -194,6 +194,16 @@ def test_error_mode_meets_the_bound_in_output_units():
     with_percent = basrelief.relief(normals, inside, mode="error", max_error_percent=1.0)
     z = interpolate(with_percent)
     assert np.abs(z - full).max() <= 0.01 * (full.max() - full.min()) * (1 + 1e-6)
+    # Delaunay diagonals hold the same bound with more triangles; a wrong name is refused.
+    delaunay = basrelief.relief(
+        normals, inside, mode="error", max_error_percent=1.0, triangulation="delaunay"
+    )
+    assert np.abs(interpolate(delaunay) - full).max() <= 0.01 * (full.max() - full.min()) * (1 + 1e-6)
+    assert delaunay.report["mesh"]["triangulation"] == "delaunay"
+    assert with_percent.report["mesh"]["triangulation"] == "data-dependent"
+    assert len(delaunay.triangles) > len(with_percent.triangles)
+    with pytest.raises(ValueError):
+        basrelief.relief(normals, inside, mode="error", max_error_percent=1.0, triangulation="x")
 
 
 def test_triangle_budget_within_two_percent():
