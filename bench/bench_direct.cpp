@@ -1,16 +1,22 @@
 // Heightmaps straight to meshes (issue 11): `basrelief relief DEPTH --method direct --mesh error`
 // on the 16-bit heightmaps `basrelief render --depth` makes of the shared models, at 1024 and
-// 4096 px, for a few error bounds: triangles, the largest error reached and the time of each
-// stage, in one table, with empty columns for a reference mesher (hmm) run on the same files.
-// Then the depth-based methods at 1024 px, per model (the paper's Table 1 analogue). Each run is
-// what the command does (load, make_relief, write) through the library, in a forked child.
+// 4096 px, for two error bounds, against the reference heightmap mesher hmm (fogleman/hmm) when
+// its binary is given: triangles, the largest error reached, CPU and wall time and peak memory
+// of whole processes, medians of interleaved runs, in one table. Then the depth-based methods at
+// 1024 px, per model, each run what the command does (load, make_relief, write) through the
+// library in a forked child.
 //
-//   bench_direct [--quick] [--keep DIR]
-//     --quick   1024 px only, two models
-//     --keep    write the heightmaps to DIR and keep them (to run another mesher on them)
+//   bench_direct [--quick] [--keep DIR] [--hmm PATH] [--repeats N]
+//     --quick    1024 px only, two models
+//     --keep     write the heightmaps to DIR and keep them
+//     --hmm      hmm's binary (built from its public source outside this repository)
+//     --repeats  runs of each process (default 3; the table gives medians)
+#include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 
+#include "basrelief/geometry.h"
 #include "bench_util.h"
 
 namespace br = basrelief;
@@ -65,18 +71,60 @@ double at(const std::map<std::string, double>& m, const std::string& key) {
   return it == m.end() ? 0.0 : it->second;
 }
 
+// The largest |mesh - heights| over the pixel centres, in percent of the height range, of an STL
+// that hmm wrote from `depth`: hmm puts pixel (c, r) at (c, H - 1 - r) and its z is the grey
+// value over 65535 times its -z.
+double hmm_max_error_percent(const std::string& stl, const br::DepthImage& depth, double z_scale) {
+  br::ReliefMesh mesh = br::read_mesh(stl);
+  mesh.vertices.col(0).array() += 0.5;
+  mesh.vertices.col(1).array() += 0.5;
+  mesh.vertices.col(2) /= z_scale;
+  const float top = *std::max_element(depth.heights.begin(), depth.heights.end());
+  const std::vector<double> z =
+      br::sample_heights_at_pixels(mesh, depth.width, depth.height, std::nan(""));
+  double worst = 0;
+  for (std::size_t i = 0; i < z.size(); ++i)
+    worst = std::max(worst, std::isnan(z[i]) ? 1.0 : std::abs(z[i] - depth.heights[i] / top));
+  return 100 * worst;
+}
+
+long stl_triangles(const std::string& stl) {
+  return static_cast<long>((std::filesystem::file_size(stl) - 84) / 50);
+}
+
+struct Medians {
+  double wall = 0, cpu = 0;
+  long peak_kb = 0;
+};
+
+Medians medians(const std::vector<bench::ProcessRun>& runs) {
+  std::vector<double> wall, cpu, peak;
+  for (const bench::ProcessRun& r : runs) {
+    wall.push_back(r.wall);
+    cpu.push_back(r.cpu);
+    peak.push_back(static_cast<double>(r.peak_kb));
+  }
+  return {bench::median(wall), bench::median(cpu), static_cast<long>(bench::median(peak))};
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   bool quick = false;
-  std::string keep;
+  std::string keep, hmm;
+  int repeats = 3;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--quick")) {
       quick = true;
     } else if (!std::strcmp(argv[i], "--keep") && i + 1 < argc) {
       keep = argv[++i];
+    } else if (!std::strcmp(argv[i], "--hmm") && i + 1 < argc) {
+      hmm = argv[++i];
+    } else if (!std::strcmp(argv[i], "--repeats") && i + 1 < argc) {
+      repeats = std::max(1, std::atoi(argv[++i]));
     } else {
-      std::fprintf(stderr, "usage: bench_direct [--quick] [--keep DIR]\n");
+      std::fprintf(stderr,
+                   "usage: bench_direct [--quick] [--keep DIR] [--hmm PATH] [--repeats N]\n");
       return 2;
     }
   }
@@ -109,30 +157,70 @@ int main(int argc, char** argv) {
     std::filesystem::remove(folder + "/normals.png");
 
     std::printf(
-        "Direct (heightmap to mesh): basrelief relief DEPTH.png --method direct --mesh error "
-        "--max-error E%%, 16-bit heightmaps from basrelief render --depth; seconds are the "
-        "library's stages in a forked child, wall includes its start and exit.\n\n");
+        "Heightmap to mesh: `basrelief relief DEPTH.png --method direct --mesh error --max-error "
+        "E%% --units px -o OUT.stl` (data-dependent diagonals, the default; and with "
+        "--triangulation delaunay) against `hmm DEPTH.png OUT.stl -e E/100 -z 100`%s, on the "
+        "16-bit heightmaps of basrelief render --depth. Whole processes, medians of %d "
+        "interleaved runs; max error over all pixel centres in %% of the height range.\n\n",
+        hmm.empty() ? " (not run: no --hmm)" : "", repeats);
     std::printf(
-        "| model | px | max error asked | triangles | max error | load | mesh | write | total | "
-        "wall | peak MB | hmm triangles | hmm max error | hmm s |\n");
-    std::printf("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+        "| model | px | max error asked | triangles | Delaunay triangles | hmm triangles | max "
+        "error | hmm max error | CPU s | Delaunay CPU s | hmm CPU s | wall s | hmm wall s | peak "
+        "MB | hmm peak MB |\n");
+    std::printf("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    const std::string report = tmp / "report.json", out = tmp / "out.stl";
     for (const std::string& m : present)
-      for (int size : sizes)
+      for (int size : sizes) {
+        const std::string depth_path = folder + "/" + m + "-" + std::to_string(size) + ".png";
+        const br::DepthImage depth = br::load_depth_image(depth_path);
         for (double bound : bounds) {
-          const std::string depth = folder + "/" + m + "-" + std::to_string(size) + ".png";
-          br::ReliefOptions options;
-          options.method = br::Method::Direct;
-          options.mesh = br::MeshMode::Error;
-          options.max_error_fraction = bound;
-          const Run r = run_depth(depth, options, tmp / "direct.stl");
-          std::printf(
-              "| %s | %d | %.2f%% | %ld | %.3f%% | %.3f | %.3f | %.3f | %.3f | %.3f | %ld | | | "
-              "|\n",
-              m.c_str(), size, 100 * bound, r.triangles, r.max_error_percent, at(r.seconds, "load"),
-              at(r.seconds, "mesh"), at(r.seconds, "write"), at(r.seconds, "total"), r.wall,
-              r.peak_kb / 1024);
+          char percent[32], fraction[32];
+          std::snprintf(percent, sizeof percent, "%g%%", 100 * bound);
+          std::snprintf(fraction, sizeof fraction, "%g", bound);
+          auto ours = [&](const char* triangulation) {
+            return std::vector<std::string>{
+                BASRELIEF_CLI, "relief",  depth_path,    "--method", "direct",
+                "--mesh",      "error",   "--max-error", percent,    "--triangulation",
+                triangulation, "--units", "px",          "-o",       out,
+                "-q"};
+          };
+          // The counts from one run with a report (not timed: the report measures more).
+          std::vector<std::string> with_report = ours("data");
+          with_report.insert(with_report.end(), {"--report", report});
+          bench::run_process(with_report);
+          std::ifstream in(report);
+          const nlohmann::json j = nlohmann::json::parse(in);
+          const long triangles = j.at("mesh").at("facets").get<long>();
+          const double max_error = j.at("mesh").at("max_error_percent_of_height").get<double>();
+          std::vector<bench::ProcessRun> data_runs, delaunay_runs, hmm_runs;
+          long delaunay_triangles = 0, hmm_triangles = 0;
+          double hmm_error = 0;
+          for (int run = 0; run < repeats; ++run) {
+            data_runs.push_back(bench::run_process(ours("data")));
+            delaunay_runs.push_back(bench::run_process(ours("delaunay")));
+            delaunay_triangles = stl_triangles(out);
+            if (!hmm.empty()) {
+              hmm_runs.push_back(
+                  bench::run_process({hmm, depth_path, out, "-e", fraction, "-z", "100", "-q"}));
+              hmm_triangles = stl_triangles(out);
+              if (run == 0) hmm_error = hmm_max_error_percent(out, depth, 100);
+            }
+          }
+          const Medians a = medians(data_runs), d = medians(delaunay_runs);
+          std::printf("| %s | %d | %.2f%% | %ld | %ld | ", m.c_str(), size, 100 * bound, triangles,
+                      delaunay_triangles);
+          if (hmm.empty()) {
+            std::printf("– | %.3f%% | – | %.2f | %.2f | – | %.2f | – | %ld | – |\n", max_error,
+                        a.cpu, d.cpu, a.wall, a.peak_kb / 1024);
+          } else {
+            const Medians h = medians(hmm_runs);
+            std::printf("%ld | %.3f%% | %.3f%% | %.2f | %.2f | %.2f | %.2f | %.2f | %ld | %ld |\n",
+                        hmm_triangles, max_error, hmm_error, a.cpu, d.cpu, h.cpu, a.wall, h.wall,
+                        a.peak_kb / 1024, h.peak_kb / 1024);
+          }
           std::fflush(stdout);
         }
+      }
 
     std::printf(
         "\nMethods at 1024 px (full grid mesh, as the methods are usually compared): seconds of "

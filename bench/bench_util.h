@@ -260,6 +260,42 @@ inline StartUp process_start_up(const std::string& command, int repeats) {
   return {median(t), static_cast<long>(median(peak))};
 }
 
+// A whole process, as a user runs it: `argv` with stdout and stderr to /dev/null; its wall
+// time, CPU time (user + system) and peak resident memory.
+struct ProcessRun {
+  double wall = 0;
+  double cpu = 0;
+  long peak_kb = 0;
+};
+
+inline ProcessRun run_process(const std::vector<std::string>& argv) {
+  std::vector<char*> args;
+  for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+  args.push_back(nullptr);
+  std::fflush(nullptr);
+  const auto start = Clock::now();
+  const pid_t pid = ::fork();
+  if (pid < 0) throw std::system_error(errno, std::generic_category(), "fork");
+  if (pid == 0) {
+    if (!std::freopen("/dev/null", "w", stdout) || !std::freopen("/dev/null", "w", stderr))
+      ::_exit(126);
+    ::execv(args[0], args.data());
+    ::_exit(127);
+  }
+  int status = 0;
+  rusage usage{};
+  while (::wait4(pid, &status, 0, &usage) < 0 && errno == EINTR) {
+  }
+  ProcessRun run;
+  run.wall = seconds_since(start);
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
+    throw std::runtime_error("'" + argv.front() + "' " + exit_text(status));
+  run.cpu = static_cast<double>(usage.ru_utime.tv_sec + usage.ru_stime.tv_sec) +
+            1e-6 * static_cast<double>(usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
+  run.peak_kb = usage.ru_maxrss;
+  return run;
+}
+
 // A normal image written to `path` as 8-bit PNG, made in a child: `basrelief render MODEL -o
 // PATH --size SIZE --bits 8` when `model` is given, else the synthetic medallion scene.
 inline void write_input(const std::string& path, int size, const std::string& model = {}) {

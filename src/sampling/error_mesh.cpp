@@ -30,13 +30,9 @@ Int floor_div(Int a, Int b) {  // b != 0
   const Int q = a / b;
   return (a % b != 0 && ((a < 0) != (b < 0))) ? q - 1 : q;
 }
-Int ceil_div(Int a, Int b) { return -floor_div(-a, b); }
 
-/// max |z0 + gx i - h[i]| over i < n. Nearly all of the mesher's time
-/// is spent here; the AVX2 clone (chosen at load time where the processor has it) does twice
-/// the pixels per instruction of the SSE2 baseline.
-__attribute__((target_clones("avx2", "default"))) double largest_span_error(const double* h, int n,
-                                                                            double z0, double gx) {
+/// max |z0 + gx i - h[i]| over i < n: nearly all of the mesher's time is spent here.
+inline double largest_span_error(const double* h, int n, double z0, double gx) {
   double worst = 0;
 #pragma omp simd reduction(max : worst)
   for (int i = 0; i < n; ++i) {
@@ -45,6 +41,26 @@ __attribute__((target_clones("avx2", "default"))) double largest_span_error(cons
   }
   return worst;
 }
+
+/// floor(N / D) as N grows by a fixed step, without a division per step (D > 0).
+struct FloorStep {
+  Int quotient = 0, remainder = 0, step_quotient = 0, step_remainder = 0, divisor = 1;
+  FloorStep() = default;
+  FloorStep(Int numerator, Int increment, Int d)
+      : quotient(floor_div(numerator, d)),
+        remainder(numerator - quotient * d),
+        step_quotient(floor_div(increment, d)),
+        step_remainder(increment - step_quotient * d),
+        divisor(d) {}
+  void step() {
+    quotient += step_quotient;
+    remainder += step_remainder;
+    if (remainder >= divisor) {
+      remainder -= divisor;
+      ++quotient;
+    }
+  }
+};
 
 struct Scan {
   double error = 0;      ///< Largest |plane - height| over the triangle's non-vertex pixels.
@@ -265,9 +281,14 @@ class GreedyMesher {
       const Scan scan_t = scan_of(t), scan_u = scan_of(u);
       const double current = std::max(scan_t.error, scan_u.error);
       // Most flips are refused at the pixels that are the worst now: the flipped planes often do
-      // no better there, and a look at two pixels spares a scan of the quadrilateral.
-      for (const int pixel : {scan_t.pixel, scan_u.pixel})
-        if (pixel >= 0 && flipped_error_at(x, y, p, q, pixel) > current) return;
+      // no better there (never on the quadrilateral's outer edges, where the interpolation does
+      // not depend on the diagonal), and a look at two pixels spares a scan of it. A flip must
+      // do strictly better, or as well on a cocircular tie.
+      for (const int pixel : {scan_t.pixel, scan_u.pixel}) {
+        if (pixel < 0) continue;
+        const double e = flipped_error_at(x, y, p, q, pixel);
+        if (e > current || (e == current && circle < 0)) return;
+      }
       first = scan(x, q, p, current);
       if (!first.complete) return;
       second = scan(q, y, p, current);
@@ -334,18 +355,29 @@ class GreedyMesher {
     // Calls visit(first pixel, count, plane value at the first) for each row's span, the pixels
     // with every edge function (b - a) x (point - a) >= 0, until visit returns false.
     auto for_each_span = [&](auto&& visit) {
+      // Each sloped edge bounds x on one side: hi = floor(N / D) for an edge going up, lo =
+      // -floor(N / D) for one going down, with N growing by dx a row; horizontal edges bound
+      // nothing between y0 and y1. The quotients are stepped, not divided, row by row.
+      FloorStep upper[2], lower[2];
+      int uppers = 0, lowers = 0;
+      for (int k = 0; k < 3; ++k) {
+        const int n = (k + 1) % 3;
+        const Int dy = py[n] - py[k], dx = px[n] - px[k];
+        const Int offset = dx * (y0 - py[k]) + dy * px[k];  // edge function = offset - dy * x
+        if (dy > 0)
+          upper[uppers++] = FloorStep(offset, dx, dy);
+        else if (dy < 0)
+          lower[lowers++] = FloorStep(offset, dx, -dy);
+      }
       for (Int y = y0; y <= y1; ++y) {
         Int lo = 0, hi = width_ - 1;
-        for (int k = 0; k < 3 && lo <= hi; ++k) {
-          const int n = (k + 1) % 3;
-          const Int dy = py[n] - py[k], dx = px[n] - px[k];
-          const Int offset = dx * (y - py[k]) + dy * px[k];  // edge function = offset - dy * x
-          if (dy > 0)
-            hi = std::min(hi, floor_div(offset, dy));
-          else if (dy < 0)
-            lo = std::max(lo, ceil_div(offset, dy));
-          else if (offset < 0)
-            lo = hi + 1;
+        for (int k = 0; k < uppers; ++k) {
+          hi = std::min(hi, upper[k].quotient);
+          upper[k].step();
+        }
+        for (int k = 0; k < lowers; ++k) {
+          lo = std::max(lo, -lower[k].quotient);
+          lower[k].step();
         }
         if (lo > hi) continue;
         const double z0 =
