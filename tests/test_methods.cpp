@@ -296,6 +296,36 @@ TEST(Methods, NormalsOfAPlaneFollowTheConventions) {
   }
 }
 
+// The error mesh of a depth method takes its vertices' normals from the depth (without the
+// whole normal image when nothing else needs it): the same as with the image, pixel for pixel.
+TEST(Methods, ErrorMeshVertexNormalsAreTheDepthNormalsWithOrWithoutTheNormalImage) {
+  const int n = 48;
+  const br::DepthImage dome = depth_of(
+      n, n,
+      [](int c, int r) {
+        return std::sqrt(std::max(0.0, 500.0 - (c - 24.0) * (c - 24.0) - (r - 20.0) * (r - 20.0)));
+      },
+      [](int c, int r) { return std::hypot(c - 24.0, r - 20.0) < 19; });
+  const br::NormalImage normals = br::normals_from_depth(dome);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c)
+      ASSERT_EQ(br::depth_normal_at(dome, c, r), normals.normals[normals.index(c, r)]) << c << r;
+  EXPECT_THROW(br::depth_normal_at(dome, n, 0), br::InvalidInputError);
+  br::ReliefOptions o;
+  o.method = br::Method::Direct;
+  o.mesh = br::MeshMode::Error;
+  o.max_error_fraction = 0.005;
+  const br::ReliefResult lean = br::make_relief(dome, o);
+  o.measure_appearance = true;  // this one builds the normal image
+  const br::ReliefResult full = br::make_relief(dome, o);
+  const br::PlanarMesh& a = lean.levels[0].planar;
+  const br::PlanarMesh& b = full.levels[0].planar;
+  ASSERT_EQ(a.vertices, b.vertices);
+  EXPECT_EQ(a.fixed, b.fixed);
+  EXPECT_LT((a.normals - b.normals).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_GT(std::count(a.fixed.begin(), a.fixed.end(), 0), 10);
+}
+
 // hmm's job: a 16-bit heightmap straight to a mesh, values kept, units kept.
 TEST(Methods, DirectReproducesASixteenBitHeightmapInTheMesh) {
   TempDir dir;

@@ -60,6 +60,10 @@ DepthImage filter_depth(const DepthImage& depth, const DepthFilter& filter);
 /// \throw InvalidInputError if the arrays do not match the size.
 NormalImage normals_from_depth(const DepthImage& depth);
 
+/// The normal normals_from_depth gives pixel (col, row) (row 0 at the top), without the image.
+/// \throw InvalidInputError if the pixel is outside or the arrays do not match the size.
+Eigen::Vector3f depth_normal_at(const DepthImage& depth, int col, int row);
+
 /// The heights of `depth` as they are (Method::Direct): width * height values, background 0.
 Eigen::VectorXd direct_heights(const DepthImage& depth);
 

@@ -3,6 +3,8 @@
 /// Turning a normal image into a planar triangle mesh: the full pixel grid, the feature-aware
 /// adaptive resampling of the paper's Sec. 3, and error-driven meshing of a solved height field.
 
+#include <span>
+
 #include "basrelief/types.h"
 
 namespace basrelief {
@@ -129,7 +131,7 @@ struct ErrorMeshReport {
 /// background vertices are exactly 0, flat regions take two triangles, and the bound holds on both
 /// sides of a silhouette. `heights`: width * height values, row-major from the top. Deterministic.
 /// \throw InvalidInputError if neither stop rule is set or sizes do not match.
-ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int height,
+ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int height,
                              const ErrorMeshOptions& options, ErrorMeshReport* report = nullptr,
                              const std::vector<std::uint8_t>* foreground = nullptr);
 

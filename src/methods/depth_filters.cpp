@@ -94,14 +94,11 @@ DepthImage filter_depth(const DepthImage& depth, const DepthFilter& filter) {
   return out;
 }
 
-NormalImage normals_from_depth(const DepthImage& depth) {
-  require_sizes(depth);
+namespace {
+
+// The normal of object pixel (c, r) of a depth image whose arrays have been checked.
+Eigen::Vector3f pixel_normal(const DepthImage& depth, int c, int r) {
   const int w = depth.width, h = depth.height;
-  NormalImage image;
-  image.width = w;
-  image.height = h;
-  image.foreground = depth.foreground;
-  image.normals.assign(depth.pixel_count(), Eigen::Vector3f::UnitZ());
   const auto& z = depth.heights;
   const auto& fg = depth.foreground;
   // The derivative along one axis from the object neighbours there are: central with both,
@@ -114,18 +111,38 @@ NormalImage normals_from_depth(const DepthImage& depth) {
     if (m) return static_cast<double>(z[i]) - z[minus];
     return 0.0;
   };
+  const std::size_t i = depth.index(c, r);
+  const double dx = derivative(i, c > 0, i - 1, c + 1 < w, i + 1);
+  // y is up: the row above (r - 1) is the +y neighbour.
+  const double dy = derivative(i, r + 1 < h, i + w, r > 0, i - w);
+  return Eigen::Vector3d(-dx, -dy, 1.0).normalized().cast<float>();
+}
+
+}  // namespace
+
+NormalImage normals_from_depth(const DepthImage& depth) {
+  require_sizes(depth);
+  const int w = depth.width, h = depth.height;
+  NormalImage image;
+  image.width = w;
+  image.height = h;
+  image.foreground = depth.foreground;
+  image.normals.assign(depth.pixel_count(), Eigen::Vector3f::UnitZ());
 #pragma omp parallel for schedule(static)
   for (int r = 0; r < h; ++r)
-    for (int c = 0; c < w; ++c) {
-      const std::size_t i = depth.index(c, r);
-      if (!fg[i]) continue;
-      const double dx = derivative(i, c > 0, i - 1, c + 1 < w, i + 1);
-      // y is up: the row above (r - 1) is the +y neighbour.
-      const double dy = derivative(i, r + 1 < h, i + w, r > 0, i - w);
-      const Eigen::Vector3d n(-dx, -dy, 1.0);
-      image.normals[i] = n.normalized().cast<float>();
-    }
+    for (int c = 0; c < w; ++c)
+      if (depth.foreground[depth.index(c, r)])
+        image.normals[depth.index(c, r)] = pixel_normal(depth, c, r);
   return image;
+}
+
+Eigen::Vector3f depth_normal_at(const DepthImage& depth, int col, int row) {
+  require_sizes(depth);
+  if (col < 0 || row < 0 || col >= depth.width || row >= depth.height)
+    throw InvalidInputError("depth_normal_at: pixel " + std::to_string(col) + ", " +
+                            std::to_string(row) + " is outside the image");
+  return depth.foreground[depth.index(col, row)] ? pixel_normal(depth, col, row)
+                                                 : Eigen::Vector3f::UnitZ();
 }
 
 Eigen::VectorXd direct_heights(const DepthImage& depth) {

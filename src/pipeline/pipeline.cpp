@@ -154,9 +154,12 @@ void record_solver_times(ReliefLevel& level) {
 // bound is in output height units, so it is converted with the scale the output will get; on a
 // cut-out with a width in mm that scale depends on the mesh's own extent, which is only known
 // after meshing: mesh again with the corrected bound until the scale agrees.
+// `depth`: the normals of the planar mesh's vertices come from it (the image has only the mask).
 void error_level_mesh(const NormalImage& image, const ReliefOptions& options,
-                      const Eigen::VectorXd& full_heights, ReliefLevel& level) {
-  const std::vector<double> heights(full_heights.data(), full_heights.data() + full_heights.size());
+                      const Eigen::VectorXd& full_heights, ReliefLevel& level,
+                      const DepthImage* depth = nullptr) {
+  const std::span<const double> heights(full_heights.data(),
+                                        static_cast<std::size_t>(full_heights.size()));
   const double top = full_heights.maxCoeff();
   const double range = std::max(1e-12, full_heights.maxCoeff() - full_heights.minCoeff());
   ErrorMeshOptions mesh_options;
@@ -192,8 +195,23 @@ void error_level_mesh(const NormalImage& image, const ReliefOptions& options,
   level.error_mesh.triangulation = options.triangulation;
   level.error_mesh.max_error_px = meshed.max_error;
   level.error_mesh.height_range_px = range;
-  level.planar = planar_mesh_of(relief, image);
   level.heights = relief.vertices.col(2);
+  if (!depth) {
+    level.planar = planar_mesh_of(relief, image);
+    return;
+  }
+  // Vertices sit at pixel centres, where sample_normal is the pixel's normal.
+  PlanarMesh& planar = level.planar;
+  planar.vertices = relief.vertices.leftCols<2>();
+  planar.triangles = relief.triangles;
+  planar.normals.resize(relief.vertices.rows(), 3);
+  planar.fixed.resize(static_cast<std::size_t>(relief.vertices.rows()));
+  for (Eigen::Index v = 0; v < relief.vertices.rows(); ++v) {
+    const int c = static_cast<int>(std::floor(relief.vertices(v, 0))),
+              r = static_cast<int>(std::floor(image.height - relief.vertices(v, 1)));
+    planar.fixed[static_cast<std::size_t>(v)] = image.foreground[image.index(c, r)] ? 0 : 1;
+    planar.normals.row(v) = depth_normal_at(*depth, c, r).cast<double>().transpose();
+  }
 }
 
 // The last look before a mesh leaves the library: what was asked for is what is there. A
@@ -478,8 +496,19 @@ ReliefResult make_relief(const DepthImage& depth, const ReliefOptions& options) 
   const bool filtering = options.depth_filter.blur_sigma != 0 || options.depth_filter.gamma != 1;
   if (filtering) filtered_copy = filter_depth(depth, options.depth_filter);
   const DepthImage& filtered = filtering ? filtered_copy : depth;
-  // The normals the relief is measured against (appearance) and its planar mesh carries.
-  const NormalImage image = normals_from_depth(filtered);
+  // The normals the relief is measured against (appearance) and its planar mesh carries. The
+  // error mesh without an appearance measure needs them only at its vertices: the image's mask
+  // alone spares 12 bytes a pixel (170 MB at 4096 px) and a pass over them.
+  const bool vertex_normals_only = options.method != Method::Paper &&
+                                   options.mesh == MeshMode::Error && !options.measure_appearance;
+  NormalImage image;
+  if (vertex_normals_only) {
+    image.width = filtered.width;
+    image.height = filtered.height;
+    image.foreground = filtered.foreground;
+  } else {
+    image = normals_from_depth(filtered);
+  }
   shared.emplace_back("filter", filter_stage.done());
 
   if (options.method == Method::Paper) {
@@ -528,7 +557,8 @@ ReliefResult make_relief(const DepthImage& depth, const ReliefOptions& options) 
     level.error_vs_full = zero_error(level.heights, image);
     finish_level(image, options, count, nullptr, level);
   } else {
-    error_level_mesh(image, options, grid_heights, level);
+    error_level_mesh(image, options, grid_heights, level,
+                     vertex_normals_only ? &filtered : nullptr);
     // The error mesh states its largest error itself; the full comparison (RMS, p99, near the
     // outline) is a pass over every pixel (1.3 s at 4096 px), so it is made on request.
     std::vector<double> reference;

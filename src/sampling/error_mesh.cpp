@@ -34,6 +34,10 @@ Int floor_div(Int a, Int b) {  // b != 0
 /// max |z0 + gx i - h[i]| over i < n: nearly all of the mesher's time is spent here.
 inline double largest_span_error(const double* h, int n, double z0, double gx) {
   double worst = 0;
+  if (n < 8) {  // most spans of a fine mesh: a vector loop's set-up would cost more than it saves
+    for (int i = 0; i < n; ++i) worst = std::max(worst, std::abs(z0 + gx * i - h[i]));
+    return worst;
+  }
 #pragma omp simd reduction(max : worst)
   for (int i = 0; i < n; ++i) {
     const double e = std::abs(z0 + gx * i - h[i]);
@@ -70,8 +74,7 @@ struct Scan {
 
 class GreedyMesher {
  public:
-  GreedyMesher(const std::vector<double>& heights, int width, int height,
-               ErrorMeshTriangulation rule)
+  GreedyMesher(std::span<const double> heights, int width, int height, ErrorMeshTriangulation rule)
       : heights_(heights.data()), width_(width), height_(height), rule_(rule) {}
 
   /// The four corners, as two triangles with the better diagonal.
@@ -514,7 +517,7 @@ class GreedyMesher {
 
 }  // namespace
 
-ReliefMesh error_driven_mesh(const std::vector<double>& heights, int width, int height,
+ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int height,
                              const ErrorMeshOptions& options, ErrorMeshReport* report,
                              const std::vector<std::uint8_t>* foreground) {
   const auto start = std::chrono::steady_clock::now();
