@@ -50,6 +50,11 @@ pkg_check_modules(FFTW3 REQUIRED IMPORTED_TARGET fftw3)
 pkg_check_modules(TIFF REQUIRED IMPORTED_TARGET libtiff-4>=4.5)
 # 3MF output (lib3mf, the 3MF Consortium's library; Debian ships version 1).
 pkg_check_modules(LIB3MF REQUIRED IMPORTED_TARGET lib3MF)
+# CHOLMOD (SuiteSparse) for schuller2014's factorise-once ADMM; Debian 12's SuiteSparse 5.12 ships
+# neither CMake nor pkg-config files, so it is found by its header and libraries.
+find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
+find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
+find_library(SUITESPARSECONFIG_LIBRARY suitesparseconfig REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 
@@ -90,6 +95,7 @@ add_library(basrelief SHARED
   src/methods/depth_filters.cpp
   src/methods/weyrich2007.cpp
   src/methods/sun2009.cpp
+  src/methods/schuller2014.cpp
   src/pipeline/pipeline.cpp
   src/pipeline/report.cpp
 )
@@ -106,7 +112,10 @@ target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
   PRIVATE ${OpenCV_LIBS} PNG::PNG PkgConfig::TIFF OpenEXR::OpenEXR z embree CGAL::CGAL PkgConfig::FFTW3
     PkgConfig::LIB3MF OpenMP::OpenMP_CXX
-    nlohmann_json::nlohmann_json)
+    nlohmann_json::nlohmann_json ${CHOLMOD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY})
+# CHOLMOD's headers are needed by the one file that factorises with it.
+set_source_files_properties(src/methods/schuller2014.cpp PROPERTIES
+  INCLUDE_DIRECTORIES ${CHOLMOD_INCLUDE_DIR})
 # CGAL's headers are noisy under -Wpedantic; keep warnings for our own code.
 set_source_files_properties(src/export/solid.cpp src/sampling/adaptive_mesh.cpp src/sampling/error_mesh.cpp
   src/metrics/surface_distance.cpp PROPERTIES COMPILE_OPTIONS "-Wno-pedantic")

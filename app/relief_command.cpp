@@ -30,6 +30,8 @@ struct ReliefCommand {
   br::DepthFilter filter;
   br::Weyrich2007Options weyrich;
   br::Sun2009Options sun;
+  br::Schuller2014Options schuller;
+  bool schuller_no_order = false;
   std::string sun_windows = "0.125,0.25,0.5";
   bool adaptive_options_given = false;  // an option only the adaptive mesh uses (set after parsing)
   bool full = false, cutout = false, solid = false, quiet = false, compare_full = false,
@@ -135,11 +137,14 @@ br::ReliefOptions relief_options(const ReliefCommand& cmd) {
   const std::map<std::string, br::Method> methods = {{"paper", br::Method::Paper},
                                                      {"direct", br::Method::Direct},
                                                      {"weyrich2007", br::Method::Weyrich2007},
-                                                     {"sun2009", br::Method::Sun2009}};
+                                                     {"sun2009", br::Method::Sun2009},
+                                                     {"schuller2014", br::Method::Schuller2014}};
   o.method = methods.at(cmd.method);
   o.depth_filter = cmd.filter;
   o.weyrich = cmd.weyrich;
   o.sun = cmd.sun;
+  o.schuller = cmd.schuller;
+  o.schuller.depth_order = !cmd.schuller_no_order;
   o.sun.windows.clear();
   for (const std::string& part : split_list(cmd.sun_windows)) {
     try {
@@ -205,6 +210,8 @@ br::ReliefOptions relief_options(const ReliefCommand& cmd) {
 // the input is a 3D model.
 struct Input {
   bool is_depth = false;
+  bool is_model = false;  // schuller2014: the model itself goes to the library
+  br::ReliefMesh model;
   br::NormalImage normals;
   br::DepthImage depth;
   br::LoadReport loaded;
@@ -215,6 +222,24 @@ struct Input {
 Input read_input(const ReliefCommand& cmd, Progress& progress) {
   Input in;
   const bool depth_method = cmd.method != "paper";
+  if (cmd.method == "schuller2014") {
+    if (!br::is_model_path(cmd.input))
+      throw br::InvalidInputError("--method schuller2014 deforms a 3D model; '" + cmd.input +
+                                  "' is an image (give an OBJ, PLY, STL, OFF or glTF model)");
+    if (cmd.input_kind != "auto" || cmd.invert || cmd.depth_scale != 0 ||
+        cmd.filter.blur_sigma != 0 || cmd.filter.gamma != 1)
+      throw br::InvalidInputError(
+          "--input, --invert, --depth-scale, --blur and --gamma do not apply to schuller2014");
+    progress.begin("load");
+    in.model = br::read_mesh(cmd.input);
+    in.seconds = progress.end();
+    in.is_model = true;
+    in.is_depth = true;  // its relief is meshed from the deformed model's depth
+    in.depth_loaded.background_from = "render";
+    in.depth_loaded.depth_scale = 1;
+    in.depth_loaded.depth_scale_from = "rendered from the deformed model: heights in pixels";
+    return in;
+  }
   if (br::is_model_path(cmd.input)) {
     if (cmd.invert || cmd.depth_scale != 0)
       throw br::InvalidInputError("--invert and --depth-scale are for depth image files");
@@ -344,8 +369,10 @@ int run_relief(const ReliefCommand& cmd) {
     progress.note("units: mm, " + number(kDefaultWidthMm) + " mm wide (" +
                   (cmd.units.empty() ? "the default for " + lower_ext(cmd.output) : "--units mm") +
                   "; --width-mm sets the width, --units px keeps pixels)");
-  const br::ReliefResult result = input.is_depth ? br::make_relief(input.depth, options)
-                                                 : br::make_relief(input.normals, options);
+  const br::ReliefResult result =
+      input.is_model   ? br::make_relief(input.model, render_options(cmd.view), options)
+      : input.is_depth ? br::make_relief(input.depth, options)
+                       : br::make_relief(input.normals, options);
   const int width = result.width, height = result.height;
 
   if (!cmd.save_features.empty())
@@ -380,11 +407,13 @@ int run_relief(const ReliefCommand& cmd) {
     if (!cmd.save_triangulation.empty())
       files.write(with_suffix(cmd.save_triangulation, suffix), [&](std::ostream& out) {
         // A depth input is drawn over the normals its relief was measured against.
-        br::write_triangulation_picture(out,
-                                        input.is_depth ? br::normals_from_depth(br::filter_depth(
-                                                             input.depth, options.depth_filter))
-                                                       : input.normals,
-                                        level.planar);
+        br::write_triangulation_picture(
+            out,
+            input.is_model ? br::render_model(input.model, render_options(cmd.view)).image
+            : input.is_depth
+                ? br::normals_from_depth(br::filter_depth(input.depth, options.depth_filter))
+                : input.normals,
+            level.planar);
       });
     const br::MeshFormat format = br::mesh_format_of(cmd.output);
     context.bytes_written.emplace_back(
@@ -444,9 +473,10 @@ Command add_relief_command(CLI::App& app) {
       ->add_option("--method", cmd.method,
                    "paper (this paper's: normals, mesh, global blending; on a depth input, the "
                    "depth's normals), direct (the depth is the relief), weyrich2007 (gradient "
-                   "compression, Weyrich et al. 2007) or sun2009 (adaptive histogram "
-                   "equalisation, Sun et al. 2009)")
-      ->check(CLI::IsMember({"paper", "direct", "weyrich2007", "sun2009"}))
+                   "compression, Weyrich et al. 2007), sun2009 (adaptive histogram "
+                   "equalisation, Sun et al. 2009) or schuller2014 (a 3D model deformed along "
+                   "the view rays into the relief's slab, Schuller et al. 2014)")
+      ->check(CLI::IsMember({"paper", "direct", "weyrich2007", "sun2009", "schuller2014"}))
       ->capture_default_str();
   relief->add_flag("--invert", cmd.invert,
                    "Depth input: smaller values are nearer (a distance image)");
@@ -502,6 +532,19 @@ Command add_relief_command(CLI::App& app) {
                    "sun2009: gradient weight (slope + 0.05)^p, 0 = unit weights (our reading of "
                    "the paper)")
       ->capture_default_str();
+  relief->add_option("--schuller-thickness", cmd.schuller.height,
+                     "schuller2014: slab thickness in pixels of the view (default: --height if "
+                     "given, else 4% of --size)");
+  relief
+      ->add_option("--schuller-distance", cmd.schuller.view_distance,
+                   "schuller2014: viewpoint distance in bounding radii, 0 = orthographic")
+      ->capture_default_str();
+  relief
+      ->add_option("--schuller-occluded", cmd.schuller.occluded_weight,
+                   "schuller2014: weight of vertices the view does not see")
+      ->capture_default_str();
+  relief->add_flag("--schuller-no-order", cmd.schuller_no_order,
+                   "schuller2014: no depth-order constraints");
   relief
       ->add_option("--sun-height", cmd.sun.height,
                    "sun2009: relief height in pixels (0 = 4% of the longer side)")

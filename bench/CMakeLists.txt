@@ -39,3 +39,9 @@ foreach(bench bench_full bench_adaptive bench_error bench_render bench_read benc
   target_include_directories(${bench} PRIVATE ${PROJECT_SOURCE_DIR}/app)
 endforeach()
 add_subdirectory(paper)
+
+# schuller2014's deformation on the shared models (issue 12).
+add_executable(bench_schuller bench_schuller.cpp)
+target_link_libraries(bench_schuller PRIVATE basrelief)
+target_compile_definitions(bench_schuller PRIVATE
+  BASRELIEF_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")

@@ -30,9 +30,12 @@ enum class Method {
   Weyrich2007,
   /// Sun, Rosin, Martin, Langbein 2009: adaptive histogram equalisation.
   Sun2009,
+  /// Schüller, Panozzo, Sorkine-Hornung 2014: the 3D model deformed along the view rays
+  /// (schuller2014.h); needs a model (make_relief's ReliefMesh overload).
+  Schuller2014,
 };
 
-/// "paper", "direct", "weyrich2007" or "sun2009".
+/// "paper", "direct", "weyrich2007", "sun2009" or "schuller2014".
 const char* method_name(Method method);
 
 /// The heightmap filters a heightmap mesher's user expects, applied to the depth first.

@@ -25,7 +25,9 @@
 #include "basrelief/methods.h"
 #include "basrelief/metrics.h"
 #include "basrelief/reconstruct.h"
+#include "basrelief/render.h"
 #include "basrelief/sampling.h"
+#include "basrelief/schuller2014.h"
 #include "basrelief/types.h"
 
 namespace basrelief {
@@ -61,6 +63,9 @@ struct ReliefOptions {
   DepthFilter depth_filter;
   Weyrich2007Options weyrich;  ///< Method::Weyrich2007's parameters.
   Sun2009Options sun;          ///< Method::Sun2009's parameters.
+  /// Method::Schuller2014's parameters. Its slab thickness (height, pixels) 0 takes scale.height
+  /// (converted to pixels) when that is set, else Schuller2014Options' default.
+  Schuller2014Options schuller;
 
   /// Adaptive needs a method that solves for heights on the mesh (Paper); Direct, Weyrich2007
   /// and Sun2009 give heights on the pixel grid, which Full and Error mesh.
@@ -208,6 +213,18 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options 
 ///        "mesh"), a depth image without foreground or whose arrays do not match its size;
 ///        SolverError if Weyrich2007's integration does not solve.
 ReliefResult make_relief(const DepthImage& depth, const ReliefOptions& options = {});
+
+/// Builds the relief of a 3D model seen from `view`. Method::Schuller2014 deforms the model
+/// (schuller2014), renders the deformed model's depth from the view (render_model, orthographic)
+/// and meshes it as make_relief(DepthImage) meshes Direct's heights (Full or Error mode), with
+/// the same output scale, solid and figures; the level's appearance error is measured against
+/// the input model's rendered normals. Its stages: "render" (the input), "schuller2014" (the
+/// deformation), "render deformed". Other methods render the model (normals for Paper, depth for
+/// the depth methods) and run the image overloads.
+/// \throw InvalidInputError as those overloads, render_model and schuller2014 (a model not in
+///        view: parameter "view"); SolverError.
+ReliefResult make_relief(const ReliefMesh& model, const RenderOptions& view,
+                         const ReliefOptions& options = {});
 
 /// A relief kept live for editing: the image, the options, the planar mesh and the factorised
 /// blending system of the first level. Edits that keep the mesh and the matrix (new normals,

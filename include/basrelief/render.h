@@ -67,6 +67,16 @@ struct RenderOptions {
   bool flat = false;     ///< Facet normals instead of angle-weighted vertex normals.
 };
 
+/// The camera axes of a view in model coordinates, as render_model uses them: unit right, up and
+/// back (from the model toward the viewer); a pixel's x grows along right, its height along back.
+struct ViewFrame {
+  Eigen::Vector3d right, up, back;
+};
+
+/// The axes of `options`' view (its view name or angles, turned with its up axis).
+/// \throw InvalidInputError for an unknown view name, a zero up vector or a view along it.
+ViewFrame view_frame(const RenderOptions& options);
+
 /// A rendered model: camera-space normals (METHOD.md convention) with its mask, and depth.
 struct RenderedModel {
   NormalImage image;

@@ -59,6 +59,8 @@ const char* method_name(Method method) {
       return "weyrich2007";
     case Method::Sun2009:
       return "sun2009";
+    case Method::Schuller2014:
+      return "schuller2014";
   }
   return "paper";
 }

@@ -337,6 +337,7 @@ void validate(const ReliefOptions& o) {
   validate(o.depth_filter);
   if (o.method == Method::Weyrich2007) validate(o.weyrich);
   if (o.method == Method::Sun2009) validate(o.sun);
+  if (o.method == Method::Schuller2014) validate(o.schuller);
   require(o.method == Method::Paper || o.mesh != MeshMode::Adaptive,
           std::string("the adaptive mesh needs the paper's method, which solves for heights on the "
                       "mesh; ") +
@@ -452,10 +453,16 @@ Eigen::VectorXd heights_at_vertices(const PlanarMesh& planar, const Eigen::Vecto
   return z;
 }
 
+void mesh_grid_heights(const NormalImage& image, const ReliefOptions& options,
+                       const Eigen::VectorXd& grid_heights, ReliefLevel& level);
+
 }  // namespace
 
 ReliefResult make_relief(const DepthImage& depth, const ReliefOptions& options) {
   validate(options);
+  if (options.method == Method::Schuller2014)
+    throw InvalidInputError(
+        "schuller2014 deforms a 3D model: it needs the model, not a depth image", "method");
   if (depth.width < 2 || depth.height < 2)
     throw InvalidInputError("the depth image must be at least 2 x 2 pixels");
   if (depth.heights.size() != depth.pixel_count() || depth.foreground.size() != depth.pixel_count())
@@ -512,16 +519,28 @@ ReliefResult make_relief(const DepthImage& depth, const ReliefOptions& options) 
       grid_heights = sun2009(filtered, options.sun);
       break;
     case Method::Paper:
+    case Method::Schuller2014:  // refused above
       break;
   }
   level.seconds.emplace_back(name, method_stage.done());
   if (options.method == Method::Weyrich2007) record_solver_times(level);
 
+  mesh_grid_heights(image, options, grid_heights, level);
+  result.levels.push_back(std::move(level));
+  return result;
+}
+
+namespace {
+
+// Heights on the pixel grid (a depth method's), meshed in Full or Error mode and finished; the
+// image gives the foreground, the planar mesh's normals and the appearance's reference.
+void mesh_grid_heights(const NormalImage& image, const ReliefOptions& options,
+                       const Eigen::VectorXd& grid_heights, ReliefLevel& level) {
   const GridFacetCount count = count_grid_facets(image, grid_options(options, options.cutout));
   if (options.mesh == MeshMode::Full) {
     Stage mesh(options, "mesh");
     level.planar = full_grid_mesh(image, grid_options(options, options.cutout));
-    level.heights = heights_at_vertices(level.planar, grid_heights, depth.width, depth.height);
+    level.heights = heights_at_vertices(level.planar, grid_heights, image.width, image.height);
     level.seconds.emplace_back("mesh", mesh.done());
     level.error_vs_full = zero_error(level.heights, image);
     finish_level(image, options, count, nullptr, level);
@@ -534,6 +553,80 @@ ReliefResult make_relief(const DepthImage& depth, const ReliefOptions& options) 
       reference.assign(grid_heights.data(), grid_heights.data() + grid_heights.size());
     finish_level(image, options, count, reference.empty() ? nullptr : &reference, level);
   }
+}
+
+}  // namespace
+
+ReliefResult make_relief(const ReliefMesh& model, const RenderOptions& view,
+                         const ReliefOptions& options) {
+  validate(options);
+  Stage render_stage(options, "render");
+  const RenderedModel input = render_model(model, view);
+  const double render_seconds = render_stage.done();
+  if (std::find(input.image.foreground.begin(), input.image.foreground.end(), 1) ==
+      input.image.foreground.end())
+    throw InvalidInputError("the model is not in view", "view");
+  if (options.method != Method::Schuller2014) {
+    ReliefResult result = options.method == Method::Paper
+                              ? make_relief(input.image, options)
+                              : make_relief(depth_image_of(input), options);
+    result.seconds.insert(result.seconds.begin(), {"render", render_seconds});
+    return result;
+  }
+
+  ReliefResult result;
+  result.method = options.method;
+  result.mesh = options.mesh;
+  result.seconds.emplace_back("render", render_seconds);
+  Schuller2014Options schuller = options.schuller;
+  // A requested output height sets the slab, so that the relief's proportions are the ones
+  // asked for and the final rescale is (nearly) the identity.
+  if (schuller.height == 0 && options.scale.height > 0) {
+    const double xy_scale =
+        options.scale.width_mm > 0 ? options.scale.width_mm / (input.image.width - 1.0) : 1.0;
+    schuller.height = options.scale.height / xy_scale;
+  }
+  ReliefLevel level;
+  Stage method_stage(options, "schuller2014");
+  const Schuller2014Result deformed = schuller2014(model, view, schuller);
+  level.seconds.emplace_back("schuller2014", method_stage.done());
+  Stage again(options, "render deformed");
+  const RenderedModel output = render_model(deformed.deformed, view);
+  level.seconds.emplace_back("render_deformed", again.done());
+  const DepthImage depth = depth_image_of(output);
+  // The orthographic rays keep every vertex over its pixel, so the frames agree; a perspective
+  // viewpoint moves vertices across the view and the deformed model is framed anew.
+  if (output.image.width != input.image.width || output.image.height != input.image.height)
+    throw InvalidInputError(
+        "the deformed model's frame differs from the input's (a perspective viewpoint moves "
+        "its outline); use the orthographic view (view distance 0) for a relief",
+        "schuller.view_distance");
+  // The appearance is measured against the input's normals; the foreground is the deformed
+  // render's (the same pixels up to rounding at the outline).
+  NormalImage image = input.image;
+  const NormalImage own = normals_from_depth(depth);
+  for (std::size_t i = 0; i < image.pixel_count(); ++i) {
+    if (depth.foreground[i] && !input.image.foreground[i]) image.normals[i] = own.normals[i];
+    image.foreground[i] = depth.foreground[i];
+  }
+  require_reachable_budget(image, options);
+  result.width = image.width;
+  result.height = image.height;
+  Eigen::VectorXd grid_heights(static_cast<Eigen::Index>(depth.pixel_count()));
+  for (std::size_t i = 0; i < depth.pixel_count(); ++i)
+    grid_heights[static_cast<Eigen::Index>(i)] = depth.foreground[i] ? depth.heights[i] : 0.0;
+  const AmsSolution& s = deformed.solution;
+  level.solve.solver = s.polished ? "admm-cholmod+polish" : "admm-cholmod";
+  level.solve.unknowns = static_cast<std::size_t>(s.lambda.size()) - 1;
+  level.solve.iterations = s.iterations;
+  level.solve.assemble_seconds = s.setup_seconds + deformed.visibility_seconds;
+  level.solve.factor_seconds = s.factor_seconds;
+  level.solve.solve_seconds = s.iterate_seconds;
+  if (!s.converged && !s.polished)
+    level.warnings.push_back("schuller2014: the QP solver stopped after " +
+                             std::to_string(s.iterations) +
+                             " iterations without meeting its tolerance");
+  mesh_grid_heights(image, options, grid_heights, level);
   result.levels.push_back(std::move(level));
   return result;
 }

@@ -101,6 +101,12 @@ std::string relief_report_json(const ReliefResult& result, std::size_t index,
                          {"weight_floor", options.sun.weight_floor},
                          {"slope_cap", options.sun.slope_cap},
                          {"height_px", options.sun.height}};
+  if (result.method == Method::Schuller2014)
+    method["schuller2014"] = {{"height_px", options.schuller.height},
+                              {"view_distance", options.schuller.view_distance},
+                              {"occluded_weight", options.schuller.occluded_weight},
+                              {"depth_order", options.schuller.depth_order},
+                              {"tolerance", options.schuller.solver.tolerance}};
   report["method"] = method;
   if (result.mesh == MeshMode::Adaptive)
     report["features"] = {{"pixels", result.features.count},

@@ -77,6 +77,11 @@ struct SceneDeleter {
 
 }  // namespace
 
+ViewFrame view_frame(const RenderOptions& options) {
+  const Camera cam = camera_for(options);
+  return {cam.right, cam.up, cam.back};
+}
+
 bool is_model_path(const std::string& path) {
   std::string ext = std::filesystem::path(path).extension().string();
   for (auto& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
