@@ -26,8 +26,8 @@ struct SchullerRun {
 
 SchullerRun relief(const std::string& args, const TempDir& logs) {
   const std::string err_path = logs.file("stderr.txt");
-  const std::string command = br::testing::cli_command(BASRELIEF_CLI) + " relief " + args +
-                              " 2> " + err_path + " > /dev/null";
+  const std::string command = br::testing::cli_command(BASRELIEF_CLI) + " relief " + args + " 2> " +
+                              err_path + " > /dev/null";
   const int status = std::system(command.c_str());
   SchullerRun r;
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -62,9 +62,10 @@ std::string write_model(const TempDir& dir) {
 TEST(CliSchuller2014, ModelToAValidStlOfTheRequestedSize) {
   TempDir out, logs;
   const std::string model = write_model(out);
-  const SchullerRun r = relief(model + " --method schuller2014 --size 128 -q --width-mm 50 --height 3 -o " +
-                           out.file("r.stl") + " --report " + out.file("r.json"),
-                       logs);
+  const SchullerRun r =
+      relief(model + " --method schuller2014 --size 128 -q --width-mm 50 --height 3 -o " +
+                 out.file("r.stl") + " --report " + out.file("r.json"),
+             logs);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   // Binary STL: 80-byte header, a count, 50 bytes a triangle.
   const auto size = std::filesystem::file_size(out.file("r.stl"));
@@ -87,9 +88,8 @@ TEST(CliSchuller2014, ModelToAValidStlOfTheRequestedSize) {
 
 TEST(CliSchuller2014, ANormalImageIsRefusedWithOneLineAndExit2) {
   TempDir out, logs;
-  const SchullerRun r = relief(std::string(BASRELIEF_EXAMPLE) + " --method schuller2014 -o " +
-                           out.file("r.stl"),
-                       logs);
+  const SchullerRun r = relief(
+      std::string(BASRELIEF_EXAMPLE) + " --method schuller2014 -o " + out.file("r.stl"), logs);
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
   EXPECT_NE(r.err.find("3D model"), std::string::npos) << r.err;
