@@ -474,7 +474,8 @@ Eigen::VectorXd heights_at_vertices(const PlanarMesh& planar, const Eigen::Vecto
 }
 
 void mesh_grid_heights(const NormalImage& image, const ReliefOptions& options,
-                       const Eigen::VectorXd& grid_heights, ReliefLevel& level);
+                       const Eigen::VectorXd& grid_heights, ReliefLevel& level,
+                       const DepthImage* vertex_normals_from);
 
 }  // namespace
 
@@ -556,7 +557,8 @@ ReliefResult make_relief(const DepthImage& depth, const ReliefOptions& options) 
   level.seconds.emplace_back(name, method_stage.done());
   if (options.method == Method::Weyrich2007) record_solver_times(level);
 
-  mesh_grid_heights(image, options, grid_heights, level);
+  mesh_grid_heights(image, options, grid_heights, level,
+                    vertex_normals_only ? &filtered : nullptr);
   result.levels.push_back(std::move(level));
   return result;
 }
@@ -564,9 +566,12 @@ ReliefResult make_relief(const DepthImage& depth, const ReliefOptions& options) 
 namespace {
 
 // Heights on the pixel grid (a depth method's), meshed in Full or Error mode and finished; the
-// image gives the foreground, the planar mesh's normals and the appearance's reference.
+// image gives the foreground, the planar mesh's normals and the appearance's reference; with
+// vertex_normals_from (Error mode) the image is a mask only and the vertices' normals come from
+// that depth.
 void mesh_grid_heights(const NormalImage& image, const ReliefOptions& options,
-                       const Eigen::VectorXd& grid_heights, ReliefLevel& level) {
+                       const Eigen::VectorXd& grid_heights, ReliefLevel& level,
+                       const DepthImage* vertex_normals_from) {
   const GridFacetCount count = count_grid_facets(image, grid_options(options, options.cutout));
   if (options.mesh == MeshMode::Full) {
     Stage mesh(options, "mesh");
@@ -576,8 +581,7 @@ void mesh_grid_heights(const NormalImage& image, const ReliefOptions& options,
     level.error_vs_full = zero_error(level.heights, image);
     finish_level(image, options, count, nullptr, level);
   } else {
-    error_level_mesh(image, options, grid_heights, level,
-                     vertex_normals_only ? &filtered : nullptr);
+    error_level_mesh(image, options, grid_heights, level, vertex_normals_from);
     // The error mesh states its largest error itself; the full comparison (RMS, p99, near the
     // outline) is a pass over every pixel (1.3 s at 4096 px), so it is made on request.
     std::vector<double> reference;
@@ -658,7 +662,7 @@ ReliefResult make_relief(const ReliefMesh& model, const RenderOptions& view,
     level.warnings.push_back("schuller2014: the QP solver stopped after " +
                              std::to_string(s.iterations) +
                              " iterations without meeting its tolerance");
-  mesh_grid_heights(image, options, grid_heights, level);
+  mesh_grid_heights(image, options, grid_heights, level, nullptr);
   result.levels.push_back(std::move(level));
   return result;
 }
