@@ -557,8 +557,7 @@ ReliefResult make_relief(const DepthImage& depth, const ReliefOptions& options) 
   level.seconds.emplace_back(name, method_stage.done());
   if (options.method == Method::Weyrich2007) record_solver_times(level);
 
-  mesh_grid_heights(image, options, grid_heights, level,
-                    vertex_normals_only ? &filtered : nullptr);
+  mesh_grid_heights(image, options, grid_heights, level, vertex_normals_only ? &filtered : nullptr);
   result.levels.push_back(std::move(level));
   return result;
 }
