@@ -64,6 +64,7 @@ add_library(basrelief SHARED
   src/io/image_input.cpp
   src/io/normal_image.cpp
   src/io/depth_image.cpp
+  src/io/label_image.cpp
   src/io/mesh_reader.cpp
   src/render/analytic.cpp
   src/render/render_model.cpp
@@ -90,6 +91,7 @@ add_library(basrelief SHARED
   src/methods/depth_filters.cpp
   src/methods/weyrich2007.cpp
   src/methods/sun2009.cpp
+  src/methods/ji2014.cpp
   src/pipeline/pipeline.cpp
   src/pipeline/report.cpp
 )

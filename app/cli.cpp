@@ -115,6 +115,13 @@ std::string flag_of(const std::string& parameter) {
       {"sun.bins", "--sun-bins"},
       {"sun.weight_power", "--sun-weight"},
       {"sun.height", "--sun-height"},
+      {"ji.max_slope", "--ji-max-slope"},
+      {"ji.alpha", "--ji-alpha"},
+      {"ji.style", "--ji-style"},
+      {"ji.target_height", "--ji-height"},
+      {"ji.outline_step", "--ji-outline-step"},
+      {"ji.layer_step", "--ji-layer-step"},
+      {"ji.layers", "--layers"},
   };
   const auto it = flags.find(parameter);
   return it == flags.end() ? std::string() : it->second;

@@ -31,6 +31,8 @@ struct ReliefCommand {
   br::Weyrich2007Options weyrich;
   br::Sun2009Options sun;
   std::string sun_windows = "0.125,0.25,0.5";
+  br::Ji2014Options ji;
+  std::string ji_outline = "zero", layers;
   bool adaptive_options_given = false;  // an option only the adaptive mesh uses (set after parsing)
   bool full = false, cutout = false, solid = false, quiet = false, compare_full = false,
        no_compare_full = false;
@@ -105,6 +107,8 @@ void validate_command(const ReliefCommand& cmd) {
   }
   if (!cmd.report.empty()) require_writable(cmd.report, "report");
   if (cmd.max_pixels == 0) throw br::InvalidInputError("--max-pixels must be > 0");
+  if (!cmd.layers.empty() && cmd.method != "ji2014")
+    throw br::InvalidInputError("--layers is for --method ji2014");
   const std::string mesh = mesh_of(cmd);
   const bool full = mesh == "full";
   if (cmd.full && !cmd.mesh.empty() && cmd.mesh != "full")
@@ -135,11 +139,14 @@ br::ReliefOptions relief_options(const ReliefCommand& cmd) {
   const std::map<std::string, br::Method> methods = {{"paper", br::Method::Paper},
                                                      {"direct", br::Method::Direct},
                                                      {"weyrich2007", br::Method::Weyrich2007},
-                                                     {"sun2009", br::Method::Sun2009}};
+                                                     {"sun2009", br::Method::Sun2009},
+                                                     {"ji2014", br::Method::Ji2014}};
   o.method = methods.at(cmd.method);
   o.depth_filter = cmd.filter;
   o.weyrich = cmd.weyrich;
   o.sun = cmd.sun;
+  o.ji = cmd.ji;
+  o.ji.outline = cmd.ji_outline == "free" ? br::Ji2014Outline::Free : br::Ji2014Outline::Zero;
   o.sun.windows.clear();
   for (const std::string& part : split_list(cmd.sun_windows)) {
     try {
@@ -209,12 +216,17 @@ struct Input {
   br::DepthImage depth;
   br::LoadReport loaded;
   br::DepthLoadReport depth_loaded;
+  std::vector<std::uint32_t> layers;  // --layers, read before any note so a bad one is one line
   double seconds = 0;
 };
 
 Input read_input(const ReliefCommand& cmd, Progress& progress) {
   Input in;
-  const bool depth_method = cmd.method != "paper";
+  const auto read_layers = [&](int width, int height) {
+    if (!cmd.layers.empty())
+      in.layers = br::load_label_image(cmd.layers, width, height, cmd.max_pixels);
+  };
+  const bool depth_method = cmd.method != "paper" && cmd.method != "ji2014";
   if (br::is_model_path(cmd.input)) {
     if (cmd.invert || cmd.depth_scale != 0)
       throw br::InvalidInputError("--invert and --depth-scale are for depth image files");
@@ -228,6 +240,7 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
     const std::size_t seen = static_cast<std::size_t>(
         std::count(rendered.image.foreground.begin(), rendered.image.foreground.end(), 1));
     if (seen == 0) throw br::InvalidInputError("the model is not in view");
+    read_layers(rendered.image.width, rendered.image.height);
     if (in.is_depth) {
       in.depth = br::depth_image_of(rendered);
       in.depth_loaded.background_from = "render";
@@ -262,6 +275,7 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
     progress.begin("load");
     in.depth = br::load_depth_image(cmd.input, load, &in.depth_loaded);
     in.seconds = progress.end();
+    read_layers(in.depth.width, in.depth.height);
     progress.note("depth: background from " + in.depth_loaded.background_from + "; scale " +
                   std::to_string(in.depth_loaded.depth_scale) + " px per unit (" +
                   in.depth_loaded.depth_scale_from + ")");
@@ -278,6 +292,7 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
   progress.begin("load");
   in.normals = br::load_normal_image(cmd.input, load, &in.loaded);
   in.seconds = progress.end();
+  read_layers(in.normals.width, in.normals.height);
   progress.note("normal y: " + in.loaded.normal_y_decision);
   if (in.loaded.repaired_pixels > 0)
     progress.note("repaired " + std::to_string(in.loaded.repaired_pixels) + " invalid normals");
@@ -332,14 +347,15 @@ int run_relief(const ReliefCommand& cmd) {
   validate_command(cmd);
   br::ReliefOptions options = relief_options(cmd);
   br::validate(options);
-  OutputFiles files({cmd.input, cmd.mask});
+  OutputFiles files({cmd.input, cmd.mask, cmd.layers});
   declare_outputs(cmd, options, files);
   files.remove_stale();
   Progress progress(cmd.quiet);
   options.progress = progress.callback();
   const auto start = Clock::now();
 
-  const Input input = read_input(cmd, progress);
+  Input input = read_input(cmd, progress);
+  options.ji.layers = std::move(input.layers);
   if (!cmd.width_mm && output_units(cmd) == "mm")
     progress.note("units: mm, " + number(kDefaultWidthMm) + " mm wide (" +
                   (cmd.units.empty() ? "the default for " + lower_ext(cmd.output) : "--units mm") +
@@ -444,9 +460,10 @@ Command add_relief_command(CLI::App& app) {
       ->add_option("--method", cmd.method,
                    "paper (this paper's: normals, mesh, global blending; on a depth input, the "
                    "depth's normals), direct (the depth is the relief), weyrich2007 (gradient "
-                   "compression, Weyrich et al. 2007) or sun2009 (adaptive histogram "
-                   "equalisation, Sun et al. 2009)")
-      ->check(CLI::IsMember({"paper", "direct", "weyrich2007", "sun2009"}))
+                   "compression, Weyrich et al. 2007), sun2009 (adaptive histogram "
+                   "equalisation, Sun et al. 2009) or ji2014 (normals: Ji-style, our reading of "
+                   "the paper: a screened integration with a round-to-flat style, Ji et al. 2014)")
+      ->check(CLI::IsMember({"paper", "direct", "weyrich2007", "sun2009", "ji2014"}))
       ->capture_default_str();
   relief->add_flag("--invert", cmd.invert,
                    "Depth input: smaller values are nearer (a distance image)");
@@ -506,6 +523,46 @@ Command add_relief_command(CLI::App& app) {
       ->add_option("--sun-height", cmd.sun.height,
                    "sun2009: relief height in pixels (0 = 4% of the longer side)")
       ->capture_default_str();
+  relief
+      ->add_option("--ji-style", cmd.ji.style,
+                   "ji2014: style from 0 (round: pure integration) to 1 (flat: each layer pulled "
+                   "to a plate; screening length N^(1-style) px, N the longer side) (Ji-style, "
+                   "our reading of the paper)")
+      ->capture_default_str();
+  relief
+      ->add_option("--ji-alpha", cmd.ji.alpha,
+                   "ji2014: slope compression ln(1 + alpha x) / alpha, 0 = off (Ji-style, our "
+                   "reading of the paper)")
+      ->capture_default_str();
+  relief
+      ->add_option("--ji-height", cmd.ji.target_height,
+                   "ji2014: target height, the highest point as a fraction of the longer side; 0 "
+                   "= as integrated (Ji-style, our reading of the paper)")
+      ->capture_default_str();
+  relief
+      ->add_option("--ji-max-slope", cmd.ji.max_slope,
+                   "ji2014: normals clamped to this slope (11.43: n_z >= cos 85 degrees)")
+      ->capture_default_str();
+  relief
+      ->add_option("--ji-outline", cmd.ji_outline,
+                   "ji2014: zero (the relief meets the ground at 0 on its outline) or free (the "
+                   "object integrated alone, its lowest point at 0) (Ji-style, our reading of the "
+                   "paper)")
+      ->check(CLI::IsMember({"zero", "free"}))
+      ->capture_default_str();
+  relief
+      ->add_option("--ji-outline-step", cmd.ji.outline_step,
+                   "ji2014: slope left across the outline, 0 = none (Ji-style, our reading of the "
+                   "paper)")
+      ->capture_default_str();
+  relief
+      ->add_option("--ji-layer-step", cmd.ji.layer_step,
+                   "ji2014: slope left across a layer boundary, 0 = none (Ji-style, our reading "
+                   "of the paper)")
+      ->capture_default_str();
+  relief->add_option("--layers", cmd.layers,
+                     "ji2014: label image of the layers (same size as INPUT; each distinct value "
+                     "or colour is one layer)");
   relief
       ->add_option("--mesh", cmd.mesh,
                    "adaptive (the paper's feature-aware resampling), full (pixel grid) or error "

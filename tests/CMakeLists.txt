@@ -20,6 +20,7 @@ add_executable(basrelief_tests
   test_render.cpp
   test_pipeline.cpp
   test_methods.cpp
+  test_ji2014.cpp
 )
 # OpenEXR writes the EXR files OpenCV cannot (tiles, offset data windows, half floats).
 # libpng and libtiff write the files of other writers' layouts (interlaced, tiled, planes, ...);
@@ -31,7 +32,7 @@ target_compile_definitions(basrelief_tests PRIVATE
   BASRELIEF_DATA_DIR="${BASRELIEF_DATA_DIR}")
 gtest_discover_tests(basrelief_tests DISCOVERY_TIMEOUT 60)
 
-add_executable(basrelief_cli_tests test_cli.cpp test_cli_compare.cpp)
+add_executable(basrelief_cli_tests test_cli.cpp test_cli_compare.cpp test_cli_ji2014.cpp)
 target_link_libraries(basrelief_cli_tests PRIVATE basrelief GTest::gtest_main nlohmann_json::nlohmann_json ${OpenCV_LIBS} z)
 target_compile_definitions(basrelief_cli_tests PRIVATE
   BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"

@@ -68,6 +68,16 @@ NormalImage load_normal_image(const std::string& path, const LoadOptions& option
 NormalImage decode_normal_image(const std::uint8_t* data, std::size_t size,
                                 const LoadOptions& options = {}, LoadReport* report = nullptr);
 
+/// Reads a label image (layers of ji2014, methods.h): any PNG, TIFF or EXR of the given size,
+/// grey or colour; each distinct value (the colour channels together, alpha ignored) is one
+/// label. Labels are numbered 0, 1, ... in the order their first pixel is met (row-major from the
+/// top). Returns width * height labels. `max_pixels` is checked from the header, before decoding.
+/// \throw IOError if the file is missing, unreadable, truncated or not an image.
+/// \throw InvalidInputError for an image of another size than width x height (parameter
+///        "ji.layers"), or over max_pixels.
+std::vector<std::uint32_t> load_label_image(const std::string& path, int width, int height,
+                                            std::size_t max_pixels = std::size_t{1} << 24);
+
 /// The type of each sample of PixelSamples.
 enum class SampleType { UInt8, UInt16, Float32, Float64 };
 

@@ -1,16 +1,19 @@
 #pragma once
 /// \file methods.h
-/// Reliefs from a depth image: the heightmap filters, the depth itself as the relief ("direct"),
-/// and the two depth-based methods the paper compares itself with, Weyrich et al. 2007
-/// (gradient-domain compression) and Sun et al. 2009 (adaptive histogram equalisation), as
-/// ../shared/paper/baselines.md digests them. Steps marked "(our reading of the paper)" are
-/// reconstructions: the digest could not read those papers' method sections.
+/// The methods the paper compares itself with, as ../shared/paper/baselines.md digests them.
+/// From a depth image: the heightmap filters, the depth itself as the relief ("direct"), Weyrich
+/// et al. 2007 (gradient-domain compression) and Sun et al. 2009 (adaptive histogram
+/// equalisation). From a normal image: Ji et al. 2014 (a screened least-squares integration with
+/// a round-to-flat style), every step of which is our reading of the paper. Steps marked "(our
+/// reading of the paper)" are reconstructions: the digest could not read those papers' method
+/// sections.
 ///
 /// Each method returns heights on the pixel grid: width * height values, row-major from the top
 /// row (the vertex order of the full plaque grid, full_grid_mesh), in pixels, background 0, the
 /// same as the paper pipeline's full-resolution heights. make_relief (pipeline.h) meshes them
 /// like the paper's relief: the full grid, error-driven meshing, solid, heightmap, report.
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -30,9 +33,13 @@ enum class Method {
   Weyrich2007,
   /// Sun, Rosin, Martin, Langbein 2009: adaptive histogram equalisation.
   Sun2009,
+  /// Ji, Ma, Sun 2014, Ji-style (our reading of the paper): a normal image integrated by a
+  /// screened least-squares solve with a round-to-flat style. On a depth image it runs on the
+  /// depth's normals.
+  Ji2014,
 };
 
-/// "paper", "direct", "weyrich2007" or "sun2009".
+/// "paper", "direct", "weyrich2007", "sun2009" or "ji2014".
 const char* method_name(Method method);
 
 /// The heightmap filters a heightmap mesher's user expects, applied to the depth first.
@@ -137,5 +144,69 @@ void validate(const Sun2009Options& options);
 /// `height`. Background 0. Costs O(pixels + tiles * bins) per window size.
 /// \throw InvalidInputError as validate or for a depth image without foreground.
 Eigen::VectorXd sun2009(const DepthImage& depth, const Sun2009Options& options = {});
+
+/// How ji2014 treats the object's outline (the silhouette against the background).
+enum class Ji2014Outline {
+  /// The background is held at 0 and the slope across the outline is set to outline_step (0: the
+  /// relief starts at height 0 on its outline). The digest's "the F boundary gets H_t = 0".
+  Zero,
+  /// Nothing couples the object to the background: it is integrated on its own (the digest's
+  /// section 0, free boundary) and each connected part is lifted so that its lowest pixel is 0.
+  Free,
+};
+
+/// Parameters of Ji, Ma, Sun 2014 (digest section 3). Every step of the digest is tagged [U]: this
+/// is a Ji-style method, our reading of the paper, not the authors' equations. Heights are in
+/// pixels and slopes in pixels of height per pixel, so the parameters mean the same at every
+/// image size.
+struct Ji2014Options {
+  /// Normals to slopes: n_z is clamped to at least cos(atan(max_slope)), so |g| <= max_slope
+  /// (digest: n_z >= cos 85 degrees, 11.43).
+  double max_slope = 11.43;
+  /// Compression of the slope magnitude, C(x) = ln(1 + alpha x) / alpha (the attenuation of
+  /// Weyrich et al., which the digest names for this step); the direction is kept. 0 = off.
+  double alpha = 1;
+  /// Style, from round (0) to flat (1): the weight mu of the screening term
+  /// mu * sum (h - P)^2 that pulls each pixel toward its layer's plate height P (the mean height
+  /// of that layer in the round relief). 0 is pure least-squares integration (mu = 0); above 0
+  /// the screening length is N^(1 - style) pixels, N the image's longer side (N px: nearly round;
+  /// 1 px: flat plates that keep only the finest detail).
+  double style = 0.5;
+  /// The relief's highest point after the solve, as a fraction of the image's longer side (the
+  /// digest's target height; 0.04 is 41 px at 1024 px). 0 = the heights as integrated, in pixels.
+  double target_height = 0.04;
+  Ji2014Outline outline = Ji2014Outline::Zero;
+  /// Outline Zero: the slope left across the outline, along the object's own slope there (0: the
+  /// relief meets the ground at height 0).
+  double outline_step = 0;
+  /// The slope left across a layer boundary, along the slope there (0: the layers meet without a
+  /// step in the round style; the flat style puts each on its own plate).
+  double layer_step = 0;
+  /// Layers: one label per pixel (width * height, row-major from the top); pixels with the same
+  /// value are one layer. Empty = the whole object is one layer.
+  std::vector<std::uint32_t> layers;
+  /// The solves (BlendingSolver on the full pixel grid, gradient energy).
+  SolverKind solver = SolverKind::Auto;
+  double tolerance = 1e-7;
+  int max_iterations = 2000;
+};
+
+/// Checks options before any work. \throw InvalidInputError naming the field ("ji.style").
+void validate(const Ji2014Options& options);
+
+/// Ji et al. 2014 on a normal image, our reading of the paper (digest section 3): per pixel the
+/// slope g = -(n_x, n_y) / n_z with n_z clamped, its magnitude compressed; each facet of the full
+/// pixel grid (rising diagonal) takes the mean slope of its pixels, except facets across a layer
+/// boundary (layer_step) or the outline (outline_step, or dropped with Outline::Free). The round
+/// relief h0 minimises sum_f (4/3) A_f |grad h_f - g_f|^2 (the gradient energy of the paper's
+/// blending solve with beta = 0: the masked Poisson energy of the digest's section 0); with
+/// style > 0 the relief minimises the same plus mu sum_i (h_i - P_i)^2, P_i the mean of h0 over
+/// pixel i's layer (solved as h - P, so BlendingSolver's uniform pull toward 0 serves). Then it
+/// is scaled to target_height. Heights in pixels, width * height values, background 0.
+/// `report` (may be null) gets the last solve's figures.
+/// \throw InvalidInputError as validate, for layers of another size than the image, or for an
+///        image without foreground; SolverError.
+Eigen::VectorXd ji2014(const NormalImage& image, const Ji2014Options& options = {},
+                       SolveReport* report = nullptr);
 
 }  // namespace basrelief

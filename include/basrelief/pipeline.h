@@ -61,9 +61,10 @@ struct ReliefOptions {
   DepthFilter depth_filter;
   Weyrich2007Options weyrich;  ///< Method::Weyrich2007's parameters.
   Sun2009Options sun;          ///< Method::Sun2009's parameters.
+  Ji2014Options ji;            ///< Method::Ji2014's parameters (a normal image's method).
 
-  /// Adaptive needs a method that solves for heights on the mesh (Paper); Direct, Weyrich2007
-  /// and Sun2009 give heights on the pixel grid, which Full and Error mesh.
+  /// Adaptive needs a method that solves for heights on the mesh (Paper); Direct, Weyrich2007,
+  /// Sun2009 and Ji2014 give heights on the pixel grid, which Full and Error mesh.
   MeshMode mesh = MeshMode::Adaptive;
   /// Keep only the object and a rim of background vertices (else a plaque over the whole image).
   bool cutout = false;
@@ -190,9 +191,10 @@ struct ReliefResult {
 };
 
 /// Builds the relief(s) of a normal image: mesh, solve, error-driven remeshing, output scale and
-/// solid, with the figures of every stage. Deterministic for given options.
+/// solid, with the figures of every stage. Deterministic for given options. Method::Ji2014 makes
+/// its heights on the pixel grid (ji2014, methods.h) and meshes them as Full or Error mode does.
 /// \throw InvalidInputError for bad options (parameter() names the option; a method other than
-///        Paper needs a depth image: parameter "method") or an image without foreground;
+///        Paper or Ji2014 needs a depth image: parameter "method") or an image without foreground;
 ///        SolverError if a valid problem does not solve.
 ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options = {});
 
@@ -201,7 +203,7 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options 
 /// full-resolution relief (Full or Error mode), with the same output scale, solid and figures.
 /// The level's appearance error is measured against the filtered depth's normals; in Error mode
 /// error_vs_full is stated with compare_with_full or measure_appearance (error_mesh always holds
-/// the largest error). Method::Paper
+/// the largest error). Method::Paper (and Method::Ji2014)
 /// runs the paper's pipeline on the filtered depth's normals (normals_from_depth), in any mesh
 /// mode, and says so in the level's warnings.
 /// \throw InvalidInputError for bad options (Adaptive with a method other than Paper: parameter

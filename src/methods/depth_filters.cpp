@@ -59,6 +59,8 @@ const char* method_name(Method method) {
       return "weyrich2007";
     case Method::Sun2009:
       return "sun2009";
+    case Method::Ji2014:
+      return "ji2014";
   }
   return "paper";
 }

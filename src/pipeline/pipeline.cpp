@@ -337,6 +337,7 @@ void validate(const ReliefOptions& o) {
   validate(o.depth_filter);
   if (o.method == Method::Weyrich2007) validate(o.weyrich);
   if (o.method == Method::Sun2009) validate(o.sun);
+  if (o.method == Method::Ji2014) validate(o.ji);
   require(o.method == Method::Paper || o.mesh != MeshMode::Adaptive,
           std::string("the adaptive mesh needs the paper's method, which solves for heights on the "
                       "mesh; ") +
@@ -360,8 +361,49 @@ void require_reachable_budget(const NormalImage& image, const ReliefOptions& opt
                             "triangles");
 }
 
+// Ji2014: heights on the pixel grid from the normals, meshed like the depth methods' heights.
+ReliefResult ji2014_relief(const NormalImage& image, const ReliefOptions& options) {
+  ReliefResult result;
+  result.width = image.width;
+  result.height = image.height;
+  result.method = options.method;
+  result.mesh = options.mesh;
+  ReliefLevel level;
+  Stage method_stage(options, "ji2014");
+  const Eigen::VectorXd grid_heights = ji2014(image, options.ji, &level.solve);
+  level.seconds.emplace_back("ji2014", method_stage.done());
+  record_solver_times(level);
+  const GridFacetCount count = count_grid_facets(image, grid_options(options, options.cutout));
+  std::vector<double> reference;
+  if (options.mesh == MeshMode::Full) {
+    Stage mesh(options, "mesh");
+    level.planar = full_grid_mesh(image, grid_options(options, options.cutout));
+    level.heights.resize(level.planar.vertices.rows());
+    for (Eigen::Index v = 0; v < level.planar.vertices.rows(); ++v) {
+      const auto c = static_cast<Eigen::Index>(std::floor(level.planar.vertices(v, 0)));
+      const auto r =
+          static_cast<Eigen::Index>(std::floor(image.height - level.planar.vertices(v, 1)));
+      level.heights[v] = grid_heights[r * image.width + c];
+    }
+    level.seconds.emplace_back("mesh", mesh.done());
+    level.error_vs_full = zero_error(level.heights, image);
+  } else {
+    error_level_mesh(image, options, grid_heights, level);
+    if (options.compare_with_full || options.measure_appearance)
+      reference.assign(grid_heights.data(), grid_heights.data() + grid_heights.size());
+  }
+  finish_level(image, options, count, reference.empty() ? nullptr : &reference, level);
+  result.levels.push_back(std::move(level));
+  return result;
+}
+
 ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options) {
   validate(options);
+  if (options.method == Method::Ji2014) {
+    require_foreground(image);
+    require_reachable_budget(image, options);
+    return ji2014_relief(image, options);
+  }
   if (options.method != Method::Paper)
     throw InvalidInputError(
         std::string(method_name(options.method)) + " works on a depth image, not a normal image",
@@ -480,13 +522,14 @@ ReliefResult make_relief(const DepthImage& depth, const ReliefOptions& options) 
   const NormalImage image = normals_from_depth(filtered);
   shared.emplace_back("filter", filter_stage.done());
 
-  if (options.method == Method::Paper) {
+  if (options.method == Method::Paper || options.method == Method::Ji2014) {
     ReliefOptions paper = options;
     ReliefResult result = make_relief(image, paper);
     result.seconds.insert(result.seconds.begin(), shared.begin(), shared.end());
     for (ReliefLevel& level : result.levels)
       level.warnings.push_back(
-          "the paper's method ran on normals computed from the depth (central differences)");
+          std::string(options.method == Method::Paper ? "the paper's method" : "ji2014") +
+          " ran on normals computed from the depth (central differences)");
     return result;
   }
   require_reachable_budget(image, options);
@@ -512,6 +555,7 @@ ReliefResult make_relief(const DepthImage& depth, const ReliefOptions& options) 
       grid_heights = sun2009(filtered, options.sun);
       break;
     case Method::Paper:
+    case Method::Ji2014:
       break;
   }
   level.seconds.emplace_back(name, method_stage.done());

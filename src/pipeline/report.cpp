@@ -101,6 +101,15 @@ std::string relief_report_json(const ReliefResult& result, std::size_t index,
                          {"weight_floor", options.sun.weight_floor},
                          {"slope_cap", options.sun.slope_cap},
                          {"height_px", options.sun.height}};
+  if (result.method == Method::Ji2014)
+    method["ji2014"] = {{"max_slope", options.ji.max_slope},
+                        {"alpha", options.ji.alpha},
+                        {"style", options.ji.style},
+                        {"target_height", options.ji.target_height},
+                        {"outline", options.ji.outline == Ji2014Outline::Free ? "free" : "zero"},
+                        {"outline_step", options.ji.outline_step},
+                        {"layer_step", options.ji.layer_step},
+                        {"layers", !options.ji.layers.empty()}};
   report["method"] = method;
   if (result.mesh == MeshMode::Adaptive)
     report["features"] = {{"pixels", result.features.count},

@@ -1,0 +1,75 @@
+// End-to-end: `basrelief relief --method ji2014` with --layers, and its bad inputs.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <filesystem>
+#include <fstream>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <sstream>
+
+#include "basrelief/io.h"
+#include "basrelief/render.h"
+#include "test_helpers.h"
+
+namespace br = basrelief;
+using br::testing::TempDir;
+
+namespace {
+
+struct CliRun {
+  int exit_code = -1;
+  std::string err;
+};
+
+CliRun run_cli(const std::string& args, const TempDir& logs) {
+  const std::string err_path = logs.file("stderr.txt");
+  const std::string command =
+      br::testing::cli_command(BASRELIEF_CLI) + " " + args + " 2> " + err_path + " > /dev/null";
+  const int status = std::system(command.c_str());
+  CliRun r;
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  std::ifstream in(err_path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  r.err = ss.str();
+  std::filesystem::remove(err_path);
+  return r;
+}
+
+}  // namespace
+
+// The command: ji2014 runs on a normal image with --layers; bad --layers inputs get one line on
+// stderr, exit 2 and no output.
+TEST(Ji2014, CliRunsWithLayersAndRefusesBadLayerImages) {
+  TempDir in, out, logs;
+  const int size = 48;
+  br::save_normal_image(in.file("n.png"),
+                        br::render_analytic_normals(br::medallion_scene(), size, size), 16);
+  cv::Mat halves(size, size, CV_8UC1, cv::Scalar(0));
+  halves(cv::Rect(0, 0, size / 2, size)).setTo(255);
+  cv::imwrite(in.file("layers.png"), halves);
+  cv::imwrite(in.file("small.png"), cv::Mat(size / 2, size, CV_8UC1, cv::Scalar(0)));
+  std::ofstream(in.file("junk.png")) << "not an image";
+  const std::string n = in.file("n.png");
+  const CliRun ok = run_cli("relief " + n + " --method ji2014 --layers " + in.file("layers.png") +
+                                " --ji-style 0.7 --mesh full -o " + out.file("ok.ply") +
+                                " --report " + out.file("ok.json"),
+                            logs);
+  EXPECT_EQ(ok.exit_code, 0) << ok.err;
+  EXPECT_TRUE(std::filesystem::exists(out.file("ok.ply")));
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"wrong size", n + " --method ji2014 --layers " + in.file("small.png")},
+      {"unreadable", n + " --method ji2014 --layers " + in.file("junk.png")},
+      {"missing", n + " --method ji2014 --layers " + in.file("none.png")},
+      {"layers without ji2014", n + " --layers " + in.file("layers.png")},
+      {"style out of range", n + " --method ji2014 --ji-style 2"},
+      {"adaptive", n + " --method ji2014 --mesh adaptive"},
+  };
+  for (const auto& [what, args] : cases) {
+    const CliRun r = run_cli("relief " + args + " -o " + out.file("bad.stl"), logs);
+    EXPECT_EQ(r.exit_code, 2) << what << ": " << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << what << ": " << r.err;
+    EXPECT_FALSE(std::filesystem::exists(out.file("bad.stl"))) << what;
+  }
+}
