@@ -41,7 +41,7 @@ methods: build
 	@bash scripts/methods.sh methods
 
 # The paper's Section 5 measured on the shared models (bench/paper/): OUT=folder (default
-# paper-report/), ONLY=section[,section] (levels, style, triangulation, outline) to run part of it.
+# paper-report/), ONLY=section[,section] (levels, style, triangulation, outline, methods) to run part of it.
 OUT ?= paper-report
 ONLY ?=
 paper: build

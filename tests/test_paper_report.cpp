@@ -66,7 +66,7 @@ int PaperReport::status_ = -1;
 TEST_F(PaperReport, HoldsEverySectionAndTheRunsFacts) {
   EXPECT_EQ(report_["schema"], "basrelief-paper-report");
   for (const char* key : {"environment", "run", "paper", "levels", "fig3", "fig8", "fig9",
-                          "outline", "models_measured", "skipped", "failures"})
+                          "outline", "methods", "models_measured", "skipped", "failures"})
     EXPECT_TRUE(report_.contains(key)) << key;
   EXPECT_EQ(report_["models_measured"].size(), 1u);
   EXPECT_TRUE(report_["failures"].empty());
@@ -198,3 +198,43 @@ TEST(PaperReportAlone, OneSectionAloneAndBadArguments) {
 }
 
 }  // namespace
+
+// The methods section (Table 1, Table 2, Fig. 11): every method made a relief of the same height
+// on the smoke input, each has its time, appearance error and D_H against the paper's relief,
+// the figure exists, and the paper's own numbers stand beside ours, labelled.
+TEST_F(PaperReport, MethodsSectionHasEveryMethodAtTheSameHeight) {
+  ASSERT_TRUE(report_.contains("methods"));
+  const json& m = report_["methods"];
+  ASSERT_EQ(m["models"].size(), 1u);
+  const json& model = m["models"][0];
+  const double height = model["relief_height_px"];
+  EXPECT_NEAR(height, 0.05 * std::max(model["width"].get<int>(), model["height"].get<int>()),
+              1e-9);
+  std::vector<std::string> names;
+  for (const json& row : model["methods"]) {
+    const std::string name = row["method"];
+    names.push_back(name);
+    SCOPED_TRACE(name);
+    EXPECT_NEAR(row["z_max"].get<double>(), height, 1e-6 * height);
+    EXPECT_GT(row["seconds"].get<double>(), 0);
+    EXPECT_GT(row["facets"].get<long>(), 0);
+    EXPECT_GT(row["appearance_degrees"]["pixels"].get<long>(), 0);
+    if (name == "paper") {
+      EXPECT_FALSE(row.contains("dh"));
+      continue;
+    }
+    const json& dh = row["dh"];
+    // Another method's relief differs from the paper's, but by less than its height.
+    EXPECT_GT(dh["hausdorff_relative"].get<double>(), 0);
+    EXPECT_LE(dh["hausdorff_relative"].get<double>() * dh["diagonal_px"].get<double>(),
+              height * (1 + 1e-9));
+    EXPECT_GE(dh["hausdorff_relative"].get<double>(),
+              dh["to_paper_max_relative"].get<double>());
+  }
+  EXPECT_EQ(names, (std::vector<std::string>{"paper", "weyrich2007", "sun2009", "ji2014"}));
+  ASSERT_TRUE(m.contains("fig11"));
+  EXPECT_TRUE(fs::exists(*out_ / m["fig11"]["picture"].get<std::string>()));
+  EXPECT_NE(markdown_.find("## Table 1, Table 2 and Fig. 11"), std::string::npos);
+  EXPECT_NE(markdown_.find("paper's Ji et al. [13]"), std::string::npos);
+  EXPECT_EQ(report_["paper"]["table1"]["rows"][0]["values"][4], 31.74);
+}

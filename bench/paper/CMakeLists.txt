@@ -1,5 +1,5 @@
 # The paper report (`make paper`): Section 5 of the paper measured through the public library.
-add_executable(basrelief_paper main.cpp measure.cpp markdown.cpp environment.cpp)
+add_executable(basrelief_paper main.cpp measure.cpp methods.cpp markdown.cpp environment.cpp)
 target_link_libraries(basrelief_paper PRIVATE basrelief nlohmann_json::nlohmann_json)
 target_include_directories(basrelief_paper PRIVATE ${PROJECT_SOURCE_DIR}/app)
 target_compile_definitions(basrelief_paper PRIVATE

@@ -7,7 +7,7 @@
 // Writes DIR/report.md, DIR/report.json (every number of the report), DIR/pictures/*.png and
 // DIR/runs/*.json (the library's own report of every run). Sections: levels (Fig. 6, Fig. 1,
 // Fig. 7 and the size claim), style (Fig. 8 and 9), triangulation (Fig. 3), outline (small
-// images). --smoke measures a tiny synthetic image instead of the shared models (the test).
+// images), methods (Tables 1 and 2, Fig. 11: the other methods). --smoke measures a tiny synthetic image instead of the shared models (the test).
 // Exit status: 0 done (also when no model is there: the report says nothing was measured),
 // 1 a measurement failed (the report says which), 2 bad arguments.
 #include <algorithm>
@@ -52,6 +52,28 @@ paper::Json published() {
                       "64MB, while ours can be only 17MB"},
                      {"others_mb", 64},
                      {"ours_mb", 17}};
+  // Table 1 (seconds) and Table 2 (D_H against the paper's relief), as printed; columns in the
+  // paper's order.
+  p["table1"] = {{"caption", "Table 1. Comparison of computational time (seconds)"},
+                 {"columns",
+                  {"Schüller et al. [26]", "Weyrich et al. [20]", "Sun et al. [12]",
+                   "Ji et al. [13]", "Ours"}},
+                 {"rows",
+                  {{{"model", "Buddha"}, {"values", {56.84, 52.74, 45.63, 50.15, 31.74}}},
+                   {{"model", "Oldman"}, {"values", {25.37, 21.92, 19.89, 20.54, 15.31}}},
+                   {{"model", "Dragon"}, {"values", {40.14, 30.59, 25.67, 29.35, 22.60}}},
+                   {{"model", "Armadillo"}, {"values", {46.21, 42.91, 29.65, 34.49, 27.73}}}}}};
+  p["table2"] = {
+      {"caption", "Table 2. Hausdorff distance (DH) for different methods"},
+      {"columns",
+       {"Schüller et al. [26]", "Weyrich et al. [20]", "Sun et al. [12]", "Ji et al. [13]"}},
+      {"rows",
+       {{{"model", "Angle"}, {"values", {0.1045, 0.1834, 0.1887, 0.1557}}},
+        {{"model", "Feline"}, {"values", {0.1007, 0.1769, 0.1819, 0.1936}}},
+        {{"model", "Armadillo"}, {"values", {0.1166, 0.2047, 0.1738, 0.2106}}}}}};
+  p["fig11"] =
+      "three models (not named in the caption); Schüller, Weyrich, Ji, Sun and ours; \"the output "
+      "height of all results is 0.5\" (pictures only)";
   p["fig1"] = "horsewoman at k = 5/8, 5/9, 1/2 (pictures only)";
   p["fig3"] = "planar triangulations at k = 5/8, 5/9, 1/2 (pictures only)";
   p["fig7"] =
@@ -84,7 +106,7 @@ int usage(const char* why) {
                "[--models FILE,...]\n"
                "         [--size N] [--outline-size N] [--outline-fraction F] [--repeats N]\n"
                "         [--picture-size N] [--smoke] [--invoked-as TEXT]\n"
-               "sections: levels, style, triangulation, outline\n",
+               "sections: levels, style, triangulation, outline, methods\n",
                why);
   return 2;
 }

@@ -482,6 +482,146 @@ void outline_section(const Json& r, std::string& md) {
     }
 }
 
+// The paper's published table row for a model by the paper's name, or null.
+const Json* paper_row(const Json& table, const std::string& name) {
+  if (name.empty()) return nullptr;
+  for (const Json& row : table["rows"])
+    if (row["model"] == name) return &row;
+  return nullptr;
+}
+
+// The paper's value in `table` for a method's paper column, "-" where it has none.
+std::string paper_value(const Json& table, const Json* row, const std::string& column,
+                        int decimals) {
+  if (!row) return "-";
+  const Json& columns = table["columns"];
+  for (std::size_t i = 0; i < columns.size(); ++i)
+    if (columns[i] == column) return fixed((*row)["values"][i].get<double>(), decimals);
+  return "-";
+}
+
+void methods_section(const Json& r, std::string& md) {
+  const Json& m = r["methods"];
+  const Json& t1 = r["paper"]["table1"];
+  const Json& t2 = r["paper"]["table2"];
+  md += "## Table 1, Table 2 and Fig. 11: the other methods\n\n";
+  // In pieces: format() holds 1024 characters.
+  md += format(
+      "Each model rendered at %d px (longest side, front view) to a normal image and a depth "
+      "image; every method makes its relief at the same highest point, %s, heights in pixels: ",
+      m["size"].get<int>(), m["height"].get<std::string>().c_str());
+  md +=
+      "`paper` from the normals with its adaptive mesh at k = 5/9 (gradient energy, beta 0.1, "
+      "delta 15, plaque), `weyrich2007` and `sun2009` from the depth, `ji2014` from the "
+      "normals, each of these with its defaults and the error-driven mesh within 0.2% of the "
+      "height (the command's default). ";
+  md += format(
+      "Time: make_relief's wall time, median of %d runs (no model reading, rendering or file "
+      "writing). ",
+      m["repeats"].get<int>());
+  md +=
+      "D_H: Eq. 8 from each relief's vertices to the paper's relief and from the paper's "
+      "relief's vertices to it, the larger of the two divided by the diagonal of the paper's "
+      "relief's bounding box (plaque included). Appearance: mean angle between the rendered "
+      "normals and each relief's normals over the object's pixels, at the common height. ";
+  md +=
+      "Numbers in the columns marked \"paper's\" are the paper's own (Tables 1 and 2), on its "
+      "machine, its models and its renders, beside ours where it names the same model. Rerun "
+      "this section alone with `make paper ONLY=methods`.\n\n";
+  std::vector<std::string> cols = {"!model", "image"};
+  for (const Json& c : m["columns"]) {
+    cols.push_back(c["method"].get<std::string>() + " s");
+    if (!c["paper_column"].get<std::string>().empty())
+      cols.push_back("paper's " + c["paper_column"].get<std::string>());
+  }
+  cols.push_back("paper's Schüller et al. [26]");
+  md += "**Table 1's analogue: seconds.**\n\n" + header(cols);
+  for (const Json& x : m["models"]) {
+    const Json* published = paper_row(t1, x["paper_name"].get<std::string>());
+    std::vector<std::string> cells = {
+        x["name"].get<std::string>() +
+            (published ? " (" + x["paper_name"].get<std::string>() + ")" : ""),
+        format("%d x %d", x["width"].get<int>(), x["height"].get<int>())};
+    for (const Json& c : m["columns"]) {
+      std::string ours = "-";
+      for (const Json& row : x["methods"])
+        if (row["method"] == c["method"]) ours = fixed(num(row, "seconds"), 3);
+      cells.push_back(ours);
+      if (!c["paper_column"].get<std::string>().empty())
+        cells.push_back(paper_value(t1, published, c["paper_column"], 2));
+    }
+    cells.push_back(paper_value(t1, published, "Schüller et al. [26]", 2));
+    md += row(cells);
+  }
+  md += "\nThe paper's Table 1 also has Oldman (" +
+        paper_value(t1, paper_row(t1, "Oldman"), "Ours", 2) +
+        " s for its method), a model the shared data does not hold.\n\n";
+
+  cols = {"!model"};
+  for (const Json& c : m["columns"]) {
+    if (c["method"] == "paper") continue;
+    cols.push_back(c["method"].get<std::string>() + " D_H");
+    if (!c["paper_column"].get<std::string>().empty())
+      cols.push_back("paper's " + c["paper_column"].get<std::string>());
+  }
+  cols.push_back("paper's Schüller et al. [26]");
+  md +=
+      "**Table 2's analogue: D_H against the paper's method** (fraction of the diagonal, as "
+      "the paper prints it).\n\n" +
+      header(cols);
+  for (const Json& x : m["models"]) {
+    const Json* published = paper_row(t2, x["paper_name"].get<std::string>());
+    std::vector<std::string> cells = {
+        x["name"].get<std::string>() +
+        (published ? " (" + x["paper_name"].get<std::string>() + ")" : "")};
+    for (const Json& c : m["columns"]) {
+      if (c["method"] == "paper") continue;
+      std::string ours = "-";
+      for (const Json& row : x["methods"])
+        if (row["method"] == c["method"] && row.contains("dh"))
+          ours = fixed(num(row["dh"], "hausdorff_relative"), 4);
+      cells.push_back(ours);
+      if (!c["paper_column"].get<std::string>().empty())
+        cells.push_back(paper_value(t2, published, c["paper_column"], 4));
+    }
+    cells.push_back(paper_value(t2, published, "Schüller et al. [26]", 4));
+    md += row(cells);
+  }
+  md += "\nThe paper's Table 2 also has Angle (" +
+        paper_value(t2, paper_row(t2, "Angle"), "Weyrich et al. [20]", 4) +
+        " for Weyrich et al.), a model the shared data does not hold. Its distances are 10-20% "
+        "of the diagonal; the paper does not say how its reliefs were placed or scaled before "
+        "they were compared, so ours (plaques of the same image and the same height, in the "
+        "same pixel frame) cannot be compared with them in size.\n\n";
+
+  cols = {"!model"};
+  for (const Json& c : m["columns"]) cols.push_back(c["method"].get<std::string>());
+  md += "**Appearance error**, mean degrees (median in brackets).\n\n" + header(cols);
+  for (const Json& x : m["models"]) {
+    std::vector<std::string> cells = {x["name"].get<std::string>()};
+    for (const Json& c : m["columns"]) {
+      std::string ours = "-";
+      for (const Json& row : x["methods"])
+        if (row["method"] == c["method"])
+          ours = fixed(num(row["appearance_degrees"], "mean"), 1) + " (" +
+                 fixed(num(row["appearance_degrees"], "median"), 1) + ")";
+      cells.push_back(ours);
+    }
+    md += row(cells);
+  }
+  md += "\n";
+  if (m.contains("fig11")) {
+    std::string names, order;
+    for (const Json& n : m["fig11"]["models"])
+      names += (names.empty() ? "" : ", ") + n.get<std::string>();
+    for (const Json& c : m["columns"])
+      order += (order.empty() ? "" : ", ") + c["method"].get<std::string>();
+    md += "**Fig. 11's analogue**: one row per model (" + names + "), one column per method (" +
+          order + "), drawn from below at 55 degrees.\n\n" +
+          image(m["fig11"]["picture"].get<std::string>(), 900) + "\n\n";
+  }
+}
+
 }  // namespace
 
 std::string markdown(const Json& r) {
@@ -491,10 +631,12 @@ std::string markdown(const Json& r) {
       "Every number below comes from this run (report.json holds them all; runs/ holds the "
       "library's own report of each run) except those labelled as the paper's, which are "
       "quoted from its text.\n\n";
+  const bool methods = r.contains("methods") && !r["methods"]["models"].empty();
   if (r["models_measured"].empty()) {
     md += "**Nothing was measured**: no model was found under `" +
           r["run"]["settings"]["data"].get<std::string>() + "/models`.\n\n";
     inputs_section(r, md);
+    if (methods) methods_section(r, md);
     return md;
   }
   inputs_section(r, md);
@@ -506,6 +648,7 @@ std::string markdown(const Json& r) {
   if (r.contains("fig3")) triangulation_section(r, md);
   if (r.contains("fig8")) style_section(r, md);
   if (r.contains("outline")) outline_section(r, md);
+  if (methods) methods_section(r, md);
   return md;
 }
 

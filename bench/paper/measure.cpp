@@ -675,6 +675,12 @@ Json measure(const Settings& s) {
   const std::vector<Source> inputs = sources(c);
   doc["models_measured"] = Json::array();
   for (const Source& source : inputs) doc["models_measured"].push_back(source.name);
+  // The methods section reads its own models (Table 1 and 2's), so it runs before the others.
+  if (wants(s, "methods")) {
+    const auto start = Clock::now();
+    doc["methods"] = measure_methods(s, doc["skipped"], doc["failures"]);
+    doc["section_seconds"]["methods"] = seconds_since(start);
+  }
   if (inputs.empty()) return doc;
   const Source& main_source = inputs.front();
   // Fig. 3's small render: a quarter of the main size (the paper's pictures are small too).

@@ -16,7 +16,8 @@ namespace paper {
 using Json = nlohmann::ordered_json;
 
 // The sections of the report, each of which can be run alone (--only).
-inline const std::vector<std::string> kSections = {"levels", "style", "triangulation", "outline"};
+inline const std::vector<std::string> kSections = {"levels", "style", "triangulation", "outline",
+                                                   "methods"};
 
 struct Settings {
   std::string out = "paper-report";  // folder written
@@ -37,6 +38,10 @@ bool wants(const Settings& s, const std::string& section);
 // Runs every section asked for, writes pictures under settings.out and returns the document.
 // Models that are absent or fail are recorded as skipped, with the reason.
 Json measure(const Settings& settings);
+
+// The methods section (methods.cpp): Table 1, Table 2 and Fig. 11 of the paper, every method on
+// the shared models. Absent models go to `skipped`, failed ones to `failures`.
+Json measure_methods(const Settings& settings, Json& skipped, Json& failures);
 
 // The machine, its load, the libraries compiled in and the repository's commit.
 Json environment();
