@@ -324,6 +324,32 @@ TEST(Ji2014, MakeReliefMeshesItsHeightsInFullAndErrorModes) {
   EXPECT_GT(level.appearance->pixels, 0u);
 }
 
+// A depth image given ji2014 runs it on the depth's normals, as the paper's method does, and says
+// so.
+TEST(Ji2014, OnADepthImageItRunsOnTheDepthsNormals) {
+  br::DepthImage depth;
+  depth.width = depth.height = 48;
+  depth.heights.assign(depth.pixel_count(), 0.0f);
+  depth.foreground.assign(depth.pixel_count(), 0);
+  for (int r = 0; r < 48; ++r)
+    for (int c = 0; c < 48; ++c) {
+      const double d2 = (c - 23.5) * (c - 23.5) + (r - 23.5) * (r - 23.5);
+      if (d2 >= 18 * 18) continue;
+      depth.foreground[depth.index(c, r)] = 1;
+      depth.heights[depth.index(c, r)] = static_cast<float>(std::sqrt(30.0 * 30.0 - d2));
+    }
+  br::ReliefOptions o;
+  o.method = br::Method::Ji2014;
+  o.mesh = br::MeshMode::Full;
+  const br::ReliefResult from_depth = br::make_relief(depth, o);
+  const br::ReliefResult from_normals = br::make_relief(br::normals_from_depth(depth), o);
+  ASSERT_EQ(from_depth.levels.size(), 1u);
+  EXPECT_LT((from_depth.levels[0].heights - from_normals.levels[0].heights).cwiseAbs().maxCoeff(),
+            1e-12);
+  ASSERT_FALSE(from_depth.levels[0].warnings.empty());
+  EXPECT_NE(from_depth.levels[0].warnings.back().find("ji2014"), std::string::npos);
+}
+
 // A label image: each distinct colour one label, numbered in order of appearance; the wrong size
 // and an unreadable file are refused.
 TEST(Ji2014, LabelImagesReadEachDistinctValueAsALayer) {

@@ -500,6 +500,13 @@ std::string paper_value(const Json& table, const Json* row, const std::string& c
   return "-";
 }
 
+// Whether one of the measured methods stands for the paper's column (else the paper's numbers for
+// it get a column of their own at the end).
+bool has_column(const Json& columns, const std::string& paper_column) {
+  return std::any_of(columns.begin(), columns.end(),
+                     [&](const Json& c) { return c["paper_column"] == paper_column; });
+}
+
 void methods_section(const Json& r, std::string& md) {
   const Json& m = r["methods"];
   const Json& t1 = r["paper"]["table1"];
@@ -534,7 +541,9 @@ void methods_section(const Json& r, std::string& md) {
     if (!c["paper_column"].get<std::string>().empty())
       cols.push_back("paper's " + c["paper_column"].get<std::string>());
   }
-  cols.push_back("paper's Schüller et al. [26]");
+  const std::string schuller = "Schüller et al. [26]";
+  const bool schuller_measured = has_column(m["columns"], schuller);
+  if (!schuller_measured) cols.push_back("paper's " + schuller);
   md += "**Table 1's analogue: seconds.**\n\n" + header(cols);
   for (const Json& x : m["models"]) {
     const Json* published = paper_row(t1, x["paper_name"].get<std::string>());
@@ -550,7 +559,7 @@ void methods_section(const Json& r, std::string& md) {
       if (!c["paper_column"].get<std::string>().empty())
         cells.push_back(paper_value(t1, published, c["paper_column"], 2));
     }
-    cells.push_back(paper_value(t1, published, "Schüller et al. [26]", 2));
+    if (!schuller_measured) cells.push_back(paper_value(t1, published, schuller, 2));
     md += row(cells);
   }
   md += "\nThe paper's Table 1 also has Oldman (" +
@@ -564,7 +573,7 @@ void methods_section(const Json& r, std::string& md) {
     if (!c["paper_column"].get<std::string>().empty())
       cols.push_back("paper's " + c["paper_column"].get<std::string>());
   }
-  cols.push_back("paper's Schüller et al. [26]");
+  if (!schuller_measured) cols.push_back("paper's " + schuller);
   md +=
       "**Table 2's analogue: D_H against the paper's method** (fraction of the diagonal, as "
       "the paper prints it).\n\n" +
@@ -584,7 +593,7 @@ void methods_section(const Json& r, std::string& md) {
       if (!c["paper_column"].get<std::string>().empty())
         cells.push_back(paper_value(t2, published, c["paper_column"], 4));
     }
-    cells.push_back(paper_value(t2, published, "Schüller et al. [26]", 4));
+    if (!schuller_measured) cells.push_back(paper_value(t2, published, schuller, 4));
     md += row(cells);
   }
   md += "\nThe paper's Table 2 also has Angle (" +

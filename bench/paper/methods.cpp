@@ -316,7 +316,7 @@ Json measure_methods(const Settings& s, Json& skipped, Json& failures) {
     const std::string file = "pictures/methods-fig11.png";
     const int columns = static_cast<int>(methods().size());
     br::write_mesh_preview((fs::path(s.out) / file).string(), grid_of(cells, columns),
-                           figure_view(std::clamp(s.picture_size * columns, 256, 1600)));
+                           figure_view(std::clamp(s.picture_size * columns, 256, 1200)));
     section["fig11"] = {{"picture", file}, {"models", figure_models}, {"columns", columns}};
   }
   return section;

@@ -203,7 +203,7 @@ void validate(const Ji2014Options& options);
 /// style > 0 the relief minimises the same plus mu sum_i (h_i - P_i)^2, P_i the mean of h0 over
 /// pixel i's layer (solved as h - P, so BlendingSolver's uniform pull toward 0 serves). Then it
 /// is scaled to target_height. Heights in pixels, width * height values, background 0.
-/// `report` (may be null) gets the last solve's figures.
+/// `report` (may be null) gets the last solve's figures, its times those of both solves.
 /// \throw InvalidInputError as validate, for layers of another size than the image, or for an
 ///        image without foreground; SolverError.
 Eigen::VectorXd ji2014(const NormalImage& image, const Ji2014Options& options = {},
