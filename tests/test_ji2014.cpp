@@ -350,6 +350,25 @@ TEST(Ji2014, OnADepthImageItRunsOnTheDepthsNormals) {
   EXPECT_NE(from_depth.levels[0].warnings.back().find("ji2014"), std::string::npos);
 }
 
+// A session keeps the paper's factorised system: asked for another method, it refuses instead of
+// silently making the paper's relief.
+TEST(Ji2014, ASessionRefusesAnotherMethod) {
+  const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 32, 32);
+  br::ReliefOptions o;
+  o.mesh = br::MeshMode::Full;
+  o.method = br::Method::Ji2014;
+  try {
+    br::ReliefSession session(image, o);
+    ADD_FAILURE() << "a ji2014 session was made";
+  } catch (const br::InvalidInputError& e) {
+    EXPECT_EQ(e.parameter(), "method");
+  }
+  o.method = br::Method::Paper;
+  br::ReliefSession session(image, o);
+  o.method = br::Method::Ji2014;
+  EXPECT_THROW(session.set_options(o), br::InvalidInputError);
+}
+
 // A label image: each distinct colour one label, numbered in order of appearance; the wrong size
 // and an unreadable file are refused.
 TEST(Ji2014, LabelImagesReadEachDistinctValueAsALayer) {

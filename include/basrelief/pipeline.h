@@ -228,7 +228,7 @@ ReliefResult make_relief(const DepthImage& depth, const ReliefOptions& options =
 class ReliefSession {
  public:
   /// Builds the first relief (as make_relief with the first level only).
-  /// \throw as make_relief.
+  /// \throw as make_relief; InvalidInputError (parameter "method") for a method other than Paper.
   ReliefSession(NormalImage image, ReliefOptions options);
   ~ReliefSession();
   ReliefSession(ReliefSession&&) noexcept;

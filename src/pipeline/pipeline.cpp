@@ -363,6 +363,8 @@ void require_reachable_budget(const NormalImage& image, const ReliefOptions& opt
                             "triangles");
 }
 
+namespace {
+
 // Ji2014: heights on the pixel grid from the normals, meshed like the depth methods' heights.
 ReliefResult ji2014_relief(const NormalImage& image, const ReliefOptions& options) {
   ReliefResult result;
@@ -398,6 +400,8 @@ ReliefResult ji2014_relief(const NormalImage& image, const ReliefOptions& option
   result.levels.push_back(std::move(level));
   return result;
 }
+
+}  // namespace
 
 ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options) {
   validate(options);
@@ -680,9 +684,22 @@ struct ReliefSession::Impl {
   }
 };
 
+namespace {
+
+// A session keeps the paper's blending system; the other methods would be silently replaced by it.
+void require_session_method(const ReliefOptions& options) {
+  if (options.method != Method::Paper)
+    throw InvalidInputError(std::string("a relief session runs the paper's method, not ") +
+                                method_name(options.method) + " (make_relief runs the others)",
+                            "method");
+}
+
+}  // namespace
+
 ReliefSession::ReliefSession(NormalImage image, ReliefOptions options)
     : impl_(std::make_unique<Impl>()) {
   validate(options);
+  require_session_method(options);
   require_foreground(image);
   require_reachable_budget(image, options);
   Impl& m = *impl_;
@@ -741,6 +758,7 @@ const ReliefLevel& ReliefSession::set_image(NormalImage image) {
 
 const ReliefLevel& ReliefSession::set_options(ReliefOptions options) {
   validate(options);
+  require_session_method(options);
   Impl& m = *impl_;
   const ReliefOptions& old = m.options;
   const bool remesh =

@@ -1,7 +1,8 @@
 // libFuzzer harness: normal image and mask decoding from memory (decode_normal_image, mask file
 // bytes), then the pipeline (make_relief) on the small image (issue 9). The first byte picks the
 // y convention and whether a mask is given; with a mask, the next two bytes give its length and it
-// follows; the second byte picks the mesh mode, cutout and solid. Images above 64 x 64 pixels are
+// follows; the second byte picks the mesh mode, cutout and solid, and ji2014 with its style,
+// outline and layers. Images above 64 x 64 pixels are
 // refused by the size limit, as the CLI refuses ones above --max-pixels. A decoded image must hold
 // unit normals facing the viewer and a mask of its size; each relief must be finite, its triangles
 // valid indices; a solid must be closed (every edge used twice). Anything else must be one of the
@@ -68,6 +69,19 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   relief.cvt_iterations = 2;
   if (relief.mesh == br::MeshMode::Error) relief.max_error_fraction = 0.02;
   relief.params.max_iterations = 500;
+  // The normal-image methods: the paper's, or ji2014 on the grid meshes (style, outline, layers
+  // from the image's own bytes).
+  if (relief.mesh != br::MeshMode::Adaptive && (mode & 16)) {
+    relief.method = br::Method::Ji2014;
+    relief.ji.style = (mode & 32) ? 0.6 : 0.0;
+    relief.ji.outline = (mode & 64) ? br::Ji2014Outline::Free : br::Ji2014Outline::Zero;
+    relief.ji.max_iterations = 500;
+    if (mode & 128) {
+      relief.ji.layers.resize(image.pixel_count());
+      for (std::size_t i = 0; i < image.pixel_count(); ++i)
+        relief.ji.layers[i] = image.normals[i].x() > 0 ? 1 : 0;
+    }
+  }
   try {
     const br::ReliefResult result = br::make_relief(image, relief);
     for (const br::ReliefLevel& level : result.levels) {
