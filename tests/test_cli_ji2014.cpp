@@ -52,12 +52,22 @@ TEST(Ji2014, CliRunsWithLayersAndRefusesBadLayerImages) {
   cv::imwrite(in.file("small.png"), cv::Mat(size / 2, size, CV_8UC1, cv::Scalar(0)));
   std::ofstream(in.file("junk.png")) << "not an image";
   const std::string n = in.file("n.png");
-  const CliRun ok = run_cli("relief " + n + " --method ji2014 --layers " + in.file("layers.png") +
-                                " --ji-style 0.7 --mesh full -o " + out.file("ok.ply") +
-                                " --report " + out.file("ok.json"),
-                            logs);
-  EXPECT_EQ(ok.exit_code, 0) << ok.err;
-  EXPECT_TRUE(std::filesystem::exists(out.file("ok.ply")));
+  // Full and error meshes, through the solid, heightmap, preview and report paths.
+  for (const std::string mesh : {"full", "error"}) {
+    const CliRun ok = run_cli(
+        "relief " + n + " --method ji2014 --layers " + in.file("layers.png") +
+            " --ji-style 0.7 --mesh " + mesh + " --solid --width-mm 50 -o " +
+            out.file(mesh + ".stl") + " --heightmap " + out.file(mesh + "-h.png") + " --preview " +
+            out.file(mesh + "-p.png") + " --report " + out.file(mesh + ".json"),
+        logs);
+    EXPECT_EQ(ok.exit_code, 0) << mesh << ": " << ok.err;
+    for (const std::string suffix : {".stl", "-h.png", "-p.png", ".json"})
+      EXPECT_TRUE(std::filesystem::exists(out.file(mesh + suffix))) << mesh << suffix;
+    std::ifstream report(out.file(mesh + ".json"));
+    const std::string text((std::istreambuf_iterator<char>(report)),
+                           std::istreambuf_iterator<char>());
+    EXPECT_NE(text.find("\"ji2014\""), std::string::npos) << mesh;
+  }
   const std::vector<std::pair<std::string, std::string>> cases = {
       {"wrong size", n + " --method ji2014 --layers " + in.file("small.png")},
       {"unreadable", n + " --method ji2014 --layers " + in.file("junk.png")},
