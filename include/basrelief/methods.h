@@ -196,8 +196,9 @@ void validate(const Ji2014Options& options);
 
 /// Ji et al. 2014 on a normal image, our reading of the paper (digest section 3): per pixel the
 /// slope g = -(n_x, n_y) / n_z with n_z clamped, its magnitude compressed; each facet of the full
-/// pixel grid (rising diagonal) takes the mean slope of its pixels, except facets across a layer
-/// boundary (layer_step) or the outline (outline_step, or dropped with Outline::Free). The round
+/// pixel grid (rising diagonal) takes along each of its two axis-parallel legs the mean slope of
+/// the leg's two pixels (exact for a quadratic), except facets across a layer boundary
+/// (layer_step) or the outline (outline_step, or dropped with Outline::Free). The round
 /// relief h0 minimises sum_f (4/3) A_f |grad h_f - g_f|^2 (the gradient energy of the paper's
 /// blending solve with beta = 0: the masked Poisson energy of the digest's section 0); with
 /// style > 0 the relief minimises the same plus mu sum_i (h_i - P_i)^2, P_i the mean of h0 over
