@@ -92,20 +92,28 @@ const std::vector<MethodRow>& methods() {
 }
 
 // The models of the section, with the paper's name for the ones its tables have (Table 1:
-// Buddha, Oldman, Dragon, Armadillo; Table 2: Angle, Feline, Armadillo). The paper's "Oldman" is
-// not among the shared models: the two old men's busts stand beside it, unmatched.
+// Buddha, Oldman, Dragon, Armadillo; Table 2: Angle, Feline, Armadillo), and the view that shows
+// each from the front (the feline's up is -z; Max Planck and the lion face -z). The paper's
+// "Oldman" and "Angle" are not among the shared models. Every shared model but the decimated
+// copy of the bunny (bunny-libigl.off).
 struct MethodModel {
   std::string name, file, paper_name;
+  std::string view = "front";
+  Eigen::Vector3d up = Eigen::Vector3d::UnitY();
 };
 const std::vector<MethodModel> kMethodModels = {
     {"armadillo", "armadillo.obj", "Armadillo"},
     {"dragon", "dragon.obj", "Dragon"},
     {"happy-buddha", "happy-buddha.obj", "Buddha"},
-    {"feline", "feline.obj", "Feline"},
+    {"feline", "feline.obj", "Feline", "front", -Eigen::Vector3d::UnitZ()},
     {"lucy", "lucy.obj", ""},
+    {"bunny", "stanford-bunny.obj", ""},
+    {"lion", "lion.off", "", "back"},
     {"nefertiti", "nefertiti-lowres.obj", ""},
     {"demosthenes", "demosthenes-low-res.obj", ""},
-    {"max-planck", "max-planck-decimated.obj", ""},
+    {"max-planck", "max-planck-decimated.obj", "", "back"},
+    {"face", "face.obj", ""},
+    {"penny", "penny.glb", ""},
 };
 // Fig. 11's three models: the paper's Table 2 has Angle (not shared), Feline and Armadillo; the
 // figure takes the armadillo and the two busts whose terms allow showing them (Nefertiti: public
@@ -173,14 +181,22 @@ double median(std::vector<double> v) {
 struct Input {
   std::string name, file, paper_name;
   std::shared_ptr<const br::ReliefMesh> model;
+  std::string view = "front";
+  Eigen::Vector3d up = Eigen::Vector3d::UnitY();
 };
 
 // One model: every method, timed, measured against the paper's relief; the reliefs kept for the
 // figure when the model is one of its.
 Json measure_model(const Settings& s, const Input& in, std::vector<br::ReliefMesh>* kept) {
-  Json model = {{"name", in.name}, {"file", in.file}, {"paper_name", in.paper_name}};
+  Json model = {{"name", in.name},
+                {"file", in.file},
+                {"paper_name", in.paper_name},
+                {"view", in.view},
+                {"up", {in.up.x(), in.up.y(), in.up.z()}}};
   br::RenderOptions view;
   view.size = s.size;
+  view.view = in.view;
+  view.up = in.up;
   const auto render_start = Clock::now();
   const br::RenderedModel rendered = br::render_model(*in.model, view);
   const br::DepthImage depth = br::depth_image_of(rendered);
@@ -277,7 +293,8 @@ Json measure_methods(const Settings& s, Json& skipped, Json& failures) {
       }
       try {
         inputs.push_back({m.name, "models/" + m.file, m.paper_name,
-                          std::make_shared<const br::ReliefMesh>(br::read_mesh(path.string()))});
+                          std::make_shared<const br::ReliefMesh>(br::read_mesh(path.string())),
+                          m.view, m.up});
       } catch (const br::Error& e) {
         skipped.push_back({{"section", "methods"},
                            {"model", m.name},
