@@ -514,9 +514,9 @@ void methods_section(const Json& r, std::string& md) {
   md += "## Table 1, Table 2 and Fig. 11: the other methods\n\n";
   // In pieces: format() holds 1024 characters.
   md += format(
-      "Each model rendered at %d px (longest side, from the front: report.json says each view) to "
-      "a normal image and a depth "
-      "image; every method makes its relief at the same highest point, %s, heights in pixels: ",
+      "Each model rendered at %d px (longest side, from the front: report.json says each view) "
+      "to a normal image and a depth image; every method makes its relief at the same highest "
+      "point, %s, heights in pixels: ",
       m["size"].get<int>(), m["height"].get<std::string>().c_str());
   md +=
       "`paper` from the normals with its adaptive mesh at k = 5/9 (gradient energy, beta 0.1, "
