@@ -1,7 +1,7 @@
 // The methods section of the paper report: Table 1 (time of each method), Table 2 (D_H of each
 // against the paper's method, Eq. 8 normalised by its relief's diagonal) and Fig. 11 (reliefs of
 // three models side by side, with each one's appearance error), on the shared models rendered to
-// normal and depth images from one view. Every method is one row of kMethods.
+// normal and depth images from one view. Every method is one row of methods().
 #include <algorithm>
 #include <chrono>
 #include <cmath>
