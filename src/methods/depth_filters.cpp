@@ -61,6 +61,8 @@ const char* method_name(Method method) {
       return "sun2009";
     case Method::Schuller2014:
       return "schuller2014";
+    case Method::Ji2014:
+      return "ji2014";
   }
   return "paper";
 }
