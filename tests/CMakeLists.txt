@@ -20,6 +20,7 @@ add_executable(basrelief_tests
   test_render.cpp
   test_pipeline.cpp
   test_methods.cpp
+  test_background.cpp
 )
 # OpenEXR writes the EXR files OpenCV cannot (tiles, offset data windows, half floats).
 # libpng and libtiff write the files of other writers' layouts (interlaced, tiled, planes, ...);

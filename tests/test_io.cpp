@@ -337,7 +337,7 @@ TEST(Io, InvalidNormalsAreRepairedAndCounted) {
   rgb.at<cv::Vec3b>(7, 7) = {200, 250, 250};                // length 1.3
   cv::imwrite(dir.file("bad.png"), rgb);
   br::LoadOptions options;
-  options.background_angle_deg = 0;  // keep every pixel as object
+  options.background.mode = br::BackgroundMode::None;  // keep every pixel as object
   br::LoadReport report;
   const br::NormalImage image = br::load_normal_image(dir.file("bad.png"), options, &report);
   EXPECT_EQ(report.repaired_pixels, 3u);
@@ -509,7 +509,7 @@ TEST(Io, FloatEncodingOfSamplesIsHonoured) {
   s.type = br::SampleType::Float32;
   br::LoadOptions options;
   options.normal_y = br::NormalY::Up;
-  options.background_angle_deg = 0;
+  options.background.mode = br::BackgroundMode::None;
   s.float_encoding = br::FloatEncoding::Components;
   const br::NormalImage components = br::normal_image_from_samples(s, options);
   s.float_encoding = br::FloatEncoding::Unit;
@@ -648,7 +648,11 @@ TEST(Io, BadSamplesAreRefused) {
   s.width = s.height = 8;
   s.channels = 4;
   s.type = br::SampleType::UInt16;
-  EXPECT_NO_THROW(br::normal_image_from_samples(s));
+  // One colour everywhere is all background by the border rule: keep every pixel, so that each
+  // change below is refused for its own reason.
+  br::LoadOptions keep;
+  keep.background.mode = br::BackgroundMode::None;
+  EXPECT_NO_THROW(br::normal_image_from_samples(s, keep));
   for (auto change : std::vector<std::function<void(br::PixelSamples&)>>{
            [](br::PixelSamples& b) { b.data = nullptr; },
            [](br::PixelSamples& b) { b.size_bytes -= 2; },
@@ -661,7 +665,7 @@ TEST(Io, BadSamplesAreRefused) {
            }}) {
     br::PixelSamples bad = s;
     change(bad);
-    EXPECT_THROW(br::normal_image_from_samples(bad), br::InvalidInputError);
+    EXPECT_THROW(br::normal_image_from_samples(bad, keep), br::InvalidInputError);
   }
   std::vector<float> nan(3 * 4 * 4, 0.5f);
   nan[7] = std::numeric_limits<float>::quiet_NaN();
@@ -670,7 +674,7 @@ TEST(Io, BadSamplesAreRefused) {
   f.size_bytes = nan.size() * sizeof(float);
   f.width = f.height = 4;
   f.type = br::SampleType::Float32;
-  EXPECT_THROW(br::normal_image_from_samples(f), br::InvalidInputError);
+  EXPECT_THROW(br::normal_image_from_samples(f, keep), br::InvalidInputError);
 }
 
 TEST(Io, TruncatedOrDamagedBytesThrowLibraryErrors) {
@@ -767,7 +771,7 @@ TEST(Io, TiffWithItsDirectoryFirstReadsAndTruncatedIsRefusedFromTheHeader) {
   const std::vector<std::uint8_t> tiff = directory_first_tiff();
   br::LoadOptions options;
   options.normal_y = br::NormalY::Up;
-  options.background_angle_deg = 0;
+  options.background.mode = br::BackgroundMode::None;
   const br::NormalImage image = br::decode_normal_image(tiff.data(), tiff.size(), options);
   ASSERT_EQ(image.width, 4);
   ASSERT_EQ(image.height, 4);
@@ -828,7 +832,7 @@ TEST(Io, ExrWithOffsetWindowTilesOrHalfFloatsIsRead) {
     }
     br::LoadOptions options;
     options.normal_y = br::NormalY::Up;
-    options.background_angle_deg = 0;
+    options.background.mode = br::BackgroundMode::None;
     br::LoadReport report;
     const br::NormalImage image = br::load_normal_image(dir.file(name), options, &report);
     ASSERT_EQ(image.width, w) << name;

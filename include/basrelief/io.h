@@ -3,6 +3,7 @@
 /// Reading inputs: normal images and depth images (PNG 8/16-bit, TIFF, OpenEXR) with their masks,
 /// and meshes.
 
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <iosfwd>
@@ -20,8 +21,39 @@ enum class NormalY {
   Auto,  ///< Decided from the data: the sign that makes the slope field closer to curl-free.
 };
 
+/// How the background (height 0) of an image is found.
+enum class BackgroundMode {
+  /// A mask if one is given; else alpha < 0.5 if the image has a non-opaque alpha channel; else
+  /// the border-connected region of the border's uniform colour (the colour at least a quarter
+  /// of the border holds, the most frequent one, compared exactly: the same sample values);
+  /// else none. Depth images also take their NaN pixels before the border rule.
+  Auto,
+  None,    ///< Every pixel is object (alpha is ignored; a depth image's NaN pixels stay background).
+  Mask,    ///< The mask, which must be given.
+  Colour,  ///< Every pixel of Background::colour, wherever it lies.
+};
+
+/// The background asked for: a mode and, for Colour, the colour.
+struct Background {
+  BackgroundMode mode = BackgroundMode::Auto;
+  /// Colour mode: R, G, B channel values in [0, 1]. A pixel matches when every channel is within
+  /// half an 8-bit step (0.5 / 255) of it: an 8-bit colour matches exactly, and the 16-bit and
+  /// float values that round to it. A depth image takes a grey colour (R = G = B) only.
+  std::array<double, 3> colour{0, 0, 0};
+};
+
+/// Parses "auto", "none", "mask", a colour name ("white", "black", "grey"/"gray" = 128),
+/// "#rrggbb" (hex) or "r,g,b" (0-255 each).
+/// \throw InvalidInputError (parameter "background") for anything else.
+Background parse_background(const std::string& text);
+
+/// "auto", "none", "mask" or the colour as "#rrggbb".
+std::string background_name(const Background& background);
+
 struct LoadOptions {
   NormalY normal_y = NormalY::Auto;
+  /// How the background is found; a mask (below) is only read in Auto and Mask modes.
+  Background background;
   /// An optional mask (nonzero = object), which overrides alpha and the background rule. Give it
   /// at most one way: an image file, the bytes of one, or a ready per-pixel array. A colour mask
   /// is object wherever any of its colour channels is nonzero (its alpha is not read).
@@ -33,16 +65,24 @@ struct LoadOptions {
   std::size_t max_pixels = std::size_t{1} << 24;
   /// Smallest n_z kept; normals below are clamped to it (they are counted as repaired).
   float min_normal_z = 0.02f;
-  /// Angle in degrees within which a border-connected pixel near (0,0,1) counts as background.
-  double background_angle_deg = 2.0;
 };
 
 /// What load_normal_image found and decided, for the user and the report.
 struct LoadReport {
   int channels = 0;             ///< Channels in the file or the samples (3 or 4).
   int bits = 0;                 ///< 8, 16, 32 (float) or 64 (double).
-  std::string background_from;  ///< "alpha", "mask", "rule" or "none".
+  /// "alpha", "mask", "rule" (the border's uniform colour), "colour" (given) or "none".
+  std::string background_from;
   std::size_t foreground_pixels = 0;
+  std::size_t background_pixels = 0;
+  /// The background's colour (R, G, B in [0, 1]) for "rule" and "colour", else empty.
+  std::vector<double> background_colour;
+  /// Human-readable: what the background is and why, e.g. "auto: the border's uniform colour
+  /// (255, 255, 255), 4800 pixels".
+  std::string background_decision;
+  /// What the user should know (one line each), e.g. a border that looks like a background but
+  /// is not uniform.
+  std::vector<std::string> warnings;
   std::size_t repaired_pixels = 0;  ///< Foreground normals renormalised or clamped.
   bool flipped_y = false;           ///< True when y was flipped (Down, or Auto decided so).
   std::string normal_y_decision;    ///< Human-readable: what was decided and why.
@@ -96,12 +136,13 @@ struct PixelSamples {
 
 /// A normal image from raw samples, with the same decoding, background rule, repairs and
 /// y-convention decision as the files (one implementation serves both).
-/// Background: the mask if one is given in options; else alpha < 0.5 if there is a non-opaque
-/// alpha channel; else pixels with normal (0,0,0), black, or within background_angle_deg of
-/// (0,0,1) that are connected to the image border.
+/// Background: as options.background says (BackgroundMode): by default the mask if one is given;
+/// else alpha < 0.5 if there is a non-opaque alpha channel; else the border-connected region of
+/// the border's uniform colour; else none.
 /// \throw InvalidInputError for null data or a size that does not match, channels other than 3
 ///        or 4, NaN/inf values, more than max_pixels pixels, fewer than 2 x 2, a mask of another
-///        size or given more than one way, or an image with no foreground at all.
+///        size or given more than one way, Mask mode without a mask or a mask with None or Colour
+///        (parameter "background"), or an image with no foreground at all.
 /// \throw IOError if a mask file cannot be read.
 NormalImage normal_image_from_samples(const PixelSamples& samples, const LoadOptions& options = {},
                                       LoadReport* report = nullptr);
@@ -130,6 +171,8 @@ void save_normal_image(const std::string& path, const NormalImage& image, int bi
 
 /// How a depth image's values become heights (see load_depth_image).
 struct DepthLoadOptions {
+  /// How the background is found (BackgroundMode; Colour takes a grey colour, R = G = B).
+  Background background;
   /// An optional mask (nonzero = object), which overrides alpha, NaN and the background rule.
   /// Give it at most one way, as LoadOptions' mask.
   std::string mask_path;
@@ -152,8 +195,10 @@ struct DepthLoadOptions {
 struct DepthLoadReport {
   int channels = 0;             ///< In the file or the samples: 1, 2 (grey + alpha), 3 or 4.
   int bits = 0;                 ///< 8, 16, 32 (float) or 64 (double).
-  std::string background_from;  ///< "mask", "alpha", "nan", "rule" or "none".
+  std::string background_from;  ///< "mask", "alpha", "nan", "rule", "colour" or "none".
   std::size_t foreground_pixels = 0;
+  std::size_t background_pixels = 0;
+  std::string background_decision;      ///< Human-readable: what the background is and why.
   std::size_t nan_pixels = 0;           ///< NaN values (always background).
   double depth_scale = 0;               ///< Pixels of height per unit of value, as used.
   std::string depth_scale_from;         ///< How it was chosen, for the user.
@@ -185,6 +230,8 @@ DepthImage decode_depth_image(const std::uint8_t* data, std::size_t size,
 /// the NaN pixels if there are any; else the border-connected constant value: the value held by
 /// at least a quarter of the border pixels (the most frequent one) and every pixel of that value
 /// connected to the border through such pixels. NaN pixels are background whatever the rule.
+/// options.background changes the rule as for normal images (Colour: a grey value, matched within
+/// half an 8-bit step of its [0, 1] value; for floats, the value itself within 0.5/255).
 /// \throw InvalidInputError for null data or a size that does not match, other channel counts,
 ///        colour (R, G, B differ), infinite values, more than max_pixels pixels, fewer than 2 x 2,
 ///        a mask of another size or given more than one way, a depth_scale that is not > 0 and

@@ -7,6 +7,7 @@
 
 #include "basrelief/io.h"
 #include "core/image_codec.h"
+#include "io/background.h"
 #include "io/image_input.h"
 
 namespace basrelief {
@@ -73,59 +74,6 @@ GreyValues read_grey(const SampleView& px, const std::string& name) {
   return out;
 }
 
-// The background rule: the value most of the border holds (at least a quarter of it), and every
-// pixel of that value connected to the border through such pixels. Returns false when no value
-// holds enough of the border.
-bool border_constant_background(const std::vector<float>& value, int w, int h,
-                                std::vector<std::uint8_t>& fg, float& constant) {
-  std::vector<float> border;
-  border.reserve(2 * static_cast<std::size_t>(w + h));
-  auto at = [&](int c, int r) { return static_cast<std::size_t>(r) * w + c; };
-  for (int c = 0; c < w; ++c) {
-    border.push_back(value[at(c, 0)]);
-    border.push_back(value[at(c, h - 1)]);
-  }
-  for (int r = 1; r + 1 < h; ++r) {
-    border.push_back(value[at(0, r)]);
-    border.push_back(value[at(w - 1, r)]);
-  }
-  std::sort(border.begin(), border.end());
-  std::size_t best = 0, run = 0;
-  for (std::size_t k = 0; k < border.size(); ++k) {
-    run = (k > 0 && border[k] == border[k - 1]) ? run + 1 : 1;
-    if (run > best) {
-      best = run;
-      constant = border[k];
-    }
-  }
-  if (4 * best < border.size()) return false;
-  std::vector<std::size_t> stack;
-  auto push = [&](std::size_t i) {
-    if (fg[i] && value[i] == constant) {
-      fg[i] = 0;
-      stack.push_back(i);
-    }
-  };
-  for (int c = 0; c < w; ++c) {
-    push(at(c, 0));
-    push(at(c, h - 1));
-  }
-  for (int r = 0; r < h; ++r) {
-    push(at(0, r));
-    push(at(w - 1, r));
-  }
-  while (!stack.empty()) {
-    const std::size_t i = stack.back();
-    stack.pop_back();
-    const int r = static_cast<int>(i / w), c = static_cast<int>(i % w);
-    if (c > 0) push(i - 1);
-    if (c + 1 < w) push(i + 1);
-    if (r > 0) push(i - w);
-    if (r + 1 < h) push(i + w);
-  }
-  return true;
-}
-
 DepthImage build_depth_image(const SampleView& px, const std::string& name,
                              const DepthLoadOptions& options, DepthLoadReport& rep) {
   const int ch = px.channels;
@@ -166,28 +114,32 @@ DepthImage build_depth_image(const SampleView& px, const std::string& name,
   image.width = w;
   image.height = h;
   image.foreground.assign(n, 1);
-  bool ground_from_rule = false;
-  float constant = 0;
-  const detail::MaskSource mask = detail::mask_source(options);
-  if (mask.given()) {
-    image.foreground = detail::mask_from_source(mask, w, h, "the depth image");
-    rep.background_from = "mask";
-  } else if (!grey.alpha.empty() &&
-             *std::min_element(grey.alpha.begin(), grey.alpha.end()) < 0.5f) {
-    for (std::size_t i = 0; i < n; ++i) image.foreground[i] = grey.alpha[i] >= 0.5f ? 1 : 0;
-    rep.background_from = "alpha";
-  } else if (rep.nan_pixels > 0) {
-    rep.background_from = "nan";
-  } else {
-    ground_from_rule = border_constant_background(value, w, h, image.foreground, constant);
-    const bool any =
-        std::find(image.foreground.begin(), image.foreground.end(), 0) != image.foreground.end();
-    rep.background_from = any ? "rule" : "none";
-  }
+  const Background& asked = options.background;
+  if (asked.mode == BackgroundMode::Colour &&
+      !(asked.colour[0] == asked.colour[1] && asked.colour[0] == asked.colour[2]))
+    throw InvalidInputError("a depth image's background colour is grey (R = G = B), not " +
+                                background_name(asked),
+                            "background");
+  const double unit = rep.bits == 8 ? 1.0 / 255.0 : rep.bits == 16 ? 1.0 / 65535.0 : 1.0;
+  std::vector<detail::Pixel<1>> pixels(n);
+  for (std::size_t i = 0; i < n; ++i) pixels[i] = {value[i]};
+  detail::BackgroundDecision bg = detail::decide_background(
+      pixels, w, h,
+      {asked, detail::mask_source(options), grey.alpha, rep.nan_pixels > 0, unit, 1.0,
+       "the depth image", !is_float});
+  image.foreground = std::move(bg.foreground);
+  rep.background_from = std::move(bg.from);
+  rep.background_decision = std::move(bg.decision);
+  for (std::string& warning : bg.warnings) rep.warnings.push_back(std::move(warning));
+  // The rule's value and a given colour are the ground (height 0).
+  const bool ground_from_rule = !bg.colour.empty();
+  const double constant = ground_from_rule ? bg.colour[0] / unit : 0.0;
   // NaN holds no height: background whatever else says.
   for (std::size_t i = 0; i < n; ++i)
     if (std::isnan(value[i])) image.foreground[i] = 0;
 
+  rep.background_pixels = static_cast<std::size_t>(
+      std::count(image.foreground.begin(), image.foreground.end(), std::uint8_t{0}));
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
   for (std::size_t i = 0; i < n; ++i) {
     if (!image.foreground[i]) continue;
@@ -196,7 +148,8 @@ DepthImage build_depth_image(const SampleView& px, const std::string& name,
     hi = std::max(hi, static_cast<double>(value[i]));
   }
   if (rep.foreground_pixels == 0)
-    throw InvalidInputError(name + " has no foreground: every pixel is background");
+    throw InvalidInputError(name + " has no foreground: every pixel is background (" +
+                            rep.background_decision + ")");
 
   const double sign = options.invert ? -1.0 : 1.0;
   const double half_side = 0.5 * std::max(w, h);

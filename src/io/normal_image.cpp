@@ -8,6 +8,7 @@
 #include "basrelief/io.h"
 #include "core/atomic_file.h"
 #include "core/image_codec.h"
+#include "io/background.h"
 #include "io/image_input.h"
 
 namespace basrelief {
@@ -19,49 +20,6 @@ using detail::exceeds;
 using detail::SampleDepth;
 using detail::SampleView;
 using detail::too_many_pixels;
-
-// The background rule of METHOD.md: black or (nearly) flat-facing pixels connected to the border.
-std::vector<std::uint8_t> border_connected_background(const std::vector<Eigen::Vector3f>& encoded,
-                                                      const std::vector<Eigen::Vector3f>& normals,
-                                                      int width, int height, double angle_deg) {
-  const std::size_t n = normals.size();
-  const float cos_limit = static_cast<float>(std::cos(angle_deg * M_PI / 180.0));
-  std::vector<std::uint8_t> candidate(n), fg(n, 1);
-  for (std::size_t i = 0; i < n; ++i) {
-    const Eigen::Vector3f& e = encoded[i];
-    const Eigen::Vector3f& v = normals[i];
-    const float len = v.norm();
-    const bool black = e.maxCoeff() < 0.5f / 255.0f;
-    const bool zero = len < 0.05f;
-    const bool flat = len > 0.05f && v.z() / len >= cos_limit;
-    candidate[i] = (black || zero || flat) ? 1 : 0;
-  }
-  std::vector<std::size_t> stack;
-  auto push = [&](std::size_t i) {
-    if (candidate[i] && fg[i]) {
-      fg[i] = 0;
-      stack.push_back(i);
-    }
-  };
-  for (int c = 0; c < width; ++c) {
-    push(static_cast<std::size_t>(c));
-    push(static_cast<std::size_t>(height - 1) * width + c);
-  }
-  for (int r = 0; r < height; ++r) {
-    push(static_cast<std::size_t>(r) * width);
-    push(static_cast<std::size_t>(r) * width + width - 1);
-  }
-  while (!stack.empty()) {
-    const std::size_t i = stack.back();
-    stack.pop_back();
-    const int r = static_cast<int>(i / width), c = static_cast<int>(i % width);
-    if (c > 0) push(i - 1);
-    if (c + 1 < width) push(i + 1);
-    if (r > 0) push(i - width);
-    if (r + 1 < height) push(i + width);
-  }
-  return fg;
-}
 
 std::string format_double(double v) {
   char buf[32];
@@ -146,20 +104,19 @@ NormalImage build_normal_image(const SampleView& px, const std::string& name,
     image.normals[i] =
         raw_components ? encoded[i] : Eigen::Vector3f((2.0f * encoded[i]).array() - 1.0f);
 
-  if (!options.mask_path.empty() || !options.mask_file_bytes.empty() ||
-      !options.mask_pixels.empty()) {
-    image.foreground = detail::mask_from_options(options, w, h, "the normal image");
-    rep.background_from = "mask";
-  } else if (ch == 4 && *std::min_element(alpha.begin(), alpha.end()) < 0.5f) {
-    image.foreground.resize(n);
-    for (std::size_t i = 0; i < n; ++i) image.foreground[i] = alpha[i] >= 0.5f ? 1 : 0;
-    rep.background_from = "alpha";
-  } else {
-    image.foreground =
-        border_connected_background(encoded, image.normals, w, h, options.background_angle_deg);
-    const bool any_background =
-        std::find(image.foreground.begin(), image.foreground.end(), 0) != image.foreground.end();
-    rep.background_from = any_background ? "rule" : "none";
+  {
+    std::vector<detail::Pixel<3>> px(n);
+    for (std::size_t i = 0; i < n; ++i) px[i] = {encoded[i].x(), encoded[i].y(), encoded[i].z()};
+    detail::BackgroundDecision bg = detail::decide_background(
+        px, w, h,
+        {options.background, detail::mask_source(options), alpha, false, 1.0, 255.0,
+         "the normal image"});
+    image.foreground = std::move(bg.foreground);
+    rep.background_from = std::move(bg.from);
+    rep.background_decision = std::move(bg.decision);
+    rep.background_pixels = bg.background_pixels;
+    rep.background_colour = std::move(bg.colour);
+    rep.warnings = std::move(bg.warnings);
   }
 
   for (std::size_t i = 0; i < n; ++i) {
@@ -187,7 +144,8 @@ NormalImage build_normal_image(const SampleView& px, const std::string& name,
     if (repaired) ++rep.repaired_pixels;
   }
   if (rep.foreground_pixels == 0)
-    throw InvalidInputError(name + " has no foreground: every pixel is background");
+    throw InvalidInputError(name + " has no foreground: every pixel is background (" +
+                            rep.background_decision + ")");
 
   bool flip = false;
   switch (options.normal_y) {
