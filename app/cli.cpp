@@ -29,6 +29,15 @@ void add_view_options(CLI::App* command, ViewOptions& view) {
       ->expected(3);
 }
 
+void add_background_option(CLI::App* command, std::string& background) {
+  command
+      ->add_option("--background", background,
+                   "What is background (height 0): auto (--mask, else alpha, else the region of "
+                   "the border's one uniform colour, else none), none (every pixel is object), "
+                   "mask (needs --mask), or a colour: white, black, grey, #rrggbb, r,g,b (0-255)")
+      ->capture_default_str();
+}
+
 RenderOptions render_options(const ViewOptions& cmd) {
   RenderOptions o;
   o.size = cmd.size;
@@ -100,6 +109,7 @@ std::string flag_of(const std::string& parameter) {
       {"canny_low", "--canny-low"},
       {"canny_high", "--canny-high"},
       {"mask_path", "--mask"},
+      {"background", "--background"},
       {"bits", "--bits"},
       {"method", "--method"},
       {"depth_scale", "--depth-scale"},

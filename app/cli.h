@@ -92,6 +92,9 @@ RenderOptions render_options(const ViewOptions& view);
 /// The view of a preview: straight on, or oblique from below-left so the height shows (Fig. 8f).
 RenderOptions preview_view(bool oblique, int size);
 
+/// Adds --background (auto, none, mask or a colour) to a subcommand that reads images.
+void add_background_option(CLI::App* command, std::string& background);
+
 /// \throw IOError unless `path` can be written (its folder exists and it is not a folder).
 void require_writable(const std::string& path, const std::string& what);
 std::string lower_ext(const std::string& path);

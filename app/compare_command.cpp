@@ -25,6 +25,7 @@ namespace {
 
 struct CompareCommand {
   std::string mesh, reference, normals, mask, report, json, heatmap, colored;
+  std::string background = "auto";
   std::string normal_y = "auto";
   bool symmetric = false, fit_height = false, oblique = false, quiet = false;
   double heatmap_max = 0;
@@ -49,9 +50,10 @@ void validate_command(const CompareCommand& cmd) {
         "compare needs a REFERENCE mesh (distance) or --normals NORMALS (appearance error)");
   if (appearance && (cmd.symmetric || !cmd.colored.empty()))
     throw br::InvalidInputError("--symmetric and --colored compare two meshes, not --normals");
-  if (!appearance &&
-      (!cmd.mask.empty() || !cmd.report.empty() || cmd.fit_height || cmd.normal_y != "auto"))
-    throw br::InvalidInputError("--mask, --report, --fit-height and --normal-y need --normals");
+  if (!appearance && (!cmd.mask.empty() || !cmd.report.empty() || cmd.fit_height ||
+                      cmd.normal_y != "auto" || cmd.background != "auto"))
+    throw br::InvalidInputError(
+        "--mask, --background, --report, --fit-height and --normal-y need --normals");
   if (!appearance && cmd.oblique && cmd.heatmap.empty())
     throw br::InvalidInputError("--oblique needs --heatmap");
   if (appearance && cmd.oblique)
@@ -184,6 +186,7 @@ int run_appearance(const CompareCommand& cmd, const Progress& progress, OutputFi
   if (!cmd.report.empty()) report = read_report(cmd.report);
   br::LoadOptions load;
   load.mask_path = cmd.mask;
+  load.background = br::parse_background(cmd.background);
   load.normal_y = cmd.normal_y == "up"     ? br::NormalY::Up
                   : cmd.normal_y == "down" ? br::NormalY::Down
                                            : br::NormalY::Auto;
@@ -194,6 +197,8 @@ int run_appearance(const CompareCommand& cmd, const Progress& progress, OutputFi
   const br::NormalImage image = br::load_normal_image(cmd.normals, load, &loaded);
   // Notes wait for the measurement, so that a failure is one line on stderr.
   std::vector<std::string> notes;
+  notes.push_back("background: " + loaded.background_decision);
+  for (const std::string& warning : loaded.warnings) notes.push_back("warning: " + warning);
   if (load.normal_y == br::NormalY::Auto) notes.push_back("normal y: " + loaded.normal_y_decision);
   if (report && (report->width != image.width || report->height != image.height))
     throw br::InvalidInputError("the report is of a " + std::to_string(report->width) + " x " +
@@ -306,6 +311,7 @@ Command add_compare_command(CLI::App& app) {
   compare->add_option("--normals", cmd.normals,
                       "Normal image MESH was made from: measure the appearance error instead");
   compare->add_option("--mask", cmd.mask, "With --normals: mask image (nonzero = object)");
+  add_background_option(compare, cmd.background);
   compare
       ->add_option("--normal-y", cmd.normal_y,
                    "With --normals: green channel up, down or auto (default: the report's, else "

@@ -20,6 +20,7 @@ namespace {
 
 struct ReliefCommand {
   std::string input, output, mask, heightmap, preview, report;
+  std::string background = "auto";
   std::string save_features, save_density, save_triangulation;
   std::string normal_y = "auto", energy = "gradient", solver = "auto", diagonal = "rising",
               facet_target = "pixels";
@@ -105,6 +106,7 @@ void validate_command(const ReliefCommand& cmd) {
   }
   if (!cmd.report.empty()) require_writable(cmd.report, "report");
   if (cmd.max_pixels == 0) throw br::InvalidInputError("--max-pixels must be > 0");
+  br::parse_background(cmd.background);  // refused before any work
   const std::string mesh = mesh_of(cmd);
   const bool full = mesh == "full";
   if (cmd.full && !cmd.mesh.empty() && cmd.mesh != "full")
@@ -218,6 +220,10 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
   if (br::is_model_path(cmd.input)) {
     if (cmd.invert || cmd.depth_scale != 0)
       throw br::InvalidInputError("--invert and --depth-scale are for depth image files");
+    if (cmd.background != "auto" || !cmd.mask.empty())
+      throw br::InvalidInputError(
+          "--background and --mask are for image inputs; a model's background is what the "
+          "render does not hit");
     in.is_depth = cmd.input_kind == "depth" || (cmd.input_kind == "auto" && depth_method);
     if (!in.is_depth && (cmd.filter.blur_sigma != 0 || cmd.filter.gamma != 1))
       throw br::InvalidInputError("--blur and --gamma are for depth inputs (--input depth)");
@@ -255,6 +261,7 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
         "' is read as normals (--input depth reads it as depth)");
   if (in.is_depth) {
     br::DepthLoadOptions load;
+    load.background = br::parse_background(cmd.background);
     load.mask_path = cmd.mask;
     load.max_pixels = cmd.max_pixels;
     load.invert = cmd.invert;
@@ -262,6 +269,7 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
     progress.begin("load");
     in.depth = br::load_depth_image(cmd.input, load, &in.depth_loaded);
     in.seconds = progress.end();
+    progress.note("background: " + in.depth_loaded.background_decision);
     progress.note("depth: background from " + in.depth_loaded.background_from + "; scale " +
                   std::to_string(in.depth_loaded.depth_scale) + " px per unit (" +
                   in.depth_loaded.depth_scale_from + ")");
@@ -270,6 +278,7 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
     return in;
   }
   br::LoadOptions load;
+  load.background = br::parse_background(cmd.background);
   load.normal_y = cmd.normal_y == "up"     ? br::NormalY::Up
                   : cmd.normal_y == "down" ? br::NormalY::Down
                                            : br::NormalY::Auto;
@@ -278,6 +287,8 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
   progress.begin("load");
   in.normals = br::load_normal_image(cmd.input, load, &in.loaded);
   in.seconds = progress.end();
+  progress.note("background: " + in.loaded.background_decision);
+  for (const std::string& warning : in.loaded.warnings) progress.note("warning: " + warning);
   progress.note("normal y: " + in.loaded.normal_y_decision);
   if (in.loaded.repaired_pixels > 0)
     progress.note("repaired " + std::to_string(in.loaded.repaired_pixels) + " invalid normals");
@@ -433,6 +444,7 @@ Command add_relief_command(CLI::App& app) {
       ->check(CLI::IsMember({"up", "down", "auto"}))
       ->capture_default_str();
   relief->add_option("--mask", cmd.mask, "Mask image: nonzero = object (overrides alpha)");
+  add_background_option(relief, cmd.background);
   relief
       ->add_option("--input", cmd.input_kind,
                    "What INPUT holds: normals, depth, or auto (1-channel images, and RGB with "

@@ -153,6 +153,7 @@ auto without_gil(ProgressBridge* bridge, Work&& work) {
 struct ReliefCall {
   br::ReliefOptions options;
   br::NormalY normal_y = br::NormalY::Up;
+  br::Background background;  // with mask=None: how the background is found
   std::string encoding = "auto";
   std::size_t max_pixels = std::size_t{1} << 24;
   bool level_list = false;  // k was given as a list: the result is a list
@@ -327,6 +328,8 @@ void apply_options(ReliefCall& call, const py::dict& kwargs, const std::string& 
       o.measure_appearance = flag(name, value);
     } else if (name == "normal_y") {
       call.normal_y = normal_y_of(value);
+    } else if (name == "background") {
+      call.background = br::parse_background(text(name, value));
     } else if (name == "encoding") {
       call.encoding = text(name, value);
       if (call.encoding != "auto" && call.encoding != "unit" && call.encoding != "components")
@@ -459,6 +462,7 @@ br::NormalImage image_from_array(const py::handle& normals, const py::handle& ma
   samples.float_encoding = float_encoding(call.encoding);
   br::LoadOptions load;
   load.normal_y = call.normal_y;
+  load.background = call.background;
   load.max_pixels = call.max_pixels;
   if (!mask.is_none()) load.mask_pixels = mask_pixels(mask, samples.width, samples.height);
   return br::normal_image_from_samples(samples, load, &report);
@@ -756,9 +760,11 @@ std::vector<std::uint8_t> bytes_of(const py::handle& value) {
 }
 
 py::tuple load_normal_image(const py::object& path, const py::object& normal_y,
-                            const py::object& mask, long long max_pixels) {
+                            const py::object& mask, long long max_pixels,
+                            const std::string& background) {
   br::LoadOptions load;
   load.normal_y = normal_y_of(normal_y);
+  load.background = br::parse_background(background);
   if (max_pixels <= 0) invalid("max_pixels must be > 0", "max_pixels");
   load.max_pixels = static_cast<std::size_t>(max_pixels);
   if (is_path(mask))
@@ -785,6 +791,10 @@ py::tuple load_normal_image(const py::object& path, const py::object& normal_y,
   info["channels"] = report.channels;
   info["bits"] = report.bits;
   info["background_from"] = report.background_from;
+  info["background_decision"] = report.background_decision;
+  info["background_pixels"] = report.background_pixels;
+  info["background_colour"] = report.background_colour;
+  info["warnings"] = report.warnings;
   info["foreground_pixels"] = report.foreground_pixels;
   info["repaired_pixels"] = report.repaired_pixels;
   info["flipped_y"] = report.flipped_y;
@@ -880,6 +890,9 @@ Options (keywords; None means "off"):
   appearance      State the appearance error (angle to the input normals) in the report.
   normal_y        Green channel of the array: 'up' (OpenGL, default), 'down' (DirectX) or 'auto'
                   (the sign whose slope field is closer to curl-free).
+  background      Without mask: 'auto' (default: alpha, else the region of the border's one
+                  uniform colour, else none), 'none', or a colour: 'white', 'black', 'grey',
+                  '#rrggbb', 'r,g,b' (0-255). The report's input section says what it found.
   encoding        Float arrays: 'auto' (default), 'unit' (channel values c in [0, 1], read as
                   2c - 1) or 'components' (the normals' x, y, z in [-1, 1]). 'auto' reads an
                   array as components when some value is below -0.001, else as channel values:
@@ -893,7 +906,7 @@ Options (keywords; None means "off"):
 )";
 
 constexpr const char* kReliefDoc =
-    R"(relief(normals, mask=None, *, mode='adaptive', k=5/9, beta=0.1, delta=15, energy='gradient', max_slope=5, facet_target='pixels', cutout=False, triangles=None, max_error=None, max_error_percent=None, density_scale=1, seed=1, cvt_iterations=3, width_mm=None, height=None, solid=False, base=None, compare_full=False, appearance=False, normal_y='up', encoding='auto', progress=None, ...) -> Relief | list[Relief]
+    R"(relief(normals, mask=None, *, mode='adaptive', k=5/9, beta=0.1, delta=15, energy='gradient', max_slope=5, facet_target='pixels', cutout=False, triangles=None, max_error=None, max_error_percent=None, density_scale=1, seed=1, cvt_iterations=3, width_mm=None, height=None, solid=False, base=None, compare_full=False, appearance=False, normal_y='up', background='auto', encoding='auto', progress=None, ...) -> Relief | list[Relief]
 
 Builds the bas-relief of a normal image.
 
@@ -1027,17 +1040,20 @@ PYBIND11_MODULE(_basrelief, m) {
   m.def(
       "load_normal_image", &load_normal_image, py::arg("path"), py::arg("normal_y") = "auto",
       py::arg("mask") = py::none(), py::arg("max_pixels") = 1LL << 24,
-      R"(load_normal_image(path, normal_y='auto', mask=None, max_pixels=2**24) -> (normals, foreground, info)
+      py::arg("background") = "auto",
+      R"(load_normal_image(path, normal_y='auto', mask=None, max_pixels=2**24, background='auto') -> (normals, foreground, info)
 
 Reads a normal image (PNG 8/16-bit, TIFF, OpenEXR) and finds its background, as the command
 line does. path: a file path, or the bytes of such a file (bytes, bytearray, memoryview).
 normal_y: 'auto' (decided from the data), 'up' or 'down'. mask: optional, nonzero = object,
 overriding alpha and the background rule: a mask image path, its bytes, or an (H, W) bool or
-uint8 array.
+uint8 array. background: 'auto' (the mask, else alpha, else the region of the border's one
+uniform colour, else none), 'none' (every pixel is object), 'mask' (needs mask), or a colour:
+'white', 'black', 'grey', '#rrggbb' or 'r,g,b' (0-255).
 Returns (normals, foreground, info): (H, W, 3) float32 unit normals (the components; background
 (0, 0, 1)), (H, W) bool, and a dict of what was found and decided (channels, bits,
-background_from, foreground_pixels, repaired_pixels, flipped_y, normal_y_decision, curl_as_up,
-curl_as_down). Pass the normals to relief() with mask=foreground and encoding='components'.
+background_from, background_decision, background_pixels, background_colour, warnings,
+foreground_pixels, repaired_pixels, flipped_y, normal_y_decision, curl_as_up, curl_as_down). Pass the normals to relief() with mask=foreground and encoding='components'.
 Raises IOError for a missing or unreadable file, InvalidInputError for an unusable image.)");
 
   m.def("render", &render, py::arg("model"), py::arg("size") = 1024, py::arg("view") = "front",

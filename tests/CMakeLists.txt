@@ -32,7 +32,7 @@ target_compile_definitions(basrelief_tests PRIVATE
   BASRELIEF_DATA_DIR="${BASRELIEF_DATA_DIR}")
 gtest_discover_tests(basrelief_tests DISCOVERY_TIMEOUT 60)
 
-add_executable(basrelief_cli_tests test_cli.cpp test_cli_compare.cpp)
+add_executable(basrelief_cli_tests test_cli.cpp test_cli_compare.cpp test_cli_inputs.cpp)
 target_link_libraries(basrelief_cli_tests PRIVATE basrelief GTest::gtest_main nlohmann_json::nlohmann_json ${OpenCV_LIBS} z)
 target_compile_definitions(basrelief_cli_tests PRIVATE
   BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"

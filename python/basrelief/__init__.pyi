@@ -102,6 +102,7 @@ def relief(
     compare_full: bool = False,
     appearance: bool = False,
     normal_y: NormalY = "up",
+    background: str = "auto",
     encoding: Encoding = "auto",
     max_pixels: int = 1 << 24,
     progress: Optional[Progress] = None,
@@ -137,6 +138,7 @@ def relief(
     compare_full: bool = False,
     appearance: bool = False,
     normal_y: NormalY = "up",
+    background: str = "auto",
     encoding: Encoding = "auto",
     max_pixels: int = 1 << 24,
     progress: Optional[Progress] = None,
@@ -230,6 +232,7 @@ def load_normal_image(
     normal_y: NormalY = "auto",
     mask: Union[PathLike, bytes, bytearray, memoryview, npt.ArrayLike, None] = None,
     max_pixels: int = 1 << 24,
+    background: str = "auto",
 ) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.bool_], dict]: ...
 def render(
     model: Union[PathLike, MeshLike],

@@ -150,6 +150,22 @@ def test_alpha_channel_is_the_background():
     np.testing.assert_allclose(a.heights, b.heights, atol=1e-4)
 
 
+def test_white_background_is_found_and_can_be_given():
+    normals, inside, _ = spherical_cap(48)
+    rgb = np.where(inside[..., None], np.rint((normals + 1) * 127.5), 255).astype(np.uint8)
+    found = basrelief.relief(rgb, mode="full")
+    assert found.report["input"]["background_from"] == "rule"
+    assert found.report["input"]["foreground_pixels"] == inside.sum()
+    assert found.report["input"]["background_pixels"] == (~inside).sum()
+    given = basrelief.relief(rgb, mode="full", background="#ffffff")
+    assert given.report["input"]["background_from"] == "colour"
+    np.testing.assert_allclose(found.heights, given.heights, atol=1e-9)
+    none = basrelief.relief(rgb, mode="full", background="none")
+    assert none.report["input"]["foreground_pixels"] == inside.size
+    with pytest.raises(basrelief.InvalidInputError):
+        basrelief.relief(rgb, mode="full", background="purple")
+
+
 def test_normal_y_down_flips_the_green_channel():
     normals, inside, _ = sine_patch(48, amplitude=0.05)
     # A y-asymmetric scene: only the top half of the patch.
