@@ -16,6 +16,17 @@ SampleType sample_type_of(SampleDepth depth) {
   return SampleType::Float64;
 }
 
+SampleView view_of(const DecodedImage& decoded) {
+  SampleView view;
+  view.data = decoded.data;
+  view.row_bytes = decoded.row_bytes;
+  view.width = decoded.width;
+  view.height = decoded.height;
+  view.channels = decoded.channels;
+  view.type = sample_type_of(decoded.depth);
+  return view;
+}
+
 std::size_t sample_bytes(SampleType type) {
   switch (type) {
     case SampleType::UInt8:

@@ -23,6 +23,8 @@ struct SampleView {
 };
 
 SampleType sample_type_of(SampleDepth depth);
+/// The samples of a decoded file (valid while `decoded` lives).
+SampleView view_of(const DecodedImage& decoded);
 std::size_t sample_bytes(SampleType type);
 
 /// "NAME is W x H pixels, more than the limit of N".

@@ -196,13 +196,7 @@ NormalImage decode_bytes(const std::uint8_t* data, std::size_t size, const std::
     throw InvalidInputError(too_many_pixels(name, header.width, header.height, options.max_pixels),
                             "max_pixels");
   const DecodedImage decoded = detail::decode_image(data, size, name, false, options.max_pixels);
-  SampleView view;
-  view.data = decoded.data;
-  view.row_bytes = decoded.row_bytes;
-  view.width = decoded.width;
-  view.height = decoded.height;
-  view.channels = decoded.channels;
-  view.type = detail::sample_type_of(decoded.depth);
+  const SampleView view = detail::view_of(decoded);
   return build_normal_image(view, name, options, rep);
 }
 
