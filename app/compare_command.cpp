@@ -2,6 +2,8 @@
 // of a relief against the normal image it was made from; numbers on stdout, JSON and pictures on
 // request.
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -170,6 +172,13 @@ ReportFacts read_report(const std::string& path) {
       throw br::InvalidInputError("'" + path + "' is not a basrelief relief report");
     facts.frame.xy_scale = r.at("heights").at("xy_scale").get<double>();
     facts.frame.z_scale = r.at("heights").at("z_scale").get<double>();
+    if (r.at("heights").contains("offset")) {
+      const std::vector<double> offset = r.at("heights").at("offset").get<std::vector<double>>();
+      if (offset.size() != 3 ||
+          !std::all_of(offset.begin(), offset.end(), [](double v) { return std::isfinite(v); }))
+        throw br::InvalidInputError("report '" + path + "' has an offset that is not 3 numbers");
+      facts.frame.offset = Eigen::Vector3d(offset[0], offset[1], offset[2]);
+    }
     facts.width = r.at("input").at("width").get<int>();
     facts.height = r.at("input").at("height").get<int>();
     facts.normal_y = r.at("input").value("normal_y", "");

@@ -21,6 +21,7 @@ namespace {
 struct ReliefCommand {
   std::string input, output, mask, heightmap, preview, report;
   std::string background = "auto";
+  std::string origin = "image";
   std::string save_features, save_density, save_triangulation;
   std::string normal_y = "auto", energy = "gradient", solver = "auto", diagonal = "rising",
               facet_target = "pixels";
@@ -193,6 +194,10 @@ br::ReliefOptions relief_options(const ReliefCommand& cmd) {
   if (!cmd.width_mm && output_units(cmd) == "mm") o.scale.width_mm = kDefaultWidthMm;
   o.solid = cmd.solid;
   o.base = cmd.base.value_or(0.0);
+  o.origin = cmd.origin == "bottom"   ? br::Origin::Bottom
+             : cmd.origin == "top"    ? br::Origin::Top
+             : cmd.origin == "center" ? br::Origin::Center
+                                      : br::Origin::Image;
   if (o.base > 0 && !o.solid) throw br::InvalidInputError("--base only makes sense with --solid");
   // With --report the adaptive relief's cost is stated against full resolution (one more
   // solve) unless --no-compare-full.
@@ -386,7 +391,8 @@ int run_relief(const ReliefCommand& cmd) {
           "heightmap", files.write(with_suffix(cmd.heightmap, suffix), [&](std::ostream& out) {
             context.heightmap_z_white =
                 level.z_scale * br::write_heightmap(out, br::lift(level.planar, level.heights),
-                                                    width, height, {level.z_scale, level.units});
+                                                    width, height,
+                                                    {level.z_scale, level.units, level.offset.z()});
           }));
     if (!cmd.save_triangulation.empty())
       files.write(with_suffix(cmd.save_triangulation, suffix), [&](std::ostream& out) {
@@ -594,6 +600,13 @@ Command add_relief_command(CLI::App& app) {
       ->check(CLI::IsMember({"mm", "px"}));
   relief->add_flag("--solid", cmd.solid,
                    "Close the relief with walls and a flat bottom (printable)");
+  relief
+      ->add_option("--origin", cmd.origin,
+                   "Where coordinates start: image (pixel centres from half a pixel, z = 0 on the "
+                   "background), or x, y from 0 and z = 0 at the bottom (of the solid), the top "
+                   "or the center")
+      ->check(CLI::IsMember({"image", "bottom", "top", "center"}))
+      ->capture_default_str();
   relief->add_option("--base", cmd.base,
                      "With --solid: thickness under the lowest point (default 5% of width)");
   relief->add_option("--heightmap", cmd.heightmap,

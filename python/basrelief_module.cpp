@@ -328,6 +328,13 @@ void apply_options(ReliefCall& call, const py::dict& kwargs, const std::string& 
       o.measure_appearance = flag(name, value);
     } else if (name == "normal_y") {
       call.normal_y = normal_y_of(value);
+    } else if (name == "origin") {
+      o.origin = choice<br::Origin>("origin", value,
+                                    {{"image", br::Origin::Image},
+                                     {"bottom", br::Origin::Bottom},
+                                     {"top", br::Origin::Top},
+                                     {"center", br::Origin::Center}},
+                                    "origin");
     } else if (name == "background") {
       call.background = br::parse_background(text(name, value));
     } else if (name == "encoding") {
@@ -886,6 +893,9 @@ Options (keywords; None means "off"):
   height          Rescale z so the highest point is at this height (mm with width_mm).
   solid           Close the relief with walls and a flat bottom (printable).
   base            With solid: thickness under the lowest point (default 5% of the width).
+  origin          Where vertices start: 'image' (default: pixel centres from half a pixel, z = 0
+                  on the background), or x, y from 0 and z = 0 at the 'bottom' (of the solid),
+                  the 'top' or the 'center'. The report's heights.offset says how far it moved.
   compare_full    Adaptive: also solve at full resolution and report the error against it.
   appearance      State the appearance error (angle to the input normals) in the report.
   normal_y        Green channel of the array: 'up' (OpenGL, default), 'down' (DirectX) or 'auto'
@@ -906,7 +916,7 @@ Options (keywords; None means "off"):
 )";
 
 constexpr const char* kReliefDoc =
-    R"(relief(normals, mask=None, *, mode='adaptive', k=5/9, beta=0.1, delta=15, energy='gradient', max_slope=5, facet_target='pixels', cutout=False, triangles=None, max_error=None, max_error_percent=None, density_scale=1, seed=1, cvt_iterations=3, width_mm=None, height=None, solid=False, base=None, compare_full=False, appearance=False, normal_y='up', background='auto', encoding='auto', progress=None, ...) -> Relief | list[Relief]
+    R"(relief(normals, mask=None, *, mode='adaptive', k=5/9, beta=0.1, delta=15, energy='gradient', max_slope=5, facet_target='pixels', cutout=False, triangles=None, max_error=None, max_error_percent=None, density_scale=1, seed=1, cvt_iterations=3, width_mm=None, height=None, solid=False, base=None, origin='image', compare_full=False, appearance=False, normal_y='up', background='auto', encoding='auto', progress=None, ...) -> Relief | list[Relief]
 
 Builds the bas-relief of a normal image.
 

@@ -163,3 +163,109 @@ TEST(CliInputs, BadInputsOfTheseOptionsGetOneLineExitTwoAndNoOutput) {
     EXPECT_EQ(out.entries(), 0u) << what << " left a file behind";
   }
 }
+
+namespace {
+
+std::string unzip_member(const std::string& zip, const std::string& name) {
+  std::string bytes;
+  FILE* pipe = ::popen(("unzip -p '" + zip + "' '" + name + "' 2>/dev/null").c_str(), "r");
+  if (!pipe) return bytes;
+  char buffer[65536];
+  std::size_t n = 0;
+  while ((n = std::fread(buffer, 1, sizeof buffer, pipe)) > 0) bytes.append(buffer, n);
+  ::pclose(pipe);
+  return bytes;
+}
+
+// The bounding box (min x, y, z, max x, y, z) of a mesh file as written: STL and PLY read back,
+// 3MF's model XML parsed.
+std::array<double, 6> bounds_of(const std::string& path) {
+  std::array<double, 6> b{1e300, 1e300, 1e300, -1e300, -1e300, -1e300};
+  if (path.size() > 4 && path.substr(path.size() - 4) == ".3mf") {
+    const std::string xml = unzip_member(path, "3D/3dmodel.model");
+    for (std::size_t at = xml.find("<vertex "); at != std::string::npos;
+         at = xml.find("<vertex ", at + 1))
+      for (int k = 0; k < 3; ++k) {
+        const std::string attribute = std::string(" ") + "xyz"[k] + "=\"";
+        const double v = std::stod(xml.substr(xml.find(attribute, at) + attribute.size()));
+        b[k] = std::min(b[k], v);
+        b[k + 3] = std::max(b[k + 3], v);
+      }
+    return b;
+  }
+  const br::ReliefMesh m = br::read_mesh(path);
+  for (int k = 0; k < 3; ++k) {
+    b[k] = m.vertices.col(k).minCoeff();
+    b[k + 3] = m.vertices.col(k).maxCoeff();
+  }
+  return b;
+}
+
+}  // namespace
+
+// --origin puts x and y from 0 and z = 0 at the solid's bottom, its top or its middle, in every
+// format; the report says by how much it moved, the heightmap's Z range follows, and compare
+// --normals still measures the relief (from the report's frame, or fitted on a plaque).
+TEST(CliInputs, OriginPutsTheWrittenMeshWhereAsked) {
+  TempDir out, logs;
+  const std::string example = BASRELIEF_EXAMPLE;
+  // 80 mm wide, 4 mm relief on a 2 mm base: z spans 6 mm.
+  const std::string size = " --width-mm 80 --height 4 --solid --base 2 -q";
+  CliRun r = run("relief " + example + " -o " + out.file("image.stl") + size + " --report " +
+                     out.file("image.json"),
+                 logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::array<double, 6> image = bounds_of(out.file("image.stl"));
+  EXPECT_NEAR(image[0], 80.0 / 255 * 0.5, 1e-4);  // the image's frame: half a pixel from 0
+  EXPECT_NEAR(image[2], -2.0, 1e-4);
+  EXPECT_NEAR(image[5], 4.0, 1e-4);
+  const double stated = read_json(out.file("image.json"))["appearance_error"]["mean"].get<double>();
+  const double depth = image[4] - image[1];
+
+  for (const auto& [origin, z_lo, z_hi] :
+       {std::tuple{"bottom", 0.0, 6.0}, std::tuple{"top", -6.0, 0.0},
+        std::tuple{"center", -3.0, 3.0}}) {
+    for (const char* ext : {".stl", ".3mf", ".ply"}) {
+      const std::string mesh = out.file(std::string(origin) + ext);
+      SCOPED_TRACE(mesh);
+      r = run("relief " + example + " -o " + mesh + size + " --origin " + origin + " --report " +
+                  out.file("r.json") + " --heightmap " + out.file("h.png"),
+              logs);
+      ASSERT_EQ(r.exit_code, 0) << r.err;
+      const std::array<double, 6> b = bounds_of(mesh);
+      EXPECT_NEAR(b[0], 0.0, 1e-4);
+      EXPECT_NEAR(b[1], 0.0, 1e-4);
+      EXPECT_NEAR(b[2], z_lo, 1e-4);
+      EXPECT_NEAR(b[3], 80.0, 1e-4);
+      EXPECT_NEAR(b[4], depth, 1e-4);
+      EXPECT_NEAR(b[5], z_hi, 1e-4);
+      const nlohmann::json report = read_json(out.file("r.json"));
+      EXPECT_EQ(report["heights"]["origin"], origin);
+      const std::vector<double> offset = report["heights"]["offset"];
+      EXPECT_NEAR(offset[0], -image[0], 1e-4);
+      EXPECT_NEAR(offset[2], z_lo + 2.0, 1e-4);  // the background (z = 0 before) moved here
+      EXPECT_NEAR(report["heightmap"]["z_black"].get<double>(), z_lo + 2.0, 1e-6);
+      EXPECT_NEAR(report["heightmap"]["z_white"].get<double>(), z_hi, 1e-6);
+    }
+    // The appearance error from the written file and its report is the one the relief stated.
+    r = run("compare " + out.file(std::string(origin) + ".stl") + " --normals " + example +
+                " --report " + out.file("r.json") + " --json " + out.file("a.json"),
+            logs);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NEAR(read_json(out.file("a.json"))["mean"].get<double>(), stated, 1e-3) << origin;
+  }
+  // Without a report the frame of a moved plaque is fitted from its extent (no --height here:
+  // heights are then scaled as x and y are).
+  r = run("relief " + example + " -o " + out.file("p.stl") +
+              " --width-mm 80 --origin top -q --report " + out.file("p.json"),
+          logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = run(
+      "compare " + out.file("p.stl") + " --normals " + example + " --json " + out.file("a.json"),
+      logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json fitted = read_json(out.file("a.json"));
+  EXPECT_EQ(fitted["frame"]["from"], "fitted");
+  EXPECT_NEAR(fitted["mean"].get<double>(),
+              read_json(out.file("p.json"))["appearance_error"]["mean"].get<double>(), 1e-3);
+}

@@ -25,6 +25,24 @@ struct OutputScale {
   double width_mm = 0;
 };
 
+/// Where a written mesh's coordinates start.
+enum class Origin {
+  /// The image's frame (the default): pixel (col, row)'s centre at x = (col + 0.5) s,
+  /// y = (height - row - 0.5) s, z = 0 on the background (a solid's bottom below it).
+  Image,
+  Bottom,  ///< x and y from 0 (the mesh's bounding box), z = 0 at the lowest point (a solid's
+           ///< bottom).
+  Top,     ///< x and y from 0, z = 0 at the highest point (the top of the stock, CAM), z <= 0.
+  Center,  ///< x and y from 0, z = 0 halfway between the lowest and highest points.
+};
+
+/// "image", "bottom", "top" or "center".
+const char* origin_name(Origin origin);
+
+/// The translation that puts `mesh` at `origin` (added to every vertex): zero for Image.
+/// 	hrow InvalidInputError for a mesh without vertices (unless Image).
+Eigen::Vector3d origin_offset(const ReliefMesh& mesh, Origin origin);
+
 /// Applies `scale` to a relief (in pixel units). Returns the uniform factor applied to x and y.
 /// \throw InvalidInputError for a non-positive size, or a target height on a flat relief.
 double apply_output_scale(ReliefMesh& relief, const OutputScale& scale);
@@ -66,6 +84,9 @@ std::size_t write_mesh(const std::string& path, const ReliefMesh& mesh);
 struct HeightmapUnits {
   double z_scale = 1;        ///< Output height units per pixel of height.
   std::string units = "px";  ///< "mm" or "px".
+  /// The height of black in the written mesh's frame (its origin's z offset): z_black = z_offset,
+  /// z_white = white level times z_scale + z_offset.
+  double z_offset = 0;
 };
 
 /// Writes a 16-bit greyscale PNG heightmap of a width x height image: each pixel is the height at

@@ -100,11 +100,14 @@ double bounding_box_diagonal(const ReliefMesh& mesh);
 
 /// How a written relief relates to its own pixel frame (METHOD.md coordinates: x, y in pixels
 /// with the image's pixel centres at (col + 0.5, height - row - 0.5), z in pixels of height):
-/// written = pixel frame scaled by xy_scale in x and y (about the origin) and by z_scale in z.
-/// These are a relief report's heights.xy_scale and heights.z_scale (ReliefLevel's fields).
+/// written = pixel frame scaled by xy_scale in x and y (about the origin) and by z_scale in z,
+/// then moved by offset. These are a relief report's heights.xy_scale, heights.z_scale and
+/// heights.offset (ReliefLevel's fields).
 struct ReliefFrame {
   double xy_scale = 1;  ///< Output units per pixel in x and y.
   double z_scale = 1;   ///< Output height units per pixel of height.
+  /// Added to every coordinate after scaling (an origin other than the image's), output units.
+  Eigen::Vector3d offset = Eigen::Vector3d::Zero();
 };
 
 /// The frame of a relief written by this library, fitted from the mesh alone when its report is

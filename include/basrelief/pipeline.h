@@ -99,6 +99,9 @@ struct ReliefOptions {
   bool solid = false;
   /// With solid: thickness under the lowest point in output units; 0 = 5% of the width.
   double base = 0;
+  /// Where the written mesh's coordinates start (after scale and solid); the default is the
+  /// image's frame.
+  Origin origin = Origin::Image;
 
   /// Adaptive: also solve at full resolution and state each level's error against it (one more
   /// solve). Full mode's error is 0 by definition; Error mode always states it (no extra cost).
@@ -152,10 +155,15 @@ struct ReliefLevel {
   Eigen::VectorXd heights;
   /// The relief as written: scaled to the output units and closed when solid.
   ReliefMesh relief;
-  std::string units = "px";     ///< "mm" with scale.width_mm, else "px".
-  double xy_scale = 1;          ///< Output units per pixel in x and y.
-  double z_scale = 1;           ///< Output height units per pixel of height.
-  double z_min = 0, z_max = 0;  ///< Of the relief surface in output units (before any solid).
+  std::string units = "px";  ///< "mm" with scale.width_mm, else "px".
+  double xy_scale = 1;       ///< Output units per pixel in x and y.
+  double z_scale = 1;        ///< Output height units per pixel of height.
+  /// Of the relief surface in output units (before any solid), above the background: in the
+  /// image's frame, before the origin's offset.
+  double z_min = 0, z_max = 0;
+  /// Added to every vertex of relief for options.origin (zero for the image's frame), output
+  /// units: relief = scaled (and closed) relief + offset.
+  Eigen::Vector3d offset = Eigen::Vector3d::Zero();
   MeshStats stats;
 
   // Mode-specific figures.

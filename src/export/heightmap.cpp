@@ -32,13 +32,14 @@ double write_heightmap(std::ostream& out, const ReliefMesh& relief, int width, i
     image[i] = static_cast<std::uint16_t>(std::lround(v * 65535.0));
   }
   detail::ImageSamples samples = detail::packed_samples(width, height, 1, image.data());
-  char white[32];
-  std::snprintf(white, sizeof white, "%.9g", top * units.z_scale);
+  char black[32], white[32];
+  std::snprintf(black, sizeof black, "%.9g", units.z_offset + 0.0);  // + 0.0: no "-0"
+  std::snprintf(white, sizeof white, "%.9g", top * units.z_scale + units.z_offset);
   samples.text = {{"basrelief:units", units.units},
-                  {"basrelief:z_black", "0"},
+                  {"basrelief:z_black", black},
                   {"basrelief:z_white", white},
-                  {"Comment", "heightmap: black = 0 " + units.units + ", white = " + white + " " +
-                                  units.units + ", linear"}};
+                  {"Comment", std::string("heightmap: black = ") + black + " " + units.units +
+                                  ", white = " + white + " " + units.units + ", linear"}};
   detail::write_image(out, detail::FileFormat::Png, samples, "the heightmap");
   return top;
 }

@@ -54,4 +54,29 @@ void write_text_file(const std::string& path, const std::string& text) {
   detail::write_file_atomically(path, [&](std::ostream& out) { out << text; });
 }
 
+const char* origin_name(Origin origin) {
+  switch (origin) {
+    case Origin::Image:
+      return "image";
+    case Origin::Bottom:
+      return "bottom";
+    case Origin::Top:
+      return "top";
+    case Origin::Center:
+      break;
+  }
+  return "center";
+}
+
+Eigen::Vector3d origin_offset(const ReliefMesh& mesh, Origin origin) {
+  if (origin == Origin::Image) return Eigen::Vector3d::Zero();
+  if (mesh.vertices.rows() == 0) throw InvalidInputError("the mesh has no vertices");
+  const Eigen::Vector3d lo = mesh.vertices.colwise().minCoeff().transpose();
+  const Eigen::Vector3d hi = mesh.vertices.colwise().maxCoeff().transpose();
+  const double z = origin == Origin::Bottom ? lo.z()
+                   : origin == Origin::Top  ? hi.z()
+                                            : 0.5 * (lo.z() + hi.z());
+  return {-lo.x(), -lo.y(), -z};
+}
+
 }  // namespace basrelief

@@ -296,8 +296,8 @@ ReliefMesh relief_top_surface(const ReliefMesh& written, const ReliefFrame& fram
   for (std::size_t v = 0; v < index.size(); ++v)
     if (index[v] >= 0) {
       const auto row = written.vertices.row(static_cast<Eigen::Index>(v));
-      top.vertices.row(index[v]) << row(0) / frame.xy_scale, row(1) / frame.xy_scale,
-          row(2) / frame.z_scale;
+      top.vertices.row(index[v]) << (row(0) - frame.offset.x()) / frame.xy_scale,
+          (row(1) - frame.offset.y()) / frame.xy_scale, (row(2) - frame.offset.z()) / frame.z_scale;
     }
   return top;
 }
@@ -342,9 +342,18 @@ ReliefFrame fit_relief_frame(const ReliefMesh& written, const std::vector<std::u
       return ReliefFrame{s, s};
     }
   }
+  // Moved to start at x = y = 0 (an origin other than the image's): a plaque's top covers every
+  // pixel centre, so its extent gives the scale; heights move too, but slopes do not care.
+  if (std::abs(lo.x()) <= 1e-6 * (hi.x() - lo.x()) &&
+      std::abs(lo.y()) <= 1e-6 * (hi.y() - lo.y()) && width > 1 && height > 1) {
+    const double s = hi.x() / (width - 1);
+    if (s > 0 && std::abs(hi.y() / s - (height - 1)) <= tol)
+      return ReliefFrame{s, s, Eigen::Vector3d(-0.5 * s, -0.5 * s, 0.0)};
+  }
   throw InvalidInputError(
       "the relief's extent does not fit the image's pixel grid (was it made from this image, "
-      "and only scaled?): its report's xy_scale and z_scale are needed");
+      "and only scaled, or moved to start at 0 as a plaque?): its report's xy_scale, z_scale and "
+      "offset are needed");
 }
 
 }  // namespace basrelief

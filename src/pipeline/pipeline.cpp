@@ -265,6 +265,8 @@ void finish_level(const NormalImage& image, const ReliefOptions& options,
   }
   const auto check_start = Clock::now();
   check_written_relief(relief, options, level);
+  level.offset = origin_offset(relief, options.origin);
+  relief.vertices.rowwise() += level.offset.transpose();
   level.seconds.emplace_back("check", seconds_since(check_start));
   level.relief = std::move(relief);
 }

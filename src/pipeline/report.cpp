@@ -185,15 +185,18 @@ std::string relief_report_json(const ReliefResult& result, std::size_t index,
                        {"max", level.z_max},
                        {"units", level.units},
                        {"xy_scale", level.xy_scale},
-                       {"z_scale", level.z_scale}};
+                       {"z_scale", level.z_scale},
+                       {"origin", origin_name(options.origin)},
+                       {"offset", {level.offset.x(), level.offset.y(), level.offset.z()}}};
   report["warnings"] = level.warnings;
   report["output"] = context.output_path;
   Json bytes = Json::object();
   for (const auto& [role, count] : context.bytes_written) bytes[role] = count;
   report["bytes_written"] = bytes;
   if (context.heightmap_z_white)
-    report["heightmap"] = {
-        {"z_black", 0.0}, {"z_white", *context.heightmap_z_white}, {"units", level.units}};
+    report["heightmap"] = {{"z_black", level.offset.z() + 0.0},
+                           {"z_white", *context.heightmap_z_white + level.offset.z()},
+                           {"units", level.units}};
   Json seconds = Json::object();
   add_times(seconds, context.seconds_before);
   add_times(seconds, result.seconds);

@@ -166,6 +166,18 @@ def test_white_background_is_found_and_can_be_given():
         basrelief.relief(rgb, mode="full", background="purple")
 
 
+def test_origin_moves_the_written_mesh():
+    normals, inside, _ = spherical_cap(32)
+    image = basrelief.relief(normals, inside, mode="full", solid=True, base=1)
+    bottom = basrelief.relief(normals, inside, mode="full", solid=True, base=1, origin="bottom")
+    np.testing.assert_allclose(bottom.vertices.min(axis=0), 0, atol=1e-9)
+    offset = np.array(bottom.report["heights"]["offset"])
+    np.testing.assert_allclose(bottom.vertices, image.vertices + offset, atol=1e-9)
+    assert bottom.report["heights"]["origin"] == "bottom"
+    top = basrelief.relief(normals, inside, mode="full", origin="top")
+    assert abs(top.vertices[:, 2].max()) < 1e-9
+
+
 def test_normal_y_down_flips_the_green_channel():
     normals, inside, _ = sine_patch(48, amplitude=0.05)
     # A y-asymmetric scene: only the top half of the patch.
