@@ -5,11 +5,13 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
 #include <regex>
+#include <sstream>
 
 #include "basrelief/types.h"
 
@@ -64,11 +66,24 @@ OutputFiles::~OutputFiles() {
   if (committed_) return;
   std::error_code ec;
   for (const Output& o : outputs_)
-    if (o.staged) fs::remove(o.staging, ec);
+    if (o.staged && !o.to_stdout) fs::remove(o.staging, ec);
   unregister_all();
 }
 
 void OutputFiles::declare(const std::string& target, const std::string& what) {
+  if (is_stdout(target)) {
+    for (const Output& o : outputs_)
+      if (o.to_stdout)
+        throw InvalidInputError("the " + what + " and the " + o.what +
+                                " both go to standard output ('-'): only one output can");
+    Output o;
+    o.target = target;
+    o.what = what;
+    o.key = "-";
+    o.to_stdout = true;
+    outputs_.push_back(std::move(o));
+    return;
+  }
   const std::string key = key_of(target);
   for (const std::string& input : input_keys_)
     if (key == input)
@@ -104,6 +119,17 @@ std::string OutputFiles::stage(const std::string& target) {
 
 std::size_t OutputFiles::write(const std::string& target,
                                const std::function<void(std::ostream&)>& fill) {
+  if (is_stdout(target)) {
+    for (Output& o : outputs_)
+      if (o.to_stdout) {
+        std::ostringstream out(std::ios::binary);
+        fill(out);
+        o.buffer = std::move(out).str();
+        o.staged = true;
+        return o.buffer.size();
+      }
+    throw Error("internal: output '-' was not declared");
+  }
   const std::string staging = stage(target);
   std::ofstream out(staging, std::ios::binary | std::ios::trunc);
   if (!out) throw IOError("cannot write '" + target + "': permission denied or invalid path");
@@ -126,6 +152,7 @@ std::size_t OutputFiles::write(const std::string& target,
 int OutputFiles::remove_stale() const {
   std::vector<std::string> folders;
   for (const Output& o : outputs_) {
+    if (o.to_stdout) continue;
     const fs::path p(o.target);
     const std::string folder = p.has_parent_path() ? p.parent_path().string() : ".";
     if (std::find(folders.begin(), folders.end(), folder) == folders.end())
@@ -137,14 +164,24 @@ int OutputFiles::remove_stale() const {
 }
 
 void OutputFiles::commit() {
+  for (Output& o : outputs_) {
+    if (!o.to_stdout || !o.staged) continue;
+    errno = 0;
+    if (std::fwrite(o.buffer.data(), 1, o.buffer.size(), stdout) != o.buffer.size() ||
+        std::fflush(stdout) != 0)
+      throw IOError("cannot write the " + o.what + " to standard output: " +
+                    (errno ? std::string(std::strerror(errno)) : std::string("write failed")));
+    o.staged = false;
+    o.buffer.clear();
+  }
   std::error_code ec;
   for (std::size_t i = 0; i < outputs_.size(); ++i) {
     Output& o = outputs_[i];
-    if (!o.staged) continue;
+    if (!o.staged || o.to_stdout) continue;
     fs::rename(o.staging, o.target, ec);
     if (ec) {
       for (std::size_t j = i; j < outputs_.size(); ++j)
-        if (outputs_[j].staged) fs::remove(outputs_[j].staging, ec);
+        if (outputs_[j].staged && !outputs_[j].to_stdout) fs::remove(outputs_[j].staging, ec);
       committed_ = true;
       unregister_all();
       throw IOError("cannot write the " + o.what + " '" + o.target + "': " + ec.message());

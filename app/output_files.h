@@ -3,6 +3,8 @@
 // target, and the staging files are renamed over their targets only once every output of the run
 // has been written. A failure, SIGINT or SIGTERM removes the staging files; a run killed outright
 // (SIGKILL) leaves them under a recognisable name that the next run into the same folder removes.
+// The target "-" is standard output: held in memory and written there at commit, before the
+// renames, so that stdout too gets all of a run's output or none of it.
 
 #include <cstddef>
 #include <functional>
@@ -44,11 +46,16 @@ class OutputFiles {
   struct Output {
     std::string target, what, staging, key;
     bool staged = false;
+    bool to_stdout = false;
+    std::string buffer;  // to_stdout: the bytes to write at commit
   };
   std::vector<std::string> input_keys_;
   std::vector<Output> outputs_;
   bool committed_ = false;
 };
+
+/// The target that means standard output.
+inline bool is_stdout(const std::string& target) { return target == "-"; }
 
 /// Removes SIGINT/SIGTERM-safe: registers the staging files of the current run so that the
 /// signal handler can unlink them. Installed once by main().

@@ -22,6 +22,7 @@ struct ReliefCommand {
   std::string input, output, mask, heightmap, preview, report;
   std::string background = "auto";
   std::string origin = "image";
+  std::string format;  // stl, ply, obj, 3mf; "" = from the output's extension (stl for "-")
   std::string save_features, save_density, save_triangulation;
   std::string normal_y = "auto", energy = "gradient", solver = "auto", diagonal = "rising",
               facet_target = "pixels";
@@ -83,18 +84,54 @@ std::string mesh_of(const ReliefCommand& cmd) {
 // no printer takes. 100 mm fits every common bed and is a usual plaque size.
 constexpr double kDefaultWidthMm = 100;
 
-std::string output_units(const ReliefCommand& cmd) {
-  if (!cmd.units.empty()) return cmd.units;
-  if (cmd.width_mm) return "mm";
-  const std::string ext = lower_ext(cmd.output);
-  return ext == ".stl" || ext == ".3mf" ? "mm" : "px";
-}
-
-void validate_command(const ReliefCommand& cmd) {
+// The mesh's format: --format for standard output (binary STL unless said), else the extension,
+// which --format may repeat but not contradict.
+br::MeshFormat mesh_format(const ReliefCommand& cmd) {
+  const std::map<std::string, br::MeshFormat> formats = {{"stl", br::MeshFormat::Stl},
+                                                         {"ply", br::MeshFormat::Ply},
+                                                         {"obj", br::MeshFormat::Obj},
+                                                         {"3mf", br::MeshFormat::ThreeMf}};
+  if (is_stdout(cmd.output))
+    return cmd.format.empty() ? br::MeshFormat::Stl : formats.at(cmd.format);
   if (!br::is_mesh_extension(cmd.output))
     throw br::InvalidInputError("output '" + cmd.output +
                                 "' has no known mesh extension (use .stl, .3mf, .ply or .obj)");
-  require_writable(cmd.output, "mesh");
+  const br::MeshFormat format = br::mesh_format_of(cmd.output);
+  if (!cmd.format.empty() && formats.at(cmd.format) != format)
+    throw br::InvalidInputError("--format " + cmd.format + " contradicts the output '" +
+                                cmd.output + "'");
+  return format;
+}
+
+std::string output_units(const ReliefCommand& cmd) {
+  if (!cmd.units.empty()) return cmd.units;
+  if (cmd.width_mm) return "mm";
+  const br::MeshFormat format = mesh_format(cmd);
+  return format == br::MeshFormat::Stl || format == br::MeshFormat::ThreeMf ? "mm" : "px";
+}
+
+std::string format_name(br::MeshFormat format) {
+  switch (format) {
+    case br::MeshFormat::Stl:
+      return ".stl";
+    case br::MeshFormat::Ply:
+      return ".ply";
+    case br::MeshFormat::Obj:
+      return ".obj";
+    case br::MeshFormat::ThreeMf:
+      break;
+  }
+  return ".3mf";
+}
+
+// How summary lines name an output.
+std::string shown(const std::string& path) { return is_stdout(path) ? "stdout" : path; }
+
+void validate_command(const ReliefCommand& cmd) {
+  mesh_format(cmd);
+  if (!is_stdout(cmd.output)) require_writable(cmd.output, "mesh");
+  if (is_stdout(cmd.output) && is_stdout(cmd.report))
+    throw br::InvalidInputError("-o - and --report - both go to standard output: only one can");
   for (const auto& [path, what] : {std::pair{&cmd.heightmap, "--heightmap"},
                                    {&cmd.preview, "--preview"},
                                    {&cmd.save_features, "--save-features"},
@@ -105,7 +142,7 @@ void validate_command(const ReliefCommand& cmd) {
       throw br::InvalidInputError(std::string(what) + " '" + *path + "' must end in .png");
     require_writable(*path, what);
   }
-  if (!cmd.report.empty()) require_writable(cmd.report, "report");
+  if (!cmd.report.empty() && !is_stdout(cmd.report)) require_writable(cmd.report, "report");
   if (cmd.max_pixels == 0) throw br::InvalidInputError("--max-pixels must be > 0");
   br::parse_background(cmd.background);  // refused before any work
   const std::string mesh = mesh_of(cmd);
@@ -348,6 +385,10 @@ int run_relief(const ReliefCommand& cmd) {
   validate_command(cmd);
   br::ReliefOptions options = relief_options(cmd);
   br::validate(options);
+  if (options.mesh == br::MeshMode::Adaptive && options.levels.size() > 1 &&
+      (is_stdout(cmd.output) || is_stdout(cmd.report)))
+    throw br::InvalidInputError(
+        "--k lists write one file per level; standard output ('-') takes one");
   OutputFiles files({cmd.input, cmd.mask});
   declare_outputs(cmd, options, files);
   files.remove_stale();
@@ -358,7 +399,8 @@ int run_relief(const ReliefCommand& cmd) {
   const Input input = read_input(cmd, progress);
   if (!cmd.width_mm && output_units(cmd) == "mm")
     progress.note("units: mm, " + number(kDefaultWidthMm) + " mm wide (" +
-                  (cmd.units.empty() ? "the default for " + lower_ext(cmd.output) : "--units mm") +
+                  (cmd.units.empty() ? "the default for " + format_name(mesh_format(cmd))
+                                     : std::string("--units mm")) +
                   "; --width-mm sets the width, --units px keeps pixels)");
   const br::ReliefResult result = input.is_depth ? br::make_relief(input.depth, options)
                                                  : br::make_relief(input.normals, options);
@@ -403,13 +445,13 @@ int run_relief(const ReliefCommand& cmd) {
                                                        : input.normals,
                                         level.planar);
       });
-    const br::MeshFormat format = br::mesh_format_of(cmd.output);
+    const br::MeshFormat format = mesh_format(cmd);
     context.bytes_written.emplace_back(
         "mesh", files.write(context.output_path,
                             [&](std::ostream& out) { br::write_mesh(out, level.relief, format); }));
-    summary.push_back(mesh_summary(context.output_path, level));
+    summary.push_back(mesh_summary(shown(context.output_path), level));
     for (const std::string* path : {&cmd.heightmap, &cmd.preview, &cmd.report})
-      if (!path->empty()) summary.push_back("wrote " + with_suffix(*path, suffix));
+      if (!path->empty()) summary.push_back("wrote " + shown(with_suffix(*path, suffix)));
     if (!cmd.preview.empty())
       context.bytes_written.emplace_back(
           "preview", files.write(with_suffix(cmd.preview, suffix), [&](std::ostream& out) {
@@ -442,8 +484,14 @@ Command add_relief_command(CLI::App& app) {
       ->required();
   relief
       ->add_option("-o,--output", cmd.output,
-                   "Output mesh: .stl (binary), .3mf, .ply (binary) or .obj")
+                   "Output mesh: .stl (binary), .3mf, .ply (binary) or .obj; - = standard output "
+                   "(--format)")
       ->required();
+  relief
+      ->add_option("--format", cmd.format,
+                   "Mesh format of -o - (standard output): stl (binary, the default), ply "
+                   "(binary), obj or 3mf; with a file, its extension decides")
+      ->check(CLI::IsMember({"stl", "ply", "obj", "3mf"}));
   relief
       ->add_option("--normal-y", cmd.normal_y,
                    "Green channel: up (OpenGL), down (DirectX), auto (decided from the data)")
@@ -615,7 +663,8 @@ Command add_relief_command(CLI::App& app) {
                      "Also write a shaded PNG picture of the relief (as written: units, solid)");
   relief->add_flag("--oblique", cmd.preview_oblique,
                    "Preview from an oblique view that shows the height");
-  relief->add_option("--report", cmd.report, "Write figures and stage times as JSON");
+  relief->add_option("--report", cmd.report,
+                     "Write figures and stage times as JSON (- = standard output)");
   relief->add_option("--max-pixels", cmd.max_pixels, "Refuse larger images")->capture_default_str();
   add_view_options(relief, cmd.view);
   relief->add_flag("-q,--quiet", cmd.quiet, "No progress or notes on stderr");

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <cstring>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
@@ -268,4 +269,97 @@ TEST(CliInputs, OriginPutsTheWrittenMeshWhereAsked) {
   EXPECT_EQ(fitted["frame"]["from"], "fitted");
   EXPECT_NEAR(fitted["mean"].get<double>(),
               read_json(out.file("p.json"))["appearance_error"]["mean"].get<double>(), 1e-3);
+}
+
+namespace {
+
+// Runs a shell pipeline: the CLI's stdout through `cat` into a file (a pipe, not a file, is the
+// CLI's stdout), stderr into another.
+CliRun run_piped(const std::string& args, const TempDir& logs) {
+  const std::string out = logs.file("piped.bin"), err = logs.file("stderr.txt");
+  const std::string command = br::testing::cli_command(BASRELIEF_CLI) + " " + args + " 2> " + err +
+                              " | cat > " + out + "; exit ${PIPESTATUS[0]}";
+  const int status = std::system(("bash -c '" + command + "'").c_str());
+  CliRun r;
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.out = read_file(out);
+  r.err = read_file(err);
+  return r;
+}
+
+template <class T>
+T little_endian(const std::string& bytes, std::size_t at) {
+  T v{};
+  std::memcpy(&v, bytes.data() + at, sizeof v);
+  return v;
+}
+
+}  // namespace
+
+// -o - writes the binary STL (or --format ply) to stdout and nothing else goes there; --report -
+// writes the JSON there; every human message stays on stderr.
+TEST(CliInputs, PipesCarryTheMeshOrTheReportAndNothingElse) {
+  TempDir out, logs;
+  const std::string example = BASRELIEF_EXAMPLE;
+  CliRun r = run_piped("relief " + example + " -o - --report " + out.file("r.json"), logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  nlohmann::json report = read_json(out.file("r.json"));
+  const auto facets = report["mesh"]["facets"].get<std::uint32_t>();
+  // Binary STL: 80-byte header, the count, 50 bytes a triangle, and not one byte more.
+  ASSERT_GE(r.out.size(), 84u);
+  EXPECT_EQ(little_endian<std::uint32_t>(r.out, 80), facets);
+  EXPECT_EQ(r.out.size(), 84u + 50u * facets);
+  EXPECT_EQ(report["bytes_written"]["mesh"].get<std::size_t>(), r.out.size());
+  EXPECT_EQ(report["heights"]["units"], "mm");  // an STL, in mm as a file would be
+  EXPECT_NE(r.err.find("wrote stdout: " + std::to_string(facets) + " triangles"), std::string::npos)
+      << r.err;
+  // The triangles are the mesh: the same bytes as a file written the same way, after the header.
+  ASSERT_EQ(run("relief " + example + " -o " + out.file("m.stl") + " -q", logs).exit_code, 0);
+  EXPECT_TRUE(read_file(out.file("m.stl")).substr(80) == r.out.substr(80));
+
+  r = run_piped("relief " + example + " -o - --format ply -q --mesh full", logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err, "");
+  const std::size_t end = r.out.find("end_header\n");
+  ASSERT_NE(end, std::string::npos);
+  EXPECT_EQ(r.out.rfind("ply\nformat binary_little_endian 1.0\n", 0), 0u);
+  EXPECT_NE(r.out.find("element vertex " + std::to_string(256 * 256) + "\n"), std::string::npos);
+  EXPECT_NE(r.out.find("element face " + std::to_string(2 * 255 * 255) + "\n"), std::string::npos);
+  // x, y, z floats per vertex, then a count byte and three ints per face.
+  EXPECT_EQ(r.out.size(), end + 11 + 12u * 256 * 256 + 13u * 2 * 255 * 255);
+
+  r = run_piped("relief " + example + " -o " + out.file("m.ply") + " --report -", logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  report = nlohmann::json::parse(r.out);  // stdout holds the JSON and only it
+  EXPECT_EQ(report["schema"], "basrelief-report");
+  EXPECT_EQ(report["output"], out.file("m.ply"));
+  EXPECT_NE(r.err.find("wrote stdout"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("\"schema\""), std::string::npos);
+
+  // A failure writes nothing to stdout.
+  r = run_piped("relief " + out.file("missing.png") + " -o -", logs);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_EQ(r.out.size(), 0u);
+  EXPECT_EQ(lines(r.err), 1u) << r.err;
+}
+
+TEST(CliInputs, BadPipeRequestsGetOneLineExitTwoAndNoOutput) {
+  TempDir out, logs;
+  const std::string example = BASRELIEF_EXAMPLE;
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"both to stdout", "relief " + example + " -o - --report -"},
+      {"format contradicts the extension",
+       "relief " + example + " -o " + out.file("m.ply") + " --format stl"},
+      {"unknown format", "relief " + example + " -o - --format xyz"},
+      {"levels to stdout", "relief " + example + " -o - --k 1/2,5/9"},
+      {"report levels to stdout",
+       "relief " + example + " -o " + out.file("m.ply") + " --k 1/2,5/9 --report -"},
+  };
+  for (const auto& [what, args] : cases) {
+    const CliRun r = run_piped(args, logs);
+    EXPECT_EQ(r.exit_code, 2) << what << ": " << r.err;
+    EXPECT_EQ(lines(r.err), 1u) << what << ": " << r.err;
+    EXPECT_EQ(r.out.size(), 0u) << what;
+    EXPECT_EQ(out.entries(), 0u) << what << " left a file behind";
+  }
 }
