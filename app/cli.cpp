@@ -88,6 +88,29 @@ std::string lower_ext(const std::string& path) {
   return e;
 }
 
+int run_with_exit_codes(const std::function<int()>& run) {
+  try {
+    return run();
+  } catch (const SolverError& e) {
+    std::fprintf(stderr, "basrelief: solver failed: %s\n", e.what());
+    return 3;
+  } catch (const InvalidInputError& e) {
+    const std::string flag = flag_of(e.parameter());
+    std::fprintf(stderr, "basrelief: %s%s\n", e.what(),
+                 flag.empty() ? "" : (" (" + flag + ")").c_str());
+    return 2;
+  } catch (const Error& e) {
+    std::fprintf(stderr, "basrelief: %s\n", e.what());
+    return 2;
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "basrelief: out of memory (try a smaller image)\n");
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "basrelief: internal error: %s\n", e.what());
+    return 1;
+  }
+}
+
 std::string flag_of(const std::string& parameter) {
   static const std::map<std::string, std::string> flags = {
       {"beta", "--beta"},

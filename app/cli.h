@@ -102,6 +102,10 @@ std::string lower_ext(const std::string& path);
 /// The flag of a library option field named by InvalidInputError::parameter(), or "".
 std::string flag_of(const std::string& parameter);
 
+/// Runs `run`, mapping the library's exceptions to one line on stderr and an exit code: 2 bad input
+/// or unwritable output, 3 the solver failed, 1 anything unexpected.
+int run_with_exit_codes(const std::function<int()>& run);
+
 /// A subcommand: its parser, and what runs when it was given (returns the exit code).
 struct Command {
   CLI::App* app = nullptr;
@@ -111,5 +115,6 @@ Command add_relief_command(CLI::App& app);
 Command add_render_command(CLI::App& app);
 Command add_preview_command(CLI::App& app);
 Command add_compare_command(CLI::App& app);
+Command add_batch_command(CLI::App& app);
 
 }  // namespace basrelief::cli

@@ -27,7 +27,7 @@ int main(int argc, char** argv) {
 
   const std::vector<cli::Command> commands = {
       cli::add_relief_command(app), cli::add_render_command(app), cli::add_preview_command(app),
-      cli::add_compare_command(app)};
+      cli::add_compare_command(app), cli::add_batch_command(app)};
   const char* exit_codes =
       "Exit codes: 0 done; 2 bad input, a bad option value or an output that cannot be written "
       "(one line on stderr, nothing written); 3 the solver failed on a valid problem; 1 a bug "
@@ -53,26 +53,9 @@ int main(int argc, char** argv) {
     return 2;
   }
 
-  try {
+  return cli::run_with_exit_codes([&] {
     for (const cli::Command& command : commands)
       if (command.app->parsed()) return command.run();
-  } catch (const br::SolverError& e) {
-    std::fprintf(stderr, "basrelief: solver failed: %s\n", e.what());
-    return 3;
-  } catch (const br::InvalidInputError& e) {
-    const std::string flag = cli::flag_of(e.parameter());
-    std::fprintf(stderr, "basrelief: %s%s\n", e.what(),
-                 flag.empty() ? "" : (" (" + flag + ")").c_str());
-    return 2;
-  } catch (const br::Error& e) {
-    std::fprintf(stderr, "basrelief: %s\n", e.what());
-    return 2;
-  } catch (const std::bad_alloc&) {
-    std::fprintf(stderr, "basrelief: out of memory (try a smaller image)\n");
-    return 1;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "basrelief: internal error: %s\n", e.what());
-    return 1;
-  }
-  return 0;
+    return 0;
+  });
 }

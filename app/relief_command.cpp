@@ -1,5 +1,7 @@
 // `basrelief relief`: options in, make_relief, files out.
 
+#include "relief_command.h"
+
 #include <filesystem>
 #include <sstream>
 
@@ -16,8 +18,7 @@ namespace basrelief::cli {
 namespace br = basrelief;
 namespace fs = std::filesystem;
 
-namespace {
-
+// Declared in relief_command.h (batch_command.cpp runs it once per input).
 struct ReliefCommand {
   std::string input, output, mask, heightmap, preview, report;
   std::string background = "auto";
@@ -50,6 +51,8 @@ struct ReliefCommand {
   ViewOptions view;  // when INPUT is a 3D model
   bool preview_oblique = false;
 };
+
+namespace {
 
 std::vector<std::string> split_list(const std::string& text) {
   std::vector<std::string> out;
@@ -381,6 +384,8 @@ void declare_outputs(const ReliefCommand& cmd, const br::ReliefOptions& options,
       if (!path->empty()) files.declare(with_suffix(*path, suffix), what);
 }
 
+}  // namespace
+
 int run_relief(const ReliefCommand& cmd) {
   validate_command(cmd);
   br::ReliefOptions options = relief_options(cmd);
@@ -471,8 +476,6 @@ int run_relief(const ReliefCommand& cmd) {
   return 0;
 }
 
-}  // namespace
-
 Command add_relief_command(CLI::App& app) {
   auto cmd_ptr = std::make_shared<ReliefCommand>();
   ReliefCommand& cmd = *cmd_ptr;
@@ -487,6 +490,51 @@ Command add_relief_command(CLI::App& app) {
                    "Output mesh: .stl (binary), .3mf, .ply (binary) or .obj; - = standard output "
                    "(--format)")
       ->required();
+  add_relief_options(relief, cmd);
+  return {relief, [cmd_ptr, relief] {
+            note_given_options(*relief, *cmd_ptr);
+            return run_relief(*cmd_ptr);
+          }};
+}
+
+std::shared_ptr<ReliefCommand> make_relief_command() { return std::make_shared<ReliefCommand>(); }
+
+void note_given_options(const CLI::App& app, ReliefCommand& cmd) {
+  for (const char* name :
+       {"--k", "--density-scale", "--cvt-iterations", "--seed", "--canny-low", "--canny-high",
+        "--save-features", "--save-density", "--compare-full", "--facet-target"})
+    if (app.count(name) > 0) cmd.adaptive_options_given = true;
+}
+
+int run_relief_for(const ReliefCommand& base, const std::string& input, const std::string& output,
+                   const std::string& report) {
+  ReliefCommand cmd = base;
+  cmd.input = input;
+  cmd.output = output;
+  cmd.report = report;
+  return run_relief(cmd);
+}
+
+std::vector<std::string> single_path_options(const ReliefCommand& cmd) {
+  std::vector<std::string> given;
+  for (const auto& [path, flag] : {std::pair{&cmd.mask, "--mask"},
+                                   {&cmd.heightmap, "--heightmap"},
+                                   {&cmd.preview, "--preview"},
+                                   {&cmd.report, "--report"},
+                                   {&cmd.save_features, "--save-features"},
+                                   {&cmd.save_density, "--save-density"},
+                                   {&cmd.save_triangulation, "--save-triangulation"}})
+    if (!path->empty()) given.emplace_back(flag);
+  return given;
+}
+
+std::string mesh_extension(const ReliefCommand& cmd) {
+  return cmd.format.empty() ? ".stl" : "." + cmd.format;
+}
+
+bool is_quiet(const ReliefCommand& cmd) { return cmd.quiet; }
+
+void add_relief_options(CLI::App* relief, ReliefCommand& cmd) {
   relief
       ->add_option("--format", cmd.format,
                    "Mesh format of -o - (standard output): stl (binary, the default), ply "
@@ -668,13 +716,6 @@ Command add_relief_command(CLI::App& app) {
   relief->add_option("--max-pixels", cmd.max_pixels, "Refuse larger images")->capture_default_str();
   add_view_options(relief, cmd.view);
   relief->add_flag("-q,--quiet", cmd.quiet, "No progress or notes on stderr");
-  return {relief, [cmd_ptr, relief] {
-            for (const char* name : {"--k", "--density-scale", "--cvt-iterations", "--seed",
-                                     "--canny-low", "--canny-high", "--save-features",
-                                     "--save-density", "--compare-full", "--facet-target"})
-              if (relief->count(name) > 0) cmd_ptr->adaptive_options_given = true;
-            return run_relief(*cmd_ptr);
-          }};
 }
 
 }  // namespace basrelief::cli

@@ -208,7 +208,8 @@ TEST(Cli, EndsWithOneLinePerFileWritten) {
       EXPECT_NE(r.err.find("wrote " + name + "\n"), std::string::npos) << name << "\n" << r.err;
     }
   }
-  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1 + 6) << r.err;  // + the y note
+  // + the background and y notes
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 2 + 6) << r.err;
 }
 
 TEST(Cli, StlAnd3mfAreInMillimetresByDefault) {

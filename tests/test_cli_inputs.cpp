@@ -363,3 +363,139 @@ TEST(CliInputs, BadPipeRequestsGetOneLineExitTwoAndNoOutput) {
     EXPECT_EQ(out.entries(), 0u) << what << " left a file behind";
   }
 }
+
+namespace {
+
+// The rows of the batch's table on stdout, split on runs of two or more spaces.
+std::vector<std::vector<std::string>> table_rows(const std::string& out) {
+  std::vector<std::vector<std::string>> rows;
+  std::istringstream lines_in(out);
+  for (std::string line; std::getline(lines_in, line);) {
+    std::vector<std::string> cells;
+    std::size_t at = 0;
+    while (at < line.size()) {
+      std::size_t end = line.find("  ", at);
+      cells.push_back(line.substr(at, end - at));
+      if (end == std::string::npos) break;
+      at = line.find_first_not_of(' ', end);
+      if (at == std::string::npos) break;
+    }
+    rows.push_back(cells);
+  }
+  return rows;
+}
+
+}  // namespace
+
+// One mesh and one report per input, named after it (folders in front when names repeat), a bad
+// file failing on its own, the table, a non-zero exit, and the inputs untouched.
+TEST(CliInputs, BatchMakesOneReliefPerInputAndGoesOnPastABadFile) {
+  TempDir in, out, logs;
+  std::filesystem::create_directories(in.path() / "a");
+  std::filesystem::create_directories(in.path() / "b");
+  br::save_normal_image(in.file("a/map.png"),
+                        br::render_analytic_normals(br::spherical_cap(), 48, 48), 16);
+  br::save_normal_image(in.file("b/map.png"),
+                        br::render_analytic_normals(br::elliptic_bump(), 40, 40), 8);
+  ASSERT_TRUE(cv::imwrite(in.file("white.png"), cap_on({255, 255, 255}, 56)));
+  std::ofstream(in.file("broken.png")) << "not an image\n";
+  const std::string before = read_file(in.file("a/map.png"));
+  const std::vector<std::string> inputs = {in.file("a/map.png"), in.file("broken.png"),
+                                           in.file("b/map.png"), in.file("white.png")};
+  std::string args = "batch";
+  for (const std::string& input : inputs) args += " " + input;
+  const CliRun r =
+      run(args + " --out-dir " + out.file("reliefs") + " --jobs 2 --width-mm 50", logs);
+  EXPECT_EQ(r.exit_code, 2) << r.err;  // the broken file's code
+  const std::filesystem::path dir = out.path() / "reliefs";
+  for (const char* name : {"a-map", "b-map", "white"}) {
+    SCOPED_TRACE(name);
+    const br::ReliefMesh mesh = br::read_mesh((dir / (std::string(name) + ".stl")).string());
+    EXPECT_NEAR(mesh.vertices.col(0).maxCoeff() - mesh.vertices.col(0).minCoeff(), 50.0, 1e-3);
+    const nlohmann::json report = read_json((dir / (std::string(name) + ".json")).string());
+    EXPECT_EQ(report["mesh"]["facets"].get<long>(), mesh.triangles.rows());
+  }
+  EXPECT_EQ(read_json((dir / "white.json").string())["input"]["background_from"], "rule");
+  EXPECT_FALSE(std::filesystem::exists(dir / "broken.stl"));
+  std::size_t files = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    ++files;
+    EXPECT_NE(entry.path().filename().string()[0], '.') << "a staging file was left";
+  }
+  EXPECT_EQ(files, 6u);
+  EXPECT_TRUE(read_file(in.file("a/map.png")) == before);
+
+  const std::vector<std::vector<std::string>> rows = table_rows(r.out);
+  ASSERT_EQ(rows.size(), 1 + inputs.size()) << r.out;
+  EXPECT_EQ(rows[0][0], "input");
+  for (std::size_t i = 0; i < inputs.size(); ++i) {
+    SCOPED_TRACE(inputs[i]);
+    ASSERT_GE(rows[i + 1].size(), 2u) << r.out;
+    EXPECT_EQ(rows[i + 1][0], inputs[i]);  // in the order given, whatever order they ended in
+    EXPECT_EQ(rows[i + 1][1], i == 1 ? "failed" : "ok");
+  }
+  EXPECT_NE(rows[2].back().find("not a PNG, TIFF or OpenEXR image"), std::string::npos) << r.out;
+  EXPECT_NE(r.err.find("batch: 3 of 4 inputs made their relief"), std::string::npos) << r.err;
+
+  // Every input fine: exit 0.
+  const CliRun ok =
+      run("batch " + in.file("white.png") + " --out-dir " + out.file("again") + " -q", logs);
+  EXPECT_EQ(ok.exit_code, 0) << ok.err;
+  EXPECT_EQ(ok.err, "");
+  EXPECT_EQ(table_rows(ok.out).size(), 2u);
+}
+
+// The shared normal maps (research-use, not committed): a batch over some of them and a broken
+// file. Skips when they are absent.
+TEST(CliInputs, BatchOverTheSharedNormalMaps) {
+  const std::filesystem::path maps = std::filesystem::path(BASRELIEF_DATA_DIR) / "normal_maps";
+  std::vector<std::string> inputs;
+  for (const char* name : {"diligent/bear", "diligent/pot1", "diligent/cow"})
+    if (std::filesystem::exists(maps / name / "normal_map.png"))
+      inputs.push_back((maps / name / "normal_map.png").string());
+  if (inputs.empty()) GTEST_SKIP() << "no shared normal maps in " << maps;
+  TempDir in, out, logs;
+  std::ofstream(in.file("truncated.png")) << read_file(inputs[0]).substr(0, 2000);
+  std::string args = "batch";
+  for (const std::string& input : inputs) args += " " + input;
+  const CliRun r = run(
+      args + " " + in.file("truncated.png") + " --out-dir " + out.file("o") + " --jobs 2 -q", logs);
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_EQ(lines(r.err), 2u) << r.err;  // quiet: the failure's line and the count only
+  const std::vector<std::vector<std::string>> rows = table_rows(r.out);
+  ASSERT_EQ(rows.size(), inputs.size() + 2) << r.out;
+  for (std::size_t i = 0; i < inputs.size(); ++i) {
+    EXPECT_EQ(rows[i + 1][1], "ok") << r.out;
+    const std::string name = std::filesystem::path(inputs[i]).parent_path().filename().string();
+    const nlohmann::json report = read_json(out.file("o/" + name + "-normal_map.json"));
+    // These maps have a white background: found, not "repaired".
+    EXPECT_EQ(report["input"]["background_from"], "rule") << name;
+    EXPECT_GT(report["mesh"]["facets"].get<long>(), 1000) << name;
+  }
+  EXPECT_EQ(rows.back()[1], "failed");
+}
+
+TEST(CliInputs, BadBatchesGetOneLineExitTwoAndNoOutput) {
+  TempDir in, out, logs;
+  ASSERT_TRUE(cv::imwrite(in.file("white.png"), cap_on({255, 255, 255})));
+  std::ofstream(out.file("a-file")) << "x";
+  br::write_mesh(in.file("ball.stl"), br::uv_sphere(8, 6));
+  const std::string good = in.file("white.png");
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"out-dir is a file", "batch " + good + " --out-dir " + out.file("a-file")},
+      {"a one-file option", "batch " + good + " --out-dir " + out.file("o") + " --heightmap h.png"},
+      {"a report path", "batch " + good + " --out-dir " + out.file("o") + " --report r.json"},
+      {"the same input twice", "batch " + good + " " + good + " --out-dir " + out.file("o")},
+      {"output over an input", "batch " + in.file("ball.stl") + " --out-dir " + in.path().string()},
+      {"no jobs", "batch " + good + " --out-dir " + out.file("o") + " --jobs 0"},
+      {"no out-dir", "batch " + good},
+  };
+  for (const auto& [what, args] : cases) {
+    const CliRun r = run(args, logs);
+    EXPECT_EQ(r.exit_code, 2) << what << ": " << r.err;
+    EXPECT_EQ(lines(r.err), 1u) << what << ": " << r.err;
+    EXPECT_EQ(r.out, "") << what;
+    EXPECT_EQ(out.entries(), 1u) << what << " left a file behind";  // only a-file
+  }
+  EXPECT_EQ(read_file(in.file("ball.stl")).size(), 84u + 50u * 2 * 8 * 5);
+}

@@ -347,8 +347,17 @@ ReliefFrame fit_relief_frame(const ReliefMesh& written, const std::vector<std::u
   if (std::abs(lo.x()) <= 1e-6 * (hi.x() - lo.x()) &&
       std::abs(lo.y()) <= 1e-6 * (hi.y() - lo.y()) && width > 1 && height > 1) {
     const double s = hi.x() / (width - 1);
-    if (s > 0 && std::abs(hi.y() / s - (height - 1)) <= tol)
-      return ReliefFrame{s, s, Eigen::Vector3d(-0.5 * s, -0.5 * s, 0.0)};
+    // Every vertex on the plaque's rim lies on a pixel centre, at a whole number of pixels
+    // from the corner.
+    auto whole = [&](double v) { return std::abs(v / s - std::round(v / s)) <= tol; };
+    bool on_grid = s > 0 && std::abs(hi.y() / s - (height - 1)) <= tol;
+    for (Eigen::Index v = 0; on_grid && v < top.vertices.rows(); ++v) {
+      const double x = top.vertices(v, 0), y = top.vertices(v, 1);
+      const bool rim = whole(x) && (std::abs(x) <= tol * s || std::abs(x - hi.x()) <= tol * s);
+      const bool rim_y = std::abs(y) <= tol * s || std::abs(y - hi.y()) <= tol * s;
+      if (rim || rim_y) on_grid = whole(x) && whole(y);
+    }
+    if (on_grid) return ReliefFrame{s, s, Eigen::Vector3d(-0.5 * s, -0.5 * s, 0.0)};
   }
   throw InvalidInputError(
       "the relief's extent does not fit the image's pixel grid (was it made from this image, "
