@@ -1,10 +1,107 @@
 #include "cli.h"
 
+#include <algorithm>
+#include <cstdlib>
 #include <filesystem>
 
 namespace basrelief::cli {
 
 namespace fs = std::filesystem;
+
+Progress::Progress(bool quiet) : show_(!quiet && ::isatty(STDERR_FILENO)), quiet_(quiet) {
+  // The tests' knob (the bar of a short run on a pseudo-terminal): seconds before a stage shows.
+  if (const char* after = std::getenv("BASRELIEF_PROGRESS_AFTER")) show_after_ = std::atof(after);
+  if (show_) ticker_ = std::thread([this] { tick(); });
+}
+
+Progress::~Progress() {
+  if (!show_) return;
+  {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+    clear_locked();
+  }
+  wake_.notify_all();
+  ticker_.join();
+}
+
+void Progress::operator()(const std::string& stage, double fraction) {
+  if (!show_) return;
+  const std::lock_guard<std::mutex> lock(mutex_);
+  const auto it = std::find_if(active_.rbegin(), active_.rend(),
+                               [&](const Active& a) { return a.name == stage; });
+  if (fraction <= 0) {
+    if (it != active_.rend()) active_.erase(std::next(it).base());
+    active_.push_back({stage, Clock::now(), -1});
+  } else if (fraction >= 1) {
+    if (it == active_.rend()) return;
+    const double s = seconds_since(it->start);
+    active_.erase(std::next(it).base());
+    if (s >= show_after_) {
+      clear_locked();
+      std::fprintf(stderr, "%s: %.2f s\n", stage.c_str(), s);
+    }
+  } else if (it != active_.rend()) {
+    it->fraction = fraction;
+  }
+}
+
+ProgressCallback Progress::callback() {
+  if (!show_) return {};
+  return [this](const std::string& stage, double fraction) { (*this)(stage, fraction); };
+}
+
+void Progress::begin(const std::string& stage) {
+  start_ = Clock::now();
+  (*this)(stage, 0.0);
+  stage_ = stage;
+}
+
+double Progress::end() {
+  (*this)(stage_, 1.0);
+  return seconds_since(start_);
+}
+
+void Progress::note(const std::string& text) const {
+  if (quiet_) return;
+  const std::lock_guard<std::mutex> lock(mutex_);
+  clear_locked();
+  std::fprintf(stderr, "%s\n", text.c_str());
+}
+
+void Progress::tick() {
+  std::unique_lock<std::mutex> lock(mutex_);
+  while (!stop_) {
+    wake_.wait_for(lock, std::chrono::milliseconds(100));
+    if (!stop_) draw_locked();
+  }
+}
+
+void Progress::draw_locked() const {
+  if (active_.empty()) return;
+  const Active& a = active_.back();
+  const double s = seconds_since(a.start);
+  if (s < show_after_) return;
+  std::string line = "\r\033[K" + a.name;
+  if (a.fraction >= 0) {
+    const int width = 30, filled = static_cast<int>(a.fraction * width + 0.5);
+    char percent[16];
+    std::snprintf(percent, sizeof percent, "] %3d%%", static_cast<int>(a.fraction * 100 + 0.5));
+    line += " [" + std::string(filled, '#') + std::string(width - filled, ' ') + percent;
+  }
+  char seconds[32];
+  std::snprintf(seconds, sizeof seconds, " %.1f s", s);
+  line += seconds;
+  std::fputs(line.c_str(), stderr);
+  std::fflush(stderr);
+  drawn_ = true;
+}
+
+void Progress::clear_locked() const {
+  if (!drawn_) return;
+  std::fputs("\r\033[K", stderr);
+  drawn_ = false;
+}
 
 void add_view_options(CLI::App* command, ViewOptions& view) {
   command

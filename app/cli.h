@@ -6,11 +6,14 @@
 
 #include <CLI/CLI.hpp>
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
 #include <functional>
 #include <map>
+#include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "basrelief/render.h"
@@ -24,57 +27,45 @@ inline double seconds_since(Clock::time_point t) {
   return std::chrono::duration<double>(Clock::now() - t).count();
 }
 
-// Stage lines and a progress bar on stderr when it is a terminal, unless --quiet; fed by the
-// library's progress callbacks and by the CLI's own stages (load, write).
+// A progress bar on stderr when it is a terminal, unless --quiet: fed by the library's progress
+// callbacks and by the CLI's own stages (load, write). A stage shows once it has run for half a
+// second (a bar with its fraction where the stage reports one, else its time), and leaves one
+// line with its time when it ends; shorter stages leave nothing. A ticker thread redraws the
+// bar, so stages that report only their start and end show too. Piped or quiet: no bar, no
+// stage lines, not a byte; notes (decisions made for the user) are printed unless quiet.
 class Progress {
  public:
-  explicit Progress(bool quiet) : show_(!quiet && ::isatty(STDERR_FILENO)), quiet_(quiet) {}
+  explicit Progress(bool quiet);
+  ~Progress();
+  Progress(const Progress&) = delete;
+  Progress& operator=(const Progress&) = delete;
 
   // The library's callback: a stage at fraction 0 starts, at 1 ends; in between, the bar moves.
-  void operator()(const std::string& stage, double fraction) {
-    if (!show_) return;
-    const auto now = Clock::now();
-    if (fraction <= 0) {
-      started_[stage] = now;
-      draw(stage, 0);
-    } else if (fraction >= 1) {
-      const auto it = started_.find(stage);
-      const double s = it == started_.end() ? 0.0 : seconds_since(it->second);
-      std::fprintf(stderr, "\r\033[K%s: %.2f s\n", stage.c_str(), s);
-      last_draw_ = {};
-    } else if (now - last_draw_ > std::chrono::milliseconds(100)) {
-      draw(stage, fraction);
-    }
-  }
-  ProgressCallback callback() {
-    if (!show_) return {};
-    return [this](const std::string& stage, double fraction) { (*this)(stage, fraction); };
-  }
-  void begin(const std::string& stage) {
-    start_ = Clock::now();
-    (*this)(stage, 0.0);
-    stage_ = stage;
-  }
-  double end() {
-    (*this)(stage_, 1.0);
-    return seconds_since(start_);
-  }
+  void operator()(const std::string& stage, double fraction);
+  ProgressCallback callback();
+  void begin(const std::string& stage);
+  double end();
   // Information the user should see even when piped (decisions made for them).
-  void note(const std::string& text) const {
-    if (!quiet_) std::fprintf(stderr, "%s\n", text.c_str());
-  }
+  void note(const std::string& text) const;
 
  private:
-  void draw(const std::string& stage, double fraction) {
-    last_draw_ = Clock::now();
-    const int width = 30, filled = static_cast<int>(fraction * width + 0.5);
-    std::fprintf(stderr, "\r\033[K%s [%s%s] %3d%%", stage.c_str(), std::string(filled, '#').c_str(),
-                 std::string(width - filled, ' ').c_str(), static_cast<int>(fraction * 100 + 0.5));
-    std::fflush(stderr);
-  }
+  struct Active {
+    std::string name;
+    Clock::time_point start;
+    double fraction = -1;  // < 0: the stage has not reported one
+  };
+  void tick();
+  void draw_locked() const;
+  void clear_locked() const;
   bool show_, quiet_;
-  std::map<std::string, Clock::time_point> started_;
-  Clock::time_point last_draw_{}, start_{};
+  double show_after_ = 0.5;  // seconds a stage runs before it shows
+  mutable std::mutex mutex_;
+  std::condition_variable wake_;
+  std::thread ticker_;
+  bool stop_ = false;
+  std::vector<Active> active_;  // started and not ended, innermost last
+  mutable bool drawn_ = false;  // a bar is on stderr's last line
+  Clock::time_point start_{};
   std::string stage_;
 };
 

@@ -499,3 +499,43 @@ TEST(CliInputs, BadBatchesGetOneLineExitTwoAndNoOutput) {
   }
   EXPECT_EQ(read_file(in.file("ball.stl")).size(), 84u + 50u * 2 * 8 * 5);
 }
+
+// The progress bar: on a terminal every stage over the threshold shows (a bar, then a line with
+// its time); piped, not a byte of it. The threshold is lowered to 0 s through the CLI's test knob
+// so that a short run has stages to show; the terminal is util-linux's `script` (skipped without).
+TEST(CliInputs, ProgressBarOnATerminalOnlyAndNeverWhenPiped) {
+  TempDir in, out, logs;
+  br::save_normal_image(in.file("m.png"),
+                        br::render_analytic_normals(br::medallion_scene(), 512, 512), 16);
+  const std::string args =
+      "relief " + in.file("m.png") + " -o " + out.file("m.ply") + " --mesh full";
+  ::setenv("BASRELIEF_PROGRESS_AFTER", "0", 1);
+  const CliRun piped = run(args, logs);
+  ASSERT_EQ(piped.exit_code, 0) << piped.err;
+  EXPECT_EQ(piped.err.find('\r'), std::string::npos) << piped.err;
+  EXPECT_EQ(piped.err.find('\033'), std::string::npos) << piped.err;
+  EXPECT_EQ(piped.err.find("solve: "), std::string::npos) << piped.err;
+  EXPECT_NE(piped.err.find("wrote " + out.file("m.ply")), std::string::npos) << piped.err;
+
+  if (std::system("command -v script > /dev/null 2>&1") != 0) {
+    ::unsetenv("BASRELIEF_PROGRESS_AFTER");
+    GTEST_SKIP() << "no script(1) for a pseudo-terminal";
+  }
+  const std::string typescript = logs.file("tty.txt");
+  const std::string command = "script -qec \"" + br::testing::cli_command(BASRELIEF_CLI) + " " +
+                              args + "\" /dev/null > " + typescript + " 2>&1";
+  const int status = std::system(command.c_str());
+  ::unsetenv("BASRELIEF_PROGRESS_AFTER");
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << read_file(typescript);
+  const std::string tty = read_file(typescript);
+  EXPECT_NE(tty.find("\r\033[K"), std::string::npos) << tty;  // a bar was drawn and cleared
+  for (const char* stage : {"load: ", "solve: ", "write: "})
+    EXPECT_NE(tty.find(stage), std::string::npos) << stage << "\n" << tty;
+  // --quiet: nothing, even on a terminal.
+  const std::string quiet = "script -qec \"" + br::testing::cli_command(BASRELIEF_CLI) + " " +
+                            args + " -q\" /dev/null > " + typescript + " 2>&1";
+  ::setenv("BASRELIEF_PROGRESS_AFTER", "0", 1);
+  ASSERT_EQ(std::system(quiet.c_str()), 0);
+  ::unsetenv("BASRELIEF_PROGRESS_AFTER");
+  EXPECT_EQ(read_file(typescript), "");
+}
