@@ -257,6 +257,8 @@ struct Input {
   br::LoadReport loaded;
   br::DepthLoadReport depth_loaded;
   double seconds = 0;
+  // What was decided on reading, said once the input has passed the checks that need it.
+  std::vector<std::string> notes;
 };
 
 Input read_input(const ReliefCommand& cmd, Progress& progress) {
@@ -314,12 +316,12 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
     progress.begin("load");
     in.depth = br::load_depth_image(cmd.input, load, &in.depth_loaded);
     in.seconds = progress.end();
-    progress.note("background: " + in.depth_loaded.background_decision);
-    progress.note("depth: background from " + in.depth_loaded.background_from + "; scale " +
-                  std::to_string(in.depth_loaded.depth_scale) + " px per unit (" +
-                  in.depth_loaded.depth_scale_from + ")");
+    in.notes.push_back("background: " + in.depth_loaded.background_decision);
+    in.notes.push_back("depth: background from " + in.depth_loaded.background_from + "; scale " +
+                       std::to_string(in.depth_loaded.depth_scale) + " px per unit (" +
+                       in.depth_loaded.depth_scale_from + ")");
     for (const std::string& warning : in.depth_loaded.warnings)
-      progress.note("warning: " + warning);
+      in.notes.push_back("warning: " + warning);
     return in;
   }
   br::LoadOptions load;
@@ -332,11 +334,12 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
   progress.begin("load");
   in.normals = br::load_normal_image(cmd.input, load, &in.loaded);
   in.seconds = progress.end();
-  progress.note("background: " + in.loaded.background_decision);
-  for (const std::string& warning : in.loaded.warnings) progress.note("warning: " + warning);
-  progress.note("normal y: " + in.loaded.normal_y_decision);
+  in.notes.push_back("background: " + in.loaded.background_decision);
+  for (const std::string& warning : in.loaded.warnings) in.notes.push_back("warning: " + warning);
+  in.notes.push_back("normal y: " + in.loaded.normal_y_decision);
   if (in.loaded.repaired_pixels > 0)
-    progress.note("repaired " + std::to_string(in.loaded.repaired_pixels) + " invalid normals");
+    in.notes.push_back("repaired " + std::to_string(in.loaded.repaired_pixels) +
+                       " invalid normals");
   return in;
 }
 
@@ -402,6 +405,12 @@ int run_relief(const ReliefCommand& cmd) {
   const auto start = Clock::now();
 
   const Input input = read_input(cmd, progress);
+  // Refused from the image alone before anything is said, so that a refusal is one line.
+  if (input.is_depth)
+    br::validate(options, input.depth);
+  else
+    br::validate(options, input.normals);
+  for (const std::string& note : input.notes) progress.note(note);
   if (!cmd.width_mm && output_units(cmd) == "mm")
     progress.note("units: mm, " + number(kDefaultWidthMm) + " mm wide (" +
                   (cmd.units.empty() ? "the default for " + format_name(mesh_format(cmd))

@@ -539,3 +539,57 @@ TEST(CliInputs, ProgressBarOnATerminalOnlyAndNeverWhenPiped) {
   ::unsetenv("BASRELIEF_PROGRESS_AFTER");
   EXPECT_EQ(read_file(typescript), "");
 }
+
+// --triangles below what the relief needs says what it gave and what it costs; beyond what the
+// image allows it is refused.
+TEST(CliInputs, TriangleBudgetsTheInputCannotMeetAreSaid) {
+  TempDir out, logs;
+  const std::string example = BASRELIEF_EXAMPLE;
+  CliRun r = run("relief " + example + " -o " + out.file("e.ply") + " --triangles 10 --report " +
+                     out.file("e.json"),
+                 logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  nlohmann::json report = read_json(out.file("e.json"));
+  EXPECT_EQ(report["mesh"]["facets"], 10);
+  ASSERT_EQ(report["warnings"].size(), 1u);
+  const std::string warning = report["warnings"][0];
+  EXPECT_NE(warning.find("a budget of 10 triangles leaves a largest height error"),
+            std::string::npos)
+      << warning;
+  // The percentage it states is the report's own.
+  const double percent = report["mesh"]["max_error_percent_of_height"].get<double>();
+  EXPECT_GT(percent, 10.0);
+  char stated[16];
+  std::snprintf(stated, sizeof stated, "%.0f%%", percent);
+  EXPECT_NE(warning.find(stated), std::string::npos) << warning;
+  EXPECT_NE(r.err.find("warning: " + warning), std::string::npos) << r.err;
+
+  // Adaptive: the outline alone needs more; it says how many it gave.
+  r = run("relief " + example + " -o " + out.file("a.ply") +
+              " --mesh adaptive --triangles 10 --report " + out.file("a.json"),
+          logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  report = read_json(out.file("a.json"));
+  const std::string gave = std::to_string(report["mesh"]["facets"].get<long>());
+  EXPECT_NE(r.err.find("warning: asked for 10 triangles, got " + gave), std::string::npos) << r.err;
+
+  // A budget the relief can use: no warning.
+  r = run("relief " + example + " -o " + out.file("ok.ply") + " --triangles 20000 --report " +
+              out.file("ok.json"),
+          logs);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(read_json(out.file("ok.json"))["warnings"].empty()) << r.err;
+
+  // More than the pixel grid has: refused, nothing written.
+  TempDir empty;
+  for (const char* mesh : {"error", "adaptive"}) {
+    r = run("relief " + example + " -o " + empty.file("x.stl") + " --mesh " + mesh +
+                " --triangles 10000000",
+            logs);
+    EXPECT_EQ(r.exit_code, 2) << r.err;
+    EXPECT_EQ(lines(r.err), 1u) << r.err;
+    EXPECT_NE(r.err.find("more than the 256 x 256 image's pixel grid has"), std::string::npos)
+        << r.err;
+    EXPECT_EQ(empty.entries(), 0u);
+  }
+}

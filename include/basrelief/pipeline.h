@@ -121,6 +121,14 @@ struct ReliefOptions {
 /// \throw InvalidInputError naming the option concerned in parameter().
 void validate(const ReliefOptions& options);
 
+/// Checks options against an image before any work: what make_relief refuses from the image's
+/// size and foreground alone (a triangle budget beyond its pixel grid), so that a front end can
+/// refuse before it reports anything else.
+/// \throw InvalidInputError as make_relief does for these (parameter "triangles").
+void validate(const ReliefOptions& options, const NormalImage& image);
+/// The same for a depth image.
+void validate(const ReliefOptions& options, const DepthImage& depth);
+
 /// Seconds per named stage, in the order the stages ran.
 using StageTimes = std::vector<std::pair<std::string, double>>;
 

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 #include <utility>
 
@@ -150,6 +151,10 @@ void record_solver_times(ReliefLevel& level) {
   level.seconds.emplace_back("solve", level.solve.solve_seconds);
 }
 
+// Error mode: a triangle budget that leaves a larger error than this fraction of the height gets a
+// warning (the paper's adaptive mesh at k = 5/9 stays within about 6%).
+constexpr double kBudgetWarningFraction = 0.1;
+
 // Error mode: the smallest mesh of the full-resolution heights for the bound or budget. The
 // bound is in output height units, so it is converted with the scale the output will get; on a
 // cut-out with a width in mm that scale depends on the mesh's own extent, which is only known
@@ -190,6 +195,19 @@ void error_level_mesh(const NormalImage& image, const ReliefOptions& options,
   level.error_mesh.insertions = meshed.insertions;
   level.error_mesh.max_error_px = meshed.max_error;
   level.error_mesh.height_range_px = range;
+  // A budget below what the relief needs is met, and said: the mesh is the budget's best, but far
+  // from the relief (the user asked for a count; they should know what it cost).
+  const bool budget_stopped = options.triangles > 0 && meshed.max_error > mesh_options.max_error;
+  if (budget_stopped && meshed.max_error > kBudgetWarningFraction * range) {
+    char text[512];
+    std::snprintf(text, sizeof text,
+                  "a budget of %zu triangles leaves a largest height error of %.3g %s, %.0f%% of "
+                  "the relief's height (more triangles, or a bound on the error, get closer)",
+                  options.triangles,
+                  meshed.max_error * output_z_scale(options.scale, top, x_extent),
+                  options.scale.width_mm > 0 ? "mm" : "px", 100.0 * meshed.max_error / range);
+    level.warnings.emplace_back(text);
+  }
   level.planar = planar_mesh_of(relief, image);
   level.heights = relief.vertices.col(2);
 }
@@ -360,6 +378,23 @@ void require_reachable_budget(const NormalImage& image, const ReliefOptions& opt
                                 " x " + std::to_string(image.height) + " image's pixel grid has (" +
                                 std::to_string(most) + ")",
                             "triangles");
+}
+
+void validate(const ReliefOptions& options, const NormalImage& image) {
+  validate(options);
+  require_reachable_budget(image, options);
+}
+
+void validate(const ReliefOptions& options, const DepthImage& depth) {
+  validate(options);
+  if (options.triangles == 0) return;
+  // The pixel grid depends on the size and the foreground only.
+  NormalImage grid;
+  grid.width = depth.width;
+  grid.height = depth.height;
+  grid.foreground = depth.foreground;
+  grid.normals.assign(depth.foreground.size(), Eigen::Vector3f::UnitZ());
+  require_reachable_budget(grid, options);
 }
 
 ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options) {
