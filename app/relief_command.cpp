@@ -546,8 +546,8 @@ bool is_quiet(const ReliefCommand& cmd) { return cmd.quiet; }
 void add_relief_options(CLI::App* relief, ReliefCommand& cmd) {
   relief
       ->add_option("--format", cmd.format,
-                   "Mesh format of -o - (standard output): stl (binary, the default), ply "
-                   "(binary), obj or 3mf; with a file, its extension decides")
+                   "Mesh format of -o - (standard output) and of batch's outputs: stl (binary, the "
+                   "default), ply (binary), obj or 3mf; with a file, its extension decides")
       ->check(CLI::IsMember({"stl", "ply", "obj", "3mf"}));
   relief
       ->add_option("--normal-y", cmd.normal_y,
