@@ -28,8 +28,8 @@ enum class BackgroundMode {
   /// of the border holds, the most frequent one, compared exactly: the same sample values);
   /// else none. Depth images also take their NaN pixels before the border rule.
   Auto,
-  None,    ///< Every pixel is object (alpha is ignored; a depth image's NaN pixels stay background).
-  Mask,    ///< The mask, which must be given.
+  None,  ///< Every pixel is object (alpha is ignored; a depth image's NaN pixels stay background).
+  Mask,  ///< The mask, which must be given.
   Colour,  ///< Every pixel of Background::colour, wherever it lies.
 };
 
@@ -69,8 +69,8 @@ struct LoadOptions {
 
 /// What load_normal_image found and decided, for the user and the report.
 struct LoadReport {
-  int channels = 0;             ///< Channels in the file or the samples (3 or 4).
-  int bits = 0;                 ///< 8, 16, 32 (float) or 64 (double).
+  int channels = 0;  ///< Channels in the file or the samples (3 or 4).
+  int bits = 0;      ///< 8, 16, 32 (float) or 64 (double).
   /// "alpha", "mask", "rule" (the border's uniform colour), "colour" (given) or "none".
   std::string background_from;
   std::size_t foreground_pixels = 0;

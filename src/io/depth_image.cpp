@@ -117,16 +117,16 @@ DepthImage build_depth_image(const SampleView& px, const std::string& name,
   const Background& asked = options.background;
   if (asked.mode == BackgroundMode::Colour &&
       !(asked.colour[0] == asked.colour[1] && asked.colour[0] == asked.colour[2]))
-    throw InvalidInputError("a depth image's background colour is grey (R = G = B), not " +
-                                background_name(asked),
-                            "background");
+    throw InvalidInputError(
+        "a depth image's background colour is grey (R = G = B), not " + background_name(asked),
+        "background");
   const double unit = rep.bits == 8 ? 1.0 / 255.0 : rep.bits == 16 ? 1.0 / 65535.0 : 1.0;
   std::vector<detail::Pixel<1>> pixels(n);
   for (std::size_t i = 0; i < n; ++i) pixels[i] = {value[i]};
-  detail::BackgroundDecision bg = detail::decide_background(
-      pixels, w, h,
-      {asked, detail::mask_source(options), grey.alpha, rep.nan_pixels > 0, unit, 1.0,
-       "the depth image", !is_float});
+  detail::BackgroundDecision bg =
+      detail::decide_background(pixels, w, h,
+                                {asked, detail::mask_source(options), grey.alpha,
+                                 rep.nan_pixels > 0, unit, 1.0, "the depth image", !is_float});
   image.foreground = std::move(bg.foreground);
   rep.background_from = std::move(bg.from);
   rep.background_decision = std::move(bg.decision);

@@ -107,10 +107,10 @@ NormalImage build_normal_image(const SampleView& px, const std::string& name,
   {
     std::vector<detail::Pixel<3>> px(n);
     for (std::size_t i = 0; i < n; ++i) px[i] = {encoded[i].x(), encoded[i].y(), encoded[i].z()};
-    detail::BackgroundDecision bg = detail::decide_background(
-        px, w, h,
-        {options.background, detail::mask_source(options), alpha, false, 1.0, 255.0,
-         "the normal image"});
+    detail::BackgroundDecision bg =
+        detail::decide_background(px, w, h,
+                                  {options.background, detail::mask_source(options), alpha, false,
+                                   1.0, 255.0, "the normal image"});
     image.foreground = std::move(bg.foreground);
     rep.background_from = std::move(bg.from);
     rep.background_decision = std::move(bg.decision);
