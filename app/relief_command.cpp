@@ -1,5 +1,7 @@
 // `basrelief relief`: options in, make_relief, files out.
 
+#include "relief_command.h"
+
 #include <filesystem>
 #include <sstream>
 
@@ -16,10 +18,12 @@ namespace basrelief::cli {
 namespace br = basrelief;
 namespace fs = std::filesystem;
 
-namespace {
-
+// Declared in relief_command.h (batch_command.cpp runs it once per input).
 struct ReliefCommand {
   std::string input, output, mask, heightmap, preview, report;
+  std::string background = "auto";
+  std::string origin = "image";
+  std::string format;  // stl, ply, obj, 3mf; "" = from the output's extension (stl for "-")
   std::string save_features, save_density, save_triangulation;
   std::string normal_y = "auto", energy = "gradient", solver = "auto", diagonal = "rising",
               facet_target = "pixels", triangulation;  // triangulation "": data
@@ -51,6 +55,8 @@ struct ReliefCommand {
   ViewOptions view;  // when INPUT is a 3D model
   bool preview_oblique = false;
 };
+
+namespace {
 
 std::vector<std::string> split_list(const std::string& text) {
   std::vector<std::string> out;
@@ -85,18 +91,54 @@ std::string mesh_of(const ReliefCommand& cmd) {
 // no printer takes. 100 mm fits every common bed and is a usual plaque size.
 constexpr double kDefaultWidthMm = 100;
 
-std::string output_units(const ReliefCommand& cmd) {
-  if (!cmd.units.empty()) return cmd.units;
-  if (cmd.width_mm) return "mm";
-  const std::string ext = lower_ext(cmd.output);
-  return ext == ".stl" || ext == ".3mf" ? "mm" : "px";
-}
-
-void validate_command(const ReliefCommand& cmd) {
+// The mesh's format: --format for standard output (binary STL unless said), else the extension,
+// which --format may repeat but not contradict.
+br::MeshFormat mesh_format(const ReliefCommand& cmd) {
+  const std::map<std::string, br::MeshFormat> formats = {{"stl", br::MeshFormat::Stl},
+                                                         {"ply", br::MeshFormat::Ply},
+                                                         {"obj", br::MeshFormat::Obj},
+                                                         {"3mf", br::MeshFormat::ThreeMf}};
+  if (is_stdout(cmd.output))
+    return cmd.format.empty() ? br::MeshFormat::Stl : formats.at(cmd.format);
   if (!br::is_mesh_extension(cmd.output))
     throw br::InvalidInputError("output '" + cmd.output +
                                 "' has no known mesh extension (use .stl, .3mf, .ply or .obj)");
-  require_writable(cmd.output, "mesh");
+  const br::MeshFormat format = br::mesh_format_of(cmd.output);
+  if (!cmd.format.empty() && formats.at(cmd.format) != format)
+    throw br::InvalidInputError("--format " + cmd.format + " contradicts the output '" +
+                                cmd.output + "'");
+  return format;
+}
+
+std::string output_units(const ReliefCommand& cmd) {
+  if (!cmd.units.empty()) return cmd.units;
+  if (cmd.width_mm) return "mm";
+  const br::MeshFormat format = mesh_format(cmd);
+  return format == br::MeshFormat::Stl || format == br::MeshFormat::ThreeMf ? "mm" : "px";
+}
+
+std::string format_name(br::MeshFormat format) {
+  switch (format) {
+    case br::MeshFormat::Stl:
+      return ".stl";
+    case br::MeshFormat::Ply:
+      return ".ply";
+    case br::MeshFormat::Obj:
+      return ".obj";
+    case br::MeshFormat::ThreeMf:
+      break;
+  }
+  return ".3mf";
+}
+
+// How summary lines name an output.
+std::string shown(const std::string& path) { return is_stdout(path) ? "stdout" : path; }
+
+void validate_command(const ReliefCommand& cmd) {
+  mesh_format(cmd);
+  if (!is_stdout(cmd.output)) require_writable(cmd.output, "mesh");
+  if (is_stdout(cmd.output) && is_stdout(cmd.report))
+    throw br::InvalidInputError("-o - and --report - both go to standard output: only one can");
   for (const auto& [path, what] : {std::pair{&cmd.heightmap, "--heightmap"},
                                    {&cmd.preview, "--preview"},
                                    {&cmd.save_features, "--save-features"},
@@ -107,10 +149,11 @@ void validate_command(const ReliefCommand& cmd) {
       throw br::InvalidInputError(std::string(what) + " '" + *path + "' must end in .png");
     require_writable(*path, what);
   }
-  if (!cmd.report.empty()) require_writable(cmd.report, "report");
+  if (!cmd.report.empty() && !is_stdout(cmd.report)) require_writable(cmd.report, "report");
   if (cmd.max_pixels == 0) throw br::InvalidInputError("--max-pixels must be > 0");
   if (!cmd.layers.empty() && cmd.method != "ji2014")
     throw br::InvalidInputError("--layers is for --method ji2014");
+  br::parse_background(cmd.background);  // refused before any work
   const std::string mesh = mesh_of(cmd);
   const bool full = mesh == "full";
   if (cmd.full && !cmd.mesh.empty() && cmd.mesh != "full")
@@ -207,6 +250,10 @@ br::ReliefOptions relief_options(const ReliefCommand& cmd) {
   if (!cmd.width_mm && output_units(cmd) == "mm") o.scale.width_mm = kDefaultWidthMm;
   o.solid = cmd.solid;
   o.base = cmd.base.value_or(0.0);
+  o.origin = cmd.origin == "bottom"   ? br::Origin::Bottom
+             : cmd.origin == "top"    ? br::Origin::Top
+             : cmd.origin == "center" ? br::Origin::Center
+                                      : br::Origin::Image;
   if (o.base > 0 && !o.solid) throw br::InvalidInputError("--base only makes sense with --solid");
   // With --report the adaptive relief's cost is stated against full resolution (one more
   // solve) unless --no-compare-full.
@@ -229,6 +276,8 @@ struct Input {
   br::DepthLoadReport depth_loaded;
   std::vector<std::uint32_t> layers;  // --layers, read before any note so a bad one is one line
   double seconds = 0;
+  // What was decided on reading, said once the input has passed the checks that need it.
+  std::vector<std::string> notes;
 };
 
 Input read_input(const ReliefCommand& cmd, Progress& progress) {
@@ -259,6 +308,10 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
   if (br::is_model_path(cmd.input)) {
     if (cmd.invert || cmd.depth_scale != 0)
       throw br::InvalidInputError("--invert and --depth-scale are for depth image files");
+    if (cmd.background != "auto" || !cmd.mask.empty())
+      throw br::InvalidInputError(
+          "--background and --mask are for image inputs; a model's background is what the "
+          "render does not hit");
     in.is_depth = cmd.input_kind == "depth" || (cmd.input_kind == "auto" && depth_method);
     if (!in.is_depth && (cmd.filter.blur_sigma != 0 || cmd.filter.gamma != 1))
       throw br::InvalidInputError("--blur and --gamma are for depth inputs (--input depth)");
@@ -297,6 +350,7 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
         "' is read as normals (--input depth reads it as depth)");
   if (in.is_depth) {
     br::DepthLoadOptions load;
+    load.background = br::parse_background(cmd.background);
     load.mask_path = cmd.mask;
     load.max_pixels = cmd.max_pixels;
     load.invert = cmd.invert;
@@ -305,14 +359,16 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
     in.depth = br::load_depth_image(cmd.input, load, &in.depth_loaded);
     in.seconds = progress.end();
     read_layers(in.depth.width, in.depth.height);
-    progress.note("depth: background from " + in.depth_loaded.background_from + "; scale " +
-                  std::to_string(in.depth_loaded.depth_scale) + " px per unit (" +
-                  in.depth_loaded.depth_scale_from + ")");
+    in.notes.push_back("background: " + in.depth_loaded.background_decision);
+    in.notes.push_back("depth: background from " + in.depth_loaded.background_from + "; scale " +
+                       std::to_string(in.depth_loaded.depth_scale) + " px per unit (" +
+                       in.depth_loaded.depth_scale_from + ")");
     for (const std::string& warning : in.depth_loaded.warnings)
-      progress.note("warning: " + warning);
+      in.notes.push_back("warning: " + warning);
     return in;
   }
   br::LoadOptions load;
+  load.background = br::parse_background(cmd.background);
   load.normal_y = cmd.normal_y == "up"     ? br::NormalY::Up
                   : cmd.normal_y == "down" ? br::NormalY::Down
                                            : br::NormalY::Auto;
@@ -322,9 +378,12 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
   in.normals = br::load_normal_image(cmd.input, load, &in.loaded);
   in.seconds = progress.end();
   read_layers(in.normals.width, in.normals.height);
-  progress.note("normal y: " + in.loaded.normal_y_decision);
+  in.notes.push_back("background: " + in.loaded.background_decision);
+  for (const std::string& warning : in.loaded.warnings) in.notes.push_back("warning: " + warning);
+  in.notes.push_back("normal y: " + in.loaded.normal_y_decision);
   if (in.loaded.repaired_pixels > 0)
-    progress.note("repaired " + std::to_string(in.loaded.repaired_pixels) + " invalid normals");
+    in.notes.push_back("repaired " + std::to_string(in.loaded.repaired_pixels) +
+                       " invalid normals");
   return in;
 }
 
@@ -372,10 +431,16 @@ void declare_outputs(const ReliefCommand& cmd, const br::ReliefOptions& options,
       if (!path->empty()) files.declare(with_suffix(*path, suffix), what);
 }
 
+}  // namespace
+
 int run_relief(const ReliefCommand& cmd) {
   validate_command(cmd);
   br::ReliefOptions options = relief_options(cmd);
   br::validate(options);
+  if (options.mesh == br::MeshMode::Adaptive && options.levels.size() > 1 &&
+      (is_stdout(cmd.output) || is_stdout(cmd.report)))
+    throw br::InvalidInputError(
+        "--k lists write one file per level; standard output ('-') takes one");
   OutputFiles files({cmd.input, cmd.mask, cmd.layers});
   declare_outputs(cmd, options, files);
   files.remove_stale();
@@ -385,9 +450,16 @@ int run_relief(const ReliefCommand& cmd) {
 
   Input input = read_input(cmd, progress);
   options.ji.layers = std::move(input.layers);
+  // Refused from the image alone before anything is said, so that a refusal is one line.
+  if (input.is_depth)
+    br::validate(options, input.depth);
+  else
+    br::validate(options, input.normals);
+  for (const std::string& note : input.notes) progress.note(note);
   if (!cmd.width_mm && output_units(cmd) == "mm")
     progress.note("units: mm, " + number(kDefaultWidthMm) + " mm wide (" +
-                  (cmd.units.empty() ? "the default for " + lower_ext(cmd.output) : "--units mm") +
+                  (cmd.units.empty() ? "the default for " + format_name(mesh_format(cmd))
+                                     : std::string("--units mm")) +
                   "; --width-mm sets the width, --units px keeps pixels)");
   const br::ReliefResult result =
       input.is_model   ? br::make_relief(input.model, render_options(cmd.view), options)
@@ -422,7 +494,8 @@ int run_relief(const ReliefCommand& cmd) {
           "heightmap", files.write(with_suffix(cmd.heightmap, suffix), [&](std::ostream& out) {
             context.heightmap_z_white =
                 level.z_scale * br::write_heightmap(out, br::lift(level.planar, level.heights),
-                                                    width, height, {level.z_scale, level.units});
+                                                    width, height,
+                                                    {level.z_scale, level.units, level.offset.z()});
           }));
     if (!cmd.save_triangulation.empty())
       files.write(with_suffix(cmd.save_triangulation, suffix), [&](std::ostream& out) {
@@ -435,13 +508,13 @@ int run_relief(const ReliefCommand& cmd) {
                 : input.normals,
             level.planar);
       });
-    const br::MeshFormat format = br::mesh_format_of(cmd.output);
+    const br::MeshFormat format = mesh_format(cmd);
     context.bytes_written.emplace_back(
         "mesh", files.write(context.output_path,
                             [&](std::ostream& out) { br::write_mesh(out, level.relief, format); }));
-    summary.push_back(mesh_summary(context.output_path, level));
+    summary.push_back(mesh_summary(shown(context.output_path), level));
     for (const std::string* path : {&cmd.heightmap, &cmd.preview, &cmd.report})
-      if (!path->empty()) summary.push_back("wrote " + with_suffix(*path, suffix));
+      if (!path->empty()) summary.push_back("wrote " + shown(with_suffix(*path, suffix)));
     if (!cmd.preview.empty())
       context.bytes_written.emplace_back(
           "preview", files.write(with_suffix(cmd.preview, suffix), [&](std::ostream& out) {
@@ -461,8 +534,6 @@ int run_relief(const ReliefCommand& cmd) {
   return 0;
 }
 
-}  // namespace
-
 Command add_relief_command(CLI::App& app) {
   auto cmd_ptr = std::make_shared<ReliefCommand>();
   ReliefCommand& cmd = *cmd_ptr;
@@ -474,14 +545,66 @@ Command add_relief_command(CLI::App& app) {
       ->required();
   relief
       ->add_option("-o,--output", cmd.output,
-                   "Output mesh: .stl (binary), .3mf, .ply (binary) or .obj")
+                   "Output mesh: .stl (binary), .3mf, .ply (binary) or .obj; - = standard output "
+                   "(--format)")
       ->required();
+  add_relief_options(relief, cmd);
+  return {relief, [cmd_ptr, relief] {
+            note_given_options(*relief, *cmd_ptr);
+            return run_relief(*cmd_ptr);
+          }};
+}
+
+std::shared_ptr<ReliefCommand> make_relief_command() { return std::make_shared<ReliefCommand>(); }
+
+void note_given_options(const CLI::App& app, ReliefCommand& cmd) {
+  for (const char* name :
+       {"--k", "--density-scale", "--cvt-iterations", "--seed", "--canny-low", "--canny-high",
+        "--save-features", "--save-density", "--compare-full", "--facet-target"})
+    if (app.count(name) > 0) cmd.adaptive_options_given = true;
+}
+
+int run_relief_for(const ReliefCommand& base, const std::string& input, const std::string& output,
+                   const std::string& report) {
+  ReliefCommand cmd = base;
+  cmd.input = input;
+  cmd.output = output;
+  cmd.report = report;
+  return run_relief(cmd);
+}
+
+std::vector<std::string> single_path_options(const ReliefCommand& cmd) {
+  std::vector<std::string> given;
+  for (const auto& [path, flag] : {std::pair{&cmd.mask, "--mask"},
+                                   {&cmd.heightmap, "--heightmap"},
+                                   {&cmd.preview, "--preview"},
+                                   {&cmd.report, "--report"},
+                                   {&cmd.save_features, "--save-features"},
+                                   {&cmd.save_density, "--save-density"},
+                                   {&cmd.save_triangulation, "--save-triangulation"}})
+    if (!path->empty()) given.emplace_back(flag);
+  return given;
+}
+
+std::string mesh_extension(const ReliefCommand& cmd) {
+  return cmd.format.empty() ? ".stl" : "." + cmd.format;
+}
+
+bool is_quiet(const ReliefCommand& cmd) { return cmd.quiet; }
+
+void add_relief_options(CLI::App* relief, ReliefCommand& cmd) {
+  relief
+      ->add_option("--format", cmd.format,
+                   "Mesh format of -o - (standard output) and of batch's outputs: stl (binary, the "
+                   "default), ply (binary), obj or 3mf; with a file, its extension decides")
+      ->check(CLI::IsMember({"stl", "ply", "obj", "3mf"}));
   relief
       ->add_option("--normal-y", cmd.normal_y,
                    "Green channel: up (OpenGL), down (DirectX), auto (decided from the data)")
       ->check(CLI::IsMember({"up", "down", "auto"}))
       ->capture_default_str();
   relief->add_option("--mask", cmd.mask, "Mask image: nonzero = object (overrides alpha)");
+  add_background_option(relief, cmd.background);
   relief
       ->add_option("--input", cmd.input_kind,
                    "What INPUT holds: normals, depth, or auto (1-channel images, and RGB with "
@@ -693,6 +816,13 @@ Command add_relief_command(CLI::App& app) {
       ->check(CLI::IsMember({"mm", "px"}));
   relief->add_flag("--solid", cmd.solid,
                    "Close the relief with walls and a flat bottom (printable)");
+  relief
+      ->add_option("--origin", cmd.origin,
+                   "Where coordinates start: image (pixel centres from half a pixel, z = 0 on the "
+                   "background), or x, y from 0 and z = 0 at the bottom (of the solid), the top "
+                   "or the center")
+      ->check(CLI::IsMember({"image", "bottom", "top", "center"}))
+      ->capture_default_str();
   relief->add_option("--base", cmd.base,
                      "With --solid: thickness under the lowest point (default 5% of width)");
   relief->add_option("--heightmap", cmd.heightmap,
@@ -701,17 +831,11 @@ Command add_relief_command(CLI::App& app) {
                      "Also write a shaded PNG picture of the relief (as written: units, solid)");
   relief->add_flag("--oblique", cmd.preview_oblique,
                    "Preview from an oblique view that shows the height");
-  relief->add_option("--report", cmd.report, "Write figures and stage times as JSON");
+  relief->add_option("--report", cmd.report,
+                     "Write figures and stage times as JSON (- = standard output)");
   relief->add_option("--max-pixels", cmd.max_pixels, "Refuse larger images")->capture_default_str();
   add_view_options(relief, cmd.view);
   relief->add_flag("-q,--quiet", cmd.quiet, "No progress or notes on stderr");
-  return {relief, [cmd_ptr, relief] {
-            for (const char* name : {"--k", "--density-scale", "--cvt-iterations", "--seed",
-                                     "--canny-low", "--canny-high", "--save-features",
-                                     "--save-density", "--compare-full", "--facet-target"})
-              if (relief->count(name) > 0) cmd_ptr->adaptive_options_given = true;
-            return run_relief(*cmd_ptr);
-          }};
 }
 
 }  // namespace basrelief::cli

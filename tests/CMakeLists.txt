@@ -20,6 +20,7 @@ add_executable(basrelief_tests
   test_render.cpp
   test_pipeline.cpp
   test_methods.cpp
+  test_background.cpp
   test_schuller2014.cpp
   test_ji2014.cpp
 )
@@ -33,8 +34,8 @@ target_compile_definitions(basrelief_tests PRIVATE
   BASRELIEF_DATA_DIR="${BASRELIEF_DATA_DIR}")
 gtest_discover_tests(basrelief_tests DISCOVERY_TIMEOUT 60)
 
-add_executable(basrelief_cli_tests test_cli.cpp test_cli_compare.cpp test_cli_schuller.cpp
-  test_cli_ji2014.cpp)
+add_executable(basrelief_cli_tests test_cli.cpp test_cli_compare.cpp test_cli_inputs.cpp
+  test_cli_schuller.cpp test_cli_ji2014.cpp)
 target_link_libraries(basrelief_cli_tests PRIVATE basrelief GTest::gtest_main nlohmann_json::nlohmann_json ${OpenCV_LIBS} z)
 target_compile_definitions(basrelief_cli_tests PRIVATE
   BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"

@@ -108,6 +108,9 @@ struct ReliefOptions {
   bool solid = false;
   /// With solid: thickness under the lowest point in output units; 0 = 5% of the width.
   double base = 0;
+  /// Where the written mesh's coordinates start (after scale and solid); the default is the
+  /// image's frame.
+  Origin origin = Origin::Image;
 
   /// Adaptive: also solve at full resolution and state each level's error against it (one more
   /// solve). Full mode's error is 0 by definition; Error mode always states it (no extra cost).
@@ -126,6 +129,14 @@ struct ReliefOptions {
 /// Checks options before any work: the same rules make_relief applies, without an image.
 /// \throw InvalidInputError naming the option concerned in parameter().
 void validate(const ReliefOptions& options);
+
+/// Checks options against an image before any work: what make_relief refuses from the image's
+/// size and foreground alone (a triangle budget beyond its pixel grid), so that a front end can
+/// refuse before it reports anything else.
+/// \throw InvalidInputError as make_relief does for these (parameter "triangles").
+void validate(const ReliefOptions& options, const NormalImage& image);
+/// The same for a depth image.
+void validate(const ReliefOptions& options, const DepthImage& depth);
 
 /// Seconds per named stage, in the order the stages ran.
 using StageTimes = std::vector<std::pair<std::string, double>>;
@@ -162,10 +173,15 @@ struct ReliefLevel {
   Eigen::VectorXd heights;
   /// The relief as written: scaled to the output units and closed when solid.
   ReliefMesh relief;
-  std::string units = "px";     ///< "mm" with scale.width_mm, else "px".
-  double xy_scale = 1;          ///< Output units per pixel in x and y.
-  double z_scale = 1;           ///< Output height units per pixel of height.
-  double z_min = 0, z_max = 0;  ///< Of the relief surface in output units (before any solid).
+  std::string units = "px";  ///< "mm" with scale.width_mm, else "px".
+  double xy_scale = 1;       ///< Output units per pixel in x and y.
+  double z_scale = 1;        ///< Output height units per pixel of height.
+  /// Of the relief surface in output units (before any solid), above the background: in the
+  /// image's frame, before the origin's offset.
+  double z_min = 0, z_max = 0;
+  /// Added to every vertex of relief for options.origin (zero for the image's frame), output
+  /// units: relief = scaled (and closed) relief + offset.
+  Eigen::Vector3d offset = Eigen::Vector3d::Zero();
   MeshStats stats;
 
   // Mode-specific figures.

@@ -63,6 +63,8 @@ std::string relief_report_json(const ReliefResult& result, std::size_t index,
                        {"channels", d.channels},
                        {"bits", d.bits},
                        {"background_from", d.background_from},
+                       {"background_decision", d.background_decision},
+                       {"background_pixels", d.background_pixels},
                        {"foreground_pixels", d.foreground_pixels},
                        {"nan_pixels", d.nan_pixels},
                        {"depth_scale_px", d.depth_scale},
@@ -79,10 +81,14 @@ std::string relief_report_json(const ReliefResult& result, std::size_t index,
                        {"channels", load.channels},
                        {"bits", load.bits},
                        {"background_from", load.background_from},
+                       {"background_decision", load.background_decision},
+                       {"background_pixels", load.background_pixels},
+                       {"background_colour", load.background_colour},
                        {"foreground_pixels", load.foreground_pixels},
                        {"repaired_pixels", load.repaired_pixels},
                        {"normal_y", load.flipped_y ? "down" : "up"},
-                       {"normal_y_decision", load.normal_y_decision}};
+                       {"normal_y_decision", load.normal_y_decision},
+                       {"warnings", load.warnings}};
   }
   Json method = {{"name", method_name(result.method)},
                  {"blur_sigma_px", options.depth_filter.blur_sigma},
@@ -196,15 +202,18 @@ std::string relief_report_json(const ReliefResult& result, std::size_t index,
                        {"max", level.z_max},
                        {"units", level.units},
                        {"xy_scale", level.xy_scale},
-                       {"z_scale", level.z_scale}};
+                       {"z_scale", level.z_scale},
+                       {"origin", origin_name(options.origin)},
+                       {"offset", {level.offset.x(), level.offset.y(), level.offset.z()}}};
   report["warnings"] = level.warnings;
   report["output"] = context.output_path;
   Json bytes = Json::object();
   for (const auto& [role, count] : context.bytes_written) bytes[role] = count;
   report["bytes_written"] = bytes;
   if (context.heightmap_z_white)
-    report["heightmap"] = {
-        {"z_black", 0.0}, {"z_white", *context.heightmap_z_white}, {"units", level.units}};
+    report["heightmap"] = {{"z_black", level.offset.z() + 0.0},
+                           {"z_white", *context.heightmap_z_white + level.offset.z()},
+                           {"units", level.units}};
   Json seconds = Json::object();
   add_times(seconds, context.seconds_before);
   add_times(seconds, result.seconds);
