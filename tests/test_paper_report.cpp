@@ -208,8 +208,7 @@ TEST_F(PaperReport, MethodsSectionHasEveryMethodAtTheSameHeight) {
   ASSERT_EQ(m["models"].size(), 1u);
   const json& model = m["models"][0];
   const double height = model["relief_height_px"];
-  EXPECT_NEAR(height, 0.05 * std::max(model["width"].get<int>(), model["height"].get<int>()),
-              1e-9);
+  EXPECT_NEAR(height, 0.05 * std::max(model["width"].get<int>(), model["height"].get<int>()), 1e-9);
   std::vector<std::string> names;
   for (const json& row : model["methods"]) {
     const std::string name = row["method"];
@@ -228,10 +227,10 @@ TEST_F(PaperReport, MethodsSectionHasEveryMethodAtTheSameHeight) {
     EXPECT_GT(dh["hausdorff_relative"].get<double>(), 0);
     EXPECT_LE(dh["hausdorff_relative"].get<double>() * dh["diagonal_px"].get<double>(),
               height * (1 + 1e-9));
-    EXPECT_GE(dh["hausdorff_relative"].get<double>(),
-              dh["to_paper_max_relative"].get<double>());
+    EXPECT_GE(dh["hausdorff_relative"].get<double>(), dh["to_paper_max_relative"].get<double>());
   }
-  EXPECT_EQ(names, (std::vector<std::string>{"paper", "weyrich2007", "sun2009", "ji2014"}));
+  EXPECT_EQ(names, (std::vector<std::string>{"paper", "weyrich2007", "sun2009", "ji2014",
+                                             "schuller2014"}));
   ASSERT_TRUE(m.contains("fig11"));
   EXPECT_TRUE(fs::exists(*out_ / m["fig11"]["picture"].get<std::string>()));
   EXPECT_NE(markdown_.find("## Table 1, Table 2 and Fig. 11"), std::string::npos);

@@ -65,8 +65,7 @@ br::ReliefOptions grid_method(br::Method method, double height_px) {
   return o;
 }
 
-// The methods, in the order of the tables. A new method is one row here (schuller2014 takes
-// c.model and c.view).
+// The methods, in the order of the tables. A new method is one row here.
 const std::vector<MethodRow>& methods() {
   static const std::vector<MethodRow> rows = {
       {"paper", "Ours",
@@ -86,6 +85,13 @@ const std::vector<MethodRow>& methods() {
       {"ji2014", "Ji et al. [13]",
        [](const MethodCase& c) {
          return br::make_relief(c.normals, grid_method(br::Method::Ji2014, c.height_px));
+       }},
+      {"schuller2014", "Schüller et al. [26]",
+       [](const MethodCase& c) {
+         // The model itself, deformed within a slab of the common height, then meshed like
+         // the grid methods from its depth seen from the same view.
+         return br::make_relief(c.model, c.view,
+                                grid_method(br::Method::Schuller2014, c.height_px));
        }},
   };
   return rows;
