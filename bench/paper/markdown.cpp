@@ -521,8 +521,9 @@ void methods_section(const Json& r, std::string& md) {
   md +=
       "`paper` from the normals with its adaptive mesh at k = 5/9 (gradient energy, beta 0.1, "
       "delta 15, plaque), `weyrich2007` and `sun2009` from the depth, `ji2014` from the "
-      "normals, each of these with its defaults and the error-driven mesh within 0.2% of the "
-      "height (the command's default). ";
+      "normals, `schuller2014` from the model itself (deformed within a slab of that height, "
+      "then rendered to depth from the same view), each of these with its defaults and the "
+      "error-driven mesh within 0.2% of the height (the command's default). ";
   md += format(
       "Time: make_relief's wall time, median of %d runs (no model reading, rendering or file "
       "writing). ",
