@@ -79,6 +79,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     relief.depth_filter.gamma = 0.7;
   }
   if (relief.mesh == br::MeshMode::Error) relief.max_error_fraction = 0.02;
+  // Both diagonal rules of the error mesh (mode bit 0x40 is the adaptive mesh's, for Paper only).
+  if (relief.method != br::Method::Paper && (mode & 0x40))
+    relief.triangulation = br::ErrorMeshTriangulation::Delaunay;
   relief.cvt_iterations = 2;
   relief.params.max_iterations = 500;
   relief.weyrich.max_iterations = 500;
