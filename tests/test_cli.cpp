@@ -21,25 +21,10 @@ using br::testing::TempDir;
 
 namespace {
 
-struct CliRun {
-  int exit_code = -1;
-  std::string err;
-};
+using br::testing::CliRun;
 
-// Runs the CLI with stderr captured to a file (so stderr is not a terminal, as when piped).
 CliRun run(const std::string& args, const TempDir& logs) {
-  const std::string err_path = logs.file("stderr.txt");
-  const std::string command =
-      br::testing::cli_command(BASRELIEF_CLI) + " " + args + " 2> " + err_path + " > /dev/null";
-  const int status = std::system(command.c_str());
-  CliRun r;
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  std::ifstream in(err_path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  r.err = ss.str();
-  std::filesystem::remove(err_path);
-  return r;
+  return br::testing::run_cli(BASRELIEF_CLI, args, logs);
 }
 
 CliRun relief(const std::string& args, const TempDir& logs) { return run("relief " + args, logs); }

@@ -20,29 +20,15 @@ using br::testing::TempDir;
 
 namespace {
 
-struct CliRun {
-  int exit_code = -1;
-  std::string out, err;
-};
+using br::testing::CliRun;
 
 std::string read_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
-// Runs the CLI with stdout and stderr captured to files (neither is a terminal, as when piped).
 CliRun run(const std::string& args, const TempDir& logs) {
-  const std::string out = logs.file("stdout.bin"), err = logs.file("stderr.txt");
-  const std::string command =
-      br::testing::cli_command(BASRELIEF_CLI) + " " + args + " > " + out + " 2> " + err;
-  const int status = std::system(command.c_str());
-  CliRun r;
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = read_file(out);
-  r.err = read_file(err);
-  std::filesystem::remove(out);
-  std::filesystem::remove(err);
-  return r;
+  return br::testing::run_cli(BASRELIEF_CLI, args, logs);
 }
 
 std::size_t lines(const std::string& s) {

@@ -19,23 +19,8 @@ using br::testing::TempDir;
 
 namespace {
 
-struct SchullerRun {
-  int exit_code = -1;
-  std::string err;
-};
-
-SchullerRun relief(const std::string& args, const TempDir& logs) {
-  const std::string err_path = logs.file("stderr.txt");
-  const std::string command = br::testing::cli_command(BASRELIEF_CLI) + " relief " + args + " 2> " +
-                              err_path + " > /dev/null";
-  const int status = std::system(command.c_str());
-  SchullerRun r;
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  std::ifstream in(err_path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  r.err = ss.str();
-  return r;
+br::testing::CliRun relief(const std::string& args, const TempDir& logs) {
+  return br::testing::run_cli(BASRELIEF_CLI, "relief " + args, logs);
 }
 
 // A small model: a sphere in front of a slab, so that the view sees an occlusion.
@@ -62,7 +47,7 @@ std::string write_model(const TempDir& dir) {
 TEST(CliSchuller2014, ModelToAValidStlOfTheRequestedSize) {
   TempDir out, logs;
   const std::string model = write_model(out);
-  const SchullerRun r =
+  const br::testing::CliRun r =
       relief(model + " --method schuller2014 --size 128 -q --width-mm 50 --height 3 -o " +
                  out.file("r.stl") + " --report " + out.file("r.json"),
              logs);
@@ -88,7 +73,7 @@ TEST(CliSchuller2014, ModelToAValidStlOfTheRequestedSize) {
 
 TEST(CliSchuller2014, ANormalImageIsRefusedWithOneLineAndExit2) {
   TempDir out, logs;
-  const SchullerRun r = relief(
+  const br::testing::CliRun r = relief(
       std::string(BASRELIEF_EXAMPLE) + " --method schuller2014 -o " + out.file("r.stl"), logs);
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;

@@ -1,5 +1,6 @@
 #pragma once
 // Shared helpers for the tests: temporary folders and small measurements.
+#include <sys/wait.h>
 #include <unistd.h>
 #include <zlib.h>
 
@@ -7,6 +8,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
 #include <vector>
 
@@ -45,6 +47,31 @@ class TempDir {
  private:
   std::filesystem::path path_;
 };
+
+/// What a run of the CLI gave: its exit code and what it wrote to stdout and stderr.
+struct CliRun {
+  int exit_code = -1;
+  std::string out, err;
+};
+
+/// Runs `cli args` (behind cli_command's wrapper) with stdout and stderr captured to files in
+/// `logs`, so that neither is a terminal, as when piped.
+inline CliRun run_cli(const std::string& cli, const std::string& args, const TempDir& logs) {
+  const std::string out = logs.file("stdout.bin"), err = logs.file("stderr.txt");
+  const std::string command = cli_command(cli) + " " + args + " > " + out + " 2> " + err;
+  const int status = std::system(command.c_str());
+  CliRun r;
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  auto read = [](const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  };
+  r.out = read(out);
+  r.err = read(err);
+  std::filesystem::remove(out);
+  std::filesystem::remove(err);
+  return r;
+}
 
 /// RMS of (a - b) over the entries where mask is nonzero (all when mask is empty).
 inline double rms_difference(const std::vector<double>& a, const std::vector<double>& b,
