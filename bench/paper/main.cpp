@@ -7,9 +7,10 @@
 // Writes DIR/report.md, DIR/report.json (every number of the report), DIR/pictures/*.png and
 // DIR/runs/*.json (the library's own report of every run). Sections: levels (Fig. 6, Fig. 1,
 // Fig. 7 and the size claim), style (Fig. 8 and 9), triangulation (Fig. 3), outline (small
-// images), methods (Tables 1 and 2, Fig. 11: the other methods). --smoke measures a tiny synthetic image instead of the shared models (the test).
-// Exit status: 0 done (also when no model is there: the report says nothing was measured),
-// 1 a measurement failed (the report says which), 2 bad arguments.
+// images), methods (Tables 1 and 2, Fig. 11: the other methods). --smoke measures a tiny synthetic
+// image instead of the shared models (the test). Exit status: 0 done (also when no model is there:
+// the report says nothing was measured), 1 a measurement failed (the report says which), 2 bad
+// arguments.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
