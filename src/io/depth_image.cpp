@@ -278,10 +278,7 @@ DepthImage depth_image_from_samples(const PixelSamples& samples, const DepthLoad
   rep = DepthLoadReport{};
   detail::check_mask_given_once(options);
   const std::string name = "the image";
-  if (samples.data == nullptr) throw InvalidInputError(name + " has no samples (null data)");
-  if (samples.width <= 0 || samples.height <= 0)
-    throw InvalidInputError(name + " is " + std::to_string(samples.width) + " x " +
-                            std::to_string(samples.height) + " pixels");
+  detail::require_sample_grid(samples, name);
   if (samples.channels < 1 || samples.channels > 4)
     throw InvalidInputError(name + " has " + std::to_string(samples.channels) +
                             " channels; a depth image has 1 (grey) or 2 (grey + alpha)");

@@ -110,6 +110,13 @@ std::vector<std::uint8_t> mask_from_source(const MaskSource& options, int width,
   return fg;
 }
 
+void require_sample_grid(const PixelSamples& samples, const std::string& name) {
+  if (samples.data == nullptr) throw InvalidInputError(name + " has no samples (null data)");
+  if (samples.width <= 0 || samples.height <= 0)
+    throw InvalidInputError(name + " is " + std::to_string(samples.width) + " x " +
+                            std::to_string(samples.height) + " pixels");
+}
+
 void check_mask_given_once(const MaskSource& mask) {
   const int ways =
       int{!mask.path.empty()} + int{!mask.file_bytes.empty()} + int{!mask.pixels.empty()};

@@ -55,6 +55,10 @@ void check_mask_given_once(const Options& options) {
   check_mask_given_once(mask_source(options));
 }
 
+/// \throw InvalidInputError if `samples` has no data or a size that is not positive; `name`
+/// names the image in the message.
+void require_sample_grid(const PixelSamples& samples, const std::string& name);
+
 /// Flags 1 = object from the mask, which must be width x height; `image` names the image in
 /// messages ("the normal image").
 /// \throw InvalidInputError for a mask of another size; IOError if its file cannot be read.

@@ -252,10 +252,7 @@ NormalImage normal_image_from_samples(const PixelSamples& samples, const LoadOpt
   rep = LoadReport{};
   detail::check_mask_given_once(options);
   const std::string name = "the image";
-  if (samples.data == nullptr) throw InvalidInputError(name + " has no samples (null data)");
-  if (samples.width <= 0 || samples.height <= 0)
-    throw InvalidInputError(name + " is " + std::to_string(samples.width) + " x " +
-                            std::to_string(samples.height) + " pixels");
+  detail::require_sample_grid(samples, name);
   if (samples.channels == 3 || samples.channels == 4) {
     // Checked here, before the size below is computed from them.
     if (exceeds(samples.width, samples.height, options.max_pixels))
