@@ -63,41 +63,44 @@ NormalMatrix assemble_normal_matrix(const PlanarMesh& mesh, Energy energy, doubl
   const int n = a.size;
 
   // Pattern: count (with repeats) the free neighbours each row receives, fill, then sort and
-  // deduplicate each short row.
-  std::vector<int> count(static_cast<std::size_t>(n) + 1, 1);  // 1 for the diagonal
+  // deduplicate each short row. In a block: the list with repeats (13 entries a row on the grid)
+  // is freed before the values are allocated, which lowers the peak at full resolution.
   auto free_of = [&](Eigen::Index f, int k) { return a.vertex_to_free[mesh.triangles(f, k)]; };
-  for (Eigen::Index f = 0; f < nf; ++f) {
-    int fr[3], m = 0;
-    for (int k = 0; k < 3; ++k)
-      if ((fr[m] = free_of(f, k)) >= 0) ++m;
-    for (int i = 0; i < m; ++i) count[fr[i]] += m - 1;
-  }
-  std::vector<int> start(static_cast<std::size_t>(n) + 1, 0);
-  for (int i = 0; i < n; ++i) start[i + 1] = start[i] + count[i];
-  std::vector<int> raw(static_cast<std::size_t>(start[n]));
-  std::vector<int> fill(start.begin(), start.end() - 1);
-  for (int i = 0; i < n; ++i) raw[fill[i]++] = i;
-  for (Eigen::Index f = 0; f < nf; ++f) {
-    int fr[3], m = 0;
-    for (int k = 0; k < 3; ++k)
-      if ((fr[m] = free_of(f, k)) >= 0) ++m;
-    for (int i = 0; i < m; ++i)
-      for (int j = 0; j < m; ++j)
-        if (i != j) raw[fill[fr[i]]++] = fr[j];
-  }
-  std::vector<int> unique_count(static_cast<std::size_t>(n));
+  {
+    std::vector<int> count(static_cast<std::size_t>(n) + 1, 1);  // 1 for the diagonal
+    for (Eigen::Index f = 0; f < nf; ++f) {
+      int fr[3], m = 0;
+      for (int k = 0; k < 3; ++k)
+        if ((fr[m] = free_of(f, k)) >= 0) ++m;
+      for (int i = 0; i < m; ++i) count[fr[i]] += m - 1;
+    }
+    std::vector<int> start(static_cast<std::size_t>(n) + 1, 0);
+    for (int i = 0; i < n; ++i) start[i + 1] = start[i] + count[i];
+    std::vector<int> raw(static_cast<std::size_t>(start[n]));
+    std::vector<int> fill(start.begin(), start.end() - 1);
+    for (int i = 0; i < n; ++i) raw[fill[i]++] = i;
+    for (Eigen::Index f = 0; f < nf; ++f) {
+      int fr[3], m = 0;
+      for (int k = 0; k < 3; ++k)
+        if ((fr[m] = free_of(f, k)) >= 0) ++m;
+      for (int i = 0; i < m; ++i)
+        for (int j = 0; j < m; ++j)
+          if (i != j) raw[fill[fr[i]]++] = fr[j];
+    }
+    std::vector<int> unique_count(static_cast<std::size_t>(n));
 #pragma omp parallel for schedule(static)
-  for (int i = 0; i < n; ++i) {
-    auto first = raw.begin() + start[i], last = raw.begin() + start[i + 1];
-    std::sort(first, last);
-    unique_count[i] = static_cast<int>(std::unique(first, last) - first);
-  }
-  a.row_start.assign(static_cast<std::size_t>(n) + 1, 0);
-  for (int i = 0; i < n; ++i) a.row_start[i + 1] = a.row_start[i] + unique_count[i];
-  a.columns.resize(static_cast<std::size_t>(a.row_start[n]));
+    for (int i = 0; i < n; ++i) {
+      auto first = raw.begin() + start[i], last = raw.begin() + start[i + 1];
+      std::sort(first, last);
+      unique_count[i] = static_cast<int>(std::unique(first, last) - first);
+    }
+    a.row_start.assign(static_cast<std::size_t>(n) + 1, 0);
+    for (int i = 0; i < n; ++i) a.row_start[i + 1] = a.row_start[i] + unique_count[i];
+    a.columns.resize(static_cast<std::size_t>(a.row_start[n]));
 #pragma omp parallel for schedule(static)
-  for (int i = 0; i < n; ++i)
-    std::copy_n(raw.begin() + start[i], unique_count[i], a.columns.begin() + a.row_start[i]);
+    for (int i = 0; i < n; ++i)
+      std::copy_n(raw.begin() + start[i], unique_count[i], a.columns.begin() + a.row_start[i]);
+  }
   a.values.assign(a.columns.size(), 0.0);
 
   auto slot = [&](int row, int col) -> double& {
@@ -139,15 +142,6 @@ Eigen::VectorXd assemble_rhs(const NormalMatrix& system, const PlanarMesh& mesh,
     for (int i = 0; i < system.size; ++i)
       b[i] += beta * delta * system.area[static_cast<std::size_t>(system.free_to_vertex[i])];
   return b;
-}
-
-Eigen::SparseMatrix<double, Eigen::RowMajor, int> to_eigen(const NormalMatrix& a) {
-  Eigen::SparseMatrix<double, Eigen::RowMajor, int> m(a.size, a.size);
-  m.resizeNonZeros(static_cast<Eigen::Index>(a.nonzeros()));
-  std::copy(a.row_start.begin(), a.row_start.end(), m.outerIndexPtr());
-  std::copy(a.columns.begin(), a.columns.end(), m.innerIndexPtr());
-  std::copy(a.values.begin(), a.values.end(), m.valuePtr());
-  return m;
 }
 
 void multiply(const NormalMatrix& a, const Eigen::VectorXd& x, Eigen::VectorXd& y) {

@@ -43,10 +43,6 @@ NormalMatrix assemble_normal_matrix(const PlanarMesh& mesh, Energy energy, doubl
 Eigen::VectorXd assemble_rhs(const NormalMatrix& system, const PlanarMesh& mesh, Energy energy,
                              const Points2& facet_slopes, double beta, double delta);
 
-/// The same matrix as an Eigen row-major sparse matrix (a straight copy of the arrays; Eigen's
-/// generic sparse assignment from a Map is several times slower).
-Eigen::SparseMatrix<double, Eigen::RowMajor, int> to_eigen(const NormalMatrix& a);
-
 /// y = A x, parallel over rows.
 void multiply(const NormalMatrix& a, const Eigen::VectorXd& x, Eigen::VectorXd& y);
 

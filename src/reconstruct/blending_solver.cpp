@@ -118,8 +118,11 @@ BlendingSolver::BlendingSolver(const PlanarMesh& mesh, const ReliefParams& param
   if (kind == SolverKind::Multigrid) {
     std::vector<int> site(static_cast<std::size_t>(m.matrix.size));
     for (int i = 0; i < m.matrix.size; ++i) site[i] = layout->site[m.matrix.free_to_vertex[i]];
-    m.multigrid = std::make_unique<detail::MultigridPreconditioner>(
-        detail::to_eigen(m.matrix), site, layout->width, layout->height);
+    // The finest level is a view of m.matrix, which outlives the preconditioner (member order).
+    const detail::CsrView view{m.matrix.size, m.matrix.size, m.matrix.row_start.data(),
+                               m.matrix.columns.data(), m.matrix.values.data()};
+    m.multigrid = std::make_unique<detail::MultigridPreconditioner>(view, site, layout->width,
+                                                                    layout->height);
     m.report.solver = "cg-multigrid";
   } else if (kind == SolverKind::Dct) {
     if (layout) {

@@ -1,27 +1,44 @@
 #include "reconstruct/multigrid.h"
 
 #include <Eigen/SparseCholesky>
+#include <Eigen/SparseCore>
 #include <algorithm>
+
+#include "basrelief/types.h"
 
 namespace basrelief::detail {
 
+void multiply(const CsrView& a, const double* x, double* y) {
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < a.rows; ++i) {
+    double s = 0;
+    for (int k = a.start[i]; k < a.start[i + 1]; ++k) s += a.values[k] * x[a.columns[k]];
+    y[i] = s;
+  }
+}
+
 namespace {
 
-constexpr Eigen::Index kCoarsest = 2500;  // factorise below this many unknowns
+constexpr int kCoarsest = 2500;  // factorise below this many unknowns
 constexpr int kMaxLevels = 24;
+constexpr int kRowBlock = 4096;  // rows per task of the parallel Galerkin product
 
 struct Level {
-  MultigridPreconditioner::Matrix a;
-  Eigen::VectorXd inverse_diagonal;
-  MultigridPreconditioner::Matrix prolong;      // fine x coarse
-  MultigridPreconditioner::Matrix restriction;  // coarse x fine (the transpose)
+  CsrMatrix owned;  // coarse levels; the finest is the caller's matrix
+  CsrView a;
+  std::vector<double> inverse_diagonal;
+  CsrMatrix prolong;      // fine x coarse
+  CsrMatrix restriction;  // coarse x fine (the transpose)
+  // Scratch of one V-cycle (apply is not thread-safe, as the DCT preconditioner's is not).
+  mutable Eigen::VectorXd x, b, residual;
 };
 
 // Bilinear interpolation from the even sites of a width x height lattice to the unknowns at
 // `site`. Returns P and fills the coarse unknowns' sites on the (width/2+1) x (height/2+1) lattice.
-MultigridPreconditioner::Matrix interpolation(const std::vector<int>& site, int width, int height,
-                                              std::vector<int>& coarse_site, int& coarse_width,
-                                              int& coarse_height) {
+// Built straight into compressed rows (each row's at most four columns sorted), as a triplet list
+// sorted afterwards would give, without the list.
+CsrMatrix interpolation(const std::vector<int>& site, int width, int height,
+                        std::vector<int>& coarse_site, int& coarse_width, int& coarse_height) {
   coarse_width = width / 2 + 1;
   coarse_height = height / 2 + 1;
   struct Weight {
@@ -52,91 +69,151 @@ MultigridPreconditioner::Matrix interpolation(const std::vector<int>& site, int 
       coarse_index[s] = static_cast<int>(coarse_site.size());
       coarse_site.push_back(static_cast<int>(s));
     }
-  std::vector<Eigen::Triplet<double>> triplets;
-  triplets.reserve(site.size() * 4);
+  CsrMatrix p;
+  p.rows = static_cast<int>(site.size());
+  p.cols = static_cast<int>(coarse_site.size());
+  p.start.assign(site.size() + 1, 0);
+  for (std::size_t f = 0; f < site.size(); ++f)
+    p.start[f + 1] = p.start[f] + (site[f] % width % 2 ? 2 : 1) * (site[f] / width % 2 ? 2 : 1);
+  p.columns.resize(static_cast<std::size_t>(p.start.back()));
+  p.values.resize(p.columns.size());
+#pragma omp parallel for schedule(static)
   for (std::size_t f = 0; f < site.size(); ++f) {
     Weight wx[2], wy[2];
     const int nx = weights_1d(site[f] % width, wx), ny = weights_1d(site[f] / width, wy);
+    std::pair<int, double> entry[4];
+    int m = 0;
     for (int i = 0; i < nx; ++i)
       for (int j = 0; j < ny; ++j)
-        triplets.emplace_back(
-            static_cast<int>(f),
+        entry[m++] = {
             coarse_index[static_cast<std::size_t>(wy[j].coarse) * coarse_width + wx[i].coarse],
-            wx[i].w * wy[j].w);
+            wx[i].w * wy[j].w};
+    for (int k = 1; k < m; ++k)  // insertion sort of at most four (std::sort warns here)
+      for (int j = k; j > 0 && entry[j].first < entry[j - 1].first; --j)
+        std::swap(entry[j], entry[j - 1]);
+    for (int k = 0; k < m; ++k) {
+      p.columns[static_cast<std::size_t>(p.start[f] + k)] = entry[k].first;
+      p.values[static_cast<std::size_t>(p.start[f] + k)] = entry[k].second;
+    }
   }
-  MultigridPreconditioner::Matrix p(static_cast<Eigen::Index>(site.size()),
-                                    static_cast<Eigen::Index>(coarse_site.size()));
-  p.setFromTriplets(triplets.begin(), triplets.end());
   return p;
 }
 
+CsrMatrix transpose(const CsrMatrix& a) {
+  CsrMatrix t;
+  t.rows = a.cols;
+  t.cols = a.rows;
+  t.start.assign(static_cast<std::size_t>(a.cols) + 1, 0);
+  for (int c : a.columns) ++t.start[static_cast<std::size_t>(c) + 1];
+  for (int i = 0; i < a.cols; ++i) t.start[i + 1] += t.start[i];
+  t.columns.resize(a.columns.size());
+  t.values.resize(a.values.size());
+  std::vector<int> fill(t.start.begin(), t.start.end() - 1);
+  for (int i = 0; i < a.rows; ++i)
+    for (int k = a.start[i]; k < a.start[i + 1]; ++k) {
+      const int at = fill[a.columns[k]]++;
+      t.columns[at] = i;
+      t.values[at] = a.values[k];
+    }
+  return t;
+}
+
 // P^T A P by Gustavson's row-by-row product with a dense accumulator: each coarse row I sums
-// w_iI a_ij w_jJ over the fine rows i that interpolate from I. About four times faster than
-// Eigen's two general sparse products here, and allocation-free per row.
-MultigridPreconditioner::Matrix galerkin(const MultigridPreconditioner::Matrix& a,
-                                         const MultigridPreconditioner::Matrix& p,
-                                         const MultigridPreconditioner::Matrix& pt) {
-  const int nc = static_cast<int>(p.cols());
-  std::vector<double> acc(static_cast<std::size_t>(nc), 0.0);
-  std::vector<int> mark(static_cast<std::size_t>(nc), -1), touched;
-  std::vector<int> outer(static_cast<std::size_t>(nc) + 1, 0), inner;
-  std::vector<double> values;
-  inner.reserve(static_cast<std::size_t>(nc) * 9);
-  values.reserve(static_cast<std::size_t>(nc) * 9);
-  for (int row = 0; row < nc; ++row) {
-    touched.clear();
-    for (int e = pt.outerIndexPtr()[row]; e < pt.outerIndexPtr()[row + 1]; ++e) {
-      const int i = pt.innerIndexPtr()[e];
-      const double wi = pt.valuePtr()[e];
-      for (int f = a.outerIndexPtr()[i]; f < a.outerIndexPtr()[i + 1]; ++f) {
-        const int j = a.innerIndexPtr()[f];
-        const double v = wi * a.valuePtr()[f];
-        for (int g = p.outerIndexPtr()[j]; g < p.outerIndexPtr()[j + 1]; ++g) {
-          const int col = p.innerIndexPtr()[g];
-          if (mark[col] != row) {
-            mark[col] = row;
-            acc[col] = 0;
-            touched.push_back(col);
+// w_iI a_ij w_jJ over the fine rows i that interpolate from I. Blocks of rows run in parallel,
+// each into its own arrays, concatenated in order: a row's sums do not depend on the partition.
+CsrMatrix galerkin(const CsrView& a, const CsrMatrix& p, const CsrMatrix& pt) {
+  const int nc = p.cols;
+  const int blocks = (nc + kRowBlock - 1) / kRowBlock;
+  std::vector<std::vector<int>> block_columns(static_cast<std::size_t>(blocks));
+  std::vector<std::vector<double>> block_values(static_cast<std::size_t>(blocks));
+  CsrMatrix out;
+  out.rows = out.cols = nc;
+  out.start.assign(static_cast<std::size_t>(nc) + 1, 0);
+#pragma omp parallel
+  {
+    std::vector<double> acc(static_cast<std::size_t>(nc), 0.0);
+    std::vector<int> mark(static_cast<std::size_t>(nc), -1), touched;
+#pragma omp for schedule(dynamic, 1)
+    for (int block = 0; block < blocks; ++block) {
+      std::vector<int>& inner = block_columns[block];
+      std::vector<double>& values = block_values[block];
+      const int first = block * kRowBlock, last = std::min(nc, first + kRowBlock);
+      inner.reserve(static_cast<std::size_t>(last - first) * 9);
+      values.reserve(static_cast<std::size_t>(last - first) * 9);
+      for (int row = first; row < last; ++row) {
+        touched.clear();
+        for (int e = pt.start[row]; e < pt.start[row + 1]; ++e) {
+          const int i = pt.columns[e];
+          const double wi = pt.values[e];
+          for (int f = a.start[i]; f < a.start[i + 1]; ++f) {
+            const int j = a.columns[f];
+            const double v = wi * a.values[f];
+            for (int g = p.start[j]; g < p.start[j + 1]; ++g) {
+              const int col = p.columns[g];
+              if (mark[col] != row) {
+                mark[col] = row;
+                acc[col] = 0;
+                touched.push_back(col);
+              }
+              acc[col] += v * p.values[g];
+            }
           }
-          acc[col] += v * p.valuePtr()[g];
         }
+        std::sort(touched.begin(), touched.end());
+        for (int col : touched) {
+          inner.push_back(col);
+          values.push_back(acc[col]);
+        }
+        out.start[row + 1] = static_cast<int>(touched.size());
       }
     }
-    std::sort(touched.begin(), touched.end());
-    for (int col : touched) {
-      inner.push_back(col);
-      values.push_back(acc[col]);
-    }
-    outer[row + 1] = static_cast<int>(inner.size());
   }
-  MultigridPreconditioner::Matrix out(nc, nc);
-  out.resizeNonZeros(static_cast<Eigen::Index>(inner.size()));
-  std::copy(outer.begin(), outer.end(), out.outerIndexPtr());
-  std::copy(inner.begin(), inner.end(), out.innerIndexPtr());
-  std::copy(values.begin(), values.end(), out.valuePtr());
+  for (int i = 0; i < nc; ++i) out.start[i + 1] += out.start[i];
+  out.columns.resize(static_cast<std::size_t>(out.start[nc]));
+  out.values.resize(out.columns.size());
+#pragma omp parallel for schedule(static)
+  for (int block = 0; block < blocks; ++block) {
+    const std::size_t at = static_cast<std::size_t>(out.start[block * kRowBlock]);
+    std::copy(block_columns[block].begin(), block_columns[block].end(), out.columns.begin() + at);
+    std::copy(block_values[block].begin(), block_values[block].end(), out.values.begin() + at);
+  }
   return out;
 }
 
-Eigen::VectorXd inverse_diagonal(const MultigridPreconditioner::Matrix& a) {
-  Eigen::VectorXd d = a.diagonal();
-  for (Eigen::Index i = 0; i < d.size(); ++i) d[i] = d[i] > 0 ? 1.0 / d[i] : 0.0;
+std::vector<double> inverse_diagonal(const CsrView& a) {
+  std::vector<double> d(static_cast<std::size_t>(a.rows), 0.0);
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < a.rows; ++i) {
+    const int* first = a.columns + a.start[i];
+    const int* last = a.columns + a.start[i + 1];
+    const int* at = std::lower_bound(first, last, i);
+    const double diagonal = at != last && *at == i ? a.values[at - a.columns] : 0.0;
+    d[i] = diagonal > 0 ? 1.0 / diagonal : 0.0;
+  }
   return d;
 }
 
-// One Gauss-Seidel sweep on a x = b, forward or backward.
-void gauss_seidel(const MultigridPreconditioner::Matrix& a, const Eigen::VectorXd& inv_diag,
-                  const Eigen::VectorXd& b, Eigen::VectorXd& x, bool forward) {
-  const Eigen::Index n = a.rows();
-  const int* outer = a.outerIndexPtr();
-  const int* inner = a.innerIndexPtr();
-  const double* value = a.valuePtr();
-  for (Eigen::Index k = 0; k < n; ++k) {
-    const Eigen::Index i = forward ? k : n - 1 - k;
+// One Gauss-Seidel sweep on a x = b, forward or backward. Sequential by nature: the smoother's
+// order is what makes the V-cycle symmetric, and a coloured one would change every result.
+void gauss_seidel(const CsrView& a, const std::vector<double>& inv_diag, const Eigen::VectorXd& b,
+                  Eigen::VectorXd& x, bool forward) {
+  const int n = a.rows;
+  for (int k = 0; k < n; ++k) {
+    const int i = forward ? k : n - 1 - k;
     double s = b[i];
-    for (int e = outer[i]; e < outer[i + 1]; ++e)
-      if (inner[e] != i) s -= value[e] * x[inner[e]];
+    for (int e = a.start[i]; e < a.start[i + 1]; ++e)
+      if (a.columns[e] != i) s -= a.values[e] * x[a.columns[e]];
     x[i] = s * inv_diag[i];
   }
+}
+
+Eigen::SparseMatrix<double> to_eigen(const CsrView& a) {
+  Eigen::SparseMatrix<double, Eigen::RowMajor, int> m(a.rows, a.cols);
+  m.resizeNonZeros(a.start[a.rows]);
+  std::copy(a.start, a.start + a.rows + 1, m.outerIndexPtr());
+  std::copy(a.columns, a.columns + a.start[a.rows], m.innerIndexPtr());
+  std::copy(a.values, a.values + a.start[a.rows], m.valuePtr());
+  return m;
 }
 
 }  // namespace
@@ -145,53 +222,69 @@ struct MultigridPreconditioner::Impl {
   std::vector<Level> levels;
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> coarsest;
 
-  void cycle(std::size_t l, const Eigen::VectorXd& b, Eigen::VectorXd& x) const {
+  // Solves level l for levels[l].b into levels[l].x.
+  void cycle(std::size_t l) const {
+    const Level& level = levels[l];
     if (l + 1 == levels.size()) {
-      x = coarsest.solve(b);
+      level.x = coarsest.solve(level.b);
       return;
     }
-    const Level& level = levels[l];
-    x.setZero(b.size());
-    gauss_seidel(level.a, level.inverse_diagonal, b, x, true);
-    const Eigen::VectorXd residual = b - level.a * x;
-    const Eigen::VectorXd coarse_b = level.restriction * residual;
-    Eigen::VectorXd coarse_x;
-    cycle(l + 1, coarse_b, coarse_x);
-    x += level.prolong * coarse_x;
-    gauss_seidel(level.a, level.inverse_diagonal, b, x, false);
+    const Level& coarse = levels[l + 1];
+    const int n = level.a.rows;
+    level.x.setZero(n);
+    gauss_seidel(level.a, level.inverse_diagonal, level.b, level.x, true);
+    level.residual.resize(n);
+    multiply(level.a, level.x.data(), level.residual.data());
+    const double* b = level.b.data();
+    double* residual = level.residual.data();
+#pragma omp parallel for schedule(static)
+    for (int i = 0; i < n; ++i) residual[i] = b[i] - residual[i];
+    coarse.b.resize(coarse.a.rows);
+    multiply(level.restriction.view(), residual, coarse.b.data());
+    cycle(l + 1);
+    const CsrView p = level.prolong.view();
+    const double* coarse_x = coarse.x.data();
+    double* x = level.x.data();
+#pragma omp parallel for schedule(static)
+    for (int i = 0; i < n; ++i) {
+      double s = 0;
+      for (int k = p.start[i]; k < p.start[i + 1]; ++k) s += p.values[k] * coarse_x[p.columns[k]];
+      x[i] += s;
+    }
+    gauss_seidel(level.a, level.inverse_diagonal, level.b, level.x, false);
   }
 };
 
-MultigridPreconditioner::MultigridPreconditioner(Matrix a, const std::vector<int>& site, int width,
-                                                 int height)
+MultigridPreconditioner::MultigridPreconditioner(const CsrView& a, const std::vector<int>& site,
+                                                 int width, int height)
     : impl_(std::make_unique<Impl>()) {
   std::vector<int> current_site = site;
   int w = width, h = height;
-  // Levels hold Eigen sparse matrices, whose moves are not noexcept: growing the vector would
-  // copy every level.
+  // Levels are referred to by their views: growing the vector must not move them.
   impl_->levels.reserve(kMaxLevels);
   impl_->levels.emplace_back();
-  impl_->levels.back().a = std::move(a);
-  while (impl_->levels.back().a.rows() > kCoarsest &&
+  impl_->levels.back().a = a;
+  while (impl_->levels.back().a.rows > kCoarsest &&
          static_cast<int>(impl_->levels.size()) < kMaxLevels) {
     Level& fine = impl_->levels.back();
     std::vector<int> coarse_site;
     int cw = 0, ch = 0;
     fine.prolong = interpolation(current_site, w, h, coarse_site, cw, ch);
-    fine.restriction = fine.prolong.transpose();
-    if (fine.prolong.cols() * 10 > fine.a.rows() * 9) break;  // no longer coarsening
-    Matrix coarse = galerkin(fine.a, fine.prolong, fine.restriction);
+    if (static_cast<long>(fine.prolong.cols) * 10 > static_cast<long>(fine.a.rows) * 9) {
+      fine.prolong = {};
+      break;  // no longer coarsening
+    }
+    fine.restriction = transpose(fine.prolong);
+    CsrMatrix coarse = galerkin(fine.a, fine.prolong, fine.restriction);
     fine.inverse_diagonal = inverse_diagonal(fine.a);
     impl_->levels.emplace_back();
-    impl_->levels.back().a = std::move(coarse);
+    impl_->levels.back().owned = std::move(coarse);
+    impl_->levels.back().a = impl_->levels.back().owned.view();
     current_site = std::move(coarse_site);
     w = cw;
     h = ch;
   }
-  Level& last = impl_->levels.back();
-  last.prolong.resize(0, 0);
-  last.restriction.resize(0, 0);
-  Eigen::SparseMatrix<double> coarse = last.a;
+  Eigen::SparseMatrix<double> coarse = to_eigen(impl_->levels.back().a);
   // A singular coarsest matrix (nothing held fixed, beta = 0: constants are a null vector) is
   // made definite by adding e0 e0^T; the caller projects the constants out afterwards.
   const Eigen::VectorXd ones = Eigen::VectorXd::Ones(coarse.rows());
@@ -217,7 +310,9 @@ MultigridPreconditioner::~MultigridPreconditioner() = default;
 int MultigridPreconditioner::levels() const { return static_cast<int>(impl_->levels.size()); }
 
 void MultigridPreconditioner::apply(const Eigen::VectorXd& r, Eigen::VectorXd& z) const {
-  impl_->cycle(0, r, z);
+  impl_->levels.front().b = r;
+  impl_->cycle(0);
+  z = impl_->levels.front().x;
 }
 
 }  // namespace basrelief::detail

@@ -10,22 +10,44 @@
 // interpolation P (weights to coarse nodes on the even sites); A_coarse = P^T A P; the coarsest
 // level (a few thousand unknowns) is factorised. One symmetric V(1,1) cycle with forward then
 // backward Gauss-Seidel, so the preconditioner is symmetric positive definite.
+//
+// Matrices are plain compressed rows: the finest level is the caller's matrix itself (a view, no
+// copy: at full resolution it is the largest array of the solve), coarse levels and P are owned.
 
-#include <Eigen/SparseCore>
+#include <Eigen/Core>
 #include <memory>
 #include <vector>
 
-#include "reconstruct/dct_preconditioner.h"
-
 namespace basrelief::detail {
+
+/// Compressed rows, columns sorted within each row; borrowed arrays.
+struct CsrView {
+  int rows = 0, cols = 0;
+  const int* start = nullptr;      // rows + 1
+  const int* columns = nullptr;    // start[rows]
+  const double* values = nullptr;  // start[rows]
+};
+
+/// Compressed rows, owned.
+struct CsrMatrix {
+  int rows = 0, cols = 0;
+  std::vector<int> start{0};
+  std::vector<int> columns;
+  std::vector<double> values;
+  [[nodiscard]] CsrView view() const {
+    return {rows, cols, start.data(), columns.data(), values.data()};
+  }
+};
+
+/// y = A x, in parallel over rows; each row summed in column order from 0, so the result does
+/// not depend on the number of threads (and equals Eigen's row-major sparse product).
+void multiply(const CsrView& a, const double* x, double* y);
 
 class MultigridPreconditioner {
  public:
-  using Matrix = Eigen::SparseMatrix<double, Eigen::RowMajor, int>;
-
-  /// `a` over the free vertices; `site` gives each free vertex's position on a lattice of
-  /// width x height sites (row-major).
-  MultigridPreconditioner(Matrix a, const std::vector<int>& site, int width, int height);
+  /// `a` (square, over the free vertices) must outlive the preconditioner; `site` gives each free
+  /// vertex's position on a lattice of width x height sites (row-major).
+  MultigridPreconditioner(const CsrView& a, const std::vector<int>& site, int width, int height);
   ~MultigridPreconditioner();
   MultigridPreconditioner(const MultigridPreconditioner&) = delete;
   MultigridPreconditioner& operator=(const MultigridPreconditioner&) = delete;
