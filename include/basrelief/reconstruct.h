@@ -87,6 +87,9 @@ class BlendingSolver {
   /// Assembles and factorises. Uses params.beta, energy, solver, tolerance, max_iterations.
   /// \throw InvalidInputError for a mesh without triangles or with negative beta.
   BlendingSolver(const PlanarMesh& mesh, const ReliefParams& params);
+  /// The same, keeping `mesh` itself (normals included) instead of a copy of its geometry: at
+  /// full resolution the copy is a large part of the peak. release_mesh() gives it back.
+  BlendingSolver(PlanarMesh&& mesh, const ReliefParams& params);
   ~BlendingSolver();
   BlendingSolver(BlendingSolver&&) noexcept;
   BlendingSolver& operator=(BlendingSolver&&) noexcept;
@@ -100,6 +103,13 @@ class BlendingSolver {
   /// \throw SolverError if CG does not converge or the result is not finite.
   Eigen::VectorXd solve(const Points2& facet_slopes, double delta,
                         const ProgressCallback& progress = {});
+  /// The same, freeing the slopes once the right-hand side is formed (before CG runs).
+  Eigen::VectorXd solve(Points2&& facet_slopes, double delta,
+                        const ProgressCallback& progress = {});
+
+  /// The mesh the solver holds (as given to the PlanarMesh&& constructor; from the const&
+  /// constructor it has no normals). Afterwards solve() throws InvalidInputError.
+  PlanarMesh release_mesh();
 
   /// Figures of construction and of the last solve.
   [[nodiscard]] const SolveReport& report() const;

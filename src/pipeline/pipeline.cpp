@@ -145,6 +145,24 @@ Eigen::VectorXd solve_heights(BlendingSolver& solver, const PlanarMesh& planar,
   return heights;
 }
 
+// The full-resolution solve with the least held at once: the slopes first, then the solver takes
+// the grid instead of copying it, frees the slopes once its right-hand side is formed, and gives
+// the grid back when `keep` (Full mode: the level's planar mesh). Without `keep` the grid's
+// normals go as soon as the slopes are made and everything else with the solver. Same heights as
+// solve_heights (same operations, in the same order).
+Eigen::VectorXd solve_full_grid(PlanarMesh& grid, const ReliefOptions& options, ReliefLevel& level,
+                                bool keep) {
+  Points2 slopes = facet_target_slopes(grid, options.params.max_slope);
+  if (!keep) grid.normals = Points3();
+  BlendingSolver solver(std::move(grid), options.params);
+  Stage solve(options, "solve");
+  Eigen::VectorXd heights = solver.solve(std::move(slopes), options.params.delta, options.progress);
+  solve.done();
+  level.solve = solver.report();
+  if (keep) grid = solver.release_mesh();
+  return heights;
+}
+
 void record_solver_times(ReliefLevel& level) {
   level.seconds.emplace_back("assemble", level.solve.assemble_seconds);
   level.seconds.emplace_back("factor", level.solve.factor_seconds);
@@ -482,8 +500,7 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options)
     Stage mesh(options, "mesh");
     level.planar = full_grid_mesh(image, grid_options(options, options.cutout));
     level.seconds.emplace_back("mesh", mesh.done());
-    BlendingSolver solver = factor(level.planar, options);
-    level.heights = solve_heights(solver, level.planar, options, level);
+    level.heights = solve_full_grid(level.planar, options, level, true);
     record_solver_times(level);
     level.error_vs_full = zero_error(level.heights, image);
     finish_level(image, options, count_grid_facets(image, grid_options(options, options.cutout)),
@@ -495,14 +512,17 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options)
   if (options.mesh == MeshMode::Error) {
     ReliefLevel level;
     Stage full(options, "full-resolution solve");
-    const PlanarMesh grid = full_grid_mesh(image, grid_options(options, false));
-    BlendingSolver solver = factor(grid, options);
-    const Eigen::VectorXd full_heights = solve_heights(solver, grid, options, level);
+    Eigen::VectorXd full_heights;
+    {
+      PlanarMesh grid = full_grid_mesh(image, grid_options(options, false));
+      full_heights = solve_full_grid(grid, options, level, false);
+    }  // the grid and the solver are freed before the error mesh is built
     level.seconds.emplace_back("full_solve", full.done());
     record_solver_times(level);
     error_level_mesh(image, options, full_heights, level);
     const std::vector<double> reference(full_heights.data(),
                                         full_heights.data() + full_heights.size());
+    full_heights = Eigen::VectorXd();
     finish_level(image, options, count_grid_facets(image, grid_options(options, options.cutout)),
                  &reference, level);
     result.levels.push_back(std::move(level));

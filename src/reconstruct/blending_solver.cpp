@@ -28,6 +28,7 @@ struct BlendingSolver::Impl {
   ReliefParams params;
   detail::NormalMatrix matrix;
   PlanarMesh mesh_copy;     // planar geometry, for right-hand sides of later solves
+  bool released = false;    // release_mesh() gave mesh_copy away
   bool gauge_free = false;  // nothing fixed and beta = 0: heights known up to a constant
   std::unique_ptr<detail::DctPreconditioner> dct;
   std::unique_ptr<detail::MultigridPreconditioner> multigrid;
@@ -43,6 +44,37 @@ struct BlendingSolver::Impl {
     else
       z = inverse_diagonal.cwiseProduct(r);
     if (gauge_free) z.array() -= z.mean();
+  }
+
+  Eigen::VectorXd right_hand_side(const Points2& facet_slopes, double delta) const {
+    if (released) throw InvalidInputError("the solver's mesh was released");
+    if (facet_slopes.rows() != mesh_copy.triangles.rows())
+      throw InvalidInputError("facet slopes do not match the mesh's facets");
+    if (matrix.size == 0) return {};
+    Eigen::VectorXd b =
+        detail::assemble_rhs(matrix, mesh_copy, params.energy, facet_slopes, params.beta, delta);
+    if (gauge_free) b.array() -= b.mean();  // exact rhs is orthogonal to constants; drop round-off
+    return b;
+  }
+
+  // Heights of all vertices from the right-hand side over the free ones; `t` started the solve.
+  Eigen::VectorXd solve_system(Eigen::VectorXd b, Clock::time_point t,
+                               const ProgressCallback& progress) {
+    Eigen::VectorXd heights = Eigen::VectorXd::Zero(mesh_copy.vertices.rows());
+    if (matrix.size == 0) return heights;
+    Eigen::VectorXd x;
+    if (ldlt) {
+      x = ldlt->solve(b);
+      report.iterations = 0;
+      report.relative_residual = 0;
+    } else {
+      x = conjugate_gradients(b, progress);
+    }
+    if (!x.allFinite()) throw SolverError("the solve produced non-finite heights");
+    if (gauge_free) x.array() -= x.minCoeff();
+    for (int i = 0; i < matrix.size; ++i) heights[matrix.free_to_vertex[i]] = x[i];
+    report.solve_seconds = seconds_since(t);
+    return heights;
   }
 
   Eigen::VectorXd conjugate_gradients(const Eigen::VectorXd& b, const ProgressCallback& progress) {
@@ -85,16 +117,18 @@ struct BlendingSolver::Impl {
 };
 
 BlendingSolver::BlendingSolver(const PlanarMesh& mesh, const ReliefParams& params)
+    : BlendingSolver(PlanarMesh{mesh.vertices, mesh.triangles, {}, mesh.fixed}, params) {}
+
+BlendingSolver::BlendingSolver(PlanarMesh&& input, const ReliefParams& params)
     : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
-  if (mesh.triangles.rows() == 0) throw InvalidInputError("the mesh has no triangles");
+  if (input.triangles.rows() == 0) throw InvalidInputError("the mesh has no triangles");
   if (!(params.beta >= 0)) throw InvalidInputError("beta must be >= 0");
-  if (static_cast<Eigen::Index>(mesh.fixed.size()) != mesh.vertices.rows())
+  if (static_cast<Eigen::Index>(input.fixed.size()) != input.vertices.rows())
     throw InvalidInputError("the mesh's fixed flags do not match its vertices");
   m.params = params;
-  m.mesh_copy.vertices = mesh.vertices;
-  m.mesh_copy.triangles = mesh.triangles;
-  m.mesh_copy.fixed = mesh.fixed;
+  m.mesh_copy = std::move(input);
+  const PlanarMesh& mesh = m.mesh_copy;
 
   auto t = Clock::now();
   m.matrix = detail::assemble_normal_matrix(mesh, params.energy, params.beta);
@@ -172,29 +206,21 @@ const SolveReport& BlendingSolver::report() const { return impl_->report; }
 
 Eigen::VectorXd BlendingSolver::solve(const Points2& facet_slopes, double delta,
                                       const ProgressCallback& progress) {
-  Impl& m = *impl_;
-  if (facet_slopes.rows() != m.mesh_copy.triangles.rows())
-    throw InvalidInputError("facet slopes do not match the mesh's facets");
   const auto t = Clock::now();
-  Eigen::VectorXd heights = Eigen::VectorXd::Zero(m.mesh_copy.vertices.rows());
-  if (m.matrix.size == 0) return heights;
+  return impl_->solve_system(impl_->right_hand_side(facet_slopes, delta), t, progress);
+}
 
-  Eigen::VectorXd b = detail::assemble_rhs(m.matrix, m.mesh_copy, m.params.energy, facet_slopes,
-                                           m.params.beta, delta);
-  if (m.gauge_free) b.array() -= b.mean();  // exact rhs is orthogonal to constants; drop round-off
-  Eigen::VectorXd x;
-  if (m.ldlt) {
-    x = m.ldlt->solve(b);
-    m.report.iterations = 0;
-    m.report.relative_residual = 0;
-  } else {
-    x = m.conjugate_gradients(b, progress);
-  }
-  if (!x.allFinite()) throw SolverError("the solve produced non-finite heights");
-  if (m.gauge_free) x.array() -= x.minCoeff();
-  for (int i = 0; i < m.matrix.size; ++i) heights[m.matrix.free_to_vertex[i]] = x[i];
-  m.report.solve_seconds = seconds_since(t);
-  return heights;
+Eigen::VectorXd BlendingSolver::solve(Points2&& facet_slopes, double delta,
+                                      const ProgressCallback& progress) {
+  const auto t = Clock::now();
+  Eigen::VectorXd b = impl_->right_hand_side(facet_slopes, delta);
+  facet_slopes = Points2();  // #F by 2 doubles, not needed while CG runs
+  return impl_->solve_system(std::move(b), t, progress);
+}
+
+PlanarMesh BlendingSolver::release_mesh() {
+  impl_->released = true;
+  return std::move(impl_->mesh_copy);
 }
 
 }  // namespace basrelief

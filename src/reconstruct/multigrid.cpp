@@ -222,36 +222,37 @@ struct MultigridPreconditioner::Impl {
   std::vector<Level> levels;
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> coarsest;
 
-  // Solves level l for levels[l].b into levels[l].x.
-  void cycle(std::size_t l) const {
+  // Solves level l for b into x (the finest level's are the caller's, no copies; the coarser
+  // ones each level's scratch).
+  void cycle(std::size_t l, const Eigen::VectorXd& rhs, Eigen::VectorXd& solution) const {
     const Level& level = levels[l];
     if (l + 1 == levels.size()) {
-      level.x = coarsest.solve(level.b);
+      solution = coarsest.solve(rhs);
       return;
     }
     const Level& coarse = levels[l + 1];
     const int n = level.a.rows;
-    level.x.setZero(n);
-    gauss_seidel(level.a, level.inverse_diagonal, level.b, level.x, true);
+    solution.setZero(n);
+    gauss_seidel(level.a, level.inverse_diagonal, rhs, solution, true);
     level.residual.resize(n);
-    multiply(level.a, level.x.data(), level.residual.data());
-    const double* b = level.b.data();
+    multiply(level.a, solution.data(), level.residual.data());
+    const double* b = rhs.data();
     double* residual = level.residual.data();
 #pragma omp parallel for schedule(static)
     for (int i = 0; i < n; ++i) residual[i] = b[i] - residual[i];
     coarse.b.resize(coarse.a.rows);
     multiply(level.restriction.view(), residual, coarse.b.data());
-    cycle(l + 1);
+    cycle(l + 1, coarse.b, coarse.x);
     const CsrView p = level.prolong.view();
     const double* coarse_x = coarse.x.data();
-    double* x = level.x.data();
+    double* x = solution.data();
 #pragma omp parallel for schedule(static)
     for (int i = 0; i < n; ++i) {
       double s = 0;
       for (int k = p.start[i]; k < p.start[i + 1]; ++k) s += p.values[k] * coarse_x[p.columns[k]];
       x[i] += s;
     }
-    gauss_seidel(level.a, level.inverse_diagonal, level.b, level.x, false);
+    gauss_seidel(level.a, level.inverse_diagonal, rhs, solution, false);
   }
 };
 
@@ -310,9 +311,7 @@ MultigridPreconditioner::~MultigridPreconditioner() = default;
 int MultigridPreconditioner::levels() const { return static_cast<int>(impl_->levels.size()); }
 
 void MultigridPreconditioner::apply(const Eigen::VectorXd& r, Eigen::VectorXd& z) const {
-  impl_->levels.front().b = r;
-  impl_->cycle(0);
-  z = impl_->levels.front().x;
+  impl_->cycle(0, r, z);
 }
 
 }  // namespace basrelief::detail
