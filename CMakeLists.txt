@@ -83,6 +83,8 @@ add_library(basrelief SHARED
   src/reconstruct/dct_preconditioner.cpp
   src/reconstruct/multigrid.cpp
   src/reconstruct/blending_solver.cpp
+  src/reconstruct/conjugate_gradients.cpp
+  src/reconstruct/grid_solve.cpp
   src/reconstruct/reconstruct.cpp
   src/export/mesh_writer.cpp
   src/export/solid.cpp

@@ -379,3 +379,67 @@ TEST(Reconstruct, MultigridSolvesObjectsWithIsolatedPixels) {
   const Eigen::VectorXd direct = br::reconstruct_heights(mesh, params);
   EXPECT_LE((mg - direct).cwiseAbs().maxCoeff(), 1e-5 * direct.cwiseAbs().maxCoeff());
 }
+
+// The mesh-free full-resolution solve must give the mesh route's heights bit for bit: it gathers
+// the same terms in the same order (grid_solve.cpp). Every energy, diagonal, cut-out or plaque,
+// beta > 0 and beta = 0, a free gauge (no background) and isolated object pixels.
+TEST(Reconstruct, GridSolveEqualsMeshSolveBitForBit) {
+  br::NormalImage medallion = br::render_analytic_normals(br::medallion_scene(), 150, 131);
+  br::NormalImage isolated = br::render_analytic_normals(br::spherical_cap(0.45, 0.3), 120, 111);
+  for (int k = 0; k < 4; ++k) {
+    const int c = 101 + 4 * k, r = 11 + 6 * k;
+    isolated.foreground[isolated.index(c, r)] = 1;
+    isolated.normals[isolated.index(c, r)] = Eigen::Vector3f(0.3f, 0.0f, 1.0f).normalized();
+  }
+  br::NormalImage no_background = br::render_analytic_normals(br::gaussian_bump(), 90, 97);
+  int compared = 0;
+  for (const br::NormalImage* image : {&medallion, &isolated, &no_background})
+    for (br::Energy energy : {br::Energy::Gradient, br::Energy::Paper})
+      for (br::GridDiagonal diagonal : {br::GridDiagonal::Rising, br::GridDiagonal::Falling})
+        for (bool cutout : {false, true})
+          for (double beta : {0.1, 0.0}) {
+            br::ReliefParams params;
+            params.energy = energy;
+            params.beta = beta;
+            params.solver = br::SolverKind::Multigrid;
+            br::GridMeshOptions grid;
+            grid.diagonal = diagonal;
+            grid.cutout = cutout;
+            const br::PlanarMesh mesh = br::full_grid_mesh(*image, grid);
+            br::SolveReport mesh_report, grid_report;
+            const Eigen::VectorXd z = br::reconstruct_heights(mesh, params, &mesh_report);
+            const Eigen::VectorXd pixels =
+                br::reconstruct_grid_heights(*image, params, grid, &grid_report);
+            ASSERT_EQ(pixels.size(), static_cast<Eigen::Index>(image->pixel_count()));
+            EXPECT_EQ(grid_report.solver, "cg-multigrid");
+            EXPECT_EQ(grid_report.iterations, mesh_report.iterations);
+            EXPECT_EQ(grid_report.nonzeros, mesh_report.nonzeros);
+            int differing = 0;
+            for (Eigen::Index v = 0; v < mesh.vertices.rows(); ++v) {
+              const int c = static_cast<int>(mesh.vertices(v, 0));
+              const int r = static_cast<int>(image->height - mesh.vertices(v, 1));
+              differing += pixels[image->index(c, r)] != z[v];  // exact: the same operations
+            }
+            EXPECT_EQ(differing, 0) << "energy " << static_cast<int>(energy) << " diagonal "
+                                    << static_cast<int>(diagonal) << " cutout " << cutout
+                                    << " beta " << beta;
+            ++compared;
+          }
+  EXPECT_EQ(compared, 48);
+}
+
+TEST(Reconstruct, GridSolveFallsBackToTheMeshForOtherSolvers) {
+  const br::NormalImage image = br::render_analytic_normals(br::spherical_cap(), 40, 36);
+  br::ReliefParams params;  // Auto: LDL^T on a system this small
+  br::SolveReport report;
+  const Eigen::VectorXd pixels = br::reconstruct_grid_heights(image, params, {}, &report);
+  const Eigen::VectorXd z = br::reconstruct_heights(br::full_grid_mesh(image), params);
+  EXPECT_EQ(report.solver, "ldlt");
+  EXPECT_EQ(pixels, z);  // the plaque's vertex i is pixel i
+  br::ReliefParams bad;
+  bad.beta = -1;
+  EXPECT_THROW(br::reconstruct_grid_heights(image, bad), br::InvalidInputError);
+  br::NormalImage empty = image;
+  std::fill(empty.foreground.begin(), empty.foreground.end(), std::uint8_t{0});
+  EXPECT_THROW(br::reconstruct_grid_heights(empty, params), br::InvalidInputError);
+}

@@ -7,6 +7,7 @@
 #include <memory>
 #include <string>
 
+#include "basrelief/sampling.h"
 #include "basrelief/types.h"
 
 namespace basrelief {
@@ -87,9 +88,6 @@ class BlendingSolver {
   /// Assembles and factorises. Uses params.beta, energy, solver, tolerance, max_iterations.
   /// \throw InvalidInputError for a mesh without triangles or with negative beta.
   BlendingSolver(const PlanarMesh& mesh, const ReliefParams& params);
-  /// The same, keeping `mesh` itself (normals included) instead of a copy of its geometry: at
-  /// full resolution the copy is a large part of the peak. release_mesh() gives it back.
-  BlendingSolver(PlanarMesh&& mesh, const ReliefParams& params);
   ~BlendingSolver();
   BlendingSolver(BlendingSolver&&) noexcept;
   BlendingSolver& operator=(BlendingSolver&&) noexcept;
@@ -103,13 +101,6 @@ class BlendingSolver {
   /// \throw SolverError if CG does not converge or the result is not finite.
   Eigen::VectorXd solve(const Points2& facet_slopes, double delta,
                         const ProgressCallback& progress = {});
-  /// The same, freeing the slopes once the right-hand side is formed (before CG runs).
-  Eigen::VectorXd solve(Points2&& facet_slopes, double delta,
-                        const ProgressCallback& progress = {});
-
-  /// The mesh the solver holds (as given to the PlanarMesh&& constructor; from the const&
-  /// constructor it has no normals). Afterwards solve() throws InvalidInputError.
-  PlanarMesh release_mesh();
 
   /// Figures of construction and of the last solve.
   [[nodiscard]] const SolveReport& report() const;
@@ -122,6 +113,20 @@ class BlendingSolver {
 /// One-shot: target slopes, assembly, solve. Returns #V heights.
 Eigen::VectorXd reconstruct_heights(const PlanarMesh& mesh, const ReliefParams& params,
                                     SolveReport* report = nullptr);
+
+/// The full-resolution heights without building the grid mesh: equal, bit for bit, to
+/// reconstruct_heights(full_grid_mesh(image, grid), params) put at the vertices' pixels, in a
+/// third of the memory (no vertex, triangle or slope arrays: each row of the system is gathered
+/// from the facets around its pixel) and in linear time, rows in parallel. Multigrid CG (what
+/// SolverKind::Auto picks on large grids); other solvers and small systems go through the mesh.
+/// Returns width * height heights by pixel index (row-major from the top row), 0 on background.
+/// `progress` hears ("solve", fraction) as in BlendingSolver::solve.
+/// \throw InvalidInputError for an image smaller than 2 x 2, without foreground, with normals of
+/// the wrong size, or for max_slope <= 0 or beta < 0; SolverError as BlendingSolver::solve.
+Eigen::VectorXd reconstruct_grid_heights(const NormalImage& image, const ReliefParams& params,
+                                         const GridMeshOptions& grid = {},
+                                         SolveReport* report = nullptr,
+                                         const ProgressCallback& progress = {});
 
 /// The relief mesh: the planar mesh's vertices lifted to `heights`, same triangles.
 ReliefMesh lift(const PlanarMesh& mesh, const Eigen::VectorXd& heights);

@@ -145,22 +145,27 @@ Eigen::VectorXd solve_heights(BlendingSolver& solver, const PlanarMesh& planar,
   return heights;
 }
 
-// The full-resolution solve with the least held at once: the slopes first, then the solver takes
-// the grid instead of copying it, frees the slopes once its right-hand side is formed, and gives
-// the grid back when `keep` (Full mode: the level's planar mesh). Without `keep` the grid's
-// normals go as soon as the slopes are made and everything else with the solver. Same heights as
-// solve_heights (same operations, in the same order).
-Eigen::VectorXd solve_full_grid(PlanarMesh& grid, const ReliefOptions& options, ReliefLevel& level,
-                                bool keep) {
-  Points2 slopes = facet_target_slopes(grid, options.params.max_slope);
-  if (!keep) grid.normals = Points3();
-  BlendingSolver solver(std::move(grid), options.params);
+// The full-resolution solve, from the image without the grid mesh (reconstruct_grid_heights:
+// the same heights, in a third of the memory). Heights by pixel index.
+Eigen::VectorXd solve_full_resolution(const NormalImage& image, const ReliefOptions& options,
+                                      const GridMeshOptions& grid, ReliefLevel& level) {
   Stage solve(options, "solve");
-  Eigen::VectorXd heights = solver.solve(std::move(slopes), options.params.delta, options.progress);
+  Eigen::VectorXd heights =
+      reconstruct_grid_heights(image, options.params, grid, &level.solve, options.progress);
   solve.done();
-  level.solve = solver.report();
-  if (keep) grid = solver.release_mesh();
   return heights;
+}
+
+// Heights of a planar mesh's vertices, which sit at pixel centres, from heights on the grid.
+Eigen::VectorXd heights_at_vertices(const PlanarMesh& planar, const Eigen::VectorXd& grid,
+                                    int width, int height) {
+  Eigen::VectorXd z(planar.vertices.rows());
+  for (Eigen::Index v = 0; v < planar.vertices.rows(); ++v) {
+    const int c = static_cast<int>(std::floor(planar.vertices(v, 0)));
+    const int r = static_cast<int>(std::floor(height - planar.vertices(v, 1)));
+    z[v] = grid[static_cast<Eigen::Index>(r) * width + c];
+  }
+  return z;
 }
 
 void record_solver_times(ReliefLevel& level) {
@@ -497,10 +502,14 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options)
 
   if (options.mesh == MeshMode::Full) {
     ReliefLevel level;
+    // Solved before the mesh is built, so that the two are never held at once.
+    const GridMeshOptions grid = grid_options(options, options.cutout);
+    Eigen::VectorXd pixel_heights = solve_full_resolution(image, options, grid, level);
     Stage mesh(options, "mesh");
-    level.planar = full_grid_mesh(image, grid_options(options, options.cutout));
+    level.planar = full_grid_mesh(image, grid);
     level.seconds.emplace_back("mesh", mesh.done());
-    level.heights = solve_full_grid(level.planar, options, level, true);
+    level.heights = heights_at_vertices(level.planar, pixel_heights, image.width, image.height);
+    pixel_heights = Eigen::VectorXd();
     record_solver_times(level);
     level.error_vs_full = zero_error(level.heights, image);
     finish_level(image, options, count_grid_facets(image, grid_options(options, options.cutout)),
@@ -512,11 +521,9 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options)
   if (options.mesh == MeshMode::Error) {
     ReliefLevel level;
     Stage full(options, "full-resolution solve");
-    Eigen::VectorXd full_heights;
-    {
-      PlanarMesh grid = full_grid_mesh(image, grid_options(options, false));
-      full_heights = solve_full_grid(grid, options, level, false);
-    }  // the grid and the solver are freed before the error mesh is built
+    // The plaque's grid: its vertex i is pixel i.
+    Eigen::VectorXd full_heights =
+        solve_full_resolution(image, options, grid_options(options, false), level);
     level.seconds.emplace_back("full_solve", full.done());
     record_solver_times(level);
     error_level_mesh(image, options, full_heights, level);
@@ -563,18 +570,6 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options)
 // Depth images: a method's heights on the pixel grid, meshed like the full-resolution relief.
 
 namespace {
-
-// Heights of a planar mesh's vertices, which sit at pixel centres, from heights on the grid.
-Eigen::VectorXd heights_at_vertices(const PlanarMesh& planar, const Eigen::VectorXd& grid,
-                                    int width, int height) {
-  Eigen::VectorXd z(planar.vertices.rows());
-  for (Eigen::Index v = 0; v < planar.vertices.rows(); ++v) {
-    const int c = static_cast<int>(std::floor(planar.vertices(v, 0)));
-    const int r = static_cast<int>(std::floor(height - planar.vertices(v, 1)));
-    z[v] = grid[static_cast<Eigen::Index>(r) * width + c];
-  }
-  return z;
-}
 
 void mesh_grid_heights(const NormalImage& image, const ReliefOptions& options,
                        const Eigen::VectorXd& grid_heights, ReliefLevel& level,

@@ -5,9 +5,23 @@
 namespace basrelief::detail {
 
 FacetTerms facet_terms(const PlanarMesh& mesh, Eigen::Index f, Energy energy) {
-  FacetTerms t;
   Eigen::Matrix<double, 3, 2> p;
   for (int k = 0; k < 3; ++k) p.row(k) = mesh.vertices.row(mesh.triangles(f, k));
+  return facet_terms(p, energy);
+}
+
+Eigen::Vector2d clamped_slope(const Eigen::Vector3d& n, double max_slope) {
+  // Vertex normals point toward the viewer (n_z > 0), so their average does too; the floor
+  // only guards against degenerate input.
+  const double nz = std::max(n.z(), 1e-9 * n.norm() + 1e-300);
+  Eigen::Vector2d g(-n.x() / nz, -n.y() / nz);
+  const double len = g.norm();
+  if (len > max_slope) g *= max_slope / len;
+  return g;
+}
+
+FacetTerms facet_terms(const Eigen::Matrix<double, 3, 2>& p, Energy energy) {
+  FacetTerms t;
   if (energy == Energy::Paper) {
     // |R z - R p|^2 with R = I - 11^T/3 (Eq. 4-5); R p_i = g . (x_i - c) (METHOD.md stage 5).
     t.K = Eigen::Matrix3d::Identity() - Eigen::Matrix3d::Constant(1.0 / 3.0);

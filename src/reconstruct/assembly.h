@@ -20,6 +20,12 @@ struct FacetTerms {
 
 /// K and C of facet f for the chosen energy.
 FacetTerms facet_terms(const PlanarMesh& mesh, Eigen::Index f, Energy energy);
+/// The same for the facet with corners p (3 by 2, in the facet's vertex order).
+FacetTerms facet_terms(const Eigen::Matrix<double, 3, 2>& p, Energy energy);
+
+/// Target slope (-n_x, -n_y) / n_z of the sum n of a facet's vertex normals, clamped to
+/// |g| <= max_slope.
+Eigen::Vector2d clamped_slope(const Eigen::Vector3d& n, double max_slope);
 
 /// One third of the area of the facets around each vertex (square pixels), #V.
 std::vector<double> vertex_areas(const PlanarMesh& mesh);

@@ -7,6 +7,7 @@
 
 #include "basrelief/reconstruct.h"
 #include "reconstruct/assembly.h"
+#include "reconstruct/conjugate_gradients.h"
 #include "reconstruct/dct_preconditioner.h"
 #include "reconstruct/multigrid.h"
 
@@ -28,7 +29,6 @@ struct BlendingSolver::Impl {
   ReliefParams params;
   detail::NormalMatrix matrix;
   PlanarMesh mesh_copy;     // planar geometry, for right-hand sides of later solves
-  bool released = false;    // release_mesh() gave mesh_copy away
   bool gauge_free = false;  // nothing fixed and beta = 0: heights known up to a constant
   std::unique_ptr<detail::DctPreconditioner> dct;
   std::unique_ptr<detail::MultigridPreconditioner> multigrid;
@@ -46,89 +46,26 @@ struct BlendingSolver::Impl {
     if (gauge_free) z.array() -= z.mean();
   }
 
-  Eigen::VectorXd right_hand_side(const Points2& facet_slopes, double delta) const {
-    if (released) throw InvalidInputError("the solver's mesh was released");
-    if (facet_slopes.rows() != mesh_copy.triangles.rows())
-      throw InvalidInputError("facet slopes do not match the mesh's facets");
-    if (matrix.size == 0) return {};
-    Eigen::VectorXd b =
-        detail::assemble_rhs(matrix, mesh_copy, params.energy, facet_slopes, params.beta, delta);
-    if (gauge_free) b.array() -= b.mean();  // exact rhs is orthogonal to constants; drop round-off
-    return b;
-  }
-
-  // Heights of all vertices from the right-hand side over the free ones; `t` started the solve.
-  Eigen::VectorXd solve_system(Eigen::VectorXd b, Clock::time_point t,
-                               const ProgressCallback& progress) {
-    Eigen::VectorXd heights = Eigen::VectorXd::Zero(mesh_copy.vertices.rows());
-    if (matrix.size == 0) return heights;
-    Eigen::VectorXd x;
-    if (ldlt) {
-      x = ldlt->solve(b);
-      report.iterations = 0;
-      report.relative_residual = 0;
-    } else {
-      x = conjugate_gradients(b, progress);
-    }
-    if (!x.allFinite()) throw SolverError("the solve produced non-finite heights");
-    if (gauge_free) x.array() -= x.minCoeff();
-    for (int i = 0; i < matrix.size; ++i) heights[matrix.free_to_vertex[i]] = x[i];
-    report.solve_seconds = seconds_since(t);
-    return heights;
-  }
-
   Eigen::VectorXd conjugate_gradients(const Eigen::VectorXd& b, const ProgressCallback& progress) {
-    const double b_norm = b.norm();
-    Eigen::VectorXd x = Eigen::VectorXd::Zero(b.size());
-    report.iterations = 0;
-    report.relative_residual = 0;
-    if (b_norm == 0) return x;
-    Eigen::VectorXd r = b, z, p, q;
-    apply_preconditioner(r, z);
-    p = z;
-    double rz = r.dot(z);
-    for (int it = 1; it <= params.max_iterations; ++it) {
-      detail::multiply(matrix, p, q);
-      const double pq = p.dot(q);
-      if (!(pq > 0))
-        throw SolverError("conjugate gradients broke down (matrix not positive definite)");
-      const double alpha = rz / pq;
-      x += alpha * p;
-      r -= alpha * q;
-      report.iterations = it;
-      report.relative_residual = r.norm() / b_norm;
-      if (!std::isfinite(report.relative_residual))
-        throw SolverError("conjugate gradients produced non-finite values");
-      if (report.relative_residual < params.tolerance) return x;
-      // The residual falls about geometrically: its logarithm tells how far along CG is.
-      if (progress)
-        progress(
-            "solve",
-            std::clamp(std::log(report.relative_residual) / std::log(params.tolerance), 0.0, 0.99));
-      apply_preconditioner(r, z);
-      const double rz_next = r.dot(z);
-      p = z + (rz_next / rz) * p;
-      rz = rz_next;
-    }
-    throw SolverError("conjugate gradients did not converge in " +
-                      std::to_string(params.max_iterations) + " iterations (relative residual " +
-                      std::to_string(report.relative_residual) + ")");
+    const detail::CsrView a{matrix.size, matrix.size, matrix.row_start.data(),
+                            matrix.columns.data(), matrix.values.data()};
+    return detail::conjugate_gradients(
+        a, [this](const Eigen::VectorXd& r, Eigen::VectorXd& z) { apply_preconditioner(r, z); }, b,
+        params.tolerance, params.max_iterations, progress, report);
   }
 };
 
 BlendingSolver::BlendingSolver(const PlanarMesh& mesh, const ReliefParams& params)
-    : BlendingSolver(PlanarMesh{mesh.vertices, mesh.triangles, {}, mesh.fixed}, params) {}
-
-BlendingSolver::BlendingSolver(PlanarMesh&& input, const ReliefParams& params)
     : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
-  if (input.triangles.rows() == 0) throw InvalidInputError("the mesh has no triangles");
+  if (mesh.triangles.rows() == 0) throw InvalidInputError("the mesh has no triangles");
   if (!(params.beta >= 0)) throw InvalidInputError("beta must be >= 0");
-  if (static_cast<Eigen::Index>(input.fixed.size()) != input.vertices.rows())
+  if (static_cast<Eigen::Index>(mesh.fixed.size()) != mesh.vertices.rows())
     throw InvalidInputError("the mesh's fixed flags do not match its vertices");
   m.params = params;
-  m.mesh_copy = std::move(input);
-  const PlanarMesh& mesh = m.mesh_copy;
+  m.mesh_copy.vertices = mesh.vertices;
+  m.mesh_copy.triangles = mesh.triangles;
+  m.mesh_copy.fixed = mesh.fixed;
 
   auto t = Clock::now();
   m.matrix = detail::assemble_normal_matrix(mesh, params.energy, params.beta);
@@ -206,21 +143,29 @@ const SolveReport& BlendingSolver::report() const { return impl_->report; }
 
 Eigen::VectorXd BlendingSolver::solve(const Points2& facet_slopes, double delta,
                                       const ProgressCallback& progress) {
+  Impl& m = *impl_;
+  if (facet_slopes.rows() != m.mesh_copy.triangles.rows())
+    throw InvalidInputError("facet slopes do not match the mesh's facets");
   const auto t = Clock::now();
-  return impl_->solve_system(impl_->right_hand_side(facet_slopes, delta), t, progress);
-}
+  Eigen::VectorXd heights = Eigen::VectorXd::Zero(m.mesh_copy.vertices.rows());
+  if (m.matrix.size == 0) return heights;
 
-Eigen::VectorXd BlendingSolver::solve(Points2&& facet_slopes, double delta,
-                                      const ProgressCallback& progress) {
-  const auto t = Clock::now();
-  Eigen::VectorXd b = impl_->right_hand_side(facet_slopes, delta);
-  facet_slopes = Points2();  // #F by 2 doubles, not needed while CG runs
-  return impl_->solve_system(std::move(b), t, progress);
-}
-
-PlanarMesh BlendingSolver::release_mesh() {
-  impl_->released = true;
-  return std::move(impl_->mesh_copy);
+  Eigen::VectorXd b = detail::assemble_rhs(m.matrix, m.mesh_copy, m.params.energy, facet_slopes,
+                                           m.params.beta, delta);
+  if (m.gauge_free) b.array() -= b.mean();  // exact rhs is orthogonal to constants; drop round-off
+  Eigen::VectorXd x;
+  if (m.ldlt) {
+    x = m.ldlt->solve(b);
+    m.report.iterations = 0;
+    m.report.relative_residual = 0;
+  } else {
+    x = m.conjugate_gradients(b, progress);
+  }
+  if (!x.allFinite()) throw SolverError("the solve produced non-finite heights");
+  if (m.gauge_free) x.array() -= x.minCoeff();
+  for (int i = 0; i < m.matrix.size; ++i) heights[m.matrix.free_to_vertex[i]] = x[i];
+  m.report.solve_seconds = seconds_since(t);
+  return heights;
 }
 
 }  // namespace basrelief

@@ -15,13 +15,7 @@ Points2 facet_target_slopes(const PlanarMesh& mesh, double max_slope) {
   for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f) {
     Eigen::Vector3d n = Eigen::Vector3d::Zero();
     for (int k = 0; k < 3; ++k) n += mesh.normals.row(mesh.triangles(f, k)).transpose();
-    // Vertex normals point toward the viewer (n_z > 0), so their average does too; the floor
-    // only guards against degenerate input.
-    const double nz = std::max(n.z(), 1e-9 * n.norm() + 1e-300);
-    Eigen::Vector2d g(-n.x() / nz, -n.y() / nz);
-    const double len = g.norm();
-    if (len > max_slope) g *= max_slope / len;
-    slopes.row(f) = g.transpose();
+    slopes.row(f) = detail::clamped_slope(n, max_slope).transpose();
   }
   return slopes;
 }

@@ -1,0 +1,48 @@
+#include "reconstruct/conjugate_gradients.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+namespace basrelief::detail {
+
+Eigen::VectorXd conjugate_gradients(const CsrView& a, const Preconditioner& precondition,
+                                    const Eigen::VectorXd& b, double tolerance, int max_iterations,
+                                    const ProgressCallback& progress, SolveReport& report) {
+  const double b_norm = b.norm();
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(b.size());
+  report.iterations = 0;
+  report.relative_residual = 0;
+  if (b_norm == 0) return x;
+  Eigen::VectorXd r = b, z, p, q(b.size());
+  precondition(r, z);
+  p = z;
+  double rz = r.dot(z);
+  for (int it = 1; it <= max_iterations; ++it) {
+    multiply(a, p.data(), q.data());
+    const double pq = p.dot(q);
+    if (!(pq > 0))
+      throw SolverError("conjugate gradients broke down (matrix not positive definite)");
+    const double alpha = rz / pq;
+    x += alpha * p;
+    r -= alpha * q;
+    report.iterations = it;
+    report.relative_residual = r.norm() / b_norm;
+    if (!std::isfinite(report.relative_residual))
+      throw SolverError("conjugate gradients produced non-finite values");
+    if (report.relative_residual < tolerance) return x;
+    // The residual falls about geometrically: its logarithm tells how far along CG is.
+    if (progress)
+      progress("solve",
+               std::clamp(std::log(report.relative_residual) / std::log(tolerance), 0.0, 0.99));
+    precondition(r, z);
+    const double rz_next = r.dot(z);
+    p = z + (rz_next / rz) * p;
+    rz = rz_next;
+  }
+  throw SolverError("conjugate gradients did not converge in " + std::to_string(max_iterations) +
+                    " iterations (relative residual " + std::to_string(report.relative_residual) +
+                    ")");
+}
+
+}  // namespace basrelief::detail

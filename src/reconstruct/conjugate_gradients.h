@@ -1,0 +1,27 @@
+#pragma once
+// Preconditioned conjugate gradients on a compressed-row matrix, shared by BlendingSolver and the
+// mesh-free full-resolution solve (grid_solve.cpp), so both do the same operations in the same
+// order and give the same bits.
+
+#include <Eigen/Core>
+#include <functional>
+
+#include "basrelief/reconstruct.h"
+#include "reconstruct/multigrid.h"
+
+namespace basrelief::detail {
+
+/// Below this many unknowns SolverKind::Auto factorises instead (as blending_solver.cpp's
+/// kDirectBelow: keep the two equal, or the grid route would pick multigrid where the mesh
+/// route picks LDL^T).
+inline constexpr int kDirectBelow = 20000;
+
+using Preconditioner = std::function<void(const Eigen::VectorXd& r, Eigen::VectorXd& z)>;
+
+/// x with |A x - b| < tolerance |b| from x = 0; fills report.iterations and relative_residual.
+/// \throw SolverError on breakdown, non-finite values or no convergence in max_iterations.
+Eigen::VectorXd conjugate_gradients(const CsrView& a, const Preconditioner& precondition,
+                                    const Eigen::VectorXd& b, double tolerance, int max_iterations,
+                                    const ProgressCallback& progress, SolveReport& report);
+
+}  // namespace basrelief::detail
