@@ -167,6 +167,8 @@ struct ReliefLevel {
   std::string name;  ///< The level's name when there are several, else empty.
   double k = 0;      ///< Adaptive: the density exponent.
   /// The planar mesh the heights belong to (Error mode: the error-driven mesh's vertices).
+  /// Full mode leaves its normals empty: they are the image's pixel normals, and at full
+  /// resolution they would be a fifth of the result's memory.
   PlanarMesh planar;
   /// Heights of planar's vertices, in pixels (background 0). lift(planar, heights) is the relief
   /// in pixel units, e.g. for write_heightmap.

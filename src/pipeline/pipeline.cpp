@@ -507,6 +507,7 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options)
     Eigen::VectorXd pixel_heights = solve_full_resolution(image, options, grid, level);
     Stage mesh(options, "mesh");
     level.planar = full_grid_mesh(image, grid);
+    level.planar.normals = Points3();  // the image's own: a fifth of the result's memory
     level.seconds.emplace_back("mesh", mesh.done());
     level.heights = heights_at_vertices(level.planar, pixel_heights, image.width, image.height);
     pixel_heights = Eigen::VectorXd();
