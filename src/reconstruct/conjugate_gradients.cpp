@@ -7,14 +7,14 @@
 namespace basrelief::detail {
 
 Eigen::VectorXd conjugate_gradients(const CsrView& a, const Preconditioner& precondition,
-                                    const Eigen::VectorXd& b, double tolerance, int max_iterations,
+                                    Eigen::VectorXd b, double tolerance, int max_iterations,
                                     const ProgressCallback& progress, SolveReport& report) {
   const double b_norm = b.norm();
   Eigen::VectorXd x = Eigen::VectorXd::Zero(b.size());
   report.iterations = 0;
   report.relative_residual = 0;
   if (b_norm == 0) return x;
-  Eigen::VectorXd r = b, z, p, q(b.size());
+  Eigen::VectorXd r = std::move(b), z, p, q(r.size());
   precondition(r, z);
   p = z;
   double rz = r.dot(z);

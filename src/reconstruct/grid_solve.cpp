@@ -242,14 +242,15 @@ Eigen::VectorXd reconstruct_grid_heights(const NormalImage& image, const ReliefP
     b[i] = sum;
   }
   if (gauge_free) b.array() -= b.mean();
-  std::vector<double>().swap(area);
+  std::vector<double>().swap(area);  // neither is needed while CG runs
+  std::vector<int>().swap(a.vertex_to_free);
   Eigen::VectorXd x = detail::conjugate_gradients(
       view,
       [&](const Eigen::VectorXd& r, Eigen::VectorXd& z) {
         preconditioner.apply(r, z);
         if (gauge_free) z.array() -= z.mean();
       },
-      b, params.tolerance, params.max_iterations, progress, figures);
+      std::move(b), params.tolerance, params.max_iterations, progress, figures);
   if (!x.allFinite()) throw SolverError("the solve produced non-finite heights");
   if (gauge_free) x.array() -= x.minCoeff();
   Eigen::VectorXd heights = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(pixels));
