@@ -222,6 +222,7 @@ std::string flag_of(const std::string& parameter) {
       {"scale.width_mm", "--width-mm"},
       {"base", "--base"},
       {"max_pixels", "--max-pixels"},
+      {"max_memory", "--max-memory"},
       {"size", "--size"},
       {"up", "--up"},
       {"view", "--view"},

@@ -2,7 +2,11 @@
 
 #include "relief_command.h"
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <sstream>
 
 #include "basrelief/export.h"
@@ -51,12 +55,77 @@ struct ReliefCommand {
   std::string max_error;  // "E" in output height units or "E%" of the relief's height
   std::optional<double> height, width_mm, base;
   std::string units;  // "mm", "px", or empty: mm for .stl and .3mf, px otherwise
-  std::size_t max_pixels = std::size_t{1} << 24;
-  ViewOptions view;  // when INPUT is a 3D model
+  // 2^27: an 8192 x 8192 panel and hmm's 9490 x 9490 pass; what does not fit in memory is
+  // refused by the estimate below (max_memory), not by this count.
+  std::size_t max_pixels = std::size_t{1} << 27;
+  std::string max_memory;  // "8G", "500M", bytes; empty: the memory the machine has available
+  ViewOptions view;        // when INPUT is a 3D model
   bool preview_oblique = false;
 };
 
 namespace {
+
+// "8G", "500M", "64K" or a number of bytes.
+std::size_t parse_bytes(const std::string& text) {
+  std::size_t used = 0;
+  double value = -1;
+  try {
+    value = std::stod(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  double unit = 1;
+  const std::string suffix = text.substr(used);
+  if (suffix == "K" || suffix == "k")
+    unit = 1024.0;
+  else if (suffix == "M" || suffix == "m")
+    unit = 1024.0 * 1024;
+  else if (suffix == "G" || suffix == "g")
+    unit = 1024.0 * 1024 * 1024;
+  else if (!suffix.empty())
+    used = 0;
+  if (used == 0 || !(value > 0) || !std::isfinite(value * unit) || value * unit > 1e18)
+    throw br::InvalidInputError(
+        "--max-memory takes a size such as 8G, 500M or a number of bytes, "
+        "not '" +
+        text + "'");
+  return static_cast<std::size_t>(value * unit);
+}
+
+// MemAvailable of /proc/meminfo (what can be allocated without swapping), 0 when unknown.
+std::size_t available_memory() {
+  std::ifstream in("/proc/meminfo");
+  std::string key;
+  std::size_t kib = 0;
+  std::string unit;
+  while (in >> key >> kib >> unit)
+    if (key == "MemAvailable:") return kib * 1024;
+  return 0;
+}
+
+std::string gigabytes(std::size_t bytes) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.2f GB", static_cast<double>(bytes) / 1e9);
+  return text;
+}
+
+// Refuses, before the relief is built, an image whose relief would not fit: the library's
+// estimate against --max-memory or the memory available now.
+void require_memory(const ReliefCommand& cmd, const br::ReliefOptions& options, int width,
+                    int height, const std::vector<std::uint8_t>& foreground) {
+  const std::size_t have =
+      cmd.max_memory.empty() ? available_memory() : parse_bytes(cmd.max_memory);
+  if (have == 0) return;  // unknown: nothing to compare with
+  const auto object =
+      static_cast<std::size_t>(std::count(foreground.begin(), foreground.end(), std::uint8_t{1}));
+  const std::size_t need = br::estimate_peak_bytes(width, height, options, object);
+  if (need > have)
+    throw br::InvalidInputError(
+        "the relief of this " + std::to_string(width) + " x " + std::to_string(height) +
+            " image needs about " + gigabytes(need) + " of memory, more than the " +
+            gigabytes(have) + (cmd.max_memory.empty() ? " available" : " allowed"),
+        "max_memory");
+}
 
 std::vector<std::string> split_list(const std::string& text) {
   std::vector<std::string> out;
@@ -151,6 +220,7 @@ void validate_command(const ReliefCommand& cmd) {
   }
   if (!cmd.report.empty() && !is_stdout(cmd.report)) require_writable(cmd.report, "report");
   if (cmd.max_pixels == 0) throw br::InvalidInputError("--max-pixels must be > 0");
+  if (!cmd.max_memory.empty()) parse_bytes(cmd.max_memory);  // refused before any work
   if (!cmd.layers.empty() && cmd.method != "ji2014")
     throw br::InvalidInputError("--layers is for --method ji2014");
   br::parse_background(cmd.background);  // refused before any work
@@ -455,6 +525,11 @@ int run_relief(const ReliefCommand& cmd) {
     br::validate(options, input.depth);
   else
     br::validate(options, input.normals);
+  if (input.is_depth)
+    require_memory(cmd, options, input.depth.width, input.depth.height, input.depth.foreground);
+  else if (!input.is_model)
+    require_memory(cmd, options, input.normals.width, input.normals.height,
+                   input.normals.foreground);
   for (const std::string& note : input.notes) progress.note(note);
   if (!cmd.width_mm && output_units(cmd) == "mm")
     progress.note("units: mm, " + number(kDefaultWidthMm) + " mm wide (" +
@@ -834,6 +909,10 @@ void add_relief_options(CLI::App* relief, ReliefCommand& cmd) {
   relief->add_option("--report", cmd.report,
                      "Write figures and stage times as JSON (- = standard output)");
   relief->add_option("--max-pixels", cmd.max_pixels, "Refuse larger images")->capture_default_str();
+  relief->add_option(
+      "--max-memory", cmd.max_memory,
+      "Refuse images whose relief is estimated to need more memory than this (bytes, "
+      "or with K, M, G; default: the memory available)");
   add_view_options(relief, cmd.view);
   relief->add_flag("-q,--quiet", cmd.quiet, "No progress or notes on stderr");
 }

@@ -136,6 +136,8 @@ TEST(Cli, BadInputGetsOneLineExitTwoAndNoOutput) {
       {"all background", in.file("black.png") + o},
       {"NaN in EXR", in.file("nan.exr") + o},
       {"too many pixels", good + o + " --max-pixels 1000"},
+      {"more memory than allowed", good + o + " --mesh full --max-memory 1M"},
+      {"bad memory size", good + o + " --max-memory lots"},
       {"mask of another size", good + o + " --mask " + in.file("mask-small.png")},
       {"missing mask", good + o + " --mask " + in.file("nope.png")},
       {"output folder missing", good + " -o " + out.file("nowhere/out.stl")},
@@ -163,6 +165,27 @@ TEST(Cli, BadInputGetsOneLineExitTwoAndNoOutput) {
     EXPECT_EQ(r.err.rfind("basrelief: ", 0), 0u) << what << ": " << r.err;
     EXPECT_EQ(r.err.find("subcommand"), std::string::npos) << what << ": " << r.err;
     EXPECT_EQ(out.entries(), 0u) << what << " left a file behind";
+  }
+}
+
+// Issue 14: a relief estimated not to fit is refused before it is built, saying how much it needs;
+// the same image passes with the memory it needs.
+TEST(Cli, ReliefThatDoesNotFitIsRefusedWithTheEstimate) {
+  TempDir in, out, logs;
+  const std::string good = in.file("good.png");
+  br::save_normal_image(good, br::render_analytic_normals(br::spherical_cap(), 64, 64), 16);
+  for (const char* mode : {"full", "error --triangles 2000", "adaptive"}) {
+    const CliRun refused =
+        relief(good + " -o " + out.file("a.stl") + " --mesh " + mode + " --max-memory 4M -q", logs);
+    EXPECT_EQ(refused.exit_code, 2) << mode << ": " << refused.err;
+    EXPECT_EQ(lines(refused.err), 1u) << refused.err;
+    EXPECT_NE(refused.err.find("64 x 64 image needs about"), std::string::npos) << refused.err;
+    EXPECT_NE(refused.err.find("(--max-memory)"), std::string::npos) << refused.err;
+    EXPECT_EQ(out.entries(), 0u) << mode;
+    const CliRun accepted =
+        relief(good + " -o " + out.file("a.stl") + " --mesh " + mode + " --max-memory 1G -q", logs);
+    EXPECT_EQ(accepted.exit_code, 0) << mode << ": " << accepted.err;
+    std::filesystem::remove(out.file("a.stl"));
   }
 }
 

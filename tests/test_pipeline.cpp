@@ -53,6 +53,62 @@ TEST(Pipeline, FullModeIsTheGridSolve) {
   EXPECT_EQ(level.units, "px");
 }
 
+// Full and Error modes solve on the pixel grid without its mesh (reconstruct_grid_heights): the
+// heights must be the mesh route's bit for bit, with multigrid, cut out or not.
+TEST(Pipeline, FullResolutionHeightsAreTheMeshRoutesBitForBit) {
+  for (bool cutout : {false, true}) {
+    br::ReliefOptions options;
+    options.mesh = br::MeshMode::Full;
+    options.cutout = cutout;
+    options.params.solver = br::SolverKind::Multigrid;
+    const br::ReliefResult result = br::make_relief(medallion(), options);
+    br::GridMeshOptions grid;
+    grid.cutout = cutout;
+    const br::PlanarMesh mesh = br::full_grid_mesh(medallion(), grid);
+    br::SolveReport report;
+    const Eigen::VectorXd expected = br::reconstruct_heights(mesh, options.params, &report);
+    const br::ReliefLevel& level = result.levels.at(0);
+    EXPECT_EQ(level.solve.solver, "cg-multigrid");
+    EXPECT_EQ(level.solve.iterations, report.iterations);
+    EXPECT_TRUE(level.heights == expected) << "cutout " << cutout;
+    EXPECT_TRUE(level.planar.vertices == mesh.vertices);
+    EXPECT_TRUE(level.planar.triangles == mesh.triangles);
+    EXPECT_EQ(level.planar.normals.rows(), 0);  // documented: the image's own
+
+    options.mesh = br::MeshMode::Error;
+    options.triangles = 3000;
+    const br::ReliefResult error = br::make_relief(medallion(), options);
+    const Eigen::VectorXd plaque =
+        br::reconstruct_heights(br::full_grid_mesh(medallion()), options.params);
+    EXPECT_EQ(error.levels.at(0).error_mesh.height_range_px, plaque.maxCoeff() - plaque.minCoeff());
+  }
+}
+
+TEST(Pipeline, PeakMemoryEstimateIsLinearAndGrowsWithTheObject) {
+  for (br::MeshMode mode : {br::MeshMode::Full, br::MeshMode::Error, br::MeshMode::Adaptive}) {
+    br::ReliefOptions options;
+    options.mesh = mode;
+    const double fixed = static_cast<double>(br::estimate_peak_bytes(1, 1, options, 0));
+    const double small = static_cast<double>(br::estimate_peak_bytes(1000, 800, options)) - fixed;
+    const double large = static_cast<double>(br::estimate_peak_bytes(4000, 3200, options)) - fixed;
+    EXPECT_NEAR(large / small, 16.0, 1e-3);
+    // Unknown object: every pixel, the worst case.
+    EXPECT_EQ(br::estimate_peak_bytes(1000, 800, options),
+              br::estimate_peak_bytes(1000, 800, options, 800000));
+    EXPECT_GE(br::estimate_peak_bytes(1000, 800, options, 800000),
+              br::estimate_peak_bytes(1000, 800, options, 100000));
+    // An 8192 x 8192 panel with a third of it object fits in the 24 GB of the machine measured.
+    EXPECT_LT(br::estimate_peak_bytes(8192, 8192, options, 8192 * 8192 / 3), 12e9);
+    EXPECT_THROW(br::estimate_peak_bytes(0, 10, options), br::InvalidInputError);
+    EXPECT_THROW(br::estimate_peak_bytes(10, 10, options, 101), br::InvalidInputError);
+  }
+  br::ReliefOptions full;
+  full.mesh = br::MeshMode::Full;
+  // The solve's unknowns dominate a full-resolution run on a large object.
+  EXPECT_GT(br::estimate_peak_bytes(1000, 1000, full, 1000000),
+            br::estimate_peak_bytes(1000, 1000, full, 300000));
+}
+
 TEST(Pipeline, AdaptiveTriangleBudgetLandsWithinTwoPercent) {
   // At 256 px (the shipped example's size) the outline's anchored sites alone give about 9000
   // facets, so budgets above that are reachable.

@@ -420,9 +420,9 @@ TEST(Reconstruct, GridSolveEqualsMeshSolveBitForBit) {
               const int r = static_cast<int>(image->height - mesh.vertices(v, 1));
               differing += pixels[image->index(c, r)] != z[v];  // exact: the same operations
             }
-            EXPECT_EQ(differing, 0) << "energy " << static_cast<int>(energy) << " diagonal "
-                                    << static_cast<int>(diagonal) << " cutout " << cutout
-                                    << " beta " << beta;
+            EXPECT_EQ(differing, 0)
+                << "energy " << static_cast<int>(energy) << " diagonal "
+                << static_cast<int>(diagonal) << " cutout " << cutout << " beta " << beta;
             ++compared;
           }
   EXPECT_EQ(compared, 48);

@@ -238,6 +238,15 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options 
 ///        SolverError if Weyrich2007's integration does not solve.
 ReliefResult make_relief(const DepthImage& depth, const ReliefOptions& options = {});
 
+/// The peak heap memory make_relief is expected to need for a width x height image of which
+/// `object_pixels` are object (foreground; when not known, every pixel: the worst case), in
+/// bytes, for a front end to compare with the memory it has before it starts. A model of what
+/// each stage holds, calibrated on the armadillo rendered at 1024 and 4096 px (within about 15%
+/// there); the library does not look at the machine. Linear in the pixels.
+/// \throw InvalidInputError for a size below 1 x 1 or object_pixels above width * height.
+std::size_t estimate_peak_bytes(int width, int height, const ReliefOptions& options,
+                                std::optional<std::size_t> object_pixels = std::nullopt);
+
 /// Builds the relief of a 3D model seen from `view`. Method::Schuller2014 deforms the model
 /// (schuller2014), renders the deformed model's depth from the view (render_model, orthographic)
 /// and meshes it as make_relief(DepthImage) meshes Direct's heights (Full or Error mode), with

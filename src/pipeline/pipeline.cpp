@@ -482,6 +482,42 @@ void validate(const ReliefOptions& options, const DepthImage& depth) {
   require_reachable_budget(grid, options);
 }
 
+std::size_t estimate_peak_bytes(int width, int height, const ReliefOptions& options,
+                                std::optional<std::size_t> object_pixels) {
+  if (width < 1 || height < 1) throw InvalidInputError("the image size must be at least 1 x 1");
+  const double pixels = static_cast<double>(width) * static_cast<double>(height);
+  const double object = object_pixels ? static_cast<double>(*object_pixels) : pixels;
+  if (object > pixels) throw InvalidInputError("more object pixels than pixels");
+  // Bytes per pixel and per object pixel (an unknown of the full-resolution system), from what
+  // each stage holds (measured with heaptrack on the armadillo at 1024 px: see the commit).
+  // The full-resolution solve: the image (12), the pixel-to-unknown map (4); per unknown the
+  // matrix (7 entries of 12 bytes and the row starts), the multigrid hierarchy (about 130: P,
+  // P^T, the coarse operators), CG's five vectors and the unknown's pixel and area (about 55).
+  const double solve = 16 * pixels + 272 * object;
+  // The image, the grid mesh without normals (41), the heights (8) and the relief (48); a solid
+  // adds its copy of the relief and the walls.
+  const double full_result = (109 + (options.solid ? 60 : 0)) * pixels;
+  // Error mode after the solve: the image, the heights twice (the solve's and the metrics'
+  // reference) and the error mesher's per-pixel state.
+  const double error_mesh = (12 + 16 + 40) * pixels;
+  double bytes = 0;
+  switch (options.mesh) {
+    case MeshMode::Full:
+      bytes = std::max(solve, full_result);
+      break;
+    case MeshMode::Error:
+      bytes = std::max(solve, error_mesh);
+      break;
+    case MeshMode::Adaptive:
+      // Features, distances, density and the CVT per pixel (measured 88 B/px at 4096 px before
+      // issue 14), plus the full-resolution reference when it is compared.
+      bytes = 100 * pixels + (options.compare_with_full ? solve : 0.0);
+      break;
+  }
+  constexpr double kFixed = 64.0 * (1 << 20);  // libraries, buffers, small levels
+  return static_cast<std::size_t>(bytes + kFixed);
+}
+
 ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options) {
   validate(options);
   if (options.method == Method::Ji2014) {
