@@ -189,6 +189,37 @@ TEST(Cli, ReliefThatDoesNotFitIsRefusedWithTheEstimate) {
   }
 }
 
+std::string file_bytes(const std::string& path);
+
+// Issue 14: the full-resolution solve runs its rows, products and multigrid levels in parallel
+// with fixed partitions and no floating-point reductions across threads, so one thread and two
+// give the same file, byte for byte (OBJ: shortest round-trip doubles). Large enough for
+// multigrid and for several blocks of the parallel Galerkin product.
+TEST(Cli, FullResolutionFilesAreTheSameWithOneAndTwoThreads) {
+  TempDir in, out, logs;
+  const std::string image = in.file("cap.png");
+  br::save_normal_image(image, br::render_analytic_normals(br::spherical_cap(0.45, 0.4), 300, 280),
+                        16);
+  const char* previous = std::getenv("OMP_NUM_THREADS");
+  const std::string saved = previous ? previous : "";
+  for (const char* mode : {"full", "error --triangles 4000"}) {
+    std::string files[2];
+    for (int threads = 1; threads <= 2; ++threads) {
+      ::setenv("OMP_NUM_THREADS", std::to_string(threads).c_str(), 1);
+      const std::string path = out.file("t" + std::to_string(threads) + ".obj");
+      const CliRun r = relief(image + " -o " + path + " --mesh " + mode + " -q", logs);
+      ASSERT_EQ(r.exit_code, 0) << r.err;
+      files[threads - 1] = file_bytes(path);
+    }
+    EXPECT_FALSE(files[0].empty());
+    EXPECT_TRUE(files[0] == files[1]) << mode;
+  }
+  if (previous)
+    ::setenv("OMP_NUM_THREADS", saved.c_str(), 1);
+  else
+    ::unsetenv("OMP_NUM_THREADS");
+}
+
 std::string file_bytes(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
