@@ -24,8 +24,16 @@ Eigen::VectorXd conjugate_gradients(const CsrView& a, const Preconditioner& prec
     if (!(pq > 0))
       throw SolverError("conjugate gradients broke down (matrix not positive definite)");
     const double alpha = rz / pq;
-    x += alpha * p;
-    r -= alpha * q;
+    // Element by element in parallel (the same bits as Eigen's x += alpha p); the dot products
+    // stay Eigen's, whose grouping of the sum does not depend on the threads.
+    const Eigen::Index n = x.size();
+    double *xs = x.data(), *rs = r.data();
+    const double *ps = p.data(), *qs = q.data();
+#pragma omp parallel for schedule(static)
+    for (Eigen::Index i = 0; i < n; ++i) {
+      xs[i] += alpha * ps[i];
+      rs[i] -= alpha * qs[i];
+    }
     report.iterations = it;
     report.relative_residual = r.norm() / b_norm;
     if (!std::isfinite(report.relative_residual))
@@ -37,7 +45,11 @@ Eigen::VectorXd conjugate_gradients(const CsrView& a, const Preconditioner& prec
                std::clamp(std::log(report.relative_residual) / std::log(tolerance), 0.0, 0.99));
     precondition(r, z);
     const double rz_next = r.dot(z);
-    p = z + (rz_next / rz) * p;
+    const double beta = rz_next / rz;
+    double* pp = p.data();
+    const double* zs = z.data();
+#pragma omp parallel for schedule(static)
+    for (Eigen::Index i = 0; i < n; ++i) pp[i] = zs[i] + beta * pp[i];
     rz = rz_next;
   }
   throw SolverError("conjugate gradients did not converge in " + std::to_string(max_iterations) +
