@@ -1,6 +1,7 @@
 // Solids, writers, heightmaps and units.
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cstdio>
 #include <fstream>
@@ -440,4 +441,37 @@ TEST(Export, ErrorsNameOptionFieldsNotFlags) {
   br::LoadOptions small;
   small.max_pixels = 1000;
   EXPECT_EQ(field_of([&] { br::load_normal_image(dir.file("n.png"), small); }), "max_pixels");
+}
+
+// The STL writer formats its records in parallel, in rounds of chunks: a mesh of several rounds
+// (and a partial last chunk) must give the bytes of the plain one-record-after-another format.
+TEST(Export, StlOfManyRoundsEqualsTheRecordByRecordFormat) {
+  br::ReliefMesh mesh;
+  const int nv = 1000, nf = 1200001;
+  mesh.vertices.resize(nv, 3);
+  for (int v = 0; v < nv; ++v)
+    mesh.vertices.row(v) << std::sin(v * 0.37) * 50, std::cos(v * 0.11) * 40, (v % 17) * 0.3;
+  mesh.triangles.resize(nf, 3);
+  for (int f = 0; f < nf; ++f) mesh.triangles.row(f) << f % nv, (f * 7 + 1) % nv, (f * 13 + 5) % nv;
+  std::ostringstream written;
+  br::write_mesh(written, mesh, br::MeshFormat::Stl);
+  std::string expected(80, '\0');
+  const std::string title = "binary STL written by basrelief";
+  std::copy(title.begin(), title.end(), expected.begin());
+  auto put = [&expected](const auto& value) {
+    expected.append(reinterpret_cast<const char*>(&value), sizeof value);
+  };
+  put(static_cast<std::uint32_t>(nf));
+  for (int f = 0; f < nf; ++f) {
+    const Eigen::Vector3d a = mesh.vertices.row(mesh.triangles(f, 0));
+    const Eigen::Vector3d b = mesh.vertices.row(mesh.triangles(f, 1));
+    const Eigen::Vector3d c = mesh.vertices.row(mesh.triangles(f, 2));
+    Eigen::Vector3d n = (b - a).cross(c - a);
+    if (n.norm() > 0) n /= n.norm();
+    for (const Eigen::Vector3d& v : {n, a, b, c})
+      for (int k = 0; k < 3; ++k) put(static_cast<float>(v[k]));
+    put(std::uint16_t{0});
+  }
+  ASSERT_EQ(written.str().size(), 84u + 50u * nf);
+  EXPECT_TRUE(written.str() == expected);
 }

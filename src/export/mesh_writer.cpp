@@ -48,21 +48,49 @@ class ByteSink {
   std::size_t written_ = 0;
 };
 
+// One 50-byte STL record per triangle. Records are formatted in parallel, a round of chunks at a
+// time into buffers of their own, and written in order: the same bytes for any number of threads,
+// and never more than a round's buffers (a few MB) besides the mesh.
 void write_stl(ByteSink& sink, const ReliefMesh& mesh) {
   char header[80] = {};
   std::strncpy(header, "binary STL written by basrelief", sizeof header - 1);
   sink.put_text(header, sizeof header);
-  sink.put(static_cast<std::uint32_t>(mesh.triangles.rows()));
-  for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f) {
-    const Eigen::Vector3d a = mesh.vertices.row(mesh.triangles(f, 0));
-    const Eigen::Vector3d b = mesh.vertices.row(mesh.triangles(f, 1));
-    const Eigen::Vector3d c = mesh.vertices.row(mesh.triangles(f, 2));
-    Eigen::Vector3d n = (b - a).cross(c - a);
-    const double len = n.norm();
-    if (len > 0) n /= len;
-    for (const Eigen::Vector3d& v : {n, a, b, c})
-      for (int k = 0; k < 3; ++k) sink.put(static_cast<float>(v[k]));
-    sink.put(std::uint16_t{0});
+  const Eigen::Index nf = mesh.triangles.rows();
+  sink.put(static_cast<std::uint32_t>(nf));
+  constexpr std::size_t kRecord = 50;
+  constexpr Eigen::Index kChunk = Eigen::Index{1} << 15;
+  constexpr int kChunksPerRound = 16;
+  std::vector<std::vector<char>> buffers(kChunksPerRound);
+  for (Eigen::Index first = 0; first < nf; first += kChunk * kChunksPerRound) {
+    const int chunks = static_cast<int>(
+        std::min<Eigen::Index>(kChunksPerRound, (nf - first + kChunk - 1) / kChunk));
+#pragma omp parallel for schedule(dynamic, 1)
+    for (int chunk = 0; chunk < chunks; ++chunk) {
+      const Eigen::Index begin = first + chunk * kChunk, end = std::min(nf, begin + kChunk);
+      std::vector<char>& buffer = buffers[static_cast<std::size_t>(chunk)];
+      buffer.resize(static_cast<std::size_t>(end - begin) * kRecord);
+      char* out = buffer.data();
+      for (Eigen::Index f = begin; f < end; ++f) {
+        const Eigen::Vector3d a = mesh.vertices.row(mesh.triangles(f, 0));
+        const Eigen::Vector3d b = mesh.vertices.row(mesh.triangles(f, 1));
+        const Eigen::Vector3d c = mesh.vertices.row(mesh.triangles(f, 2));
+        Eigen::Vector3d n = (b - a).cross(c - a);
+        const double len = n.norm();
+        if (len > 0) n /= len;
+        for (const Eigen::Vector3d& v : {n, a, b, c})
+          for (int k = 0; k < 3; ++k) {
+            const auto value = static_cast<float>(v[k]);
+            std::memcpy(out, &value, sizeof value);
+            out += sizeof value;
+          }
+        const std::uint16_t attributes = 0;
+        std::memcpy(out, &attributes, sizeof attributes);
+        out += sizeof attributes;
+      }
+    }
+    for (int chunk = 0; chunk < chunks; ++chunk)
+      sink.put_text(buffers[static_cast<std::size_t>(chunk)].data(),
+                    buffers[static_cast<std::size_t>(chunk)].size());
   }
 }
 
@@ -147,11 +175,13 @@ std::size_t write_3mf(std::ostream& out, const ReliefMesh& mesh) {
   Release release_object{object};
   check(lib3mf_object_setnameutf8(object, "relief"), "name");
   std::vector<MODELMESHVERTEX> vertices(static_cast<std::size_t>(mesh.vertices.rows()));
+#pragma omp parallel for schedule(static)
   for (Eigen::Index v = 0; v < mesh.vertices.rows(); ++v)
     for (int k = 0; k < 3; ++k)
       vertices[static_cast<std::size_t>(v)].m_fPosition[k] =
           static_cast<float>(mesh.vertices(v, k));
   std::vector<MODELMESHTRIANGLE> triangles(static_cast<std::size_t>(mesh.triangles.rows()));
+#pragma omp parallel for schedule(static)
   for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f)
     for (int k = 0; k < 3; ++k)
       triangles[static_cast<std::size_t>(f)].m_nIndices[k] =
