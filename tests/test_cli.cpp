@@ -194,11 +194,12 @@ std::string file_bytes(const std::string& path);
 // Issue 14: the full-resolution solve runs its rows, products and multigrid levels in parallel
 // with fixed partitions and no floating-point reductions across threads, so one thread and two
 // give the same file, byte for byte (OBJ: shortest round-trip doubles). Large enough for
-// multigrid and for several blocks of the parallel Galerkin product.
+// multigrid, for the parallel loops (kParallelMin) on two levels, and for several blocks of the
+// parallel Galerkin product.
 TEST(Cli, FullResolutionFilesAreTheSameWithOneAndTwoThreads) {
   TempDir in, out, logs;
   const std::string image = in.file("cap.png");
-  br::save_normal_image(image, br::render_analytic_normals(br::spherical_cap(0.45, 0.4), 300, 280),
+  br::save_normal_image(image, br::render_analytic_normals(br::spherical_cap(0.45, 0.4), 520, 500),
                         16);
   const char* previous = std::getenv("OMP_NUM_THREADS");
   const std::string saved = previous ? previous : "";

@@ -29,7 +29,7 @@ Eigen::VectorXd conjugate_gradients(const CsrView& a, const Preconditioner& prec
     const Eigen::Index n = x.size();
     double *xs = x.data(), *rs = r.data();
     const double *ps = p.data(), *qs = q.data();
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (n >= kParallelMin)
     for (Eigen::Index i = 0; i < n; ++i) {
       xs[i] += alpha * ps[i];
       rs[i] -= alpha * qs[i];
@@ -48,7 +48,7 @@ Eigen::VectorXd conjugate_gradients(const CsrView& a, const Preconditioner& prec
     const double beta = rz_next / rz;
     double* pp = p.data();
     const double* zs = z.data();
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (n >= kParallelMin)
     for (Eigen::Index i = 0; i < n; ++i) pp[i] = zs[i] + beta * pp[i];
     rz = rz_next;
   }

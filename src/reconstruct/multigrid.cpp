@@ -9,7 +9,7 @@
 namespace basrelief::detail {
 
 void multiply(const CsrView& a, const double* x, double* y) {
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (a.rows >= kParallelMin)
   for (int i = 0; i < a.rows; ++i) {
     double s = 0;
     for (int k = a.start[i]; k < a.start[i + 1]; ++k) s += a.values[k] * x[a.columns[k]];
@@ -77,7 +77,7 @@ CsrMatrix interpolation(const std::vector<int>& site, int width, int height,
     p.start[f + 1] = p.start[f] + (site[f] % width % 2 ? 2 : 1) * (site[f] / width % 2 ? 2 : 1);
   p.columns.resize(static_cast<std::size_t>(p.start.back()));
   p.values.resize(p.columns.size());
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (site.size() >= kParallelMin)
   for (std::size_t f = 0; f < site.size(); ++f) {
     Weight wx[2], wy[2];
     const int nx = weights_1d(site[f] % width, wx), ny = weights_1d(site[f] / width, wy);
@@ -129,7 +129,7 @@ CsrMatrix galerkin(const CsrView& a, const CsrMatrix& p, const CsrMatrix& pt) {
   CsrMatrix out;
   out.rows = out.cols = nc;
   out.start.assign(static_cast<std::size_t>(nc) + 1, 0);
-#pragma omp parallel
+#pragma omp parallel if (nc >= kParallelMin)
   {
     std::vector<double> acc(static_cast<std::size_t>(nc), 0.0);
     std::vector<int> mark(static_cast<std::size_t>(nc), -1), touched;
@@ -171,7 +171,7 @@ CsrMatrix galerkin(const CsrView& a, const CsrMatrix& p, const CsrMatrix& pt) {
   for (int i = 0; i < nc; ++i) out.start[i + 1] += out.start[i];
   out.columns.resize(static_cast<std::size_t>(out.start[nc]));
   out.values.resize(out.columns.size());
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (nc >= kParallelMin)
   for (int block = 0; block < blocks; ++block) {
     const std::size_t at = static_cast<std::size_t>(out.start[block * kRowBlock]);
     std::copy(block_columns[block].begin(), block_columns[block].end(), out.columns.begin() + at);
@@ -182,7 +182,7 @@ CsrMatrix galerkin(const CsrView& a, const CsrMatrix& p, const CsrMatrix& pt) {
 
 std::vector<double> inverse_diagonal(const CsrView& a) {
   std::vector<double> d(static_cast<std::size_t>(a.rows), 0.0);
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (a.rows >= kParallelMin)
   for (int i = 0; i < a.rows; ++i) {
     const int* first = a.columns + a.start[i];
     const int* last = a.columns + a.start[i + 1];
@@ -235,18 +235,23 @@ struct MultigridPreconditioner::Impl {
     solution.setZero(n);
     gauss_seidel(level.a, level.inverse_diagonal, rhs, solution, true);
     level.residual.resize(n);
-    multiply(level.a, solution.data(), level.residual.data());
     const double* b = rhs.data();
+    const double* xs = solution.data();
     double* residual = level.residual.data();
-#pragma omp parallel for schedule(static)
-    for (int i = 0; i < n; ++i) residual[i] = b[i] - residual[i];
+    const CsrView a = level.a;
+#pragma omp parallel for schedule(static) if (n >= kParallelMin)
+    for (int i = 0; i < n; ++i) {
+      double s = 0;  // (A x)_i summed as multiply() sums it, then subtracted: b - A x
+      for (int k = a.start[i]; k < a.start[i + 1]; ++k) s += a.values[k] * xs[a.columns[k]];
+      residual[i] = b[i] - s;
+    }
     coarse.b.resize(coarse.a.rows);
     multiply(level.restriction.view(), residual, coarse.b.data());
     cycle(l + 1, coarse.b, coarse.x);
     const CsrView p = level.prolong.view();
     const double* coarse_x = coarse.x.data();
     double* x = solution.data();
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (n >= kParallelMin)
     for (int i = 0; i < n; ++i) {
       double s = 0;
       for (int k = p.start[i]; k < p.start[i + 1]; ++k) s += p.values[k] * coarse_x[p.columns[k]];

@@ -39,6 +39,10 @@ struct CsrMatrix {
   }
 };
 
+/// Loops shorter than this run on one thread: a parallel region costs microseconds, and more on a
+/// busy machine where each one waits for its slowest thread (the coarse levels are small).
+inline constexpr int kParallelMin = 1 << 15;
+
 /// y = A x, in parallel over rows; each row summed in column order from 0, so the result does
 /// not depend on the number of threads (and equals Eigen's row-major sparse product).
 void multiply(const CsrView& a, const double* x, double* y);
