@@ -45,3 +45,15 @@ add_executable(bench_schuller bench_schuller.cpp)
 target_link_libraries(bench_schuller PRIVATE basrelief)
 target_compile_definitions(bench_schuller PRIVATE
   BASRELIEF_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+
+# How the command scales with the image, against numpy's FFT integration (issue 14). Debian's
+# python3 has numpy; one found earlier in PATH (pyenv) may not.
+set(BASRELIEF_BENCH_PYTHON /usr/bin/python3 CACHE FILEPATH "python3 with numpy, for bench_scale")
+add_executable(bench_scale scale/bench_scale.cpp)
+target_link_libraries(bench_scale PRIVATE basrelief nlohmann_json::nlohmann_json)
+target_include_directories(bench_scale PRIVATE ${PROJECT_SOURCE_DIR}/app ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(bench_scale PRIVATE BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
+  BASRELIEF_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+  BASRELIEF_BENCH_SCALE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/scale"
+  BASRELIEF_PYTHON="${BASRELIEF_BENCH_PYTHON}")
+add_dependencies(bench_scale basrelief_cli)

@@ -92,21 +92,6 @@ long stl_triangles(const std::string& stl) {
   return static_cast<long>((std::filesystem::file_size(stl) - 84) / 50);
 }
 
-struct Medians {
-  double wall = 0, cpu = 0;
-  long peak_kb = 0;
-};
-
-Medians medians(const std::vector<bench::ProcessRun>& runs) {
-  std::vector<double> wall, cpu, peak;
-  for (const bench::ProcessRun& r : runs) {
-    wall.push_back(r.wall);
-    cpu.push_back(r.cpu);
-    peak.push_back(static_cast<double>(r.peak_kb));
-  }
-  return {bench::median(wall), bench::median(cpu), static_cast<long>(bench::median(peak))};
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -206,14 +191,14 @@ int main(int argc, char** argv) {
               if (run == 0) hmm_error = hmm_max_error_percent(out, depth, 100);
             }
           }
-          const Medians a = medians(data_runs), d = medians(delaunay_runs);
+          const bench::ProcessRun a = bench::medians(data_runs), d = bench::medians(delaunay_runs);
           std::printf("| %s | %d | %.2f%% | %ld | %ld | ", m.c_str(), size, 100 * bound, triangles,
                       delaunay_triangles);
           if (hmm.empty()) {
             std::printf("– | %.3f%% | – | %.2f | %.2f | – | %.2f | – | %ld | – |\n", max_error,
                         a.cpu, d.cpu, a.wall, a.peak_kb / 1024);
           } else {
-            const Medians h = medians(hmm_runs);
+            const bench::ProcessRun h = bench::medians(hmm_runs);
             std::printf("%ld | %.3f%% | %.3f%% | %.2f | %.2f | %.2f | %.2f | %.2f | %ld | %ld |\n",
                         hmm_triangles, max_error, hmm_error, a.cpu, d.cpu, h.cpu, a.wall, h.wall,
                         a.peak_kb / 1024, h.peak_kb / 1024);

@@ -296,6 +296,17 @@ inline ProcessRun run_process(const std::vector<std::string>& argv) {
   return run;
 }
 
+// The medians of each figure of several runs of one process (each figure on its own).
+inline ProcessRun medians(const std::vector<ProcessRun>& runs) {
+  std::vector<double> wall, cpu, peak;
+  for (const ProcessRun& r : runs) {
+    wall.push_back(r.wall);
+    cpu.push_back(r.cpu);
+    peak.push_back(static_cast<double>(r.peak_kb));
+  }
+  return {median(wall), median(cpu), static_cast<long>(median(peak))};
+}
+
 // A normal image written to `path` as 8-bit PNG, made in a child: `basrelief render MODEL -o
 // PATH --size SIZE --bits 8` when `model` is given, else the synthetic medallion scene.
 inline void write_input(const std::string& path, int size, const std::string& model = {}) {
