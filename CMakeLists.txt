@@ -126,7 +126,8 @@ set_source_files_properties(src/export/solid.cpp src/sampling/adaptive_mesh.cpp 
 add_executable(basrelief_cli app/main.cpp app/cli.cpp app/output_files.cpp app/relief_command.cpp
   app/render_command.cpp app/compare_command.cpp app/batch_command.cpp)
 set_target_properties(basrelief_cli PROPERTIES OUTPUT_NAME basrelief)
-target_link_libraries(basrelief_cli PRIVATE basrelief CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(basrelief_cli PRIVATE basrelief CLI11::CLI11 nlohmann_json::nlohmann_json
+  OpenMP::OpenMP_CXX)
 
 # Renders the example normal image that ships in examples/.
 add_executable(make_example_scene examples/make_example_scene.cpp)

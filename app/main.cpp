@@ -3,6 +3,8 @@
 // where errors become a line on stderr and an exit code: 0 done, 2 bad input or unwritable
 // output, 3 the solver failed, 1 anything unexpected.
 
+#include <omp.h>
+
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <cstdlib>
@@ -33,7 +35,15 @@ int main(int argc, char** argv) {
       "(one line on stderr, nothing written); 3 the solver failed on a valid problem; 1 a bug "
       "(please report it).";
   app.footer(exit_codes);
+  // The process's thread count is the front end's to set (the library never touches it): the
+  // library's results do not depend on it (deterministic reductions), only its speed does.
+  int threads = 0;
   for (const cli::Command& command : commands) {
+    command.app
+        ->add_option("--threads", threads,
+                     "Threads for the parallel stages (default: all cores, or OMP_NUM_THREADS); "
+                     "results do not depend on it")
+        ->check(CLI::Range(1, 1024));
     command.app->set_version_flag("--version", "basrelief 0.1.0");
     command.app->footer(exit_codes);
   }
@@ -53,6 +63,7 @@ int main(int argc, char** argv) {
     return 2;
   }
 
+  if (threads > 0) omp_set_num_threads(threads);
   return cli::run_with_exit_codes([&] {
     for (const cli::Command& command : commands)
       if (command.app->parsed()) return command.run();

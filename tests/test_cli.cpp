@@ -616,3 +616,30 @@ TEST(Cli, BadDepthInputsGetOneLineExitTwoAndNoOutput) {
     EXPECT_EQ(out.entries(), 0u) << what << " left a file behind";
   }
 }
+
+// --threads sets the process's thread count; the library's reductions are deterministic, so the
+// written bytes must not depend on it. The image is large enough (768 px) for every parallel
+// stage to split its work, in each mesh mode.
+TEST(Cli, OneAndTwoThreadsWriteTheSameBytes) {
+  TempDir out, logs;
+  const std::string input = out.file("medallion-768.png");
+  br::save_normal_image(input, br::render_analytic_normals(br::medallion_scene(), 768, 768), 16);
+  const auto bytes = [](const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  };
+  for (const char* mode : {"adaptive", "full", "error"}) {
+    std::string written[2];
+    for (int threads = 1; threads <= 2; ++threads) {
+      const std::string mesh = out.file(std::string(mode) + std::to_string(threads) + ".ply");
+      const CliRun r = relief(
+          input + " -o " + mesh + " --mesh " + mode + " --threads " + std::to_string(threads),
+          logs);
+      ASSERT_EQ(r.exit_code, 0) << mode << ": " << r.err;
+      written[threads - 1] = bytes(mesh);
+    }
+    EXPECT_FALSE(written[0].empty()) << mode;
+    EXPECT_TRUE(written[0] == written[1]) << mode << ": the mesh depends on the thread count";
+  }
+  EXPECT_EQ(relief(input + " -o " + out.file("x.ply") + " --threads 0", logs).exit_code, 2);
+}
