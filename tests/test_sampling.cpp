@@ -593,3 +593,31 @@ TEST(ErrorMesh, NeedsAStopRule) {
   options.max_error = 1;
   EXPECT_THROW(br::error_driven_mesh(z, 5, 4, options), br::InvalidInputError);
 }
+
+// The scans search rows in single precision first. Far from zero (heights 10^4 with details of
+// 10^-1, bound 10^-3: single precision rounds at 6e-4 there) that first pass is mostly noise;
+// the bound must still hold exactly and the mesh stay about the one of the same details at 0.
+TEST(ErrorMesh, TheBoundHoldsExactlyOnHeightsFarFromZero) {
+  const int size = 96;
+  const std::vector<double> details = br::analytic_heights(br::medallion_scene(), size, size);
+  const double top = *std::max_element(details.begin(), details.end());
+  std::vector<double> near_zero(details.size()), far(details.size());
+  for (std::size_t i = 0; i < details.size(); ++i) {
+    near_zero[i] = 0.1 * details[i] / top;
+    far[i] = 1e4 + near_zero[i];
+  }
+  for (const br::ErrorMeshTriangulation rule : kRules) {
+    br::ErrorMeshOptions options;
+    options.max_error = 1e-3;
+    options.triangulation = rule;
+    br::ErrorMeshReport report;
+    const br::ReliefMesh mesh = br::error_driven_mesh(far, size, size, options, &report);
+    EXPECT_LE(max_error_over_pixels(mesh, far, size, size), options.max_error + 1e-11);
+    EXPECT_LE(report.max_error, options.max_error);
+    expect_valid_plaque(mesh, size, size);
+    const br::ReliefMesh reference = br::error_driven_mesh(near_zero, size, size, options);
+    EXPECT_NEAR(static_cast<double>(mesh.triangles.rows()),
+                static_cast<double>(reference.triangles.rows()),
+                0.1 * static_cast<double>(reference.triangles.rows()));
+  }
+}

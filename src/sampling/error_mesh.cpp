@@ -31,18 +31,29 @@ Int floor_div(Int a, Int b) {  // b != 0
   return (a % b != 0 && ((a < 0) != (b < 0))) ? q - 1 : q;
 }
 
-/// max |z0 + gx i - h[i]| over i < n: nearly all of the mesher's time is spent here.
-inline double largest_span_error(const double* h, int n, double z0, double gx) {
-  double worst = 0;
-  if (n < 8) {  // most spans of a fine mesh: a vector loop's set-up would cost more than it saves
-    for (int i = 0; i < n; ++i) worst = std::max(worst, std::abs(z0 + gx * i - h[i]));
-    return worst;
-  }
+/// max |z0 + gx i - h[i]| over i < n, vectorised: nearly all of the mesher's time is spent here.
+/// Built for AVX2 too (chosen at load time where the processor has it), since Debian's binaries
+/// are for the baseline x86-64: on single-precision heights that is 8 pixels a step, not 2.
+template <typename T>
+__attribute__((target_clones("avx2", "default"), noinline)) T wide_span_error(const T* h, int n,
+                                                                              T z0, T gx) {
+  T worst = 0;
 #pragma omp simd reduction(max : worst)
   for (int i = 0; i < n; ++i) {
-    const double e = std::abs(z0 + gx * i - h[i]);
+    const T e = std::abs(z0 + gx * static_cast<T>(i) - h[i]);
     worst = e > worst ? e : worst;
   }
+  return worst;
+}
+
+template <typename T>
+inline double largest_span_error(const T* h, int n, double z0, double gx) {
+  const T z = static_cast<T>(z0), g = static_cast<T>(gx);
+  if (n >= 16) return wide_span_error(h, n, z, g);
+  // Most spans of a fine mesh are short: the call and the vector loop's set-up would cost more
+  // than they save.
+  T worst = 0;
+  for (int i = 0; i < n; ++i) worst = std::max(worst, std::abs(z + g * static_cast<T>(i) - h[i]));
   return worst;
 }
 
@@ -75,7 +86,11 @@ struct Scan {
 class GreedyMesher {
  public:
   GreedyMesher(std::span<const double> heights, int width, int height, ErrorMeshTriangulation rule)
-      : heights_(heights.data()), width_(width), height_(height), rule_(rule) {}
+      : heights_(heights.data()),
+        coarse_(heights.begin(), heights.end()),
+        width_(width),
+        height_(height),
+        rule_(rule) {}
 
   /// The four corners, as two triangles with the better diagonal.
   void start() {
@@ -108,6 +123,23 @@ class GreedyMesher {
     else
       split_edge(3 * t + on_edge, p);
     flush();
+  }
+
+  /// Scans again in double precision the triangles not so scanned yet, and updates the heap:
+  /// then every triangle's error is its exact largest one.
+  void rescan_exactly() {
+    for (std::size_t t = 0; t < triangle_count(); ++t) {
+      if (exact_[t]) continue;
+      const int i = static_cast<int>(t);
+      const Scan s =
+          scan(vertex_of_[3 * t], vertex_of_[3 * t + 1], vertex_of_[3 * t + 2], HUGE_VAL, true);
+      store(i, s);
+      exact_[t] = 1;
+      if (s.pixel >= 0 && s.error > 0)
+        heap_update(i);
+      else
+        heap_remove(i);
+    }
   }
 
   /// The mesh: vertices at pixel centres (x right, y up) in insertion order, triangles
@@ -186,6 +218,7 @@ class GreedyMesher {
     candidate_.push_back(-1);
     heap_position_.push_back(-1);
     scanned_.push_back(0);
+    exact_.push_back(0);
     pending_flag_.push_back(0);
     return t;
   }
@@ -200,6 +233,7 @@ class GreedyMesher {
     }
     const auto ut = static_cast<std::size_t>(t);
     scanned_[ut] = 0;
+    exact_[ut] = 0;
     if (!pending_flag_[ut]) {
       pending_flag_[ut] = 1;
       pending_.push_back(t);
@@ -335,8 +369,11 @@ class GreedyMesher {
 
   /// Largest |plane - height| over the pixel centres in the closed triangle (a, b, c), its
   /// corners excluded (no other vertex lies in it); stops early (complete = false) once a pixel's
-  /// error exceeds `limit`.
-  Scan scan(int a, int b, int c, double limit = HUGE_VAL) const {
+  /// error exceeds `limit`. The rows are searched in single precision (unless `exact`), then the
+  /// worst row in double: the error is exact at the pixel found, but another pixel may be worse
+  /// by the single-precision rounding (about 1e-7 of the heights); rescan_exactly settles that
+  /// before the bound is trusted.
+  Scan scan(int a, int b, int c, double limit = HUGE_VAL, bool exact = false) const {
     const int v[3] = {a, b, c};
     Int px[3], py[3];
     for (int k = 0; k < 3; ++k) {
@@ -410,7 +447,8 @@ class GreedyMesher {
     double worst_z0 = 0;
     Scan result;
     for_each_span([&](std::size_t start, int n, double z0) {
-      const double e = largest_span_error(heights_ + start, n, z0, gx);
+      const double e = exact ? largest_span_error(heights_ + start, n, z0, gx)
+                             : largest_span_error(coarse_.data() + start, n, z0, gx);
       if (e > worst) {
         worst = e;
         worst_start = start;
@@ -425,7 +463,8 @@ class GreedyMesher {
     });
     if (worst == 0) return result;
     find_worst(worst_start, worst_count, worst_z0, result);
-    if (result.error == worst || !result.complete) return result;
+    if (!result.complete || (exact ? result.error == worst : result.error >= 0.5 * worst))
+      return result;
     // The largest error was a corner's rounding: the plane fits the whole triangle to rounding.
     // Which other pixel is worst is still asked for (a bound of 1e-300 must end with every pixel
     // a vertex), so look at every row, corners excluded.
@@ -504,6 +543,7 @@ class GreedyMesher {
   }
 
   const double* heights_;
+  std::vector<float> coarse_;  // the heights in single precision, for the scans' first pass
   int width_, height_;
   ErrorMeshTriangulation rule_;
   std::vector<int> x_, y_;  // vertex coordinates: column, and row counted up
@@ -511,7 +551,7 @@ class GreedyMesher {
   std::vector<int> vertex_of_, twin_;     // per halfedge
   std::vector<double> error_, heap_key_;  // per triangle, with its candidate pixel
   std::vector<int> candidate_, heap_position_;
-  std::vector<std::uint8_t> scanned_, pending_flag_;
+  std::vector<std::uint8_t> scanned_, exact_, pending_flag_;
   std::vector<int> pending_, heap_, stack_;
 };
 
@@ -558,13 +598,21 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
       options.progress("error mesh", f);
     }
   };
-  while (!mesher.empty()) {
-    const double error = mesher.worst_error();
-    if (options.max_error > 0 && error <= options.max_error) break;
-    if (options.max_triangles > 0 && mesher.triangle_count() >= options.max_triangles) break;
-    mesher.insert_worst();
-    ++rep.insertions;
-    if ((rep.insertions & 1023) == 0) progress(error);
+  // Until the bound holds on the exact errors: a triangle the single-precision scans put within
+  // it by rounding is refined further (rarely more than a few insertions).
+  for (;;) {
+    while (!mesher.empty()) {
+      const double error = mesher.worst_error();
+      if (options.max_error > 0 && error <= options.max_error) break;
+      if (options.max_triangles > 0 && mesher.triangle_count() >= options.max_triangles) break;
+      mesher.insert_worst();
+      ++rep.insertions;
+      if ((rep.insertions & 1023) == 0) progress(error);
+    }
+    mesher.rescan_exactly();
+    const bool within = !(options.max_error > 0) || mesher.worst_error() <= options.max_error;
+    const bool full = options.max_triangles > 0 && mesher.triangle_count() >= options.max_triangles;
+    if (within || full || mesher.empty()) break;
   }
   rep.max_error = mesher.worst_error();
   ReliefMesh mesh = mesher.mesh(options.cutout, foreground);
