@@ -465,6 +465,15 @@ void expect_valid_plaque(const br::ReliefMesh& mesh, int w, int h) {
   const br::EdgeCensus census = br::count_edge_uses(mesh.triangles);
   EXPECT_EQ(census.inconsistent, 0u);
   EXPECT_EQ(census.non_manifold, 0u);
+  // One boundary, on the frame: a crack (a vertex on another triangle's edge) would open an
+  // inner one.
+  const std::vector<std::vector<int>> loops = br::boundary_loops(mesh.triangles);
+  EXPECT_EQ(loops.size(), 1u);
+  for (const std::vector<int>& loop : loops)
+    for (const int v : loop) {
+      const double x = mesh.vertices(v, 0), y = mesh.vertices(v, 1);
+      EXPECT_TRUE(x == 0.5 || y == 0.5 || x == w - 0.5 || y == h - 0.5) << x << ", " << y;
+    }
   std::set<std::pair<double, double>> points;
   for (Eigen::Index v = 0; v < mesh.vertices.rows(); ++v) {
     const double x = mesh.vertices(v, 0), y = mesh.vertices(v, 1);
@@ -620,4 +629,40 @@ TEST(ErrorMesh, TheBoundHoldsExactlyOnHeightsFarFromZero) {
                 static_cast<double>(reference.triangles.rows()),
                 0.1 * static_cast<double>(reference.triangles.rows()));
   }
+}
+
+// Large images with a bound are meshed in two pieces beside a seam column (one a thread). The
+// pieces must join without a crack, keep the bound over every pixel (the seam's too) and cost
+// about the triangles of one piece.
+TEST(ErrorMesh, TwoPiecesJoinWithoutACrackWithinTheBound) {
+  const int w = 640, h = 480;  // above kErrorMeshPiecesMinPixels: two pieces by default
+  ASSERT_GE(static_cast<std::size_t>(w) * h, br::kErrorMeshPiecesMinPixels);
+  const std::vector<double> heights = br::analytic_heights(br::medallion_scene(), w, h);
+  for (const br::ErrorMeshTriangulation rule : kRules) {
+    br::ErrorMeshOptions options;
+    options.max_error = 0.25;
+    options.triangulation = rule;
+    br::ErrorMeshReport report;
+    const br::ReliefMesh two = br::error_driven_mesh(heights, w, h, options, &report);
+    const double achieved = max_error_over_pixels(two, heights, w, h);
+    EXPECT_LE(achieved, options.max_error + 1e-9);
+    EXPECT_NEAR(achieved, report.max_error, 1e-9);
+    expect_valid_plaque(two, w, h);
+    options.pieces = 1;
+    const br::ReliefMesh one = br::error_driven_mesh(heights, w, h, options);
+    EXPECT_NEAR(static_cast<double>(two.triangles.rows()),
+                static_cast<double>(one.triangles.rows()),
+                0.05 * static_cast<double>(one.triangles.rows()));
+    options.pieces = 2;
+    EXPECT_EQ(br::error_driven_mesh(heights, w, h, options).triangles, two.triangles);
+  }
+  // A budget is the whole mesh's: two pieces cannot share it out.
+  br::ErrorMeshOptions budget;
+  budget.max_triangles = 1000;
+  budget.pieces = 2;
+  EXPECT_THROW(br::error_driven_mesh(heights, w, h, budget), br::InvalidInputError);
+  budget.pieces = 3;
+  budget.max_triangles = 0;
+  budget.max_error = 1;
+  EXPECT_THROW(br::error_driven_mesh(heights, w, h, budget), br::InvalidInputError);
 }

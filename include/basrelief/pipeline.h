@@ -157,6 +157,7 @@ struct ErrorMeshSummary {
   double requested_px = 0;          ///< The bound in pixels of height (0 = none).
   std::size_t triangle_budget = 0;  ///< 0 = none.
   std::size_t insertions = 0;
+  int pieces = 1;  ///< Meshed side by side, one a thread (ErrorMeshOptions::pieces).
   ErrorMeshTriangulation triangulation = ErrorMeshTriangulation::DataDependent;
   double max_error_px = 0;     ///< Reached, in pixels of height.
   double height_range_px = 0;  ///< Of the full-resolution relief.

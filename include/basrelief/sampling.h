@@ -108,11 +108,19 @@ enum class ErrorMeshTriangulation {
 };
 
 /// Stop rules of error-driven meshing (at least one must be set) and its triangulation.
+/// Images from this many pixels are meshed in two pieces by default (ErrorMeshOptions::pieces).
+inline constexpr std::size_t kErrorMeshPiecesMinPixels = std::size_t{1} << 18;
+
 struct ErrorMeshOptions {
   double max_error = 0;  ///< Stop once no pixel is farther than this (heights' units); 0 = off.
   std::size_t max_triangles = 0;  ///< Stop once the mesh has this many triangles; 0 = off.
   bool cutout = false;            ///< Drop triangles that cover only background.
   ErrorMeshTriangulation triangulation = ErrorMeshTriangulation::DataDependent;
+  /// Pieces meshed side by side (one a thread), 1 or 2; 0 = automatic: 2 for a bound without a
+  /// budget on images of kErrorMeshPiecesMinPixels or more, else 1. Two pieces share a column of
+  /// vertices (the seam, simplified to the bound on its own), so the mesh is the same whatever
+  /// the number of threads, a few percent larger than in one piece and within the same bound.
+  int pieces = 0;
   /// Hears ("error mesh", fraction < 1): the larger of the triangles made over the budget and
   /// the logarithmic way from the first error down to the bound; the caller brackets the stage.
   ProgressCallback progress;
@@ -120,7 +128,8 @@ struct ErrorMeshOptions {
 
 struct ErrorMeshReport {
   double max_error = 0;        ///< Largest |mesh - heights| over all pixel centres at the end.
-  std::size_t insertions = 0;  ///< Points inserted after the four corners.
+  std::size_t insertions = 0;  ///< Points inserted after the four corners (and the seam's).
+  int pieces = 1;              ///< Meshed side by side (ErrorMeshOptions::pieces).
   double seconds = 0;
 };
 

@@ -197,6 +197,7 @@ void error_level_mesh(const NormalImage& image, const ReliefOptions& options,
   level.error_mesh.requested_px = mesh_options.max_error;
   level.error_mesh.triangle_budget = mesh_options.max_triangles;
   level.error_mesh.insertions = meshed.insertions;
+  level.error_mesh.pieces = meshed.pieces;
   level.error_mesh.triangulation = options.triangulation;
   level.error_mesh.max_error_px = meshed.max_error;
   level.error_mesh.height_range_px = range;

@@ -153,6 +153,7 @@ std::string relief_report_json(const ReliefResult& result, std::size_t index,
       mesh["max_error_requested_px"] = e.requested_px;
       mesh["triangle_budget"] = e.triangle_budget;
       mesh["insertions"] = e.insertions;
+      mesh["pieces"] = e.pieces;
       mesh["triangulation"] =
           e.triangulation == ErrorMeshTriangulation::Delaunay ? "delaunay" : "data-dependent";
       mesh["max_error_px"] = e.max_error_px;

@@ -16,6 +16,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <exception>
+#include <unordered_map>
 
 #include "basrelief/sampling.h"
 
@@ -85,11 +87,16 @@ struct Scan {
 
 class GreedyMesher {
  public:
-  GreedyMesher(std::span<const double> heights, int width, int height, ErrorMeshTriangulation rule)
+  /// Meshes the pixels of columns first_column..last_column (the scans look nowhere else):
+  /// the whole image, or a piece beside a seam whose vertices are given.
+  GreedyMesher(std::span<const double> heights, const float* coarse, int width, int height,
+               ErrorMeshTriangulation rule, int first_column, int last_column)
       : heights_(heights.data()),
-        coarse_(heights.begin(), heights.end()),
+        coarse_(coarse),
         width_(width),
         height_(height),
+        first_column_(first_column),
+        last_column_(last_column),
         rule_(rule) {}
 
   /// The four corners, as two triangles with the better diagonal.
@@ -101,6 +108,41 @@ class GreedyMesher {
     set_triangle(t0, c0, c1, c2, -1, -1, 3 * t1);
     set_triangle(t1, c0, c2, c3, 3 * t0 + 2, -1, -1);
     legalize_from(3 * t0 + 2);  // the diagonal c2 -> c0, seen from c1
+    flush();
+  }
+
+  /// A convex polygon (counter-clockwise, pixel coordinates with y up; points may lie on its
+  /// sides), fanned from its first corner and flipped to Delaunay. The fan's triangles must not
+  /// be flat: no side but the first's and the last's may hold the first corner.
+  void start_polygon(const std::vector<std::array<int, 2>>& corners) {
+    const int apex = add_vertex(corners[0][0], corners[0][1]);
+    int last = add_vertex(corners[1][0], corners[1][1]);
+    int previous = -1;
+    std::vector<int> interior;
+    for (std::size_t i = 2; i < corners.size(); ++i) {
+      const int v = add_vertex(corners[i][0], corners[i][1]);
+      const int t = new_triangle();
+      set_triangle(t, apex, last, v, previous >= 0 ? 3 * previous + 2 : -1, -1, -1);
+      if (previous >= 0) interior.push_back(3 * t);
+      previous = t;
+      last = v;
+    }
+    // Lawson's flips: each edge whose quadrilateral's fourth corner lies inside the circle.
+    while (!interior.empty()) {
+      const int h = interior.back();
+      interior.pop_back();
+      const int g = twin_[h];
+      if (g < 0) continue;
+      const int x = vertex_of_[h], y = vertex_of_[next(h)], p = vertex_of_[prev(h)];
+      const int q = vertex_of_[prev(g)];
+      if (in_circle(x, y, p, q) <= 0) continue;
+      const int t = h / 3, u = g / 3;
+      const int t_xq = twin_[next(g)], t_qy = twin_[prev(g)];
+      const int t_yp = twin_[next(h)], t_px = twin_[prev(h)];
+      set_triangle(t, x, q, p, t_xq, 3 * u + 2, t_px);
+      set_triangle(u, q, y, p, t_qy, t_yp, 3 * t + 1);
+      for (const int e : {3 * t, 3 * t + 2, 3 * u, 3 * u + 1}) interior.push_back(e);
+    }
     flush();
   }
 
@@ -142,41 +184,20 @@ class GreedyMesher {
     }
   }
 
-  /// The mesh: vertices at pixel centres (x right, y up) in insertion order, triangles
-  /// counter-clockwise.
-  ReliefMesh mesh(bool cutout, const std::vector<std::uint8_t>* foreground) const {
-    ReliefMesh mesh;
-    mesh.vertices.resize(static_cast<Eigen::Index>(x_.size()), 3);
-    for (std::size_t v = 0; v < x_.size(); ++v)
-      mesh.vertices.row(static_cast<Eigen::Index>(v)) << x_[v] + 0.5, y_[v] + 0.5, z_[v];
-    std::vector<std::array<int, 3>> faces;
-    faces.reserve(triangle_count());
-    for (std::size_t t = 0; t < triangle_count(); ++t) {
-      std::array<int, 3> f = {vertex_of_[3 * t], vertex_of_[3 * t + 1], vertex_of_[3 * t + 2]};
-      if (cutout && foreground) {
-        bool object = false;
-        for (int v : f) object |= (*foreground)[pixel_of(v)] != 0;
-        if (!object) continue;
-      }
-      std::rotate(f.begin(), std::min_element(f.begin(), f.end()), f.end());
-      faces.push_back(f);
-    }
-    std::sort(faces.begin(), faces.end());
-    mesh.triangles.resize(static_cast<Eigen::Index>(faces.size()), 3);
-    for (std::size_t f = 0; f < faces.size(); ++f)
-      for (int k = 0; k < 3; ++k) mesh.triangles(static_cast<Eigen::Index>(f), k) = faces[f][k];
-    return mesh;
+  [[nodiscard]] std::size_t vertex_count() const { return x_.size(); }
+  [[nodiscard]] int column_of(int v) const { return x_[static_cast<std::size_t>(v)]; }
+  [[nodiscard]] int row_up_of(int v) const { return y_[static_cast<std::size_t>(v)]; }
+  [[nodiscard]] double height_of(int v) const { return z_[static_cast<std::size_t>(v)]; }
+  [[nodiscard]] int corner(std::size_t t, int k) const { return vertex_of_[3 * t + k]; }
+  std::size_t pixel_of(int v) const {
+    return static_cast<std::size_t>(height_ - 1 - y_[static_cast<std::size_t>(v)]) * width_ +
+           x_[static_cast<std::size_t>(v)];
   }
 
  private:
   // Halfedge h belongs to triangle h / 3 and runs from vertex_of_[h] to the next corner.
   static int next(int h) { return h % 3 == 2 ? h - 2 : h + 1; }
   static int prev(int h) { return h % 3 == 0 ? h + 2 : h - 1; }
-
-  std::size_t pixel_of(int v) const {
-    return static_cast<std::size_t>(height_ - 1 - y_[static_cast<std::size_t>(v)]) * width_ +
-           x_[static_cast<std::size_t>(v)];
-  }
 
   int add_vertex(int x, int y) {
     x_.push_back(x);
@@ -410,7 +431,7 @@ class GreedyMesher {
           lower[lowers++] = FloorStep(offset, dx, -dy);
       }
       for (Int y = y0; y <= y1; ++y) {
-        Int lo = 0, hi = width_ - 1;
+        Int lo = first_column_, hi = last_column_;
         for (int k = 0; k < uppers; ++k) {
           hi = std::min(hi, upper[k].quotient);
           upper[k].step();
@@ -448,7 +469,7 @@ class GreedyMesher {
     Scan result;
     for_each_span([&](std::size_t start, int n, double z0) {
       const double e = exact ? largest_span_error(heights_ + start, n, z0, gx)
-                             : largest_span_error(coarse_.data() + start, n, z0, gx);
+                             : largest_span_error(coarse_ + start, n, z0, gx);
       if (e > worst) {
         worst = e;
         worst_start = start;
@@ -543,8 +564,9 @@ class GreedyMesher {
   }
 
   const double* heights_;
-  std::vector<float> coarse_;  // the heights in single precision, for the scans' first pass
+  const float* coarse_;  // the heights in single precision, for the scans' first pass
   int width_, height_;
+  int first_column_, last_column_;
   ErrorMeshTriangulation rule_;
   std::vector<int> x_, y_;  // vertex coordinates: column, and row counted up
   std::vector<double> z_;
@@ -554,6 +576,155 @@ class GreedyMesher {
   std::vector<std::uint8_t> scanned_, exact_, pending_flag_;
   std::vector<int> pending_, heap_, stack_;
 };
+
+}  // namespace
+
+namespace {
+
+/// Greedy insertion until the bound or the budget; `progress` may be empty.
+std::size_t refine(GreedyMesher& mesher, const ErrorMeshOptions& options,
+                   const ProgressCallback& progress) {
+  // Progress: the larger of the share of the triangle budget used and the share of the way,
+  // in log(error), from the first error down to the bound; reported in steps of about 1%.
+  const double first_error = mesher.worst_error();
+  double reported = 0;
+  auto report_progress = [&](double error) {
+    if (!progress) return;
+    double f = 0;
+    if (options.max_triangles > 0)
+      f = static_cast<double>(mesher.triangle_count()) / static_cast<double>(options.max_triangles);
+    if (options.max_error > 0 && first_error > options.max_error && error > 0)
+      f = std::max(f, std::log(first_error / error) / std::log(first_error / options.max_error));
+    f = std::clamp(f, 0.0, 0.99);
+    if (f >= reported + 0.01) {
+      reported = f;
+      progress("error mesh", f);
+    }
+  };
+  std::size_t insertions = 0;
+  // Until the bound holds on the exact errors: a triangle the single-precision scans put within
+  // it by rounding is refined further (rarely more than a few insertions).
+  for (;;) {
+    while (!mesher.empty()) {
+      const double error = mesher.worst_error();
+      if (options.max_error > 0 && error <= options.max_error) break;
+      if (options.max_triangles > 0 && mesher.triangle_count() >= options.max_triangles) break;
+      mesher.insert_worst();
+      ++insertions;
+      if ((insertions & 1023) == 0) report_progress(error);
+    }
+    mesher.rescan_exactly();
+    const bool within = !(options.max_error > 0) || mesher.worst_error() <= options.max_error;
+    const bool full = options.max_triangles > 0 && mesher.triangle_count() >= options.max_triangles;
+    if (within || full || mesher.empty()) break;
+  }
+  return insertions;
+}
+
+/// The column that splits the meshing's work about in half: where the running sum of sqrt|h''|
+/// over the columns (greedy insertion places vertices about that densely) reaches its middle,
+/// kept within the middle half of the image. Every fourth row is enough for that.
+int seam_column(std::span<const double> heights, int width, int height) {
+  std::vector<double> work(static_cast<std::size_t>(width), 0.0);
+  for (int r = 1; r + 1 < height; r += 4) {
+    const double* row = heights.data() + static_cast<std::size_t>(r) * width;
+    for (int c = 1; c + 1 < width; ++c) {
+      const double dxx = row[c - 1] - 2 * row[c] + row[c + 1];
+      const double dyy = row[c - width] - 2 * row[c] + row[c + width];
+      work[static_cast<std::size_t>(c)] += std::sqrt(std::abs(dxx) + std::abs(dyy));
+    }
+  }
+  double total = 0;
+  for (const double w : work) total += w;
+  const int lo = width / 4, hi = width - 1 - width / 4;
+  double running = 0;
+  for (int c = 0; c < width; ++c) {
+    running += work[static_cast<std::size_t>(c)];
+    if (running >= 0.5 * total) return std::clamp(c, lo, hi);
+  }
+  return std::clamp(width / 2, lo, hi);
+}
+
+/// The rows (counted up) of the seam's vertices: the column's heights simplified to `bound` as
+/// a polyline (split each span at its worst pixel, as greedy insertion does in one dimension),
+/// the ends included, in increasing order; `error`: the largest error left on the column.
+std::vector<int> seam_rows(std::span<const double> heights, int width, int height, int column,
+                           double bound, double& error) {
+  const auto h = [&](int row_up) {
+    return heights[static_cast<std::size_t>(height - 1 - row_up) * width + column];
+  };
+  std::vector<int> rows = {0, height - 1};
+  std::vector<std::array<int, 2>> spans = {{0, height - 1}};
+  while (!spans.empty()) {
+    const auto [a, b] = spans.back();
+    spans.pop_back();
+    double worst = 0;
+    int at = -1;
+    for (int y = a + 1; y < b; ++y) {
+      const double t = static_cast<double>(y - a) / static_cast<double>(b - a);
+      const double e = std::abs(h(a) + (h(b) - h(a)) * t - h(y));
+      if (e > worst) {
+        worst = e;
+        at = y;
+      }
+    }
+    if (at < 0 || worst <= bound) {
+      error = std::max(error, worst);
+      continue;
+    }
+    rows.push_back(at);
+    spans.push_back({a, at});
+    spans.push_back({at, b});
+  }
+  std::sort(rows.begin(), rows.end());
+  return rows;
+}
+
+/// The pieces' triangles as one mesh: vertices at pixel centres (x right, y up), the first
+/// piece's in insertion order, then each further piece's that are not already there (its seam);
+/// triangles counter-clockwise, sorted.
+ReliefMesh joined_mesh(const std::vector<const GreedyMesher*>& pieces, bool cutout,
+                       const std::vector<std::uint8_t>* foreground) {
+  std::vector<std::array<double, 3>> points;
+  std::vector<std::array<int, 3>> faces;
+  std::unordered_map<std::size_t, int> seen;  // pixel -> vertex, for the seams
+  for (std::size_t piece = 0; piece < pieces.size(); ++piece) {
+    const GreedyMesher& m = *pieces[piece];
+    std::vector<int> index(m.vertex_count());
+    for (std::size_t v = 0; v < m.vertex_count(); ++v) {
+      const int iv = static_cast<int>(v);
+      const std::size_t pixel = m.pixel_of(iv);
+      if (pieces.size() > 1) {
+        const auto [it, added] = seen.try_emplace(pixel, static_cast<int>(points.size()));
+        index[v] = it->second;
+        if (!added) continue;
+      } else {
+        index[v] = static_cast<int>(points.size());
+      }
+      points.push_back({m.column_of(iv) + 0.5, m.row_up_of(iv) + 0.5, m.height_of(iv)});
+    }
+    for (std::size_t t = 0; t < m.triangle_count(); ++t) {
+      std::array<int, 3> f = {m.corner(t, 0), m.corner(t, 1), m.corner(t, 2)};
+      if (cutout && foreground) {
+        bool object = false;
+        for (const int v : f) object |= (*foreground)[m.pixel_of(v)] != 0;
+        if (!object) continue;
+      }
+      for (int& v : f) v = index[static_cast<std::size_t>(v)];
+      std::rotate(f.begin(), std::min_element(f.begin(), f.end()), f.end());
+      faces.push_back(f);
+    }
+  }
+  std::sort(faces.begin(), faces.end());
+  ReliefMesh mesh;
+  mesh.vertices.resize(static_cast<Eigen::Index>(points.size()), 3);
+  for (std::size_t v = 0; v < points.size(); ++v)
+    mesh.vertices.row(static_cast<Eigen::Index>(v)) << points[v][0], points[v][1], points[v][2];
+  mesh.triangles.resize(static_cast<Eigen::Index>(faces.size()), 3);
+  for (std::size_t f = 0; f < faces.size(); ++f)
+    for (int k = 0; k < 3; ++k) mesh.triangles(static_cast<Eigen::Index>(f), k) = faces[f][k];
+  return mesh;
+}
 
 }  // namespace
 
@@ -571,51 +742,79 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
     throw InvalidInputError("the triangle budget must be at least 2 (got " +
                                 std::to_string(options.max_triangles) + ")",
                             "triangles");
+  if (options.pieces < 0 || options.pieces > 2)
+    throw InvalidInputError("error mesh pieces must be 0 (automatic), 1 or 2 (got " +
+                                std::to_string(options.pieces) + ")",
+                            "pieces");
+  const bool bound_only = options.max_error > 0 && options.max_triangles == 0;
+  if (options.pieces == 2 && (!bound_only || width < 4))
+    throw InvalidInputError(
+        "an error mesh in two pieces needs a largest error without a triangle budget (the "
+        "budget is the whole mesh's) and an image at least 4 pixels wide",
+        "pieces");
+  const int pieces =
+      options.pieces != 0
+          ? options.pieces
+          : (bound_only && width >= 64 &&
+                     static_cast<std::size_t>(width) * height >= kErrorMeshPiecesMinPixels
+                 ? 2
+                 : 1);
+
   // Pixels that are vertices are never candidates: their error is 0 up to rounding, and with a
   // bound below the rounding (1e-300) they were chosen again and again, each time growing the
   // lists (a 64 x 64 image took 1.6 GB and never finished). Every insertion now adds a new
   // pixel, so the loop ends after at most width * height of them.
-  GreedyMesher mesher(heights, width, height, options.triangulation);
-  mesher.start();
-
+  const std::vector<float> coarse(heights.begin(), heights.end());
   ErrorMeshReport local;
   ErrorMeshReport& rep = report ? *report : local;
   rep = ErrorMeshReport{};
-  // Progress: the larger of the share of the triangle budget used and the share of the way,
-  // in log(error), from the first error down to the bound; reported in steps of about 1%.
-  const double first_error = mesher.worst_error();
-  double reported = 0;
-  auto progress = [&](double error) {
-    if (!options.progress) return;
-    double f = 0;
-    if (options.max_triangles > 0)
-      f = static_cast<double>(mesher.triangle_count()) / static_cast<double>(options.max_triangles);
-    if (options.max_error > 0 && first_error > options.max_error && error > 0)
-      f = std::max(f, std::log(first_error / error) / std::log(first_error / options.max_error));
-    f = std::clamp(f, 0.0, 0.99);
-    if (f >= reported + 0.01) {
-      reported = f;
-      options.progress("error mesh", f);
-    }
-  };
-  // Until the bound holds on the exact errors: a triangle the single-precision scans put within
-  // it by rounding is refined further (rarely more than a few insertions).
-  for (;;) {
-    while (!mesher.empty()) {
-      const double error = mesher.worst_error();
-      if (options.max_error > 0 && error <= options.max_error) break;
-      if (options.max_triangles > 0 && mesher.triangle_count() >= options.max_triangles) break;
-      mesher.insert_worst();
-      ++rep.insertions;
-      if ((rep.insertions & 1023) == 0) progress(error);
-    }
-    mesher.rescan_exactly();
-    const bool within = !(options.max_error > 0) || mesher.worst_error() <= options.max_error;
-    const bool full = options.max_triangles > 0 && mesher.triangle_count() >= options.max_triangles;
-    if (within || full || mesher.empty()) break;
+  std::vector<GreedyMesher> meshers;
+  if (pieces == 1) {
+    meshers.emplace_back(heights, coarse.data(), width, height, options.triangulation, 0,
+                         width - 1);
+    meshers[0].start();
+  } else {
+    // Two pieces beside a seam column whose vertices both take: each piece's scans stop short
+    // of the seam, so no insertion ever splits it, and its pixels are within the bound by the
+    // seam's own simplification.
+    const int column = seam_column(heights, width, height);
+    const std::vector<int> rows =
+        seam_rows(heights, width, height, column, options.max_error, rep.max_error);
+    const int right = width - 1, top = height - 1;
+    std::vector<std::array<int, 2>> left_polygon = {{0, 0}};
+    for (const int y : rows) left_polygon.push_back({column, y});
+    left_polygon.push_back({0, top});
+    std::vector<std::array<int, 2>> right_polygon = {{right, 0}, {right, top}};
+    for (auto y = rows.rbegin(); y != rows.rend(); ++y) right_polygon.push_back({column, *y});
+    meshers.emplace_back(heights, coarse.data(), width, height, options.triangulation, 0,
+                         column - 1);
+    meshers.emplace_back(heights, coarse.data(), width, height, options.triangulation, column + 1,
+                         right);
+    meshers[0].start_polygon(left_polygon);
+    meshers[1].start_polygon(right_polygon);
   }
-  rep.max_error = mesher.worst_error();
-  ReliefMesh mesh = mesher.mesh(options.cutout, foreground);
+  std::vector<std::size_t> insertions(meshers.size(), 0);
+  std::exception_ptr failure;
+  // One piece a thread; the pieces do not share anything they write, so the mesh does not
+  // depend on the number of threads.
+#pragma omp parallel for schedule(dynamic, 1) if (meshers.size() > 1)
+  for (std::size_t i = 0; i < meshers.size(); ++i) {
+    try {
+      insertions[i] = refine(meshers[i], options, i == 0 ? options.progress : ProgressCallback{});
+    } catch (...) {
+#pragma omp critical(basrelief_error_mesh_failure)
+      if (!failure) failure = std::current_exception();
+    }
+  }
+  if (failure) std::rethrow_exception(failure);
+  std::vector<const GreedyMesher*> parts;
+  for (const GreedyMesher& m : meshers) {
+    parts.push_back(&m);
+    rep.max_error = std::max(rep.max_error, m.worst_error());
+  }
+  for (const std::size_t n : insertions) rep.insertions += n;
+  rep.pieces = pieces;
+  ReliefMesh mesh = joined_mesh(parts, options.cutout, foreground);
   rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return mesh;
 }
