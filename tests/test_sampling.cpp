@@ -465,6 +465,15 @@ void expect_valid_plaque(const br::ReliefMesh& mesh, int w, int h) {
   const br::EdgeCensus census = br::count_edge_uses(mesh.triangles);
   EXPECT_EQ(census.inconsistent, 0u);
   EXPECT_EQ(census.non_manifold, 0u);
+  // One boundary, on the frame: a crack (a vertex on another triangle's edge) would open an
+  // inner one.
+  const std::vector<std::vector<int>> loops = br::boundary_loops(mesh.triangles);
+  EXPECT_EQ(loops.size(), 1u);
+  for (const std::vector<int>& loop : loops)
+    for (const int v : loop) {
+      const double x = mesh.vertices(v, 0), y = mesh.vertices(v, 1);
+      EXPECT_TRUE(x == 0.5 || y == 0.5 || x == w - 0.5 || y == h - 0.5) << x << ", " << y;
+    }
   std::set<std::pair<double, double>> points;
   for (Eigen::Index v = 0; v < mesh.vertices.rows(); ++v) {
     const double x = mesh.vertices(v, 0), y = mesh.vertices(v, 1);
@@ -592,4 +601,68 @@ TEST(ErrorMesh, NeedsAStopRule) {
   br::ErrorMeshOptions options;
   options.max_error = 1;
   EXPECT_THROW(br::error_driven_mesh(z, 5, 4, options), br::InvalidInputError);
+}
+
+// The scans search rows in single precision first. Far from zero (heights 10^4 with details of
+// 10^-1, bound 10^-3: single precision rounds at 6e-4 there) that first pass is mostly noise;
+// the bound must still hold exactly and the mesh stay about the one of the same details at 0.
+TEST(ErrorMesh, TheBoundHoldsExactlyOnHeightsFarFromZero) {
+  const int size = 96;
+  const std::vector<double> details = br::analytic_heights(br::medallion_scene(), size, size);
+  const double top = *std::max_element(details.begin(), details.end());
+  std::vector<double> near_zero(details.size()), far(details.size());
+  for (std::size_t i = 0; i < details.size(); ++i) {
+    near_zero[i] = 0.1 * details[i] / top;
+    far[i] = 1e4 + near_zero[i];
+  }
+  for (const br::ErrorMeshTriangulation rule : kRules) {
+    br::ErrorMeshOptions options;
+    options.max_error = 1e-3;
+    options.triangulation = rule;
+    br::ErrorMeshReport report;
+    const br::ReliefMesh mesh = br::error_driven_mesh(far, size, size, options, &report);
+    EXPECT_LE(max_error_over_pixels(mesh, far, size, size), options.max_error + 1e-11);
+    EXPECT_LE(report.max_error, options.max_error);
+    expect_valid_plaque(mesh, size, size);
+    const br::ReliefMesh reference = br::error_driven_mesh(near_zero, size, size, options);
+    EXPECT_NEAR(static_cast<double>(mesh.triangles.rows()),
+                static_cast<double>(reference.triangles.rows()),
+                0.1 * static_cast<double>(reference.triangles.rows()));
+  }
+}
+
+// Large images with a bound are meshed in two pieces beside a seam column (one a thread). The
+// pieces must join without a crack, keep the bound over every pixel (the seam's too) and cost
+// about the triangles of one piece.
+TEST(ErrorMesh, TwoPiecesJoinWithoutACrackWithinTheBound) {
+  const int w = 640, h = 480;  // above kErrorMeshPiecesMinPixels: two pieces by default
+  ASSERT_GE(static_cast<std::size_t>(w) * h, br::kErrorMeshPiecesMinPixels);
+  const std::vector<double> heights = br::analytic_heights(br::medallion_scene(), w, h);
+  for (const br::ErrorMeshTriangulation rule : kRules) {
+    br::ErrorMeshOptions options;
+    options.max_error = 0.25;
+    options.triangulation = rule;
+    br::ErrorMeshReport report;
+    const br::ReliefMesh two = br::error_driven_mesh(heights, w, h, options, &report);
+    const double achieved = max_error_over_pixels(two, heights, w, h);
+    EXPECT_LE(achieved, options.max_error + 1e-9);
+    EXPECT_NEAR(achieved, report.max_error, 1e-9);
+    expect_valid_plaque(two, w, h);
+    options.pieces = 1;
+    const br::ReliefMesh one = br::error_driven_mesh(heights, w, h, options);
+    EXPECT_NEAR(static_cast<double>(two.triangles.rows()),
+                static_cast<double>(one.triangles.rows()),
+                0.05 * static_cast<double>(one.triangles.rows()));
+    options.pieces = 2;
+    EXPECT_EQ(br::error_driven_mesh(heights, w, h, options).triangles, two.triangles);
+  }
+  // A budget is the whole mesh's: two pieces cannot share it out.
+  br::ErrorMeshOptions budget;
+  budget.max_triangles = 1000;
+  budget.pieces = 2;
+  EXPECT_THROW(br::error_driven_mesh(heights, w, h, budget), br::InvalidInputError);
+  budget.pieces = 3;
+  budget.max_triangles = 0;
+  budget.max_error = 1;
+  EXPECT_THROW(br::error_driven_mesh(heights, w, h, budget), br::InvalidInputError);
 }
