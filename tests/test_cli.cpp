@@ -207,7 +207,7 @@ TEST(Cli, FullResolutionFilesAreTheSameWithOneAndTwoThreads) {
     std::string files[2];
     for (int threads = 1; threads <= 2; ++threads) {
       ::setenv("OMP_NUM_THREADS", std::to_string(threads).c_str(), 1);
-      const std::string path = out.file("t" + std::to_string(threads) + ".obj");
+      const std::string path = out.file(threads == 1 ? "t1.obj" : "t2.obj");
       const CliRun r = relief(image + " -o " + path + " --mesh " + mode + " -q", logs);
       ASSERT_EQ(r.exit_code, 0) << r.err;
       files[threads - 1] = file_bytes(path);
