@@ -27,8 +27,8 @@ struct Level {
   CsrMatrix owned;  // coarse levels; the finest is the caller's matrix
   CsrView a;
   std::vector<double> inverse_diagonal;
-  CsrMatrix prolong;      // fine x coarse
-  CsrMatrix restriction;  // coarse x fine (the transpose)
+  Interpolation prolong;      // fine x coarse
+  Interpolation restriction;  // coarse x fine (the transpose)
   // Scratch of one V-cycle (apply is not thread-safe, as the DCT preconditioner's is not).
   mutable Eigen::VectorXd x, b, residual;
 };
@@ -37,8 +37,8 @@ struct Level {
 // `site`. Returns P and fills the coarse unknowns' sites on the (width/2+1) x (height/2+1) lattice.
 // Built straight into compressed rows (each row's at most four columns sorted), as a triplet list
 // sorted afterwards would give, without the list.
-CsrMatrix interpolation(const std::vector<int>& site, int width, int height,
-                        std::vector<int>& coarse_site, int& coarse_width, int& coarse_height) {
+Interpolation interpolation(const std::vector<int>& site, int width, int height,
+                            std::vector<int>& coarse_site, int& coarse_width, int& coarse_height) {
   coarse_width = width / 2 + 1;
   coarse_height = height / 2 + 1;
   struct Weight {
@@ -69,7 +69,7 @@ CsrMatrix interpolation(const std::vector<int>& site, int width, int height,
       coarse_index[s] = static_cast<int>(coarse_site.size());
       coarse_site.push_back(static_cast<int>(s));
     }
-  CsrMatrix p;
+  Interpolation p;
   p.rows = static_cast<int>(site.size());
   p.cols = static_cast<int>(coarse_site.size());
   p.start.assign(site.size() + 1, 0);
@@ -93,14 +93,14 @@ CsrMatrix interpolation(const std::vector<int>& site, int width, int height,
         std::swap(entry[j], entry[j - 1]);
     for (int k = 0; k < m; ++k) {
       p.columns[static_cast<std::size_t>(p.start[f] + k)] = entry[k].first;
-      p.values[static_cast<std::size_t>(p.start[f] + k)] = entry[k].second;
+      p.values[static_cast<std::size_t>(p.start[f] + k)] = static_cast<float>(entry[k].second);
     }
   }
   return p;
 }
 
-CsrMatrix transpose(const CsrMatrix& a) {
-  CsrMatrix t;
+Interpolation transpose(const Interpolation& a) {
+  Interpolation t;
   t.rows = a.cols;
   t.cols = a.rows;
   t.start.assign(static_cast<std::size_t>(a.cols) + 1, 0);
@@ -121,7 +121,7 @@ CsrMatrix transpose(const CsrMatrix& a) {
 // P^T A P by Gustavson's row-by-row product with a dense accumulator: each coarse row I sums
 // w_iI a_ij w_jJ over the fine rows i that interpolate from I. Blocks of rows run in parallel,
 // each into its own arrays, concatenated in order: a row's sums do not depend on the partition.
-CsrMatrix galerkin(const CsrView& a, const CsrMatrix& p, const CsrMatrix& pt) {
+CsrMatrix galerkin(const CsrView& a, const Interpolation& p, const Interpolation& pt) {
   const int nc = p.cols;
   const int blocks = (nc + kRowBlock - 1) / kRowBlock;
   std::vector<std::vector<int>> block_columns(static_cast<std::size_t>(blocks));
@@ -246,9 +246,17 @@ struct MultigridPreconditioner::Impl {
       residual[i] = b[i] - s;
     }
     coarse.b.resize(coarse.a.rows);
-    multiply(level.restriction.view(), residual, coarse.b.data());
+    const Interpolation& pt = level.restriction;
+    double* coarse_b = coarse.b.data();
+#pragma omp parallel for schedule(static) if (pt.rows >= kParallelMin)
+    for (int i = 0; i < pt.rows; ++i) {
+      double s = 0;
+      for (int k = pt.start[i]; k < pt.start[i + 1]; ++k)
+        s += pt.values[k] * residual[pt.columns[k]];
+      coarse_b[i] = s;
+    }
     cycle(l + 1, coarse.b, coarse.x);
-    const CsrView p = level.prolong.view();
+    const Interpolation& p = level.prolong;
     const double* coarse_x = coarse.x.data();
     double* x = solution.data();
 #pragma omp parallel for schedule(static) if (n >= kParallelMin)
@@ -285,7 +293,7 @@ MultigridPreconditioner::MultigridPreconditioner(const CsrView& a, const std::ve
     fine.inverse_diagonal = inverse_diagonal(fine.a);
     impl_->levels.emplace_back();
     impl_->levels.back().owned = std::move(coarse);
-    impl_->levels.back().a = impl_->levels.back().owned.view();
+    impl_->levels.back().a = view(impl_->levels.back().owned);
     current_site = std::move(coarse_site);
     w = cw;
     h = ch;

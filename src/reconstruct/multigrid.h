@@ -28,16 +28,21 @@ struct CsrView {
   const double* values = nullptr;  // start[rows]
 };
 
-/// Compressed rows, owned.
-struct CsrMatrix {
+/// Compressed rows, owned. Value float for the interpolation, whose weights (1, 1/2, 1/4) are
+/// exact in single precision: half the bytes, the same products.
+template <class Value>
+struct Csr {
   int rows = 0, cols = 0;
   std::vector<int> start{0};
   std::vector<int> columns;
-  std::vector<double> values;
-  [[nodiscard]] CsrView view() const {
-    return {rows, cols, start.data(), columns.data(), values.data()};
-  }
+  std::vector<Value> values;
 };
+using CsrMatrix = Csr<double>;
+using Interpolation = Csr<float>;
+
+inline CsrView view(const CsrMatrix& a) {
+  return {a.rows, a.cols, a.start.data(), a.columns.data(), a.values.data()};
+}
 
 /// Loops shorter than this run on one thread: a parallel region costs microseconds, and more on a
 /// busy machine where each one waits for its slowest thread (the coarse levels are small).
