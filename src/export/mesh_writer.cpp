@@ -50,7 +50,7 @@ class ByteSink {
 
 // One 50-byte STL record per triangle. Records are formatted in parallel, a round of chunks at a
 // time into buffers of their own, and written in order: the same bytes for any number of threads,
-// and never more than a round's buffers (a few MB) besides the mesh.
+// and never more than a round's buffers (6.5 MB) besides the mesh.
 void write_stl(ByteSink& sink, const ReliefMesh& mesh) {
   char header[80] = {};
   std::strncpy(header, "binary STL written by basrelief", sizeof header - 1);
@@ -58,8 +58,8 @@ void write_stl(ByteSink& sink, const ReliefMesh& mesh) {
   const Eigen::Index nf = mesh.triangles.rows();
   sink.put(static_cast<std::uint32_t>(nf));
   constexpr std::size_t kRecord = 50;
-  constexpr Eigen::Index kChunk = Eigen::Index{1} << 15;
-  constexpr int kChunksPerRound = 16;
+  constexpr Eigen::Index kChunk = Eigen::Index{1} << 14;  // 0.8 MB of records
+  constexpr int kChunksPerRound = 8;
   std::vector<std::vector<char>> buffers(kChunksPerRound);
   for (Eigen::Index first = 0; first < nf; first += kChunk * kChunksPerRound) {
     const int chunks = static_cast<int>(
