@@ -363,6 +363,9 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
     in.notes.push_back("depth: background from " + in.depth_loaded.background_from + "; scale " +
                        std::to_string(in.depth_loaded.depth_scale) + " px per unit (" +
                        in.depth_loaded.depth_scale_from + ")");
+    if (in.depth_loaded.distance_channel)
+      in.notes.push_back(std::string("depth: the OpenEXR Z channel, a distance: read as ") +
+                         (cmd.invert ? "larger = nearer (--invert)" : "smaller = nearer"));
     for (const std::string& warning : in.depth_loaded.warnings)
       in.notes.push_back("warning: " + warning);
     return in;
@@ -625,7 +628,9 @@ void add_relief_options(CLI::App* relief, ReliefCommand& cmd) {
           CLI::IsMember({"paper", "direct", "weyrich2007", "sun2009", "schuller2014", "ji2014"}))
       ->capture_default_str();
   relief->add_flag("--invert", cmd.invert,
-                   "Depth input: smaller values are nearer (a distance image)");
+                   "Depth input: smaller values are nearer (a distance image); an OpenEXR Z "
+                   "channel is read as a distance already, and --invert reads it as larger = "
+                   "nearer");
   relief->add_option("--depth-scale", cmd.depth_scale,
                      "Depth input: height of one grey step (integers) or unit (floats) in pixels "
                      "(default: 8/16-bit: the whole range is half the longer side; float: 1, or "

@@ -950,6 +950,42 @@ TEST(DepthIo, FloatTiffAndExrAreReadAsPixelsWithNanBackground) {
   }
 }
 
+// A renderer's depth pass: an OpenEXR file with a Z channel alone, a distance from the camera
+// (larger = farther), the background far away (1e10, as Blender writes it). Read as a depth, the
+// nearest point is the highest; --invert reads the values as they are.
+TEST(DepthIo, AZOnlyExrIsADistanceImage) {
+  TempDir dir;
+  const int w = 16, h = 12;
+  std::vector<float> z(static_cast<std::size_t>(w) * h, 1e10f);
+  for (int r = 3; r < 9; ++r)
+    for (int c = 2; c < 13; ++c) z[static_cast<std::size_t>(r) * w + c] = 40.0f + 0.5f * c;
+  const Imath::Box2i window(Imath::V2i(0, 0), Imath::V2i(w - 1, h - 1));
+  Imf::Header header(window, window);
+  header.channels().insert("Z", Imf::Channel(Imf::FLOAT));
+  Imf::FrameBuffer frame;
+  frame.insert("Z",
+               Imf::Slice::Make(Imf::FLOAT, z.data(), window, sizeof(float), sizeof(float) * w));
+  {
+    Imf::OutputFile file(dir.file("z.exr").c_str(), header);
+    file.setFrameBuffer(frame);
+    file.writePixels(h);
+  }
+  EXPECT_EQ(br::image_kind(dir.file("z.exr")), br::ImageKind::Depth);
+  br::DepthLoadReport report;
+  const br::DepthImage d = br::load_depth_image(dir.file("z.exr"), {}, &report);
+  EXPECT_TRUE(report.distance_channel);
+  EXPECT_EQ(report.background_pixels, static_cast<std::size_t>(w * h - 6 * 11));
+  // Column 2 is the nearest (40), column 12 the farthest (45): heights 5 down to 0.
+  EXPECT_FLOAT_EQ(d.heights[3 * w + 2], 5.0f);
+  EXPECT_FLOAT_EQ(d.heights[3 * w + 12], 0.0f);
+  EXPECT_EQ(d.heights[0], 0.0f);
+  br::DepthLoadOptions as_is;
+  as_is.invert = true;
+  const br::DepthImage e = br::load_depth_image(dir.file("z.exr"), as_is);
+  EXPECT_FLOAT_EQ(e.heights[3 * w + 2], 0.0f);
+  EXPECT_FLOAT_EQ(e.heights[3 * w + 12], 5.0f);
+}
+
 TEST(DepthIo, RenderedDepthPngAndExrReadBackAsTheRender) {
   TempDir dir;
   br::RenderOptions view;

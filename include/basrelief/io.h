@@ -214,6 +214,9 @@ struct DepthLoadReport {
   std::string depth_scale_from;         ///< How it was chosen, for the user.
   double ground = 0;                    ///< The value (after invert) at height 0.
   double value_min = 0, value_max = 0;  ///< Of the object's values (after invert).
+  /// The values were OpenEXR's Z channel, a distance (larger = farther): read inverted, unless
+  /// invert was asked for.
+  bool distance_channel = false;
   /// What the user should know (one line each), e.g. an object mostly below its background.
   std::vector<std::string> warnings;
 };
@@ -225,7 +228,7 @@ DepthImage load_depth_image(const std::string& path, const DepthLoadOptions& opt
                             DepthLoadReport* report = nullptr);
 
 /// Decodes a depth image from the bytes of an 8/16-bit PNG (grey, grey + alpha, or RGB(A) with
-/// R = G = B), an 8/16-bit or 32-bit float TIFF, or an OpenEXR file (its Y channel, or R = G = B),
+/// R = G = B), an 8/16-bit or 32-bit float TIFF, or an OpenEXR file (its Y channel, R = G = B, or a Z channel alone: a distance, so read inverted),
 /// and finds its background, as depth_image_from_samples does.
 /// \throw IOError if the bytes are empty, truncated, corrupt or not an image.
 /// \throw InvalidInputError as depth_image_from_samples, and for too many pixels in the header.
@@ -235,7 +238,8 @@ DepthImage decode_depth_image(const std::uint8_t* data, std::size_t size,
 
 /// A depth image from raw samples (channels 1, 2 = grey + alpha, 3 or 4 with R = G = B), with the
 /// same rules as the files. Values v become heights (v' - ground) * depth_scale, with v' = v, or
-/// -v with invert, and ground the background's value (the rule) or else the smallest object v'.
+/// -v with invert, and ground the background's value (the rule) or else the smallest object v'
+/// (always the latter for an OpenEXR Z channel, whose background is the far plane).
 /// Background: the mask if given; else alpha < 0.5 if there is a non-opaque alpha channel; else
 /// the NaN pixels if there are any; else the border-connected constant value: the value held by
 /// at least a quarter of the border pixels (the most frequent one) and every pixel of that value

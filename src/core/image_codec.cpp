@@ -239,8 +239,10 @@ DecodedImage decode_exr(const std::uint8_t* data, std::size_t size, const std::s
       names = {"R", "G", "B"};
     else if (has("Y"))
       names = {"Y"};
+    else if (has("Z"))
+      names = {"Z"};
     else
-      throw InvalidInputError(name + " has no colour channels (R, G, B or Y)");
+      throw InvalidInputError(name + " has no colour or depth channels (R, G, B, Y or Z)");
     if (has("A") && !grey) names.push_back("A");
     check_image_size(std::int64_t{window.max.x} - window.min.x + 1,
                      std::int64_t{window.max.y} - window.min.y + 1, max_pixels, name);
@@ -258,6 +260,7 @@ DecodedImage decode_exr(const std::uint8_t* data, std::size_t size, const std::s
     out.width = w;
     out.height = h;
     out.depth = SampleDepth::F32;
+    out.distance = names.front() == std::string("Z");
     if (grey && ch == 3) {
       // A mask: nonzero where any colour channel is.
       auto reduced = std::make_shared<std::vector<float>>(static_cast<std::size_t>(w) * h);

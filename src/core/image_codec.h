@@ -40,6 +40,8 @@ struct ImageSamples {
   SampleDepth depth = SampleDepth::U8;
   const void* data = nullptr;
   std::size_t row_bytes = 0;  ///< Distance between the starts of two rows.
+  /// OpenEXR's Z channel (no colour): a distance from the camera, larger = farther.
+  bool distance = false;
   /// PNG only: tEXt chunks (keyword, Latin-1 text) written before the image data.
   std::vector<std::pair<std::string, std::string>> text;
 };

@@ -131,8 +131,10 @@ DepthImage build_depth_image(const SampleView& px, const std::string& name,
   rep.background_from = std::move(bg.from);
   rep.background_decision = std::move(bg.decision);
   for (std::string& warning : bg.warnings) rep.warnings.push_back(std::move(warning));
-  // The rule's value and a given colour are the ground (height 0).
-  const bool ground_from_rule = !bg.colour.empty();
+  // The rule's value and a given colour are the ground (height 0); but a distance pass's
+  // background is the far plane (1e10 in Blender's), not a floor: there the object's farthest
+  // point is the ground.
+  const bool ground_from_rule = !bg.colour.empty() && !px.distance;
   const double constant = ground_from_rule ? bg.colour[0] / unit : 0.0;
   // NaN holds no height: background whatever else says.
   for (std::size_t i = 0; i < n; ++i)
@@ -151,7 +153,10 @@ DepthImage build_depth_image(const SampleView& px, const std::string& name,
     throw InvalidInputError(name + " has no foreground: every pixel is background (" +
                             rep.background_decision + ")");
 
-  const double sign = options.invert ? -1.0 : 1.0;
+  // OpenEXR's Z is a distance (larger = farther): read inverted, and as it is when asked to invert.
+  rep.distance_channel = px.distance;
+  const bool invert = options.invert != px.distance;
+  const double sign = invert ? -1.0 : 1.0;
   const double half_side = 0.5 * std::max(w, h);
   double scale = options.depth_scale;
   if (scale > 0) {
@@ -173,8 +178,8 @@ DepthImage build_depth_image(const SampleView& px, const std::string& name,
     rep.depth_scale_from = "automatic: float values are pixels";
   }
   rep.depth_scale = scale;
-  rep.value_min = options.invert ? -hi : lo;
-  rep.value_max = options.invert ? -lo : hi;
+  rep.value_min = invert ? -hi : lo;
+  rep.value_max = invert ? -lo : hi;
   rep.ground = ground_from_rule ? sign * constant : rep.value_min;
 
   image.heights.assign(n, 0.0f);

@@ -22,6 +22,7 @@ SampleView view_of(const DecodedImage& decoded) {
   view.row_bytes = decoded.row_bytes;
   view.width = decoded.width;
   view.height = decoded.height;
+  view.distance = decoded.distance;
   view.channels = decoded.channels;
   view.type = sample_type_of(decoded.depth);
   return view;

@@ -20,6 +20,7 @@ struct SampleView {
   int width = 0, height = 0, channels = 0;
   SampleType type = SampleType::UInt8;
   FloatEncoding encoding = FloatEncoding::Auto;
+  bool distance = false;  ///< A distance image by its format's convention (OpenEXR's Z).
 };
 
 SampleType sample_type_of(SampleDepth depth);

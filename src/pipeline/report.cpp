@@ -72,6 +72,7 @@ std::string relief_report_json(const ReliefResult& result, std::size_t index,
                        {"ground_value", d.ground},
                        {"value_min", d.value_min},
                        {"value_max", d.value_max},
+                       {"distance_channel", d.distance_channel},
                        {"warnings", d.warnings}};
   } else {
     report["input"] = {{"path", context.input_path},

@@ -571,6 +571,63 @@ def uv_sphere(segments=48, rings=24):
     return vertices, np.array(tris)
 
 
+# --- Depth input ---------------------------------------------------------------------------
+
+
+def cone_heightmap(n=96, top=4000):
+    """A uint16 cone of `top` grey steps on a 0 background (ground), radius n/3."""
+    row, col = np.mgrid[0:n, 0:n]
+    r = np.hypot(col + 0.5 - n / 2, row + 0.5 - n / 2)
+    return np.round(np.clip(1 - r / (n / 3), 0, None) * top).astype(np.uint16)
+
+
+def test_depth_relief_direct_reproduces_the_heightmap_in_its_units():
+    grey = cone_heightmap()
+    r = basrelief.depth_relief(grey, mode="full", depth_scale=0.01)
+    assert r.mode == "full" and r.report["method"] == "direct"
+    assert r.report["input"]["kind"] == "depth"
+    n = grey.shape[0]
+    z = r.vertices[:, 2].reshape(n, n)  # full grid: one vertex a pixel, rows from the top
+    # Each grey step is 0.01 px of height: the mesh holds the heightmap to float rounding.
+    np.testing.assert_allclose(z, grey * 0.01, atol=1e-4)
+    # The error mesh of the same heightmap keeps its values at its vertices and the bound
+    # everywhere: within 0.5 px of height of every pixel.
+    e = basrelief.depth_relief(grey, mode="error", max_error=0.5, depth_scale=0.01)
+    assert e.triangles.shape[0] < r.triangles.shape[0] / 10
+    assert e.report["mesh"]["max_error_px"] <= 0.5
+    cols = (e.vertices[:, 0] - 0.5).astype(int)
+    rows = (n - 0.5 - e.vertices[:, 1]).astype(int)
+    np.testing.assert_allclose(e.vertices[:, 2], grey[rows, cols] * 0.01, atol=1e-4)
+
+
+def test_depth_relief_inverts_and_runs_the_depth_methods():
+    grey = cone_heightmap()
+    near = basrelief.depth_relief(grey, mode="full", depth_scale=0.01)
+    # A distance image of the same cone: the tip is the smallest value.
+    far = basrelief.depth_relief(
+        (4000 - grey.astype(np.int64)).astype(np.uint16),
+        mask=grey > 0,
+        mode="full",
+        depth_scale=0.01,
+        invert=True,
+    )
+    inside = (grey > 0).ravel()
+    np.testing.assert_allclose(
+        far.vertices[inside, 2] - far.vertices[inside, 2].min(),
+        near.vertices[inside, 2] - near.vertices[inside, 2].min(),
+        atol=1e-4,
+    )
+    for method in ("weyrich2007", "sun2009"):
+        m = basrelief.depth_relief(grey, method=method, mode="full", depth_scale=0.01)
+        assert m.report["method"] == method
+        assert np.all(np.isfinite(m.vertices)) and m.vertices[:, 2].max() > 0
+    with pytest.raises(TypeError, match="depth_relief"):
+        basrelief.relief(np.zeros((8, 8, 3), np.float32), invert=True)
+    with pytest.raises(basrelief.InvalidInputError) as caught:
+        basrelief.depth_relief(np.zeros((8, 8, 3), np.uint16))
+    assert caught.value.parameter == "depth"
+
+
 def test_render_a_sphere_gives_its_normals():
     vertices, triangles = uv_sphere()
     normals, foreground, depth = basrelief.render((vertices, triangles), size=96, margin=0.1)
