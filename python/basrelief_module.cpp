@@ -158,6 +158,7 @@ struct ReliefCall {
   std::size_t max_pixels = std::size_t{1} << 24;
   bool level_list = false;  // k was given as a list: the result is a list
   py::object progress = py::none();
+  br::DepthLoadOptions depth;  // depth_relief(): invert, depth_scale
 };
 
 std::string type_name(const py::handle& value) {
@@ -253,6 +254,26 @@ void apply_options(ReliefCall& call, const py::dict& kwargs, const std::string& 
       } else {
         o.levels.push_back(density_level(value));
       }
+    } else if (name == "method") {
+      o.method = choice<br::Method>(name, value,
+                                    {{"paper", br::Method::Paper},
+                                     {"direct", br::Method::Direct},
+                                     {"weyrich2007", br::Method::Weyrich2007},
+                                     {"sun2009", br::Method::Sun2009},
+                                     {"ji2014", br::Method::Ji2014}},
+                                    "method");
+    } else if ((name == "invert" || name == "depth_scale" || name == "blur" || name == "gamma") &&
+               function != "depth_relief") {
+      throw py::type_error(function + "() got an unexpected keyword argument '" + name +
+                           "' (an option of depth_relief())");
+    } else if (name == "invert") {
+      call.depth.invert = flag(name, value);
+    } else if (name == "depth_scale") {
+      call.depth.depth_scale = positive_or_none(name, value, "depth_scale");
+    } else if (name == "blur") {
+      o.depth_filter.blur_sigma = value.is_none() ? 0.0 : number(name, value);
+    } else if (name == "gamma") {
+      o.depth_filter.gamma = number(name, value);
     } else if (name == "beta") {
       o.params.beta = number(name, value);
     } else if (name == "delta") {
@@ -481,6 +502,35 @@ br::NormalImage image_from_array(const py::handle& normals, const py::handle& ma
   return br::normal_image_from_samples(samples, load, &report);
 }
 
+// An (H, W) or (H, W, 2) (grey + alpha) array of depths as the library's depth image, decoded
+// as files are (depth_image_from_samples: the same background rule, invert and depth scale).
+br::DepthImage depth_from_array(const py::handle& depth, const py::handle& mask,
+                                const ReliefCall& call, br::DepthLoadReport& report) {
+  py::array a = py::array::ensure(depth);
+  if (!a || !(a.ndim() == 2 || (a.ndim() == 3 && a.shape(2) == 2)))
+    invalid("depth must be an array of shape (H, W) or (H, W, 2) (with alpha)", "depth");
+  const std::optional<br::SampleType> type = sample_type(a);
+  if (!type)
+    invalid("depth must be a uint8, uint16, float32 or float64 array, not " +
+                std::string(py::str(a.dtype())),
+            "depth");
+  if (a.shape(0) > (1 << 24) || a.shape(1) > (1 << 24))
+    invalid("the image has more than 2^24 rows or columns", "max_pixels");
+  a = py::array::ensure(a, py::array::c_style);
+  br::PixelSamples samples;
+  samples.data = a.data();
+  samples.size_bytes = static_cast<std::size_t>(a.nbytes());
+  samples.height = static_cast<int>(a.shape(0));
+  samples.width = static_cast<int>(a.shape(1));
+  samples.channels = a.ndim() == 3 ? 2 : 1;
+  samples.type = *type;
+  br::DepthLoadOptions load = call.depth;
+  load.background = call.background;
+  load.max_pixels = call.max_pixels;
+  if (!mask.is_none()) load.mask_pixels = mask_pixels(mask, samples.width, samples.height);
+  return br::depth_image_from_samples(samples, load, &report);
+}
+
 // ---------------------------------------------------------------------------------------------
 // Results
 
@@ -532,6 +582,38 @@ py::object relief(const py::object& normals, const py::object& mask, const py::k
   br::ReportContext context;
   const auto start = Clock::now();
   const br::NormalImage image = image_from_array(normals, mask, call, context.load);
+  context.seconds_before = {{"decode", seconds_since(start)}};
+  const br::ReliefResult result =
+      without_gil(&bridge, [&] { return br::make_relief(image, call.options); });
+  context.seconds_after = {{"total", seconds_since(start)}};
+
+  if (!call.level_list) return py::cast(relief_of(result, 0, call.options, context));
+  py::list levels;
+  for (std::size_t i = 0; i < result.levels.size(); ++i)
+    levels.append(py::cast(relief_of(result, i, call.options, context)));
+  return levels;
+}
+
+py::object depth_relief(const py::object& depth, const py::object& mask, const py::kwargs& kwargs) {
+  ReliefCall call;
+  call.options.method = br::Method::Direct;
+  call.options.mesh = br::MeshMode::Error;
+  apply_options(call, kwargs, "depth_relief");
+  // As the command line: an error mesh within 0.2% of the height unless a stop rule is given.
+  br::ReliefOptions& o = call.options;
+  if (o.mesh == br::MeshMode::Error && o.max_error == 0 && o.max_error_fraction == 0 &&
+      o.triangles == 0)
+    o.max_error_fraction = 0.002;
+  br::validate(call.options);
+  ProgressBridge bridge;
+  bridge.set_callback(call.progress);
+  call.options.progress = bridge.function();
+
+  br::ReportContext context;
+  const auto start = Clock::now();
+  br::DepthLoadReport loaded;
+  const br::DepthImage image = depth_from_array(depth, mask, call, loaded);
+  context.depth_load = loaded;
   context.seconds_before = {{"decode", seconds_since(start)}};
   const br::ReliefResult result =
       without_gil(&bridge, [&] { return br::make_relief(image, call.options); });
@@ -921,6 +1003,15 @@ Options (keywords; None means "off"):
   progress        A callable (stage, fraction) called with the GIL held: at the start (0.0) and
                   end (1.0) of each long stage and at most every 20 ms in between. An exception
                   it raises stops the run and propagates; so does Ctrl-C.
+  method          How heights are made: 'paper' (the default of relief()), or, for
+                  depth_relief(), 'direct' (its default: the depth is the relief), 'weyrich2007',
+                  'sun2009' (our reading of those papers, with their defaults) or 'ji2014';
+                  'paper' on a depth runs on the depth's normals.
+  invert, depth_scale, blur, gamma
+                  depth_relief() only: smaller values are nearer (a distance image); height of
+                  one grey step (integer arrays) or unit (float arrays) in pixels (default: the
+                  whole integer range is half the longer side; floats are pixels); Gaussian blur
+                  of the heights (sigma, pixels); heights h become top * (h / top)^gamma.
 )";
 
 constexpr const char* kReliefDoc =
@@ -937,6 +1028,26 @@ mask     Optional (H, W) bool or uint8 array, nonzero = object; it overrides alp
 
 Returns a Relief, or a list of them (one per k, in order) when k is a list.
 Raises InvalidInputError for bad options or images, SolverError if the solve fails.
+)";
+
+constexpr const char* kDepthReliefDoc =
+    R"(depth_relief(depth, mask=None, *, method='direct', mode='error', invert=False, depth_scale=None, blur=None, gamma=1, ...) -> Relief | list[Relief]
+
+Builds a relief from a depth image or a heightmap (larger = nearer unless invert), as the
+command line's `relief DEPTH --input depth` does. The default, mode='error', is a heightmap
+mesher: the smallest mesh within max_error_percent=0.2 unless max_error, max_error_percent or
+triangles says otherwise; width_mm, height and solid make it a printable part. mode='adaptive'
+needs method='paper'.
+
+depth    (H, W) array: uint8/uint16 grey values (as in a PNG: depth_scale pixels each) or
+         float32/float64 values; or (H, W, 2), grey and alpha (< 0.5 of the range is background).
+         NaN values are background.
+mask     Optional (H, W) bool or uint8 array, nonzero = object; it overrides alpha, NaN and the
+         background rule. Without either, the background is the border-connected constant value
+         (see background).
+
+Returns a Relief (report['input'] says how the depth was read), or a list of them when k is a
+list. Raises InvalidInputError for bad options or images, SolverError if a solve fails.
 )";
 
 constexpr const char* kSessionDoc = R"(ReliefSession(normals, mask=None, **options)
@@ -1025,6 +1136,9 @@ PYBIND11_MODULE(_basrelief, m) {
     options.disable_function_signatures();
     m.def("relief", &relief, py::arg("normals"), py::arg("mask") = py::none(),
           (std::string(kReliefDoc) + kOptionsDoc).c_str());
+
+    m.def("depth_relief", &depth_relief, py::arg("depth"), py::arg("mask") = py::none(),
+          (std::string(kDepthReliefDoc) + kOptionsDoc).c_str());
 
     py::class_<Session> session(m, "ReliefSession",
                                 (std::string(kSessionDoc) + kOptionsDoc).c_str());

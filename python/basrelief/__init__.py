@@ -3,6 +3,7 @@
     import basrelief
     r = basrelief.relief(normals)            # (H, W, 3) array -> Relief
     r.vertices, r.triangles, r.report        # (V, 3) float64, (F, 3) int32, dict
+    h = basrelief.depth_relief(depth, mode="error", max_error_percent=0.2)  # a heightmap's mesh
 
 See help(basrelief.relief) for every option and help(basrelief.ReliefSession) for live editing.
 """
@@ -17,6 +18,7 @@ from ._basrelief import (
     SolverError,
     __doc__ as _extension_doc,
     __version__,
+    depth_relief,
     load_normal_image,
     make_solid,
     read_mesh,
@@ -37,6 +39,7 @@ __all__ = [
     "ReliefSession",
     "SolverError",
     "__version__",
+    "depth_relief",
     "load_normal_image",
     "make_solid",
     "read_mesh",

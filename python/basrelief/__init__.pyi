@@ -11,6 +11,8 @@ import numpy.typing as npt
 __version__: str
 REPORT_SCHEMA_VERSION: int
 
+Method = Literal["paper", "direct", "weyrich2007", "sun2009", "ji2014"]
+
 class Error(Exception):
     """Base of the errors basrelief raises; str(error) is one line meant for the user."""
 
@@ -76,6 +78,7 @@ def relief(
     normals: npt.ArrayLike,
     mask: Optional[npt.ArrayLike] = None,
     *,
+    method: Literal["paper", "ji2014"] = "paper",
     mode: Mode = "adaptive",
     k: Level = ...,
     beta: float = 0.1,
@@ -114,6 +117,7 @@ def relief(
     normals: npt.ArrayLike,
     mask: Optional[npt.ArrayLike] = None,
     *,
+    method: Literal["paper", "ji2014"] = "paper",
     mode: Mode = "adaptive",
     k: Sequence[Level],
     beta: float = 0.1,
@@ -147,6 +151,32 @@ def relief(
     max_pixels: int = 1 << 24,
     progress: Optional[Progress] = None,
 ) -> list[Relief]: ...
+
+def depth_relief(
+    depth: npt.ArrayLike,
+    mask: Optional[npt.ArrayLike] = None,
+    *,
+    method: Method = "direct",
+    mode: Mode = "error",
+    invert: bool = False,
+    depth_scale: Optional[float] = None,
+    blur: Optional[float] = None,
+    gamma: float = 1.0,
+    triangles: Optional[int] = None,
+    max_error: Optional[float] = None,
+    max_error_percent: Optional[float] = None,
+    triangulation: Literal["data", "delaunay"] = "data",
+    cutout: bool = False,
+    width_mm: Optional[float] = None,
+    height: Optional[float] = None,
+    solid: bool = False,
+    base: Optional[float] = None,
+    origin: Literal["image", "bottom", "top", "center"] = "image",
+    background: str = "auto",
+    max_pixels: int = 1 << 24,
+    progress: Optional[Progress] = None,
+    **options: object,
+) -> Union[Relief, list[Relief]]: ...
 
 class ReliefSession:
     """A relief kept live for editing (the factorised system is kept across edits)."""

@@ -584,7 +584,7 @@ def cone_heightmap(n=96, top=4000):
 def test_depth_relief_direct_reproduces_the_heightmap_in_its_units():
     grey = cone_heightmap()
     r = basrelief.depth_relief(grey, mode="full", depth_scale=0.01)
-    assert r.mode == "full" and r.report["method"] == "direct"
+    assert r.mode == "full" and r.report["method"]["name"] == "direct"
     assert r.report["input"]["kind"] == "depth"
     n = grey.shape[0]
     z = r.vertices[:, 2].reshape(n, n)  # full grid: one vertex a pixel, rows from the top
@@ -619,13 +619,17 @@ def test_depth_relief_inverts_and_runs_the_depth_methods():
     )
     for method in ("weyrich2007", "sun2009"):
         m = basrelief.depth_relief(grey, method=method, mode="full", depth_scale=0.01)
-        assert m.report["method"] == method
+        assert m.report["method"]["name"] == method
         assert np.all(np.isfinite(m.vertices)) and m.vertices[:, 2].max() > 0
     with pytest.raises(TypeError, match="depth_relief"):
         basrelief.relief(np.zeros((8, 8, 3), np.float32), invert=True)
     with pytest.raises(basrelief.InvalidInputError) as caught:
         basrelief.depth_relief(np.zeros((8, 8, 3), np.uint16))
     assert caught.value.parameter == "depth"
+    # The default: an error mesh within 0.2% of the height, as the command line's.
+    d = basrelief.depth_relief(grey, depth_scale=0.01)
+    assert d.mode == "error"
+    assert d.report["mesh"]["max_error_percent_of_height"] <= 0.2
 
 
 def test_render_a_sphere_gives_its_normals():
