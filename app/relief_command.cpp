@@ -528,7 +528,9 @@ int run_relief(const ReliefCommand& cmd) {
     br::validate(options, input.depth);
   else
     br::validate(options, input.normals);
-  if (input.is_depth)
+  // A model for schuller2014 goes to the library whole (its image is rendered there): no image
+  // to estimate from here.
+  if (!input.is_model && input.is_depth)
     require_memory(cmd, options, input.depth.width, input.depth.height, input.depth.foreground);
   else if (!input.is_model)
     require_memory(cmd, options, input.normals.width, input.normals.height,

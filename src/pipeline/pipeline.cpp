@@ -497,10 +497,13 @@ std::size_t estimate_peak_bytes(int width, int height, const ReliefOptions& opti
   const double solve = 16 * pixels + 272 * object;
   // The image, the grid mesh without normals (41), the heights (8) and the relief (48); a solid
   // adds its copy of the relief and the walls.
-  const double full_result = (109 + (options.solid ? 60 : 0)) * pixels;
+  // With measure_appearance (the CLI's --report) the metric's per-pixel fields come on top of
+  // the result (measured +41 B/px at 4096 px).
+  const double appearance = options.measure_appearance ? 48 * pixels : 0.0;
+  const double full_result = (109 + (options.solid ? 60 : 0)) * pixels + appearance;
   // Error mode after the solve: the image, the heights twice (the solve's and the metrics'
   // reference) and the error mesher's per-pixel state.
-  const double error_mesh = (12 + 16 + 40) * pixels;
+  const double error_mesh = (12 + 16 + 40) * pixels + appearance;
   double bytes = 0;
   switch (options.mesh) {
     case MeshMode::Full:
@@ -512,7 +515,7 @@ std::size_t estimate_peak_bytes(int width, int height, const ReliefOptions& opti
     case MeshMode::Adaptive:
       // Features, distances, density and the CVT per pixel (measured 88 B/px at 4096 px before
       // issue 14), plus the full-resolution reference when it is compared.
-      bytes = 100 * pixels + (options.compare_with_full ? solve : 0.0);
+      bytes = 100 * pixels + appearance + (options.compare_with_full ? solve : 0.0);
       break;
   }
   constexpr double kFixed = 64.0 * (1 << 20);  // libraries, buffers, small levels

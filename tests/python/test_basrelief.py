@@ -332,31 +332,31 @@ def test_progress_reports_stages_and_its_exceptions_stop_the_run():
 
 
 def test_the_gil_is_released_while_the_library_works():
-    # Between the end of "mesh" and the start of "solve" the library assembles and factorises
-    # the system without calling back. Another Python thread woken at the end of "mesh" runs at
-    # once when the GIL is free; were it held, the thread would run only when the next callback
-    # enters Python, just before "solve" starts.
+    # Full mode solves first (the grid mesh is built after the solve, issue 14): between the start
+    # and the end of "solve" a direct solve assembles and factorises the system without calling
+    # back. Another Python thread woken at the start of "solve" runs at once when the GIL is free;
+    # were it held, the thread would run only when the next callback enters Python, at its end.
     normals, inside, _ = spherical_cap(192)
-    mesh_done = threading.Event()
+    solve_started = threading.Event()
     times = {}
 
     def progress(stage, fraction):
-        if stage == "mesh" and fraction == 1.0:
-            times["mesh"] = time.perf_counter()
-            mesh_done.set()
         if stage == "solve" and fraction == 0.0:
-            times["solve"] = time.perf_counter()
+            times["start"] = time.perf_counter()
+            solve_started.set()
+        if stage == "solve" and fraction == 1.0:
+            times["end"] = time.perf_counter()
 
     def other():
-        mesh_done.wait(30)
+        solve_started.wait(30)
         times["other"] = time.perf_counter()
 
     thread = threading.Thread(target=other)
     thread.start()
     basrelief.relief(normals, inside, mode="full", solver="direct", progress=progress)
     thread.join()
-    factorising = times["solve"] - times["mesh"]
-    assert times["solve"] - times["other"] > 0.5 * factorising, times
+    factorising = times["end"] - times["start"]
+    assert times["end"] - times["other"] > 0.5 * factorising, times
 
 
 def test_ctrl_c_interrupts_the_library():
