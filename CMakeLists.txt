@@ -101,6 +101,7 @@ add_library(basrelief SHARED
   src/methods/ji2014.cpp
   src/pipeline/pipeline.cpp
   src/pipeline/report.cpp
+  src/edit/brushes.cpp
 )
 add_library(basrelief::basrelief ALIAS basrelief)
 target_include_directories(basrelief
@@ -127,6 +128,55 @@ add_executable(basrelief_cli app/main.cpp app/cli.cpp app/output_files.cpp app/r
   app/render_command.cpp app/compare_command.cpp app/batch_command.cpp)
 set_target_properties(basrelief_cli PROPERTIES OUTPUT_NAME basrelief)
 target_link_libraries(basrelief_cli PRIVATE basrelief CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+# `basrelief studio` (issue 15): a local HTTP server (cpp-httplib) and a page with three.js.
+# Debian builds cpp-httplib as a shared library with a header whose class layouts depend on the
+# feature macros its pkg-config file sets (TLS, zlib, brotli): found by pkg-config so they match.
+# three.js (and playwright-core, for the browser test) come from npm: `npm ci` installs the
+# versions web/package-lock.json pins into the build tree; the page's files and three's module
+# build are then compiled into the binary, so nothing is fetched or read from disk at run time.
+option(BASRELIEF_STUDIO "Build `basrelief studio` (needs cpp-httplib and npm)" ON)
+if(BASRELIEF_STUDIO)
+  pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+  find_program(NPM_EXECUTABLE npm REQUIRED)
+  set(BASRELIEF_WEB_DIR ${CMAKE_CURRENT_BINARY_DIR}/web)
+  set(web_stamp ${BASRELIEF_WEB_DIR}/node_modules/.package-lock.json)
+  file(MAKE_DIRECTORY ${BASRELIEF_WEB_DIR})
+  add_custom_command(OUTPUT ${web_stamp}
+    COMMAND ${CMAKE_COMMAND} -E copy ${CMAKE_CURRENT_SOURCE_DIR}/web/package.json
+      ${CMAKE_CURRENT_SOURCE_DIR}/web/package-lock.json ${BASRELIEF_WEB_DIR}
+    COMMAND ${NPM_EXECUTABLE} ci --no-audit --no-fund --loglevel=error
+    COMMAND ${CMAKE_COMMAND} -E touch ${web_stamp}
+    WORKING_DIRECTORY ${BASRELIEF_WEB_DIR}
+    DEPENDS web/package.json web/package-lock.json
+    COMMENT "npm ci: three.js for the studio's page, playwright-core for its browser test")
+  set(three ${BASRELIEF_WEB_DIR}/node_modules/three)
+  set(studio_assets
+    "/|text/html|${CMAKE_CURRENT_SOURCE_DIR}/web/index.html"
+    "/studio.js|text/javascript|${CMAKE_CURRENT_SOURCE_DIR}/web/studio.js"
+    "/studio.css|text/css|${CMAKE_CURRENT_SOURCE_DIR}/web/studio.css"
+    "/examples/medallion.png|image/png|${CMAKE_CURRENT_SOURCE_DIR}/examples/medallion.png"
+    "/three/three.module.js|text/javascript|${three}/build/three.module.js"
+    "/three/three.core.js|text/javascript|${three}/build/three.core.js"
+    "/three/OrbitControls.js|text/javascript|${three}/examples/jsm/controls/OrbitControls.js"
+    "/three/LICENSE|text/plain|${three}/LICENSE")
+  set(studio_asset_files ${CMAKE_CURRENT_SOURCE_DIR}/web/index.html
+    ${CMAKE_CURRENT_SOURCE_DIR}/web/studio.js ${CMAKE_CURRENT_SOURCE_DIR}/web/studio.css
+    ${CMAKE_CURRENT_SOURCE_DIR}/examples/medallion.png)
+  file(GENERATE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/studio_assets.list CONTENT "${studio_assets}")
+  add_custom_command(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/studio_assets.cpp
+    COMMAND ${CMAKE_COMMAND} -DOUT=${CMAKE_CURRENT_BINARY_DIR}/studio_assets.cpp
+      -DLIST=${CMAKE_CURRENT_BINARY_DIR}/studio_assets.list
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/embed_assets.cmake
+    DEPENDS ${studio_asset_files} ${web_stamp} ${CMAKE_CURRENT_BINARY_DIR}/studio_assets.list
+      cmake/embed_assets.cmake
+    COMMENT "Embedding the studio's page and three.js")
+  target_sources(basrelief_cli PRIVATE app/studio_command.cpp app/studio/studio_server.cpp
+    app/studio/studio_params.cpp ${CMAKE_CURRENT_BINARY_DIR}/studio_assets.cpp)
+  target_include_directories(basrelief_cli PRIVATE app app/studio)
+  target_compile_definitions(basrelief_cli PRIVATE BASRELIEF_STUDIO=1)
+  target_link_libraries(basrelief_cli PRIVATE PkgConfig::HTTPLIB)
+endif()
 
 # Renders the example normal image that ships in examples/.
 add_executable(make_example_scene examples/make_example_scene.cpp)

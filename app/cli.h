@@ -107,5 +107,6 @@ Command add_render_command(CLI::App& app);
 Command add_preview_command(CLI::App& app);
 Command add_compare_command(CLI::App& app);
 Command add_batch_command(CLI::App& app);
+Command add_studio_command(CLI::App& app);
 
 }  // namespace basrelief::cli

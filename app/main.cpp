@@ -19,7 +19,10 @@ namespace br = basrelief;
 namespace cli = basrelief::cli;
 
 int main(int argc, char** argv) {
-  basrelief::cli::prepare_heap();
+  // The studio runs for hours with sessions coming and going: it gives freed memory back to the
+  // system, which prepare_heap's settings (for one run) would keep.
+  const bool studio = argc > 1 && std::string(argv[1]) == "studio";
+  if (!studio) basrelief::cli::prepare_heap();
   basrelief::cli::install_signal_cleanup();
   CLI::App app{"basrelief: bas-relief meshes from normal images"};
   app.require_subcommand(1);
@@ -27,7 +30,11 @@ int main(int argc, char** argv) {
 
   const std::vector<cli::Command> commands = {
       cli::add_relief_command(app), cli::add_render_command(app), cli::add_preview_command(app),
-      cli::add_compare_command(app), cli::add_batch_command(app)};
+      cli::add_compare_command(app), cli::add_batch_command(app),
+#ifdef BASRELIEF_STUDIO
+      cli::add_studio_command(app),
+#endif
+  };
   const char* exit_codes =
       "Exit codes: 0 done; 2 bad input, a bad option value or an output that cannot be written "
       "(one line on stderr, nothing written); 3 the solver failed on a valid problem; 1 a bug "

@@ -74,12 +74,8 @@ std::string with_suffix(const std::string& path, const std::string& suffix) {
 }
 
 // The mesh mode asked for, or the default: the paper's adaptive mesh when an option only it uses
-// is given, else the error-driven mesh within kDefaultMaxErrorPercent (measured by `make paper`:
-// at the same facet count it lands 10-20 times closer to the full-resolution relief than the
-// adaptive mesh, in about the same time at 1024 px; the armadillo at 1024 px: 186k triangles
-// within 0.2% against adaptive k = 5/9's 277k with 6% max error).
-constexpr double kDefaultMaxErrorPercent = 0.2;
-
+// is given, else the error-driven mesh within the library's default bound
+// (kDefaultMaxErrorFraction, pipeline.h).
 std::string mesh_of(const ReliefCommand& cmd) {
   if (cmd.full) return "full";
   if (!cmd.mesh.empty()) return cmd.mesh;
@@ -87,9 +83,6 @@ std::string mesh_of(const ReliefCommand& cmd) {
 }
 
 // What only the command line can get wrong: paths, extensions, flags that contradict.
-// Slicers read STL and 3MF coordinates as millimetres: a 1024 px image taken 1:1 is a 1 m plaque
-// no printer takes. 100 mm fits every common bed and is a usual plaque size.
-constexpr double kDefaultWidthMm = 100;
 
 // The mesh's format: --format for standard output (binary STL unless said), else the extension,
 // which --format may repeat but not contradict.
@@ -113,8 +106,7 @@ br::MeshFormat mesh_format(const ReliefCommand& cmd) {
 std::string output_units(const ReliefCommand& cmd) {
   if (!cmd.units.empty()) return cmd.units;
   if (cmd.width_mm) return "mm";
-  const br::MeshFormat format = mesh_format(cmd);
-  return format == br::MeshFormat::Stl || format == br::MeshFormat::ThreeMf ? "mm" : "px";
+  return br::is_millimetre_format(mesh_format(cmd)) ? "mm" : "px";
 }
 
 std::string format_name(br::MeshFormat format) {
@@ -180,9 +172,7 @@ void validate_command(const ReliefCommand& cmd) {
 br::ReliefOptions relief_options(const ReliefCommand& cmd) {
   br::ReliefOptions o;
   const std::string mesh = mesh_of(cmd);
-  o.mesh = mesh == "full"    ? br::MeshMode::Full
-           : mesh == "error" ? br::MeshMode::Error
-                             : br::MeshMode::Adaptive;
+  o.mesh = br::parse_mesh_mode(mesh);
   const std::map<std::string, br::Method> methods = {{"paper", br::Method::Paper},
                                                      {"direct", br::Method::Direct},
                                                      {"weyrich2007", br::Method::Weyrich2007},
@@ -218,8 +208,6 @@ br::ReliefOptions relief_options(const ReliefCommand& cmd) {
   o.cvt_iterations = cmd.cvt_iterations;
   o.seed = cmd.seed;
   if (cmd.triangles) o.triangles = static_cast<std::size_t>(std::max(0L, *cmd.triangles));
-  if (mesh == "error" && !cmd.triangles && cmd.max_error.empty())
-    o.max_error_fraction = kDefaultMaxErrorPercent / 100.0;
   if (!cmd.max_error.empty()) {
     std::string e = cmd.max_error;
     const bool percent = e.back() == '%';
@@ -237,7 +225,7 @@ br::ReliefOptions relief_options(const ReliefCommand& cmd) {
   o.params.beta = cmd.beta;
   o.params.delta = cmd.delta;
   o.params.max_slope = cmd.max_slope;
-  o.params.energy = cmd.energy == "gradient" ? br::Energy::Gradient : br::Energy::Paper;
+  o.params.energy = br::parse_energy(cmd.energy);
   o.params.facet_target =
       cmd.facet_target == "pixels" ? br::FacetTarget::Pixels : br::FacetTarget::Vertices;
   const std::map<std::string, br::SolverKind> solvers = {{"auto", br::SolverKind::Auto},
@@ -247,7 +235,6 @@ br::ReliefOptions relief_options(const ReliefCommand& cmd) {
   o.params.solver = solvers.at(cmd.solver);
   o.scale.height = cmd.height.value_or(0.0);
   o.scale.width_mm = cmd.width_mm.value_or(0.0);
-  if (!cmd.width_mm && output_units(cmd) == "mm") o.scale.width_mm = kDefaultWidthMm;
   o.solid = cmd.solid;
   o.base = cmd.base.value_or(0.0);
   o.origin = cmd.origin == "bottom"   ? br::Origin::Bottom
@@ -261,6 +248,7 @@ br::ReliefOptions relief_options(const ReliefCommand& cmd) {
                         (cmd.compare_full || (!cmd.report.empty() && !cmd.no_compare_full));
   o.keep_density = !cmd.save_density.empty();
   o.measure_appearance = !cmd.report.empty();
+  br::apply_front_end_defaults(o, output_units(cmd) == "mm");
   return o;
 }
 
@@ -457,7 +445,7 @@ int run_relief(const ReliefCommand& cmd) {
     br::validate(options, input.normals);
   for (const std::string& note : input.notes) progress.note(note);
   if (!cmd.width_mm && output_units(cmd) == "mm")
-    progress.note("units: mm, " + number(kDefaultWidthMm) + " mm wide (" +
+    progress.note("units: mm, " + number(br::kDefaultWidthMm) + " mm wide (" +
                   (cmd.units.empty() ? "the default for " + format_name(mesh_format(cmd))
                                      : std::string("--units mm")) +
                   "; --width-mm sets the width, --units px keeps pixels)");
@@ -493,9 +481,7 @@ int run_relief(const ReliefCommand& cmd) {
       context.bytes_written.emplace_back(
           "heightmap", files.write(with_suffix(cmd.heightmap, suffix), [&](std::ostream& out) {
             context.heightmap_z_white =
-                level.z_scale * br::write_heightmap(out, br::lift(level.planar, level.heights),
-                                                    width, height,
-                                                    {level.z_scale, level.units, level.offset.z()});
+                level.z_scale * br::write_heightmap(out, level, width, height);
           }));
     if (!cmd.save_triangulation.empty())
       files.write(with_suffix(cmd.save_triangulation, suffix), [&](std::ostream& out) {

@@ -62,6 +62,15 @@ ReliefMesh make_solid(const ReliefMesh& relief, double base);
 /// are taken as millimetres).
 enum class MeshFormat { Stl, Ply, Obj, ThreeMf };
 
+/// True for the formats slicers read as millimetres (STL and 3MF): a front end writes them in
+/// millimetres unless told otherwise, and PLY and OBJ in pixels.
+bool is_millimetre_format(MeshFormat format);
+
+/// The width a relief written in millimetres gets when none is asked for: slicers read STL and
+/// 3MF coordinates as millimetres, and a 1024 px image taken 1:1 is a 1 m plaque no printer
+/// takes. 100 mm fits every common bed and is a usual plaque size.
+inline constexpr double kDefaultWidthMm = 100;
+
 /// The mesh format of a path's extension (.stl, .ply, .obj, .3mf, any case).
 /// \throw InvalidInputError for another extension.
 MeshFormat mesh_format_of(const std::string& path);

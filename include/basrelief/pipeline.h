@@ -54,6 +54,21 @@ struct DensityLevel {
 /// \throw InvalidInputError (parameter "levels") if it is not a number >= 0.
 DensityLevel parse_density_level(const std::string& text);
 
+/// Parses "adaptive", "full" or "error".
+/// \throw InvalidInputError (parameter "mesh") for anything else.
+MeshMode parse_mesh_mode(const std::string& text);
+/// (mesh_mode_name, report.h, gives the names back.)
+/// Parses "gradient" or "paper" (the facet energy, reconstruct.h).
+/// \throw InvalidInputError (parameter "params.energy") for anything else.
+Energy parse_energy(const std::string& text);
+
+/// The height error error-driven meshing stops at when it is given no bound (neither a triangle
+/// budget nor an error), as a fraction of the relief's height range. Measured by `make paper`:
+/// at the same facet count the error mesh lands 10-20 times closer to the full-resolution relief
+/// than the adaptive mesh, in about the same time at 1024 px (the armadillo at 1024 px: 186k
+/// triangles within 0.2% against adaptive k = 5/9's 277k with 6% max error).
+inline constexpr double kDefaultMaxErrorFraction = 0.002;
+
 /// Everything make_relief needs besides the image. Units: pixels unless said otherwise.
 struct ReliefOptions {
   /// How heights are computed. Paper takes a normal image (or a depth image's normals); the
@@ -125,6 +140,13 @@ struct ReliefOptions {
   /// the thread that called make_relief.
   ProgressCallback progress;
 };
+
+/// Fills in what front ends leave to defaults, so that every front end (the command line, the
+/// studio) builds the same relief from the same choices: Error mode without a triangle budget or
+/// an error bound gets max_error_fraction = kDefaultMaxErrorFraction; a relief written in
+/// millimetres (`millimetres`) without a width gets scale.width_mm = kDefaultWidthMm
+/// (export.h).
+void apply_front_end_defaults(ReliefOptions& options, bool millimetres);
 
 /// Checks options before any work: the same rules make_relief applies, without an image.
 /// \throw InvalidInputError naming the option concerned in parameter().
@@ -214,6 +236,11 @@ struct ReliefResult {
   StageTimes seconds;   ///< Stages shared by all levels (features, distance, full reference).
   std::vector<ReliefLevel> levels;  ///< One per density level (Adaptive), else one.
 };
+
+/// Writes a level's CAM heightmap (write_heightmap, export.h) of its width x height image: its
+/// heights in pixel units, the grey levels labelled in its output units and origin. Returns the
+/// white level in pixels. \throw as write_heightmap.
+double write_heightmap(std::ostream& out, const ReliefLevel& level, int width, int height);
 
 /// Builds the relief(s) of a normal image: mesh, solve, error-driven remeshing, output scale and
 /// solid, with the figures of every stage. Deterministic for given options. Method::Ji2014 makes

@@ -196,6 +196,10 @@ MeshFormat mesh_format_of(const std::string& path) {
                           "': unknown mesh extension (use .stl, .3mf, .ply or .obj)");
 }
 
+bool is_millimetre_format(MeshFormat format) {
+  return format == MeshFormat::Stl || format == MeshFormat::ThreeMf;
+}
+
 bool is_mesh_extension(const std::string& path) {
   const std::string ext = detail::lower_extension(path);
   return ext == ".stl" || ext == ".ply" || ext == ".obj" || ext == ".3mf";

@@ -319,6 +319,31 @@ HeightError zero_error(const Eigen::VectorXd& heights, const NormalImage& image)
 
 }  // namespace
 
+MeshMode parse_mesh_mode(const std::string& text) {
+  if (text == "adaptive") return MeshMode::Adaptive;
+  if (text == "full") return MeshMode::Full;
+  if (text == "error") return MeshMode::Error;
+  throw InvalidInputError("a mesh mode is adaptive, full or error, not '" + text + "'", "mesh");
+}
+
+Energy parse_energy(const std::string& text) {
+  if (text == "gradient") return Energy::Gradient;
+  if (text == "paper") return Energy::Paper;
+  throw InvalidInputError("an energy is gradient or paper, not '" + text + "'", "params.energy");
+}
+
+double write_heightmap(std::ostream& out, const ReliefLevel& level, int width, int height) {
+  return write_heightmap(out, lift(level.planar, level.heights), width, height,
+                         {level.z_scale, level.units, level.offset.z()});
+}
+
+void apply_front_end_defaults(ReliefOptions& options, bool millimetres) {
+  if (options.mesh == MeshMode::Error && options.triangles == 0 && options.max_error == 0 &&
+      options.max_error_fraction == 0)
+    options.max_error_fraction = kDefaultMaxErrorFraction;
+  if (millimetres && options.scale.width_mm == 0) options.scale.width_mm = kDefaultWidthMm;
+}
+
 DensityLevel parse_density_level(const std::string& text) {
   DensityLevel level;
   try {
