@@ -40,4 +40,14 @@ inline void prepare_heap() {
   std::free(block);  // stays in the heap (trim threshold above), advised, for what follows
 }
 
+// The studio's heap: a server that runs for hours while sessions of hundreds of megabytes come
+// and go must give their memory back. glibc raises its mmap threshold each time a large block is
+// freed, after which large arrays come from the heap and fragment it; a fixed threshold keeps
+// them in mappings of their own, returned to the system when freed. Fewer arenas (one per
+// thread by default, up to 8 per core) leave less memory stranded between them.
+inline void prepare_server_heap() {
+  mallopt(M_MMAP_THRESHOLD, 256 * 1024);
+  mallopt(M_ARENA_MAX, 4);
+}
+
 }  // namespace basrelief::cli

@@ -22,7 +22,10 @@ int main(int argc, char** argv) {
   // The studio runs for hours with sessions coming and going: it gives freed memory back to the
   // system, which prepare_heap's settings (for one run) would keep.
   const bool studio = argc > 1 && std::string(argv[1]) == "studio";
-  if (!studio) basrelief::cli::prepare_heap();
+  if (studio)
+    basrelief::cli::prepare_server_heap();
+  else
+    basrelief::cli::prepare_heap();
   basrelief::cli::install_signal_cleanup();
   CLI::App app{"basrelief: bas-relief meshes from normal images"};
   app.require_subcommand(1);

@@ -23,6 +23,7 @@ add_executable(basrelief_tests
   test_background.cpp
   test_schuller2014.cpp
   test_ji2014.cpp
+  test_edit.cpp
 )
 # OpenEXR writes the EXR files OpenCV cannot (tiles, offset data windows, half floats).
 # libpng and libtiff write the files of other writers' layouts (interlaced, tiled, planes, ...);
@@ -84,4 +85,17 @@ if(BASRELIEF_BENCH)
     BASRELIEF_PAPER="$<TARGET_FILE:basrelief_paper>")
   add_dependencies(basrelief_paper_tests basrelief_paper)
   gtest_discover_tests(basrelief_paper_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endif()
+
+# `basrelief studio` (issue 15): the server end to end over loopback, on ephemeral ports.
+if(BASRELIEF_STUDIO)
+  add_executable(basrelief_studio_tests test_studio_server.cpp)
+  target_link_libraries(basrelief_studio_tests PRIVATE basrelief GTest::gtest_main
+    nlohmann_json::nlohmann_json PkgConfig::HTTPLIB)
+  target_compile_definitions(basrelief_studio_tests PRIVATE
+    BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
+    BASRELIEF_EXAMPLE="${PROJECT_SOURCE_DIR}/examples/medallion.png")
+  add_dependencies(basrelief_studio_tests basrelief_cli)
+  gtest_discover_tests(basrelief_studio_tests DISCOVERY_TIMEOUT 60
+    PROPERTIES LABELS studio TIMEOUT 180)
 endif()
