@@ -98,4 +98,16 @@ if(BASRELIEF_STUDIO)
   add_dependencies(basrelief_studio_tests basrelief_cli)
   gtest_discover_tests(basrelief_studio_tests DISCOVERY_TIMEOUT 60
     PROPERTIES LABELS studio TIMEOUT 180)
+
+  # The page in Debian's chromium, headless, driven by playwright-core (installed by the build's
+  # `npm ci`); skipped (exit 77) when chromium is not installed. About 15 s.
+  find_program(NODE_EXECUTABLE node)
+  if(NODE_EXECUTABLE)
+    add_test(NAME studio_browser
+      COMMAND ${NODE_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/browser/studio_test.mjs
+        --cli $<TARGET_FILE:basrelief_cli> --modules ${BASRELIEF_WEB_DIR}/node_modules
+        --chromium /usr/bin/chromium)
+    set_tests_properties(studio_browser PROPERTIES SKIP_RETURN_CODE 77 LABELS "studio;browser"
+      TIMEOUT 120)
+  endif()
 endif()
