@@ -218,3 +218,28 @@ TEST(Edit, ARaiseStrokeLiftsTheReliefOnlyUnderIt) {
 }
 
 }  // namespace
+
+namespace {
+
+// The session recomputes only the facet targets a stroke touches (update_facet_target_slopes):
+// the heights must be those of a full recomputation, which set_options with unchanged options
+// forces, to the bit.
+TEST(Edit, ASessionsIncrementalTargetsEqualAFullRecomputation) {
+  br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 160, 160);
+  br::ReliefOptions options;  // adaptive, pixel targets
+  br::ReliefSession session(image, options);
+  br::Stroke s = dab(br::Brush::Raise, 60, 70, 14, 0.5);
+  s.points.emplace_back(100, 90);
+  br::apply_stroke(image, s);
+  session.set_normals(image.normals);
+  br::apply_stroke(image, dab(br::Brush::Smooth, 120, 40, 9, 0.8));
+  session.set_normals(image.normals);
+  EXPECT_FALSE(session.last_update().remeshed);
+  const Eigen::VectorXd incremental = session.level().heights;
+  session.set_options(session.options());
+  EXPECT_FALSE(session.last_update().remeshed);
+  ASSERT_EQ(session.level().heights.size(), incremental.size());
+  EXPECT_EQ((session.level().heights - incremental).cwiseAbs().maxCoeff(), 0.0);
+}
+
+}  // namespace

@@ -13,6 +13,7 @@ const studio = {
   figures: null,
   reliefVersion: 0,
   latencies: [],
+  phases: [],
   busy: 0,
   errors: [],
 };
@@ -145,6 +146,18 @@ function showRelief(buffer) {
   draw();
 }
 
+// The server's "BRZ1" heights of the vertices already shown.
+function showHeights(buffer) {
+  const nv = new Uint32Array(buffer, 4, 1)[0];
+  const z = new Float32Array(buffer, 12, nv);
+  const positions = mesh.geometry.getAttribute('position');
+  for (let v = 0; v < nv; v++) positions.array[3 * v + 2] = z[v];
+  positions.needsUpdate = true;
+  mesh.geometry.computeVertexNormals();
+  mesh.geometry.computeBoundingBox();
+  draw();
+}
+
 // ---------------------------------------------------------------- the normal image
 const imageCanvas = $('image');
 const overlay = $('overlay');
@@ -257,19 +270,33 @@ function setDownloads() {
 
 // After any change: the figures, then the image and the relief (drawn), then the heat map.
 async function refresh(figures, { image = true, started } = {}) {
+  const answered = performance.now();
   showFigures(figures);
   const base = `/api/session/${studio.id}`;
+  // Only the heights when the triangles are those already shown; only the edited pixels of the
+  // image when the edit says which.
+  const heightsOnly = mesh && figures.topology === studio.topology;
+  const [c0, r0, c1, r1] = figures.box ?? [0, 0, 0, 0];
+  const boxed = c1 > c0 && r1 > r0 && imageCanvas.width === figures.width && imageCanvas.height === figures.height;
   const [relief, pixels] = await Promise.all([
-    api('GET', `${base}/relief`).then((r) => r.arrayBuffer()),
-    image ? api('GET', `${base}/image`).then((r) => r.arrayBuffer()) : null,
+    api('GET', `${base}/relief${heightsOnly ? '?z=1' : ''}`).then((r) => r.arrayBuffer()),
+    image ? api('GET', `${base}/image${boxed ? `?box=${c0},${r0},${c1},${r1}` : ''}`).then((r) => r.arrayBuffer()) : null,
   ]);
-  if (pixels) showImage(pixels, figures.width, figures.height);
-  showRelief(relief);
+  const fetched = performance.now();
+  if (pixels && boxed) imageContext.putImageData(new ImageData(new Uint8ClampedArray(pixels), c1 - c0, r1 - r0), c0, r0);
+  else if (pixels) showImage(pixels, figures.width, figures.height);
+  if (heightsOnly) showHeights(relief);
+  else showRelief(relief);
+  studio.topology = figures.topology;
   studio.reliefVersion++;
   if (started !== undefined) {
     // On screen once the browser has painted the frame the relief was drawn in.
     await new Promise((resolve) => requestAnimationFrame(() => resolve()));
-    studio.latencies.push(performance.now() - started);
+    const shown = performance.now();
+    studio.latencies.push(shown - started);
+    // Where the time went: the server's update (its own figure), the rest of the request, the
+    // downloads, and drawing.
+    studio.phases.push({ update: 1000 * figures.seconds, request: answered - started - 1000 * figures.seconds, fetch: fetched - answered, draw: shown - fetched });
     showFigures(studio.figures);
   }
   if ($('heatmap').checked) await loadHeat();

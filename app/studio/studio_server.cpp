@@ -71,6 +71,18 @@ struct Entry {
   std::size_t undo_bytes = 0;
   std::size_t budget_bytes = 0;  // counted against ServerOptions::max_memory_bytes
   std::atomic<Clock::rep> last_used{0};
+  // The relief's triangles as the page last got them, and a counter of their changes: while it
+  // stays, the page fetches only the heights (GET relief?z=1).
+  Triangles triangles;
+  std::uint64_t topology = 0;
+  PixelBox changed;  // the last edit's pixels (undo, redo, stroke): the page redraws only those
+  void note_topology() {
+    const Triangles& t = session->level().relief.triangles;
+    if (t.rows() != triangles.rows() || t != triangles) {
+      triangles = t;
+      ++topology;
+    }
+  }
   void touch() { last_used = Clock::now().time_since_epoch().count(); }
 };
 
@@ -163,14 +175,43 @@ std::string relief_binary(const ReliefMesh& mesh) {
 
 // The normal image as the page draws it: RGBA bytes, (n + 1) / 2 in the colour channels and the
 // mask in alpha.
-std::string image_rgba(const NormalImage& image) {
-  std::string out(image.pixel_count() * 4, '\0');
-  for (std::size_t i = 0; i < image.pixel_count(); ++i) {
-    const Eigen::Vector3f& n = image.normals[i];
-    for (int a = 0; a < 3; ++a)
-      out[4 * i + a] = static_cast<char>(
-          static_cast<unsigned char>(std::lround(std::clamp(0.5f * (n[a] + 1), 0.f, 1.f) * 255)));
-    out[4 * i + 3] = static_cast<char>(image.foreground[i] ? 255 : 0);
+std::string image_rgba(const NormalImage& image, const PixelBox& box) {
+  std::string out(static_cast<std::size_t>(box.col1 - box.col0) *
+                      static_cast<std::size_t>(box.row1 - box.row0) * 4,
+                  '\0');
+  std::size_t k = 0;
+  for (int r = box.row0; r < box.row1; ++r)
+    for (int c = box.col0; c < box.col1; ++c, k += 4) {
+      const std::size_t i = image.index(c, r);
+      const Eigen::Vector3f& n = image.normals[i];
+      for (int a = 0; a < 3; ++a)
+        out[k + a] = static_cast<char>(static_cast<unsigned char>(
+            std::lround(std::clamp(0.5f * (n[a] + 1), 0.f, 1.f) * 255)));
+      out[k + 3] = static_cast<char>(image.foreground[i] ? 255 : 0);
+    }
+  return out;
+}
+
+// "c0,r0,c1,r1" within the image, or the whole image.
+PixelBox parse_box(const std::string& text, const NormalImage& image) {
+  PixelBox whole{0, 0, image.width, image.height};
+  if (text.empty()) return whole;
+  PixelBox b;
+  if (std::sscanf(text.c_str(), "%d,%d,%d,%d", &b.col0, &b.row0, &b.col1, &b.row1) != 4 ||
+      b.col0 < 0 || b.row0 < 0 || b.col1 > image.width || b.row1 > image.height || b.empty())
+    throw HttpError{400, "box must be c0,r0,c1,r1 within the image", "box"};
+  return b;
+}
+
+// Heights only: "BRZ1", the vertex count (uint32), 0, then each vertex's z (float32).
+std::string relief_heights(const ReliefMesh& mesh) {
+  const auto nv = static_cast<std::uint32_t>(mesh.vertices.rows());
+  std::string out(12 + 4 * std::size_t{nv}, '\0');
+  std::memcpy(out.data(), "BRZ1", 4);
+  std::memcpy(out.data() + 4, &nv, 4);
+  for (std::uint32_t v = 0; v < nv; ++v) {
+    const auto z = static_cast<float>(mesh.vertices(v, 2));
+    std::memcpy(out.data() + 12 + 4 * std::size_t{v}, &z, 4);
   }
   return out;
 }
@@ -180,7 +221,8 @@ json appearance_json(const AppearanceError& a) {
           {"max_deg", a.max},   {"rms_deg", a.rms},       {"pixels", a.pixels}};
 }
 
-json figures(const Entry& e) {
+json figures(Entry& e) {
+  e.note_topology();
   const ReliefSession& s = *e.session;
   const ReliefLevel& level = s.level();
   const auto facets = static_cast<std::size_t>(level.relief.triangles.rows());
@@ -199,12 +241,18 @@ json figures(const Entry& e) {
             {"z_scale", level.z_scale},
             {"z_min", level.z_min},
             {"z_max", level.z_max},
+            {"topology", e.topology},
+            {"box", {e.changed.col0, e.changed.row0, e.changed.col1, e.changed.row1}},
             {"undo", e.undo.size()},
             {"redo", e.redo.size()},
             {"params", to_json(e.params)},
             {"warnings", level.warnings}};
-  for (const auto& [stage, seconds] : level.seconds)
+  json stages = json::array();
+  for (const auto& [stage, seconds] : level.seconds) {
+    stages.push_back({stage, seconds});
     if (stage.rfind("solve", 0) == 0) f["solve_seconds"] = seconds;
+  }
+  f["stages"] = stages;
   json args = json::array({"relief", "INPUT", "-o", "relief.stl"});
   for (const std::string& a : cli_arguments(e.params)) args.push_back(a);
   f["cli"] = args;
@@ -393,6 +441,7 @@ struct Server::Impl {
     NormalImage image = e.session->image();
     Edit edit;
     const PixelBox box = apply_stroke(image, s, &e.original);
+    e.changed = box;
     if (box.empty()) return figures(e);
     edit.box = box;
     copy_box(e.session->image(), box, edit.normals_before, edit.mask_before);
@@ -414,6 +463,7 @@ struct Server::Impl {
     std::deque<Edit>& to = redo ? e.undo : e.redo;
     if (from.empty()) throw HttpError{409, redo ? "nothing to redo" : "nothing to undo", ""};
     apply_edit(e, from.back(), redo);
+    e.changed = from.back().box;
     if (redo)
       e.undo_bytes += from.back().bytes();
     else
@@ -460,6 +510,7 @@ struct Server::Impl {
         const StudioParams p = parse_params(body, e.params);
         e.session->set_options(relief_options(p));
         e.params = p;
+        e.changed = {};
         r.set_content(figures(e).dump(), "application/json");
       });
     });
@@ -487,12 +538,18 @@ struct Server::Impl {
     });
     http.Get(session + "/relief", [this](const Req& req, Res& res) {
       with_session(req, res, [&](Entry& e, Res& r) {
-        r.set_content(relief_binary(e.session->level().relief), "application/octet-stream");
+        const ReliefMesh& relief = e.session->level().relief;
+        r.set_content(req.has_param("z") ? relief_heights(relief) : relief_binary(relief),
+                      "application/octet-stream");
       });
     });
     http.Get(session + "/image", [this](const Req& req, Res& res) {
       with_session(req, res, [&](Entry& e, Res& r) {
-        r.set_content(image_rgba(e.session->image()), "application/octet-stream");
+        const NormalImage& image = e.session->image();
+        r.set_content(image_rgba(image, parse_box(req.has_param("box") ? req.get_param_value("box")
+                                                                       : "",
+                                                  image)),
+                      "application/octet-stream");
       });
     });
     // The appearance error per pixel (float32 degrees, NaN where not measured), its figures in

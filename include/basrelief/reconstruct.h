@@ -67,6 +67,14 @@ Points2 facet_target_slopes(const PlanarMesh& mesh, double max_slope);
 /// \throw InvalidInputError if max_slope <= 0 or the image's normals do not match its size.
 Points2 facet_target_slopes(const PlanarMesh& mesh, const NormalImage& image, double max_slope);
 
+/// After the normals of `image` (and the vertex normals of `mesh` sampled from them) changed only
+/// in columns [col0, col1) and rows [row0, row1): recomputes the targets of the facets that read
+/// those pixels, giving what facet_target_slopes(mesh, image, max_slope) gives, at the cost of
+/// the changed region (a live editor's stroke). `slopes` holds the targets before the change.
+/// \throw InvalidInputError as facet_target_slopes, or if slopes has not one row per facet.
+void update_facet_target_slopes(Points2& slopes, const PlanarMesh& mesh, const NormalImage& image,
+                                double max_slope, int col0, int row0, int col1, int row1);
+
 /// Timings and figures of one solve.
 struct SolveReport {
   std::string solver;        ///< "cg-multigrid", "cg-dct", "cg-jacobi", "ldlt".

@@ -5,6 +5,7 @@
 #include "basrelief/pipeline.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -134,9 +135,11 @@ BlendingSolver factor(const PlanarMesh& planar, const ReliefOptions& options) {
 // meshes only: on the pixel grid FacetTarget::Pixels is the vertex average exactly, and cheaper so.
 Eigen::VectorXd solve_heights(BlendingSolver& solver, const PlanarMesh& planar,
                               const ReliefOptions& options, ReliefLevel& level,
-                              const NormalImage* image = nullptr) {
+                              const NormalImage* image = nullptr,
+                              const Points2* precomputed = nullptr) {
   Stage solve(options, "solve");
-  const Points2 slopes = image && options.params.facet_target == FacetTarget::Pixels
+  const Points2 slopes = precomputed ? *precomputed
+                         : image && options.params.facet_target == FacetTarget::Pixels
                              ? facet_target_slopes(planar, *image, options.params.max_slope)
                              : facet_target_slopes(planar, options.params.max_slope);
   Eigen::VectorXd heights = solver.solve(slopes, options.params.delta, options.progress);
@@ -790,6 +793,18 @@ struct ReliefSession::Impl {
   GridFacetCount full_count;
   ReliefLevel level;
   Update update;
+  // Adaptive with pixel targets: the facets' targets of the current image, kept so that an edit
+  // recomputes only the facets it touches (update_facet_target_slopes); valid while the mesh,
+  // the options and the image they were computed from stay.
+  Points2 slopes;
+  bool slopes_valid = false;
+  // Columns [0], rows [1] changed since the slopes were computed ([col0, row0, col1, row1]).
+  std::array<int, 4> dirty{0, 0, 0, 0};
+
+  bool keeps_slopes() const {
+    return options.mesh == MeshMode::Adaptive &&
+           options.params.facet_target == FacetTarget::Pixels;
+  }
 
   // The mesh of the blending system, from the current image and options.
   void build_mesh() {
@@ -808,6 +823,7 @@ struct ReliefSession::Impl {
       full_count = count_grid_facets(image, grid_options(options, options.cutout));
     }
     update.remeshed = true;
+    slopes_valid = false;
   }
 
   void build_solver() {
@@ -840,8 +856,20 @@ struct ReliefSession::Impl {
     next.k = level.k;
     next.density_scale = level.density_scale;
     next.resample_rounds = level.resample_rounds;
-    const Eigen::VectorXd heights = solve_heights(
-        *solver, solve_mesh, options, next, options.mesh == MeshMode::Adaptive ? &image : nullptr);
+    const Points2* precomputed = nullptr;
+    if (keeps_slopes()) {
+      if (slopes_valid)
+        update_facet_target_slopes(slopes, solve_mesh, image, options.params.max_slope, dirty[0],
+                                   dirty[1], dirty[2], dirty[3]);
+      else
+        slopes = facet_target_slopes(solve_mesh, image, options.params.max_slope);
+      slopes_valid = true;
+      dirty = {0, 0, 0, 0};
+      precomputed = &slopes;
+    }
+    const Eigen::VectorXd heights =
+        solve_heights(*solver, solve_mesh, options, next,
+                      options.mesh == MeshMode::Adaptive ? &image : nullptr, precomputed);
     record_solver_times(next);
     if (options.mesh == MeshMode::Error) {
       reference.assign(heights.data(), heights.data() + heights.size());
@@ -921,6 +949,26 @@ const ReliefLevel& ReliefSession::set_normals(std::vector<Eigen::Vector3f> norma
   for (std::size_t i = 0; i < normals.size(); ++i)
     if (!normals[i].allFinite())
       throw InvalidInputError("normal " + std::to_string(i) + " is not finite");
+  // The box of pixels whose normals change: only the facets that read them get new targets.
+  int c0 = m.image.width, r0 = m.image.height, c1 = -1, r1 = -1;
+  for (int r = 0; r < m.image.height; ++r)
+    for (int c = 0; c < m.image.width; ++c) {
+      const std::size_t i = m.image.index(c, r);
+      if (normals[i] == m.image.normals[i]) continue;
+      c0 = std::min(c0, c);
+      c1 = std::max(c1, c);
+      r0 = std::min(r0, r);
+      r1 = std::max(r1, r);
+    }
+  if (c1 >= 0) {
+    if (m.dirty[0] < m.dirty[2]) {
+      c0 = std::min(c0, m.dirty[0]);
+      r0 = std::min(r0, m.dirty[1]);
+      c1 = std::max(c1, m.dirty[2] - 1);
+      r1 = std::max(r1, m.dirty[3] - 1);
+    }
+    m.dirty = {c0, r0, c1 + 1, r1 + 1};
+  }
   return m.run([&] {
     m.image.normals = std::move(normals);
     m.refresh_normals();
@@ -971,6 +1019,7 @@ const ReliefLevel& ReliefSession::set_options(ReliefOptions options) {
                              options.compare_with_full != old.compare_with_full;
   return m.run([&] {
     m.options = std::move(options);
+    m.slopes_valid = false;
     if (remesh) m.build_mesh();
     if (refactor) m.build_solver();
     if (new_reference) m.compute_reference();

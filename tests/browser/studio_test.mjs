@@ -149,6 +149,9 @@ try {
     const sorted = [...latencies].sort((a, b) => a - b);
     const median = sorted[Math.floor(sorted.length / 2)];
     console.log(`stroke end -> relief on screen: median ${median.toFixed(0)} ms, min ${sorted[0].toFixed(0)}, max ${sorted[sorted.length - 1].toFixed(0)} ms over ${sorted.length} strokes`);
+    const phases = await page.evaluate(() => window.studio.phases);
+    const mid = (key) => [...phases.map((p) => p[key])].sort((a, b) => a - b)[Math.floor(phases.length / 2)].toFixed(0);
+    console.log(`medians: server update ${mid('update')} ms, rest of the request ${mid('request')} ms, downloads ${mid('fetch')} ms, drawing ${mid('draw')} ms`);
     console.log(JSON.stringify({ latencies_ms: latencies.map((x) => Math.round(x)), median_ms: Math.round(median) }));
   } else {
     // ---------------------------------------------------------- the issue's list
