@@ -77,8 +77,8 @@ Command add_studio_command(CLI::App& app) {
               sigwait(&signals, &signal);
               server.stop();
             });
-            const std::string shown = o.host.find(':') != std::string::npos ? "[" + o.host + "]"
-                                                                              : o.host;
+            const std::string shown =
+                o.host.find(':') != std::string::npos ? "[" + o.host + "]" : o.host;
             std::printf("basrelief studio: open http://%s:%d/ (Ctrl-C stops)\n", shown.c_str(),
                         port);
             std::fflush(stdout);

@@ -21,8 +21,14 @@ packages=(
   libcli11-dev         # the CLI's options
   nlohmann-json3-dev   # the CLI's report, the benchmarks
   libgtest-dev         # tests
+  libcpp-httplib-dev   # `basrelief studio`'s HTTP server
+  chromium             # the studio's browser test (headless, driven by playwright-core)
   python3-dev python3-pybind11 python3-numpy python3-pytest  # the Python module and its tests
 )
+
+# npm installs three.js for the studio's page (web/package-lock.json); Debian's nodejs and npm
+# unless a Node.js is already installed some other way (Debian's npm conflicts with it).
+if ! command -v npm >/dev/null; then packages+=(nodejs npm); fi
 
 missing=()
 for p in "${packages[@]}"; do

@@ -50,7 +50,8 @@ TEST(Edit, BrushWeightFallsFromOneToZeroAtTheRadius) {
 TEST(Edit, RaiseAddsTheSlopesOfTheBump) {
   br::NormalImage image = plate(64);
   const double radius = 12, strength = 0.5, amplitude = strength * radius;
-  const br::PixelBox box = br::apply_stroke(image, dab(br::Brush::Raise, 32.5, 32.5, radius, strength));
+  const br::PixelBox box =
+      br::apply_stroke(image, dab(br::Brush::Raise, 32.5, 32.5, radius, strength));
   EXPECT_FALSE(box.empty());
   for (int r = 2; r < 62; ++r)
     for (int c = 2; c < 62; ++c) {

@@ -131,7 +131,8 @@ json create(httplib::Client& c, const json& params = json::object()) {
   const std::string path = "/api/session?params=" + encode_url(params.dump());
   auto res = c.Post(path.c_str(), example(), "application/octet-stream");
   if (!res) throw std::runtime_error("no answer");
-  if (res->status != 201) throw std::runtime_error("create: " + std::to_string(res->status) + " " + res->body);
+  if (res->status != 201)
+    throw std::runtime_error("create: " + std::to_string(res->status) + " " + res->body);
   return json::parse(res->body);
 }
 
@@ -157,11 +158,11 @@ TEST(StudioServer, ServesThePageAndRefusesEveryOtherPath) {
   EXPECT_NE(page->body.find("studio.js"), std::string::npos);
   EXPECT_EQ(c.Get("/three/three.module.js")->status, 200);
   EXPECT_EQ(c.Get("/examples/medallion.png")->body, example());
-  for (const char* path :
-       {"/../../../../etc/passwd", "/%2e%2e/%2e%2e/%2e%2e/etc/passwd", "/..%2f..%2f..%2fetc%2fpasswd",
-        "/three/../../../../etc/passwd", "/three/%2E%2E/%2E%2E/etc/passwd", "//etc/passwd",
-        "/api/../../etc/passwd", "/examples/../CMakeLists.txt", "/studio.js/..", "/web/index.html",
-        "/%00", "/etc/passwd", "/index.html%00.png"}) {
+  for (const char* path : {"/../../../../etc/passwd", "/%2e%2e/%2e%2e/%2e%2e/etc/passwd",
+                           "/..%2f..%2f..%2fetc%2fpasswd", "/three/../../../../etc/passwd",
+                           "/three/%2E%2E/%2E%2E/etc/passwd", "//etc/passwd",
+                           "/api/../../etc/passwd", "/examples/../CMakeLists.txt", "/studio.js/..",
+                           "/web/index.html", "/%00", "/etc/passwd", "/index.html%00.png"}) {
     auto res = c.Get(path);
     ASSERT_TRUE(res) << path;
     EXPECT_EQ(res->status, 404) << path;
@@ -210,8 +211,9 @@ TEST(StudioServer, RefusesBadRequestsWithAClearError) {
   EXPECT_EQ(c.Post("/api/session", "", "application/octet-stream")->status, 400);
   EXPECT_EQ(c.Post("/api/session", example().substr(0, 2000), "application/octet-stream")->status,
             400);
-  EXPECT_EQ(c.Post("/api/session?kind=model&ext=exe", "solid x", "application/octet-stream")->status,
-            400);
+  EXPECT_EQ(
+      c.Post("/api/session?kind=model&ext=exe", "solid x", "application/octet-stream")->status,
+      400);
   EXPECT_EQ(c.Post("/api/session?kind=spreadsheet", example(), "application/octet-stream")->status,
             400);
   // The session survived all of it.
@@ -237,9 +239,10 @@ TEST(StudioServer, RefusesUploadsOverTheLimitWith413) {
 TEST(StudioServer, UnknownSessionsAre404) {
   Studio studio;
   auto c = studio.client();
-  for (const char* path : {"/api/session/0123456789abcdef/figures", "/api/session/0123456789abcdef/mesh",
-                           "/api/session/0123456789abcdef/relief", "/api/session/xyz/figures",
-                           "/api/session/../figures", "/api/session//figures"})
+  for (const char* path :
+       {"/api/session/0123456789abcdef/figures", "/api/session/0123456789abcdef/mesh",
+        "/api/session/0123456789abcdef/relief", "/api/session/xyz/figures",
+        "/api/session/../figures", "/api/session//figures"})
     EXPECT_EQ(c.Get(path)->status, 404) << path;
   EXPECT_EQ(c.Post("/api/session/0123456789abcdef/stroke", "{}", "application/json")->status, 404);
   EXPECT_EQ(c.Delete("/api/session/0123456789abcdef")->status, 404);
@@ -299,8 +302,8 @@ TEST(StudioServer, StrokesRaiseTheReliefAndUndoRestoresItExactly) {
   const json f = create(c, {{"mesh", "full"}});
   const std::string before = c.Get(session_path(f, "/relief").c_str())->body;
   // A raise stroke across the medallion's middle (256 x 256).
-  const json stroke = {{"brush", "raise"}, {"radius", 20}, {"strength", 0.4},
-                       {"points", {{110, 128}, {146, 128}}}};
+  const json stroke = {
+      {"brush", "raise"}, {"radius", 20}, {"strength", 0.4}, {"points", {{110, 128}, {146, 128}}}};
   auto res = c.Post(session_path(f, "/stroke").c_str(), stroke.dump(), "application/json");
   ASSERT_EQ(res->status, 200) << res->body;
   EXPECT_EQ(json::parse(res->body)["undo"], 1);
@@ -308,7 +311,8 @@ TEST(StudioServer, StrokesRaiseTheReliefAndUndoRestoresItExactly) {
   const std::string after = c.Get(session_path(f, "/relief").c_str())->body;
   ASSERT_EQ(after.size(), before.size());
   const std::vector<float> a = relief_vertices(before), b = relief_vertices(after);
-  const double s = f["xy_scale"].get<double>(), range = f["z_max"].get<double>() - f["z_min"].get<double>();
+  const double s = f["xy_scale"].get<double>(),
+               range = f["z_max"].get<double>() - f["z_min"].get<double>();
   double rise = 0, far = 0;
   for (std::size_t v = 0; v < a.size() / 3; ++v) {
     const double col = a[3 * v] / s - 0.5, row = 256 - a[3 * v + 1] / s - 0.5;
@@ -379,11 +383,13 @@ TEST(StudioServer, TwentyConcurrentSessions) {
         first_meshes[static_cast<std::size_t>(t)] =
             c.Get((session_path(f, "/mesh") + "?format=stl").c_str())->body;
         for (int i = 0; std::chrono::steady_clock::now() < deadline; ++i) {
-          const json stroke = {{"brush", i % 3 ? "raise" : "smooth"}, {"radius", 10 + t},
+          const json stroke = {{"brush", i % 3 ? "raise" : "smooth"},
+                               {"radius", 10 + t},
                                {"strength", 0.3},
                                {"points", {{60 + 5 * t, 60 + i % 100}, {120, 140}}}};
           const std::vector<std::pair<std::string, std::string>> posts = {
-              {"/stroke", stroke.dump()}, {"/params", json{{"delta", 10 + i % 7}}.dump()},
+              {"/stroke", stroke.dump()},
+              {"/params", json{{"delta", 10 + i % 7}}.dump()},
               {"/undo", ""}};
           for (const auto& [what, body] : posts) {
             auto res = c.Post(session_path(f, what).c_str(), body, "application/json");
@@ -410,10 +416,10 @@ TEST(StudioServer, TwentyConcurrentSessions) {
   // The janitor trims the heap within half a second of the sessions ending.
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));
   const long end_rss = studio.rss();
-  std::printf("studio load: %d requests in %.0f s; RSS %.0f MB at start, %.0f MB peak, %.0f MB "
-              "after\n",
-              requests.load(), seconds, start_rss / 1048576.0, peak / 1048576.0,
-              end_rss / 1048576.0);
+  std::printf(
+      "studio load: %d requests in %.0f s; RSS %.0f MB at start, %.0f MB peak, %.0f MB "
+      "after\n",
+      requests.load(), seconds, start_rss / 1048576.0, peak / 1048576.0, end_rss / 1048576.0);
   EXPECT_GT(peak, start_rss);
   EXPECT_LT(end_rss, start_rss + (32L << 20));
   EXPECT_EQ(json::parse(studio.client().Get("/api/health")->body)["sessions"], 0);

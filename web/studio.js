@@ -98,7 +98,7 @@ function placeLight() {
 
 function preset(kind) {
   if (!bounds) return;
-  const c = bounds.centre, d = bounds.size * 2.2;
+  const c = bounds.centre, d = bounds.size * 3.4;
   if (kind === 'front') camera.position.set(c.x, c.y, c.z + d);
   else camera.position.set(c.x - 0.35 * d, c.y - 0.75 * d, c.z + 0.55 * d);
   camera.up.set(0, kind === 'front' ? 1 : 0, kind === 'front' ? 0 : 1);
@@ -232,7 +232,7 @@ function showFigures(f) {
     ['relief height', `${number(f.z_max - f.z_min)} ${f.units}`],
     ['max error', f.max_error_fraction !== undefined ? `${number(f.max_error)} ${f.units} (${number(100 * f.max_error_fraction, 2)}%)` : 'tick “error vs full”'],
     ['appearance', studio.appearance ? `${number(studio.appearance.mean_deg)}° mean, ${number(studio.appearance.p95_deg)}° p95` : 'tick the heat map'],
-    ['stroke → relief', studio.latencies.length ? `${studio.latencies[studio.latencies.length - 1].toFixed(0)} ms` : '–'],
+    ['edit → relief', studio.latencies.length ? `${studio.latencies[studio.latencies.length - 1].toFixed(0)} ms` : '–'],
   ];
   $('figures').replaceChildren(...rows.flatMap(([k, v]) => {
     const dt = document.createElement('dt');
@@ -394,6 +394,12 @@ function undo(redo) {
   });
 }
 $('undo').addEventListener('click', () => undo(false));
+$('remesh').addEventListener('click', () =>
+  queue(async () => {
+    if (!studio.id) return;
+    const res = await api('POST', `/api/session/${studio.id}/remesh`);
+    await refresh(await res.json(), { image: false });
+  }));
 $('redo').addEventListener('click', () => undo(true));
 window.addEventListener('keydown', (event) => {
   if (!(event.ctrlKey || event.metaKey) || event.target.tagName === 'INPUT') return;

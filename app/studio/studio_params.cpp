@@ -91,12 +91,18 @@ StudioParams parse_params(const nlohmann::json& json, const StudioParams& base) 
 }
 
 nlohmann::json to_json(const StudioParams& p) {
-  return {{"mesh", p.mesh},         {"k", p.k},
-          {"beta", p.beta},         {"delta", p.delta},
-          {"max_slope", p.max_slope}, {"energy", p.energy},
-          {"triangles", p.triangles}, {"width_mm", p.width_mm},
-          {"height_mm", p.height_mm}, {"solid", p.solid},
-          {"base", p.base},         {"compare_full", p.compare_full},
+  return {{"mesh", p.mesh},
+          {"k", p.k},
+          {"beta", p.beta},
+          {"delta", p.delta},
+          {"max_slope", p.max_slope},
+          {"energy", p.energy},
+          {"triangles", p.triangles},
+          {"width_mm", p.width_mm},
+          {"height_mm", p.height_mm},
+          {"solid", p.solid},
+          {"base", p.base},
+          {"compare_full", p.compare_full},
           {"appearance", p.appearance}};
 }
 

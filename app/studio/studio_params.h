@@ -24,7 +24,7 @@ struct StudioParams {
   double width_mm = 100;  // the relief's width in mm
   double height_mm = 0;   // its highest point in mm; 0 = as solved
   bool solid = false;
-  double base = 0;  // with solid, mm; 0 = 5% of the width
+  double base = 0;            // with solid, mm; 0 = 5% of the width
   bool compare_full = false;  // adaptive: also solve at full resolution (max error figure)
   // Measure the appearance error with every update (a tenth of a run's time; the page asks for
   // the heat map separately).

@@ -43,7 +43,9 @@ using Clock = std::chrono::steady_clock;
 // A std::exception, since httplib hands only those to the exception handler.
 struct HttpError : std::runtime_error {
   HttpError(int status_, const std::string& message_, std::string parameter_)
-      : std::runtime_error(message_), status(status_), message(message_),
+      : std::runtime_error(message_),
+        status(status_),
+        message(message_),
         parameter(std::move(parameter_)) {}
   int status;
   std::string message;
@@ -185,8 +187,8 @@ std::string image_rgba(const NormalImage& image, const PixelBox& box) {
       const std::size_t i = image.index(c, r);
       const Eigen::Vector3f& n = image.normals[i];
       for (int a = 0; a < 3; ++a)
-        out[k + a] = static_cast<char>(static_cast<unsigned char>(
-            std::lround(std::clamp(0.5f * (n[a] + 1), 0.f, 1.f) * 255)));
+        out[k + a] = static_cast<char>(
+            static_cast<unsigned char>(std::lround(std::clamp(0.5f * (n[a] + 1), 0.f, 1.f) * 255)));
       out[k + 3] = static_cast<char>(image.foreground[i] ? 255 : 0);
     }
   return out;
@@ -260,7 +262,8 @@ json figures(Entry& e) {
     f["max_error"] = level.error_mesh.max_error_px * level.z_scale;
     f["max_error_fraction"] = level.error_mesh.max_error_px / level.error_mesh.height_range_px;
   } else if (level.error_vs_full) {
-    f["max_error"] = level.error_vs_full->max * level.error_vs_full->reference_range * level.z_scale;
+    f["max_error"] =
+        level.error_vs_full->max * level.error_vs_full->reference_range * level.z_scale;
     f["max_error_fraction"] = level.error_vs_full->max;
   }
   if (level.appearance) f["appearance"] = appearance_json(*level.appearance);
@@ -285,7 +288,8 @@ ReliefMesh read_model_bytes(const std::string& bytes, const std::string& ext) {
     std::string file;
     ~Remove() { std::remove(file.c_str()); }
   } remove{file};
-  const bool written = ::write(fd, bytes.data(), bytes.size()) == static_cast<ssize_t>(bytes.size());
+  const bool written =
+      ::write(fd, bytes.data(), bytes.size()) == static_cast<ssize_t>(bytes.size());
   ::close(fd);
   if (!written) throw IOError("cannot write the model to a temporary file");
   return read_mesh(file);
@@ -394,11 +398,15 @@ struct Server::Impl {
     {
       std::lock_guard<std::mutex> lock(mutex);
       if (sessions.size() + pending >= options.max_sessions)
-        throw HttpError{503, "too many sessions (" + std::to_string(options.max_sessions) +
-                                 "): close a tab or wait for idle ones to be freed", ""};
+        throw HttpError{503,
+                        "too many sessions (" + std::to_string(options.max_sessions) +
+                            "): close a tab or wait for idle ones to be freed",
+                        ""};
       if (used_bytes + budget > options.max_memory_bytes)
-        throw HttpError{503, "the sessions' memory budget is spent: close a tab or load a smaller "
-                             "image", ""};
+        throw HttpError{503,
+                        "the sessions' memory budget is spent: close a tab or load a smaller "
+                        "image",
+                        ""};
       ++pending;
       used_bytes += budget;
     }
@@ -500,9 +508,8 @@ struct Server::Impl {
       res.set_content(create(req).dump(), "application/json");
     });
     http.Get(session + "/figures", [this](const Req& req, Res& res) {
-      with_session(req, res, [](Entry& e, Res& r) {
-        r.set_content(figures(e).dump(), "application/json");
-      });
+      with_session(req, res,
+                   [](Entry& e, Res& r) { r.set_content(figures(e).dump(), "application/json"); });
     });
     http.Post(session + "/params", [this](const Req& req, Res& res) {
       const json body = parse_json(req.body);
@@ -546,10 +553,10 @@ struct Server::Impl {
     http.Get(session + "/image", [this](const Req& req, Res& res) {
       with_session(req, res, [&](Entry& e, Res& r) {
         const NormalImage& image = e.session->image();
-        r.set_content(image_rgba(image, parse_box(req.has_param("box") ? req.get_param_value("box")
-                                                                       : "",
-                                                  image)),
-                      "application/octet-stream");
+        r.set_content(
+            image_rgba(image,
+                       parse_box(req.has_param("box") ? req.get_param_value("box") : "", image)),
+            "application/octet-stream");
       });
     });
     // The appearance error per pixel (float32 degrees, NaN where not measured), its figures in
@@ -604,7 +611,8 @@ struct Server::Impl {
       {
         std::lock_guard<std::mutex> lock(mutex);
         const auto it = sessions.find(req.matches[1]);
-        if (it == sessions.end()) throw HttpError{404, "no session '" + req.matches[1].str() + "'", ""};
+        if (it == sessions.end())
+          throw HttpError{404, "no session '" + req.matches[1].str() + "'", ""};
         e = it->second;
         sessions.erase(it);
       }

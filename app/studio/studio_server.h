@@ -19,9 +19,9 @@ struct ServerOptions {
   // What the live sessions may hold together, estimated at kSessionBytesPerPixel a pixel; a
   // session that would exceed it is refused (503).
   std::size_t max_memory_bytes = std::size_t{4} << 30;
-  double idle_seconds = 900;                          // sessions unused this long are freed
-  std::size_t undo_bytes = std::size_t{64} << 20;     // per session: the oldest edits go first
-  int threads = 24;                                   // connections served at once
+  double idle_seconds = 900;                       // sessions unused this long are freed
+  std::size_t undo_bytes = std::size_t{64} << 20;  // per session: the oldest edits go first
+  int threads = 24;                                // connections served at once
   // INPUT given on the command line: offered to the page at GET /api/input (read at start).
   std::string input;
 };

@@ -59,9 +59,11 @@ DistanceField distance_field(const NormalImage& image, const Stroke& s) {
     const Eigen::Vector2d ab = b - a;
     const double len2 = ab.squaredNorm();
     const int c0 = std::max(f.box.col0, clamp_col(std::floor(std::min(a.x(), b.x()) - s.radius)));
-    const int c1 = std::min(f.box.col1, clamp_col(std::ceil(std::max(a.x(), b.x()) + s.radius) + 1));
+    const int c1 =
+        std::min(f.box.col1, clamp_col(std::ceil(std::max(a.x(), b.x()) + s.radius) + 1));
     const int r0 = std::max(f.box.row0, clamp_row(std::floor(std::min(a.y(), b.y()) - s.radius)));
-    const int r1 = std::min(f.box.row1, clamp_row(std::ceil(std::max(a.y(), b.y()) + s.radius) + 1));
+    const int r1 =
+        std::min(f.box.row1, clamp_row(std::ceil(std::max(a.y(), b.y()) + s.radius) + 1));
     for (int r = r0; r < r1; ++r)
       for (int c = c0; c < c1; ++c) {
         const Eigen::Vector2d p(c + 0.5, r + 0.5);
@@ -87,8 +89,8 @@ Eigen::Vector3f unit_or_up(const Eigen::Vector3d& v) {
 }  // namespace
 
 Brush parse_brush(const std::string& text) {
-  for (Brush b : {Brush::Flatten, Brush::Smooth, Brush::Raise, Brush::Lower, Brush::Erase,
-                  Brush::Restore})
+  for (Brush b :
+       {Brush::Flatten, Brush::Smooth, Brush::Raise, Brush::Lower, Brush::Erase, Brush::Restore})
     if (text == brush_name(b)) return b;
   throw InvalidInputError(
       "a brush is flatten, smooth, raise, lower, erase or restore, not '" + text + "'", "brush");
@@ -125,13 +127,11 @@ PixelBox apply_stroke(NormalImage& image, const Stroke& stroke, const NormalImag
     if (!p.allFinite() || std::abs(p.x()) > 1e9 || std::abs(p.y()) > 1e9)
       throw InvalidInputError("a stroke's points must be finite pixel coordinates", "points");
   if (!(stroke.radius > 0) || !std::isfinite(stroke.radius) || stroke.radius > 1e6)
-    throw InvalidInputError("a brush radius must be > 0 pixels, not " +
-                                std::to_string(stroke.radius),
-                            "radius");
+    throw InvalidInputError(
+        "a brush radius must be > 0 pixels, not " + std::to_string(stroke.radius), "radius");
   if (!(stroke.strength >= 0 && stroke.strength <= 1))
-    throw InvalidInputError("a brush strength must be in [0, 1], not " +
-                                std::to_string(stroke.strength),
-                            "strength");
+    throw InvalidInputError(
+        "a brush strength must be in [0, 1], not " + std::to_string(stroke.strength), "strength");
   if (stroke.brush == Brush::Restore) {
     if (!original || original->width != image.width || original->height != image.height)
       throw InvalidInputError("restoring needs the original image, of the edited image's size",
@@ -178,7 +178,8 @@ PixelBox apply_stroke(NormalImage& image, const Stroke& stroke, const NormalImag
         n = unit_or_up((1 - s * w) * m + s * w * Eigen::Vector3d::UnitZ());
       } else if (stroke.brush == Brush::Smooth) {
         Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-        for (int rr = std::max(0, row - window); rr <= std::min(image.height - 1, row + window); ++rr)
+        for (int rr = std::max(0, row - window); rr <= std::min(image.height - 1, row + window);
+             ++rr)
           for (int cc = std::max(0, col - window); cc <= std::min(image.width - 1, col + window);
                ++cc)
             if (image.foreground[image.index(cc, rr)])

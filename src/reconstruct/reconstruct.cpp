@@ -134,9 +134,9 @@ void update_facet_target_slopes(Points2& slopes, const PlanarMesh& mesh, const N
     const QuadRange q = quad_range(mesh, f, w, h);
     // Pixels read: quads' columns c0..c1 + 1 and rows r0..r1 + 1; the vertex fallback reads the
     // vertices' normals, sampled from pixels within a pixel of them, inside that range too.
-    const bool touched = q.c0 <= q.c1 ? q.c0 - 1 < col1 && q.c1 + 2 >= col0 &&
-                                            q.r0 - 1 < row1 && q.r1 + 2 >= row0
-                                      : true;
+    const bool touched =
+        q.c0 <= q.c1 ? q.c0 - 1 < col1 && q.c1 + 2 >= col0 && q.r0 - 1 < row1 && q.r1 + 2 >= row0
+                     : true;
     if (touched) slopes.row(f) = pixel_slope(mesh, f, image, max_slope).transpose();
   }
 }

@@ -84,7 +84,7 @@ const profile = fs.mkdtempSync(path.join(os.tmpdir(), 'basrelief-chromium-'));
 const context = await chromium.launchPersistentContext(profile, {
   executablePath: chromiumPath,
   headless: true,
-  viewport: { width: 1400, height: 800 },
+  viewport: { width: 1440, height: args.screenshots ? 1000 : 800 },
   acceptDownloads: true,
   // Without the background-networking switches Chromium keeps calling home, which a closed
   // network answers slowly; no proxy: the studio is on loopback.
