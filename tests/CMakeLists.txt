@@ -108,6 +108,6 @@ if(BASRELIEF_STUDIO)
         --cli $<TARGET_FILE:basrelief_cli> --modules ${BASRELIEF_WEB_DIR}/node_modules
         --chromium /usr/bin/chromium)
     set_tests_properties(studio_browser PROPERTIES SKIP_RETURN_CODE 77 LABELS "studio;browser"
-      TIMEOUT 120)
+      TIMEOUT 240)
   endif()
 endif()

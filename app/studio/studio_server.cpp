@@ -677,7 +677,12 @@ Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>(std::move(o
   const int threads = std::max(2, m.options.threads);
   m.http.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
   m.http.set_payload_max_length(m.options.max_upload_bytes);
-  m.http.set_keep_alive_timeout(5);
+  // A loaded machine can stall a client for seconds between requests or while it reads a large
+  // mesh: httplib's 5 s read and write timeouts would drop such connections mid-answer.
+  m.http.set_keep_alive_timeout(30);
+  m.http.set_keep_alive_max_count(1000);
+  m.http.set_read_timeout(30);
+  m.http.set_write_timeout(30);
   m.routes();
   if (!m.options.input.empty()) {
     const std::string& path = m.options.input;

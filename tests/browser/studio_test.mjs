@@ -45,9 +45,19 @@ function startStudio(extra = []) {
   });
 }
 
+// GET with one retry: a kept-alive connection the server closed just as a request went out
+// fails in Node's fetch without a retry of its own.
+async function get(address) {
+  try {
+    return await fetch(address);
+  } catch (e) {
+    return await fetch(address);
+  }
+}
+
 // The relief binary ("BRR1"): vertices (x, y, z) as floats.
 async function relief(url, id) {
-  const buffer = await (await fetch(`${url}api/session/${id}/relief`)).arrayBuffer();
+  const buffer = await (await get(`${url}api/session/${id}/relief`)).arrayBuffer();
   const nv = new Uint32Array(buffer, 4, 1)[0];
   return { bytes: Buffer.from(buffer), vertices: new Float32Array(buffer.slice(12, 12 + 12 * nv)) };
 }
@@ -238,7 +248,7 @@ try {
     await download.saveAs(file);
     const stl = fs.readFileSync(file);
     check(stlIsClosed(stl), `the downloaded STL is closed (${stl.readUInt32LE(80)} triangles)`);
-    const served = Buffer.from(await (await fetch(`${url}api/session/${id}/mesh?format=stl`)).arrayBuffer());
+    const served = Buffer.from(await (await get(`${url}api/session/${id}/mesh?format=stl`)).arrayBuffer());
     check(stl.equals(served), 'and is the mesh the API serves');
 
     if (args.screenshots) {
@@ -252,7 +262,7 @@ try {
     console.log(`browser test: ${((Date.now() - started) / 1000).toFixed(1)} s`);
   }
 } catch (e) {
-  check(false, e.stack ?? String(e));
+  check(false, `${e.stack ?? String(e)}${e.cause ? ` (cause: ${e.cause.stack ?? e.cause})` : ''}`);
 } finally {
   await context.close();
   child.kill('SIGTERM');
