@@ -459,3 +459,58 @@ TEST(Session, ANewForegroundRemeshes) {
   // Erased pixels are background: height 0.
   for (int c = 0; c < 160; ++c) EXPECT_EQ(session.level().heights[erased.index(c, 10)], 0.0);
 }
+
+namespace {
+
+// What every front end leaves to the library's defaults (the command line and the studio build
+// the same relief from the same choices through these).
+TEST(FrontEndDefaults, ErrorBoundAndMillimetreWidth) {
+  br::ReliefOptions error;
+  error.mesh = br::MeshMode::Error;
+  br::apply_front_end_defaults(error, false);
+  EXPECT_EQ(error.max_error_fraction, br::kDefaultMaxErrorFraction);
+  EXPECT_EQ(error.scale.width_mm, 0);
+  // A bound or a budget given: left alone.
+  br::ReliefOptions budget;
+  budget.mesh = br::MeshMode::Error;
+  budget.triangles = 500;
+  br::apply_front_end_defaults(budget, true);
+  EXPECT_EQ(budget.max_error_fraction, 0);
+  EXPECT_EQ(budget.scale.width_mm, br::kDefaultWidthMm);
+  br::ReliefOptions given;
+  given.mesh = br::MeshMode::Error;
+  given.max_error = 0.3;
+  given.scale.width_mm = 42;
+  br::apply_front_end_defaults(given, true);
+  EXPECT_EQ(given.max_error_fraction, 0);
+  EXPECT_EQ(given.scale.width_mm, 42);
+  // Adaptive has no bound to default.
+  br::ReliefOptions adaptive;
+  br::apply_front_end_defaults(adaptive, false);
+  EXPECT_EQ(adaptive.max_error_fraction, 0);
+  EXPECT_TRUE(br::is_millimetre_format(br::MeshFormat::Stl));
+  EXPECT_TRUE(br::is_millimetre_format(br::MeshFormat::ThreeMf));
+  EXPECT_FALSE(br::is_millimetre_format(br::MeshFormat::Ply));
+  EXPECT_FALSE(br::is_millimetre_format(br::MeshFormat::Obj));
+}
+
+TEST(FrontEndDefaults, ParsesMeshModesAndEnergies) {
+  for (br::MeshMode m : {br::MeshMode::Adaptive, br::MeshMode::Full, br::MeshMode::Error})
+    EXPECT_EQ(br::parse_mesh_mode(br::mesh_mode_name(m)), m);
+  EXPECT_EQ(br::parse_energy("paper"), br::Energy::Paper);
+  EXPECT_EQ(br::parse_energy("gradient"), br::Energy::Gradient);
+  try {
+    br::parse_mesh_mode("Full");
+    ADD_FAILURE() << "accepted";
+  } catch (const br::InvalidInputError& e) {
+    EXPECT_EQ(e.parameter(), "mesh");
+  }
+  try {
+    br::parse_energy("");
+    ADD_FAILURE() << "accepted";
+  } catch (const br::InvalidInputError& e) {
+    EXPECT_EQ(e.parameter(), "params.energy");
+  }
+}
+
+}  // namespace

@@ -13,6 +13,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -61,6 +62,7 @@ class Studio {
     char c;
     while (::read(out[0], &c, 1) == 1 && c != '\n') line += c;
     ::close(out[0]);
+    url_ = line.substr(line.find("http://") == std::string::npos ? 0 : line.find("http://"));
     const auto colon = line.rfind(':');
     if (colon == std::string::npos) throw std::runtime_error("studio printed: " + line);
     port_ = std::stoi(line.substr(colon + 1));
@@ -101,10 +103,12 @@ class Studio {
     return kb * 1024;
   }
   [[nodiscard]] int port() const { return port_; }
+  [[nodiscard]] const std::string& url() const { return url_; }
 
  private:
   pid_t pid_ = -1;
   int port_ = 0;
+  std::string url_;
 };
 
 const std::string& example() {
@@ -218,6 +222,42 @@ TEST(StudioServer, RefusesBadRequestsWithAClearError) {
             400);
   // The session survived all of it.
   EXPECT_EQ(c.Get(session_path(f, "/figures").c_str())->status, 200);
+}
+
+TEST(StudioServer, ListensOnLoopbackByDefault) {
+  Studio studio;
+  EXPECT_EQ(studio.url().rfind("http://127.0.0.1:", 0), 0u) << studio.url();
+}
+
+// A model upload is rendered (through a temporary file the server names and removes).
+TEST(StudioServer, RendersAnUploadedModel) {
+  Studio studio;
+  auto c = studio.client();
+  // A square pyramid with its apex at +z, rendered from above.
+  const std::string obj =
+      "v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nv 0 0 1\n"
+      "f 1 2 5\nf 2 3 5\nf 3 4 5\nf 4 1 5\nf 1 4 3\nf 1 3 2\n";
+  auto res =
+      c.Post("/api/session?kind=model&ext=obj&view=top&size=64", obj, "application/octet-stream");
+  ASSERT_TRUE(res);
+  ASSERT_EQ(res->status, 201) << res->body;
+  const json f = json::parse(res->body);
+  EXPECT_EQ(f["width"], 64);
+  EXPECT_GT(f["facets"].get<int>(), 0);
+  EXPECT_GT(f["z_max"].get<double>(), 0);
+  EXPECT_EQ(c.Post("/api/session?kind=model&ext=obj&view=sideways", obj, "application/octet-stream")
+                ->status,
+            400);
+  EXPECT_EQ(
+      c.Post("/api/session?kind=model&ext=obj&size=3", obj, "application/octet-stream")->status,
+      400);
+  EXPECT_EQ(
+      c.Post("/api/session?kind=model&ext=obj", "v 1 2\n", "application/octet-stream")->status,
+      400);
+  // The temporary files are gone.
+  for (const auto& entry :
+       std::filesystem::directory_iterator(std::filesystem::temp_directory_path()))
+    EXPECT_NE(entry.path().filename().string().rfind("basrelief-studio-", 0), 0u) << entry.path();
 }
 
 TEST(StudioServer, RefusesUploadsOverTheLimitWith413) {
