@@ -92,8 +92,9 @@ TEST(Edit, LowerUndoesRaiseAndLeavesFarPixelsBitwiseAlone) {
     for (int c = 0; c < 80; ++c) {
       const Eigen::Vector2d p(c + 0.5, r + 0.5), a(30, 40), b(50, 44);
       const double t = std::clamp((p - a).dot(b - a) / (b - a).squaredNorm(), 0.0, 1.0);
-      if ((p - (a + t * (b - a))).norm() >= 10)
+      if ((p - (a + t * (b - a))).norm() >= 10) {
         EXPECT_EQ(image.normals[image.index(c, r)], original.normals[original.index(c, r)]);
+      }
     }
   EXPECT_EQ(image.foreground, original.foreground);
 }
