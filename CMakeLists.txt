@@ -172,11 +172,15 @@ if(BASRELIEF_STUDIO)
     DEPENDS ${studio_asset_files} ${web_stamp} ${CMAKE_CURRENT_BINARY_DIR}/studio_assets.list
       cmake/embed_assets.cmake
     COMMENT "Embedding the studio's page and three.js")
+  # The readers of the page's JSON on their own, for the fuzz harness too.
+  add_library(basrelief_studio_params STATIC app/studio/studio_params.cpp)
+  target_include_directories(basrelief_studio_params PUBLIC app)
+  target_link_libraries(basrelief_studio_params PUBLIC basrelief nlohmann_json::nlohmann_json)
   target_sources(basrelief_cli PRIVATE app/studio_command.cpp app/studio/studio_server.cpp
-    app/studio/studio_params.cpp ${CMAKE_CURRENT_BINARY_DIR}/studio_assets.cpp)
+    ${CMAKE_CURRENT_BINARY_DIR}/studio_assets.cpp)
   target_include_directories(basrelief_cli PRIVATE app app/studio)
   target_compile_definitions(basrelief_cli PRIVATE BASRELIEF_STUDIO=1)
-  target_link_libraries(basrelief_cli PRIVATE PkgConfig::HTTPLIB)
+  target_link_libraries(basrelief_cli PRIVATE basrelief_studio_params PkgConfig::HTTPLIB)
 endif()
 
 # Renders the example normal image that ships in examples/.

@@ -96,8 +96,10 @@ if(BASRELIEF_STUDIO)
     BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
     BASRELIEF_EXAMPLE="${PROJECT_SOURCE_DIR}/examples/medallion.png")
   add_dependencies(basrelief_studio_tests basrelief_cli)
+  # Serial: the 20-session load test timed out requests when a heavy test shared the 2 cores
+  # (seen once at a load average of 16), and the others start servers of their own.
   gtest_discover_tests(basrelief_studio_tests DISCOVERY_TIMEOUT 60
-    PROPERTIES LABELS studio TIMEOUT 180)
+    PROPERTIES LABELS studio TIMEOUT 180 RUN_SERIAL TRUE)
 
   # The page in Debian's chromium, headless, driven by playwright-core (installed by the build's
   # `npm ci`); skipped (exit 77) when chromium is not installed. About 15 s.
@@ -108,6 +110,6 @@ if(BASRELIEF_STUDIO)
         --cli $<TARGET_FILE:basrelief_cli> --modules ${BASRELIEF_WEB_DIR}/node_modules
         --chromium /usr/bin/chromium)
     set_tests_properties(studio_browser PROPERTIES SKIP_RETURN_CODE 77 LABELS "studio;browser"
-      TIMEOUT 240)
+      TIMEOUT 240 RUN_SERIAL TRUE)
   endif()
 endif()

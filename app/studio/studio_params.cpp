@@ -142,4 +142,30 @@ std::vector<std::string> cli_arguments(const StudioParams& p) {
   return a;
 }
 
+Stroke parse_stroke(const nlohmann::json& j) {
+  if (!j.is_object()) throw InvalidInputError("a stroke must be a JSON object");
+  Stroke s;
+  for (const auto& [key, v] : j.items()) {
+    if (key == "brush") {
+      if (!v.is_string()) throw InvalidInputError("brush must be a string", key);
+      s.brush = parse_brush(v.get<std::string>());
+    } else if (key == "radius" || key == "strength") {
+      if (!v.is_number()) throw InvalidInputError(key + " must be a number", key);
+      (key == "radius" ? s.radius : s.strength) = v.get<double>();
+    } else if (key == "points") {
+      if (!v.is_array() || v.empty() || v.size() > 100000)
+        throw InvalidInputError("points must be an array of 1 to 100000 [x, y] pairs", key);
+      for (const nlohmann::json& p : v) {
+        if (!p.is_array() || p.size() != 2 || !p[0].is_number() || !p[1].is_number())
+          throw InvalidInputError("each point must be [x, y] in pixels", key);
+        s.points.emplace_back(p[0].get<double>(), p[1].get<double>());
+      }
+    } else {
+      throw InvalidInputError("unknown stroke field '" + key + "'", key);
+    }
+  }
+  if (s.points.empty()) throw InvalidInputError("a stroke needs points", "points");
+  return s;
+}
+
 }  // namespace basrelief::studio

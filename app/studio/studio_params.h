@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "basrelief/edit.h"
 #include "basrelief/pipeline.h"
 
 namespace basrelief::studio {
@@ -40,6 +41,11 @@ nlohmann::json to_json(const StudioParams& params);
 /// The library's options for these parameters. \throw InvalidInputError as the library's
 /// parsers and validate().
 ReliefOptions relief_options(const StudioParams& params);
+
+/// A stroke from the page's JSON ({"brush", "radius", "strength", "points": [[x, y], ...]}).
+/// \throw InvalidInputError for anything else (parameter: the field); the values' ranges are
+/// apply_stroke's to check.
+Stroke parse_stroke(const nlohmann::json& json);
 
 /// The `basrelief relief` arguments (after INPUT -o OUTPUT.stl) that build the same relief.
 std::vector<std::string> cli_arguments(const StudioParams& params);

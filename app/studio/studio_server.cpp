@@ -124,32 +124,6 @@ void paste_box(NormalImage& image, const PixelBox& box, const std::vector<Eigen:
     }
 }
 
-Stroke parse_stroke(const json& j) {
-  if (!j.is_object()) throw HttpError{400, "a stroke must be a JSON object", ""};
-  Stroke s;
-  for (const auto& [key, v] : j.items()) {
-    if (key == "brush") {
-      if (!v.is_string()) throw HttpError{400, "brush must be a string", key};
-      s.brush = parse_brush(v.get<std::string>());
-    } else if (key == "radius" || key == "strength") {
-      if (!v.is_number()) throw HttpError{400, key + " must be a number", key};
-      (key == "radius" ? s.radius : s.strength) = v.get<double>();
-    } else if (key == "points") {
-      if (!v.is_array() || v.empty() || v.size() > 100000)
-        throw HttpError{400, "points must be an array of 1 to 100000 [x, y] pairs", key};
-      for (const json& p : v) {
-        if (!p.is_array() || p.size() != 2 || !p[0].is_number() || !p[1].is_number())
-          throw HttpError{400, "each point must be [x, y] in pixels", key};
-        s.points.emplace_back(p[0].get<double>(), p[1].get<double>());
-      }
-    } else {
-      throw HttpError{400, "unknown stroke field '" + key + "'", key};
-    }
-  }
-  if (s.points.empty()) throw HttpError{400, "a stroke needs points", "points"};
-  return s;
-}
-
 // The relief for the page's view: "BRR1", vertex and triangle counts (uint32), the vertices
 // (float32 x, y, z in output units) and the triangles (uint32), little-endian as x86 and every
 // browser's typed arrays are.

@@ -36,17 +36,31 @@ Int floor_div(Int a, Int b) {  // b != 0
 /// max |z0 + gx i - h[i]| over i < n, vectorised: nearly all of the mesher's time is spent here.
 /// Built for AVX2 too (chosen at load time where the processor has it), since Debian's binaries
 /// are for the baseline x86-64: on single-precision heights that is 8 pixels a step, not 2.
-template <typename T>
-__attribute__((target_clones("avx2", "default"), noinline)) T wide_span_error(const T* h, int n,
-                                                                              T z0, T gx) {
-  T worst = 0;
+/// Plain functions, not a template: Clang does not clone templates.
+#if defined(__x86_64__)
+#define BASRELIEF_SPAN_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define BASRELIEF_SPAN_CLONES
+#endif
+BASRELIEF_SPAN_CLONES float wide_span_error(const float* h, int n, float z0, float gx) {
+  float worst = 0;
 #pragma omp simd reduction(max : worst)
   for (int i = 0; i < n; ++i) {
-    const T e = std::abs(z0 + gx * static_cast<T>(i) - h[i]);
+    const float e = std::abs(z0 + gx * static_cast<float>(i) - h[i]);
     worst = e > worst ? e : worst;
   }
   return worst;
 }
+BASRELIEF_SPAN_CLONES double wide_span_error(const double* h, int n, double z0, double gx) {
+  double worst = 0;
+#pragma omp simd reduction(max : worst)
+  for (int i = 0; i < n; ++i) {
+    const double e = std::abs(z0 + gx * static_cast<double>(i) - h[i]);
+    worst = e > worst ? e : worst;
+  }
+  return worst;
+}
+#undef BASRELIEF_SPAN_CLONES
 
 template <typename T>
 inline double largest_span_error(const T* h, int n, double z0, double gx) {

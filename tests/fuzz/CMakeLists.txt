@@ -9,6 +9,13 @@ foreach(harness fuzz_model fuzz_mesh_roundtrip fuzz_normal_image fuzz_depth_imag
   target_link_options(${harness} PRIVATE -fsanitize=fuzzer)
 endforeach()
 
+# The studio's request bodies: its parameter and stroke readers (app/studio/studio_params.cpp).
+if(TARGET basrelief_studio_params)
+  add_executable(fuzz_studio_request fuzz_studio_request.cpp)
+  target_link_libraries(fuzz_studio_request PRIVATE basrelief_studio_params)
+  target_link_options(fuzz_studio_request PRIVATE -fsanitize=fuzzer)
+endif()
+
 find_package(OpenCV REQUIRED COMPONENTS core imgcodecs)  # seeds written by another encoder
 add_executable(make_fuzz_seeds make_fuzz_seeds.cpp)
 target_link_libraries(make_fuzz_seeds PRIVATE basrelief)

@@ -1,5 +1,6 @@
 // Writes the fuzzers' seed corpora from small generated inputs (no external data):
-//   make_fuzz_seeds DIR  ->  DIR/model, DIR/mesh_roundtrip, DIR/normal_image, DIR/depth_image
+//   make_fuzz_seeds DIR  ->  DIR/model, DIR/mesh_roundtrip, DIR/normal_image, DIR/depth_image,
+//                            DIR/studio_request
 // Model seeds start with the harness's format byte (0 ply, 1 stl, 2 off, 3 obj, 4 glb, 5 gltf).
 #include <tiffio.h>
 
@@ -133,7 +134,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   const fs::path root = argv[1];
-  for (const char* d : {"model", "mesh_roundtrip", "normal_image", "depth_image"})
+  for (const char* d : {"model", "mesh_roundtrip", "normal_image", "depth_image", "studio_request"})
     fs::create_directories(root / d);
   const fs::path tmp = root / "tmp";
   fs::create_directories(tmp);
@@ -243,6 +244,21 @@ int main(int argc, char** argv) {
       {"grey-alpha-direct-solid", head(0, 1 | 16) + slurp(tmp / "dga.png")},
       {"png16-mask-direct-error", with_mask(0, 1 | 4, slurp(tmp / "d16.png"))}};
   for (const auto& [name, bytes] : depths) put(root / "depth_image" / name, bytes);
+  // The studio's bodies, as its page sends them: a byte for the reader (0 parameters, 1 a
+  // stroke), then the JSON.
+  const std::pair<std::string, std::string> requests[] = {
+      {"params-adaptive", std::string(1, '\0') +
+                              R"({"mesh":"adaptive","k":"5/9","beta":0.1,"delta":15,)"
+                              R"("max_slope":5,"energy":"gradient","triangles":0,"width_mm":100,)"
+                              R"("height_mm":4,"solid":true,"base":2,"compare_full":false})"},
+      {"params-error", std::string(1, '\0') + R"({"mesh":"error","triangles":5000})"},
+      {"stroke-raise", std::string(1, '\1') + R"({"brush":"raise","radius":8,"strength":0.4,)"
+                                              R"("points":[[10,12],[20,24],[30,20]]})"},
+      {"stroke-restore",
+       std::string(1, '\1') + R"({"brush":"restore","radius":5,"points":[[24,24]]})"},
+      {"stroke-smooth",
+       std::string(1, '\1') + R"({"brush":"smooth","radius":30,"strength":1,"points":[[0,0]]})"}};
+  for (const auto& [name, bytes] : requests) put(root / "studio_request" / name, bytes);
   fs::remove_all(tmp);
   return 0;
 }

@@ -3,13 +3,14 @@
 # runs each for a bounded time on its seed corpus (written by make_fuzz_seeds) plus what earlier
 # runs found. Exits non-zero on the first crash, hang (-timeout) or blow-up (-rss_limit_mb);
 # the input is left in build-fuzz/artifacts/ (add it to tests/regressions/ with a README line).
-#   tests/fuzz/run.sh [SECONDS_EACH] [HARNESS...]     (default 60 s; model mesh_roundtrip normal_image depth_image)
+#   tests/fuzz/run.sh [SECONDS_EACH] [HARNESS...]     (default 60 s; model mesh_roundtrip normal_image depth_image
+#                                                      studio_request)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 seconds=${1:-60}
 shift || true
 harnesses=("$@")
-[[ ${#harnesses[@]} -gt 0 ]] || harnesses=(model mesh_roundtrip normal_image depth_image)
+[[ ${#harnesses[@]} -gt 0 ]] || harnesses=(model mesh_roundtrip normal_image depth_image studio_request)
 build=${FUZZ_BUILD:-build-fuzz}
 jobs=${JOBS:-$(nproc)}
 
