@@ -1,7 +1,5 @@
 #include "sampling/cvt.h"
 
-#include <omp.h>
-
 #include <algorithm>
 #include <cmath>
 
@@ -91,17 +89,6 @@ class SiteGrid {
   std::vector<int> id_;
 };
 
-struct Accumulator {
-  std::vector<double> mass, sx, sy;
-  double energy = 0;
-  void reset(std::size_t n) {
-    mass.assign(n, 0);
-    sx.assign(n, 0);
-    sy.assign(n, 0);
-    energy = 0;
-  }
-};
-
 }  // namespace
 
 std::vector<double> lloyd_relaxation(const CvtDomain& domain, CvtSites& sites, int iterations,
@@ -111,68 +98,85 @@ std::vector<double> lloyd_relaxation(const CvtDomain& domain, CvtSites& sites, i
   const std::size_t n = sites.position.size();
   std::vector<double> energies;
   if (n == 0) return energies;
-  const int threads = std::max(1, omp_get_max_threads());
-  std::vector<Accumulator> acc(static_cast<std::size_t>(threads));
+  std::vector<double> mass(n), sx(n), sy(n);
+  // Pixels are labelled with their nearest site in parallel, a band of rows at a time, and then
+  // summed into the sites in scan order by one thread: the sums are the same whatever the number
+  // of threads (per-thread partial sums were not), and the band bounds the labels' memory.
+  const int band = std::max(1, std::min(h, (1 << 20) / std::max(1, w)));
+  std::vector<int> label(static_cast<std::size_t>(band) * w);
+  std::vector<float> label_d2(label.size());
+  double energy = 0;
 
   for (int it = 0; it <= iterations; ++it) {
     const SiteGrid fine(sites.position, w, h, 2.0), coarse(sites.position, w, h, 16.0);
-#pragma omp parallel num_threads(threads)
-    {
-      Accumulator& a = acc[static_cast<std::size_t>(omp_get_thread_num())];
-      a.reset(n);
-      // The search starts from the nearest site of the pixel before (in the row) or above (at
-      // a row's start): a ring search per row cost O(rows x distance^2) and took minutes on a
-      // 2 x 100000 strip with sites thousands of pixels apart. The answer does not depend on
-      // the start (ties go to the lower index).
-      int row_start = -1;
+    std::fill(mass.begin(), mass.end(), 0.0);
+    std::fill(sx.begin(), sx.end(), 0.0);
+    std::fill(sy.begin(), sy.end(), 0.0);
+    energy = 0;
+    for (int r0 = 0; r0 < h; r0 += band) {
+      const int r1 = std::min(h, r0 + band);
+#pragma omp parallel
+      {
+        // The search starts from the nearest site of the pixel before (in the row) or above (at
+        // a row's start): a ring search per row cost O(rows x distance^2) and took minutes on a
+        // 2 x 100000 strip with sites thousands of pixels apart. The answer does not depend on
+        // the start (ties go to the lower index).
+        int row_start = -1, previous_row = -2;
 #pragma omp for schedule(static)
-      for (int r = 0; r < h; ++r) {
+        for (int r = r0; r < r1; ++r) {
+          const double y = h - r - 0.5;
+          if (row_start < 0 || previous_row != r - 1)
+            row_start = coarse.any_near(0.5f, static_cast<float>(y));
+          previous_row = r;
+          int hint = row_start;
+          bool first = true;
+          for (int c = 0; c < w; ++c) {
+            const std::size_t i = static_cast<std::size_t>(r) * w + c;
+            if (!domain.active[i]) continue;
+            const float px = static_cast<float>(c + 0.5), py = static_cast<float>(y);
+            int best = hint;
+            const float hx = static_cast<float>(sites.position[hint].x()) - px;
+            const float hy = static_cast<float>(sites.position[hint].y()) - py;
+            float best_d2 = (hx * hx + hy * hy) * (1 + 1e-6f) + 1e-6f;
+            (best_d2 <= 16 * fine.cell() * fine.cell() ? fine : coarse)
+                .refine(px, py, best, best_d2);
+            hint = best;
+            if (first) {
+              row_start = best;
+              first = false;
+            }
+            const std::size_t l = static_cast<std::size_t>(r - r0) * w + c;
+            label[l] = best;
+            label_d2[l] = best_d2;
+          }
+        }
+      }
+      for (int r = r0; r < r1; ++r) {
         const double y = h - r - 0.5;
-        if (row_start < 0) row_start = coarse.any_near(0.5f, static_cast<float>(y));
-        int hint = row_start;
-        bool first = true;
         for (int c = 0; c < w; ++c) {
           const std::size_t i = static_cast<std::size_t>(r) * w + c;
           if (!domain.active[i]) continue;
-          const float px = static_cast<float>(c + 0.5), py = static_cast<float>(y);
-          int best = hint;
-          const float hx = static_cast<float>(sites.position[hint].x()) - px;
-          const float hy = static_cast<float>(sites.position[hint].y()) - py;
-          float best_d2 = (hx * hx + hy * hy) * (1 + 1e-6f) + 1e-6f;
-          (best_d2 <= 16 * fine.cell() * fine.cell() ? fine : coarse).refine(px, py, best, best_d2);
-          hint = best;
-          if (first) {
-            row_start = best;
-            first = false;
-          }
+          const std::size_t l = static_cast<std::size_t>(r - r0) * w + c;
+          const int best = label[l];
           const double weight = domain.rho[i];
-          a.energy += weight * static_cast<double>(best_d2);
-          const Eigen::Vector2d p(c + 0.5, y);
+          energy += weight * static_cast<double>(label_d2[l]);
           if (sites.movable[best] && sites.region[best] == domain.region[i]) {
-            a.mass[best] += weight;
-            a.sx[best] += weight * p.x();
-            a.sy[best] += weight * p.y();
+            mass[best] += weight;
+            sx[best] += weight * (c + 0.5);
+            sy[best] += weight * y;
           }
         }
       }
     }
-    for (int t = 1; t < threads; ++t) {
-      for (std::size_t s = 0; s < n; ++s) {
-        acc[0].mass[s] += acc[t].mass[s];
-        acc[0].sx[s] += acc[t].sx[s];
-        acc[0].sy[s] += acc[t].sy[s];
-      }
-      acc[0].energy += acc[t].energy;
-    }
-    energies.push_back(acc[0].energy);
+    energies.push_back(energy);
     if (after_iteration) after_iteration(static_cast<int>(energies.size()));
     const std::size_t m = energies.size();
     if (it == iterations ||
         (m >= 2 && energies[m - 2] - energies[m - 1] < min_relative_decrease * energies[m - 2]))
       break;
     for (std::size_t s = 0; s < n; ++s) {
-      if (!sites.movable[s] || acc[0].mass[s] <= 0) continue;
-      const Eigen::Vector2d centroid(acc[0].sx[s] / acc[0].mass[s], acc[0].sy[s] / acc[0].mass[s]);
+      if (!sites.movable[s] || mass[s] <= 0) continue;
+      const Eigen::Vector2d centroid(sx[s] / mass[s], sy[s] / mass[s]);
       // A centroid of a non-convex cell can fall outside the site's region: stay then.
       const int c = std::clamp(static_cast<int>(centroid.x()), 0, w - 1);
       const int r = std::clamp(static_cast<int>(h - centroid.y()), 0, h - 1);
