@@ -145,36 +145,66 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& obj
   }
   rep.anchors = sites.position.size();
 
-  // Seed the remaining sites by sampling rho over the free pixels of each region.
-  double total = 0;
-  std::vector<double> cumulative;
-  std::vector<std::size_t> candidates;
+  // Seed the remaining sites by sampling rho over the free pixels of each region: site k goes to
+  // the first free pixel whose running sum of rho exceeds u_k. The draws are sorted and the
+  // running sum swept once, instead of a binary search per draw in a table of running sums: that
+  // table cost 16 bytes a pixel and the searches a cache miss per step (1.4 s at 4096 px). The
+  // sums are formed in the same order, so the pixels are the same.
+  double total = 0, free_total = 0;
+  std::size_t free_pixels = 0;
   for (std::size_t i = 0; i < n; ++i) {
     if (!active[i]) continue;
     total += rho[i];
     if (anchor[i]) continue;
-    candidates.push_back(i);
-    cumulative.push_back((cumulative.empty() ? 0.0 : cumulative.back()) + rho[i]);
+    ++free_pixels;
+    free_total = (free_pixels == 1 ? 0.0 : free_total) + rho[i];
   }
   rep.predicted_sites = options.density_scale * total;
   // At most one free site per free pixel: more would not make a finer mesh (the pixel grid is the
   // finest), only a larger one, and a huge density scale would otherwise exhaust memory.
   const double free_sites = std::min(rep.predicted_sites - static_cast<double>(rep.anchors),
-                                     static_cast<double>(candidates.size()));
+                                     static_cast<double>(free_pixels));
   const long wanted = free_sites > 0 ? std::lround(free_sites) : 0;
   std::mt19937_64 rng(options.seed);
-  if (wanted > 0 && !cumulative.empty()) {
-    for (long k = 0; k < wanted; ++k) {
-      const double u = unit_random(rng) * cumulative.back();
-      const std::size_t j = static_cast<std::size_t>(
-          std::upper_bound(cumulative.begin(), cumulative.end(), u) - cumulative.begin());
-      const std::size_t i = candidates[std::min(j, candidates.size() - 1)];
-      const int c = static_cast<int>(i % w), r = static_cast<int>(i / w);
+  if (wanted > 0 && free_pixels > 0) {
+    struct Draw {
+      double u, jx, jy;
+    };
+    std::vector<Draw> draws(static_cast<std::size_t>(wanted));
+    for (Draw& d : draws) {
+      d.u = unit_random(rng) * free_total;
+      d.jx = unit_random(rng);
+      d.jy = unit_random(rng);
+    }
+    std::vector<std::uint32_t> order(draws.size());
+    for (std::size_t k = 0; k < order.size(); ++k) order[k] = static_cast<std::uint32_t>(k);
+    std::sort(order.begin(), order.end(),
+              [&](std::uint32_t a, std::uint32_t b) { return draws[a].u < draws[b].u; });
+    std::vector<std::size_t> pixel_of(draws.size());
+    std::size_t i = 0, j = 0;  // current free pixel, its rank among the free pixels
+    auto next_free = [&](std::size_t from) {
+      while (from < n && (!active[from] || anchor[from])) ++from;
+      return from;
+    };
+    i = next_free(0);
+    double running = rho[i];  // the running sum up to and including pixel i
+    for (std::uint32_t k : order) {
+      // upper_bound: the first free pixel whose running sum exceeds u (the last if none does).
+      while (running <= draws[k].u && j + 1 < free_pixels) {
+        i = next_free(i + 1);
+        ++j;
+        running += rho[i];
+      }
+      pixel_of[k] = i;
+    }
+    for (std::size_t k = 0; k < draws.size(); ++k) {
+      const std::size_t p = pixel_of[k];
+      const int c = static_cast<int>(p % w), r = static_cast<int>(p / w);
       // Jitter inside the pixel, away from its edges so no two sites coincide exactly, and inside
       // the rectangle of pixel centres that the mesh covers (Lloyd centroids stay in it too).
-      const double x = std::clamp(c + 0.05 + 0.9 * unit_random(rng), 0.5, w - 0.5);
-      const double y = std::clamp(h - r - 1 + 0.05 + 0.9 * unit_random(rng), 0.5, h - 0.5);
-      add_site(x, y, region[i], true);
+      const double x = std::clamp(c + 0.05 + 0.9 * draws[k].jx, 0.5, w - 0.5);
+      const double y = std::clamp(h - r - 1 + 0.05 + 0.9 * draws[k].jy, 0.5, h - 0.5);
+      add_site(x, y, region[p], true);
     }
   }
   rep.seconds_seeding = seconds_since(t);
