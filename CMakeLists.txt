@@ -82,6 +82,7 @@ add_library(basrelief SHARED
   src/reconstruct/assembly.cpp
   src/reconstruct/dct_preconditioner.cpp
   src/reconstruct/multigrid.cpp
+  src/reconstruct/aggregation_amg.cpp
   src/reconstruct/blending_solver.cpp
   src/reconstruct/reconstruct.cpp
   src/export/mesh_writer.cpp

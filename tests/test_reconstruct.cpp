@@ -2,9 +2,12 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <filesystem>
 #include <iostream>
 #include <tuple>
 
+#include "basrelief/features.h"
+#include "basrelief/io.h"
 #include "basrelief/reconstruct.h"
 #include "basrelief/render.h"
 #include "basrelief/sampling.h"
@@ -378,4 +381,38 @@ TEST(Reconstruct, MultigridSolvesObjectsWithIsolatedPixels) {
   params.solver = br::SolverKind::Direct;
   const Eigen::VectorXd direct = br::reconstruct_heights(mesh, params);
   EXPECT_LE((mg - direct).cwiseAbs().maxCoeff(), 1e-5 * direct.cwiseAbs().maxCoeff());
+}
+
+// The adaptive mesh of a real render at the pipeline's defaults (k = 5/9): the algebraic
+// multigrid CG that Auto picks on large adaptive meshes must give the direct solve's heights
+// within 1e-9 of their range (it replaced the LDL^T there; issue 14).
+TEST(Reconstruct, AlgebraicMultigridMatchesDirectOnARealAdaptiveMesh) {
+  const std::string path = std::string(BASRELIEF_DATA_DIR) + "/models/armadillo.obj";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << path << " is not there";
+  br::RenderOptions render;
+  render.size = 2048;
+  const br::NormalImage image = br::render_model(br::read_mesh(path), render).image;
+  const std::vector<float> rho =
+      br::density_from_distance(br::feature_distance(br::detect_features(image)), 5.0 / 9.0);
+  const br::PlanarMesh mesh = br::adaptive_mesh(image, rho);
+  ASSERT_GT(mesh.vertices.rows(), 400000);  // above Auto's threshold
+  br::ReliefParams params;
+  const br::Points2 slopes = br::facet_target_slopes(mesh, image, params.max_slope);
+  params.solver = br::SolverKind::Direct;
+  br::BlendingSolver direct(mesh, params);
+  const Eigen::VectorXd reference = direct.solve(slopes, params.delta);
+  EXPECT_EQ(direct.report().solver, "ldlt");
+  const double range = reference.maxCoeff() - reference.minCoeff();
+  params.solver = br::SolverKind::Auto;
+  br::BlendingSolver solver(mesh, params);
+  const Eigen::VectorXd z = solver.solve(slopes, params.delta);
+  EXPECT_EQ(solver.report().solver, "cg-amg");
+  std::cerr << "iterations " << solver.report().iterations << " residual "
+            << solver.report().relative_residual << " max diff / range "
+            << (z - reference).cwiseAbs().maxCoeff() / range << "\n";
+  EXPECT_LT((z - reference).cwiseAbs().maxCoeff(), 1e-9 * range);
+  // A second right-hand side reuses the hierarchy, as the factorisation was reused.
+  const Eigen::VectorXd z2 = solver.solve(slopes, 2 * params.delta);
+  const Eigen::VectorXd reference2 = direct.solve(slopes, 2 * params.delta);
+  EXPECT_LT((z2 - reference2).cwiseAbs().maxCoeff(), 1e-9 * range);
 }

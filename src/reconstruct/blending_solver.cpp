@@ -6,6 +6,7 @@
 #include <optional>
 
 #include "basrelief/reconstruct.h"
+#include "reconstruct/aggregation_amg.h"
 #include "reconstruct/assembly.h"
 #include "reconstruct/dct_preconditioner.h"
 #include "reconstruct/multigrid.h"
@@ -21,6 +22,14 @@ double seconds_since(Clock::time_point t) {
 
 // Below this many unknowns a direct factorisation is as fast as CG and needs no tolerance.
 constexpr int kDirectBelow = 20000;
+// Adaptive (non-lattice) meshes: Auto factorises below this many unknowns and runs CG with
+// algebraic multigrid above, where the factorisation's O(n^1.5) cost and its fill take over
+// (issue 14's measurements; see aggregation_amg.h).
+constexpr int kAlgebraicAbove = 300000;
+// Auto's CG on an adaptive mesh stands in for the factorisation, so it iterates until it gives
+// the same heights: measured on the armadillo at 1024 px, the heights' error is about ten times
+// the relative residual (1e-12 -> 3e-12 of the height range).
+constexpr double kAlgebraicTolerance = 1e-12;
 
 }  // namespace
 
@@ -31,6 +40,8 @@ struct BlendingSolver::Impl {
   bool gauge_free = false;  // nothing fixed and beta = 0: heights known up to a constant
   std::unique_ptr<detail::DctPreconditioner> dct;
   std::unique_ptr<detail::MultigridPreconditioner> multigrid;
+  std::unique_ptr<detail::AggregationAmg> amg;
+  double tolerance = 0;              // CG's relative residual to reach
   Eigen::VectorXd inverse_diagonal;  // Jacobi, when not on a lattice
   std::unique_ptr<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>> ldlt;
   SolveReport report;
@@ -38,6 +49,8 @@ struct BlendingSolver::Impl {
   void apply_preconditioner(const Eigen::VectorXd& r, Eigen::VectorXd& z) const {
     if (multigrid)
       multigrid->apply(r, z);
+    else if (amg)
+      amg->apply(r, z);
     else if (dct)
       dct->apply(r, z);
     else
@@ -67,12 +80,11 @@ struct BlendingSolver::Impl {
       report.relative_residual = r.norm() / b_norm;
       if (!std::isfinite(report.relative_residual))
         throw SolverError("conjugate gradients produced non-finite values");
-      if (report.relative_residual < params.tolerance) return x;
+      if (report.relative_residual < tolerance) return x;
       // The residual falls about geometrically: its logarithm tells how far along CG is.
       if (progress)
-        progress(
-            "solve",
-            std::clamp(std::log(report.relative_residual) / std::log(params.tolerance), 0.0, 0.99));
+        progress("solve",
+                 std::clamp(std::log(report.relative_residual) / std::log(tolerance), 0.0, 0.99));
       apply_preconditioner(r, z);
       const double rz_next = r.dot(z);
       p = z + (rz_next / rz) * p;
@@ -110,12 +122,28 @@ BlendingSolver::BlendingSolver(const PlanarMesh& mesh, const ReliefParams& param
   t = Clock::now();
   const std::optional<detail::LatticeLayout> layout = detail::lattice_layout(mesh.vertices);
   SolverKind kind = params.solver;
-  if (kind == SolverKind::Auto)
-    kind = (layout && m.matrix.size >= kDirectBelow) ? SolverKind::Multigrid : SolverKind::Direct;
-  if ((kind == SolverKind::Multigrid || kind == SolverKind::Dct) && !layout) {
+  m.tolerance = params.tolerance;
+  if (kind == SolverKind::Auto) {
+    if (layout) {
+      kind = m.matrix.size >= kDirectBelow ? SolverKind::Multigrid : SolverKind::Direct;
+    } else if (m.matrix.size >= kAlgebraicAbove) {
+      kind = SolverKind::Multigrid;
+      m.tolerance = std::min(params.tolerance, kAlgebraicTolerance);
+    } else {
+      kind = SolverKind::Direct;
+    }
+  }
+  if (kind == SolverKind::Multigrid && !layout) {
+    const detail::CsrView a{m.matrix.size, m.matrix.size, m.matrix.row_start.data(),
+                            m.matrix.columns.data(), m.matrix.values.data()};
+    m.amg = std::make_unique<detail::AggregationAmg>(a);
+    m.report.solver = "cg-amg";
+  } else if ((kind == SolverKind::Multigrid || kind == SolverKind::Dct) && !layout) {
     kind = SolverKind::Dct;  // falls back to Jacobi below: neither needs more than a mesh
   }
-  if (kind == SolverKind::Multigrid) {
+  if (m.amg) {
+    // set up above
+  } else if (kind == SolverKind::Multigrid) {
     std::vector<int> site(static_cast<std::size_t>(m.matrix.size));
     for (int i = 0; i < m.matrix.size; ++i) site[i] = layout->site[m.matrix.free_to_vertex[i]];
     m.multigrid = std::make_unique<detail::MultigridPreconditioner>(

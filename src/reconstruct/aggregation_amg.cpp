@@ -1,0 +1,339 @@
+#include "reconstruct/aggregation_amg.h"
+
+#include <Eigen/SparseCholesky>
+#include <Eigen/SparseCore>
+#include <algorithm>
+#include <cmath>
+
+#include "basrelief/types.h"
+
+namespace basrelief::detail {
+
+namespace {
+
+constexpr int kCoarsest = 2000;  // factorise below this many unknowns
+constexpr int kMaxLevels = 30;
+constexpr double kStrength = 0.08;  // the usual threshold of smoothed aggregation in 2D
+constexpr int kRowBlock = 4096;     // rows per task: fixed, so results do not depend on threads
+// Threads only pay on large levels: a fork and join costs more than a small product, and far
+// more when the cores are shared (measured: 31% of a 1024 px run in libgomp's waits).
+constexpr int kParallelRows = 100000;
+
+// Builds a matrix row by row in parallel. `row(i, scratch, columns, values)` appends row i's
+// entries (sorted by column); each row is computed by one thread alone, so the values do not
+// depend on the number of threads.
+template <class Scratch, class RowFn>
+CsrMatrix build_rows(int rows, int cols, RowFn row) {
+  const int blocks = (rows + kRowBlock - 1) / kRowBlock;
+  std::vector<std::vector<int>> block_columns(static_cast<std::size_t>(blocks));
+  std::vector<std::vector<double>> block_values(static_cast<std::size_t>(blocks));
+  std::vector<int> row_length(static_cast<std::size_t>(rows), 0);
+#pragma omp parallel if (rows >= kParallelRows)
+  {
+    Scratch scratch(cols);
+#pragma omp for schedule(dynamic, 1)
+    for (int b = 0; b < blocks; ++b) {
+      auto& columns = block_columns[static_cast<std::size_t>(b)];
+      auto& values = block_values[static_cast<std::size_t>(b)];
+      for (int i = b * kRowBlock; i < std::min(rows, (b + 1) * kRowBlock); ++i) {
+        const std::size_t before = columns.size();
+        row(i, scratch, columns, values);
+        row_length[static_cast<std::size_t>(i)] = static_cast<int>(columns.size() - before);
+      }
+    }
+  }
+  CsrMatrix m;
+  m.rows = rows;
+  m.cols = cols;
+  m.start.assign(static_cast<std::size_t>(rows) + 1, 0);
+  for (int i = 0; i < rows; ++i) m.start[i + 1] = m.start[i] + row_length[i];
+  m.column.resize(static_cast<std::size_t>(m.start[rows]));
+  m.value.resize(m.column.size());
+  for (int b = 0; b < blocks; ++b) {
+    const int first = m.start[b * kRowBlock];
+    std::copy(block_columns[b].begin(), block_columns[b].end(), m.column.begin() + first);
+    std::copy(block_values[b].begin(), block_values[b].end(), m.value.begin() + first);
+    std::vector<int>().swap(block_columns[b]);
+    std::vector<double>().swap(block_values[b]);
+  }
+  return m;
+}
+
+// A dense accumulator over `cols` columns that remembers which it touched.
+struct Accumulator {
+  explicit Accumulator(int cols)
+      : sum(static_cast<std::size_t>(cols), 0.0), mark(static_cast<std::size_t>(cols), -1) {}
+  std::vector<double> sum;
+  std::vector<int> mark, touched;
+  void add(int row, int col, double v) {
+    if (mark[col] != row) {
+      mark[col] = row;
+      sum[col] = 0;
+      touched.push_back(col);
+    }
+    sum[col] += v;
+  }
+  // Appends the row's entries sorted by column and clears the touched list.
+  void flush(std::vector<int>& columns, std::vector<double>& values) {
+    std::sort(touched.begin(), touched.end());
+    for (int c : touched) {
+      columns.push_back(c);
+      values.push_back(sum[c]);
+    }
+    touched.clear();
+  }
+};
+
+CsrMatrix transpose(const CsrView& a) {
+  CsrMatrix t;
+  t.rows = a.cols;
+  t.cols = a.rows;
+  t.start.assign(static_cast<std::size_t>(t.rows) + 1, 0);
+  for (std::size_t k = 0; k < a.nonzeros(); ++k) ++t.start[a.column[k] + 1];
+  for (int i = 0; i < t.rows; ++i) t.start[i + 1] += t.start[i];
+  t.column.resize(a.nonzeros());
+  t.value.resize(a.nonzeros());
+  std::vector<int> fill(t.start.begin(), t.start.end() - 1);
+  for (int i = 0; i < a.rows; ++i)
+    for (int k = a.start[i]; k < a.start[i + 1]; ++k) {
+      const int at = fill[a.column[k]]++;
+      t.column[at] = i;  // rows visited in order: columns of t come out sorted
+      t.value[at] = a.value[k];
+    }
+  return t;
+}
+
+// y = a x, parallel over rows (each row's sum in a fixed order).
+void multiply(const CsrView& a, const Eigen::VectorXd& x, Eigen::VectorXd& y) {
+  y.resize(a.rows);
+#pragma omp parallel for schedule(static) if (a.rows >= kParallelRows)
+  for (int i = 0; i < a.rows; ++i) {
+    double s = 0;
+    for (int k = a.start[i]; k < a.start[i + 1]; ++k) s += a.value[k] * x[a.column[k]];
+    y[i] = s;
+  }
+}
+
+std::vector<double> diagonal(const CsrView& a) {
+  std::vector<double> d(static_cast<std::size_t>(a.rows), 0.0);
+  for (int i = 0; i < a.rows; ++i)
+    for (int k = a.start[i]; k < a.start[i + 1]; ++k)
+      if (a.column[k] == i) d[i] = a.value[k];
+  return d;
+}
+
+constexpr int kIsolated = -2;
+
+// Aggregate of each row, and the number of aggregates. Greedy in index order (deterministic).
+// Rows without strong connections (where the pull toward delta dominates: large background
+// facets, coarse levels) stay out of the coarse space: Gauss-Seidel alone solves them well, and
+// as singleton aggregates they would stop the coarsening.
+std::vector<int> aggregate(const CsrView& a, const std::vector<double>& d, int& count) {
+  const int n = a.rows;
+  auto strong = [&](int i, int k) {
+    const int j = a.column[k];
+    return j != i && std::abs(a.value[k]) > kStrength * std::sqrt(std::abs(d[i] * d[j]));
+  };
+  std::vector<int> agg(static_cast<std::size_t>(n), -1);
+  count = 0;
+  // Pass 1: a root whose strong neighbours are all free takes them.
+  for (int i = 0; i < n; ++i) {
+    if (agg[i] != -1) continue;
+    bool free = true, connected = false;
+    for (int k = a.start[i]; k < a.start[i + 1] && free; ++k)
+      if (strong(i, k)) {
+        connected = true;
+        if (agg[a.column[k]] >= 0) free = false;
+      }
+    if (!connected) {
+      agg[i] = kIsolated;
+      continue;
+    }
+    if (!free) continue;
+    agg[i] = count;
+    for (int k = a.start[i]; k < a.start[i + 1]; ++k)
+      if (strong(i, k)) agg[a.column[k]] = count;
+    ++count;
+  }
+  // Pass 2: the rest join the aggregate of their strongest aggregated neighbour (from pass 1).
+  const std::vector<int> first = agg;
+  for (int i = 0; i < n; ++i) {
+    if (first[i] != -1) continue;
+    double best = 0;
+    for (int k = a.start[i]; k < a.start[i + 1]; ++k)
+      if (strong(i, k) && first[a.column[k]] >= 0 && std::abs(a.value[k]) > best) {
+        best = std::abs(a.value[k]);
+        agg[i] = first[a.column[k]];
+      }
+  }
+  // Pass 3: whatever is left (no strong neighbour aggregated) starts its own.
+  for (int i = 0; i < n; ++i) {
+    if (agg[i] != -1) continue;
+    agg[i] = count;
+    for (int k = a.start[i]; k < a.start[i + 1]; ++k)
+      if (strong(i, k) && agg[a.column[k]] == -1) agg[a.column[k]] = count;
+    ++count;
+  }
+  return agg;
+}
+
+// P = (I - omega D^-1 A) P_tent, P_tent(i, agg(i)) = 1, omega = 4 / (3 rho(D^-1 A)) with rho
+// bounded by Gershgorin's circles.
+CsrMatrix smoothed_interpolation(const CsrView& a, const std::vector<double>& d,
+                                 const std::vector<int>& agg, int count) {
+  double rho = 0;
+  for (int i = 0; i < a.rows; ++i) {
+    double s = 0;
+    for (int k = a.start[i]; k < a.start[i + 1]; ++k) s += std::abs(a.value[k]);
+    if (d[i] > 0) rho = std::max(rho, s / d[i]);
+  }
+  const double omega = rho > 0 ? 4.0 / (3.0 * rho) : 0.0;
+  return build_rows<Accumulator>(
+      a.rows, count,
+      [&](int i, Accumulator& acc, std::vector<int>& columns, std::vector<double>& values) {
+        if (agg[i] >= 0) acc.add(i, agg[i], 1.0);
+        if (d[i] > 0)
+          for (int k = a.start[i]; k < a.start[i + 1]; ++k)
+            if (agg[a.column[k]] >= 0) acc.add(i, agg[a.column[k]], -omega * a.value[k] / d[i]);
+        acc.flush(columns, values);
+      });
+}
+
+// a b row by row (Gustavson, with a dense accumulator).
+CsrMatrix product(const CsrView& a, const CsrView& b) {
+  return build_rows<Accumulator>(
+      a.rows, b.cols,
+      [&](int row, Accumulator& acc, std::vector<int>& columns, std::vector<double>& values) {
+        for (int e = a.start[row]; e < a.start[row + 1]; ++e) {
+          const int i = a.column[e];
+          const double v = a.value[e];
+          for (int f = b.start[i]; f < b.start[i + 1]; ++f)
+            acc.add(row, b.column[f], v * b.value[f]);
+        }
+        acc.flush(columns, values);
+      });
+}
+
+// R (A P): half the work of the triple product row by row, since P's rows are wide.
+CsrMatrix galerkin(const CsrView& r, const CsrView& a, const CsrView& p) {
+  const CsrMatrix ap = product(a, p);
+  return product(r, ap.view());
+}
+
+// One Gauss-Seidel sweep on a x = b, forward or backward, inside fixed blocks of rows; across
+// blocks the values from before the sweep are used (block Jacobi), so the blocks run in parallel
+// and the result does not depend on the number of threads. The sites are numbered along a
+// Z-order curve, so a block is a compact patch and few couplings cross blocks. The backward sweep
+// is the forward one's adjoint: the V-cycle stays symmetric.
+void gauss_seidel(const CsrView& a, const std::vector<double>& inv_diag, const Eigen::VectorXd& b,
+                  Eigen::VectorXd& x, bool forward, Eigen::VectorXd& before) {
+  const int n = a.rows;
+  before = x;
+  const int blocks = (n + kRowBlock - 1) / kRowBlock;
+#pragma omp parallel for schedule(static) if (n >= kParallelRows)
+  for (int blk = 0; blk < blocks; ++blk) {
+    const int lo = blk * kRowBlock, hi = std::min(n, lo + kRowBlock);
+    for (int k = lo; k < hi; ++k) {
+      const int i = forward ? k : lo + hi - 1 - k;
+      double s = b[i];
+      for (int e = a.start[i]; e < a.start[i + 1]; ++e) {
+        const int j = a.column[e];
+        if (j == i) continue;
+        s -= a.value[e] * (j >= lo && j < hi ? x[j] : before[j]);
+      }
+      x[i] = s * inv_diag[i];
+    }
+  }
+}
+
+struct Level {
+  CsrView a;  // owned below, or the caller's on the finest level
+  CsrMatrix owned;
+  std::vector<double> inverse_diagonal;
+  CsrMatrix prolong;      // fine x coarse
+  CsrMatrix restriction;  // coarse x fine (the transpose)
+};
+
+}  // namespace
+
+struct AggregationAmg::Impl {
+  std::vector<Level> levels;
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> coarsest;
+
+  void cycle(std::size_t l, const Eigen::VectorXd& b, Eigen::VectorXd& x) const {
+    if (l + 1 == levels.size()) {
+      x = coarsest.solve(b);
+      return;
+    }
+    const Level& level = levels[l];
+    x.setZero(b.size());
+    Eigen::VectorXd ax, coarse_b, coarse_x, correction, before;
+    gauss_seidel(level.a, level.inverse_diagonal, b, x, true, before);
+    multiply(level.a, x, ax);
+    multiply(level.restriction.view(), b - ax, coarse_b);
+    cycle(l + 1, coarse_b, coarse_x);
+    multiply(level.prolong.view(), coarse_x, correction);
+    x += correction;
+    gauss_seidel(level.a, level.inverse_diagonal, b, x, false, before);
+  }
+};
+
+AggregationAmg::AggregationAmg(CsrView a) : impl_(std::make_unique<Impl>()) {
+  auto& levels = impl_->levels;
+  levels.reserve(kMaxLevels);  // views into `owned` must not move
+  levels.emplace_back();
+  levels.back().a = a;
+  while (levels.back().a.rows > kCoarsest && static_cast<int>(levels.size()) < kMaxLevels) {
+    Level& fine = levels.back();
+    const std::vector<double> d = diagonal(fine.a);
+    int count = 0;
+    const std::vector<int> agg = aggregate(fine.a, d, count);
+    if (count == 0 || count * 10 > fine.a.rows * 9) break;  // no longer coarsening
+    fine.prolong = smoothed_interpolation(fine.a, d, agg, count);
+    fine.restriction = transpose(fine.prolong.view());
+    fine.inverse_diagonal.resize(d.size());
+    for (std::size_t i = 0; i < d.size(); ++i)
+      fine.inverse_diagonal[i] = d[i] > 0 ? 1.0 / d[i] : 0.0;
+    CsrMatrix coarse = galerkin(fine.restriction.view(), fine.a, fine.prolong.view());
+    levels.emplace_back();
+    levels.back().owned = std::move(coarse);
+    levels.back().a = levels.back().owned.view();
+  }
+  const CsrView& last = levels.back().a;
+  std::vector<Eigen::Triplet<double>> triplets;
+  triplets.reserve(last.nonzeros());
+  for (int i = 0; i < last.rows; ++i)
+    for (int k = last.start[i]; k < last.start[i + 1]; ++k)
+      triplets.emplace_back(i, last.column[k], last.value[k]);
+  Eigen::SparseMatrix<double> coarse(last.rows, last.cols);
+  coarse.setFromTriplets(triplets.begin(), triplets.end());
+  // A singular coarsest matrix (nothing held fixed, beta = 0: constants are a null vector) is
+  // made definite by adding e0 e0^T; the caller projects the constants out afterwards.
+  const Eigen::VectorXd ones = Eigen::VectorXd::Ones(coarse.rows());
+  if ((coarse * ones).norm() < 1e-9 * coarse.diagonal().norm())
+    coarse.coeffRef(0, 0) += coarse.coeff(0, 0) > 0 ? coarse.coeff(0, 0) : 1.0;
+  impl_->coarsest.compute(coarse);
+  if (impl_->coarsest.info() != Eigen::Success) {
+    for (Eigen::Index i = 0; i < coarse.rows(); ++i)
+      coarse.coeffRef(i, i) += 1e-6 * std::max(coarse.coeff(i, i), 1e-300);
+    impl_->coarsest.compute(coarse);
+  }
+  if (impl_->coarsest.info() != Eigen::Success)
+    throw SolverError("algebraic multigrid: the coarsest level could not be factorised");
+}
+
+AggregationAmg::~AggregationAmg() = default;
+
+int AggregationAmg::levels() const { return static_cast<int>(impl_->levels.size()); }
+
+double AggregationAmg::operator_complexity() const {
+  double total = 0;
+  for (const Level& l : impl_->levels) total += static_cast<double>(l.a.nonzeros());
+  return total / static_cast<double>(std::max<std::size_t>(1, impl_->levels.front().a.nonzeros()));
+}
+
+void AggregationAmg::apply(const Eigen::VectorXd& r, Eigen::VectorXd& z) const {
+  impl_->cycle(0, r, z);
+}
+
+}  // namespace basrelief::detail
