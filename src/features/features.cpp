@@ -5,6 +5,7 @@
 #include <cmath>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <stdexcept>
 
 namespace basrelief {
 
@@ -26,40 +27,63 @@ double percentile(std::vector<float> values, double p) {
 
 FeatureMap detect_features(const NormalImage& image, const FeatureOptions& options) {
   const int w = image.width, h = image.height;
-  cv::Mat channels[3];
-  for (auto& c : channels) c.create(h, w, CV_32F);
-  for (int r = 0; r < h; ++r)
-    for (int c = 0; c < w; ++c) {
-      const Eigen::Vector3f& n = image.normals[image.index(c, r)];
-      for (int k = 0; k < 3; ++k) channels[k].at<float>(r, c) = n[k];
-    }
-  cv::Mat dx[3], dy[3];
-  for (int k = 0; k < 3; ++k) {
-    cv::Sobel(channels[k], dx[k], CV_32F, 1, 0, 3, 1, 0, cv::BORDER_REPLICATE);
-    cv::Sobel(channels[k], dy[k], CV_32F, 0, 1, 3, 1, 0, cv::BORDER_REPLICATE);
-  }
-  // Per pixel, the channel with the strongest gradient (METHOD.md stage 1).
+  // Sobel derivatives a band of rows at a time, each band with a row of the image above and below
+  // (the replicated edge row at the image's top and bottom, as BORDER_REPLICATE gives): the same
+  // values as over the whole image, without nine float planes of it (36 bytes a pixel).
   cv::Mat gx(h, w, CV_16S), gy(h, w, CV_16S);
   std::vector<float> magnitudes;
-  magnitudes.reserve(image.pixel_count());
-  for (int r = 0; r < h; ++r)
-    for (int c = 0; c < w; ++c) {
-      int best = 0;
-      float best_m = -1;
-      for (int k = 0; k < 3; ++k) {
-        const float m = dx[k].at<float>(r, c) * dx[k].at<float>(r, c) +
-                        dy[k].at<float>(r, c) * dy[k].at<float>(r, c);
-        if (m > best_m) {
-          best_m = m;
-          best = k;
-        }
+  magnitudes.reserve(static_cast<std::size_t>(
+      std::count(image.foreground.begin(), image.foreground.end(), std::uint8_t{1})));
+  const int band = std::max(1, std::min(h, (1 << 18) / std::max(1, w)));
+  cv::Mat channels[3], dx[3], dy[3], best_m(band, w, CV_32F);
+  for (int r0 = 0; r0 < h; r0 += band) {
+    const int rows = std::min(band, h - r0);
+    for (auto& c : channels) c.create(rows + 2, w, CV_32F);
+#pragma omp parallel for schedule(static)
+    for (int k = 0; k < rows + 2; ++k) {
+      const int r = std::clamp(r0 - 1 + k, 0, h - 1);
+      for (int c = 0; c < w; ++c) {
+        const Eigen::Vector3f& n = image.normals[image.index(c, r)];
+        for (int ch = 0; ch < 3; ++ch) channels[ch].at<float>(k, c) = n[ch];
       }
-      const float sx = dx[best].at<float>(r, c) * kGradientScale,
-                  sy = dy[best].at<float>(r, c) * kGradientScale;
-      gx.at<std::int16_t>(r, c) = cv::saturate_cast<std::int16_t>(sx);
-      gy.at<std::int16_t>(r, c) = cv::saturate_cast<std::int16_t>(sy);
-      if (image.foreground[image.index(c, r)]) magnitudes.push_back(std::sqrt(best_m));
     }
+    for (int k = 0; k < 3; ++k) {
+      cv::Sobel(channels[k], dx[k], CV_32F, 1, 0, 3, 1, 0, cv::BORDER_REPLICATE);
+      cv::Sobel(channels[k], dy[k], CV_32F, 0, 1, 3, 1, 0, cv::BORDER_REPLICATE);
+    }
+    // Per pixel, the channel with the strongest gradient (METHOD.md stage 1).
+#pragma omp parallel for schedule(static)
+    for (int k = 0; k < rows; ++k) {
+      const int r = r0 + k;
+      for (int c = 0; c < w; ++c) {
+        int best = 0;
+        float m_best = -1;
+        for (int ch = 0; ch < 3; ++ch) {
+          const float m = dx[ch].at<float>(k + 1, c) * dx[ch].at<float>(k + 1, c) +
+                          dy[ch].at<float>(k + 1, c) * dy[ch].at<float>(k + 1, c);
+          if (m > m_best) {
+            m_best = m;
+            best = ch;
+          }
+        }
+        const float sx = dx[best].at<float>(k + 1, c) * kGradientScale,
+                    sy = dy[best].at<float>(k + 1, c) * kGradientScale;
+        gx.at<std::int16_t>(r, c) = cv::saturate_cast<std::int16_t>(sx);
+        gy.at<std::int16_t>(r, c) = cv::saturate_cast<std::int16_t>(sy);
+        best_m.at<float>(k, c) = m_best;
+      }
+    }
+    for (int k = 0; k < rows; ++k)
+      for (int c = 0; c < w; ++c)
+        if (image.foreground[image.index(c, r0 + k)])
+          magnitudes.push_back(std::sqrt(best_m.at<float>(k, c)));
+  }
+  for (int k = 0; k < 3; ++k) {
+    channels[k].release();
+    dx[k].release();
+    dy[k].release();
+  }
+  best_m.release();
   FeatureMap out;
   out.width = w;
   out.height = h;
@@ -101,11 +125,11 @@ std::vector<float> distance_to(const std::vector<std::uint8_t>& targets, int wid
     for (int c = 0; c < width; ++c)
       not_target.at<std::uint8_t>(r, c) =
           targets[static_cast<std::size_t>(r) * width + c] ? 0 : 255;
-  cv::Mat distance;
+  // Written straight into `out` (a matching destination is not reallocated).
+  cv::Mat distance(height, width, CV_32F, out.data());
   cv::distanceTransform(not_target, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
-  for (int r = 0; r < height; ++r)
-    std::copy_n(distance.ptr<float>(r), width,
-                out.begin() + static_cast<std::ptrdiff_t>(r) * width);
+  if (distance.data != reinterpret_cast<uchar*>(out.data()))
+    throw std::logic_error("distance transform reallocated its output");
   return out;
 }
 
