@@ -21,8 +21,13 @@ enum class Energy {
 
 /// How the normal equations are solved.
 enum class SolverKind {
-  Auto,       ///< Multigrid on large pixel grids, else Direct.
-  Multigrid,  ///< Conjugate gradients preconditioned by a geometric multigrid V-cycle (grids).
+  /// Multigrid on large pixel grids and on adaptive meshes of more than 300k unknowns (there
+  /// iterated to a relative residual of 1e-12, which gives the Direct heights within about 1e-11
+  /// of their range), else Direct.
+  Auto,
+  /// Conjugate gradients preconditioned by a multigrid V-cycle: geometric on pixel grids,
+  /// algebraic (smoothed aggregation) on other meshes.
+  Multigrid,
   Dct,        ///< Conjugate gradients preconditioned by a DCT Poisson solve (grids).
   Direct,     ///< Sparse LDL^T factorisation (Eigen SimplicialLDLT), for any mesh.
 };

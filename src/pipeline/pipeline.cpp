@@ -91,13 +91,16 @@ FeatureField feature_field(const NormalImage& image, const ReliefOptions& option
   return field;
 }
 
-// The adaptive mesh of one level, under the triangle budget if there is one.
+// The adaptive mesh of one level, under the triangle budget if there is one. `last`: no level
+// follows, so the distances are freed once the density is made (4 bytes a pixel less at the
+// meshing's peak).
 PlanarMesh adaptive_level_mesh(const NormalImage& image, const ReliefOptions& options,
-                               const FeatureField& field, const DensityLevel& density,
-                               ReliefLevel& level) {
+                               FeatureField& field, const DensityLevel& density, ReliefLevel& level,
+                               bool last) {
   level.name = density.name;
   level.k = density.k;
   std::vector<float> rho = density_from_distance(field.distance, density.k);
+  if (last) std::vector<float>().swap(field.distance);
   Stage resample(options, "resample");
   const AdaptiveMeshOptions adaptive = adaptive_options(options);
   PlanarMesh planar;
@@ -527,7 +530,8 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options)
   const GridFacetCount full_count = count_grid_facets(image, counted);
   for (const DensityLevel& density : options.levels) {
     ReliefLevel level;
-    level.planar = adaptive_level_mesh(image, options, field, density, level);
+    level.planar = adaptive_level_mesh(image, options, field, density, level,
+                                       &density == &options.levels.back());
     BlendingSolver solver = factor(level.planar, options);
     level.heights = solve_heights(solver, level.planar, options, level, &image);
     record_solver_times(level);
@@ -772,7 +776,7 @@ struct ReliefSession::Impl {
     if (options.mesh == MeshMode::Adaptive) {
       StageTimes ignored;
       field = feature_field(image, options, ignored);
-      solve_mesh = adaptive_level_mesh(image, options, field, options.levels.front(), level);
+      solve_mesh = adaptive_level_mesh(image, options, field, options.levels.front(), level, true);
       level.name.clear();
       GridMeshOptions counted;
       counted.cutout = options.cutout;
