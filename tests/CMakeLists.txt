@@ -27,8 +27,9 @@ add_executable(basrelief_tests
 # OpenEXR writes the EXR files OpenCV cannot (tiles, offset data windows, half floats).
 # libpng and libtiff write the files of other writers' layouts (interlaced, tiled, planes, ...);
 # test_image_codec.cpp tests the codecs of src/core directly.
+# OpenMP: the tests that compare one thread with two set the thread count.
 target_link_libraries(basrelief_tests PRIVATE basrelief GTest::gtest_main ${OpenCV_LIBS} OpenEXR::OpenEXR z
-  nlohmann_json::nlohmann_json PNG::PNG PkgConfig::TIFF)
+  nlohmann_json::nlohmann_json PNG::PNG PkgConfig::TIFF OpenMP::OpenMP_CXX)
 target_include_directories(basrelief_tests PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_compile_definitions(basrelief_tests PRIVATE
   BASRELIEF_DATA_DIR="${BASRELIEF_DATA_DIR}")

@@ -1,5 +1,6 @@
 // Local shaping + global blending on analytic normal images with known heights.
 #include <gtest/gtest.h>
+#include <omp.h>
 
 #include <Eigen/Dense>
 #include <filesystem>
@@ -411,6 +412,14 @@ TEST(Reconstruct, AlgebraicMultigridMatchesDirectOnARealAdaptiveMesh) {
             << solver.report().relative_residual << " max diff / range "
             << (z - reference).cwiseAbs().maxCoeff() / range << "\n";
   EXPECT_LT((z - reference).cwiseAbs().maxCoeff(), 1e-9 * range);
+  // The same heights to the last bit on one thread (the smoother's blocks and the products'
+  // rows do not depend on the number of threads).
+  const int before = omp_get_max_threads();
+  omp_set_num_threads(1);
+  br::BlendingSolver single(mesh, params);
+  const Eigen::VectorXd z1 = single.solve(slopes, params.delta);
+  omp_set_num_threads(before);
+  EXPECT_TRUE(z1 == z) << "threads: " << before;
   // A second right-hand side reuses the hierarchy, as the factorisation was reused.
   const Eigen::VectorXd z2 = solver.solve(slopes, 2 * params.delta);
   const Eigen::VectorXd reference2 = direct.solve(slopes, 2 * params.delta);

@@ -1,10 +1,12 @@
 // The full pixel grid as a planar mesh.
 #include <gtest/gtest.h>
+#include <omp.h>
 
 #include <map>
 #include <set>
 #include <utility>
 
+#include "basrelief/features.h"
 #include "basrelief/geometry.h"
 #include "basrelief/pipeline.h"
 #include "basrelief/render.h"
@@ -238,6 +240,31 @@ TEST(AdaptiveMesh, SameSeedSameMeshOtherSeedAnother) {
   EXPECT_TRUE(a.mesh.triangles == b.mesh.triangles);
   EXPECT_FALSE(a.mesh.vertices.rows() == c.mesh.vertices.rows() &&
                a.mesh.vertices == c.mesh.vertices);
+}
+
+// Features, distances, seeding and Lloyd run on several threads; their sums are formed in a fixed
+// order, so one thread and two give the same mesh to the last bit (issue 14).
+TEST(AdaptiveMesh, OneAndTwoThreadsGiveTheSameMeshBitForBit) {
+  const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 480, 400);
+  const int before = omp_get_max_threads();
+  std::vector<br::PlanarMesh> meshes;
+  std::vector<br::AdaptiveMeshReport> reports;
+  std::vector<std::vector<float>> distances;
+  for (int threads : {1, 2}) {
+    omp_set_num_threads(threads);
+    ASSERT_EQ(omp_get_max_threads(), threads);
+    distances.push_back(br::feature_distance(br::detect_features(image)));
+    reports.emplace_back();
+    meshes.push_back(br::adaptive_mesh(image, br::density_from_distance(distances.back(), 5.0 / 9),
+                                       {}, &reports.back()));
+  }
+  omp_set_num_threads(before);
+  EXPECT_GT(meshes[0].vertices.rows(), 10000);
+  EXPECT_TRUE(distances[0] == distances[1]);
+  EXPECT_TRUE(reports[0].cvt_energy == reports[1].cvt_energy);
+  EXPECT_TRUE(meshes[0].vertices == meshes[1].vertices);
+  EXPECT_TRUE(meshes[0].triangles == meshes[1].triangles);
+  EXPECT_TRUE(meshes[0].normals == meshes[1].normals);
 }
 
 TEST(AdaptiveMesh, LloydLowersTheCvtEnergy) {
