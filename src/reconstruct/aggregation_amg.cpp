@@ -114,6 +114,14 @@ void multiply(const CsrView& a, const Eigen::VectorXd& x, Eigen::VectorXd& y) {
   }
 }
 
+// y = p^T x, scattered over p's rows in order (one thread: the sums' order is fixed). Storing
+// p^T instead would cost 12 bytes per nonzero of p (60 MB at 4096 px) for a product this cheap.
+void restrict_residual(const CsrView& p, const Eigen::VectorXd& x, Eigen::VectorXd& y) {
+  y.setZero(p.cols);
+  for (int i = 0; i < p.rows; ++i)
+    for (int k = p.start[i]; k < p.start[i + 1]; ++k) y[p.column[k]] += p.value[k] * x[i];
+}
+
 std::vector<double> diagonal(const CsrView& a) {
   std::vector<double> d(static_cast<std::size_t>(a.rows), 0.0);
   for (int i = 0; i < a.rows; ++i)
@@ -250,8 +258,7 @@ struct Level {
   CsrView a;  // owned below, or the caller's on the finest level
   CsrMatrix owned;
   std::vector<double> inverse_diagonal;
-  CsrMatrix prolong;      // fine x coarse
-  CsrMatrix restriction;  // coarse x fine (the transpose)
+  CsrMatrix prolong;  // fine x coarse; restriction is its transpose, applied without storing it
 };
 
 }  // namespace
@@ -270,7 +277,7 @@ struct AggregationAmg::Impl {
     Eigen::VectorXd ax, coarse_b, coarse_x, correction, before;
     gauss_seidel(level.a, level.inverse_diagonal, b, x, true, before);
     multiply(level.a, x, ax);
-    multiply(level.restriction.view(), b - ax, coarse_b);
+    restrict_residual(level.prolong.view(), b - ax, coarse_b);
     cycle(l + 1, coarse_b, coarse_x);
     multiply(level.prolong.view(), coarse_x, correction);
     x += correction;
@@ -290,11 +297,11 @@ AggregationAmg::AggregationAmg(CsrView a) : impl_(std::make_unique<Impl>()) {
     const std::vector<int> agg = aggregate(fine.a, d, count);
     if (count == 0 || count * 10 > fine.a.rows * 9) break;  // no longer coarsening
     fine.prolong = smoothed_interpolation(fine.a, d, agg, count);
-    fine.restriction = transpose(fine.prolong.view());
+    const CsrMatrix restriction = transpose(fine.prolong.view());
     fine.inverse_diagonal.resize(d.size());
     for (std::size_t i = 0; i < d.size(); ++i)
       fine.inverse_diagonal[i] = d[i] > 0 ? 1.0 / d[i] : 0.0;
-    CsrMatrix coarse = galerkin(fine.restriction.view(), fine.a, fine.prolong.view());
+    CsrMatrix coarse = galerkin(restriction.view(), fine.a, fine.prolong.view());
     levels.emplace_back();
     levels.back().owned = std::move(coarse);
     levels.back().a = levels.back().owned.view();
