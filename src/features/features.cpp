@@ -39,7 +39,7 @@ FeatureMap detect_features(const NormalImage& image, const FeatureOptions& optio
   for (int r0 = 0; r0 < h; r0 += band) {
     const int rows = std::min(band, h - r0);
     for (auto& c : channels) c.create(rows + 2, w, CV_32F);
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(dynamic, 16)
     for (int k = 0; k < rows + 2; ++k) {
       const int r = std::clamp(r0 - 1 + k, 0, h - 1);
       for (int c = 0; c < w; ++c) {
@@ -52,7 +52,7 @@ FeatureMap detect_features(const NormalImage& image, const FeatureOptions& optio
       cv::Sobel(channels[k], dy[k], CV_32F, 0, 1, 3, 1, 0, cv::BORDER_REPLICATE);
     }
     // Per pixel, the channel with the strongest gradient (METHOD.md stage 1).
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(dynamic, 16)
     for (int k = 0; k < rows; ++k) {
       const int r = r0 + k;
       for (int c = 0; c < w; ++c) {

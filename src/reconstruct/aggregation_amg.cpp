@@ -16,7 +16,9 @@ constexpr int kMaxLevels = 30;
 constexpr double kStrength = 0.08;  // the usual threshold of smoothed aggregation in 2D
 constexpr int kRowBlock = 4096;     // rows per task: fixed, so results do not depend on threads
 // Threads only pay on large levels: a fork and join costs more than a small product, and far
-// more when the cores are shared (measured: 31% of a 1024 px run in libgomp's waits).
+// more when the cores are shared (measured: 31% of a 1024 px run in libgomp's waits). Loops are
+// scheduled dynamically in blocks: on a shared machine a thread that is not running holds up
+// the others by one block, not by half the work.
 constexpr int kParallelRows = 100000;
 
 // Builds a matrix row by row in parallel. `row(i, scratch, columns, values)` appends row i's
@@ -106,11 +108,21 @@ CsrMatrix transpose(const CsrView& a) {
 // y = a x, parallel over rows (each row's sum in a fixed order).
 void multiply(const CsrView& a, const Eigen::VectorXd& x, Eigen::VectorXd& y) {
   y.resize(a.rows);
-#pragma omp parallel for schedule(static) if (a.rows >= kParallelRows)
+#pragma omp parallel for schedule(dynamic, kRowBlock) if (a.rows >= kParallelRows)
   for (int i = 0; i < a.rows; ++i) {
     double s = 0;
     for (int k = a.start[i]; k < a.start[i + 1]; ++k) s += a.value[k] * x[a.column[k]];
     y[i] = s;
+  }
+}
+
+// y += a x, parallel over rows.
+void add_product(const CsrView& a, const Eigen::VectorXd& x, Eigen::VectorXd& y) {
+#pragma omp parallel for schedule(dynamic, kRowBlock) if (a.rows >= kParallelRows)
+  for (int i = 0; i < a.rows; ++i) {
+    double s = 0;
+    for (int k = a.start[i]; k < a.start[i + 1]; ++k) s += a.value[k] * x[a.column[k]];
+    y[i] += s;
   }
 }
 
@@ -238,7 +250,7 @@ void gauss_seidel(const CsrView& a, const std::vector<double>& inv_diag, const E
   const int n = a.rows;
   before = x;
   const int blocks = (n + kRowBlock - 1) / kRowBlock;
-#pragma omp parallel for schedule(static) if (n >= kParallelRows)
+#pragma omp parallel for schedule(dynamic, 1) if (n >= kParallelRows)
   for (int blk = 0; blk < blocks; ++blk) {
     const int lo = blk * kRowBlock, hi = std::min(n, lo + kRowBlock);
     for (int k = lo; k < hi; ++k) {
@@ -274,14 +286,15 @@ struct AggregationAmg::Impl {
     }
     const Level& level = levels[l];
     x.setZero(b.size());
-    Eigen::VectorXd ax, coarse_b, coarse_x, correction, before;
-    gauss_seidel(level.a, level.inverse_diagonal, b, x, true, before);
-    multiply(level.a, x, ax);
-    restrict_residual(level.prolong.view(), b - ax, coarse_b);
+    // One work vector of this level's size: the smoother's copy, then the residual.
+    Eigen::VectorXd work, coarse_b, coarse_x;
+    gauss_seidel(level.a, level.inverse_diagonal, b, x, true, work);
+    multiply(level.a, x, work);
+    work = b - work;
+    restrict_residual(level.prolong.view(), work, coarse_b);
     cycle(l + 1, coarse_b, coarse_x);
-    multiply(level.prolong.view(), coarse_x, correction);
-    x += correction;
-    gauss_seidel(level.a, level.inverse_diagonal, b, x, false, before);
+    add_product(level.prolong.view(), coarse_x, x);
+    gauss_seidel(level.a, level.inverse_diagonal, b, x, false, work);
   }
 };
 

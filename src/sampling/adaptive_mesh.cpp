@@ -72,6 +72,7 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& obj
     const std::vector<float> distance = distance_to(image.foreground, w, h);
     const double g2 =
         options.background_grading * options.background_grading * options.density_scale;
+#pragma omp parallel for schedule(dynamic, 16)
     for (int r = 0; r < h; ++r)
       for (int c = 0; c < w; ++c) {
         const std::size_t i = static_cast<std::size_t>(r) * w + c;
@@ -85,6 +86,7 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& obj
   // border, become anchored sites: the triangulation then follows the outline pixel by pixel,
   // as the full-resolution grid does, and holds the background side at 0.
   std::vector<std::uint8_t> anchor(n, 0), active(n, 0), region(n, 0);
+#pragma omp parallel for schedule(dynamic, 16)
   for (int r = 0; r < h; ++r)
     for (int c = 0; c < w; ++c) {
       const std::size_t i = static_cast<std::size_t>(r) * w + c;

@@ -122,7 +122,7 @@ std::vector<double> lloyd_relaxation(const CvtDomain& domain, CvtSites& sites, i
         // 2 x 100000 strip with sites thousands of pixels apart. The answer does not depend on
         // the start (ties go to the lower index).
         int row_start = -1, previous_row = -2;
-#pragma omp for schedule(static)
+#pragma omp for schedule(dynamic, 8)
         for (int r = r0; r < r1; ++r) {
           const double y = h - r - 0.5;
           if (row_start < 0 || previous_row != r - 1)
