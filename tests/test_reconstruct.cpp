@@ -420,8 +420,12 @@ TEST(Reconstruct, AlgebraicMultigridMatchesDirectOnARealAdaptiveMesh) {
   const Eigen::VectorXd z1 = single.solve(slopes, params.delta);
   omp_set_num_threads(before);
   EXPECT_TRUE(z1 == z) << "threads: " << before;
+  // A re-solve starts from the last heights: the same right-hand side needs no iteration.
+  EXPECT_TRUE(solver.solve(slopes, params.delta) == z);
+  EXPECT_EQ(solver.report().iterations, 0);
   // A second right-hand side reuses the hierarchy, as the factorisation was reused.
   const Eigen::VectorXd z2 = solver.solve(slopes, 2 * params.delta);
   const Eigen::VectorXd reference2 = direct.solve(slopes, 2 * params.delta);
   EXPECT_LT((z2 - reference2).cwiseAbs().maxCoeff(), 1e-9 * range);
+  std::cerr << "re-solve iterations " << solver.report().iterations << "\n";
 }

@@ -42,6 +42,7 @@ struct BlendingSolver::Impl {
   std::unique_ptr<detail::MultigridPreconditioner> multigrid;
   std::unique_ptr<detail::AggregationAmg> amg;
   double tolerance = 0;              // CG's relative residual to reach
+  Eigen::VectorXd last_solution;     // AMG: the last solve's, the next one's start
   Eigen::VectorXd inverse_diagonal;  // Jacobi, when not on a lattice
   std::unique_ptr<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>> ldlt;
   SolveReport report;
@@ -58,13 +59,22 @@ struct BlendingSolver::Impl {
     if (gauge_free) z.array() -= z.mean();
   }
 
-  Eigen::VectorXd conjugate_gradients(const Eigen::VectorXd& b, const ProgressCallback& progress) {
+  // `start` (may be null): the initial guess.
+  Eigen::VectorXd conjugate_gradients(const Eigen::VectorXd& b, const Eigen::VectorXd* start,
+                                      const ProgressCallback& progress) {
     const double b_norm = b.norm();
     Eigen::VectorXd x = Eigen::VectorXd::Zero(b.size());
     report.iterations = 0;
     report.relative_residual = 0;
     if (b_norm == 0) return x;
     Eigen::VectorXd r = b, z, p, q;
+    if (start) {
+      x = *start;
+      detail::multiply(matrix, x, q);
+      r -= q;
+      report.relative_residual = r.norm() / b_norm;
+      if (report.relative_residual < tolerance) return x;
+    }
     apply_preconditioner(r, z);
     p = z;
     double rz = r.dot(z);
@@ -213,7 +223,12 @@ Eigen::VectorXd BlendingSolver::solve(const Points2& facet_slopes, double delta,
     m.report.iterations = 0;
     m.report.relative_residual = 0;
   } else {
-    x = m.conjugate_gradients(b, progress);
+    // With algebraic multigrid (large adaptive meshes, where the factorisation's re-solve cost
+    // only a right-hand side) a re-solve starts from the last heights: after an edit of the
+    // normals or delta they are close, and fewer iterations reach the same residual.
+    const bool warm = m.amg && m.last_solution.size() == b.size();
+    x = m.conjugate_gradients(b, warm ? &m.last_solution : nullptr, progress);
+    if (m.amg) m.last_solution = x;
   }
   if (!x.allFinite()) throw SolverError("the solve produced non-finite heights");
   if (m.gauge_free) x.array() -= x.minCoeff();
