@@ -29,12 +29,13 @@ FeatureMap detect_features(const NormalImage& image, const FeatureOptions& optio
   const int w = image.width, h = image.height;
   // Sobel derivatives a band of rows at a time, each band with a row of the image above and below
   // (the replicated edge row at the image's top and bottom, as BORDER_REPLICATE gives): the same
-  // values as over the whole image, without nine float planes of it (36 bytes a pixel).
+  // values as over the whole image, without nine float planes of it (36 bytes a pixel); a band of a
+  // million pixels keeps the number of calls (and of OpenCV thread-pool wake-ups) small.
   cv::Mat gx(h, w, CV_16S), gy(h, w, CV_16S);
   std::vector<float> magnitudes;
   magnitudes.reserve(static_cast<std::size_t>(
       std::count(image.foreground.begin(), image.foreground.end(), std::uint8_t{1})));
-  const int band = std::max(1, std::min(h, (1 << 18) / std::max(1, w)));
+  const int band = std::max(1, std::min(h, (1 << 20) / std::max(1, w)));
   cv::Mat channels[3], dx[3], dy[3], best_m(band, w, CV_32F);
   for (int r0 = 0; r0 < h; r0 += band) {
     const int rows = std::min(band, h - r0);

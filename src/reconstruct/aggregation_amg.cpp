@@ -4,6 +4,7 @@
 #include <Eigen/SparseCore>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 
 #include "basrelief/types.h"
 
@@ -21,70 +22,69 @@ constexpr int kRowBlock = 4096;     // rows per task: fixed, so results do not d
 // the others by one block, not by half the work.
 constexpr int kParallelRows = 100000;
 
-// Builds a matrix row by row in parallel. `row(i, scratch, columns, values)` appends row i's
-// entries (sorted by column); each row is computed by one thread alone, so the values do not
-// depend on the number of threads.
-template <class Scratch, class RowFn>
-CsrMatrix build_rows(int rows, int cols, RowFn row) {
-  const int blocks = (rows + kRowBlock - 1) / kRowBlock;
-  std::vector<std::vector<int>> block_columns(static_cast<std::size_t>(blocks));
-  std::vector<std::vector<double>> block_values(static_cast<std::size_t>(blocks));
-  std::vector<int> row_length(static_cast<std::size_t>(rows), 0);
-#pragma omp parallel if (rows >= kParallelRows)
-  {
-    Scratch scratch(cols);
-#pragma omp for schedule(dynamic, 1)
-    for (int b = 0; b < blocks; ++b) {
-      auto& columns = block_columns[static_cast<std::size_t>(b)];
-      auto& values = block_values[static_cast<std::size_t>(b)];
-      for (int i = b * kRowBlock; i < std::min(rows, (b + 1) * kRowBlock); ++i) {
-        const std::size_t before = columns.size();
-        row(i, scratch, columns, values);
-        row_length[static_cast<std::size_t>(i)] = static_cast<int>(columns.size() - before);
-      }
-    }
-  }
-  CsrMatrix m;
-  m.rows = rows;
-  m.cols = cols;
-  m.start.assign(static_cast<std::size_t>(rows) + 1, 0);
-  for (int i = 0; i < rows; ++i) m.start[i + 1] = m.start[i] + row_length[i];
-  m.column.resize(static_cast<std::size_t>(m.start[rows]));
-  m.value.resize(m.column.size());
-  for (int b = 0; b < blocks; ++b) {
-    const int first = m.start[b * kRowBlock];
-    std::copy(block_columns[b].begin(), block_columns[b].end(), m.column.begin() + first);
-    std::copy(block_values[b].begin(), block_values[b].end(), m.value.begin() + first);
-    std::vector<int>().swap(block_columns[b]);
-    std::vector<double>().swap(block_values[b]);
-  }
-  return m;
-}
-
 // A dense accumulator over `cols` columns that remembers which it touched.
 struct Accumulator {
   explicit Accumulator(int cols)
-      : sum(static_cast<std::size_t>(cols), 0.0), mark(static_cast<std::size_t>(cols), -1) {}
+      : sum(static_cast<std::size_t>(cols), 0.0), mark(static_cast<std::size_t>(cols), 0) {}
   std::vector<double> sum;
-  std::vector<int> mark, touched;
-  void add(int row, int col, double v) {
-    if (mark[col] != row) {
-      mark[col] = row;
+  std::vector<std::uint8_t> mark;
+  std::vector<int> touched;
+  void add(int col, double v) {
+    if (!mark[col]) {
+      mark[col] = 1;
       sum[col] = 0;
       touched.push_back(col);
     }
     sum[col] += v;
   }
-  // Appends the row's entries sorted by column and clears the touched list.
-  void flush(std::vector<int>& columns, std::vector<double>& values) {
-    std::sort(touched.begin(), touched.end());
-    for (int c : touched) {
-      columns.push_back(c);
-      values.push_back(sum[c]);
-    }
+  void clear() {
+    for (int c : touched) mark[c] = 0;
     touched.clear();
   }
 };
+
+// Builds a matrix row by row in parallel: `row(i, acc)` adds row i's entries into `acc`. Each row
+// is computed by one thread alone, so the values do not depend on the number of threads. Rows are
+// computed twice, once to count their entries and once to write them in place: buffering them
+// per block held the product twice at once (100 MB more at 4096 px, the set-up's peak).
+template <class RowFn>
+CsrMatrix build_rows(int rows, int cols, RowFn row) {
+  const int blocks = (rows + kRowBlock - 1) / kRowBlock;
+  CsrMatrix m;
+  m.rows = rows;
+  m.cols = cols;
+  m.start.assign(static_cast<std::size_t>(rows) + 1, 0);
+#pragma omp parallel if (rows >= kParallelRows)
+  {
+    Accumulator acc(cols);
+#pragma omp for schedule(dynamic, 1)
+    for (int b = 0; b < blocks; ++b)
+      for (int i = b * kRowBlock; i < std::min(rows, (b + 1) * kRowBlock); ++i) {
+        row(i, acc);
+        m.start[static_cast<std::size_t>(i) + 1] = static_cast<int>(acc.touched.size());
+        acc.clear();
+      }
+#pragma omp single
+    {
+      for (int i = 0; i < rows; ++i) m.start[i + 1] += m.start[i];
+      m.column.resize(static_cast<std::size_t>(m.start[rows]));
+      m.value.resize(m.column.size());
+    }
+#pragma omp for schedule(dynamic, 1)
+    for (int b = 0; b < blocks; ++b)
+      for (int i = b * kRowBlock; i < std::min(rows, (b + 1) * kRowBlock); ++i) {
+        row(i, acc);
+        std::sort(acc.touched.begin(), acc.touched.end());
+        int at = m.start[i];
+        for (int c : acc.touched) {
+          m.column[at] = c;
+          m.value[at++] = acc.sum[c];
+        }
+        acc.clear();
+      }
+  }
+  return m;
+}
 
 CsrMatrix transpose(const CsrView& a) {
   CsrMatrix t;
@@ -208,30 +208,23 @@ CsrMatrix smoothed_interpolation(const CsrView& a, const std::vector<double>& d,
     if (d[i] > 0) rho = std::max(rho, s / d[i]);
   }
   const double omega = rho > 0 ? 4.0 / (3.0 * rho) : 0.0;
-  return build_rows<Accumulator>(
-      a.rows, count,
-      [&](int i, Accumulator& acc, std::vector<int>& columns, std::vector<double>& values) {
-        if (agg[i] >= 0) acc.add(i, agg[i], 1.0);
-        if (d[i] > 0)
-          for (int k = a.start[i]; k < a.start[i + 1]; ++k)
-            if (agg[a.column[k]] >= 0) acc.add(i, agg[a.column[k]], -omega * a.value[k] / d[i]);
-        acc.flush(columns, values);
-      });
+  return build_rows(a.rows, count, [&](int i, Accumulator& acc) {
+    if (agg[i] >= 0) acc.add(agg[i], 1.0);
+    if (d[i] > 0)
+      for (int k = a.start[i]; k < a.start[i + 1]; ++k)
+        if (agg[a.column[k]] >= 0) acc.add(agg[a.column[k]], -omega * a.value[k] / d[i]);
+  });
 }
 
 // a b row by row (Gustavson, with a dense accumulator).
 CsrMatrix product(const CsrView& a, const CsrView& b) {
-  return build_rows<Accumulator>(
-      a.rows, b.cols,
-      [&](int row, Accumulator& acc, std::vector<int>& columns, std::vector<double>& values) {
-        for (int e = a.start[row]; e < a.start[row + 1]; ++e) {
-          const int i = a.column[e];
-          const double v = a.value[e];
-          for (int f = b.start[i]; f < b.start[i + 1]; ++f)
-            acc.add(row, b.column[f], v * b.value[f]);
-        }
-        acc.flush(columns, values);
-      });
+  return build_rows(a.rows, b.cols, [&](int row, Accumulator& acc) {
+    for (int e = a.start[row]; e < a.start[row + 1]; ++e) {
+      const int i = a.column[e];
+      const double v = a.value[e];
+      for (int f = b.start[i]; f < b.start[i + 1]; ++f) acc.add(b.column[f], v * b.value[f]);
+    }
+  });
 }
 
 // R (A P): half the work of the triple product row by row, since P's rows are wide.

@@ -101,8 +101,10 @@ std::vector<double> lloyd_relaxation(const CvtDomain& domain, CvtSites& sites, i
   std::vector<double> mass(n), sx(n), sy(n);
   // Pixels are labelled with their nearest site in parallel, a band of rows at a time, and then
   // summed into the sites in scan order by one thread: the sums are the same whatever the number
-  // of threads (per-thread partial sums were not), and the band bounds the labels' memory.
-  const int band = std::max(1, std::min(h, (1 << 20) / std::max(1, w)));
+  // of threads (per-thread partial sums were not), and the band bounds the labels' memory. Bands
+  // of four million pixels (32 MB of labels): each band ends in a barrier, which costs a time
+  // slice when the cores are shared.
+  const int band = std::max(1, std::min(h, (1 << 22) / std::max(1, w)));
   std::vector<int> label(static_cast<std::size_t>(band) * w);
   std::vector<float> label_d2(label.size());
   double energy = 0;
