@@ -23,6 +23,7 @@ add_executable(basrelief_tests
   test_background.cpp
   test_schuller2014.cpp
   test_ji2014.cpp
+  test_edit.cpp
 )
 # OpenEXR writes the EXR files OpenCV cannot (tiles, offset data windows, half floats).
 # libpng and libtiff write the files of other writers' layouts (interlaced, tiled, planes, ...);
@@ -85,4 +86,29 @@ if(BASRELIEF_BENCH)
     BASRELIEF_PAPER="$<TARGET_FILE:basrelief_paper>")
   add_dependencies(basrelief_paper_tests basrelief_paper)
   gtest_discover_tests(basrelief_paper_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endif()
+
+# `basrelief studio` (issue 15): the server end to end over loopback, on ephemeral ports.
+if(BASRELIEF_STUDIO)
+  add_executable(basrelief_studio_tests test_studio_server.cpp)
+  target_link_libraries(basrelief_studio_tests PRIVATE basrelief GTest::gtest_main
+    nlohmann_json::nlohmann_json PkgConfig::HTTPLIB)
+  target_compile_definitions(basrelief_studio_tests PRIVATE
+    BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
+    BASRELIEF_EXAMPLE="${PROJECT_SOURCE_DIR}/examples/medallion.png")
+  add_dependencies(basrelief_studio_tests basrelief_cli)
+  gtest_discover_tests(basrelief_studio_tests DISCOVERY_TIMEOUT 60
+    PROPERTIES LABELS studio TIMEOUT 180)
+
+  # The page in Debian's chromium, headless, driven by playwright-core (installed by the build's
+  # `npm ci`); skipped (exit 77) when chromium is not installed. About 15 s.
+  find_program(NODE_EXECUTABLE node)
+  if(NODE_EXECUTABLE)
+    add_test(NAME studio_browser
+      COMMAND ${NODE_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/browser/studio_test.mjs
+        --cli $<TARGET_FILE:basrelief_cli> --modules ${BASRELIEF_WEB_DIR}/node_modules
+        --chromium /usr/bin/chromium)
+    set_tests_properties(studio_browser PROPERTIES SKIP_RETURN_CODE 77 LABELS "studio;browser"
+      TIMEOUT 240)
+  endif()
 endif()
