@@ -1,10 +1,14 @@
 // Local shaping + global blending on analytic normal images with known heights.
 #include <gtest/gtest.h>
+#include <omp.h>
 
 #include <Eigen/Dense>
+#include <filesystem>
 #include <iostream>
 #include <tuple>
 
+#include "basrelief/features.h"
+#include "basrelief/io.h"
 #include "basrelief/reconstruct.h"
 #include "basrelief/render.h"
 #include "basrelief/sampling.h"
@@ -378,4 +382,50 @@ TEST(Reconstruct, MultigridSolvesObjectsWithIsolatedPixels) {
   params.solver = br::SolverKind::Direct;
   const Eigen::VectorXd direct = br::reconstruct_heights(mesh, params);
   EXPECT_LE((mg - direct).cwiseAbs().maxCoeff(), 1e-5 * direct.cwiseAbs().maxCoeff());
+}
+
+// The adaptive mesh of a real render at the pipeline's defaults (k = 5/9): the algebraic
+// multigrid CG that Auto picks on large adaptive meshes must give the direct solve's heights
+// within 1e-9 of their range (it replaced the LDL^T there; issue 14).
+TEST(Reconstruct, AlgebraicMultigridMatchesDirectOnARealAdaptiveMesh) {
+  const std::string path = std::string(BASRELIEF_DATA_DIR) + "/models/armadillo.obj";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << path << " is not there";
+  br::RenderOptions render;
+  render.size = 2048;
+  const br::NormalImage image = br::render_model(br::read_mesh(path), render).image;
+  const std::vector<float> rho =
+      br::density_from_distance(br::feature_distance(br::detect_features(image)), 5.0 / 9.0);
+  const br::PlanarMesh mesh = br::adaptive_mesh(image, rho);
+  ASSERT_GT(mesh.vertices.rows(), 400000);  // above Auto's threshold
+  br::ReliefParams params;
+  const br::Points2 slopes = br::facet_target_slopes(mesh, image, params.max_slope);
+  params.solver = br::SolverKind::Direct;
+  br::BlendingSolver direct(mesh, params);
+  const Eigen::VectorXd reference = direct.solve(slopes, params.delta);
+  EXPECT_EQ(direct.report().solver, "ldlt");
+  const double range = reference.maxCoeff() - reference.minCoeff();
+  params.solver = br::SolverKind::Auto;
+  br::BlendingSolver solver(mesh, params);
+  const Eigen::VectorXd z = solver.solve(slopes, params.delta);
+  EXPECT_EQ(solver.report().solver, "cg-amg");
+  std::cerr << "iterations " << solver.report().iterations << " residual "
+            << solver.report().relative_residual << " max diff / range "
+            << (z - reference).cwiseAbs().maxCoeff() / range << "\n";
+  EXPECT_LT((z - reference).cwiseAbs().maxCoeff(), 1e-9 * range);
+  // The same heights to the last bit on one thread (the smoother's blocks and the products'
+  // rows do not depend on the number of threads).
+  const int before = omp_get_max_threads();
+  omp_set_num_threads(1);
+  br::BlendingSolver single(mesh, params);
+  const Eigen::VectorXd z1 = single.solve(slopes, params.delta);
+  omp_set_num_threads(before);
+  EXPECT_TRUE(z1 == z) << "threads: " << before;
+  // A re-solve starts from the last heights: the same right-hand side needs no iteration.
+  EXPECT_TRUE(solver.solve(slopes, params.delta) == z);
+  EXPECT_EQ(solver.report().iterations, 0);
+  // A second right-hand side reuses the hierarchy, as the factorisation was reused.
+  const Eigen::VectorXd z2 = solver.solve(slopes, 2 * params.delta);
+  const Eigen::VectorXd reference2 = direct.solve(slopes, 2 * params.delta);
+  EXPECT_LT((z2 - reference2).cwiseAbs().maxCoeff(), 1e-9 * range);
+  std::cerr << "re-solve iterations " << solver.report().iterations << "\n";
 }
