@@ -28,8 +28,9 @@ add_executable(basrelief_tests
 # OpenEXR writes the EXR files OpenCV cannot (tiles, offset data windows, half floats).
 # libpng and libtiff write the files of other writers' layouts (interlaced, tiled, planes, ...);
 # test_image_codec.cpp tests the codecs of src/core directly.
+# OpenMP: the tests that compare one thread with two set the thread count.
 target_link_libraries(basrelief_tests PRIVATE basrelief GTest::gtest_main ${OpenCV_LIBS} OpenEXR::OpenEXR z
-  nlohmann_json::nlohmann_json PNG::PNG PkgConfig::TIFF)
+  nlohmann_json::nlohmann_json PNG::PNG PkgConfig::TIFF OpenMP::OpenMP_CXX)
 target_include_directories(basrelief_tests PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_compile_definitions(basrelief_tests PRIVATE
   BASRELIEF_DATA_DIR="${BASRELIEF_DATA_DIR}")
@@ -96,8 +97,10 @@ if(BASRELIEF_STUDIO)
     BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
     BASRELIEF_EXAMPLE="${PROJECT_SOURCE_DIR}/examples/medallion.png")
   add_dependencies(basrelief_studio_tests basrelief_cli)
+  # Serial: the 20-session load test timed out requests when a heavy test shared the 2 cores
+  # (seen once at a load average of 16), and the others start servers of their own.
   gtest_discover_tests(basrelief_studio_tests DISCOVERY_TIMEOUT 60
-    PROPERTIES LABELS studio TIMEOUT 180)
+    PROPERTIES LABELS studio TIMEOUT 180 RUN_SERIAL TRUE)
 
   # The page in Debian's chromium, headless, driven by playwright-core (installed by the build's
   # `npm ci`); skipped (exit 77) when chromium is not installed. About 15 s.
@@ -108,6 +111,6 @@ if(BASRELIEF_STUDIO)
         --cli $<TARGET_FILE:basrelief_cli> --modules ${BASRELIEF_WEB_DIR}/node_modules
         --chromium /usr/bin/chromium)
     set_tests_properties(studio_browser PROPERTIES SKIP_RETURN_CODE 77 LABELS "studio;browser"
-      TIMEOUT 240)
+      TIMEOUT 240 RUN_SERIAL TRUE)
   endif()
 endif()

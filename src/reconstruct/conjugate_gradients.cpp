@@ -6,7 +6,7 @@
 
 namespace basrelief::detail {
 
-Eigen::VectorXd conjugate_gradients(const CsrView& a, const Preconditioner& precondition,
+Eigen::VectorXd conjugate_gradients(const CsrRows& a, const Preconditioner& precondition,
                                     Eigen::VectorXd b, double tolerance, int max_iterations,
                                     const ProgressCallback& progress, SolveReport& report) {
   const double b_norm = b.norm();

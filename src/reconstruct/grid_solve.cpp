@@ -219,7 +219,7 @@ Eigen::VectorXd reconstruct_grid_heights(const NormalImage& image, const ReliefP
     const int c = a.free_to_vertex[i] % w, r = a.free_to_vertex[i] / w;
     site[static_cast<std::size_t>(i)] = (r1 - r) * lattice_w + (c - c0);
   }
-  const detail::CsrView view{n, n, a.row_start.data(), a.columns.data(), a.values.data()};
+  const detail::CsrRows view{n, n, a.row_start.data(), a.columns.data(), a.values.data()};
   const detail::MultigridPreconditioner preconditioner(view, site, lattice_w, lattice_h);
   std::vector<int>().swap(site);
   figures.factor_seconds = seconds_since(t);

@@ -8,7 +8,7 @@
 
 namespace basrelief::detail {
 
-void multiply(const CsrView& a, const double* x, double* y) {
+void multiply(const CsrRows& a, const double* x, double* y) {
 #pragma omp parallel for schedule(static) if (a.rows >= kParallelMin)
   for (int i = 0; i < a.rows; ++i) {
     double s = 0;
@@ -24,8 +24,8 @@ constexpr int kMaxLevels = 24;
 constexpr int kRowBlock = 4096;  // rows per task of the parallel Galerkin product
 
 struct Level {
-  CsrMatrix owned;  // coarse levels; the finest is the caller's matrix
-  CsrView a;
+  CsrOwned owned;  // coarse levels; the finest is the caller's matrix
+  CsrRows a;
   std::vector<double> inverse_diagonal;
   Interpolation prolong;      // fine x coarse
   Interpolation restriction;  // coarse x fine (the transpose)
@@ -121,12 +121,12 @@ Interpolation transpose(const Interpolation& a) {
 // P^T A P by Gustavson's row-by-row product with a dense accumulator: each coarse row I sums
 // w_iI a_ij w_jJ over the fine rows i that interpolate from I. Blocks of rows run in parallel,
 // each into its own arrays, concatenated in order: a row's sums do not depend on the partition.
-CsrMatrix galerkin(const CsrView& a, const Interpolation& p, const Interpolation& pt) {
+CsrOwned galerkin(const CsrRows& a, const Interpolation& p, const Interpolation& pt) {
   const int nc = p.cols;
   const int blocks = (nc + kRowBlock - 1) / kRowBlock;
   std::vector<std::vector<int>> block_columns(static_cast<std::size_t>(blocks));
   std::vector<std::vector<double>> block_values(static_cast<std::size_t>(blocks));
-  CsrMatrix out;
+  CsrOwned out;
   out.rows = out.cols = nc;
   out.start.assign(static_cast<std::size_t>(nc) + 1, 0);
 #pragma omp parallel if (nc >= kParallelMin)
@@ -180,7 +180,7 @@ CsrMatrix galerkin(const CsrView& a, const Interpolation& p, const Interpolation
   return out;
 }
 
-std::vector<double> inverse_diagonal(const CsrView& a) {
+std::vector<double> inverse_diagonal(const CsrRows& a) {
   std::vector<double> d(static_cast<std::size_t>(a.rows), 0.0);
 #pragma omp parallel for schedule(static) if (a.rows >= kParallelMin)
   for (int i = 0; i < a.rows; ++i) {
@@ -195,7 +195,7 @@ std::vector<double> inverse_diagonal(const CsrView& a) {
 
 // One Gauss-Seidel sweep on a x = b, forward or backward. Sequential by nature: the smoother's
 // order is what makes the V-cycle symmetric, and a coloured one would change every result.
-void gauss_seidel(const CsrView& a, const std::vector<double>& inv_diag, const Eigen::VectorXd& b,
+void gauss_seidel(const CsrRows& a, const std::vector<double>& inv_diag, const Eigen::VectorXd& b,
                   Eigen::VectorXd& x, bool forward) {
   const int n = a.rows;
   for (int k = 0; k < n; ++k) {
@@ -207,7 +207,7 @@ void gauss_seidel(const CsrView& a, const std::vector<double>& inv_diag, const E
   }
 }
 
-Eigen::SparseMatrix<double> to_eigen(const CsrView& a) {
+Eigen::SparseMatrix<double> to_eigen(const CsrRows& a) {
   Eigen::SparseMatrix<double, Eigen::RowMajor, int> m(a.rows, a.cols);
   m.resizeNonZeros(a.start[a.rows]);
   std::copy(a.start, a.start + a.rows + 1, m.outerIndexPtr());
@@ -238,7 +238,7 @@ struct MultigridPreconditioner::Impl {
     const double* b = rhs.data();
     const double* xs = solution.data();
     double* residual = level.residual.data();
-    const CsrView a = level.a;
+    const CsrRows a = level.a;
 #pragma omp parallel for schedule(static) if (n >= kParallelMin)
     for (int i = 0; i < n; ++i) {
       double s = 0;  // (A x)_i summed as multiply() sums it, then subtracted: b - A x
@@ -269,7 +269,7 @@ struct MultigridPreconditioner::Impl {
   }
 };
 
-MultigridPreconditioner::MultigridPreconditioner(const CsrView& a, const std::vector<int>& site,
+MultigridPreconditioner::MultigridPreconditioner(const CsrRows& a, const std::vector<int>& site,
                                                  int width, int height)
     : impl_(std::make_unique<Impl>()) {
   std::vector<int> current_site = site;
@@ -289,7 +289,7 @@ MultigridPreconditioner::MultigridPreconditioner(const CsrView& a, const std::ve
       break;  // no longer coarsening
     }
     fine.restriction = transpose(fine.prolong);
-    CsrMatrix coarse = galerkin(fine.a, fine.prolong, fine.restriction);
+    CsrOwned coarse = galerkin(fine.a, fine.prolong, fine.restriction);
     fine.inverse_diagonal = inverse_diagonal(fine.a);
     impl_->levels.emplace_back();
     impl_->levels.back().owned = std::move(coarse);

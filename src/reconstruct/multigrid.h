@@ -21,7 +21,7 @@
 namespace basrelief::detail {
 
 /// Compressed rows, columns sorted within each row; borrowed arrays.
-struct CsrView {
+struct CsrRows {
   int rows = 0, cols = 0;
   const int* start = nullptr;      // rows + 1
   const int* columns = nullptr;    // start[rows]
@@ -37,10 +37,10 @@ struct Csr {
   std::vector<int> columns;
   std::vector<Value> values;
 };
-using CsrMatrix = Csr<double>;
+using CsrOwned = Csr<double>;
 using Interpolation = Csr<float>;
 
-inline CsrView view(const CsrMatrix& a) {
+inline CsrRows view(const CsrOwned& a) {
   return {a.rows, a.cols, a.start.data(), a.columns.data(), a.values.data()};
 }
 
@@ -50,13 +50,13 @@ inline constexpr int kParallelMin = 1 << 15;
 
 /// y = A x, in parallel over rows; each row summed in column order from 0, so the result does
 /// not depend on the number of threads (and equals Eigen's row-major sparse product).
-void multiply(const CsrView& a, const double* x, double* y);
+void multiply(const CsrRows& a, const double* x, double* y);
 
 class MultigridPreconditioner {
  public:
   /// `a` (square, over the free vertices) must outlive the preconditioner; `site` gives each free
   /// vertex's position on a lattice of width x height sites (row-major).
-  MultigridPreconditioner(const CsrView& a, const std::vector<int>& site, int width, int height);
+  MultigridPreconditioner(const CsrRows& a, const std::vector<int>& site, int width, int height);
   ~MultigridPreconditioner();
   MultigridPreconditioner(const MultigridPreconditioner&) = delete;
   MultigridPreconditioner& operator=(const MultigridPreconditioner&) = delete;
