@@ -161,7 +161,9 @@ int main(int argc, char** argv) {
       long pixels = 0;
       int width = 0, height = 0;
       const bench::ChildResult info = bench::run_in_child([&] {
-        const br::NormalImage image = br::load_normal_image(png);
+        br::LoadOptions load;
+        load.max_pixels = std::size_t{1} << 28;  // the command's limit is its own --max-pixels
+        const br::NormalImage image = br::load_normal_image(png, load);
         write_npy(npy, image);
         return std::to_string(image.width) + " " + std::to_string(image.height);
       });
