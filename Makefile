@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS ?= $(shell nproc)
 PREFIX ?= /usr/local
 
-.PHONY: all deps build demo test bench paper install clean methods
+.PHONY: all deps build demo test bench paper install clean methods scale
 
 all: build
 
@@ -35,6 +35,12 @@ bench: build
 	@$(BUILD)/bench/bench_error --plot $(BUILD)/bench_error.svg
 	@echo
 	@$(BUILD)/bench/bench_direct
+
+# How the command scales with the image, 1024-8192 px, against numpy's FFT integration (about
+# 10 minutes; needs the shared data). SIZES=1024,2048 to run part of it.
+SIZES ?= 1024,2048,4096,8192
+scale: build
+	@$(BUILD)/bench/bench_scale --sizes $(SIZES)
 
 # Every method (paper, direct, weyrich2007, sun2009) on every shared model, pictures side by side.
 methods: build
