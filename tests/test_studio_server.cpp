@@ -461,7 +461,13 @@ TEST(StudioServer, TwentyConcurrentSessions) {
       "after\n",
       requests.load(), seconds, start_rss / 1048576.0, peak / 1048576.0, end_rss / 1048576.0);
   EXPECT_GT(peak, start_rss);
+#if defined(__SANITIZE_ADDRESS__)
+  // AddressSanitizer keeps freed memory in quarantine by design (make sanitize: 491 MB after
+  // against 155 MB at start): the memory check belongs to the release build.
+  (void)end_rss;
+#else
   EXPECT_LT(end_rss, start_rss + (32L << 20));
+#endif
   EXPECT_EQ(json::parse(studio.client().Get("/api/health")->body)["sessions"], 0);
 }
 
