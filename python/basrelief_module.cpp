@@ -568,6 +568,16 @@ Relief relief_of(const br::ReliefResult& result, std::size_t index,
   return r;
 }
 
+// A Relief, or a list of them (one per level) when k was given as a list.
+py::object reliefs_of(const br::ReliefResult& result, const ReliefCall& call,
+                      const br::ReportContext& context) {
+  if (!call.level_list) return py::cast(relief_of(result, 0, call.options, context));
+  py::list levels;
+  for (std::size_t i = 0; i < result.levels.size(); ++i)
+    levels.append(py::cast(relief_of(result, i, call.options, context)));
+  return levels;
+}
+
 // ---------------------------------------------------------------------------------------------
 // relief()
 
@@ -586,12 +596,7 @@ py::object relief(const py::object& normals, const py::object& mask, const py::k
   const br::ReliefResult result =
       without_gil(&bridge, [&] { return br::make_relief(image, call.options); });
   context.seconds_after = {{"total", seconds_since(start)}};
-
-  if (!call.level_list) return py::cast(relief_of(result, 0, call.options, context));
-  py::list levels;
-  for (std::size_t i = 0; i < result.levels.size(); ++i)
-    levels.append(py::cast(relief_of(result, i, call.options, context)));
-  return levels;
+  return reliefs_of(result, call, context);
 }
 
 py::object depth_relief(const py::object& depth, const py::object& mask, const py::kwargs& kwargs) {
@@ -618,12 +623,7 @@ py::object depth_relief(const py::object& depth, const py::object& mask, const p
   const br::ReliefResult result =
       without_gil(&bridge, [&] { return br::make_relief(image, call.options); });
   context.seconds_after = {{"total", seconds_since(start)}};
-
-  if (!call.level_list) return py::cast(relief_of(result, 0, call.options, context));
-  py::list levels;
-  for (std::size_t i = 0; i < result.levels.size(); ++i)
-    levels.append(py::cast(relief_of(result, i, call.options, context)));
-  return levels;
+  return reliefs_of(result, call, context);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -228,10 +228,11 @@ DepthImage load_depth_image(const std::string& path, const DepthLoadOptions& opt
                             DepthLoadReport* report = nullptr);
 
 /// Decodes a depth image from the bytes of an 8/16-bit PNG (grey, grey + alpha, or RGB(A) with
-/// R = G = B), an 8/16-bit or 32-bit float TIFF, or an OpenEXR file (its Y channel, R = G = B, or a Z channel alone: a distance, so read inverted),
-/// and finds its background, as depth_image_from_samples does.
-/// \throw IOError if the bytes are empty, truncated, corrupt or not an image.
-/// \throw InvalidInputError as depth_image_from_samples, and for too many pixels in the header.
+/// R = G = B), an 8/16-bit or 32-bit float TIFF, or an OpenEXR file (its Y channel, R = G = B, or a
+/// Z channel alone: a distance, so read inverted), and finds its background, as
+/// depth_image_from_samples does. \throw IOError if the bytes are empty, truncated, corrupt or not
+/// an image. \throw InvalidInputError as depth_image_from_samples, and for too many pixels in the
+/// header.
 DepthImage decode_depth_image(const std::uint8_t* data, std::size_t size,
                               const DepthLoadOptions& options = {},
                               DepthLoadReport* report = nullptr);

@@ -29,8 +29,8 @@ enum class SolverKind {
   /// Conjugate gradients preconditioned by a multigrid V-cycle: geometric on pixel grids,
   /// algebraic (smoothed aggregation) on other meshes.
   Multigrid,
-  Dct,        ///< Conjugate gradients preconditioned by a DCT Poisson solve (grids).
-  Direct,     ///< Sparse LDL^T factorisation (Eigen SimplicialLDLT), for any mesh.
+  Dct,     ///< Conjugate gradients preconditioned by a DCT Poisson solve (grids).
+  Direct,  ///< Sparse LDL^T factorisation (Eigen SimplicialLDLT), for any mesh.
 };
 
 /// Where a facet's target slope comes from.

@@ -862,8 +862,7 @@ struct ReliefSession::Impl {
   std::array<int, 4> dirty{0, 0, 0, 0};
 
   bool keeps_slopes() const {
-    return options.mesh == MeshMode::Adaptive &&
-           options.params.facet_target == FacetTarget::Pixels;
+    return options.mesh == MeshMode::Adaptive && options.params.facet_target == FacetTarget::Pixels;
   }
 
   // The mesh of the blending system, from the current image and options.

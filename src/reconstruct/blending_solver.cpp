@@ -8,6 +8,7 @@
 #include "basrelief/reconstruct.h"
 #include "reconstruct/aggregation_amg.h"
 #include "reconstruct/assembly.h"
+#include "reconstruct/conjugate_gradients.h"
 #include "reconstruct/dct_preconditioner.h"
 #include "reconstruct/multigrid.h"
 
@@ -20,8 +21,9 @@ double seconds_since(Clock::time_point t) {
   return std::chrono::duration<double>(Clock::now() - t).count();
 }
 
-// Below this many unknowns a direct factorisation is as fast as CG and needs no tolerance.
-constexpr int kDirectBelow = 20000;
+// Below detail::kDirectBelow unknowns a direct factorisation is as fast as CG and needs no
+// tolerance (the grid route, grid_solve.cpp, uses the same constant).
+using detail::kDirectBelow;
 // Adaptive (non-lattice) meshes: Auto factorises below this many unknowns and runs CG with
 // algebraic multigrid above, where the factorisation's O(n^1.5) cost and its fill take over
 // (issue 14's measurements; see aggregation_amg.h).
@@ -62,47 +64,11 @@ struct BlendingSolver::Impl {
   // `start` (may be null): the initial guess.
   Eigen::VectorXd conjugate_gradients(const Eigen::VectorXd& b, const Eigen::VectorXd* start,
                                       const ProgressCallback& progress) {
-    const double b_norm = b.norm();
-    Eigen::VectorXd x = Eigen::VectorXd::Zero(b.size());
-    report.iterations = 0;
-    report.relative_residual = 0;
-    if (b_norm == 0) return x;
-    Eigen::VectorXd r = b, z, p, q;
-    if (start) {
-      x = *start;
-      detail::multiply(matrix, x, q);
-      r -= q;
-      report.relative_residual = r.norm() / b_norm;
-      if (report.relative_residual < tolerance) return x;
-    }
-    apply_preconditioner(r, z);
-    p = z;
-    double rz = r.dot(z);
-    for (int it = 1; it <= params.max_iterations; ++it) {
-      detail::multiply(matrix, p, q);
-      const double pq = p.dot(q);
-      if (!(pq > 0))
-        throw SolverError("conjugate gradients broke down (matrix not positive definite)");
-      const double alpha = rz / pq;
-      x += alpha * p;
-      r -= alpha * q;
-      report.iterations = it;
-      report.relative_residual = r.norm() / b_norm;
-      if (!std::isfinite(report.relative_residual))
-        throw SolverError("conjugate gradients produced non-finite values");
-      if (report.relative_residual < tolerance) return x;
-      // The residual falls about geometrically: its logarithm tells how far along CG is.
-      if (progress)
-        progress("solve",
-                 std::clamp(std::log(report.relative_residual) / std::log(tolerance), 0.0, 0.99));
-      apply_preconditioner(r, z);
-      const double rz_next = r.dot(z);
-      p = z + (rz_next / rz) * p;
-      rz = rz_next;
-    }
-    throw SolverError("conjugate gradients did not converge in " +
-                      std::to_string(params.max_iterations) + " iterations (relative residual " +
-                      std::to_string(report.relative_residual) + ")");
+    const detail::CsrRows a{matrix.size, matrix.size, matrix.row_start.data(),
+                            matrix.columns.data(), matrix.values.data()};
+    return detail::conjugate_gradients(
+        a, [this](const Eigen::VectorXd& r, Eigen::VectorXd& z) { apply_preconditioner(r, z); }, b,
+        tolerance, params.max_iterations, progress, report, start);
   }
 };
 

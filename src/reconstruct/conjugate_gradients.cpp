@@ -8,13 +8,21 @@ namespace basrelief::detail {
 
 Eigen::VectorXd conjugate_gradients(const CsrRows& a, const Preconditioner& precondition,
                                     Eigen::VectorXd b, double tolerance, int max_iterations,
-                                    const ProgressCallback& progress, SolveReport& report) {
+                                    const ProgressCallback& progress, SolveReport& report,
+                                    const Eigen::VectorXd* start) {
   const double b_norm = b.norm();
   Eigen::VectorXd x = Eigen::VectorXd::Zero(b.size());
   report.iterations = 0;
   report.relative_residual = 0;
   if (b_norm == 0) return x;
   Eigen::VectorXd r = std::move(b), z, p, q(r.size());
+  if (start) {
+    x = *start;
+    multiply(a, x.data(), q.data());
+    r -= q;
+    report.relative_residual = r.norm() / b_norm;
+    if (report.relative_residual < tolerance) return x;
+  }
   precondition(r, z);
   p = z;
   double rz = r.dot(z);

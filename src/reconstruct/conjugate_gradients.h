@@ -18,11 +18,13 @@ inline constexpr int kDirectBelow = 20000;
 
 using Preconditioner = std::function<void(const Eigen::VectorXd& r, Eigen::VectorXd& z)>;
 
-/// x with |A x - b| < tolerance |b| from x = 0; fills report.iterations and relative_residual.
-/// b is taken by value: it becomes the residual (move it in to hold one vector less).
+/// x with |A x - b| < tolerance |b| from x = 0, or from *start when given (no iteration when
+/// that already fits); fills report.iterations and relative_residual. b is taken by value: it
+/// becomes the residual (move it in to hold one vector less).
 /// \throw SolverError on breakdown, non-finite values or no convergence in max_iterations.
 Eigen::VectorXd conjugate_gradients(const CsrRows& a, const Preconditioner& precondition,
                                     Eigen::VectorXd b, double tolerance, int max_iterations,
-                                    const ProgressCallback& progress, SolveReport& report);
+                                    const ProgressCallback& progress, SolveReport& report,
+                                    const Eigen::VectorXd* start = nullptr);
 
 }  // namespace basrelief::detail
