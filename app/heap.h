@@ -9,23 +9,29 @@
 #include <cstdint>
 #include <cstdlib>
 #include <limits>
+#include <string_view>
 
 namespace basrelief::cli {
 
-// Page faults are the largest single cost of a million-pixel run on the VMs we measured (a
-// third of all cycles; each 4 KiB page costs microseconds there). Two remedies, both for the
-// process's heap:
-// - keep freed memory in the heap, so a buffer freed and allocated again is not faulted twice;
+// Page faults are a large cost of a million-pixel run on the VMs we measured. Two remedies for
+// the process's heap:
+// - keep freed memory in the heap, so a buffer freed and allocated again is not faulted twice
+//   (always on);
 // - grow the heap once, untouched, and advise the kernel to back it with transparent huge pages
-//   (512 times fewer faults). Untouched pages cost no memory. Measured on the 1024 px armadillo
-//   at k = 5/9, medians of interleaved runs: see the commit that added it.
-// glibc's own switch for this (GLIBC_TUNABLES=glibc.malloc.hugetlb=1) is read only at start-up,
-// and re-executing to set it costs a second load of our 140 shared libraries.
+//   (512 times fewer faults). Off unless BASRELIEF_HUGEPAGES=1: on the Firecracker VMs we run on,
+//   the balloon driver reports free 2 MiB blocks to the host, and the first touch of a reported
+//   block waits for the host (about 6 ms per huge page: 0.9 s for 150 MB, against 65 ms with
+//   4 KiB faults). Memory freed less than about 2 s earlier is not reported yet, so huge pages
+//   won in back-to-back runs and lost in one run in two otherwise; 4 KiB pages come from smaller
+//   free fragments, which the driver does not report. Measured with the 1024 px armadillo, 5
+//   interleaved runs a mode (2026-12-14): with huge pages 0.36-1.04 s full, 0.66-1.49 s adaptive;
+//   without, 0.42-0.50 s and 0.69-0.74 s.
 inline void prepare_heap() {
   // Blocks up to 2 GiB come from the heap and stay there when freed.
   mallopt(M_MMAP_THRESHOLD, std::numeric_limits<int>::max());
   mallopt(M_TRIM_THRESHOLD, std::numeric_limits<int>::max());
-  if (std::getenv("BASRELIEF_NO_HUGEPAGES")) return;
+  const char* huge_pages = std::getenv("BASRELIEF_HUGEPAGES");
+  if (!huge_pages || std::string_view(huge_pages) != "1") return;
   // 1.5 GiB of address space: what a 2048 x 2048 full-resolution run peaks at.
   constexpr std::size_t kReserve = std::size_t{3} << 29;
   void* block = std::malloc(kReserve);
