@@ -262,3 +262,51 @@ TEST(Background, DepthImagesTakeTheModesToo) {
   options.background = br::parse_background("10,10,11");
   EXPECT_THROW(br::depth_image_from_samples(s, options), br::InvalidInputError);
 }
+
+// The border rule's fill (a span fill since session 6) clears exactly the pixels of the value
+// connected to the border through such pixels: held against a plain search of 4-neighbours, on
+// random mazes of two values, with pixels already cleared (fg 0) acting as walls.
+#include <queue>
+#include <random>
+
+#include "io/background.h"
+
+TEST(Background, TheBorderFillClearsExactlyTheConnectedRegion) {
+  std::mt19937 random(3);
+  for (int trial = 0; trial < 60; ++trial) {
+    const int w = 1 + static_cast<int>(random() % 40), h = 1 + static_cast<int>(random() % 30);
+    const std::size_t n = static_cast<std::size_t>(w) * h;
+    const unsigned density = 30 + random() % 50;  // % of pixels holding the value
+    std::vector<br::detail::Pixel<1>> px(n);
+    std::vector<std::uint8_t> fg(n, 1);
+    for (std::size_t i = 0; i < n; ++i) {
+      px[i] = {random() % 100 < density ? 7.0f : 2.0f};
+      if (random() % 20 == 0) fg[i] = 0;
+    }
+    const br::detail::Pixel<1> value = {7.0f};
+    std::vector<std::uint8_t> expected = fg;
+    std::size_t expected_count = 0;
+    std::queue<std::pair<int, int>> queue;
+    auto visit = [&](int r, int c) {
+      const std::size_t i = static_cast<std::size_t>(r) * w + c;
+      if (expected[i] && px[i] == value) {
+        expected[i] = 0;
+        ++expected_count;
+        queue.push({r, c});
+      }
+    };
+    for (int c = 0; c < w; ++c) visit(0, c), visit(h - 1, c);
+    for (int r = 0; r < h; ++r) visit(r, 0), visit(r, w - 1);
+    while (!queue.empty()) {
+      const auto [r, c] = queue.front();
+      queue.pop();
+      if (r > 0) visit(r - 1, c);
+      if (r + 1 < h) visit(r + 1, c);
+      if (c > 0) visit(r, c - 1);
+      if (c + 1 < w) visit(r, c + 1);
+    }
+    const std::size_t count = br::detail::clear_border_region(px, w, h, value, fg);
+    EXPECT_EQ(fg, expected) << w << " x " << h;
+    EXPECT_EQ(count, expected_count) << w << " x " << h;
+  }
+}

@@ -693,3 +693,166 @@ TEST(ErrorMesh, TwoPiecesJoinWithoutACrackWithinTheBound) {
   budget.max_error = 1;
   EXPECT_THROW(br::error_driven_mesh(heights, w, h, budget), br::InvalidInputError);
 }
+
+// ---- the error mesher's inner loop (src/sampling/triangle_scan.h) ----
+
+#include <random>
+
+#include "sampling/triangle_scan.h"
+
+namespace {
+
+namespace bd = br::detail;
+
+// Counter-clockwise triangles with corners in a w x h image: slivers, horizontal and vertical
+// edges, long and short, a fixed seed.
+std::vector<std::array<bd::ScanInt, 6>> some_triangles(int w, int h, int count) {
+  std::mt19937 random(7);
+  std::vector<std::array<bd::ScanInt, 6>> out;
+  while (static_cast<int>(out.size()) < count) {
+    const int reach = out.size() % 3 == 0 ? 4 : out.size() % 3 == 1 ? 20 : std::max(w, h);
+    std::array<bd::ScanInt, 6> t;
+    t[0] = random() % w;
+    t[1] = random() % h;
+    for (int k = 1; k < 3; ++k) {
+      t[2 * k] = std::clamp<bd::ScanInt>(
+          t[0] + static_cast<int>(random() % (2 * reach + 1)) - reach, 0, w - 1);
+      t[2 * k + 1] = std::clamp<bd::ScanInt>(
+          t[1] + static_cast<int>(random() % (2 * reach + 1)) - reach, 0, h - 1);
+    }
+    if (out.size() % 5 == 0) t[3] = t[1];  // a horizontal edge
+    const bd::ScanInt twice = (t[2] - t[0]) * (t[5] - t[1]) - (t[4] - t[0]) * (t[3] - t[1]);
+    if (twice == 0) continue;
+    if (twice < 0) {
+      std::swap(t[2], t[4]);
+      std::swap(t[3], t[5]);
+    }
+    out.push_back(t);
+  }
+  return out;
+}
+
+}  // namespace
+
+// Every row's span is exactly the pixel centres with all three edge functions >= 0 (the closed
+// triangle), clipped to the columns asked for.
+TEST(ErrorMesh, TriangleRowsAreThePixelsOfTheClosedTriangle) {
+  const int w = 70, h = 50;
+  std::size_t rows_seen = 0;
+  for (const auto& t : some_triangles(w, h, 3000)) {
+    const bd::ScanInt x[3] = {t[0], t[2], t[4]}, y[3] = {t[1], t[3], t[5]};
+    const bd::ScanInt first = t[0] % 3 == 0 ? 0 : 5, last = t[1] % 4 == 0 ? w - 1 : 60;
+    std::map<bd::ScanInt, std::pair<bd::ScanInt, bd::ScanInt>> expected;
+    for (bd::ScanInt py = 0; py < h; ++py)
+      for (bd::ScanInt px = first; px <= last; ++px) {
+        bool inside = true;
+        for (int k = 0; k < 3; ++k) {
+          const int n = (k + 1) % 3;
+          inside = inside && (x[n] - x[k]) * (py - y[k]) - (y[n] - y[k]) * (px - x[k]) >= 0;
+        }
+        if (!inside) continue;
+        auto [it, added] = expected.try_emplace(py, px, px);
+        if (!added) it->second.second = px;
+      }
+    std::map<bd::ScanInt, std::pair<bd::ScanInt, bd::ScanInt>> got;
+    bd::ScanInt previous = -1;
+    bd::TriangleRows(x, y, first, last)
+        .for_each([&](bd::ScanInt row, bd::ScanInt lo, bd::ScanInt hi) {
+          EXPECT_GT(row, previous);  // bottom to top, each row once
+          previous = row;
+          got[row] = {lo, hi};
+          return true;
+        });
+    ASSERT_EQ(got, expected) << t[0] << "," << t[1] << " " << t[2] << "," << t[3] << " " << t[4]
+                             << "," << t[5];
+    rows_seen += got.size();
+  }
+  EXPECT_GT(rows_seen, 20000u);
+}
+
+// The lanes give the scalar loop's maximum to the bit, for every span length and for spans at
+// either end of the array (where the masked lanes lie on the span's other side).
+template <typename T, int W>
+void expect_lanes_match_one_at_a_time() {
+  std::mt19937 random(11);
+  std::uniform_real_distribution<T> height(-50, 50);
+  std::vector<T> values(64);
+  for (T& v : values) v = height(random);
+  const T z = static_cast<T>(3.25), g = static_cast<T>(-0.7);
+  for (std::size_t start = 0; start < values.size(); ++start)
+    for (int n = 1; start + static_cast<std::size_t>(n) <= values.size(); ++n) {
+      const T one = bd::span_max_error<T, 1>(values.data(), start, n, z, g);
+      const T lanes = bd::span_max_error<T, W>(values.data(), start, n, z, g);
+      ASSERT_EQ(std::memcmp(&one, &lanes, sizeof one), 0) << start << " " << n;
+      T reference = 0;
+      for (int i = 0; i < n; ++i)
+        reference = std::max(reference, std::abs(z + g * static_cast<T>(i) - values[start + i]));
+      ASSERT_EQ(one, reference);
+    }
+}
+
+TEST(ErrorMesh, SpanLanesGiveTheScalarMaximumToTheBit) {
+  expect_lanes_match_one_at_a_time<float, 4>();
+  expect_lanes_match_one_at_a_time<float, 8>();
+  expect_lanes_match_one_at_a_time<double, 2>();
+  expect_lanes_match_one_at_a_time<double, 4>();
+}
+
+// The first pass of a scan finds the same row, error and stop in every lanes the processor has.
+TEST(ErrorMesh, WorstRowIsTheSameInEveryLanes) {
+  const int w = 90, h = 40;
+  std::mt19937 random(5);
+  std::uniform_real_distribution<double> height(0, 10);
+  std::vector<double> heights(static_cast<std::size_t>(w) * h);
+  for (double& v : heights) v = height(random);
+  const std::vector<float> coarse(heights.begin(), heights.end());
+  std::vector<bd::ScanLanes> lanes = {bd::ScanLanes::One, bd::ScanLanes::Narrow};
+  if (bd::widest_scan_lanes(heights.size()) == bd::ScanLanes::Wide)
+    lanes.push_back(bd::ScanLanes::Wide);
+  EXPECT_EQ(bd::widest_scan_lanes(15), bd::ScanLanes::One);
+  std::size_t stopped = 0;
+  for (const auto& t : some_triangles(w, h, 2000)) {
+    const bd::ScanInt x[3] = {t[0], t[2], t[4]}, y[3] = {t[1], t[3], t[5]};
+    const bd::TriangleRows rows(x, y, 0, w - 1);
+    bd::ScanPlane plane;
+    plane.z0 = 5;
+    plane.gx = 0.01 * static_cast<double>(t[2] - 40);
+    plane.gy = -0.02 * static_cast<double>(t[3] - 20);
+    plane.x0 = x[0];
+    plane.y0 = y[0];
+    const double limit = t[4] % 2 == 0 ? HUGE_VAL : 6.0;
+    const bd::WorstRow a =
+        bd::worst_row_in(bd::ScanLanes::One, coarse.data(), w, h, rows, plane, limit);
+    const bd::WorstRow e =
+        bd::worst_row_in(bd::ScanLanes::One, heights.data(), w, h, rows, plane, limit);
+    stopped += !a.complete;
+    for (const bd::ScanLanes l : lanes) {
+      const bd::WorstRow b = bd::worst_row_in(l, coarse.data(), w, h, rows, plane, limit);
+      EXPECT_TRUE(a.error == b.error && a.start == b.start && a.count == b.count && a.z == b.z &&
+                  a.complete == b.complete);
+      const bd::WorstRow f = bd::worst_row_in(l, heights.data(), w, h, rows, plane, limit);
+      EXPECT_TRUE(e.error == f.error && e.start == f.start && e.count == f.count && e.z == f.z &&
+                  e.complete == f.complete);
+    }
+  }
+  EXPECT_GT(stopped, 50u);
+}
+
+// Images too small for the lanes (fewer pixels than two vectors) and slivers one pixel wide:
+// the bound holds at every pixel, exactly as reported.
+TEST(ErrorMesh, TinyAndThinImagesHoldTheBound) {
+  for (const auto [w, h] : {std::pair{2, 2}, {3, 3}, {2, 7}, {7, 2}, {4, 4}, {3, 17}, {40, 2}}) {
+    std::vector<double> noise(static_cast<std::size_t>(w) * h);
+    for (std::size_t i = 0; i < noise.size(); ++i)
+      noise[i] = std::abs(std::fmod(std::sin(static_cast<double>(i) * 12.9898) * 43758.5453, 1.0));
+    for (const double bound : {0.3, 0.05}) {
+      br::ErrorMeshOptions options;
+      options.max_error = bound;
+      br::ErrorMeshReport report;
+      const br::ReliefMesh mesh = br::error_driven_mesh(noise, w, h, options, &report);
+      const double achieved = max_error_over_pixels(mesh, noise, w, h);
+      EXPECT_LE(achieved, bound) << w << " x " << h;
+      EXPECT_NEAR(achieved, report.max_error, 1e-12) << w << " x " << h;
+    }
+  }
+}

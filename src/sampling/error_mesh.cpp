@@ -17,9 +17,9 @@
 #include <cmath>
 #include <cstdint>
 #include <exception>
-#include <unordered_map>
 
 #include "basrelief/sampling.h"
+#include "sampling/triangle_scan.h"
 
 namespace basrelief {
 
@@ -28,70 +28,89 @@ namespace {
 using Int = std::int64_t;
 __extension__ typedef __int128 Wide;  // GCC's and Clang's 128-bit integer
 
-Int floor_div(Int a, Int b) {  // b != 0
-  const Int q = a / b;
-  return (a % b != 0 && ((a < 0) != (b < 0))) ? q - 1 : q;
-}
+}  // namespace
 
-/// max |z0 + gx i - h[i]| over i < n, vectorised: nearly all of the mesher's time is spent here.
-/// Built for AVX2 too (chosen at load time where the processor has it), since Debian's binaries
-/// are for the baseline x86-64: on single-precision heights that is 8 pixels a step, not 2.
-/// Plain functions, not a template: Clang does not clone templates.
+namespace detail {
+
+// The lanes' variants of worst_row. Debian's binaries are for the baseline x86-64 (SSE2), so the
+// AVX2 one is compiled for it alone, chosen at run time where the processor has it: on single
+// precision heights that is 8 pixels a step, not 4. AVX2 only, not FMA: the terms must round as
+// the scalar loop's do.
+namespace {
+
+WorstRow worst_row_one(const float* v, int w, int h, const TriangleRows& r, const ScanPlane& p,
+                       double limit) {
+  return worst_row<float, 1>(v, w, h, r, p, limit);
+}
+WorstRow worst_row_one(const double* v, int w, int h, const TriangleRows& r, const ScanPlane& p,
+                       double limit) {
+  return worst_row<double, 1>(v, w, h, r, p, limit);
+}
+WorstRow worst_row_narrow(const float* v, int w, int h, const TriangleRows& r, const ScanPlane& p,
+                          double limit) {
+  return worst_row<float, 4>(v, w, h, r, p, limit);
+}
+WorstRow worst_row_narrow(const double* v, int w, int h, const TriangleRows& r, const ScanPlane& p,
+                          double limit) {
+  return worst_row<double, 2>(v, w, h, r, p, limit);
+}
 #if defined(__x86_64__)
-#define BASRELIEF_SPAN_CLONES __attribute__((target_clones("avx2", "default")))
-#else
-#define BASRELIEF_SPAN_CLONES
+__attribute__((target("avx2"))) WorstRow worst_row_wide(const float* v, int w, int h,
+                                                        const TriangleRows& r, const ScanPlane& p,
+                                                        double limit) {
+  return worst_row<float, 8>(v, w, h, r, p, limit);
+}
+__attribute__((target("avx2"))) WorstRow worst_row_wide(const double* v, int w, int h,
+                                                        const TriangleRows& r, const ScanPlane& p,
+                                                        double limit) {
+  return worst_row<double, 4>(v, w, h, r, p, limit);
+}
 #endif
-BASRELIEF_SPAN_CLONES float wide_span_error(const float* h, int n, float z0, float gx) {
-  float worst = 0;
-#pragma omp simd reduction(max : worst)
-  for (int i = 0; i < n; ++i) {
-    const float e = std::abs(z0 + gx * static_cast<float>(i) - h[i]);
-    worst = e > worst ? e : worst;
-  }
-  return worst;
-}
-BASRELIEF_SPAN_CLONES double wide_span_error(const double* h, int n, double z0, double gx) {
-  double worst = 0;
-#pragma omp simd reduction(max : worst)
-  for (int i = 0; i < n; ++i) {
-    const double e = std::abs(z0 + gx * static_cast<double>(i) - h[i]);
-    worst = e > worst ? e : worst;
-  }
-  return worst;
-}
-#undef BASRELIEF_SPAN_CLONES
 
 template <typename T>
-inline double largest_span_error(const T* h, int n, double z0, double gx) {
-  const T z = static_cast<T>(z0), g = static_cast<T>(gx);
-  if (n >= 16) return wide_span_error(h, n, z, g);
-  // Most spans of a fine mesh are short: the call and the vector loop's set-up would cost more
-  // than they save.
-  T worst = 0;
-  for (int i = 0; i < n; ++i) worst = std::max(worst, std::abs(z + g * static_cast<T>(i) - h[i]));
-  return worst;
+WorstRow worst_row_of(ScanLanes lanes, const T* v, int w, int h, const TriangleRows& r,
+                      const ScanPlane& p, double limit) {
+  switch (lanes) {
+    case ScanLanes::One:
+      return worst_row_one(v, w, h, r, p, limit);
+    case ScanLanes::Narrow:
+      return worst_row_narrow(v, w, h, r, p, limit);
+    case ScanLanes::Wide:
+      break;
+  }
+#if defined(__x86_64__)
+  return worst_row_wide(v, w, h, r, p, limit);
+#else
+  return worst_row_narrow(v, w, h, r, p, limit);
+#endif
 }
 
-/// floor(N / D) as N grows by a fixed step, without a division per step (D > 0).
-struct FloorStep {
-  Int quotient = 0, remainder = 0, step_quotient = 0, step_remainder = 0, divisor = 1;
-  FloorStep() = default;
-  FloorStep(Int numerator, Int increment, Int d)
-      : quotient(floor_div(numerator, d)),
-        remainder(numerator - quotient * d),
-        step_quotient(floor_div(increment, d)),
-        step_remainder(increment - step_quotient * d),
-        divisor(d) {}
-  void step() {
-    quotient += step_quotient;
-    remainder += step_remainder;
-    if (remainder >= divisor) {
-      remainder -= divisor;
-      ++quotient;
-    }
-  }
-};
+}  // namespace
+
+ScanLanes widest_scan_lanes(std::size_t pixels) {
+  if (pixels < 16) return ScanLanes::One;
+#if defined(__x86_64__)
+  if (__builtin_cpu_supports("avx2")) return ScanLanes::Wide;
+#endif
+  return ScanLanes::Narrow;
+}
+
+WorstRow worst_row_in(ScanLanes lanes, const float* values, int width, int height,
+                      const TriangleRows& rows, const ScanPlane& plane, double limit) {
+  return worst_row_of(lanes, values, width, height, rows, plane, limit);
+}
+WorstRow worst_row_in(ScanLanes lanes, const double* values, int width, int height,
+                      const TriangleRows& rows, const ScanPlane& plane, double limit) {
+  return worst_row_of(lanes, values, width, height, rows, plane, limit);
+}
+
+}  // namespace detail
+
+namespace {
+
+using detail::ScanPlane;
+using detail::TriangleRows;
+using detail::WorstRow;
 
 struct Scan {
   double error = 0;      ///< Largest |plane - height| over the triangle's non-vertex pixels.
@@ -111,7 +130,8 @@ class GreedyMesher {
         height_(height),
         first_column_(first_column),
         last_column_(last_column),
-        rule_(rule) {}
+        rule_(rule),
+        lanes_(detail::widest_scan_lanes(static_cast<std::size_t>(width) * height)) {}
 
   /// The four corners, as two triangles with the better diagonal.
   void start() {
@@ -420,48 +440,18 @@ class GreedyMesher {
     if (det <= 0) return {};
     const double dz1 = z_[static_cast<std::size_t>(b)] - za,
                  dz2 = z_[static_cast<std::size_t>(c)] - za;
-    const double gx =
+    ScanPlane plane;
+    plane.z0 = za;
+    plane.gx =
         (dz1 * static_cast<double>(py[2] - py[0]) - dz2 * static_cast<double>(py[1] - py[0])) /
         static_cast<double>(det);
-    const double gy =
+    plane.gy =
         (dz2 * static_cast<double>(px[1] - px[0]) - dz1 * static_cast<double>(px[2] - px[0])) /
         static_cast<double>(det);
-    const Int y0 = std::min({py[0], py[1], py[2]}), y1 = std::max({py[0], py[1], py[2]});
-    // Calls visit(first pixel, count, plane value at the first) for each row's span, the pixels
-    // with every edge function (b - a) x (point - a) >= 0, until visit returns false.
-    auto for_each_span = [&](auto&& visit) {
-      // Each sloped edge bounds x on one side: hi = floor(N / D) for an edge going up, lo =
-      // -floor(N / D) for one going down, with N growing by dx a row; horizontal edges bound
-      // nothing between y0 and y1. The quotients are stepped, not divided, row by row.
-      FloorStep upper[2], lower[2];
-      int uppers = 0, lowers = 0;
-      for (int k = 0; k < 3; ++k) {
-        const int n = (k + 1) % 3;
-        const Int dy = py[n] - py[k], dx = px[n] - px[k];
-        const Int offset = dx * (y0 - py[k]) + dy * px[k];  // edge function = offset - dy * x
-        if (dy > 0)
-          upper[uppers++] = FloorStep(offset, dx, dy);
-        else if (dy < 0)
-          lower[lowers++] = FloorStep(offset, dx, -dy);
-      }
-      for (Int y = y0; y <= y1; ++y) {
-        Int lo = first_column_, hi = last_column_;
-        for (int k = 0; k < uppers; ++k) {
-          hi = std::min(hi, upper[k].quotient);
-          upper[k].step();
-        }
-        for (int k = 0; k < lowers; ++k) {
-          lo = std::max(lo, -lower[k].quotient);
-          lower[k].step();
-        }
-        if (lo > hi) continue;
-        const double z0 =
-            za + gx * static_cast<double>(lo - px[0]) + gy * static_cast<double>(y - py[0]);
-        if (!visit(static_cast<std::size_t>(height_ - 1 - y) * width_ + lo,
-                   static_cast<int>(hi - lo) + 1, z0))
-          return;
-      }
-    };
+    plane.x0 = px[0];
+    plane.y0 = py[0];
+    const double gx = plane.gx;
+    const TriangleRows rows(px, py, first_column_, last_column_);
     const std::size_t corners[3] = {pixel_of(a), pixel_of(b), pixel_of(c)};
     auto find_worst = [&](std::size_t start, int n, double z0, Scan& found) {
       for (int i = 0; i < n; ++i) {
@@ -476,36 +466,25 @@ class GreedyMesher {
     };
     // The largest error, row by row in a vectorised pass that does not skip the corners (their
     // error is rounding); then where it is, in a scalar pass over the row that holds it.
-    double worst = 0;
-    std::size_t worst_start = 0;
-    int worst_count = 0;
-    double worst_z0 = 0;
+    const WorstRow worst =
+        exact ? detail::worst_row_in(lanes_, heights_, width_, height_, rows, plane, limit)
+              : detail::worst_row_in(lanes_, coarse_, width_, height_, rows, plane, limit);
     Scan result;
-    for_each_span([&](std::size_t start, int n, double z0) {
-      const double e = exact ? largest_span_error(heights_ + start, n, z0, gx)
-                             : largest_span_error(coarse_ + start, n, z0, gx);
-      if (e > worst) {
-        worst = e;
-        worst_start = start;
-        worst_count = n;
-        worst_z0 = z0;
-        if (worst > limit) {
-          result.complete = false;
-          return false;
-        }
-      }
-      return true;
-    });
-    if (worst == 0) return result;
-    find_worst(worst_start, worst_count, worst_z0, result);
-    if (!result.complete || (exact ? result.error == worst : result.error >= 0.5 * worst))
+    result.complete = worst.complete;
+    if (worst.error == 0) return result;
+    find_worst(worst.start, worst.count, worst.z, result);
+    if (!result.complete ||
+        (exact ? result.error == worst.error : result.error >= 0.5 * worst.error))
       return result;
     // The largest error was a corner's rounding: the plane fits the whole triangle to rounding.
     // Which other pixel is worst is still asked for (a bound of 1e-300 must end with every pixel
     // a vertex), so look at every row, corners excluded.
     result = Scan{};
-    for_each_span([&](std::size_t start, int n, double z0) {
-      find_worst(start, n, z0, result);
+    rows.for_each([&](Int y, Int lo, Int hi) {
+      const double z0 =
+          za + gx * static_cast<double>(lo - px[0]) + plane.gy * static_cast<double>(y - py[0]);
+      find_worst(static_cast<std::size_t>(height_ - 1 - y) * width_ + lo,
+                 static_cast<int>(hi - lo) + 1, z0, result);
       return true;
     });
     return result;
@@ -582,6 +561,7 @@ class GreedyMesher {
   int width_, height_;
   int first_column_, last_column_;
   ErrorMeshTriangulation rule_;
+  detail::ScanLanes lanes_;
   std::vector<int> x_, y_;  // vertex coordinates: column, and row counted up
   std::vector<double> z_;
   std::vector<int> vertex_of_, twin_;     // per halfedge
@@ -695,26 +675,29 @@ std::vector<int> seam_rows(std::span<const double> heights, int width, int heigh
 }
 
 /// The pieces' triangles as one mesh: vertices at pixel centres (x right, y up), the first
-/// piece's in insertion order, then each further piece's that are not already there (its seam);
-/// triangles counter-clockwise, sorted.
-ReliefMesh joined_mesh(const std::vector<const GreedyMesher*>& pieces, bool cutout,
-                       const std::vector<std::uint8_t>* foreground) {
+/// piece's in insertion order, then each further piece's that are not already there (those on
+/// the seam column, which the pieces share; -1 without one); triangles counter-clockwise, sorted.
+ReliefMesh joined_mesh(const std::vector<const GreedyMesher*>& pieces, int seam, int height,
+                       bool cutout, const std::vector<std::uint8_t>* foreground) {
   std::vector<std::array<double, 3>> points;
   std::vector<std::array<int, 3>> faces;
-  std::unordered_map<std::size_t, int> seen;  // pixel -> vertex, for the seams
+  // The seam's vertices by row: only they are shared (no scan reaches the seam, so no insertion
+  // lies on it), and a map of every pixel took 2.5 ms at 1024 px.
+  std::vector<int> on_seam(seam >= 0 ? static_cast<std::size_t>(height) : 0, -1);
   for (std::size_t piece = 0; piece < pieces.size(); ++piece) {
     const GreedyMesher& m = *pieces[piece];
     std::vector<int> index(m.vertex_count());
     for (std::size_t v = 0; v < m.vertex_count(); ++v) {
       const int iv = static_cast<int>(v);
-      const std::size_t pixel = m.pixel_of(iv);
-      if (pieces.size() > 1) {
-        const auto [it, added] = seen.try_emplace(pixel, static_cast<int>(points.size()));
-        index[v] = it->second;
-        if (!added) continue;
-      } else {
-        index[v] = static_cast<int>(points.size());
+      if (m.column_of(iv) == seam) {
+        int& shared = on_seam[static_cast<std::size_t>(m.row_up_of(iv))];
+        if (shared >= 0) {
+          index[v] = shared;
+          continue;
+        }
+        shared = static_cast<int>(points.size());
       }
+      index[v] = static_cast<int>(points.size());
       points.push_back({m.column_of(iv) + 0.5, m.row_up_of(iv) + 0.5, m.height_of(iv)});
     }
     for (std::size_t t = 0; t < m.triangle_count(); ++t) {
@@ -729,14 +712,24 @@ ReliefMesh joined_mesh(const std::vector<const GreedyMesher*>& pieces, bool cuto
       faces.push_back(f);
     }
   }
-  std::sort(faces.begin(), faces.end());
+  // Sorted by the first corner with a counting sort, then each vertex's few triangles among
+  // themselves: the order std::sort gives, in 1 ms at 1024 px where std::sort took 5.
+  std::vector<int> first(points.size() + 1, 0);
+  for (const std::array<int, 3>& f : faces) ++first[static_cast<std::size_t>(f[0]) + 1];
+  for (std::size_t v = 0; v < points.size(); ++v) first[v + 1] += first[v];
+  std::vector<int> at(first.begin(), first.end() - 1);
+  std::vector<std::array<int, 3>> sorted(faces.size());
+  for (const std::array<int, 3>& f : faces)
+    sorted[static_cast<std::size_t>(at[static_cast<std::size_t>(f[0])]++)] = f;
+  for (std::size_t v = 0; v < points.size(); ++v)
+    std::sort(sorted.begin() + first[v], sorted.begin() + first[v + 1]);
   ReliefMesh mesh;
   mesh.vertices.resize(static_cast<Eigen::Index>(points.size()), 3);
   for (std::size_t v = 0; v < points.size(); ++v)
     mesh.vertices.row(static_cast<Eigen::Index>(v)) << points[v][0], points[v][1], points[v][2];
-  mesh.triangles.resize(static_cast<Eigen::Index>(faces.size()), 3);
-  for (std::size_t f = 0; f < faces.size(); ++f)
-    for (int k = 0; k < 3; ++k) mesh.triangles(static_cast<Eigen::Index>(f), k) = faces[f][k];
+  mesh.triangles.resize(static_cast<Eigen::Index>(sorted.size()), 3);
+  for (std::size_t f = 0; f < sorted.size(); ++f)
+    for (int k = 0; k < 3; ++k) mesh.triangles(static_cast<Eigen::Index>(f), k) = sorted[f][k];
   return mesh;
 }
 
@@ -783,6 +776,7 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
   ErrorMeshReport& rep = report ? *report : local;
   rep = ErrorMeshReport{};
   std::vector<GreedyMesher> meshers;
+  int seam = -1;  // the column two pieces share
   if (pieces == 1) {
     meshers.emplace_back(heights, coarse.data(), width, height, options.triangulation, 0,
                          width - 1);
@@ -792,6 +786,7 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
     // of the seam, so no insertion ever splits it, and its pixels are within the bound by the
     // seam's own simplification.
     const int column = seam_column(heights, width, height);
+    seam = column;
     const std::vector<int> rows =
         seam_rows(heights, width, height, column, options.max_error, rep.max_error);
     const int right = width - 1, top = height - 1;
@@ -828,7 +823,7 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
   }
   for (const std::size_t n : insertions) rep.insertions += n;
   rep.pieces = pieces;
-  ReliefMesh mesh = joined_mesh(parts, options.cutout, foreground);
+  ReliefMesh mesh = joined_mesh(parts, seam, height, options.cutout, foreground);
   rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return mesh;
 }
