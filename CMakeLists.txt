@@ -48,6 +48,8 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(FFTW3 REQUIRED IMPORTED_TARGET fftw3)
 # libtiff 4.5 for TIFFOpenOptions: handlers of each handle's own instead of global ones.
 pkg_check_modules(TIFF REQUIRED IMPORTED_TARGET libtiff-4>=4.5)
+# Whole-buffer inflate for the common PNG (src/core/png_codec.cpp): three times zlib's speed.
+pkg_check_modules(DEFLATE REQUIRED IMPORTED_TARGET libdeflate)
 # 3MF output (lib3mf, the 3MF Consortium's library; Debian ships version 1).
 pkg_check_modules(LIB3MF REQUIRED IMPORTED_TARGET lib3MF)
 # CHOLMOD (SuiteSparse) for schuller2014's factorise-once ADMM; Debian 12's SuiteSparse 5.12 ships
@@ -117,7 +119,7 @@ set_target_properties(basrelief PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
-  PRIVATE ${OpenCV_LIBS} PNG::PNG PkgConfig::TIFF OpenEXR::OpenEXR z embree CGAL::CGAL PkgConfig::FFTW3
+  PRIVATE ${OpenCV_LIBS} PNG::PNG PkgConfig::DEFLATE PkgConfig::TIFF OpenEXR::OpenEXR z embree CGAL::CGAL PkgConfig::FFTW3
     PkgConfig::LIB3MF OpenMP::OpenMP_CXX
     nlohmann_json::nlohmann_json ${CHOLMOD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY})
 # CHOLMOD's headers are needed by the one file that factorises with it.

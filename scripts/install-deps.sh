@@ -8,6 +8,7 @@ packages=(
   libeigen3-dev        # dense/sparse linear algebra, SimplicialLDLT
   libopencv-dev        # Canny, distance transform, drawing; the tests' independent image codecs
   libpng-dev           # reading and writing PNG images
+  libdeflate-dev       # inflating the common PNG whole (libtiff links it too)
   libtiff-dev          # reading and writing TIFF images (4.5 or later: TIFFOpenOptions)
   libopenexr-dev       # reading and writing OpenEXR images
   libcgal-dev libgmp-dev libmpfr-dev  # Delaunay / constrained triangulation

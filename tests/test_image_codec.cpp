@@ -24,6 +24,7 @@
 
 #include "basrelief/io.h"
 #include "core/image_codec.h"
+#include "core/raster_codecs.h"
 #include "test_helpers.h"
 
 namespace br = basrelief;
@@ -703,4 +704,114 @@ TEST(ImageCodec, MessagesNameTheFileAndTheDamage) {
                      "'n.jpg'", false, kNoLimit);
   });
   EXPECT_EQ(other, "cannot read 'n.jpg': not a PNG, TIFF or OpenEXR image");
+}
+
+namespace {
+
+// A PNG written by libpng with the given filters (PNG_FILTER_*), its data in IDATs of 64 bytes
+// when `many_idats`, a gAMA chunk before it and a tEXt after. False if libpng failed.
+bool write_with_libpng(const std::string& path, int w, int h, int bits, int colour, int filters,
+                       bool many_idats, std::vector<std::uint8_t>& stored) {
+  FILE* file = std::fopen(path.c_str(), "wb");
+  if (!file) return false;
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+  png_infop info = png_create_info_struct(png);
+  const std::size_t row_bytes = stored.size() / static_cast<std::size_t>(h);
+  std::vector<png_bytep> rows(static_cast<std::size_t>(h));
+  for (int r = 0; r < h; ++r) rows[r] = stored.data() + static_cast<std::size_t>(r) * row_bytes;
+  png_text text{};
+  text.compression = PNG_TEXT_COMPRESSION_NONE;
+  text.key = const_cast<png_charp>("Comment");
+  text.text = const_cast<png_charp>("after the data");
+  if (setjmp(png_jmpbuf(png))) {
+    png_destroy_write_struct(&png, &info);
+    std::fclose(file);
+    return false;
+  }
+  png_init_io(png, file);
+  png_set_IHDR(png, info, w, h, bits, colour, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
+               PNG_FILTER_TYPE_DEFAULT);
+  png_set_filter(png, PNG_FILTER_TYPE_BASE, filters);
+  if (many_idats) png_set_compression_buffer_size(png, 64);
+  png_set_gAMA(png, info, 0.45455);
+  png_write_info(png, info);
+  png_write_image(png, rows.data());
+  png_set_text(png, info, &text, 1);
+  png_write_end(png, info);
+  png_destroy_write_struct(&png, &info);
+  return std::fclose(file) == 0;
+}
+
+}  // namespace
+
+// The common PNG (8/16-bit grey, grey + alpha, RGB, RGBA, not interlaced, no palette or tRNS)
+// is decoded without libpng since session 6: written by libpng with each filter (and all of them
+// adaptively), in one IDAT or in many, with ancillary chunks before and after the data, it reads
+// back as the samples written.
+TEST(ImageCodec, CommonPngsReadBackAsWrittenWithEveryFilterAndManyIdats) {
+  TempDir dir;
+  const int w = 37, h = 23;
+  int files = 0;
+  for (const int colour : {PNG_COLOR_TYPE_GRAY, PNG_COLOR_TYPE_GRAY_ALPHA, PNG_COLOR_TYPE_RGB,
+                           PNG_COLOR_TYPE_RGB_ALPHA})
+    for (const int bits : {8, 16})
+      for (const int filters : {PNG_FILTER_NONE, PNG_FILTER_SUB, PNG_FILTER_UP, PNG_FILTER_AVG,
+                                PNG_FILTER_PAETH, PNG_ALL_FILTERS})
+        for (const bool many_idats : {false, true}) {
+          const int channels = colour == PNG_COLOR_TYPE_GRAY         ? 1
+                               : colour == PNG_COLOR_TYPE_GRAY_ALPHA ? 2
+                               : colour == PNG_COLOR_TYPE_RGB        ? 3
+                                                                     : 4;
+          const auto value = [&](int c, int r, int k) {  // smooth and rough parts, every byte used
+            const int v = (c * 977 + r * 131 + k * 40503 + (c * r) % 7 * 3001) & 0xffff;
+            return static_cast<std::uint16_t>(bits == 8 ? v & 0xff : v);
+          };
+          const std::size_t bytes_per_sample = static_cast<std::size_t>(bits / 8);
+          std::vector<std::uint8_t> stored(static_cast<std::size_t>(w * h * channels) *
+                                           bytes_per_sample);
+          for (int r = 0; r < h; ++r)
+            for (int c = 0; c < w; ++c)
+              for (int k = 0; k < channels; ++k) {
+                const std::size_t i = static_cast<std::size_t>((r * w + c) * channels + k);
+                const std::uint16_t v = value(c, r, k);
+                if (bits == 8) {
+                  stored[i] = static_cast<std::uint8_t>(v);
+                } else {  // big-endian, as PNG stores it
+                  stored[2 * i] = static_cast<std::uint8_t>(v >> 8);
+                  stored[2 * i + 1] = static_cast<std::uint8_t>(v & 0xff);
+                }
+              }
+          const std::string path = dir.file("common.png");
+          ASSERT_TRUE(write_with_libpng(path, w, h, bits, colour, filters, many_idats, stored));
+          const std::vector<std::uint8_t> bytes = read_file(path);
+          const std::optional<bd::DecodedImage> common =
+              bd::decode_common_png(bytes.data(), bytes.size(), "it", kNoLimit);
+          ASSERT_TRUE(common.has_value());
+          const bd::DecodedImage& d = *common;
+          SCOPED_TRACE(std::to_string(colour) + " " + std::to_string(bits) + " " +
+                       std::to_string(filters) + (many_idats ? " many IDATs" : ""));
+          if (bits == 8)
+            EXPECT_TRUE(holds_values<std::uint8_t>(d, w, h, channels, [&](int c, int r, int k) {
+              return static_cast<std::uint8_t>(value(c, r, k));
+            }));
+          else
+            EXPECT_TRUE(holds_values<std::uint16_t>(d, w, h, channels, value));
+          ++files;
+        }
+  EXPECT_EQ(files, 96);
+  // What libpng expands is left to it: a palette with transparency, 2-bit grey, a colour key;
+  // so are damaged files (a CRC wrong, the data cut short).
+  const std::string palette("\x0a\x14\x1e\x28\x32\x3c\x46\x50\x5a", 9);
+  const std::vector<std::uint8_t> grey8 = handmade_png(4, 1, 8, 0, {0, 1, 2, 3, 4});
+  std::vector<std::uint8_t> bad_crc = grey8;
+  bad_crc[8 + 8 + 13] ^= 1;                                              // IHDR's CRC
+  const std::vector<std::uint8_t> cut(grey8.begin(), grey8.end() - 12);  // no IEND
+  for (const std::vector<std::uint8_t>& other :
+       {handmade_png(4, 1, 8, 3, {0, 0, 1, 2, 1}, {{"PLTE", palette}}),
+        handmade_png(4, 1, 2, 0, {0, 0b00011011}),
+        handmade_png(2, 1, 8, 2, {0, 1, 2, 3, 4, 5, 6},
+                     {{"tRNS", std::string("\0\x01\0\x02\0\x03", 6)}}),
+        bad_crc, cut})
+    EXPECT_FALSE(bd::decode_common_png(other.data(), other.size(), "it", kNoLimit).has_value());
+  EXPECT_TRUE(bd::decode_common_png(grey8.data(), grey8.size(), "it", kNoLimit).has_value());
 }

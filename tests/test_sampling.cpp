@@ -841,7 +841,7 @@ TEST(ErrorMesh, WorstRowIsTheSameInEveryLanes) {
 // Images too small for the lanes (fewer pixels than two vectors) and slivers one pixel wide:
 // the bound holds at every pixel, exactly as reported.
 TEST(ErrorMesh, TinyAndThinImagesHoldTheBound) {
-  for (const auto [w, h] : {std::pair{2, 2}, {3, 3}, {2, 7}, {7, 2}, {4, 4}, {3, 17}, {40, 2}}) {
+  for (const auto& [w, h] : {std::pair{2, 2}, {3, 3}, {2, 7}, {7, 2}, {4, 4}, {3, 17}, {40, 2}}) {
     std::vector<double> noise(static_cast<std::size_t>(w) * h);
     for (std::size_t i = 0; i < noise.size(); ++i)
       noise[i] = std::abs(std::fmod(std::sin(static_cast<double>(i) * 12.9898) * 43758.5453, 1.0));

@@ -3,14 +3,18 @@
 // call's context and longjmp back to the setjmp in png_guarded, which is the only place libpng is
 // called from. No C++ object with a destructor lives in the frames a longjmp skips (libpng's, the
 // read and write callbacks, the lambdas png_guarded runs), so the jump is as safe as in C.
+#include <libdeflate.h>
 #include <png.h>
 #include <zlib.h>
 
 #include <bit>
 #include <csetjmp>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
+#include <memory>
 #include <new>
+#include <optional>
 
 #include "basrelief/types.h"
 #include "core/raster_codecs.h"
@@ -85,10 +89,147 @@ struct WriteStructs {
 
 constexpr bool kLittleEndian = std::endian::native == std::endian::little;
 
+std::uint32_t big_endian(const std::uint8_t* p) {
+  return std::uint32_t{p[0]} << 24 | std::uint32_t{p[1]} << 16 | std::uint32_t{p[2]} << 8 | p[3];
+}
+
+int paeth(int a, int b, int c) {
+  const int p = a + b - c, pa = std::abs(p - a), pb = std::abs(p - b), pc = std::abs(p - c);
+  return pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
+}
+
+struct Decompressor {
+  libdeflate_decompressor* d = libdeflate_alloc_decompressor();
+  ~Decompressor() { libdeflate_free_decompressor(d); }
+};
+
 }  // namespace
+
+// The samples of the common PNG without libpng: one that is not interlaced, of 8 or 16 bits,
+// grey, grey and alpha, RGB or RGBA, with no palette and no transparency chunk, every chunk's
+// CRC right and nothing unusual in its chunks; libdeflate inflates it whole (1.5 ms for a 1024
+// px 16-bit depth image where zlib took 4.9, and the whole decode 7.3). Anything else, or any
+// doubt, is nullopt: libpng then decodes it, or says what is wrong with it, as before. The
+// samples are those libpng gives (as png_set_swap leaves 16-bit ones: native byte order).
+std::optional<DecodedImage> decode_common_png(const std::uint8_t* data, std::size_t size,
+                                              const std::string& name, std::uint64_t max_pixels) {
+  static constexpr std::uint8_t kSignature[8] = {137, 80, 78, 71, 13, 10, 26, 10};
+  if (size < 8 + 25 || std::memcmp(data, kSignature, 8) != 0) return std::nullopt;
+  std::int64_t width = 0, height = 0;
+  int bits = 0, channels = 0;
+  std::vector<std::uint8_t> compressed;
+  const std::uint8_t* only_idat = nullptr;  // the common case: one IDAT, inflated in place
+  std::size_t only_idat_size = 0;
+  int idats = 0;
+  bool idat_ended = false, ended = false;
+  for (std::size_t at = 8; !ended;) {
+    if (size - at < 12) return std::nullopt;
+    const std::uint32_t length = big_endian(data + at);
+    if (length > 0x7fffffffu || size - at - 12 < length) return std::nullopt;
+    const std::uint8_t* type = data + at + 4;
+    const std::uint8_t* body = type + 4;
+    if (libdeflate_crc32(0, type, length + 4) != big_endian(body + length)) return std::nullopt;
+    const auto is = [&](const char* t) { return std::memcmp(type, t, 4) == 0; };
+    if (at == 8) {  // IHDR first
+      if (!is("IHDR") || length != 13) return std::nullopt;
+      width = big_endian(body);
+      height = big_endian(body + 4);
+      bits = body[8];
+      const int colour = body[9];
+      channels = colour == 0 ? 1 : colour == 4 ? 2 : colour == 2 ? 3 : colour == 6 ? 4 : 0;
+      if (width == 0 || height == 0 || width > 0x7fffffff || height > 0x7fffffff ||
+          (bits != 8 && bits != 16) || channels == 0 || body[10] != 0 || body[11] != 0 ||
+          body[12] != 0)
+        return std::nullopt;
+    } else if (is("IDAT")) {
+      if (idat_ended) return std::nullopt;
+      if (idats++ == 0) {
+        only_idat = body;
+        only_idat_size = length;
+      } else {
+        if (idats == 2) compressed.assign(only_idat, only_idat + only_idat_size);
+        compressed.insert(compressed.end(), body, body + length);
+      }
+    } else if (is("IEND")) {
+      ended = true;
+    } else {
+      // tRNS becomes alpha and a palette is expanded (libpng's work); an unknown critical chunk
+      // is libpng's error to give. Other ancillary chunks do not change the samples.
+      if (is("tRNS") || is("PLTE") || !(type[0] & 0x20)) return std::nullopt;
+      if (idats > 0) idat_ended = true;
+    }
+    at += 12 + length;
+  }
+  if (idats == 0) return std::nullopt;
+  check_image_size(width, height, max_pixels, name);
+  const std::size_t bytes_per_pixel = static_cast<std::size_t>(channels * bits / 8);
+  const std::size_t row_bytes = static_cast<std::size_t>(width) * bytes_per_pixel;
+  const std::size_t filtered = image_bytes(row_bytes + 1, height);
+  auto pixels = std::make_shared<std::vector<std::uint8_t>>(filtered);
+  const std::uint8_t* in = idats == 1 ? only_idat : compressed.data();
+  const std::size_t in_size = idats == 1 ? only_idat_size : compressed.size();
+  Decompressor inflater;
+  if (!inflater.d) throw std::bad_alloc();
+  std::size_t used = 0, produced = 0;
+  if (libdeflate_zlib_decompress_ex(inflater.d, in, in_size, pixels->data(), filtered, &used,
+                                    &produced) != LIBDEFLATE_SUCCESS ||
+      used != in_size || produced != filtered)
+    return std::nullopt;
+  // Unfiltered in place: row r's samples move forward over its filter byte and the rows before.
+  std::uint8_t* out = pixels->data();
+  const std::size_t bpp = bytes_per_pixel;
+  for (std::int64_t r = 0; r < height; ++r) {
+    const std::uint8_t* src = pixels->data() + static_cast<std::size_t>(r) * (row_bytes + 1);
+    const int filter = src[0];
+    ++src;
+    std::uint8_t* row = out + static_cast<std::size_t>(r) * row_bytes;
+    const std::uint8_t* up = r > 0 ? row - row_bytes : nullptr;
+    switch (filter) {
+      case 0:
+        std::memmove(row, src, row_bytes);
+        break;
+      case 1:
+        for (std::size_t i = 0; i < row_bytes; ++i)
+          row[i] = static_cast<std::uint8_t>(src[i] + (i >= bpp ? row[i - bpp] : 0));
+        break;
+      case 2:
+        for (std::size_t i = 0; i < row_bytes; ++i)
+          row[i] = static_cast<std::uint8_t>(src[i] + (up ? up[i] : 0));
+        break;
+      case 3:
+        for (std::size_t i = 0; i < row_bytes; ++i)
+          row[i] = static_cast<std::uint8_t>(
+              src[i] + (((i >= bpp ? row[i - bpp] : 0) + (up ? up[i] : 0)) >> 1));
+        break;
+      case 4:
+        for (std::size_t i = 0; i < row_bytes; ++i) {
+          const int a = i >= bpp ? row[i - bpp] : 0, b = up ? up[i] : 0,
+                    c = up && i >= bpp ? up[i - bpp] : 0;
+          row[i] = static_cast<std::uint8_t>(src[i] + paeth(a, b, c));
+        }
+        break;
+      default:
+        return std::nullopt;  // libpng's "bad adaptive filter value"
+    }
+  }
+  pixels->resize(image_bytes(row_bytes, height));
+  if (bits == 16 && kLittleEndian)
+    for (std::size_t i = 0; i + 1 < pixels->size(); i += 2) std::swap(out[i], out[i + 1]);
+  DecodedImage image;
+  image.width = static_cast<int>(width);
+  image.height = static_cast<int>(height);
+  image.channels = channels;
+  image.depth = bits == 16 ? SampleDepth::U16 : SampleDepth::U8;
+  image.data = pixels->data();
+  image.row_bytes = row_bytes;
+  image.owner = pixels;
+  return image;
+}
 
 DecodedImage decode_png(const std::uint8_t* data, std::size_t size, const std::string& name,
                         std::uint64_t max_pixels) {
+  if (std::optional<DecodedImage> common = decode_common_png(data, size, name, max_pixels))
+    return *std::move(common);
   PngContext context;
   context.data = data;
   context.size = size;

@@ -3,6 +3,7 @@
 // they share. Each returns samples as image_codec.h describes them.
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -13,6 +14,12 @@ namespace basrelief::detail {
 DecodedImage decode_png(const std::uint8_t* data, std::size_t size, const std::string& name,
                         std::uint64_t max_pixels);
 std::vector<std::uint8_t> encode_png(const ImageSamples& image, const std::string& what);
+/// decode_png's path for the common PNG, without libpng: not interlaced, 8 or 16 bits, grey,
+/// grey and alpha, RGB or RGBA, no palette or tRNS chunk, every CRC right. nullopt for any other
+/// file, damaged ones included (libpng then decodes it or says what is wrong).
+/// \throw InvalidInputError as check_image_size, for a common PNG over max_pixels.
+std::optional<DecodedImage> decode_common_png(const std::uint8_t* data, std::size_t size,
+                                              const std::string& name, std::uint64_t max_pixels);
 
 DecodedImage decode_tiff(const std::uint8_t* data, std::size_t size, const std::string& name,
                          std::uint64_t max_pixels);
