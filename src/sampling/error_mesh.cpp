@@ -17,6 +17,7 @@
 #include <cmath>
 #include <cstdint>
 #include <exception>
+#include <memory>
 
 #include "basrelief/sampling.h"
 #include "sampling/triangle_scan.h"
@@ -620,12 +621,19 @@ std::size_t refine(GreedyMesher& mesher, const ErrorMeshOptions& options,
 /// kept within the middle half of the image. Every fourth row is enough for that.
 int seam_column(std::span<const double> heights, int width, int height) {
   std::vector<double> work(static_cast<std::size_t>(width), 0.0);
-  for (int r = 1; r + 1 < height; r += 4) {
-    const double* row = heights.data() + static_cast<std::size_t>(r) * width;
-    for (int c = 1; c + 1 < width; ++c) {
-      const double dxx = row[c - 1] - 2 * row[c] + row[c + 1];
-      const double dyy = row[c - width] - 2 * row[c] + row[c + width];
-      work[static_cast<std::size_t>(c)] += std::sqrt(std::abs(dxx) + std::abs(dyy));
+  // A thread a block of columns, each column's sum in row order as on one thread.
+  constexpr int kBlock = 64;
+  const int blocks = (width + kBlock - 1) / kBlock;
+#pragma omp parallel for schedule(static)
+  for (int block = 0; block < blocks; ++block) {
+    const int from = std::max(1, block * kBlock), to = std::min(width - 1, (block + 1) * kBlock);
+    for (int r = 1; r + 1 < height; r += 4) {
+      const double* row = heights.data() + static_cast<std::size_t>(r) * width;
+      for (int c = from; c < to; ++c) {
+        const double dxx = row[c - 1] - 2 * row[c] + row[c + 1];
+        const double dyy = row[c - width] - 2 * row[c] + row[c + width];
+        work[static_cast<std::size_t>(c)] += std::sqrt(std::abs(dxx) + std::abs(dyy));
+      }
     }
   }
   double total = 0;
@@ -771,15 +779,19 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
   // bound below the rounding (1e-300) they were chosen again and again, each time growing the
   // lists (a 64 x 64 image took 1.6 GB and never finished). Every insertion now adds a new
   // pixel, so the loop ends after at most width * height of them.
-  const std::vector<float> coarse(heights.begin(), heights.end());
+  // The single-precision copy the scans search first, made by both threads and not zeroed first:
+  // its first touches are most of its 1.5 ms at 1024 px.
+  const std::size_t pixels = heights.size();
+  const std::unique_ptr<float[]> coarse(new float[pixels]);
+#pragma omp parallel for schedule(static) if (pixels >= kErrorMeshPiecesMinPixels)
+  for (std::size_t i = 0; i < pixels; ++i) coarse[i] = static_cast<float>(heights[i]);
   ErrorMeshReport local;
   ErrorMeshReport& rep = report ? *report : local;
   rep = ErrorMeshReport{};
   std::vector<GreedyMesher> meshers;
   int seam = -1;  // the column two pieces share
   if (pieces == 1) {
-    meshers.emplace_back(heights, coarse.data(), width, height, options.triangulation, 0,
-                         width - 1);
+    meshers.emplace_back(heights, coarse.get(), width, height, options.triangulation, 0, width - 1);
     meshers[0].start();
   } else {
     // Two pieces beside a seam column whose vertices both take: each piece's scans stop short
@@ -795,9 +807,9 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
     left_polygon.push_back({0, top});
     std::vector<std::array<int, 2>> right_polygon = {{right, 0}, {right, top}};
     for (auto y = rows.rbegin(); y != rows.rend(); ++y) right_polygon.push_back({column, *y});
-    meshers.emplace_back(heights, coarse.data(), width, height, options.triangulation, 0,
+    meshers.emplace_back(heights, coarse.get(), width, height, options.triangulation, 0,
                          column - 1);
-    meshers.emplace_back(heights, coarse.data(), width, height, options.triangulation, column + 1,
+    meshers.emplace_back(heights, coarse.get(), width, height, options.triangulation, column + 1,
                          right);
     meshers[0].start_polygon(left_polygon);
     meshers[1].start_polygon(right_polygon);
