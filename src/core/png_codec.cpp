@@ -7,6 +7,7 @@
 #include <png.h>
 #include <zlib.h>
 
+#include <algorithm>
 #include <bit>
 #include <csetjmp>
 #include <cstdio>
@@ -184,27 +185,36 @@ std::optional<DecodedImage> decode_common_png(const std::uint8_t* data, std::siz
     ++src;
     std::uint8_t* row = out + static_cast<std::size_t>(r) * row_bytes;
     const std::uint8_t* up = r > 0 ? row - row_bytes : nullptr;
+    // The first pixel has no left neighbour; after it no lane tests for one (a branch a byte
+    // cost more than the filter).
+    const std::size_t first = std::min(bpp, row_bytes);
     switch (filter) {
       case 0:
         std::memmove(row, src, row_bytes);
         break;
       case 1:
-        for (std::size_t i = 0; i < row_bytes; ++i)
-          row[i] = static_cast<std::uint8_t>(src[i] + (i >= bpp ? row[i - bpp] : 0));
+        std::memmove(row, src, first);
+        for (std::size_t i = first; i < row_bytes; ++i)
+          row[i] = static_cast<std::uint8_t>(src[i] + row[i - bpp]);
         break;
       case 2:
-        for (std::size_t i = 0; i < row_bytes; ++i)
-          row[i] = static_cast<std::uint8_t>(src[i] + (up ? up[i] : 0));
+        if (!up)
+          std::memmove(row, src, row_bytes);
+        else
+          for (std::size_t i = 0; i < row_bytes; ++i)
+            row[i] = static_cast<std::uint8_t>(src[i] + up[i]);
         break;
       case 3:
-        for (std::size_t i = 0; i < row_bytes; ++i)
-          row[i] = static_cast<std::uint8_t>(
-              src[i] + (((i >= bpp ? row[i - bpp] : 0) + (up ? up[i] : 0)) >> 1));
+        for (std::size_t i = 0; i < first; ++i)
+          row[i] = static_cast<std::uint8_t>(src[i] + ((up ? up[i] : 0) >> 1));
+        for (std::size_t i = first; i < row_bytes; ++i)
+          row[i] = static_cast<std::uint8_t>(src[i] + ((row[i - bpp] + (up ? up[i] : 0)) >> 1));
         break;
       case 4:
-        for (std::size_t i = 0; i < row_bytes; ++i) {
-          const int a = i >= bpp ? row[i - bpp] : 0, b = up ? up[i] : 0,
-                    c = up && i >= bpp ? up[i - bpp] : 0;
+        for (std::size_t i = 0; i < first; ++i)
+          row[i] = static_cast<std::uint8_t>(src[i] + (up ? up[i] : 0));  // Paeth(0, b, 0) = b
+        for (std::size_t i = first; i < row_bytes; ++i) {
+          const int a = row[i - bpp], b = up ? up[i] : 0, c = up ? up[i - bpp] : 0;
           row[i] = static_cast<std::uint8_t>(src[i] + paeth(a, b, c));
         }
         break;
@@ -213,8 +223,15 @@ std::optional<DecodedImage> decode_common_png(const std::uint8_t* data, std::siz
     }
   }
   pixels->resize(image_bytes(row_bytes, height));
-  if (bits == 16 && kLittleEndian)
-    for (std::size_t i = 0; i + 1 < pixels->size(); i += 2) std::swap(out[i], out[i + 1]);
+  if (bits == 16 && kLittleEndian) {  // PNG stores big-endian
+    const std::size_t samples = pixels->size() / 2;
+    for (std::size_t i = 0; i < samples; ++i) {
+      std::uint16_t v;
+      std::memcpy(&v, out + 2 * i, 2);
+      v = static_cast<std::uint16_t>(v << 8 | v >> 8);
+      std::memcpy(out + 2 * i, &v, 2);
+    }
+  }
   DecodedImage image;
   image.width = static_cast<int>(width);
   image.height = static_cast<int>(height);
