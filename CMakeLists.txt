@@ -48,8 +48,11 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(FFTW3 REQUIRED IMPORTED_TARGET fftw3)
 # libtiff 4.5 for TIFFOpenOptions: handlers of each handle's own instead of global ones.
 pkg_check_modules(TIFF REQUIRED IMPORTED_TARGET libtiff-4>=4.5)
-# 3MF output (lib3mf, the 3MF Consortium's library; Debian ships version 1).
-pkg_check_modules(LIB3MF REQUIRED IMPORTED_TARGET lib3MF)
+# 3MF output (lib3mf, the 3MF Consortium's library; Debian ships version 1). Its header is
+# compiled against; the library is loaded by name when the first 3MF file is written
+# (src/export/mesh_writer.cpp says why), so it is not linked.
+pkg_check_modules(LIB3MF REQUIRED lib3MF)
+string(REGEX MATCH "^[0-9]+" LIB3MF_SOVERSION "${LIB3MF_VERSION}")
 # CHOLMOD (SuiteSparse) for schuller2014's factorise-once ADMM; Debian 12's SuiteSparse 5.12 ships
 # neither CMake nor pkg-config files, so it is found by its header and libraries.
 find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
@@ -118,20 +121,26 @@ set_target_properties(basrelief PROPERTIES
 target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
   PRIVATE ${OpenCV_LIBS} PNG::PNG PkgConfig::TIFF OpenEXR::OpenEXR z embree CGAL::CGAL PkgConfig::FFTW3
-    PkgConfig::LIB3MF OpenMP::OpenMP_CXX
+    ${CMAKE_DL_LIBS} OpenMP::OpenMP_CXX
     nlohmann_json::nlohmann_json ${CHOLMOD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY})
 # CHOLMOD's headers are needed by the one file that factorises with it.
 set_source_files_properties(src/methods/schuller2014.cpp PROPERTIES
   INCLUDE_DIRECTORIES ${CHOLMOD_INCLUDE_DIR})
+set_source_files_properties(src/export/mesh_writer.cpp PROPERTIES
+  INCLUDE_DIRECTORIES "${LIB3MF_INCLUDE_DIRS}"
+  COMPILE_DEFINITIONS BASRELIEF_LIB3MF_SONAME="lib3MF.so.${LIB3MF_SOVERSION}")
 # CGAL's headers are noisy under -Wpedantic; keep warnings for our own code.
 set_source_files_properties(src/export/solid.cpp src/sampling/adaptive_mesh.cpp src/sampling/error_mesh.cpp
   src/metrics/surface_distance.cpp PROPERTIES COMPILE_OPTIONS "-Wno-pedantic")
 
-add_executable(basrelief_cli app/main.cpp app/cli.cpp app/output_files.cpp app/relief_command.cpp
+# The subcommands, shared by `basrelief` and `basrelief-studio` (below).
+add_library(basrelief_commands OBJECT app/cli.cpp app/output_files.cpp app/relief_command.cpp
   app/render_command.cpp app/compare_command.cpp app/batch_command.cpp)
-set_target_properties(basrelief_cli PROPERTIES OUTPUT_NAME basrelief)
-target_link_libraries(basrelief_cli PRIVATE basrelief CLI11::CLI11 nlohmann_json::nlohmann_json
+target_link_libraries(basrelief_commands PUBLIC basrelief CLI11::CLI11 nlohmann_json::nlohmann_json
   OpenMP::OpenMP_CXX)
+add_executable(basrelief_cli app/main.cpp)
+set_target_properties(basrelief_cli PROPERTIES OUTPUT_NAME basrelief)
+target_link_libraries(basrelief_cli PRIVATE basrelief_commands)
 
 # `basrelief studio` (issue 15): a local HTTP server (cpp-httplib) and a page with three.js.
 # Debian builds cpp-httplib as a shared library with a header whose class layouts depend on the
@@ -179,11 +188,21 @@ if(BASRELIEF_STUDIO)
   add_library(basrelief_studio_params STATIC app/studio/studio_params.cpp)
   target_include_directories(basrelief_studio_params PUBLIC app)
   target_link_libraries(basrelief_studio_params PUBLIC basrelief nlohmann_json::nlohmann_json)
-  target_sources(basrelief_cli PRIVATE app/studio_command.cpp app/studio/studio_server.cpp
+  # The server is an executable of its own, `basrelief-studio`, which `basrelief studio` starts
+  # (exec, from the same folder): linked into `basrelief`, cpp-httplib and the TLS and brotli
+  # libraries it needs cost every run of the command 1.6 ms of its 14 ms start-up.
+  add_executable(basrelief_studio app/main.cpp app/studio_command.cpp app/studio/studio_server.cpp
     ${CMAKE_CURRENT_BINARY_DIR}/studio_assets.cpp)
-  target_include_directories(basrelief_cli PRIVATE app app/studio)
+  set_target_properties(basrelief_studio PROPERTIES OUTPUT_NAME basrelief-studio)
+  target_include_directories(basrelief_studio PRIVATE app app/studio)
+  target_compile_definitions(basrelief_studio PRIVATE BASRELIEF_STUDIO=1 BASRELIEF_STUDIO_SERVER=1)
+  target_link_libraries(basrelief_studio PRIVATE basrelief_commands basrelief_studio_params
+    PkgConfig::HTTPLIB)
+  target_sources(basrelief_cli PRIVATE app/studio_command.cpp)
+  target_include_directories(basrelief_cli PRIVATE app)
   target_compile_definitions(basrelief_cli PRIVATE BASRELIEF_STUDIO=1)
-  target_link_libraries(basrelief_cli PRIVATE basrelief_studio_params PkgConfig::HTTPLIB)
+  # `basrelief studio` needs its server beside it.
+  add_dependencies(basrelief_cli basrelief_studio)
 endif()
 
 # Renders the example normal image that ships in examples/.

@@ -107,6 +107,8 @@ Command add_render_command(CLI::App& app);
 Command add_preview_command(CLI::App& app);
 Command add_compare_command(CLI::App& app);
 Command add_batch_command(CLI::App& app);
-Command add_studio_command(CLI::App& app);
+/// `basrelief studio`: in `basrelief` it starts `basrelief-studio` from the same folder with
+/// `argv`; in `basrelief-studio` (BASRELIEF_STUDIO_SERVER) it runs the server.
+Command add_studio_command(CLI::App& app, char** argv);
 
 }  // namespace basrelief::cli

@@ -34,10 +34,11 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "basrelief 0.1.0");
 
   const std::vector<cli::Command> commands = {
-      cli::add_relief_command(app),  cli::add_render_command(app), cli::add_preview_command(app),
-      cli::add_compare_command(app), cli::add_batch_command(app),
+      cli::add_relief_command(app),       cli::add_render_command(app),
+      cli::add_preview_command(app),      cli::add_compare_command(app),
+      cli::add_batch_command(app),
 #ifdef BASRELIEF_STUDIO
-      cli::add_studio_command(app),
+      cli::add_studio_command(app, argv),
 #endif
   };
   const char* exit_codes =

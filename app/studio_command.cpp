@@ -1,13 +1,20 @@
 // `basrelief studio [INPUT]`: the local editor's server (app/studio/): serves the page and the
-// API until interrupted.
+// API until interrupted. The server is its own executable, `basrelief-studio`, so that the
+// HTTP and TLS libraries load only when it runs; `basrelief studio` checks the options and
+// starts it from its own folder with the same arguments.
 
 #include <signal.h>
+#include <unistd.h>
 
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
+#include <filesystem>
 #include <thread>
 
+#include "basrelief/types.h"
 #include "cli.h"
-#include "studio/studio_server.h"
+#include "studio/studio_server.h"  // the options; the server itself only in basrelief-studio
 
 namespace basrelief::cli {
 
@@ -20,7 +27,7 @@ struct StudioCommand {
 
 }  // namespace
 
-Command add_studio_command(CLI::App& app) {
+Command add_studio_command(CLI::App& app, char** argv) {
   auto cmd = std::make_shared<StudioCommand>();
   CLI::App* studio = app.add_subcommand(
       "studio", "Edit a normal image in the browser and watch the relief change live");
@@ -57,6 +64,18 @@ Command add_studio_command(CLI::App& app) {
   studio->add_option("--undo-mb", cmd->undo_mb, "Undo history kept per session")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+#ifndef BASRELIEF_STUDIO_SERVER
+  return {
+      studio, [argv] {
+        std::error_code error;
+        const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", error);
+        const std::string server = (self.parent_path() / "basrelief-studio").string();
+        ::execv(server.c_str(), argv);
+        throw IOError("cannot start the studio's server " + server + ": " + std::strerror(errno));
+        return 1;
+      }};
+#else
+  (void)argv;
   return {studio, [cmd] {
             studio::ServerOptions o = cmd->server;
             const auto mb = [](double v) { return static_cast<std::size_t>(v * (1 << 20)); };
@@ -88,6 +107,7 @@ Command add_studio_command(CLI::App& app) {
             waiter.join();
             return 0;
           }};
+#endif
 }
 
 }  // namespace basrelief::cli

@@ -9,7 +9,11 @@ set(BASRELIEF_CMAKE_DIR "${CMAKE_INSTALL_LIBDIR}/cmake/basrelief")
 # wherever it is installed (`cmake --install build --prefix P`) without LD_LIBRARY_PATH.
 # Dependencies found outside the system's library directories keep their directories too.
 file(RELATIVE_PATH _basrelief_bin_to_lib "${CMAKE_INSTALL_FULL_BINDIR}" "${CMAKE_INSTALL_FULL_LIBDIR}")
-set_target_properties(basrelief_cli PROPERTIES
+set(_basrelief_programs basrelief_cli)
+if(TARGET basrelief_studio)
+  list(APPEND _basrelief_programs basrelief_studio)  # started by `basrelief studio`, beside it
+endif()
+set_target_properties(${_basrelief_programs} PROPERTIES
   INSTALL_RPATH "$ORIGIN/${_basrelief_bin_to_lib}" INSTALL_RPATH_USE_LINK_PATH ON)
 set_target_properties(basrelief PROPERTIES INSTALL_RPATH_USE_LINK_PATH ON)
 
@@ -17,7 +21,7 @@ install(TARGETS basrelief EXPORT basrelief-targets
   LIBRARY DESTINATION "${CMAKE_INSTALL_LIBDIR}"
   ARCHIVE DESTINATION "${CMAKE_INSTALL_LIBDIR}"
   RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
-install(TARGETS basrelief_cli RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
+install(TARGETS ${_basrelief_programs} RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
 install(DIRECTORY "${PROJECT_SOURCE_DIR}/include/basrelief" DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}"
   FILES_MATCHING PATTERN "*.h")
 

@@ -1,3 +1,4 @@
+#include <dlfcn.h>
 #include <lib3mf/Model/COM/NMR_DLLInterfaces.h>
 
 #include <Eigen/Geometry>
@@ -153,27 +154,66 @@ std::string mesh_uuid(std::uint64_t hash, std::uint64_t salt) {
   return text;
 }
 
+// lib3mf's functions, loaded with the first 3MF file rather than linked: lib3mf and what it
+// needs (libzip, libcrypto, ...) cost every process that links them 3.6 ms of dynamic loading,
+// a quarter of the command's start-up, and most runs write no 3MF. Its header gives the types.
+struct Lib3mf {
+#define BASRELIEF_LIB3MF_FUNCTIONS(X)                                             \
+  X(createmodel)                                                                  \
+  X(release) X(model_setunit) X(model_addmeshobject) X(object_setnameutf8)        \
+      X(meshobject_setgeometry) X(model_addbuilditem) X(object_setuuidutf8)       \
+          X(builditem_setuuidutf8) X(model_setbuilduuidutf8) X(model_querywriter) \
+              X(writer_getstreamsize) X(writer_writetobuffer)
+#define BASRELIEF_LIB3MF_POINTER(name) decltype(&NMR::lib3mf_##name) name = nullptr;
+  BASRELIEF_LIB3MF_FUNCTIONS(BASRELIEF_LIB3MF_POINTER)
+#undef BASRELIEF_LIB3MF_POINTER
+};
+
+Lib3mf load_lib3mf() {
+  // Never closed: the functions stay valid for the process's life.
+  void* library = ::dlopen(BASRELIEF_LIB3MF_SONAME, RTLD_NOW | RTLD_LOCAL);
+  if (!library)
+    throw IOError(std::string("cannot write the 3MF file: lib3mf is not installed (") +
+                  ::dlerror() + ")");
+  Lib3mf api;
+#define BASRELIEF_LIB3MF_LOAD(name)                                                   \
+  api.name = reinterpret_cast<decltype(api.name)>(::dlsym(library, "lib3mf_" #name)); \
+  if (!api.name)                                                                      \
+    throw IOError("cannot write the 3MF file: " BASRELIEF_LIB3MF_SONAME " lacks lib3mf_" #name);
+  BASRELIEF_LIB3MF_FUNCTIONS(BASRELIEF_LIB3MF_LOAD)
+#undef BASRELIEF_LIB3MF_LOAD
+#undef BASRELIEF_LIB3MF_FUNCTIONS
+  return api;
+}
+
+const Lib3mf& lib3mf() {
+  static const Lib3mf api = load_lib3mf();  // a failed load throws and is tried again next time
+  return api;
+}
+
 // 3MF through lib3mf (the 3MF Consortium's reference implementation, from Debian): the package
 // layout (content types, relationships, the model part) is what slicers check, and a library
 // that writes it for a living gets it right. One mesh object, one build item, millimetres.
 std::size_t write_3mf(std::ostream& out, const ReliefMesh& mesh) {
   using namespace NMR;
+  const Lib3mf& api = lib3mf();
   auto check = [](LIB3MFRESULT result, const char* what) {
     if (result != LIB3MF_OK) throw IOError(std::string("cannot write the 3MF file: ") + what);
   };
   PLib3MFModel* model = nullptr;
-  check(lib3mf_createmodel(&model), "no model");
+  check(api.createmodel(&model), "no model");
   struct Release {
+    decltype(Lib3mf::release) release;
     PLib3MFBase* p;
     ~Release() {
-      if (p) lib3mf_release(p);
+      if (p) release(p);
     }
-  } release_model{model};
-  check(lib3mf_model_setunit(model, MODELUNIT_MILLIMETER), "unit");
+  } release_model{api.release, model};
+  check(api.model_setunit(model, MODELUNIT_MILLIMETER), "unit");
   PLib3MFModelMeshObject* object = nullptr;
-  check(lib3mf_model_addmeshobject(model, &object), "mesh object");
-  Release release_object{object};
-  check(lib3mf_object_setnameutf8(object, "relief"), "name");
+  check(api.model_addmeshobject(model, &object), "mesh object");
+  Release release_object{api.release, object};
+  check(api.object_setnameutf8(object, "relief"), "name");
   std::vector<MODELMESHVERTEX> vertices(static_cast<std::size_t>(mesh.vertices.rows()));
 #pragma omp parallel for schedule(static)
   for (Eigen::Index v = 0; v < mesh.vertices.rows(); ++v)
@@ -186,12 +226,12 @@ std::size_t write_3mf(std::ostream& out, const ReliefMesh& mesh) {
     for (int k = 0; k < 3; ++k)
       triangles[static_cast<std::size_t>(f)].m_nIndices[k] =
           static_cast<DWORD>(mesh.triangles(f, k));
-  check(lib3mf_meshobject_setgeometry(object, vertices.data(), static_cast<DWORD>(vertices.size()),
-                                      triangles.data(), static_cast<DWORD>(triangles.size())),
+  check(api.meshobject_setgeometry(object, vertices.data(), static_cast<DWORD>(vertices.size()),
+                                   triangles.data(), static_cast<DWORD>(triangles.size())),
         "geometry");
   PLib3MFModelBuildItem* item = nullptr;
-  check(lib3mf_model_addbuilditem(model, object, nullptr, &item), "build item");
-  Release release_item{item};
+  check(api.model_addbuilditem(model, object, nullptr, &item), "build item");
+  Release release_item{api.release, item};
   std::uint64_t hash = 1469598103934665603ull;  // FNV-1a over the geometry's bytes
   auto mix = [&hash](const void* data, std::size_t n) {
     const auto* p = static_cast<const unsigned char*>(data);
@@ -199,16 +239,16 @@ std::size_t write_3mf(std::ostream& out, const ReliefMesh& mesh) {
   };
   mix(vertices.data(), vertices.size() * sizeof(MODELMESHVERTEX));
   mix(triangles.data(), triangles.size() * sizeof(MODELMESHTRIANGLE));
-  check(lib3mf_object_setuuidutf8(object, mesh_uuid(hash, 1).c_str()), "object UUID");
-  check(lib3mf_builditem_setuuidutf8(item, mesh_uuid(hash, 2).c_str()), "item UUID");
-  check(lib3mf_model_setbuilduuidutf8(model, mesh_uuid(hash, 3).c_str()), "build UUID");
+  check(api.object_setuuidutf8(object, mesh_uuid(hash, 1).c_str()), "object UUID");
+  check(api.builditem_setuuidutf8(item, mesh_uuid(hash, 2).c_str()), "item UUID");
+  check(api.model_setbuilduuidutf8(model, mesh_uuid(hash, 3).c_str()), "build UUID");
   PLib3MFModelWriter* writer = nullptr;
-  check(lib3mf_model_querywriter(model, "3mf", &writer), "writer");
-  Release release_writer{writer};
+  check(api.model_querywriter(model, "3mf", &writer), "writer");
+  Release release_writer{api.release, writer};
   ULONG64 size = 0;
-  check(lib3mf_writer_getstreamsize(writer, &size), "size");
+  check(api.writer_getstreamsize(writer, &size), "size");
   std::vector<BYTE> bytes(static_cast<std::size_t>(size));
-  check(lib3mf_writer_writetobuffer(writer, bytes.data(), size), "package");
+  check(api.writer_writetobuffer(writer, bytes.data(), size), "package");
   out.write(reinterpret_cast<const char*>(bytes.data()),
             static_cast<std::streamsize>(bytes.size()));
   return bytes.size();
