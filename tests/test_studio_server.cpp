@@ -472,3 +472,23 @@ TEST(StudioServer, TwentyConcurrentSessions) {
 }
 
 }  // namespace
+
+// `basrelief studio` starts basrelief-studio from its own folder: without it, one line and exit
+// 2, not a crash; bad options are refused by the launcher itself, before anything starts.
+TEST(StudioServer, TheLauncherSaysWhenItsServerIsMissing) {
+  bt::TempDir dir;
+  const std::string alone = dir.file("basrelief");
+  std::filesystem::copy_file(BASRELIEF_CLI, alone);
+  std::filesystem::permissions(alone, std::filesystem::perms::owner_exec,
+                               std::filesystem::perm_options::add);
+  bt::TempDir logs;
+  const bt::CliRun missing = bt::run_cli(alone, "studio --port 0", logs);
+  EXPECT_EQ(missing.exit_code, 2);
+  EXPECT_NE(missing.err.find("cannot start the studio's server " + dir.file("basrelief-studio")),
+            std::string::npos)
+      << missing.err;
+  EXPECT_EQ(std::count(missing.err.begin(), missing.err.end(), '\n'), 1) << missing.err;
+  const bt::CliRun bad_port = bt::run_cli(alone, "studio --port 70000", logs);
+  EXPECT_EQ(bad_port.exit_code, 2);
+  EXPECT_NE(bad_port.err.find("--port"), std::string::npos) << bad_port.err;
+}
