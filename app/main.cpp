@@ -6,10 +6,12 @@
 #include <omp.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <limits>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "basrelief/types.h"
@@ -33,14 +35,28 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.set_version_flag("--version", "basrelief 0.1.0");
 
-  const std::vector<cli::Command> commands = {
-      cli::add_relief_command(app),       cli::add_render_command(app),
-      cli::add_preview_command(app),      cli::add_compare_command(app),
-      cli::add_batch_command(app),
+  // Only the subcommand asked for is built when the first argument names one: CLI11 checks each
+  // new option's names against all before it, and building all five parsers cost 5.7 M
+  // instructions, a fifth of `basrelief --version` (callgrind). Anything else (no subcommand,
+  // --help, a typo) gets them all, and `basrelief --version` none.
+  using Adder = cli::Command (*)(CLI::App&, char**);
+  const std::vector<std::pair<std::string, Adder>> adders = {
+      {"relief", [](CLI::App& a, char**) { return cli::add_relief_command(a); }},
+      {"render", [](CLI::App& a, char**) { return cli::add_render_command(a); }},
+      {"preview", [](CLI::App& a, char**) { return cli::add_preview_command(a); }},
+      {"compare", [](CLI::App& a, char**) { return cli::add_compare_command(a); }},
+      {"batch", [](CLI::App& a, char**) { return cli::add_batch_command(a); }},
 #ifdef BASRELIEF_STUDIO
-      cli::add_studio_command(app, argv),
+      {"studio", [](CLI::App& a, char** v) { return cli::add_studio_command(a, v); }},
 #endif
   };
+  const bool named = argc > 1 && std::any_of(adders.begin(), adders.end(), [&](const auto& adder) {
+                       return adder.first == argv[1];
+                     });
+  const bool version_only = argc == 2 && std::string(argv[1]) == "--version";
+  std::vector<cli::Command> commands;
+  for (const auto& [name, add] : adders)
+    if (!version_only && (!named || name == argv[1])) commands.push_back(add(app, argv));
   const char* exit_codes =
       "Exit codes: 0 done; 2 bad input, a bad option value or an output that cannot be written "
       "(one line on stderr, nothing written); 3 the solver failed on a valid problem; 1 a bug "

@@ -4,14 +4,15 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
-#include <regex>
 #include <sstream>
+#include <string_view>
 
 #include "basrelief/types.h"
 
@@ -199,17 +200,42 @@ void install_signal_cleanup() {
   for (int signal : {SIGINT, SIGTERM, SIGHUP}) ::sigaction(signal, &action, nullptr);
 }
 
+namespace {
+
+std::size_t trailing_digits(std::string_view text) {
+  std::size_t n = 0;
+  while (n < text.size() && std::isdigit(static_cast<unsigned char>(text[text.size() - 1 - n])))
+    ++n;
+  return n;
+}
+
+// The pid in a staging file's name, ".<file>.basrelief-<pid>.part" or ".<file>.tmp<pid>-<n>"
+// (<file> not empty), or 0. By hand: compiling the two std::regex this was cost every run
+// 0.9 M instructions, more than the rest of the clean-up.
+long staging_pid(std::string_view name) {
+  const auto pid_before = [&](std::string_view rest, std::string_view marker) -> long {
+    const std::size_t digits = trailing_digits(rest);
+    if (digits == 0 || digits > 9) return 0;
+    const std::string_view head = rest.substr(0, rest.size() - digits);
+    if (!head.ends_with(marker) || head.size() < marker.size() + 2) return 0;
+    return std::stol(std::string(rest.substr(head.size())));
+  };
+  if (!name.starts_with('.')) return 0;
+  if (name.ends_with(".part")) return pid_before(name.substr(0, name.size() - 5), ".basrelief-");
+  const std::size_t n = trailing_digits(name);
+  if (n == 0 || n >= name.size() || name[name.size() - n - 1] != '-') return 0;
+  return pid_before(name.substr(0, name.size() - n - 1), ".tmp");
+}
+
+}  // namespace
+
 int remove_stale_staging_files(const std::string& folder) {
-  static const std::regex staging(R"(^\..+\.basrelief-([0-9]+)\.part$)");
-  static const std::regex temporary(R"(^\..+\.tmp([0-9]+)-[0-9]+$)");
   std::error_code ec;
   int removed = 0;
   for (fs::directory_iterator it(folder.empty() ? "." : folder, ec), end; !ec && it != end;
        it.increment(ec)) {
-    const std::string name = it->path().filename().string();
-    std::smatch m;
-    if (!(std::regex_match(name, m, staging) || std::regex_match(name, m, temporary))) continue;
-    if (process_alive(std::stol(m[1].str())) || !it->is_regular_file(ec)) continue;
+    const long pid = staging_pid(it->path().filename().string());
+    if (pid == 0 || process_alive(pid) || !it->is_regular_file(ec)) continue;
     if (fs::remove(it->path(), ec)) ++removed;
   }
   return removed;

@@ -187,11 +187,26 @@ TEST(CliOutputs, StaleStagingFilesOfDeadRunsAreRemoved) {
   const std::string stale_tmp = ".m.stl.tmp" + std::to_string(dead) + "-3";
   const std::string live_part = ".other.stl.basrelief-" + std::to_string(getpid()) + ".part";
   const std::string unrelated = ".m.stl.partial";
+  // Near misses stay; the last one's number does not fit a long, and used to end the run with
+  // "internal error: stol" before anything was written.
+  const std::string d = std::to_string(dead);
+  const std::vector<std::string> near_misses = {".basrelief-" + d + ".part",
+                                                "m.stl.basrelief-" + d + ".part",
+                                                ".m.stl.basrelief-.part",
+                                                ".m.stl.tmp" + d + "-",
+                                                ".m.stl.tmp-3",
+                                                ".m.stl.tmpx" + d + "-3",
+                                                ".m.stl.basrelief-" + d + "x.part",
+                                                ".m.stl.basrelief-99999999999999999999999.part"};
   for (const std::string& name : {stale_part, stale_tmp, live_part, unrelated})
     std::ofstream(out.file(name)) << "left behind";
+  for (const std::string& name : near_misses) std::ofstream(out.file(name)) << "not ours";
   const CliResult r = run("relief " + example + " -o " + out.file("m.stl") + " -q", logs);
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_EQ(names_in(out), (std::vector<std::string>{unrelated, live_part, "m.stl"}));
+  std::vector<std::string> expected = near_misses;
+  expected.insert(expected.end(), {unrelated, live_part, "m.stl"});
+  std::sort(expected.begin(), expected.end());
+  EXPECT_EQ(names_in(out), expected);
 }
 
 TEST(CliOutputs, TransactionCommitsAllOrRemovesAll) {
