@@ -69,6 +69,7 @@ add_library(basrelief SHARED
   src/core/png_codec.cpp
   src/core/tiff_codec.cpp
   src/core/geometry.cpp
+  src/core/ray_scene.cpp
   src/io/background.cpp
   src/io/image_input.cpp
   src/io/normal_image.cpp

@@ -16,6 +16,8 @@
 #include <memory>
 #include <string>
 
+#include "core/ray_scene.h"
+
 namespace basrelief {
 
 namespace {
@@ -532,13 +534,6 @@ void validate(const Schuller2014Options& o) {
 
 namespace {
 
-struct DeviceDeleter {
-  void operator()(RTCDeviceTy* d) const { rtcReleaseDevice(d); }
-};
-struct SceneDeleter {
-  void operator()(RTCSceneTy* s) const { rtcReleaseScene(s); }
-};
-
 // Angle-weighted unit vertex normals (zero where no triangle has an area).
 Points3 vertex_normals(const Points3& v, const Triangles& t) {
   Points3 n = Points3::Zero(v.rows(), 3);
@@ -636,33 +631,12 @@ Schuller2014Result schuller2014(const ReliefMesh& model, const RenderOptions& vi
   // Visibility and depth order, ray cast in coordinates normalised as render_model's are
   // (Embree works in float).
   const auto vis_start = Clock::now();
-  std::unique_ptr<RTCDeviceTy, DeviceDeleter> device(rtcNewDevice("threads=0"));
-  if (!device) throw Error("cannot start the ray tracer (Embree)");
-  std::unique_ptr<RTCSceneTy, SceneDeleter> scene(rtcNewScene(device.get()));
-  RTCGeometry geometry = rtcNewGeometry(device.get(), RTC_GEOMETRY_TYPE_TRIANGLE);
-  auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0,
-                                                         RTC_FORMAT_FLOAT3, 3 * sizeof(float),
-                                                         static_cast<std::size_t>(n)));
-  auto* ib = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0,
-                                                            RTC_FORMAT_UINT3, 3 * sizeof(unsigned),
-                                                            static_cast<std::size_t>(nf)));
-  if (!scene || !geometry || !vb || !ib) {
-    if (geometry) rtcReleaseGeometry(geometry);
-    throw Error("the ray tracer (Embree) could not hold the model (out of memory?)");
-  }
   Points3 q(n, 3);
-  for (Eigen::Index i = 0; i < n; ++i) {
-    q.row(i) = (v.row(i) - centre.transpose()) / radius;
-    for (int k = 0; k < 3; ++k) vb[3 * i + k] = static_cast<float>(q(i, k));
-  }
-  for (Eigen::Index f = 0; f < nf; ++f)
-    for (int k = 0; k < 3; ++k) ib[3 * f + k] = static_cast<unsigned>(t(f, k));
-  rtcCommitGeometry(geometry);
-  rtcAttachGeometry(scene.get(), geometry);
-  rtcReleaseGeometry(geometry);
-  rtcCommitScene(scene.get());
-  if (rtcGetDeviceError(device.get()) != RTC_ERROR_NONE)
-    throw Error("the ray tracer (Embree) could not build its scene (out of memory?)");
+  for (Eigen::Index i = 0; i < n; ++i) q.row(i) = (v.row(i) - centre.transpose()) / radius;
+  const detail::RayScene rays(n, t, [&](float* xyz) {
+    for (Eigen::Index i = 0; i < n; ++i)
+      for (int k = 0; k < 3; ++k) xyz[3 * i + k] = static_cast<float>(q(i, k));
+  });
   const Eigen::Vector3d eye =
       pb.viewpoint ? Eigen::Vector3d((*pb.viewpoint - centre) / radius) : Eigen::Vector3d::Zero();
 
@@ -688,7 +662,7 @@ Schuller2014Result schuller2014(const ReliefMesh& model, const RenderOptions& vi
       rh.ray.tfar = static_cast<float>(far);
       rh.ray.mask = ~0u;
       rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-      rtcIntersect1(scene.get(), &context, &rh);
+      rtcIntersect1(rays.scene(), &context, &rh);
       if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return h;
       const int f = static_cast<int>(rh.hit.primID);
       if (t(f, 0) != i && t(f, 1) != i && t(f, 2) != i) {

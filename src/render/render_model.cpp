@@ -10,6 +10,7 @@
 #include <string>
 
 #include "basrelief/render.h"
+#include "core/ray_scene.h"
 
 namespace basrelief {
 
@@ -67,13 +68,6 @@ Camera camera_for(const RenderOptions& o) {
   cam.up = cam.back.cross(cam.right);
   return cam;
 }
-
-struct DeviceDeleter {
-  void operator()(RTCDeviceTy* d) const { rtcReleaseDevice(d); }
-};
-struct SceneDeleter {
-  void operator()(RTCSceneTy* s) const { rtcReleaseScene(s); }
-};
 
 }  // namespace
 
@@ -184,33 +178,13 @@ RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options
   if (facet_normal.rowwise().squaredNorm().maxCoeff() == 0)
     throw InvalidInputError("every face of the model is degenerate (zero area)");
 
-  std::unique_ptr<RTCDeviceTy, DeviceDeleter> device(rtcNewDevice("threads=0"));
-  if (!device) throw Error("cannot start the ray tracer (Embree)");
-  std::unique_ptr<RTCSceneTy, SceneDeleter> scene(rtcNewScene(device.get()));
-  RTCGeometry geometry = rtcNewGeometry(device.get(), RTC_GEOMETRY_TYPE_TRIANGLE);
-  auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0,
-                                                         RTC_FORMAT_FLOAT3, 3 * sizeof(float),
-                                                         static_cast<std::size_t>(nv)));
-  auto* ib = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0,
-                                                            RTC_FORMAT_UINT3, 3 * sizeof(unsigned),
-                                                            static_cast<std::size_t>(nf)));
-  if (!scene || !geometry || !vb || !ib) {
-    if (geometry) rtcReleaseGeometry(geometry);
-    throw Error("the ray tracer (Embree) could not hold the model (out of memory?)");
-  }
-  for (Eigen::Index v = 0; v < nv; ++v) {
-    vb[3 * v + 0] = static_cast<float>((local(v, 0) - centre.x()) / extent);
-    vb[3 * v + 1] = static_cast<float>((local(v, 1) - centre.y()) / extent);
-    vb[3 * v + 2] = static_cast<float>((local(v, 2) - centre.z()) * depth_scale);
-  }
-  for (Eigen::Index f = 0; f < nf; ++f)
-    for (int k = 0; k < 3; ++k) ib[3 * f + k] = static_cast<unsigned>(model.triangles(f, k));
-  rtcCommitGeometry(geometry);
-  rtcAttachGeometry(scene.get(), geometry);
-  rtcReleaseGeometry(geometry);
-  rtcCommitScene(scene.get());
-  if (rtcGetDeviceError(device.get()) != RTC_ERROR_NONE)
-    throw Error("the ray tracer (Embree) could not build its scene (out of memory?)");
+  const detail::RayScene rays(nv, model.triangles, [&](float* xyz) {
+    for (Eigen::Index v = 0; v < nv; ++v) {
+      xyz[3 * v + 0] = static_cast<float>((local(v, 0) - centre.x()) / extent);
+      xyz[3 * v + 1] = static_cast<float>((local(v, 1) - centre.y()) / extent);
+      xyz[3 * v + 2] = static_cast<float>((local(v, 2) - centre.z()) * depth_scale);
+    }
+  });
 
   RenderedModel out;
   out.pixel_size = pixel;
@@ -237,7 +211,7 @@ RenderedModel render_model(const ReliefMesh& model, const RenderOptions& options
       hit.ray.tfar = std::numeric_limits<float>::infinity();
       hit.ray.mask = ~0u;
       hit.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-      rtcIntersect1(scene.get(), &context, &hit);
+      rtcIntersect1(rays.scene(), &context, &hit);
       if (hit.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
       const Eigen::Index f = hit.hit.primID;
       Eigen::Vector3d n;
