@@ -79,7 +79,7 @@ sanitize: deps
 	  -DCMAKE_CXX_FLAGS="$(SANITIZE_FLAGS)" \
 	  -DCMAKE_CXX_COMPILER_LAUNCHER=$(shell command -v ccache) >/dev/null
 	@cmake --build $(SANITIZE_BUILD) -j$(JOBS)
-	@cd $(SANITIZE_BUILD) && BASRELIEF_NO_HUGEPAGES=1 \
+	@cd $(SANITIZE_BUILD) && \
 	  ASAN_OPTIONS=halt_on_error=1:abort_on_error=0:detect_leaks=1:strict_string_checks=1 \
 	  UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
 	  ctest --output-on-failure -j2 -LE install
@@ -91,5 +91,5 @@ VALGRIND := valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-
   --show-possibly-lost=no
 .PHONY: valgrind
 valgrind: build
-	@cd $(BUILD) && BASRELIEF_NO_HUGEPAGES=1 BASRELIEF_TEST_CLI_WRAPPER="$(VALGRIND)" \
+	@cd $(BUILD) && BASRELIEF_TEST_CLI_WRAPPER="$(VALGRIND)" \
 	  ctest --output-on-failure -j$(JOBS) -R '^Cli(Outputs|Compare)?\.' --timeout 3000

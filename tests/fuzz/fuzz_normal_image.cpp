@@ -10,30 +10,12 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
-#include <map>
-#include <utility>
 
 #include "basrelief/io.h"
 #include "basrelief/pipeline.h"
+#include "fuzz_util.h"
 
 namespace br = basrelief;
-
-namespace {
-
-void check_mesh(const br::ReliefMesh& m, bool closed) {
-  const auto nv = m.vertices.rows();
-  if (m.triangles.rows() == 0 || !m.vertices.allFinite() || m.triangles.minCoeff() < 0 ||
-      m.triangles.maxCoeff() >= nv)
-    std::abort();
-  if (!closed) return;
-  std::map<std::pair<int, int>, int> uses;  // directed edges: each once, its reverse once
-  for (Eigen::Index f = 0; f < m.triangles.rows(); ++f)
-    for (int k = 0; k < 3; ++k) ++uses[{m.triangles(f, k), m.triangles(f, (k + 1) % 3)}];
-  for (const auto& [edge, n] : uses)
-    if (n != 1 || !uses.count({edge.second, edge.first})) std::abort();
-}
-
-}  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size < 2) return 0;
@@ -43,13 +25,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   br::LoadOptions options;
   options.max_pixels = 64 * 64;
   options.normal_y = static_cast<br::NormalY>((choice >> 2) % 3);
-  if (choice & 0x20) {
-    if (size < 2) return 0;
-    const std::size_t mask_size = std::min<std::size_t>(data[0] | (data[1] << 8), size - 2);
-    options.mask_file_bytes.assign(data + 2, data + 2 + mask_size);
-    data += 2 + mask_size;
-    size -= 2 + mask_size;
-  }
+  if ((choice & 0x20) && !br::fuzz::take_mask(data, size, options.mask_file_bytes)) return 0;
   br::NormalImage image;
   try {
     image = br::decode_normal_image(data, size, options);
@@ -85,7 +61,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   try {
     const br::ReliefResult result = br::make_relief(image, relief);
     for (const br::ReliefLevel& level : result.levels) {
-      check_mesh(level.relief, relief.solid);
+      br::fuzz::check_mesh(level.relief, relief.solid);
       if (!level.heights.allFinite()) std::abort();
     }
   } catch (const br::InvalidInputError&) {
