@@ -492,3 +492,15 @@ TEST(StudioServer, TheLauncherSaysWhenItsServerIsMissing) {
   EXPECT_EQ(bad_port.exit_code, 2);
   EXPECT_NE(bad_port.err.find("--port"), std::string::npos) << bad_port.err;
 }
+
+// A SIGTERM that lands between the server's bind and its listen loop used to be lost, and the
+// server then served for ever (seen as a 180 s timeout of a test that only starts and stops
+// it). Stopped right after starting, many times, it must exit 0 each time.
+TEST(StudioServer, StopsWhenTerminatedRightAfterItStarts) {
+  for (int i = 0; i < 30; ++i) {
+    Studio studio;
+    const auto start = std::chrono::steady_clock::now();
+    EXPECT_EQ(studio.stop(), 0) << "run " << i;
+    EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(20)) << "run " << i;
+  }
+}

@@ -283,7 +283,9 @@ struct Server::Impl {
   std::mutex janitor_mutex;
   std::condition_variable janitor_wake;
   bool stopping = false;
-  std::atomic<bool> freed{false};  // a session ended since the heap was last trimmed
+  bool listening = false;                    // run() got past its check of `stopping`
+  std::atomic<bool> listen_returned{false};  // ... and httplib's listen has returned
+  std::atomic<bool> freed{false};            // a session ended since the heap was last trimmed
 
   explicit Impl(ServerOptions o) : options(std::move(o)) {}
 
@@ -708,16 +710,29 @@ void Server::run() {
       lock.lock();
     }
   });
+  {
+    std::lock_guard<std::mutex> lock(m.janitor_mutex);
+    if (m.stopping) return;  // stopped before it started: a SIGTERM right after bind()
+    m.listening = true;
+  }
   m.http.listen_after_bind();
+  m.listen_returned = true;
 }
 
 void Server::stop() {
   Impl& m = *impl_;
+  bool listening = false;
   {
     std::lock_guard<std::mutex> lock(m.janitor_mutex);
     m.stopping = true;
+    listening = m.listening;
   }
   m.janitor_wake.notify_all();
+  // httplib's stop() does nothing until its listen loop runs, and the loop would then run for
+  // ever: when run() is about to listen, wait until it does (or has already given up).
+  if (listening)
+    while (!m.http.is_running() && !m.listen_returned)
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
   m.http.stop();
 }
 
