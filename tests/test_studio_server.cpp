@@ -68,17 +68,23 @@ class Studio {
     port_ = std::stoi(line.substr(colon + 1));
   }
   ~Studio() {
-    if (pid_ > 0) {
-      ::kill(pid_, SIGTERM);
-      int status = 0;
-      ::waitpid(pid_, &status, 0);
-    }
+    if (pid_ > 0) stop();
   }
-  // Stops the server with SIGTERM and returns its exit status (0 when it stopped cleanly).
+  // Stops the server with SIGTERM and returns its exit status (0 when it stopped cleanly). A
+  // server still running 20 s later is killed (status 128 + 9), so that a hung server fails its
+  // test instead of outliving it.
   int stop() {
     ::kill(pid_, SIGTERM);
     int status = 0;
-    ::waitpid(pid_, &status, 0);
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+    while (::waitpid(pid_, &status, WNOHANG) == 0) {
+      if (std::chrono::steady_clock::now() > deadline) {
+        ::kill(pid_, SIGKILL);
+        ::waitpid(pid_, &status, 0);
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
     pid_ = -1;
     return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
   }
