@@ -85,6 +85,16 @@ file(WRITE "${source}" "${snippet}")
 run(WHAT "cmake --install" COMMAND "${CMAKE_COMMAND}" --install "${BUILD_DIR}" --prefix "${prefix}"
   --config "${CONFIG}")
 run(WHAT "the installed CLI" COMMAND "${prefix}/bin/basrelief" --version)
+# The studio's server, when built, is installed beside the CLI, which starts it from there.
+if(EXISTS "${BUILD_DIR}/basrelief-studio")
+  run(WHAT "the installed studio server" COMMAND "${prefix}/bin/basrelief-studio" --version)
+  # A missing INPUT is the server's to refuse: its message shows the CLI started it.
+  execute_process(COMMAND "${prefix}/bin/basrelief" studio "${WORK_DIR}/absent.png" --port 0
+    RESULT_VARIABLE rc ERROR_VARIABLE err TIMEOUT 60)
+  if(NOT rc EQUAL 2 OR NOT err MATCHES "cannot read")
+    message(FATAL_ERROR "basrelief studio did not start the installed server (${rc}): ${err}")
+  endif()
+endif()
 
 # 3. With CMake: find_package(basrelief) must find the installed package, nothing else.
 set(build "${WORK_DIR}/cmake-build")
