@@ -614,8 +614,10 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options)
   if (options.compare_with_full) {
     // The plaque's full grid, whatever the cutout: the reference the metrics compare with.
     Stage full(options, "full-resolution reference");
+    // Straight from the pixels: the plaque's grid mesh's heights, bit for bit, in a third of
+    // the memory.
     const Eigen::VectorXd z =
-        reconstruct_heights(full_grid_mesh(image, grid_options(options, false)), options.params);
+        reconstruct_grid_heights(image, options.params, grid_options(options, false));
     reference.assign(z.data(), z.data() + z.size());
     result.seconds.emplace_back("full_reference", full.done());
   }
@@ -946,7 +948,7 @@ struct ReliefSession::Impl {
     reference.clear();
     if (options.mesh != MeshMode::Adaptive || !options.compare_with_full) return;
     const Eigen::VectorXd z =
-        reconstruct_heights(full_grid_mesh(image, grid_options(options, false)), options.params);
+        reconstruct_grid_heights(image, options.params, grid_options(options, false));
     reference.assign(z.data(), z.data() + z.size());
   }
 
