@@ -151,15 +151,9 @@ Eigen::Vector3f depth_normal_at(const DepthImage& depth, int col, int row) {
 
 Eigen::VectorXd direct_heights(const DepthImage& depth) {
   require_sizes(depth);
-  // Uninitialised, and filled by every thread: the first touches of its pages (8 bytes a pixel)
-  // are most of its time.
-  const auto n = static_cast<Eigen::Index>(depth.pixel_count());
-  Eigen::VectorXd z(n);
-#pragma omp parallel for schedule(static) if (n >= (Eigen::Index{1} << 18))
-  for (Eigen::Index i = 0; i < n; ++i)
-    z[i] = depth.foreground[static_cast<std::size_t>(i)]
-               ? depth.heights[static_cast<std::size_t>(i)]
-               : 0.0;
+  Eigen::VectorXd z(static_cast<Eigen::Index>(depth.pixel_count()));
+  for (std::size_t i = 0; i < depth.pixel_count(); ++i)
+    z[static_cast<Eigen::Index>(i)] = depth.foreground[i] ? depth.heights[i] : 0.0;
   return z;
 }
 

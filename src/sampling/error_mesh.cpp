@@ -12,12 +12,16 @@
 //
 // After each insertion only the new vertex's star changes: its triangles are rescanned and
 // their entries in an indexed max-heap (one candidate per triangle) updated in place.
+#include <omp.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <exception>
 #include <memory>
+#include <system_error>
+#include <thread>
 
 #include "basrelief/sampling.h"
 #include "sampling/triangle_scan.h"
@@ -576,6 +580,43 @@ class GreedyMesher {
 
 namespace {
 
+/// Runs work(0) and work(1), the second on a thread of its own when `two` (else both in turn on
+/// this one), and returns once both have; an exception from either is rethrown. A std::thread
+/// rather than OpenMP: libgomp's idle threads spin for milliseconds after a parallel region and
+/// at its closing barrier, which on a loaded machine took 15% of a 1024 px run's CPU time (0.224
+/// s against 0.189 s with OMP_WAIT_POLICY=passive); a join sleeps.
+template <typename Work>
+void in_two(bool two, Work&& work) {
+  std::exception_ptr failure;
+  std::thread other;
+  if (two) {
+    try {
+      other = std::thread([&] {
+        try {
+          work(1);
+        } catch (...) {
+          failure = std::current_exception();
+        }
+      });
+    } catch (const std::system_error&) {  // no thread to be had: in turn
+      two = false;
+    }
+  }
+  try {
+    work(0);
+    if (!two) work(1);
+  } catch (...) {
+    if (other.joinable()) other.join();
+    throw;
+  }
+  if (other.joinable()) other.join();
+  if (failure) std::rethrow_exception(failure);
+}
+
+/// Whether the meshing may take a second thread: OpenMP's thread count says (1 by
+/// OMP_NUM_THREADS=1 or omp_set_num_threads), as for the rest of the library.
+bool second_thread() { return omp_get_max_threads() > 1; }
+
 /// Greedy insertion until the bound or the budget; `progress` may be empty.
 std::size_t refine(GreedyMesher& mesher, const ErrorMeshOptions& options,
                    const ProgressCallback& progress) {
@@ -621,12 +662,9 @@ std::size_t refine(GreedyMesher& mesher, const ErrorMeshOptions& options,
 /// kept within the middle half of the image. Every fourth row is enough for that.
 int seam_column(std::span<const double> heights, int width, int height) {
   std::vector<double> work(static_cast<std::size_t>(width), 0.0);
-  // A thread a block of columns, each column's sum in row order as on one thread.
-  constexpr int kBlock = 64;
-  const int blocks = (width + kBlock - 1) / kBlock;
-#pragma omp parallel for schedule(static)
-  for (int block = 0; block < blocks; ++block) {
-    const int from = std::max(1, block * kBlock), to = std::min(width - 1, (block + 1) * kBlock);
+  // Half the columns a thread, each column's sum in row order as on one thread.
+  in_two(second_thread(), [&](int half) {
+    const int from = half == 0 ? 1 : width / 2, to = half == 0 ? width / 2 : width - 1;
     for (int r = 1; r + 1 < height; r += 4) {
       const double* row = heights.data() + static_cast<std::size_t>(r) * width;
       for (int c = from; c < to; ++c) {
@@ -635,7 +673,7 @@ int seam_column(std::span<const double> heights, int width, int height) {
         work[static_cast<std::size_t>(c)] += std::sqrt(std::abs(dxx) + std::abs(dyy));
       }
     }
-  }
+  });
   double total = 0;
   for (const double w : work) total += w;
   const int lo = width / 4, hi = width - 1 - width / 4;
@@ -783,8 +821,10 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
   // its first touches are most of its 1.5 ms at 1024 px.
   const std::size_t pixels = heights.size();
   const std::unique_ptr<float[]> coarse(new float[pixels]);
-#pragma omp parallel for schedule(static) if (pixels >= kErrorMeshPiecesMinPixels)
-  for (std::size_t i = 0; i < pixels; ++i) coarse[i] = static_cast<float>(heights[i]);
+  in_two(second_thread() && pixels >= kErrorMeshPiecesMinPixels, [&](int half) {
+    for (std::size_t i = half == 0 ? 0 : pixels / 2; i < (half == 0 ? pixels / 2 : pixels); ++i)
+      coarse[i] = static_cast<float>(heights[i]);
+  });
   ErrorMeshReport local;
   ErrorMeshReport& rep = report ? *report : local;
   rep = ErrorMeshReport{};
@@ -815,19 +855,16 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
     meshers[1].start_polygon(right_polygon);
   }
   std::vector<std::size_t> insertions(meshers.size(), 0);
-  std::exception_ptr failure;
   // One piece a thread; the pieces do not share anything they write, so the mesh does not
-  // depend on the number of threads.
-#pragma omp parallel for schedule(dynamic, 1) if (meshers.size() > 1)
-  for (std::size_t i = 0; i < meshers.size(); ++i) {
-    try {
-      insertions[i] = refine(meshers[i], options, i == 0 ? options.progress : ProgressCallback{});
-    } catch (...) {
-#pragma omp critical(basrelief_error_mesh_failure)
-      if (!failure) failure = std::current_exception();
-    }
-  }
-  if (failure) std::rethrow_exception(failure);
+  // depend on the number of threads. Progress is the first piece's, told on the caller's thread.
+  if (meshers.size() == 1)
+    insertions[0] = refine(meshers[0], options, options.progress);
+  else
+    in_two(second_thread(), [&](int i) {
+      insertions[static_cast<std::size_t>(i)] =
+          refine(meshers[static_cast<std::size_t>(i)], options,
+                 i == 0 ? options.progress : ProgressCallback{});
+    });
   std::vector<const GreedyMesher*> parts;
   for (const GreedyMesher& m : meshers) {
     parts.push_back(&m);
