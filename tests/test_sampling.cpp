@@ -838,13 +838,16 @@ TEST(ErrorMesh, WorstRowIsTheSameInEveryLanes) {
   EXPECT_GT(stopped, 50u);
 }
 
-// Images too small for the lanes (fewer pixels than two vectors) and slivers one pixel wide:
-// the bound holds at every pixel, exactly as reported.
+// Images too small for the lanes (fewer pixels than two vectors) and slivers one pixel wide,
+// with heights in double and in single precision (which the mesher then reads from its float
+// copy): the bound holds at every pixel, exactly as reported.
 TEST(ErrorMesh, TinyAndThinImagesHoldTheBound) {
   for (const auto& [w, h] : {std::pair{2, 2}, {3, 3}, {2, 7}, {7, 2}, {4, 4}, {3, 17}, {40, 2}}) {
     std::vector<double> noise(static_cast<std::size_t>(w) * h);
     for (std::size_t i = 0; i < noise.size(); ++i)
       noise[i] = std::abs(std::fmod(std::sin(static_cast<double>(i) * 12.9898) * 43758.5453, 1.0));
+    if (w * h % 2 == 0)
+      for (double& v : noise) v = static_cast<float>(v);
     for (const double bound : {0.3, 0.05}) {
       br::ErrorMeshOptions options;
       options.max_error = bound;

@@ -44,49 +44,49 @@ namespace detail {
 namespace {
 
 WorstRow worst_row_one(const float* v, int w, int h, const TriangleRows& r, const ScanPlane& p,
-                       double limit) {
-  return worst_row<float, 1>(v, w, h, r, p, limit);
+                       double limit, const double* f) {
+  return worst_row<float, 1>(v, w, h, r, p, limit, f);
 }
 WorstRow worst_row_one(const double* v, int w, int h, const TriangleRows& r, const ScanPlane& p,
-                       double limit) {
-  return worst_row<double, 1>(v, w, h, r, p, limit);
+                       double limit, const double* f) {
+  return worst_row<double, 1>(v, w, h, r, p, limit, f);
 }
 WorstRow worst_row_narrow(const float* v, int w, int h, const TriangleRows& r, const ScanPlane& p,
-                          double limit) {
-  return worst_row<float, 4>(v, w, h, r, p, limit);
+                          double limit, const double* f) {
+  return worst_row<float, 4>(v, w, h, r, p, limit, f);
 }
 WorstRow worst_row_narrow(const double* v, int w, int h, const TriangleRows& r, const ScanPlane& p,
-                          double limit) {
-  return worst_row<double, 2>(v, w, h, r, p, limit);
+                          double limit, const double* f) {
+  return worst_row<double, 2>(v, w, h, r, p, limit, f);
 }
 #if defined(__x86_64__)
 __attribute__((target("avx2"))) WorstRow worst_row_wide(const float* v, int w, int h,
                                                         const TriangleRows& r, const ScanPlane& p,
-                                                        double limit) {
-  return worst_row<float, 8>(v, w, h, r, p, limit);
+                                                        double limit, const double* f) {
+  return worst_row<float, 8>(v, w, h, r, p, limit, f);
 }
 __attribute__((target("avx2"))) WorstRow worst_row_wide(const double* v, int w, int h,
                                                         const TriangleRows& r, const ScanPlane& p,
-                                                        double limit) {
-  return worst_row<double, 4>(v, w, h, r, p, limit);
+                                                        double limit, const double* f) {
+  return worst_row<double, 4>(v, w, h, r, p, limit, f);
 }
 #endif
 
 template <typename T>
 WorstRow worst_row_of(ScanLanes lanes, const T* v, int w, int h, const TriangleRows& r,
-                      const ScanPlane& p, double limit) {
+                      const ScanPlane& p, double limit, const double* f) {
   switch (lanes) {
     case ScanLanes::One:
-      return worst_row_one(v, w, h, r, p, limit);
+      return worst_row_one(v, w, h, r, p, limit, f);
     case ScanLanes::Narrow:
-      return worst_row_narrow(v, w, h, r, p, limit);
+      return worst_row_narrow(v, w, h, r, p, limit, f);
     case ScanLanes::Wide:
       break;
   }
 #if defined(__x86_64__)
-  return worst_row_wide(v, w, h, r, p, limit);
+  return worst_row_wide(v, w, h, r, p, limit, f);
 #else
-  return worst_row_narrow(v, w, h, r, p, limit);
+  return worst_row_narrow(v, w, h, r, p, limit, f);
 #endif
 }
 
@@ -101,12 +101,14 @@ ScanLanes widest_scan_lanes(std::size_t pixels) {
 }
 
 WorstRow worst_row_in(ScanLanes lanes, const float* values, int width, int height,
-                      const TriangleRows& rows, const ScanPlane& plane, double limit) {
-  return worst_row_of(lanes, values, width, height, rows, plane, limit);
+                      const TriangleRows& rows, const ScanPlane& plane, double limit,
+                      const double* prefetch) {
+  return worst_row_of(lanes, values, width, height, rows, plane, limit, prefetch);
 }
 WorstRow worst_row_in(ScanLanes lanes, const double* values, int width, int height,
-                      const TriangleRows& rows, const ScanPlane& plane, double limit) {
-  return worst_row_of(lanes, values, width, height, rows, plane, limit);
+                      const TriangleRows& rows, const ScanPlane& plane, double limit,
+                      const double* prefetch) {
+  return worst_row_of(lanes, values, width, height, rows, plane, limit, prefetch);
 }
 
 }  // namespace detail
@@ -127,10 +129,13 @@ class GreedyMesher {
  public:
   /// Meshes the pixels of columns first_column..last_column (the scans look nowhere else):
   /// the whole image, or a piece beside a seam whose vertices are given.
-  GreedyMesher(std::span<const double> heights, const float* coarse, int width, int height,
-               ErrorMeshTriangulation rule, int first_column, int last_column)
+  /// `coarse`: the heights in single precision; `floats_exact`: whether that is every one of them
+  /// exactly (a depth image's are floats), so that single heights are read from it.
+  GreedyMesher(std::span<const double> heights, const float* coarse, bool floats_exact, int width,
+               int height, ErrorMeshTriangulation rule, int first_column, int last_column)
       : heights_(heights.data()),
         coarse_(coarse),
+        exact_floats_(floats_exact ? coarse : nullptr),
         width_(width),
         height_(height),
         first_column_(first_column),
@@ -238,11 +243,18 @@ class GreedyMesher {
   static int next(int h) { return h % 3 == 2 ? h - 2 : h + 1; }
   static int prev(int h) { return h % 3 == 0 ? h + 2 : h - 1; }
 
+  /// One height, exactly. From the single-precision copy where that holds them all: the scans'
+  /// first pass has just read it, where the double array (twice the size, 7 MB at 1024 px) is
+  /// mostly out of cache; its misses took a twentieth of a 1024 px run.
+  double height_at(std::size_t pixel) const {
+    return exact_floats_ ? static_cast<double>(exact_floats_[pixel]) : heights_[pixel];
+  }
+
   int add_vertex(int x, int y) {
     x_.push_back(x);
     y_.push_back(y);
     const std::size_t pixel = static_cast<std::size_t>(height_ - 1 - y) * width_ + x;
-    z_.push_back(heights_[pixel]);
+    z_.push_back(height_at(pixel));
     return static_cast<int>(x_.size()) - 1;
   }
 
@@ -414,7 +426,7 @@ class GreedyMesher {
     const auto uq = static_cast<std::size_t>(q), up = static_cast<std::size_t>(p);
     const Int side = Int{x_[up] - x_[uq]} * (py - y_[uq]) - Int{y_[up] - y_[uq]} * (px - x_[uq]);
     return std::abs(plane_at(side >= 0 ? x : y, q, p, px, py) -
-                    heights_[static_cast<std::size_t>(pixel)]);
+                    height_at(static_cast<std::size_t>(pixel)));
   }
   double plane_at(int a, int b, int c, Int px, Int py) const {
     const auto ua = static_cast<std::size_t>(a), ub = static_cast<std::size_t>(b),
@@ -462,7 +474,7 @@ class GreedyMesher {
       for (int i = 0; i < n; ++i) {
         const std::size_t pixel = start + static_cast<std::size_t>(i);
         if (pixel == corners[0] || pixel == corners[1] || pixel == corners[2]) continue;
-        const double e = std::abs(z0 + gx * i - heights_[pixel]);
+        const double e = std::abs(z0 + gx * i - height_at(pixel));
         if (e > found.error) {
           found.error = e;
           found.pixel = static_cast<int>(pixel);
@@ -473,7 +485,8 @@ class GreedyMesher {
     // error is rounding); then where it is, in a scalar pass over the row that holds it.
     const WorstRow worst =
         exact ? detail::worst_row_in(lanes_, heights_, width_, height_, rows, plane, limit)
-              : detail::worst_row_in(lanes_, coarse_, width_, height_, rows, plane, limit);
+              : detail::worst_row_in(lanes_, coarse_, width_, height_, rows, plane, limit,
+                                     exact_floats_ ? nullptr : heights_);
     Scan result;
     result.complete = worst.complete;
     if (worst.error == 0) return result;
@@ -562,7 +575,8 @@ class GreedyMesher {
   }
 
   const double* heights_;
-  const float* coarse_;  // the heights in single precision, for the scans' first pass
+  const float* coarse_;        // the heights in single precision, for the scans' first pass
+  const float* exact_floats_;  // coarse_ if it holds every height exactly, else null
   int width_, height_;
   int first_column_, last_column_;
   ErrorMeshTriangulation rule_;
@@ -821,17 +835,24 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
   // its first touches are most of its 1.5 ms at 1024 px.
   const std::size_t pixels = heights.size();
   const std::unique_ptr<float[]> coarse(new float[pixels]);
+  bool exact[2] = {true, true};
   in_two(second_thread() && pixels >= kErrorMeshPiecesMinPixels, [&](int half) {
-    for (std::size_t i = half == 0 ? 0 : pixels / 2; i < (half == 0 ? pixels / 2 : pixels); ++i)
+    bool all = true;
+    for (std::size_t i = half == 0 ? 0 : pixels / 2; i < (half == 0 ? pixels / 2 : pixels); ++i) {
       coarse[i] = static_cast<float>(heights[i]);
+      all &= static_cast<double>(coarse[i]) == heights[i];
+    }
+    exact[half] = all;
   });
+  const bool floats_exact = exact[0] && exact[1];
   ErrorMeshReport local;
   ErrorMeshReport& rep = report ? *report : local;
   rep = ErrorMeshReport{};
   std::vector<GreedyMesher> meshers;
   int seam = -1;  // the column two pieces share
   if (pieces == 1) {
-    meshers.emplace_back(heights, coarse.get(), width, height, options.triangulation, 0, width - 1);
+    meshers.emplace_back(heights, coarse.get(), floats_exact, width, height, options.triangulation,
+                         0, width - 1);
     meshers[0].start();
   } else {
     // Two pieces beside a seam column whose vertices both take: each piece's scans stop short
@@ -847,10 +868,10 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
     left_polygon.push_back({0, top});
     std::vector<std::array<int, 2>> right_polygon = {{right, 0}, {right, top}};
     for (auto y = rows.rbegin(); y != rows.rend(); ++y) right_polygon.push_back({column, *y});
-    meshers.emplace_back(heights, coarse.get(), width, height, options.triangulation, 0,
-                         column - 1);
-    meshers.emplace_back(heights, coarse.get(), width, height, options.triangulation, column + 1,
-                         right);
+    meshers.emplace_back(heights, coarse.get(), floats_exact, width, height, options.triangulation,
+                         0, column - 1);
+    meshers.emplace_back(heights, coarse.get(), floats_exact, width, height, options.triangulation,
+                         column + 1, right);
     meshers[0].start_polygon(left_polygon);
     meshers[1].start_polygon(right_polygon);
   }

@@ -226,11 +226,12 @@ struct WorstRow {
 
 /// The first pass of a triangle's scan: the rows' largest errors on `values` (width x height,
 /// row-major, rows counted down; the heights in T's precision), in W lanes (1, or such that the
-/// image holds 2 W pixels), stopping at the first row whose error exceeds `limit`.
+/// image holds 2 W pixels), stopping at the first row whose error exceeds `limit`. The worst row
+/// so far of `prefetch` (the heights in double, or null) is fetched into the cache.
 template <typename T, int W>
 [[gnu::always_inline]] inline WorstRow worst_row(const T* values, int width, int height,
                                                  const TriangleRows& rows, const ScanPlane& plane,
-                                                 double limit) {
+                                                 double limit, const double* prefetch) {
   WorstRow worst;
   const T g = static_cast<T>(plane.gx);
   rows.for_each([&](ScanInt y, ScanInt lo, ScanInt hi) __attribute__((always_inline)) {
@@ -241,6 +242,8 @@ template <typename T, int W>
     const double e = span_max_error<T, W>(values, start, n, static_cast<T>(z), g);
     if (e > worst.error) {
       worst = {e, start, n, z, true};
+      // The row the second pass will read in double, on its way while the rest are searched.
+      if (prefetch) __builtin_prefetch(prefetch + start);
       if (e > limit) {
         worst.complete = false;
         return false;
@@ -260,8 +263,10 @@ ScanLanes widest_scan_lanes(std::size_t pixels);
 
 /// worst_row in the given lanes (which the processor must have).
 WorstRow worst_row_in(ScanLanes lanes, const float* values, int width, int height,
-                      const TriangleRows& rows, const ScanPlane& plane, double limit);
+                      const TriangleRows& rows, const ScanPlane& plane, double limit,
+                      const double* prefetch = nullptr);
 WorstRow worst_row_in(ScanLanes lanes, const double* values, int width, int height,
-                      const TriangleRows& rows, const ScanPlane& plane, double limit);
+                      const TriangleRows& rows, const ScanPlane& plane, double limit,
+                      const double* prefetch = nullptr);
 
 }  // namespace basrelief::detail
