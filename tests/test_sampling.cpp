@@ -806,6 +806,7 @@ TEST(ErrorMesh, WorstRowIsTheSameInEveryLanes) {
   std::vector<double> heights(static_cast<std::size_t>(w) * h);
   for (double& v : heights) v = height(random);
   const std::vector<float> coarse(heights.begin(), heights.end());
+  const std::vector<double> widened(coarse.begin(), coarse.end());
   std::vector<bd::ScanLanes> lanes = {bd::ScanLanes::One, bd::ScanLanes::Narrow};
   if (bd::widest_scan_lanes(heights.size()) == bd::ScanLanes::Wide)
     lanes.push_back(bd::ScanLanes::Wide);
@@ -833,6 +834,12 @@ TEST(ErrorMesh, WorstRowIsTheSameInEveryLanes) {
       const bd::WorstRow f = bd::worst_row_in(l, heights.data(), w, h, rows, plane, limit);
       EXPECT_TRUE(e.error == f.error && e.start == f.start && e.count == f.count && e.z == f.z &&
                   e.complete == f.complete);
+      // In double on the floats themselves: as on the double array of the same values.
+      const bd::WorstRow c =
+          bd::worst_row_in(bd::ScanLanes::One, widened.data(), w, h, rows, plane, limit);
+      const bd::WorstRow d = bd::worst_row_in_double(l, coarse.data(), w, h, rows, plane, limit);
+      EXPECT_TRUE(c.error == d.error && c.start == d.start && c.count == d.count && c.z == d.z &&
+                  c.complete == d.complete);
     }
   }
   EXPECT_GT(stopped, 50u);

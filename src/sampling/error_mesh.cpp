@@ -72,6 +72,23 @@ __attribute__((target("avx2"))) WorstRow worst_row_wide(const double* v, int w, 
 }
 #endif
 
+// In double on float storage.
+WorstRow widened_one(const float* v, int w, int h, const TriangleRows& r, const ScanPlane& p,
+                     double limit) {
+  return worst_row<double, 1, float>(v, w, h, r, p, limit, nullptr);
+}
+WorstRow widened_narrow(const float* v, int w, int h, const TriangleRows& r, const ScanPlane& p,
+                        double limit) {
+  return worst_row<double, 2, float>(v, w, h, r, p, limit, nullptr);
+}
+#if defined(__x86_64__)
+__attribute__((target("avx2"))) WorstRow widened_wide(const float* v, int w, int h,
+                                                      const TriangleRows& r, const ScanPlane& p,
+                                                      double limit) {
+  return worst_row<double, 4, float>(v, w, h, r, p, limit, nullptr);
+}
+#endif
+
 template <typename T>
 WorstRow worst_row_of(ScanLanes lanes, const T* v, int w, int h, const TriangleRows& r,
                       const ScanPlane& p, double limit, const double* f) {
@@ -109,6 +126,23 @@ WorstRow worst_row_in(ScanLanes lanes, const double* values, int width, int heig
                       const TriangleRows& rows, const ScanPlane& plane, double limit,
                       const double* prefetch) {
   return worst_row_of(lanes, values, width, height, rows, plane, limit, prefetch);
+}
+
+WorstRow worst_row_in_double(ScanLanes lanes, const float* values, int width, int height,
+                             const TriangleRows& rows, const ScanPlane& plane, double limit) {
+  switch (lanes) {
+    case ScanLanes::One:
+      return widened_one(values, width, height, rows, plane, limit);
+    case ScanLanes::Narrow:
+      return widened_narrow(values, width, height, rows, plane, limit);
+    case ScanLanes::Wide:
+      break;
+  }
+#if defined(__x86_64__)
+  return widened_wide(values, width, height, rows, plane, limit);
+#else
+  return widened_narrow(values, width, height, rows, plane, limit);
+#endif
 }
 
 }  // namespace detail
@@ -484,7 +518,10 @@ class GreedyMesher {
     // The largest error, row by row in a vectorised pass that does not skip the corners (their
     // error is rounding); then where it is, in a scalar pass over the row that holds it.
     const WorstRow worst =
-        exact ? detail::worst_row_in(lanes_, heights_, width_, height_, rows, plane, limit)
+        exact ? (exact_floats_
+                     ? detail::worst_row_in_double(lanes_, exact_floats_, width_, height_, rows,
+                                                   plane, limit)
+                     : detail::worst_row_in(lanes_, heights_, width_, height_, rows, plane, limit))
               : detail::worst_row_in(lanes_, coarse_, width_, height_, rows, plane, limit,
                                      exact_floats_ ? nullptr : heights_);
     Scan result;

@@ -15,6 +15,7 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <type_traits>
 
 namespace basrelief::detail {
 
@@ -124,6 +125,10 @@ class TriangleRows {
 template <typename T, int W>
 struct Lanes;
 template <>
+struct Lanes<float, 2> {  // floats to be widened to double's two lanes
+  typedef float Values __attribute__((vector_size(8)));
+};
+template <>
 struct Lanes<float, 4> {
   typedef float Values __attribute__((vector_size(16)));
   typedef std::int32_t Bits __attribute__((vector_size(16)));
@@ -151,15 +156,16 @@ struct Lanes<double, 4> {
 /// max(0, max |z + g i - h[i]| over i < n) with h = values + start, for n >= 1; each term
 /// computed as a scalar loop computes it (no fused multiply-add), so the maximum is the same to
 /// the bit. W lanes at a time, or one (W = 1). The array holds at least 2 W values and the span
-/// lies in it: the lanes read past the span on one side stay inside the array, masked off.
-template <typename T, int W>
-[[gnu::always_inline]] inline T span_max_error(const T* values, std::size_t start, int n, T z,
+/// lies in it: the lanes read past the span on one side stay inside the array, masked off. The
+/// values are stored as S (T, or float widened exactly to double T).
+template <typename T, int W, typename S = T>
+[[gnu::always_inline]] inline T span_max_error(const S* values, std::size_t start, int n, T z,
                                                T g) {
-  const T* h = values + start;
+  const S* h = values + start;
   if constexpr (W == 1) {
     T worst = 0;
     for (int i = 0; i < n; ++i) {
-      const T e = std::abs(z + g * static_cast<T>(i) - h[i]);
+      const T e = std::abs(z + g * static_cast<T>(i) - static_cast<T>(h[i]));
       worst = e > worst ? e : worst;
     }
     return worst;
@@ -171,9 +177,15 @@ template <typename T, int W>
     const B magnitude = B{} + std::numeric_limits<typename Lanes<T, W>::Bit>::max();  // no sign
     // |plane - h| at at[k], index first + k (through a reference: a vector returned by value
     // would change the ABI where the function is not compiled for AVX)
-    const auto error = [&](const T* at, T first, V& e) __attribute__((always_inline)) {
+    const auto error = [&](const S* at, T first, V& e) __attribute__((always_inline)) {
       V lanes;
-      std::memcpy(&lanes, at, sizeof lanes);
+      if constexpr (std::is_same_v<S, T>) {
+        std::memcpy(&lanes, at, sizeof lanes);
+      } else {
+        typename Lanes<S, W>::Values stored;
+        std::memcpy(&stored, at, sizeof stored);
+        lanes = __builtin_convertvector(stored, V);
+      }
       const V d = z + g * (index + first) - lanes;
       e = (V)((B)d & magnitude);
     };
@@ -227,9 +239,10 @@ struct WorstRow {
 /// The first pass of a triangle's scan: the rows' largest errors on `values` (width x height,
 /// row-major, rows counted down; the heights in T's precision), in W lanes (1, or such that the
 /// image holds 2 W pixels), stopping at the first row whose error exceeds `limit`. The worst row
-/// so far of `prefetch` (the heights in double, or null) is fetched into the cache.
-template <typename T, int W>
-[[gnu::always_inline]] inline WorstRow worst_row(const T* values, int width, int height,
+/// so far of `prefetch` (the heights in double, or null) is fetched into the cache. Stored as S
+/// (see span_max_error).
+template <typename T, int W, typename S = T>
+[[gnu::always_inline]] inline WorstRow worst_row(const S* values, int width, int height,
                                                  const TriangleRows& rows, const ScanPlane& plane,
                                                  double limit, const double* prefetch) {
   WorstRow worst;
@@ -239,7 +252,7 @@ template <typename T, int W>
     const int n = static_cast<int>(hi - lo) + 1;
     const double z = plane.z0 + plane.gx * static_cast<double>(lo - plane.x0) +
                      plane.gy * static_cast<double>(y - plane.y0);
-    const double e = span_max_error<T, W>(values, start, n, static_cast<T>(z), g);
+    const double e = span_max_error<T, W, S>(values, start, n, static_cast<T>(z), g);
     if (e > worst.error) {
       worst = {e, start, n, z, true};
       // The row the second pass will read in double, on its way while the rest are searched.
@@ -268,5 +281,9 @@ WorstRow worst_row_in(ScanLanes lanes, const float* values, int width, int heigh
 WorstRow worst_row_in(ScanLanes lanes, const double* values, int width, int height,
                       const TriangleRows& rows, const ScanPlane& plane, double limit,
                       const double* prefetch = nullptr);
+/// worst_row in double on heights stored as floats (exactly: each float is the height): the
+/// result is that of the double array holding the same values.
+WorstRow worst_row_in_double(ScanLanes lanes, const float* values, int width, int height,
+                             const TriangleRows& rows, const ScanPlane& plane, double limit);
 
 }  // namespace basrelief::detail
