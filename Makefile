@@ -63,9 +63,7 @@ clean:
 	rm -rf $(BUILD) demo paper-report methods
 
 # AddressSanitizer + UndefinedBehaviorSanitizer build of everything, then the whole suite; the
-# first error stops the test that hit it. The CLI's heap reservation is skipped: under ASan its
-# 1.5 GiB block only costs (ASan poisons its shadow: +120 MB and +0.5 s a run, measured). The
-# install test is left to `make test`: it builds a consumer without the sanitizers against the
+# first error stops the test that hit it. The install test is left to `make test`: it builds a consumer without the sanitizers against the
 # instrumented library, which cannot load (the ASan runtime must come first).
 SANITIZE_BUILD ?= build-sanitize
 # gcc's "undefined" leaves out float-cast-overflow (a double too large for the integer it is cast
