@@ -307,6 +307,40 @@ TEST(Export, StreamMeshWritersWriteTheBytesOfThePathWriters) {
   }
 }
 
+// 3MF is streamed into a stream that can seek (lib3mf patches its zip headers behind it) and
+// goes through a buffer otherwise: the same bytes either way, and after whatever the stream
+// already held.
+TEST(Export, ThreeMfIsTheSameStreamedOrBuffered) {
+  TempDir dir;
+  const br::ReliefMesh relief = br::make_solid(cap_relief(20, false), 1.0);
+  const std::size_t to_file = br::write_mesh(dir.file("m.3mf"), relief);
+  const std::string file = file_text(dir.file("m.3mf"));
+  ASSERT_EQ(file.size(), to_file);
+  ASSERT_EQ(file.rfind("PK", 0), 0u);  // a zip package
+
+  // A stream that cannot seek or tell, like a pipe.
+  struct Unseekable : std::streambuf {
+    std::string bytes;
+    int_type overflow(int_type c) override {
+      if (c != traits_type::eof()) bytes.push_back(static_cast<char>(c));
+      return c;
+    }
+    std::streamsize xsputn(const char* s, std::streamsize n) override {
+      bytes.append(s, static_cast<std::size_t>(n));
+      return n;
+    }
+  } pipe;
+  std::ostream piped(&pipe);
+  ASSERT_EQ(piped.tellp(), std::streampos(-1));
+  EXPECT_EQ(br::write_mesh(piped, relief, br::MeshFormat::ThreeMf), to_file);
+  EXPECT_TRUE(pipe.bytes == file);
+
+  std::ostringstream after(std::ios::binary);
+  after << "prefix";
+  EXPECT_EQ(br::write_mesh(after, relief, br::MeshFormat::ThreeMf), to_file);
+  EXPECT_TRUE(after.str() == "prefix" + file);
+}
+
 TEST(Export, StreamPicturesWriteTheBytesOfThePathWriters) {
   TempDir dir;
   const int size = 32;

@@ -158,12 +158,13 @@ std::string mesh_uuid(std::uint64_t hash, std::uint64_t salt) {
 // needs (libzip, libcrypto, ...) cost every process that links them 3.6 ms of dynamic loading,
 // a quarter of the command's start-up, and most runs write no 3MF. Its header gives the types.
 struct Lib3mf {
-#define BASRELIEF_LIB3MF_FUNCTIONS(X)                                             \
-  X(createmodel)                                                                  \
-  X(release) X(model_setunit) X(model_addmeshobject) X(object_setnameutf8)        \
-      X(meshobject_setgeometry) X(model_addbuilditem) X(object_setuuidutf8)       \
-          X(builditem_setuuidutf8) X(model_setbuilduuidutf8) X(model_querywriter) \
-              X(writer_getstreamsize) X(writer_writetobuffer)
+// clang-format off
+#define BASRELIEF_LIB3MF_FUNCTIONS(X)                                                   \
+  X(createmodel) X(release) X(model_setunit) X(model_addmeshobject) X(object_setnameutf8) \
+  X(meshobject_setgeometry) X(model_addbuilditem) X(object_setuuidutf8)                   \
+  X(builditem_setuuidutf8) X(model_setbuilduuidutf8) X(model_querywriter)                 \
+  X(writer_getstreamsize) X(writer_writetobuffer) X(writer_writetocallback)
+// clang-format on
 #define BASRELIEF_LIB3MF_POINTER(name) decltype(&NMR::lib3mf_##name) name = nullptr;
   BASRELIEF_LIB3MF_FUNCTIONS(BASRELIEF_LIB3MF_POINTER)
 #undef BASRELIEF_LIB3MF_POINTER
@@ -189,6 +190,31 @@ Lib3mf load_lib3mf() {
 const Lib3mf& lib3mf() {
   static const Lib3mf api = load_lib3mf();  // a failed load throws and is tried again next time
   return api;
+}
+
+// Where lib3mf's export callbacks write the package: `out` from `start` on. Their signatures are
+// lib3mf's (Common/Platform/NMR_ExportStream_Callback.h); 0 is success. A failure returned to
+// lib3mf ends the process (its exception leaves through a destructor: tried), so they always
+// succeed, stop writing once the stream has failed, and the stream is checked afterwards.
+struct PackageSink {
+  std::ostream& out;
+  std::streampos start;
+  std::uint64_t position = 0, size = 0;
+};
+
+std::uint32_t write_package_chunk(std::uint8_t* data, std::uint32_t bytes, void* user) {
+  auto& sink = *static_cast<PackageSink*>(user);
+  if (sink.out) sink.out.write(reinterpret_cast<const char*>(data), bytes);
+  sink.position += bytes;
+  sink.size = std::max(sink.size, sink.position);
+  return 0;
+}
+
+std::uint32_t seek_package(std::uint64_t position, void* user) {
+  auto& sink = *static_cast<PackageSink*>(user);
+  if (sink.out) sink.out.seekp(sink.start + static_cast<std::streamoff>(position));
+  sink.position = position;
+  return 0;
 }
 
 // 3MF through lib3mf (the 3MF Consortium's reference implementation, from Debian): the package
@@ -245,7 +271,18 @@ std::size_t write_3mf(std::ostream& out, const ReliefMesh& mesh) {
   PLib3MFModelWriter* writer = nullptr;
   check(api.model_querywriter(model, "3mf", &writer), "writer");
   Release release_writer{api.release, writer};
-  ULONG64 size = 0;
+  // Streamed into `out` where it can seek (a file): the size query writes the whole package
+  // once just to measure it, which doubled the time (1024 px full grid: 4.0 s).
+  const std::streampos start = out.tellp();
+  if (start != std::streampos(-1)) {
+    PackageSink sink{out, start};
+    check(api.writer_writetocallback(writer, reinterpret_cast<void*>(&write_package_chunk),
+                                     reinterpret_cast<void*>(&seek_package), &sink),
+          "package");
+    out.seekp(start + static_cast<std::streamoff>(sink.size));
+    return static_cast<std::size_t>(sink.size);
+  }
+  ULONG64 size = 0;  // a stream that cannot seek (a pipe): through a buffer
   check(api.writer_getstreamsize(writer, &size), "size");
   std::vector<BYTE> bytes(static_cast<std::size_t>(size));
   check(api.writer_writetobuffer(writer, bytes.data(), size), "package");
