@@ -332,102 +332,106 @@ struct Input {
   br::DepthImage depth;
   br::LoadReport loaded;
   br::DepthLoadReport depth_loaded;
-  std::vector<std::uint32_t> layers;  // --layers, read before any note so a bad one is one line
+  std::vector<std::uint32_t> layers;  // --layers
   double seconds = 0;
   // What was decided on reading, said once the input has passed the checks that need it.
   std::vector<std::string> notes;
 };
 
-Input read_input(const ReliefCommand& cmd, Progress& progress) {
-  Input in;
-  const auto read_layers = [&](int width, int height) {
-    if (!cmd.layers.empty())
-      in.layers = br::load_label_image(cmd.layers, width, height, cmd.max_pixels);
-  };
-  const bool depth_method = cmd.method != "paper" && cmd.method != "ji2014";
-  if (cmd.method == "schuller2014") {
-    if (!br::is_model_path(cmd.input))
-      throw br::InvalidInputError("--method schuller2014 deforms a 3D model; '" + cmd.input +
-                                  "' is an image (give an OBJ, PLY, STL, OFF or glTF model)");
-    if (cmd.input_kind != "auto" || cmd.invert || cmd.depth_scale != 0 ||
-        cmd.filter.blur_sigma != 0 || cmd.filter.gamma != 1)
-      throw br::InvalidInputError(
-          "--input, --invert, --depth-scale, --blur and --gamma do not apply to schuller2014");
-    progress.begin("load");
-    in.model = br::read_mesh(cmd.input);
-    in.seconds = progress.end();
-    in.is_model = true;
-    in.is_depth = true;  // its relief is meshed from the deformed model's depth
-    in.depth_loaded.background_from = "render";
-    in.depth_loaded.depth_scale = 1;
-    in.depth_loaded.depth_scale_from = "rendered from the deformed model: heights in pixels";
-    return in;
-  }
-  if (br::is_model_path(cmd.input)) {
-    if (cmd.invert || cmd.depth_scale != 0)
-      throw br::InvalidInputError("--invert and --depth-scale are for depth image files");
-    if (cmd.background != "auto" || !cmd.mask.empty())
-      throw br::InvalidInputError(
-          "--background and --mask are for image inputs; a model's background is what the "
-          "render does not hit");
-    in.is_depth = cmd.input_kind == "depth" || (cmd.input_kind == "auto" && depth_method);
-    if (!in.is_depth && (cmd.filter.blur_sigma != 0 || cmd.filter.gamma != 1))
-      throw br::InvalidInputError("--blur and --gamma are for depth inputs (--input depth)");
-    progress.begin("render");
-    const br::RenderedModel rendered =
-        br::render_model(br::read_mesh(cmd.input), render_options(cmd.view));
-    in.seconds = progress.end();
-    const std::size_t seen = static_cast<std::size_t>(
-        std::count(rendered.image.foreground.begin(), rendered.image.foreground.end(), 1));
-    if (seen == 0) throw br::InvalidInputError("the model is not in view");
-    read_layers(rendered.image.width, rendered.image.height);
-    if (in.is_depth) {
-      in.depth = br::depth_image_of(rendered);
-      in.depth_loaded.background_from = "render";
-      in.depth_loaded.foreground_pixels = seen;
-      in.depth_loaded.depth_scale = 1;
-      in.depth_loaded.depth_scale_from = "rendered: heights in pixels";
-    } else {
-      in.normals = rendered.image;
-      in.loaded.background_from = "render";
-      in.loaded.normal_y_decision = "up (rendered from the model)";
-      in.loaded.foreground_pixels = seen;
-    }
-    return in;
-  }
-  in.is_depth = cmd.input_kind == "depth" ||
-                (cmd.input_kind == "auto" &&
-                 br::image_kind(cmd.input, cmd.max_pixels) == br::ImageKind::Depth);
-  if (!in.is_depth && depth_method)
-    throw br::InvalidInputError("--method " + cmd.method + " needs a depth image; '" + cmd.input +
-                                "' is read as normals (--input depth reads it as depth)");
-  if (!in.is_depth &&
-      (cmd.invert || cmd.depth_scale != 0 || cmd.filter.blur_sigma != 0 || cmd.filter.gamma != 1))
+// --layers, read once the input's size is known, before any note so that a bad one is one line.
+void read_layers(const ReliefCommand& cmd, Input& in, int width, int height) {
+  if (!cmd.layers.empty())
+    in.layers = br::load_label_image(cmd.layers, width, height, cmd.max_pixels);
+}
+
+bool is_depth_method(const ReliefCommand& cmd) {
+  return cmd.method != "paper" && cmd.method != "ji2014";
+}
+
+// schuller2014 deforms the model itself: read, not rendered.
+Input read_model_to_deform(const ReliefCommand& cmd, Progress& progress) {
+  if (!br::is_model_path(cmd.input))
+    throw br::InvalidInputError("--method schuller2014 deforms a 3D model; '" + cmd.input +
+                                "' is an image (give an OBJ, PLY, STL, OFF or glTF model)");
+  if (cmd.input_kind != "auto" || cmd.invert || cmd.depth_scale != 0 ||
+      cmd.filter.blur_sigma != 0 || cmd.filter.gamma != 1)
     throw br::InvalidInputError(
-        "--invert, --depth-scale, --blur and --gamma are for depth images; '" + cmd.input +
-        "' is read as normals (--input depth reads it as depth)");
+        "--input, --invert, --depth-scale, --blur and --gamma do not apply to schuller2014");
+  Input in;
+  progress.begin("load");
+  in.model = br::read_mesh(cmd.input);
+  in.seconds = progress.end();
+  in.is_model = true;
+  in.is_depth = true;  // its relief is meshed from the deformed model's depth
+  in.depth_loaded.background_from = "render";
+  in.depth_loaded.depth_scale = 1;
+  in.depth_loaded.depth_scale_from = "rendered from the deformed model: heights in pixels";
+  return in;
+}
+
+// A 3D model for the other methods: its normals or, for a depth method or --input depth, its
+// depth, rendered from the view asked for.
+Input render_model_input(const ReliefCommand& cmd, Progress& progress) {
+  if (cmd.invert || cmd.depth_scale != 0)
+    throw br::InvalidInputError("--invert and --depth-scale are for depth image files");
+  if (cmd.background != "auto" || !cmd.mask.empty())
+    throw br::InvalidInputError(
+        "--background and --mask are for image inputs; a model's background is what the "
+        "render does not hit");
+  Input in;
+  in.is_depth = cmd.input_kind == "depth" || (cmd.input_kind == "auto" && is_depth_method(cmd));
+  if (!in.is_depth && (cmd.filter.blur_sigma != 0 || cmd.filter.gamma != 1))
+    throw br::InvalidInputError("--blur and --gamma are for depth inputs (--input depth)");
+  progress.begin("render");
+  const br::RenderedModel rendered =
+      br::render_model(br::read_mesh(cmd.input), render_options(cmd.view));
+  in.seconds = progress.end();
+  const std::size_t seen = static_cast<std::size_t>(
+      std::count(rendered.image.foreground.begin(), rendered.image.foreground.end(), 1));
+  if (seen == 0) throw br::InvalidInputError("the model is not in view");
+  read_layers(cmd, in, rendered.image.width, rendered.image.height);
   if (in.is_depth) {
-    br::DepthLoadOptions load;
-    load.background = br::parse_background(cmd.background);
-    load.mask_path = cmd.mask;
-    load.max_pixels = cmd.max_pixels;
-    load.invert = cmd.invert;
-    load.depth_scale = cmd.depth_scale;
-    progress.begin("load");
-    in.depth = br::load_depth_image(cmd.input, load, &in.depth_loaded);
-    in.seconds = progress.end();
-    read_layers(in.depth.width, in.depth.height);
-    in.notes.push_back("background: " + in.depth_loaded.background_decision);
-    in.notes.push_back("depth: background from " + in.depth_loaded.background_from + "; scale " +
-                       std::to_string(in.depth_loaded.depth_scale) + " px per unit (" +
-                       in.depth_loaded.depth_scale_from + ")");
-    if (in.depth_loaded.distance_channel)
-      in.notes.push_back(std::string("depth: the OpenEXR Z channel, a distance: read as ") +
-                         (cmd.invert ? "larger = nearer (--invert)" : "smaller = nearer"));
-    for (const std::string& warning : in.depth_loaded.warnings)
-      in.notes.push_back("warning: " + warning);
-    return in;
+    in.depth = br::depth_image_of(rendered);
+    in.depth_loaded.background_from = "render";
+    in.depth_loaded.foreground_pixels = seen;
+    in.depth_loaded.depth_scale = 1;
+    in.depth_loaded.depth_scale_from = "rendered: heights in pixels";
+  } else {
+    in.normals = rendered.image;
+    in.loaded.background_from = "render";
+    in.loaded.normal_y_decision = "up (rendered from the model)";
+    in.loaded.foreground_pixels = seen;
   }
+  return in;
+}
+
+Input read_depth_file(const ReliefCommand& cmd, Progress& progress) {
+  Input in;
+  in.is_depth = true;
+  br::DepthLoadOptions load;
+  load.background = br::parse_background(cmd.background);
+  load.mask_path = cmd.mask;
+  load.max_pixels = cmd.max_pixels;
+  load.invert = cmd.invert;
+  load.depth_scale = cmd.depth_scale;
+  progress.begin("load");
+  in.depth = br::load_depth_image(cmd.input, load, &in.depth_loaded);
+  in.seconds = progress.end();
+  read_layers(cmd, in, in.depth.width, in.depth.height);
+  in.notes.push_back("background: " + in.depth_loaded.background_decision);
+  in.notes.push_back("depth: background from " + in.depth_loaded.background_from + "; scale " +
+                     std::to_string(in.depth_loaded.depth_scale) + " px per unit (" +
+                     in.depth_loaded.depth_scale_from + ")");
+  if (in.depth_loaded.distance_channel)
+    in.notes.push_back(std::string("depth: the OpenEXR Z channel, a distance: read as ") +
+                       (cmd.invert ? "larger = nearer (--invert)" : "smaller = nearer"));
+  for (const std::string& warning : in.depth_loaded.warnings)
+    in.notes.push_back("warning: " + warning);
+  return in;
+}
+
+Input read_normal_file(const ReliefCommand& cmd, Progress& progress) {
+  Input in;
   br::LoadOptions load;
   load.background = br::parse_background(cmd.background);
   load.normal_y = cmd.normal_y == "up"     ? br::NormalY::Up
@@ -438,7 +442,7 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
   progress.begin("load");
   in.normals = br::load_normal_image(cmd.input, load, &in.loaded);
   in.seconds = progress.end();
-  read_layers(in.normals.width, in.normals.height);
+  read_layers(cmd, in, in.normals.width, in.normals.height);
   in.notes.push_back("background: " + in.loaded.background_decision);
   for (const std::string& warning : in.loaded.warnings) in.notes.push_back("warning: " + warning);
   in.notes.push_back("normal y: " + in.loaded.normal_y_decision);
@@ -446,6 +450,25 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
     in.notes.push_back("repaired " + std::to_string(in.loaded.repaired_pixels) +
                        " invalid normals");
   return in;
+}
+
+// One of the four above, by the method and what the input is (a model; a 1-channel image is a
+// depth unless --input says otherwise).
+Input read_input(const ReliefCommand& cmd, Progress& progress) {
+  if (cmd.method == "schuller2014") return read_model_to_deform(cmd, progress);
+  if (br::is_model_path(cmd.input)) return render_model_input(cmd, progress);
+  const bool is_depth = cmd.input_kind == "depth" ||
+                        (cmd.input_kind == "auto" &&
+                         br::image_kind(cmd.input, cmd.max_pixels) == br::ImageKind::Depth);
+  if (!is_depth && is_depth_method(cmd))
+    throw br::InvalidInputError("--method " + cmd.method + " needs a depth image; '" + cmd.input +
+                                "' is read as normals (--input depth reads it as depth)");
+  if (!is_depth &&
+      (cmd.invert || cmd.depth_scale != 0 || cmd.filter.blur_sigma != 0 || cmd.filter.gamma != 1))
+    throw br::InvalidInputError(
+        "--invert, --depth-scale, --blur and --gamma are for depth images; '" + cmd.input +
+        "' is read as normals (--input depth reads it as depth)");
+  return is_depth ? read_depth_file(cmd, progress) : read_normal_file(cmd, progress);
 }
 
 std::string number(double v, int digits = 3) {
