@@ -153,21 +153,6 @@ RenderOptions render_options(const ViewOptions& cmd) {
   return o;
 }
 
-RenderOptions preview_view(bool oblique, int size) {
-  RenderOptions view;
-  view.size = size;
-  view.margin = 0.02;
-  // Facet normals: smooth ones would blend the plaque's top with its walls across the large
-  // background triangles; the relief's own triangles are small enough to look smooth.
-  view.flat = true;
-  if (oblique) {
-    view.use_angles = true;
-    view.azimuth_deg = -20;
-    view.elevation_deg = -50;
-  }
-  return view;
-}
-
 void require_writable(const std::string& path, const std::string& what) {
   const fs::path p(path);
   const fs::path folder = p.has_parent_path() ? p.parent_path() : fs::path(".");

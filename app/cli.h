@@ -80,8 +80,6 @@ struct ViewOptions {
 /// Adds --size, --view, --azimuth, --elevation, --flat and --up to a subcommand.
 void add_view_options(CLI::App* command, ViewOptions& view);
 RenderOptions render_options(const ViewOptions& view);
-/// The view of a preview: straight on, or oblique from below-left so the height shows (Fig. 8f).
-RenderOptions preview_view(bool oblique, int size);
 
 /// Adds --background (auto, none, mask or a colour) to a subcommand that reads images.
 void add_background_option(CLI::App* command, std::string& background);

@@ -134,8 +134,8 @@ int run_distance(const CompareCommand& cmd, const Progress& progress, OutputFile
                     ": max " + fixed(forward.max, 4) + " (" + fixed(100 * forward.max_relative, 3) +
                     "% of the diagonal)";
     if (cmd.oblique) {
-      options.azimuth_deg = -20;
-      options.elevation_deg = -50;
+      options.azimuth_deg = br::kObliqueAzimuthDeg;
+      options.elevation_deg = br::kObliqueElevationDeg;
     }
     br::ColourScale scale;
     files.write(cmd.heatmap, [&](std::ostream& o) {

@@ -607,8 +607,9 @@ int run_relief(const ReliefCommand& cmd) {
     if (!cmd.preview.empty())
       context.bytes_written.emplace_back(
           "preview", files.write(with_suffix(cmd.preview, suffix), [&](std::ostream& out) {
-            br::write_mesh_preview(out, level.relief,
-                                   preview_view(cmd.preview_oblique, std::max(width, height)));
+            br::write_mesh_preview(
+                out, level.relief,
+                br::relief_preview_view(cmd.preview_oblique, std::max(width, height)));
           }));
     progress.end();
     context.seconds_after = {{"write", seconds_since(write_start)},

@@ -30,7 +30,7 @@ int run_preview(const PreviewCommand& cmd) {
     throw br::InvalidInputError("output '" + cmd.output + "' must end in .png");
   require_writable(cmd.output, "preview");
   br::RenderOptions options = render_options(cmd.view);
-  if (cmd.oblique && !options.use_angles) options = preview_view(true, cmd.view.size);
+  if (cmd.oblique && !options.use_angles) options = br::relief_preview_view(true, cmd.view.size);
   options.flat = true;
   OutputFiles files({cmd.input});
   files.declare(cmd.output, "preview");

@@ -87,14 +87,7 @@ int main(int argc, char** argv) {
   const auto out = std::filesystem::temp_directory_path() /
                    ("basrelief-bench-preview-" + std::to_string(getpid()) + ".png");
   for (bool oblique : {false, true}) {
-    br::RenderOptions view;
-    view.size = 1024;
-    view.flat = true;
-    if (oblique) {
-      view.use_angles = true;
-      view.azimuth_deg = -20;
-      view.elevation_deg = -50;
-    }
+    const br::RenderOptions view = br::relief_preview_view(oblique, 1024);
     const double t =
         median_seconds(repeats, [&] { br::write_mesh_preview(out.string(), solid, view); });
     std::printf("%s preview of the %s relief (%ld triangles), 1024 px, PNG written: %.3f s\n",

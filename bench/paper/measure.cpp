@@ -71,20 +71,6 @@ br::RenderOptions view_of_size(int size) {
   return view;
 }
 
-// The views of the relief previews, as `basrelief relief --preview [--oblique]` draws them.
-br::RenderOptions preview_view(bool oblique, int size) {
-  br::RenderOptions view;
-  view.size = size;
-  view.margin = 0.02;
-  view.flat = true;
-  if (oblique) {
-    view.use_angles = true;
-    view.azimuth_deg = -20;
-    view.elevation_deg = -50;
-  }
-  return view;
-}
-
 // Counts what is written to it and keeps nothing: file sizes without the disk.
 class CountingBuffer : public std::streambuf {
  protected:
@@ -333,7 +319,7 @@ void write_heatmaps(Context& c, const HeatmapSet& set, const std::string& prefix
   out["scale_max_forward"] = top_forward;
   out["scale_max_reverse"] = top_reverse;
   br::write_mesh_preview(c.path(prefix + "-full.png"), set.full,
-                         preview_view(false, c.settings.picture_size));
+                         br::relief_preview_view(false, c.settings.picture_size));
   out["full_preview"] = prefix + "-full.png";
   out["pictures"] = Json::array();
   for (const auto& m : set.maps) {
@@ -497,7 +483,7 @@ Json style_row(Context& c, const br::NormalImage& image, const std::string& stem
     const std::string file =
         std::string("pictures/") + name + (oblique ? "-oblique" : "-front") + ".png";
     br::write_mesh_preview(c.path(file), r.level().relief,
-                           preview_view(oblique, c.settings.picture_size));
+                           br::relief_preview_view(oblique, c.settings.picture_size));
     row[oblique ? "preview_oblique" : "preview_front"] = file;
   }
   return row;

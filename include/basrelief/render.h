@@ -67,6 +67,15 @@ struct RenderOptions {
   bool flat = false;     ///< Facet normals instead of angle-weighted vertex normals.
 };
 
+/// The oblique view of previews and heat maps (`--oblique`): from the left and below, so that a
+/// raking light shows the relief's depth.
+inline constexpr double kObliqueAzimuthDeg = -20, kObliqueElevationDeg = -50;
+
+/// The view of a relief's preview as the command line draws it: `size` pixels, a 2% margin,
+/// facet normals (smooth ones would blend the plaque's top with its walls across the large
+/// background triangles), from the front or oblique.
+RenderOptions relief_preview_view(bool oblique, int size);
+
 /// The camera axes of a view in model coordinates, as render_model uses them: unit right, up and
 /// back (from the model toward the viewer); a pixel's x grows along right, its height along back.
 struct ViewFrame {

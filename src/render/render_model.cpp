@@ -71,6 +71,19 @@ Camera camera_for(const RenderOptions& o) {
 
 }  // namespace
 
+RenderOptions relief_preview_view(bool oblique, int size) {
+  RenderOptions view;
+  view.size = size;
+  view.margin = 0.02;
+  view.flat = true;
+  if (oblique) {
+    view.use_angles = true;
+    view.azimuth_deg = kObliqueAzimuthDeg;
+    view.elevation_deg = kObliqueElevationDeg;
+  }
+  return view;
+}
+
 ViewFrame view_frame(const RenderOptions& options) {
   const Camera cam = camera_for(options);
   return {cam.right, cam.up, cam.back};
