@@ -101,6 +101,11 @@ class BlendingSolver {
   /// Assembles and factorises. Uses params.beta, energy, solver, tolerance, max_iterations.
   /// \throw InvalidInputError for a mesh without triangles or with negative beta.
   BlendingSolver(const PlanarMesh& mesh, const ReliefParams& params);
+  /// Selects the constructor below.
+  struct WithoutMeshCopy {};
+  /// As above, but keeps no copy of the mesh's vertices and triangles (a tenth of a large
+  /// adaptive solve's memory): each solve is then given the mesh, solve(mesh, ...).
+  BlendingSolver(const PlanarMesh& mesh, const ReliefParams& params, WithoutMeshCopy);
   ~BlendingSolver();
   BlendingSolver(BlendingSolver&&) noexcept;
   BlendingSolver& operator=(BlendingSolver&&) noexcept;
@@ -113,6 +118,12 @@ class BlendingSolver {
   /// time; the factorisation itself is never changed by a solve.
   /// \throw SolverError if CG does not converge or the result is not finite.
   Eigen::VectorXd solve(const Points2& facet_slopes, double delta,
+                        const ProgressCallback& progress = {});
+  /// The same with the mesh the solver was built from (the only way to solve when it was built
+  /// WithoutMeshCopy). The slopes are moved in and freed once the right-hand side is assembled,
+  /// before CG's vectors are allocated.
+  /// \throw InvalidInputError if the mesh's vertex or facet count is not the solver's; as above.
+  Eigen::VectorXd solve(const PlanarMesh& mesh, Points2&& facet_slopes, double delta,
                         const ProgressCallback& progress = {});
 
   /// Figures of construction and of the last solve.

@@ -47,6 +47,10 @@ struct AdaptiveMeshOptions {
   /// Lloyd iterations at most; they stop earlier once the CVT energy falls by less than 0.5%.
   /// (Measured on the owl map and the armadillo: the relief stops changing after 2-3.)
   int cvt_iterations = 3;
+  /// Also measure the CVT energy after the last Lloyd iteration (AdaptiveMeshReport::cvt_energy's
+  /// last value): a labelling pass as long as an iteration (a quarter of the relaxation at the
+  /// default 3), which changes nothing in the mesh. The pipeline asks for it only for a report.
+  bool final_cvt_energy = true;
   std::uint64_t seed = 1;  ///< Seeding is deterministic for a given seed.
   /// Keep only the object and the fixed rim around it (else the whole image, a plaque).
   bool cutout = false;
@@ -66,7 +70,9 @@ struct AdaptiveMeshReport {
   std::size_t anchors = 0;         ///< Sites fixed in place: the outline's pixels, image border.
   double predicted_sites = 0;      ///< density_scale * sum(rho) over the meshed region.
   int cvt_iterations = 0;          ///< Lloyd iterations done.
-  std::vector<double> cvt_energy;  ///< sum rho |p - site(p)|^2 before each iteration and after.
+  /// sum rho |p - site(p)|^2 before each iteration, and after the last one when it stopped the
+  /// relaxation or with AdaptiveMeshOptions::final_cvt_energy.
+  std::vector<double> cvt_energy;
   double seconds_seeding = 0, seconds_cvt = 0, seconds_delaunay = 0;
 };
 
@@ -78,6 +84,11 @@ struct AdaptiveMeshReport {
 /// Vertex normals are bilinear samples of the image.
 /// \throw InvalidInputError for an image without object pixels or a density of the wrong size.
 PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& rho,
+                         const AdaptiveMeshOptions& options = {},
+                         AdaptiveMeshReport* report = nullptr);
+/// The same mesh from a density given away: it is reused for the background's and freed before
+/// the triangulation (4 bytes a pixel less at the meshing's peak). `rho` is left empty.
+PlanarMesh adaptive_mesh(const NormalImage& image, std::vector<float>&& rho,
                          const AdaptiveMeshOptions& options = {},
                          AdaptiveMeshReport* report = nullptr);
 

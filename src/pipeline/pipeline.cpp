@@ -9,8 +9,12 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <exception>
+#include <optional>
 #include <stdexcept>
 #include <utility>
+
+#include <omp.h>
 
 #include "basrelief/geometry.h"
 
@@ -61,6 +65,8 @@ AdaptiveMeshOptions adaptive_options(const ReliefOptions& options) {
   adaptive.cvt_iterations = options.cvt_iterations;
   adaptive.seed = options.seed;
   adaptive.cutout = options.cutout;
+  // The energy after the last iteration only goes into the report (the CLI's --report).
+  adaptive.final_cvt_energy = options.measure_appearance;
   adaptive.progress = options.progress;
   return adaptive;
 }
@@ -109,7 +115,9 @@ PlanarMesh adaptive_level_mesh(const NormalImage& image, const ReliefOptions& op
     planar = adaptive_mesh_with_facets(image, rho, adaptive, options.triangles, &level.adaptive,
                                        &level.resample_rounds, &level.density_scale);
   } else {
-    planar = adaptive_mesh(image, rho, adaptive, &level.adaptive);
+    // Without keep_density the density is given away, and freed before the triangulation.
+    planar = options.keep_density ? adaptive_mesh(image, rho, adaptive, &level.adaptive)
+                                  : adaptive_mesh(image, std::move(rho), adaptive, &level.adaptive);
     level.resample_rounds = 1;
     level.density_scale = adaptive.density_scale;
   }
@@ -134,18 +142,55 @@ BlendingSolver factor(const PlanarMesh& planar, const ReliefOptions& options) {
   return BlendingSolver(planar, options.params);
 }
 
-// Target slopes, one solve; heights and figures into the level. `image` is given for adaptive
-// meshes only: on the pixel grid FacetTarget::Pixels is the vertex average exactly, and cheaper so.
+// The facets' target slopes. `image` is given for adaptive meshes only: on the pixel grid
+// FacetTarget::Pixels is the vertex average exactly, and cheaper so.
+Points2 target_slopes(const PlanarMesh& planar, const ReliefOptions& options,
+                      const NormalImage* image) {
+  return image && options.params.facet_target == FacetTarget::Pixels
+             ? facet_target_slopes(planar, *image, options.params.max_slope)
+             : facet_target_slopes(planar, options.params.max_slope);
+}
+
+// Runs a and b at once when two threads are allowed, else one after the other; the first
+// exception thrown is rethrown here. The calling thread runs `a`: glibc gives each thread a heap
+// arena of its own, and what a worker allocates and frees there is not reused by the calling
+// thread's later allocations (measured: 200 MB more at 4096 px when a worker built the solver).
+template <class A, class B>
+void run_both(A&& a, B&& b) {
+  std::exception_ptr thrown[2];
+  auto run = [&](int k) {
+    try {
+      if (k == 0)
+        a();
+      else
+        b();
+    } catch (...) {
+      thrown[k] = std::current_exception();
+    }
+  };
+#pragma omp parallel num_threads(2) if (omp_get_max_threads() >= 2)
+  {
+    if (omp_get_num_threads() < 2) {
+      run(0);
+      run(1);
+    } else {
+      run(omp_get_thread_num() == 0 ? 0 : 1);
+    }
+  }
+  for (const std::exception_ptr& e : thrown)
+    if (e) std::rethrow_exception(e);
+}
+
+// Target slopes, one solve; heights and figures into the level. `image`: as target_slopes.
 Eigen::VectorXd solve_heights(BlendingSolver& solver, const PlanarMesh& planar,
                               const ReliefOptions& options, ReliefLevel& level,
                               const NormalImage* image = nullptr,
                               const Points2* precomputed = nullptr) {
   Stage solve(options, "solve");
-  const Points2 slopes = precomputed ? *precomputed
-                         : image && options.params.facet_target == FacetTarget::Pixels
-                             ? facet_target_slopes(planar, *image, options.params.max_slope)
-                             : facet_target_slopes(planar, options.params.max_slope);
-  Eigen::VectorXd heights = solver.solve(slopes, options.params.delta, options.progress);
+  Eigen::VectorXd heights =
+      precomputed ? solver.solve(*precomputed, options.params.delta, options.progress)
+                  : solver.solve(target_slopes(planar, options, image), options.params.delta,
+                                 options.progress);
   solve.done();
   level.solve = solver.report();
   return heights;
@@ -628,8 +673,26 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options)
     ReliefLevel level;
     level.planar = adaptive_level_mesh(image, options, field, density, level,
                                        &density == &options.levels.back());
-    BlendingSolver solver = factor(level.planar, options);
-    level.heights = solve_heights(solver, level.planar, options, level, &image);
+    // The facets' targets need only the mesh and the image: one thread computes them while the
+    // other assembles and factorises, whose ordering and factorisation are serial (measured at
+    // 1024 px: targets 0.09 s on one core, factorisation 0.17 s).
+    // The solver keeps no copy of the mesh, and the slopes are freed once the right-hand side
+    // is assembled: 6 and 4 bytes a pixel at the solve's peak (4096 px).
+    std::optional<BlendingSolver> solver;
+    Points2 slopes;
+    run_both(
+        [&] {
+          solver.emplace(level.planar, options.params, BlendingSolver::WithoutMeshCopy{});
+        },
+        [&] { slopes = target_slopes(level.planar, options, &image); });
+    {
+      Stage solve(options, "solve");
+      level.heights = solver->solve(level.planar, std::move(slopes), options.params.delta,
+                                    options.progress);
+      solve.done();
+      level.solve = solver->report();
+    }
+    solver.reset();
     record_solver_times(level);
     finish_level(image, options, full_count, reference.empty() ? nullptr : &reference, level);
     if (options.levels.size() == 1) level.name.clear();

@@ -38,7 +38,9 @@ constexpr double kAlgebraicTolerance = 1e-12;
 struct BlendingSolver::Impl {
   ReliefParams params;
   detail::NormalMatrix matrix;
-  PlanarMesh mesh_copy;     // planar geometry, for right-hand sides of later solves
+  PlanarMesh mesh_copy;  // planar geometry for right-hand sides, unless WithoutMeshCopy
+  bool has_mesh_copy = false;
+  Eigen::Index vertices = 0, facets = 0;  // the mesh's
   bool gauge_free = false;  // nothing fixed and beta = 0: heights known up to a constant
   std::unique_ptr<detail::DctPreconditioner> dct;
   std::unique_ptr<detail::MultigridPreconditioner> multigrid;
@@ -61,18 +63,54 @@ struct BlendingSolver::Impl {
     if (gauge_free) z.array() -= z.mean();
   }
 
-  // `start` (may be null): the initial guess.
-  Eigen::VectorXd conjugate_gradients(const Eigen::VectorXd& b, const Eigen::VectorXd* start,
+  // `start` (may be null): the initial guess. b becomes CG's residual.
+  Eigen::VectorXd conjugate_gradients(Eigen::VectorXd b, const Eigen::VectorXd* start,
                                       const ProgressCallback& progress) {
     const detail::CsrRows a{matrix.size, matrix.size, matrix.row_start.data(),
                             matrix.columns.data(), matrix.values.data()};
     return detail::conjugate_gradients(
-        a, [this](const Eigen::VectorXd& r, Eigen::VectorXd& z) { apply_preconditioner(r, z); }, b,
-        tolerance, params.max_iterations, progress, report, start);
+        a, [this](const Eigen::VectorXd& r, Eigen::VectorXd& z) { apply_preconditioner(r, z); },
+        std::move(b), tolerance, params.max_iterations, progress, report, start);
+  }
+
+  // Heights of all vertices from the right-hand side b (free vertices), the solve's figures into
+  // the report; `t`: when the solve started.
+  Eigen::VectorXd solve_system(Eigen::VectorXd b, Clock::time_point t,
+                               const ProgressCallback& progress) {
+    Impl& m = *this;
+    if (m.gauge_free) b.array() -= b.mean();  // exact rhs is orthogonal to constants; drop round-off
+    Eigen::VectorXd x;
+    if (m.ldlt) {
+      x = m.ldlt->solve(b);
+      m.report.iterations = 0;
+      m.report.relative_residual = 0;
+    } else {
+      // With algebraic multigrid (large adaptive meshes, where the factorisation's re-solve cost
+      // only a right-hand side) a re-solve starts from the last heights: after an edit of the
+      // normals or delta they are close, and fewer iterations reach the same residual.
+      const bool warm = m.amg && m.last_solution.size() == b.size();
+      x = m.conjugate_gradients(std::move(b), warm ? &m.last_solution : nullptr, progress);
+      if (m.amg) m.last_solution = x;
+    }
+    if (!x.allFinite()) throw SolverError("the solve produced non-finite heights");
+    if (m.gauge_free) x.array() -= x.minCoeff();
+    Eigen::VectorXd heights = Eigen::VectorXd::Zero(m.vertices);
+    for (int i = 0; i < m.matrix.size; ++i) heights[m.matrix.free_to_vertex[i]] = x[i];
+    m.report.solve_seconds = seconds_since(t);
+    return heights;
   }
 };
 
 BlendingSolver::BlendingSolver(const PlanarMesh& mesh, const ReliefParams& params)
+    : BlendingSolver(mesh, params, WithoutMeshCopy{}) {
+  Impl& m = *impl_;
+  m.mesh_copy.vertices = mesh.vertices;
+  m.mesh_copy.triangles = mesh.triangles;
+  m.has_mesh_copy = true;
+}
+
+BlendingSolver::BlendingSolver(const PlanarMesh& mesh, const ReliefParams& params,
+                               WithoutMeshCopy)
     : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
   if (mesh.triangles.rows() == 0) throw InvalidInputError("the mesh has no triangles");
@@ -80,9 +118,8 @@ BlendingSolver::BlendingSolver(const PlanarMesh& mesh, const ReliefParams& param
   if (static_cast<Eigen::Index>(mesh.fixed.size()) != mesh.vertices.rows())
     throw InvalidInputError("the mesh's fixed flags do not match its vertices");
   m.params = params;
-  m.mesh_copy.vertices = mesh.vertices;
-  m.mesh_copy.triangles = mesh.triangles;
-  m.mesh_copy.fixed = mesh.fixed;
+  m.vertices = mesh.vertices.rows();
+  m.facets = mesh.triangles.rows();
 
   auto t = Clock::now();
   m.matrix = detail::assemble_normal_matrix(mesh, params.energy, params.beta);
@@ -177,33 +214,30 @@ const SolveReport& BlendingSolver::report() const { return impl_->report; }
 Eigen::VectorXd BlendingSolver::solve(const Points2& facet_slopes, double delta,
                                       const ProgressCallback& progress) {
   Impl& m = *impl_;
-  if (facet_slopes.rows() != m.mesh_copy.triangles.rows())
+  if (!m.has_mesh_copy)
+    throw InvalidInputError("the solver keeps no copy of its mesh: it needs the mesh to solve");
+  if (facet_slopes.rows() != m.facets)
     throw InvalidInputError("facet slopes do not match the mesh's facets");
   const auto t = Clock::now();
-  Eigen::VectorXd heights = Eigen::VectorXd::Zero(m.mesh_copy.vertices.rows());
-  if (m.matrix.size == 0) return heights;
-
+  if (m.matrix.size == 0) return Eigen::VectorXd::Zero(m.vertices);
   Eigen::VectorXd b = detail::assemble_rhs(m.matrix, m.mesh_copy, m.params.energy, facet_slopes,
                                            m.params.beta, delta);
-  if (m.gauge_free) b.array() -= b.mean();  // exact rhs is orthogonal to constants; drop round-off
-  Eigen::VectorXd x;
-  if (m.ldlt) {
-    x = m.ldlt->solve(b);
-    m.report.iterations = 0;
-    m.report.relative_residual = 0;
-  } else {
-    // With algebraic multigrid (large adaptive meshes, where the factorisation's re-solve cost
-    // only a right-hand side) a re-solve starts from the last heights: after an edit of the
-    // normals or delta they are close, and fewer iterations reach the same residual.
-    const bool warm = m.amg && m.last_solution.size() == b.size();
-    x = m.conjugate_gradients(b, warm ? &m.last_solution : nullptr, progress);
-    if (m.amg) m.last_solution = x;
-  }
-  if (!x.allFinite()) throw SolverError("the solve produced non-finite heights");
-  if (m.gauge_free) x.array() -= x.minCoeff();
-  for (int i = 0; i < m.matrix.size; ++i) heights[m.matrix.free_to_vertex[i]] = x[i];
-  m.report.solve_seconds = seconds_since(t);
-  return heights;
+  return m.solve_system(std::move(b), t, progress);
+}
+
+Eigen::VectorXd BlendingSolver::solve(const PlanarMesh& mesh, Points2&& facet_slopes, double delta,
+                                      const ProgressCallback& progress) {
+  Impl& m = *impl_;
+  if (mesh.vertices.rows() != m.vertices || mesh.triangles.rows() != m.facets)
+    throw InvalidInputError("the mesh is not the one the solver was built from");
+  if (facet_slopes.rows() != m.facets)
+    throw InvalidInputError("facet slopes do not match the mesh's facets");
+  const auto t = Clock::now();
+  if (m.matrix.size == 0) return Eigen::VectorXd::Zero(m.vertices);
+  Eigen::VectorXd b =
+      detail::assemble_rhs(m.matrix, mesh, m.params.energy, facet_slopes, m.params.beta, delta);
+  Points2().swap(facet_slopes);
+  return m.solve_system(std::move(b), t, progress);
 }
 
 }  // namespace basrelief

@@ -52,11 +52,16 @@ Eigen::Vector3d sample_normal(const NormalImage& image, double x, double y) {
   return len > 1e-12 ? Eigen::Vector3d(n / len) : Eigen::Vector3d::UnitZ();
 }
 
-PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& object_rho,
-                         const AdaptiveMeshOptions& options, AdaptiveMeshReport* report) {
+namespace {
+
+// adaptive_mesh with a density of its own: the background's is written into it, and it is freed
+// (with the other per-pixel arrays) before the triangulation, whose structure is the meshing's
+// peak (CGAL's faces and vertices: 25 bytes a pixel at the default density).
+PlanarMesh adaptive_mesh_of(const NormalImage& image, std::vector<float> rho,
+                            const AdaptiveMeshOptions& options, AdaptiveMeshReport* report) {
   const int w = image.width, h = image.height;
   const std::size_t n = image.pixel_count();
-  if (object_rho.size() != n) throw InvalidInputError("the density does not match the image");
+  if (rho.size() != n) throw InvalidInputError("the density does not match the image");
   if (std::find(image.foreground.begin(), image.foreground.end(), 1) == image.foreground.end())
     throw InvalidInputError("the image has no foreground pixels");
   if (!(options.density_scale > 0)) throw InvalidInputError("the density scale must be > 0");
@@ -67,7 +72,6 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& obj
 
   const std::uint8_t* fg = image.foreground.data();
   // Background density: spacing <= grading * (distance to the object).
-  std::vector<float> rho = object_rho;
   if (!options.cutout && options.background_grading > 0) {
     const std::vector<float> distance = distance_to(image.foreground, w, h);
     const double g2 =
@@ -237,6 +241,9 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& obj
     for (std::size_t s = 0; s < keys.size(); ++s) keys[s] = {morton(sites.position[s]), s};
     std::sort(keys.begin(), keys.end());
     detail::CvtSites sorted;
+    sorted.position.reserve(keys.size());
+    sorted.region.reserve(keys.size());
+    sorted.movable.reserve(keys.size());
     for (const auto& [key, s] : keys) {
       sorted.position.push_back(sites.position[s]);
       sorted.region.push_back(sites.region[s]);
@@ -246,37 +253,45 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& obj
   }
   t = Clock::now();
   detail::CvtDomain domain{w, h, rho.data(), region.data(), active.data()};
-  rep.cvt_energy =
-      detail::lloyd_relaxation(domain, sites, options.cvt_iterations, 5e-3, [&](int energies) {
+  detail::LloydResult lloyd = detail::lloyd_relaxation(
+      domain, sites, options.cvt_iterations, 5e-3,
+      [&](int energies) {
         progress(0.15 + 0.45 * std::min(1.0, energies / (options.cvt_iterations + 1.0)));
-      });
+      },
+      options.final_cvt_energy);
   progress(0.6);
-  rep.cvt_iterations = static_cast<int>(rep.cvt_energy.size()) - 1;
+  rep.cvt_energy = std::move(lloyd.energies);
+  rep.cvt_iterations = lloyd.iterations;
   rep.seconds_cvt = seconds_since(t);
+  for (auto* pixels : {&anchor, &active, &region}) std::vector<std::uint8_t>().swap(*pixels);
+  std::vector<float>().swap(rho);
 
   t = Clock::now();
-  std::vector<std::pair<Kernel::Point_2, int>> points;
-  points.reserve(sites.position.size());
-  for (std::size_t s = 0; s < sites.position.size(); ++s)
-    points.emplace_back(Kernel::Point_2(sites.position[s].x(), sites.position[s].y()),
-                        static_cast<int>(s));
-  Delaunay dt(points.begin(), points.end());
-
-  // Sites the triangulation kept (two sites at one position merge into one vertex).
+  // Sites the triangulation kept (two sites at one position merge into one vertex), and its
+  // faces; the triangulation itself is gone before the mesh's arrays are made.
   std::vector<int> vertex_of(sites.position.size(), -1);
   int count = 0;
-  for (auto v = dt.finite_vertices_begin(); v != dt.finite_vertices_end(); ++v)
-    vertex_of[v->info()] = 0;
-  for (std::size_t s = 0; s < sites.position.size(); ++s)
-    if (vertex_of[s] == 0) vertex_of[s] = count++;
   std::vector<std::array<int, 3>> faces;
-  faces.reserve(2 * sites.position.size());
-  for (auto f = dt.finite_faces_begin(); f != dt.finite_faces_end(); ++f) {
-    const int a = f->vertex(0)->info(), b = f->vertex(1)->info(), c = f->vertex(2)->info();
-    if (options.cutout && sites.region[a] == kBackground && sites.region[b] == kBackground &&
-        sites.region[c] == kBackground)
-      continue;
-    faces.push_back({a, b, c});
+  {
+    std::vector<std::pair<Kernel::Point_2, int>> points;
+    points.reserve(sites.position.size());
+    for (std::size_t s = 0; s < sites.position.size(); ++s)
+      points.emplace_back(Kernel::Point_2(sites.position[s].x(), sites.position[s].y()),
+                          static_cast<int>(s));
+    const Delaunay dt(points.begin(), points.end());
+    std::vector<std::pair<Kernel::Point_2, int>>().swap(points);
+    for (auto v = dt.finite_vertices_begin(); v != dt.finite_vertices_end(); ++v)
+      vertex_of[v->info()] = 0;
+    for (std::size_t s = 0; s < sites.position.size(); ++s)
+      if (vertex_of[s] == 0) vertex_of[s] = count++;
+    faces.reserve(dt.number_of_faces());
+    for (auto f = dt.finite_faces_begin(); f != dt.finite_faces_end(); ++f) {
+      const int a = f->vertex(0)->info(), b = f->vertex(1)->info(), c = f->vertex(2)->info();
+      if (options.cutout && sites.region[a] == kBackground && sites.region[b] == kBackground &&
+          sites.region[c] == kBackground)
+        continue;
+      faces.push_back({a, b, c});
+    }
   }
   // Deterministic order: CGAL's face order depends on its internal memory layout.
   for (auto& f : faces) std::rotate(f.begin(), std::min_element(f.begin(), f.end()), f.end());
@@ -311,6 +326,20 @@ PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& obj
   rep.sites = static_cast<std::size_t>(count);
   rep.seconds_delaunay = seconds_since(t);
   return mesh;
+}
+
+}  // namespace
+
+PlanarMesh adaptive_mesh(const NormalImage& image, const std::vector<float>& rho,
+                         const AdaptiveMeshOptions& options, AdaptiveMeshReport* report) {
+  if (rho.size() != image.pixel_count())
+    throw InvalidInputError("the density does not match the image");
+  return adaptive_mesh_of(image, rho, options, report);
+}
+
+PlanarMesh adaptive_mesh(const NormalImage& image, std::vector<float>&& rho,
+                         const AdaptiveMeshOptions& options, AdaptiveMeshReport* report) {
+  return adaptive_mesh_of(image, std::move(rho), options, report);
 }
 
 PlanarMesh adaptive_mesh_with_facets(const NormalImage& image, const std::vector<float>& rho,

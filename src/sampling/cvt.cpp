@@ -67,11 +67,11 @@ class SiteGrid {
       for (int k = start_[g0]; k < start_[g1 + 1]; ++k) {
         const float dx = x_[k] - px, dy = y_[k] - py;
         const float d2 = dx * dx + dy * dy;
-        // Ties go to the lower index, so the result does not depend on the search order.
-        if (d2 < best_d2 || (d2 == best_d2 && id_[k] < best)) {
-          best_d2 = d2;
-          best = id_[k];
-        }
+        // Ties go to the lower index, so the result does not depend on the search order. Without
+        // branches: which site wins is a coin toss the branch predictor loses.
+        const bool closer = (d2 < best_d2) | ((d2 == best_d2) & (id_[k] < best));
+        best_d2 = closer ? d2 : best_d2;
+        best = closer ? id_[k] : best;
       }
     }
   }
@@ -91,13 +91,15 @@ class SiteGrid {
 
 }  // namespace
 
-std::vector<double> lloyd_relaxation(const CvtDomain& domain, CvtSites& sites, int iterations,
-                                     double min_relative_decrease,
-                                     const std::function<void(int)>& after_iteration) {
+LloydResult lloyd_relaxation(const CvtDomain& domain, CvtSites& sites, int iterations,
+                             double min_relative_decrease,
+                             const std::function<void(int)>& after_iteration,
+                             bool energy_after_last) {
   const int w = domain.width, h = domain.height;
   const std::size_t n = sites.position.size();
-  std::vector<double> energies;
-  if (n == 0) return energies;
+  LloydResult result;
+  std::vector<double>& energies = result.energies;
+  if (n == 0) return result;
   std::vector<double> mass(n), sx(n), sy(n);
   // Pixels are labelled with their nearest site in parallel, a band of rows at a time, and then
   // summed into the sites in scan order by one thread: the sums are the same whatever the number
@@ -110,6 +112,7 @@ std::vector<double> lloyd_relaxation(const CvtDomain& domain, CvtSites& sites, i
   double energy = 0;
 
   for (int it = 0; it <= iterations; ++it) {
+    if (it == iterations && !energy_after_last) break;
     const SiteGrid fine(sites.position, w, h, 2.0), coarse(sites.position, w, h, 16.0);
     std::fill(mass.begin(), mass.end(), 0.0);
     std::fill(sx.begin(), sx.end(), 0.0);
@@ -185,8 +188,9 @@ std::vector<double> lloyd_relaxation(const CvtDomain& domain, CvtSites& sites, i
       const std::size_t i = static_cast<std::size_t>(r) * w + c;
       if (domain.active[i] && domain.region[i] == sites.region[s]) sites.position[s] = centroid;
     }
+    ++result.iterations;
   }
-  return energies;
+  return result;
 }
 
 }  // namespace basrelief::detail

@@ -29,11 +29,21 @@ struct CvtDomain {
   const std::uint8_t* active = nullptr;  // width * height: 1 = pixel takes part
 };
 
+/// What lloyd_relaxation did.
+struct LloydResult {
+  /// The energy before each step, and after the last when it was asked for or when it stopped
+  /// the relaxation.
+  std::vector<double> energies;
+  int iterations = 0;  ///< Lloyd steps done (sites moved).
+};
+
 /// Runs at most `iterations` Lloyd steps, stopping once the energy falls by less than
-/// `min_relative_decrease`. Returns the energy before each step and after the last.
+/// `min_relative_decrease`. The energy after the last step costs a labelling pass as long as a
+/// step and decides nothing: it is measured only with `energy_after_last`.
 /// `after_iteration` (may be empty) is called with the number of energies computed so far.
-std::vector<double> lloyd_relaxation(const CvtDomain& domain, CvtSites& sites, int iterations,
-                                     double min_relative_decrease = 1e-3,
-                                     const std::function<void(int)>& after_iteration = {});
+LloydResult lloyd_relaxation(const CvtDomain& domain, CvtSites& sites, int iterations,
+                             double min_relative_decrease = 1e-3,
+                             const std::function<void(int)>& after_iteration = {},
+                             bool energy_after_last = true);
 
 }  // namespace basrelief::detail
