@@ -261,6 +261,39 @@ TEST(Reconstruct, ResolveWithNewDeltaMatchesFreshSolve) {
   EXPECT_GT(second.maxCoeff(), first.maxCoeff() + 1.0);
 }
 
+// Issue 14: a solver without its copy of the mesh, given the mesh and the slopes to solve, gives
+// the heights of one with the copy, bit for bit, for the direct and the iterative routes; it
+// refuses a solve without the mesh, and a mesh of another size.
+TEST(Reconstruct, SolverWithoutMeshCopyGivesTheSameHeights) {
+  const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 96, 80);
+  const std::vector<float> rho =
+      br::density_from_distance(br::feature_distance(br::detect_features(image)), 5.0 / 9);
+  const br::PlanarMesh mesh = br::adaptive_mesh(image, rho);
+  for (br::SolverKind kind : {br::SolverKind::Direct, br::SolverKind::Multigrid}) {
+    br::ReliefParams params;
+    params.solver = kind;
+    params.tolerance = 1e-10;
+    const br::Points2 slopes = br::facet_target_slopes(mesh, image, params.max_slope);
+    br::BlendingSolver copying(mesh, params);
+    const Eigen::VectorXd expected = copying.solve(slopes, params.delta);
+    br::BlendingSolver lean(mesh, params, br::BlendingSolver::WithoutMeshCopy{});
+    br::Points2 moved = slopes;
+    const Eigen::VectorXd z = lean.solve(mesh, std::move(moved), params.delta);
+    EXPECT_EQ(moved.rows(), 0);  // freed once the right-hand side was assembled
+    EXPECT_TRUE(z == expected) << lean.report().solver;
+    EXPECT_EQ(lean.report().solver, copying.report().solver);
+    EXPECT_GT(z.maxCoeff(), 1.0);
+    EXPECT_THROW(lean.solve(slopes, params.delta), br::InvalidInputError);
+    br::PlanarMesh other = mesh;
+    other.triangles.conservativeResize(mesh.triangles.rows() - 1, 3);
+    EXPECT_THROW(lean.solve(other, br::Points2(slopes.topRows(other.triangles.rows())),
+                            params.delta),
+                 br::InvalidInputError);
+    // The copying solver takes the mesh too.
+    EXPECT_TRUE(copying.solve(mesh, br::Points2(slopes), params.delta) == expected);
+  }
+}
+
 TEST(Reconstruct, NonConvergenceIsAnErrorNotNaN) {
   const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 200, 200);
   br::ReliefParams params;

@@ -267,6 +267,43 @@ TEST(AdaptiveMesh, OneAndTwoThreadsGiveTheSameMeshBitForBit) {
   EXPECT_TRUE(meshes[0].normals == meshes[1].normals);
 }
 
+// Issue 14: the energy after the last Lloyd step costs a labelling pass and decides nothing, so
+// without it the mesh is the same to the last bit, and only the report's last energy is missing.
+// The density given away (the rvalue overload, which frees it before the triangulation) gives the
+// same mesh as the density lent.
+TEST(AdaptiveMesh, FinalEnergyAndGivenDensityDoNotChangeTheMesh) {
+  const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 240, 200);
+  const std::vector<float> rho =
+      br::density_from_distance(br::feature_distance(br::detect_features(image)), 5.0 / 9);
+  br::AdaptiveMeshOptions with, without;
+  without.final_cvt_energy = false;
+  br::AdaptiveMeshReport a, b, c;
+  const br::PlanarMesh lent = br::adaptive_mesh(image, rho, with, &a);
+  std::vector<float> copy = rho;
+  const br::PlanarMesh given = br::adaptive_mesh(image, std::move(copy), without, &b);
+  EXPECT_TRUE(copy.empty());
+  ASSERT_EQ(a.cvt_iterations, 3);  // the default: the limit stopped it, not the energy
+  EXPECT_EQ(b.cvt_iterations, 3);
+  ASSERT_EQ(a.cvt_energy.size(), 4u);
+  ASSERT_EQ(b.cvt_energy.size(), 3u);
+  for (std::size_t i = 0; i < 3; ++i) EXPECT_EQ(a.cvt_energy[i], b.cvt_energy[i]);
+  EXPECT_TRUE(lent.vertices == given.vertices);
+  EXPECT_TRUE(lent.triangles == given.triangles);
+  EXPECT_TRUE(lent.normals == given.normals);
+  EXPECT_TRUE(lent.fixed == given.fixed);
+  // One step fewer allowed: the mesh is that of a run stopped there, the energies its first ones.
+  without.cvt_iterations = 2;
+  const br::PlanarMesh shorter = br::adaptive_mesh(image, rho, without, &c);
+  EXPECT_EQ(c.cvt_iterations, 2);
+  ASSERT_EQ(c.cvt_energy.size(), 2u);
+  EXPECT_EQ(c.cvt_energy[1], a.cvt_energy[1]);
+  EXPECT_FALSE(shorter.vertices.rows() == lent.vertices.rows() && shorter.vertices == lent.vertices);
+  // A density of the wrong size is refused by both overloads.
+  EXPECT_THROW(br::adaptive_mesh(image, std::vector<float>(10, 1.0f)), br::InvalidInputError);
+  const std::vector<float> wrong(10, 1.0f);
+  EXPECT_THROW(br::adaptive_mesh(image, wrong), br::InvalidInputError);
+}
+
 TEST(AdaptiveMesh, LloydLowersTheCvtEnergy) {
   const br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 128, 128);
   const Adaptive a = adaptive(image, 5.0 / 9.0);
