@@ -151,6 +151,10 @@ Points2 target_slopes(const PlanarMesh& planar, const ReliefOptions& options,
              : facet_target_slopes(planar, options.params.max_slope);
 }
 
+// Adaptive meshes with fewer vertices get their facets' targets beside the factorisation (see
+// make_relief); about BlendingSolver's kAlgebraicAbove unknowns, with the background's vertices.
+constexpr Eigen::Index kBesideFactorisationBelow = 350000;
+
 // Runs a and b at once when two threads are allowed, else one after the other; the first
 // exception thrown is rethrown here. The calling thread runs `a`: glibc gives each thread a heap
 // arena of its own, and what a worker allocates and frees there is not reused by the calling
@@ -678,13 +682,20 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options)
     // 1024 px: targets 0.09 s on one core, factorisation 0.17 s).
     // The solver keeps no copy of the mesh, and the slopes are freed once the right-hand side
     // is assembled: 6 and 4 bytes a pixel at the solve's peak (4096 px).
+    // Large meshes (about where Auto turns from LDL^T to AMG, whose set-up runs on both threads)
+    // get their slopes after the set-up instead, whose peak they would raise by 5 bytes a pixel.
     std::optional<BlendingSolver> solver;
     Points2 slopes;
-    run_both(
-        [&] {
-          solver.emplace(level.planar, options.params, BlendingSolver::WithoutMeshCopy{});
-        },
-        [&] { slopes = target_slopes(level.planar, options, &image); });
+    auto build = [&] {
+      solver.emplace(level.planar, options.params, BlendingSolver::WithoutMeshCopy{});
+    };
+    auto targets = [&] { slopes = target_slopes(level.planar, options, &image); };
+    if (level.planar.vertices.rows() < kBesideFactorisationBelow) {
+      run_both(build, targets);
+    } else {
+      build();
+      targets();
+    }
     {
       Stage solve(options, "solve");
       level.heights = solver->solve(level.planar, std::move(slopes), options.params.delta,

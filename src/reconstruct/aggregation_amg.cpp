@@ -216,21 +216,98 @@ CsrMatrix smoothed_interpolation(const CsrView& a, const std::vector<double>& d,
   });
 }
 
-// a b row by row (Gustavson, with a dense accumulator).
-CsrMatrix product(const CsrView& a, const CsrView& b) {
-  return build_rows(a.rows, b.cols, [&](int row, Accumulator& acc) {
-    for (int e = a.start[row]; e < a.start[row + 1]; ++e) {
-      const int i = a.column[e];
-      const double v = a.value[e];
-      for (int f = b.start[i]; f < b.start[i + 1]; ++f) acc.add(b.column[f], v * b.value[f]);
-    }
-  });
-}
-
-// R (A P): half the work of the triple product row by row, since P's rows are wide.
+// R (A P): half the work of the triple product row by row, since P's rows are wide. A P whole
+// was the set-up's largest array (12 bytes a pixel at 4096 px): each block of coarse rows computes
+// instead the rows of A P that its rows of R read (fine rows near each other along the Z-order
+// numbering, few of them computed by two blocks), once per pass, into a buffer of its own. Each
+// row of A P and each sum over them is formed as the product of A and P row by row formed it, in the same order, so the
+// coarse matrix is the same to the last bit.
 CsrMatrix galerkin(const CsrView& r, const CsrView& a, const CsrView& p) {
-  const CsrMatrix ap = product(a, p);
-  return product(r, ap.view());
+  struct ApRows {
+    std::vector<int> slot;     // fine row -> its row in this buffer, -1 if not computed
+    std::vector<int> touched;  // the fine rows computed
+    std::vector<int> start{0}, column;
+    std::vector<double> value;
+  };
+  // The rows of A P that R's rows lo..hi - 1 read.
+  auto prepare = [&](ApRows& ap, Accumulator& acc, int lo, int hi) {
+    for (int f : ap.touched) ap.slot[f] = -1;
+    ap.touched.clear();
+    ap.start.assign(1, 0);
+    ap.column.clear();
+    ap.value.clear();
+    for (int row = lo; row < hi; ++row)
+      for (int e = r.start[row]; e < r.start[row + 1]; ++e) {
+        const int i = r.column[e];
+        if (ap.slot[i] >= 0) continue;
+        ap.slot[i] = static_cast<int>(ap.touched.size());
+        ap.touched.push_back(i);
+        for (int g = a.start[i]; g < a.start[i + 1]; ++g) {
+          const int j = a.column[g];
+          const double v = a.value[g];
+          for (int f = p.start[j]; f < p.start[j + 1]; ++f) acc.add(p.column[f], v * p.value[f]);
+        }
+        std::sort(acc.touched.begin(), acc.touched.end());
+        for (int c : acc.touched) {
+          ap.column.push_back(c);
+          ap.value.push_back(acc.sum[c]);
+        }
+        ap.start.push_back(static_cast<int>(ap.column.size()));
+        acc.clear();
+      }
+  };
+  auto row = [&](const ApRows& ap, int i, Accumulator& acc) {
+    for (int e = r.start[i]; e < r.start[i + 1]; ++e) {
+      const int k = ap.slot[r.column[e]];
+      const double v = r.value[e];
+      for (int f = ap.start[k]; f < ap.start[k + 1]; ++f) acc.add(ap.column[f], v * ap.value[f]);
+    }
+  };
+  const int rows = r.rows;
+  const int blocks = (rows + kRowBlock - 1) / kRowBlock;
+  CsrMatrix m;
+  m.rows = rows;
+  m.cols = p.cols;
+  m.start.assign(static_cast<std::size_t>(rows) + 1, 0);
+  // As build_rows: a count pass, then a pass writing the rows in place.
+#pragma omp parallel if (a.rows >= kParallelRows)
+  {
+    Accumulator acc(p.cols);
+    ApRows ap;
+    ap.slot.assign(static_cast<std::size_t>(a.rows), -1);
+#pragma omp for schedule(dynamic, 1)
+    for (int b = 0; b < blocks; ++b) {
+      const int lo = b * kRowBlock, hi = std::min(rows, (b + 1) * kRowBlock);
+      prepare(ap, acc, lo, hi);
+      for (int i = lo; i < hi; ++i) {
+        row(ap, i, acc);
+        m.start[static_cast<std::size_t>(i) + 1] = static_cast<int>(acc.touched.size());
+        acc.clear();
+      }
+    }
+#pragma omp single
+    {
+      for (int i = 0; i < rows; ++i) m.start[i + 1] += m.start[i];
+      m.column.resize(static_cast<std::size_t>(m.start[rows]));
+      m.value.resize(m.column.size());
+    }
+#pragma omp for schedule(dynamic, 1)
+    for (int b = 0; b < blocks; ++b) {
+      const int lo = b * kRowBlock, hi = std::min(rows, (b + 1) * kRowBlock);
+      prepare(ap, acc, lo, hi);
+      for (int i = lo; i < hi; ++i) {
+        row(ap, i, acc);
+        std::sort(acc.touched.begin(), acc.touched.end());
+        int at = m.start[i];
+        for (int c : acc.touched) {
+          m.column[at] = c;
+          m.value[at++] = acc.sum[c];
+        }
+        acc.clear();
+      }
+    }
+  }
+  return m;
 }
 
 // One Gauss-Seidel sweep on a x = b, forward or backward, inside fixed blocks of rows; across
