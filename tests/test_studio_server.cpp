@@ -68,17 +68,23 @@ class Studio {
     port_ = std::stoi(line.substr(colon + 1));
   }
   ~Studio() {
-    if (pid_ > 0) {
-      ::kill(pid_, SIGTERM);
-      int status = 0;
-      ::waitpid(pid_, &status, 0);
-    }
+    if (pid_ > 0) stop();
   }
-  // Stops the server with SIGTERM and returns its exit status (0 when it stopped cleanly).
+  // Stops the server with SIGTERM and returns its exit status (0 when it stopped cleanly). A
+  // server still running 20 s later is killed (status 128 + 9), so that a hung server fails its
+  // test instead of outliving it.
   int stop() {
     ::kill(pid_, SIGTERM);
     int status = 0;
-    ::waitpid(pid_, &status, 0);
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+    while (::waitpid(pid_, &status, WNOHANG) == 0) {
+      if (std::chrono::steady_clock::now() > deadline) {
+        ::kill(pid_, SIGKILL);
+        ::waitpid(pid_, &status, 0);
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
     pid_ = -1;
     return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
   }
@@ -472,3 +478,35 @@ TEST(StudioServer, TwentyConcurrentSessions) {
 }
 
 }  // namespace
+
+// `basrelief studio` starts basrelief-studio from its own folder: without it, one line and exit
+// 2, not a crash; bad options are refused by the launcher itself, before anything starts.
+TEST(StudioServer, TheLauncherSaysWhenItsServerIsMissing) {
+  bt::TempDir dir;
+  const std::string alone = dir.file("basrelief");
+  std::filesystem::copy_file(BASRELIEF_CLI, alone);
+  std::filesystem::permissions(alone, std::filesystem::perms::owner_exec,
+                               std::filesystem::perm_options::add);
+  bt::TempDir logs;
+  const bt::CliRun missing = bt::run_cli(alone, "studio --port 0", logs);
+  EXPECT_EQ(missing.exit_code, 2);
+  EXPECT_NE(missing.err.find("cannot start the studio's server " + dir.file("basrelief-studio")),
+            std::string::npos)
+      << missing.err;
+  EXPECT_EQ(std::count(missing.err.begin(), missing.err.end(), '\n'), 1) << missing.err;
+  const bt::CliRun bad_port = bt::run_cli(alone, "studio --port 70000", logs);
+  EXPECT_EQ(bad_port.exit_code, 2);
+  EXPECT_NE(bad_port.err.find("--port"), std::string::npos) << bad_port.err;
+}
+
+// A SIGTERM that lands between the server's bind and its listen loop used to be lost, and the
+// server then served for ever (seen as a 180 s timeout of a test that only starts and stops
+// it). Stopped right after starting, many times, it must exit 0 each time.
+TEST(StudioServer, StopsWhenTerminatedRightAfterItStarts) {
+  for (int i = 0; i < 30; ++i) {
+    Studio studio;
+    const auto start = std::chrono::steady_clock::now();
+    EXPECT_EQ(studio.stop(), 0) << "run " << i;
+    EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(20)) << "run " << i;
+  }
+}
