@@ -64,12 +64,16 @@ CsrMatrix build_rows(int rows, int cols, RowFn row) {
         m.start[static_cast<std::size_t>(i) + 1] = static_cast<int>(acc.touched.size());
         acc.clear();
       }
-#pragma omp single
+    // The calling thread allocates the rows (master, not single; the loop above ends in a
+    // barrier): glibc gives each thread a heap arena of its own, and a worker's does not reuse
+    // what the caller's heap holds free.
+#pragma omp master
     {
       for (int i = 0; i < rows; ++i) m.start[i + 1] += m.start[i];
       m.column.resize(static_cast<std::size_t>(m.start[rows]));
       m.value.resize(m.column.size());
     }
+#pragma omp barrier
 #pragma omp for schedule(dynamic, 1)
     for (int b = 0; b < blocks; ++b)
       for (int i = b * kRowBlock; i < std::min(rows, (b + 1) * kRowBlock); ++i) {
@@ -285,12 +289,16 @@ CsrMatrix galerkin(const CsrView& r, const CsrView& a, const CsrView& p) {
         acc.clear();
       }
     }
-#pragma omp single
+    // The calling thread allocates the rows (master, not single; the loop above ends in a
+    // barrier): glibc gives each thread a heap arena of its own, and a worker's does not reuse
+    // what the caller's heap holds free.
+#pragma omp master
     {
       for (int i = 0; i < rows; ++i) m.start[i + 1] += m.start[i];
       m.column.resize(static_cast<std::size_t>(m.start[rows]));
       m.value.resize(m.column.size());
     }
+#pragma omp barrier
 #pragma omp for schedule(dynamic, 1)
     for (int b = 0; b < blocks; ++b) {
       const int lo = b * kRowBlock, hi = std::min(rows, (b + 1) * kRowBlock);
