@@ -58,7 +58,8 @@ struct Grid {
     return p;
   }
 
-  // Calls visit(tri, k) for each facet containing pixel u (u = tri[k]), in increasing facet index.
+  // Calls visit(tri, k, qc, qr, t) for each facet containing pixel u (u = tri[k]; triangle t of
+  // the quad at (qc, qr)), in increasing facet index.
   template <class Visit>
   void for_each_facet(int u, Visit&& visit) const {
     const int c = u % w, r = u / w;
@@ -69,9 +70,36 @@ struct Grid {
           int tri[3];
           triangle(qc, qr, t, tri);
           for (int k = 0; k < 3; ++k)
-            if (tri[k] == u) visit(tri, k);
+            if (tri[k] == u) visit(tri, k, qc, qr, t);
         }
       }
+  }
+};
+
+// The facets' terms. Under the gradient energy they depend on the corners' differences only,
+// which on the pixel grid are exact (+-1 or 0 for any c + 0.5 below 2^52): the two triangles of
+// the first quad give every facet's terms bit for bit, and facet_terms, three quarters of the
+// assembly's instructions at 1024 px (484M of 1.1G, callgrind), runs twice instead of six times
+// a facet. The paper energy's C depends on the corners' mean, whose rounding varies with the
+// position: computed per facet as before.
+struct GridTerms {
+  const Grid& grid;
+  Energy energy;
+  detail::FacetTerms shape[2];
+  GridTerms(const Grid& g, Energy e) : grid(g), energy(e) {
+    for (int t = 0; t < 2; ++t) {
+      int tri[3];
+      grid.triangle(0, 0, t, tri);
+      shape[t] = detail::facet_terms(grid.corners(tri), energy);
+    }
+  }
+  [[nodiscard]] bool shared() const { return energy == Energy::Gradient; }
+  // Terms of the triangle tri (triangle t of its quad); scratch holds them when they are not
+  // shared.
+  const detail::FacetTerms& of(const int tri[3], int t, detail::FacetTerms& scratch) const {
+    if (shared()) return shape[t];
+    scratch = detail::facet_terms(grid.corners(tri), energy);
+    return scratch;
   }
 };
 
@@ -110,6 +138,60 @@ Eigen::VectorXd through_mesh(const NormalImage& image, const ReliefParams& param
   }
   return heights;
 }
+
+// A pixel's row of the normal matrix and its facets, for one of the nine border classes (first,
+// inner or last column, times the same for rows), with every neighbour taken as free.
+struct Stencil {
+  struct Facet {
+    int dc, dr, t, k;  // quad (c + dc, r + dr), its triangle t, the pixel's corner k there
+  };
+  int size = 0;
+  int offset[7] = {};  // pixel offsets, increasing
+  double value[7] = {};
+  int facets = 0;
+  Facet facet[6] = {};  // in increasing facet index
+  double area = 0;      // a third of the area of the facets around, as vertex_areas sums it
+};
+
+struct Stencils {
+  const Grid& grid;
+  Stencil classes[9];
+
+  Stencils(const Grid& g, const GridTerms& terms, double beta) : grid(g) {
+    for (int cc = 0; cc < 3; ++cc)
+      for (int rc = 0; rc < 3; ++rc) {
+        // A pixel of the class, if the image has one (no inner column when it is 2 wide).
+        const int c = cc == 0 ? 0 : cc == 1 ? 1 : g.w - 1, r = rc == 0 ? 0 : rc == 1 ? 1 : g.h - 1;
+        if ((cc == 1 && g.w < 3) || (rc == 1 && g.h < 3)) continue;
+        const int u = r * g.w + c;
+        Stencil& st = classes[cc * 3 + rc];
+        Row row;  // the gather of the mesh route's order, as it was done for every pixel
+        row.at(u);
+        detail::FacetTerms scratch;
+        g.for_each_facet(u, [&](const int tri[3], int k, int qc, int qr, int t) {
+          const detail::FacetTerms& ft = terms.of(tri, t, scratch);
+          for (int j = 0; j < 3; ++j) row.at(tri[j]) += ft.K(k, j);
+          const Eigen::Matrix<double, 3, 2> p = g.corners(tri);
+          const Eigen::Vector2d e1 = p.row(1) - p.row(0), e2 = p.row(2) - p.row(0);
+          st.area += std::abs(e1.x() * e2.y() - e1.y() * e2.x()) / 6.0;
+          st.facet[st.facets++] = {qc - c, qr - r, t, k};
+        });
+        if (beta != 0) row.at(u) += beta * st.area;
+        row.sort();
+        st.size = row.size;
+        for (int e = 0; e < row.size; ++e) {
+          st.offset[e] = row.columns[e] - u;
+          st.value[e] = row.values[e];
+        }
+      }
+  }
+
+  [[nodiscard]] const Stencil& of(int u) const { return of(u % grid.w, u / grid.w); }
+  [[nodiscard]] const Stencil& of(int c, int r) const {
+    const int cc = c == 0 ? 0 : c == grid.w - 1 ? 2 : 1, rc = r == 0 ? 0 : r == grid.h - 1 ? 2 : 1;
+    return classes[cc * 3 + rc];
+  }
+};
 
 }  // namespace
 
@@ -171,40 +253,37 @@ Eigen::VectorXd reconstruct_grid_heights(const NormalImage& image, const ReliefP
                   (params.solver == SolverKind::Auto && n >= detail::kDirectBelow));
   if (!multigrid) return through_mesh(image, params, options, report);
 
-  // Rows: pattern and size first, then the values, each row gathered from its facets.
-  std::vector<double> area(static_cast<std::size_t>(n), 0.0);
+  // Rows. A row's entry (i, j) sums K over the facets holding both pixels, in facet order, and
+  // its diagonal sums over every facet around i: the values depend on which facets exist (the
+  // image's border) and not on which neighbours are free, which only decides which entries are
+  // kept. So the rows of the nine border classes are gathered once as before, and each pixel's
+  // row is its class's with the fixed neighbours left out: the same sums, without the per-pixel
+  // gather that was 0.7G of the 1024 px run's 3.9G instructions (callgrind).
+  const GridTerms facet_terms(grid, params.energy);
+  const Stencils stencils(grid, facet_terms, params.beta);
   a.row_start.assign(static_cast<std::size_t>(n) + 1, 0);
 #pragma omp parallel for schedule(static)
   for (int i = 0; i < n; ++i) {
-    Row row;
-    row.at(i);
-    grid.for_each_facet(a.free_to_vertex[i], [&](const int tri[3], int) {
-      for (int j = 0; j < 3; ++j)
-        if (a.vertex_to_free[tri[j]] >= 0) row.at(a.vertex_to_free[tri[j]]);
-    });
-    a.row_start[i + 1] = row.size;
+    const int u = a.free_to_vertex[i];
+    const Stencil& st = stencils.of(u);
+    int size = 0;
+    for (int e = 0; e < st.size; ++e) size += fg[u + st.offset[e]] ? 1 : 0;
+    a.row_start[i + 1] = size;
   }
   for (int i = 0; i < n; ++i) a.row_start[i + 1] += a.row_start[i];
   a.columns.resize(static_cast<std::size_t>(a.row_start[n]));
   a.values.resize(a.columns.size());
 #pragma omp parallel for schedule(static)
   for (int i = 0; i < n; ++i) {
-    Row row;
-    row.at(i);
-    double vertex_area = 0;
-    grid.for_each_facet(a.free_to_vertex[i], [&](const int tri[3], int k) {
-      const Eigen::Matrix<double, 3, 2> p = grid.corners(tri);
-      const detail::FacetTerms terms = detail::facet_terms(p, params.energy);
-      for (int j = 0; j < 3; ++j)
-        if (a.vertex_to_free[tri[j]] >= 0) row.at(a.vertex_to_free[tri[j]]) += terms.K(k, j);
-      const Eigen::Vector2d e1 = p.row(1) - p.row(0), e2 = p.row(2) - p.row(0);
-      vertex_area += std::abs(e1.x() * e2.y() - e1.y() * e2.x()) / 6.0;  // as vertex_areas
-    });
-    area[static_cast<std::size_t>(i)] = vertex_area;
-    if (params.beta != 0) row.at(i) += params.beta * vertex_area;
-    row.sort();
-    std::copy_n(row.columns, row.size, a.columns.begin() + a.row_start[i]);
-    std::copy_n(row.values, row.size, a.values.begin() + a.row_start[i]);
+    const int u = a.free_to_vertex[i];
+    const Stencil& st = stencils.of(u);
+    std::size_t at = static_cast<std::size_t>(a.row_start[i]);
+    for (int e = 0; e < st.size; ++e) {
+      const int v = u + st.offset[e];
+      if (!fg[v]) continue;
+      a.columns[at] = a.vertex_to_free[v];  // increasing with v: the row stays sorted
+      a.values[at++] = st.value[e];
+    }
   }
   SolveReport figures;
   figures.solver = "cg-multigrid";
@@ -227,23 +306,54 @@ Eigen::VectorXd reconstruct_grid_heights(const NormalImage& image, const ReliefP
   t = Clock::now();
   Eigen::VectorXd b(n);
   const bool shift = params.beta != 0 && params.delta != 0;
-#pragma omp parallel for schedule(static)
-  for (int i = 0; i < n; ++i) {
-    double sum = 0;
-    grid.for_each_facet(a.free_to_vertex[i], [&](const int tri[3], int k) {
-      Eigen::Vector3d normal_sum = Eigen::Vector3d::Zero();
-      for (int j = 0; j < 3; ++j) normal_sum += image.normals[tri[j]].cast<double>();
-      const Eigen::Vector2d g = detail::clamped_slope(normal_sum, params.max_slope);
-      const detail::FacetTerms terms = detail::facet_terms(grid.corners(tri), params.energy);
-      const Eigen::Vector3d local = terms.C * g;
-      sum += local[k];
-    });
-    if (shift) sum += params.beta * params.delta * area[static_cast<std::size_t>(i)];
-    b[i] = sum;
+  // Each facet's target slope once (it was once per corner, three times) into a band of quad
+  // rows, then gathered per pixel as before: the same values summed in the same order. Only
+  // facets with an object corner are needed (the others touch no row).
+  constexpr int kBand = 16;
+  const int bands = (h + kBand - 1) / kBand, quads_w = w - 1;
+#pragma omp parallel
+  {
+    std::vector<Eigen::Vector2d> slope;
+    detail::FacetTerms scratch;
+#pragma omp for schedule(static)
+    for (int band = 0; band < bands; ++band) {
+      const int r0 = band * kBand, r_end = std::min(h, r0 + kBand);
+      const int q0 = std::max(0, r0 - 1), q1 = std::min(h - 1, r_end);  // quad rows [q0, q1)
+      slope.resize(static_cast<std::size_t>(q1 - q0) * quads_w * 2);
+      for (int qr = q0; qr < q1; ++qr)
+        for (int qc = 0; qc < quads_w; ++qc)
+          for (int tt = 0; tt < 2; ++tt) {
+            int tri[3];
+            grid.triangle(qc, qr, tt, tri);
+            if (!(fg[tri[0]] || fg[tri[1]] || fg[tri[2]])) continue;
+            Eigen::Vector3d normal_sum = Eigen::Vector3d::Zero();
+            for (int j = 0; j < 3; ++j) normal_sum += image.normals[tri[j]].cast<double>();
+            slope[(static_cast<std::size_t>(qr - q0) * quads_w + qc) * 2 + tt] =
+                detail::clamped_slope(normal_sum, params.max_slope);
+          }
+      for (int r = r0; r < r_end; ++r)
+        for (int c = 0; c < w; ++c) {
+          const int u = r * w + c, i = a.vertex_to_free[u];
+          if (i < 0) continue;
+          const Stencil& st = stencils.of(c, r);
+          double sum = 0;
+          for (int f = 0; f < st.facets; ++f) {
+            const Stencil::Facet& facet = st.facet[f];
+            const int qc = c + facet.dc, qr = r + facet.dr;
+            const Eigen::Vector2d& g =
+                slope[(static_cast<std::size_t>(qr - q0) * quads_w + qc) * 2 + facet.t];
+            int tri[3] = {};
+            if (!facet_terms.shared()) grid.triangle(qc, qr, facet.t, tri);
+            const Eigen::Vector3d local = facet_terms.of(tri, facet.t, scratch).C * g;
+            sum += local[facet.k];
+          }
+          if (shift) sum += params.beta * params.delta * st.area;
+          b[i] = sum;
+        }
+    }
   }
   if (gauge_free) b.array() -= b.mean();
-  std::vector<double>().swap(area);  // neither is needed while CG runs
-  std::vector<int>().swap(a.vertex_to_free);
+  std::vector<int>().swap(a.vertex_to_free);  // not needed while CG runs
   Eigen::VectorXd x = detail::conjugate_gradients(
       view,
       [&](const Eigen::VectorXd& r, Eigen::VectorXd& z) {
