@@ -155,9 +155,10 @@ struct Stencil {
 
 struct Stencils {
   const Grid& grid;
+  detail::Divider by_width;
   Stencil classes[9];
 
-  Stencils(const Grid& g, const GridTerms& terms, double beta) : grid(g) {
+  Stencils(const Grid& g, const GridTerms& terms, double beta) : grid(g), by_width(g.w) {
     for (int cc = 0; cc < 3; ++cc)
       for (int rc = 0; rc < 3; ++rc) {
         // A pixel of the class, if the image has one (no inner column when it is 2 wide).
@@ -186,7 +187,10 @@ struct Stencils {
       }
   }
 
-  [[nodiscard]] const Stencil& of(int u) const { return of(u % grid.w, u / grid.w); }
+  [[nodiscard]] const Stencil& of(int u) const {
+    const int r = by_width(u);
+    return of(u - r * grid.w, r);
+  }
   [[nodiscard]] const Stencil& of(int c, int r) const {
     const int cc = c == 0 ? 0 : c == grid.w - 1 ? 2 : 1, rc = r == 0 ? 0 : r == grid.h - 1 ? 2 : 1;
     return classes[cc * 3 + rc];
@@ -295,7 +299,7 @@ Eigen::VectorXd reconstruct_grid_heights(const NormalImage& image, const ReliefP
   t = Clock::now();
   std::vector<int> site(static_cast<std::size_t>(n));
   for (int i = 0; i < n; ++i) {
-    const int c = a.free_to_vertex[i] % w, r = a.free_to_vertex[i] / w;
+    const int r = stencils.by_width(a.free_to_vertex[i]), c = a.free_to_vertex[i] - r * w;
     site[static_cast<std::size_t>(i)] = (r1 - r) * lattice_w + (c - c0);
   }
   const detail::CsrRows view{n, n, a.row_start.data(), a.columns.data(), a.values.data()};

@@ -39,6 +39,7 @@ struct Level {
 // sorted afterwards would give, without the list.
 Interpolation interpolation(const std::vector<int>& site, int width, int height,
                             std::vector<int>& coarse_site, int& coarse_width, int& coarse_height) {
+  const Divider by_width(width);
   coarse_width = width / 2 + 1;
   coarse_height = height / 2 + 1;
   struct Weight {
@@ -58,7 +59,8 @@ Interpolation interpolation(const std::vector<int>& site, int width, int height,
   std::vector<int> coarse_index(coarse_total, -1);
   for (int s : site) {
     Weight wx[2], wy[2];
-    const int nx = weights_1d(s % width, wx), ny = weights_1d(s / width, wy);
+    const int y = by_width(s);
+    const int nx = weights_1d(s - y * width, wx), ny = weights_1d(y, wy);
     for (int i = 0; i < nx; ++i)
       for (int j = 0; j < ny; ++j)
         coarse_index[static_cast<std::size_t>(wy[j].coarse) * coarse_width + wx[i].coarse] = 0;
@@ -73,14 +75,17 @@ Interpolation interpolation(const std::vector<int>& site, int width, int height,
   p.rows = static_cast<int>(site.size());
   p.cols = static_cast<int>(coarse_site.size());
   p.start.assign(site.size() + 1, 0);
-  for (std::size_t f = 0; f < site.size(); ++f)
-    p.start[f + 1] = p.start[f] + (site[f] % width % 2 ? 2 : 1) * (site[f] / width % 2 ? 2 : 1);
+  for (std::size_t f = 0; f < site.size(); ++f) {
+    const int y = by_width(site[f]), x = site[f] - y * width;
+    p.start[f + 1] = p.start[f] + (x % 2 ? 2 : 1) * (y % 2 ? 2 : 1);
+  }
   p.columns.resize(static_cast<std::size_t>(p.start.back()));
   p.values.resize(p.columns.size());
 #pragma omp parallel for schedule(static) if (site.size() >= kParallelMin)
   for (std::size_t f = 0; f < site.size(); ++f) {
     Weight wx[2], wy[2];
-    const int nx = weights_1d(site[f] % width, wx), ny = weights_1d(site[f] / width, wy);
+    const int y = by_width(site[f]);
+    const int nx = weights_1d(site[f] - y * width, wx), ny = weights_1d(y, wy);
     std::pair<int, double> entry[4];
     int m = 0;
     for (int i = 0; i < nx; ++i)
@@ -129,7 +134,10 @@ CsrOwned galerkin(const CsrRows& a, const Interpolation& p, const Interpolation&
   CsrOwned out;
   out.rows = out.cols = nc;
   out.start.assign(static_cast<std::size_t>(nc) + 1, 0);
-#pragma omp parallel if (nc >= kParallelMin)
+  // Parallel by the work (the fine nonzeros), not the coarse rows: the second level's product
+  // (21.7k coarse rows at 1024 px, under kParallelMin) took 16 ms on one thread.
+  const bool parallel = blocks > 1 && a.start[a.rows] >= 4 * kParallelMin;
+#pragma omp parallel if (parallel)
   {
     std::vector<double> acc(static_cast<std::size_t>(nc), 0.0);
     std::vector<int> mark(static_cast<std::size_t>(nc), -1), touched;

@@ -44,6 +44,26 @@ inline CsrRows view(const CsrOwned& a) {
   return {a.rows, a.cols, a.start.data(), a.columns.data(), a.values.data()};
 }
 
+/// s / d for 0 <= s < 2^31 and d >= 1 by a multiplication: an integer division takes tens of
+/// cycles, and the lattice's loops divide every site (the finest interpolation's three passes
+/// took 10 ms at 1024 px).
+class Divider {
+ public:
+  explicit Divider(int d) : d_(d), inverse_(1.0 / d) {}
+  int operator()(int s) const {
+    int q = static_cast<int>(static_cast<double>(s) * inverse_);  // off by at most one
+    if (q * static_cast<long long>(d_) > s)
+      --q;
+    else if ((q + 1) * static_cast<long long>(d_) <= s)
+      ++q;
+    return q;
+  }
+
+ private:
+  int d_;
+  double inverse_;
+};
+
 /// Loops shorter than this run on one thread: a parallel region costs microseconds, and more on a
 /// busy machine where each one waits for its slowest thread (the coarse levels are small).
 inline constexpr int kParallelMin = 1 << 15;
