@@ -34,6 +34,14 @@ class ByteSink {
     buffer_.insert(buffer_.end(), s, s + n);
     if (buffer_.size() >= kSize) flush();
   }
+  // Large blocks go to the stream as they are, after what is buffered: copying the STL writer's
+  // 0.8 MB chunks through the buffer was a second pass over the file (89 MB at 1024 px).
+  void put_block(const char* s, std::size_t n) {
+    if (n < kSize / 2) return put_text(s, n);
+    flush();
+    out_.write(s, static_cast<std::streamsize>(n));
+    written_ += n;
+  }
   void flush() {
     out_.write(buffer_.data(), static_cast<std::streamsize>(buffer_.size()));
     written_ += buffer_.size();
@@ -89,8 +97,8 @@ void write_stl(ByteSink& sink, const ReliefMesh& mesh) {
       }
     }
     for (int chunk = 0; chunk < chunks; ++chunk)
-      sink.put_text(buffers[static_cast<std::size_t>(chunk)].data(),
-                    buffers[static_cast<std::size_t>(chunk)].size());
+      sink.put_block(buffers[static_cast<std::size_t>(chunk)].data(),
+                     buffers[static_cast<std::size_t>(chunk)].size());
   }
 }
 

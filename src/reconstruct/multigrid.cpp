@@ -209,8 +209,60 @@ void gauss_seidel(const CsrRows& a, const std::vector<double>& inv_diag, const E
   for (int k = 0; k < n; ++k) {
     const int i = forward ? k : n - 1 - k;
     double s = b[i];
-    for (int e = a.start[i]; e < a.start[i + 1]; ++e)
-      if (a.columns[e] != i) s -= a.values[e] * x[a.columns[e]];
+    const int first = a.start[i], size = a.start[i + 1] - first;
+    const int* c = a.columns + first;
+    const double* v = a.values + first;
+    // The lattice's full rows (7 entries on the finest level, 9 on the coarser ones) with the
+    // diagonal in the middle, unrolled: the same subtractions in the same order, without the
+    // loop's test of every column (a tenth of the sweeps' time at 1024 px, perf).
+    if (size == 7 && c[3] == i) {
+      s -= v[0] * x[c[0]];
+      s -= v[1] * x[c[1]];
+      s -= v[2] * x[c[2]];
+      s -= v[4] * x[c[4]];
+      s -= v[5] * x[c[5]];
+      s -= v[6] * x[c[6]];
+    } else if (size == 9 && c[4] == i) {
+      s -= v[0] * x[c[0]];
+      s -= v[1] * x[c[1]];
+      s -= v[2] * x[c[2]];
+      s -= v[3] * x[c[3]];
+      s -= v[5] * x[c[5]];
+      s -= v[6] * x[c[6]];
+      s -= v[7] * x[c[7]];
+      s -= v[8] * x[c[8]];
+    } else {
+      for (int e = 0; e < size; ++e)
+        if (c[e] != i) s -= v[e] * x[c[e]];
+    }
+    x[i] = s * inv_diag[i];
+  }
+}
+
+// The forward sweep from x = 0: the columns after i still hold 0, and subtracting a_ij * 0
+// leaves s as it is (but for the sign of a zero s, which no non-zero result depends on), so each
+// row stops at its diagonal. Half the terms of a V-cycle's first sweep, and x needs no zeroing.
+void gauss_seidel_from_zero(const CsrRows& a, const std::vector<double>& inv_diag,
+                            const Eigen::VectorXd& b, Eigen::VectorXd& x) {
+  const int n = a.rows;
+  x.resize(n);
+  for (int i = 0; i < n; ++i) {
+    double s = b[i];
+    const int first = a.start[i], size = a.start[i + 1] - first;
+    const int* c = a.columns + first;
+    const double* v = a.values + first;
+    if (size == 7 && c[3] == i) {
+      s -= v[0] * x[c[0]];
+      s -= v[1] * x[c[1]];
+      s -= v[2] * x[c[2]];
+    } else if (size == 9 && c[4] == i) {
+      s -= v[0] * x[c[0]];
+      s -= v[1] * x[c[1]];
+      s -= v[2] * x[c[2]];
+      s -= v[3] * x[c[3]];
+    } else {
+      for (int e = 0; e < size && c[e] < i; ++e) s -= v[e] * x[c[e]];
+    }
     x[i] = s * inv_diag[i];
   }
 }
@@ -240,8 +292,7 @@ struct MultigridPreconditioner::Impl {
     }
     const Level& coarse = levels[l + 1];
     const int n = level.a.rows;
-    solution.setZero(n);
-    gauss_seidel(level.a, level.inverse_diagonal, rhs, solution, true);
+    gauss_seidel_from_zero(level.a, level.inverse_diagonal, rhs, solution);
     level.residual.resize(n);
     const double* b = rhs.data();
     const double* xs = solution.data();
