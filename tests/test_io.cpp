@@ -279,6 +279,23 @@ TEST(Io, AutoDetectsBothYConventions) {
   EXPECT_LT(max_angle_deg(opengl, dx), 0.01);
 }
 
+// The loader computes both readings' curl in one pass (normal_image.cpp): each must be the
+// public slope_curl_rms of the loaded image bit for bit (the flipped reading of a flipped image is
+// the stored one). Slopes beyond the clamp (max_slope 5) included: a steep sphere's rim.
+TEST(Io, TheLoadersCurlsAreSlopeCurlRmsOfBothReadings) {
+  TempDir dir;
+  br::NormalImage steep = br::render_analytic_normals(br::spherical_cap(0.45, 0.9), 80, 70);
+  for (const br::NormalImage& stored : {asymmetric_scene(96), flipped_y(asymmetric_scene(96)),
+                                        steep}) {
+    br::save_normal_image(dir.file("n.png"), stored, 16);
+    br::LoadReport report;
+    const br::NormalImage loaded = br::load_normal_image(dir.file("n.png"), {}, &report);
+    ASSERT_GT(report.curl_as_up + report.curl_as_down, 0.0);
+    EXPECT_EQ(report.curl_as_up, br::slope_curl_rms(loaded, report.flipped_y));
+    EXPECT_EQ(report.curl_as_down, br::slope_curl_rms(loaded, !report.flipped_y));
+  }
+}
+
 TEST(Io, ExplicitDownFlipsY) {
   TempDir dir;
   const br::NormalImage opengl = asymmetric_scene(32);

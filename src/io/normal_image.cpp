@@ -4,6 +4,7 @@
 #include <limits>
 #include <ostream>
 #include <type_traits>
+#include <utility>
 
 #include "basrelief/io.h"
 #include "core/atomic_file.h"
@@ -25,6 +26,51 @@ std::string format_double(double v) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.3g", v);
   return buf;
+}
+
+// slope_curl_rms(image, false) and slope_curl_rms(image, true) in one pass, bit for bit: the
+// slope read as y-down is the y-up one with g_y negated (the same magnitude, so the same clamp),
+// which negates d g_y / dx exactly; each reading's sum runs over the quads in the same order.
+// Without the two slope images (7 MB each at 1024 px) and their second computation: the y
+// decision was 77M of the load's 510M instructions (callgrind).
+std::pair<double, double> slope_curl_rms_both(const NormalImage& image, double max_slope = 5.0) {
+  const int w = image.width, h = image.height;
+  std::vector<Eigen::Vector2f> rows(2 * static_cast<std::size_t>(w));  // rows r and r + 1 (y-up)
+  auto slopes_of_row = [&](int r, Eigen::Vector2f* out) {
+    for (int c = 0; c < w; ++c) {
+      const Eigen::Vector3f& n = image.normals[image.index(c, r)];
+      const float nz = std::max(n.z(), 1e-3f);
+      Eigen::Vector2f g(-n.x() / nz, -n.y() / nz);
+      const float len = g.norm();
+      if (len > max_slope) g *= static_cast<float>(max_slope) / len;
+      out[c] = g;
+    }
+  };
+  double sum_up = 0, sum_down = 0;
+  std::size_t count = 0;
+  Eigen::Vector2f* above = rows.data();
+  Eigen::Vector2f* below = rows.data() + w;
+  if (h > 0) slopes_of_row(0, above);
+  for (int r = 0; r + 1 < h; ++r) {
+    slopes_of_row(r + 1, below);
+    for (int c = 0; c + 1 < w; ++c) {
+      const std::size_t a = image.index(c, r), b = a + 1, d = a + w, e = d + 1;
+      if (!(image.foreground[a] && image.foreground[b] && image.foreground[d] &&
+            image.foreground[e]))
+        continue;
+      const Eigen::Vector2f &sa = above[c], &sb = above[c + 1], &sd = below[c], &se = below[c + 1];
+      const double dgy_dx = 0.5 * ((sb.y() + se.y()) - (sa.y() + sd.y()));
+      const double dgx_dy = 0.5 * ((sa.x() + sb.x()) - (sd.x() + se.x()));
+      const double up = dgy_dx - dgx_dy, down = -dgy_dx - dgx_dy;
+      sum_up += up * up;
+      sum_down += down * down;
+      ++count;
+    }
+    std::swap(above, below);
+  }
+  if (!count) return {0.0, 0.0};
+  return {std::sqrt(sum_up / static_cast<double>(count)),
+          std::sqrt(sum_down / static_cast<double>(count))};
 }
 
 // The one implementation behind every way in: samples to normals, background, repairs, y.
@@ -49,7 +95,8 @@ NormalImage build_normal_image(const SampleView& px, const std::string& name,
   image.width = w;
   image.height = h;
   const std::size_t n = image.pixel_count();
-  std::vector<Eigen::Vector3f> encoded(n);
+  // The channel values, in the background decision's own form (no second copy of the image).
+  std::vector<detail::Pixel<3>> encoded(n);
   std::vector<float> alpha(ch == 4 ? n : 0);
   // Channel values in [0,1] (or raw floats), read straight from the samples.
   auto read = [&](auto sample, float scale) {
@@ -60,9 +107,11 @@ NormalImage build_normal_image(const SampleView& px, const std::string& name,
       for (int c = 0; c < w; ++c) {
         const T* p = row + static_cast<std::ptrdiff_t>(c) * ch;
         const std::size_t i = static_cast<std::size_t>(r) * w + c;
-        encoded[i] = Eigen::Vector3f(static_cast<float>(p[0]), static_cast<float>(p[1]),
-                                     static_cast<float>(p[2])) *
-                     scale;
+        const Eigen::Vector3f e =
+            Eigen::Vector3f(static_cast<float>(p[0]), static_cast<float>(p[1]),
+                            static_cast<float>(p[2])) *
+            scale;
+        encoded[i] = {e.x(), e.y(), e.z()};
         if (ch == 4) alpha[i] = static_cast<float>(p[3]) * scale;
       }
     }
@@ -89,10 +138,11 @@ NormalImage build_normal_image(const SampleView& px, const std::string& name,
   bool any_negative = false;
   if (is_float) {
     for (std::size_t i = 0; i < n; ++i) {
-      if (!encoded[i].allFinite() || (ch == 4 && !std::isfinite(alpha[i])))
+      const Eigen::Map<const Eigen::Vector3f> e(encoded[i].data());
+      if (!e.allFinite() || (ch == 4 && !std::isfinite(alpha[i])))
         throw InvalidInputError(name + " has NaN or infinite values (pixel " +
                                 std::to_string(i % w) + ", " + std::to_string(i / w) + ")");
-      any_negative = any_negative || encoded[i].minCoeff() < -1e-3f;
+      any_negative = any_negative || e.minCoeff() < -1e-3f;
     }
   }
   // Float images are usually stored in [0,1] like integer ones, but some tools write the raw
@@ -100,15 +150,15 @@ NormalImage build_normal_image(const SampleView& px, const std::string& name,
   const bool raw_components = is_float && (px.encoding == FloatEncoding::Components ||
                                            (px.encoding == FloatEncoding::Auto && any_negative));
   image.normals.resize(n);
-  for (std::size_t i = 0; i < n; ++i)
+  for (std::size_t i = 0; i < n; ++i) {
+    const Eigen::Map<const Eigen::Vector3f> e(encoded[i].data());
     image.normals[i] =
-        raw_components ? encoded[i] : Eigen::Vector3f((2.0f * encoded[i]).array() - 1.0f);
+        raw_components ? Eigen::Vector3f(e) : Eigen::Vector3f((2.0f * e).array() - 1.0f);
+  }
 
   {
-    std::vector<detail::Pixel<3>> px(n);
-    for (std::size_t i = 0; i < n; ++i) px[i] = {encoded[i].x(), encoded[i].y(), encoded[i].z()};
     detail::BackgroundDecision bg =
-        detail::decide_background(px, w, h,
+        detail::decide_background(encoded, w, h,
                                   {options.background, detail::mask_source(options), alpha, false,
                                    1.0, 255.0, "the normal image"});
     image.foreground = std::move(bg.foreground);
@@ -118,6 +168,7 @@ NormalImage build_normal_image(const SampleView& px, const std::string& name,
     rep.background_colour = std::move(bg.colour);
     rep.warnings = std::move(bg.warnings);
   }
+  std::vector<detail::Pixel<3>>().swap(encoded);
 
   for (std::size_t i = 0; i < n; ++i) {
     Eigen::Vector3f& v = image.normals[i];
@@ -157,8 +208,9 @@ NormalImage build_normal_image(const SampleView& px, const std::string& name,
       rep.normal_y_decision = "down (as given): y flipped";
       break;
     case NormalY::Auto: {
-      rep.curl_as_up = slope_curl_rms(image, false);
-      rep.curl_as_down = slope_curl_rms(image, true);
+      const std::pair<double, double> curl = slope_curl_rms_both(image);
+      rep.curl_as_up = curl.first;
+      rep.curl_as_down = curl.second;
       const std::string figures = "curl " + format_double(rep.curl_as_up) + " read as y-up, " +
                                   format_double(rep.curl_as_down) + " as y-down";
       if (rep.curl_as_down < 0.75 * rep.curl_as_up) {
