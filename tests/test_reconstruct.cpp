@@ -5,6 +5,7 @@
 #include <Eigen/Dense>
 #include <filesystem>
 #include <iostream>
+#include <map>
 #include <tuple>
 
 #include "basrelief/features.h"
@@ -12,6 +13,8 @@
 #include "basrelief/reconstruct.h"
 #include "basrelief/render.h"
 #include "basrelief/sampling.h"
+#include "reconstruct/assembly.h"
+#include "reconstruct/multigrid.h"
 #include "test_helpers.h"
 
 namespace br = basrelief;
@@ -430,6 +433,69 @@ TEST(Reconstruct, GridSolveEqualsMeshSolveBitForBit) {
             ++compared;
           }
   EXPECT_EQ(compared, 48);
+}
+
+// The Galerkin product copies the rows it would compute the same way (multigrid.cpp): every
+// level must still be P^T A P of the one above, bit for bit as the plain row-by-row product sums
+// it (w_iI a_ij w_jJ over i in P^T's row I, j in A's row i, J in P's row j, in that order),
+// which this test does with a map per row. On a cut-out object with isolated pixels and image
+// borders, where rows of every kind occur.
+TEST(Reconstruct, MultigridCoarseLevelsAreGalerkinProductsBitForBit) {
+  br::NormalImage image = br::render_analytic_normals(br::medallion_scene(), 150, 131);
+  for (int k = 0; k < 4; ++k) {
+    const int c = 101 + 4 * k, r = 11 + 6 * k;
+    image.foreground[image.index(c, r)] = 1;
+    image.normals[image.index(c, r)] = Eigen::Vector3f(0.3f, 0.0f, 1.0f).normalized();
+  }
+  for (int c = 0; c < 150; ++c) image.foreground[image.index(c, 130)] = 1;  // the bottom border
+  const br::PlanarMesh mesh = br::full_grid_mesh(image);  // the plaque: vertex i is pixel i
+  const br::detail::NormalMatrix a =
+      br::detail::assemble_normal_matrix(mesh, br::Energy::Gradient, 0.1);
+  std::vector<int> site;
+  for (int v : a.free_to_vertex) site.push_back((130 - v / 150) * 150 + v % 150);
+  const br::detail::CsrRows view{a.size, a.size, a.row_start.data(), a.columns.data(),
+                                 a.values.data()};
+  const br::detail::MultigridPreconditioner mg(view, site, 150, 131);
+  ASSERT_GE(mg.levels(), 3);
+  for (int level = 0; level + 1 < mg.levels(); ++level) {
+    const br::detail::Interpolation& p = mg.prolongation(level);
+    const br::detail::CsrRows fine = mg.matrix(level), coarse = mg.matrix(level + 1);
+    ASSERT_EQ(coarse.rows, p.cols);
+    std::vector<std::vector<std::pair<int, double>>> pt(static_cast<std::size_t>(p.cols));
+    for (int i = 0; i < p.rows; ++i)
+      for (int k = p.start[i]; k < p.start[i + 1]; ++k)
+        pt[p.columns[k]].emplace_back(i, p.values[k]);
+    int differing = 0;
+    for (int row = 0; row < p.cols; ++row) {
+      std::map<int, double> sum;
+      for (const auto& [i, wi] : pt[row])
+        for (int f = fine.start[i]; f < fine.start[i + 1]; ++f) {
+          const double v = wi * fine.values[f];
+          const int j = fine.columns[f];
+          for (int g = p.start[j]; g < p.start[j + 1]; ++g) sum[p.columns[g]] += v * p.values[g];
+        }
+      int k = coarse.start[row];
+      differing += coarse.start[row + 1] - k != static_cast<int>(sum.size());
+      for (const auto& [col, value] : sum) {
+        if (k >= coarse.start[row + 1]) break;
+        differing += coarse.columns[k] != col || coarse.values[k] != value;
+        ++k;
+      }
+    }
+    EXPECT_EQ(differing, 0) << "level " << level;
+  }
+}
+
+TEST(Reconstruct, DividerDividesExactly) {
+  for (int d : {1, 2, 3, 7, 150, 875, 1023, 4097, 65535, 1048577, 2147483647}) {
+    const br::detail::Divider by(d);
+    for (long long q : {0LL, 1LL, 2LL, 3LL, 1000LL, 2147483647LL / d, 2147483647LL / d - 1})
+      for (long long delta : {-1LL, 0LL, 1LL}) {
+        const long long s = q * d + delta;
+        if (s < 0 || s > 2147483647LL) continue;
+        EXPECT_EQ(by(static_cast<int>(s)), static_cast<int>(s / d)) << s << " / " << d;
+      }
+  }
 }
 
 TEST(Reconstruct, GridSolveFallsBackToTheMeshForOtherSolvers) {

@@ -3,6 +3,8 @@
 #include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
 #include <algorithm>
+#include <bit>
+#include <cstdint>
 
 #include "basrelief/types.h"
 
@@ -38,7 +40,8 @@ struct Level {
 // Built straight into compressed rows (each row's at most four columns sorted), as a triplet list
 // sorted afterwards would give, without the list.
 Interpolation interpolation(const std::vector<int>& site, int width, int height,
-                            std::vector<int>& coarse_site, int& coarse_width, int& coarse_height) {
+                            std::vector<int>& coarse_site, int& coarse_width, int& coarse_height,
+                            std::vector<int>& coarse_index) {
   const Divider by_width(width);
   coarse_width = width / 2 + 1;
   coarse_height = height / 2 + 1;
@@ -56,7 +59,7 @@ Interpolation interpolation(const std::vector<int>& site, int width, int height,
     return 2;
   };
   const std::size_t coarse_total = static_cast<std::size_t>(coarse_width) * coarse_height;
-  std::vector<int> coarse_index(coarse_total, -1);
+  coarse_index.assign(coarse_total, -1);
   for (int s : site) {
     Weight wx[2], wy[2];
     const int y = by_width(s);
@@ -123,10 +126,50 @@ Interpolation transpose(const Interpolation& a) {
   return t;
 }
 
+// Rows equal to a reference row up to a translation on the lattice: as many entries, in columns
+// at the same site offsets, with the same values bit for bit. The reference is the first of the
+// longest rows (on the pixel grid, an inner pixel whose six neighbours are free).
+std::vector<std::uint8_t> standard_rows(const CsrRows& a, const std::vector<int>& site) {
+  std::vector<std::uint8_t> standard(static_cast<std::size_t>(a.rows), 0);
+  int ref = 0;
+  for (int i = 1; i < a.rows; ++i)
+    if (a.start[i + 1] - a.start[i] > a.start[ref + 1] - a.start[ref]) ref = i;
+  const int size = a.rows ? a.start[ref + 1] - a.start[ref] : 0;
+  if (size == 0) return standard;
+  std::vector<int> offset(static_cast<std::size_t>(size));
+  std::vector<std::uint64_t> bits(static_cast<std::size_t>(size));
+  for (int e = 0; e < size; ++e) {
+    offset[e] = site[a.columns[a.start[ref] + e]] - site[ref];
+    bits[e] = std::bit_cast<std::uint64_t>(a.values[a.start[ref] + e]);
+  }
+#pragma omp parallel for schedule(static) if (a.rows >= kParallelMin)
+  for (int i = 0; i < a.rows; ++i) {
+    if (a.start[i + 1] - a.start[i] != size) continue;
+    bool same = true;
+    for (int e = 0; e < size && same; ++e) {
+      const int k = a.start[i] + e;
+      same = site[a.columns[k]] - site[i] == offset[e] &&
+             std::bit_cast<std::uint64_t>(a.values[k]) == bits[e];
+    }
+    standard[i] = same ? 1 : 0;
+  }
+  return standard;
+}
+
 // P^T A P by Gustavson's row-by-row product with a dense accumulator: each coarse row I sums
 // w_iI a_ij w_jJ over the fine rows i that interpolate from I. Blocks of rows run in parallel,
 // each into its own arrays, concatenated in order: a row's sums do not depend on the partition.
-CsrOwned galerkin(const CsrRows& a, const Interpolation& p, const Interpolation& pt) {
+//
+// Most coarse rows repeat one computation: when the nine fine rows around 2I (the whole of P^T's
+// row I) are all standard rows (standard_rows), the same weights meet the same values in the
+// same order, so row I is the first such row's, moved on the lattice: its values are copied and
+// its columns looked up in coarse_index. Those coarse rows are the coarse level's standard rows
+// (`coarse_standard`). The product was 564M of 2.8G instructions at 1024 px (callgrind), 20% of
+// the run, with 15.8M multiply-adds in its inner loop.
+CsrOwned galerkin(const CsrRows& a, const Interpolation& p, const Interpolation& pt,
+                  const std::vector<std::uint8_t>& fine_standard,
+                  const std::vector<int>& coarse_site, const std::vector<int>& coarse_index,
+                  std::vector<std::uint8_t>& coarse_standard) {
   const int nc = p.cols;
   const int blocks = (nc + kRowBlock - 1) / kRowBlock;
   std::vector<std::vector<int>> block_columns(static_cast<std::size_t>(blocks));
@@ -134,13 +177,66 @@ CsrOwned galerkin(const CsrRows& a, const Interpolation& p, const Interpolation&
   CsrOwned out;
   out.rows = out.cols = nc;
   out.start.assign(static_cast<std::size_t>(nc) + 1, 0);
+  coarse_standard.assign(static_cast<std::size_t>(nc), 0);
+  auto is_standard = [&](int row) {
+    if (pt.start[row + 1] - pt.start[row] != 9) return false;
+    for (int e = pt.start[row]; e < pt.start[row + 1]; ++e)
+      if (!fine_standard[pt.columns[e]]) return false;
+    return true;
+  };
+  // Row `row` the general way, appended; its size.
+  auto general_row = [&](int row, std::vector<double>& acc, std::vector<int>& mark,
+                         std::vector<int>& touched, std::vector<int>& inner,
+                         std::vector<double>& values) {
+    if (acc.empty()) {
+      acc.assign(static_cast<std::size_t>(nc), 0.0);
+      mark.assign(static_cast<std::size_t>(nc), -1);
+    }
+    touched.clear();
+    for (int e = pt.start[row]; e < pt.start[row + 1]; ++e) {
+      const int i = pt.columns[e];
+      const double wi = pt.values[e];
+      for (int f = a.start[i]; f < a.start[i + 1]; ++f) {
+        const int j = a.columns[f];
+        const double v = wi * a.values[f];
+        for (int g = p.start[j]; g < p.start[j + 1]; ++g) {
+          const int col = p.columns[g];
+          if (mark[col] != row) {
+            mark[col] = row;
+            acc[col] = 0;
+            touched.push_back(col);
+          }
+          acc[col] += v * p.values[g];
+        }
+      }
+    }
+    std::sort(touched.begin(), touched.end());
+    for (int col : touched) {
+      inner.push_back(col);
+      values.push_back(acc[col]);
+    }
+    return static_cast<int>(touched.size());
+  };
+  // The standard coarse row: site offsets of its columns and its values.
+  std::vector<int> standard_offset;
+  std::vector<double> standard_value;
+  for (int row = 0; row < nc; ++row)
+    if (is_standard(row)) {
+      std::vector<double> acc;
+      std::vector<int> mark, touched, inner;
+      general_row(row, acc, mark, touched, inner, standard_value);
+      for (int col : inner) standard_offset.push_back(coarse_site[col] - coarse_site[row]);
+      break;
+    }
+  const bool memo = !standard_offset.empty();
+  const std::size_t lattice = coarse_index.size();
   // Parallel by the work (the fine nonzeros), not the coarse rows: the second level's product
   // (21.7k coarse rows at 1024 px, under kParallelMin) took 16 ms on one thread.
   const bool parallel = blocks > 1 && a.start[a.rows] >= 4 * kParallelMin;
 #pragma omp parallel if (parallel)
   {
-    std::vector<double> acc(static_cast<std::size_t>(nc), 0.0);
-    std::vector<int> mark(static_cast<std::size_t>(nc), -1), touched;
+    std::vector<double> acc;  // made when first needed
+    std::vector<int> mark, touched;
 #pragma omp for schedule(dynamic, 1)
     for (int block = 0; block < blocks; ++block) {
       std::vector<int>& inner = block_columns[block];
@@ -149,30 +245,24 @@ CsrOwned galerkin(const CsrRows& a, const Interpolation& p, const Interpolation&
       inner.reserve(static_cast<std::size_t>(last - first) * 9);
       values.reserve(static_cast<std::size_t>(last - first) * 9);
       for (int row = first; row < last; ++row) {
-        touched.clear();
-        for (int e = pt.start[row]; e < pt.start[row + 1]; ++e) {
-          const int i = pt.columns[e];
-          const double wi = pt.values[e];
-          for (int f = a.start[i]; f < a.start[i + 1]; ++f) {
-            const int j = a.columns[f];
-            const double v = wi * a.values[f];
-            for (int g = p.start[j]; g < p.start[j + 1]; ++g) {
-              const int col = p.columns[g];
-              if (mark[col] != row) {
-                mark[col] = row;
-                acc[col] = 0;
-                touched.push_back(col);
-              }
-              acc[col] += v * p.values[g];
-            }
+        if (memo && is_standard(row)) {
+          const std::size_t at = inner.size();
+          bool found = true;
+          for (std::size_t k = 0; k < standard_offset.size() && found; ++k) {
+            const long long s = static_cast<long long>(coarse_site[row]) + standard_offset[k];
+            found = s >= 0 && static_cast<std::size_t>(s) < lattice &&
+                    coarse_index[static_cast<std::size_t>(s)] >= 0;
+            if (found) inner.push_back(coarse_index[static_cast<std::size_t>(s)]);
           }
+          if (found) {
+            values.insert(values.end(), standard_value.begin(), standard_value.end());
+            out.start[row + 1] = static_cast<int>(standard_offset.size());
+            coarse_standard[static_cast<std::size_t>(row)] = 1;
+            continue;
+          }
+          inner.resize(at);  // cannot happen on a lattice; summed the general way
         }
-        std::sort(touched.begin(), touched.end());
-        for (int col : touched) {
-          inner.push_back(col);
-          values.push_back(acc[col]);
-        }
-        out.start[row + 1] = static_cast<int>(touched.size());
+        out.start[row + 1] = general_row(row, acc, mark, touched, inner, values);
       }
     }
   }
@@ -332,6 +422,7 @@ MultigridPreconditioner::MultigridPreconditioner(const CsrRows& a, const std::ve
                                                  int width, int height)
     : impl_(std::make_unique<Impl>()) {
   std::vector<int> current_site = site;
+  std::vector<std::uint8_t> standard;  // the current level's standard rows (galerkin)
   int w = width, h = height;
   // Levels are referred to by their views: growing the vector must not move them.
   impl_->levels.reserve(kMaxLevels);
@@ -342,13 +433,18 @@ MultigridPreconditioner::MultigridPreconditioner(const CsrRows& a, const std::ve
     Level& fine = impl_->levels.back();
     std::vector<int> coarse_site;
     int cw = 0, ch = 0;
-    fine.prolong = interpolation(current_site, w, h, coarse_site, cw, ch);
+    std::vector<int> coarse_index;
+    fine.prolong = interpolation(current_site, w, h, coarse_site, cw, ch, coarse_index);
     if (static_cast<long>(fine.prolong.cols) * 10 > static_cast<long>(fine.a.rows) * 9) {
       fine.prolong = {};
       break;  // no longer coarsening
     }
     fine.restriction = transpose(fine.prolong);
-    CsrOwned coarse = galerkin(fine.a, fine.prolong, fine.restriction);
+    if (standard.empty()) standard = standard_rows(fine.a, current_site);
+    std::vector<std::uint8_t> coarse_standard;
+    CsrOwned coarse = galerkin(fine.a, fine.prolong, fine.restriction, standard, coarse_site,
+                               coarse_index, coarse_standard);
+    standard = std::move(coarse_standard);
     fine.inverse_diagonal = inverse_diagonal(fine.a);
     impl_->levels.emplace_back();
     impl_->levels.back().owned = std::move(coarse);
@@ -381,6 +477,14 @@ MultigridPreconditioner::MultigridPreconditioner(const CsrRows& a, const std::ve
 MultigridPreconditioner::~MultigridPreconditioner() = default;
 
 int MultigridPreconditioner::levels() const { return static_cast<int>(impl_->levels.size()); }
+
+CsrRows MultigridPreconditioner::matrix(int level) const {
+  return impl_->levels.at(static_cast<std::size_t>(level)).a;
+}
+
+const Interpolation& MultigridPreconditioner::prolongation(int level) const {
+  return impl_->levels.at(static_cast<std::size_t>(level)).prolong;
+}
 
 void MultigridPreconditioner::apply(const Eigen::VectorXd& r, Eigen::VectorXd& z) const {
   impl_->cycle(0, r, z);

@@ -85,6 +85,10 @@ class MultigridPreconditioner {
   void apply(const Eigen::VectorXd& r, Eigen::VectorXd& z) const;
 
   [[nodiscard]] int levels() const;
+  /// Level l's matrix (level 0: the caller's), for tests.
+  [[nodiscard]] CsrRows matrix(int level) const;
+  /// The interpolation from level l + 1 to level l (fine x coarse), for tests.
+  [[nodiscard]] const Interpolation& prolongation(int level) const;
 
  private:
   struct Impl;
