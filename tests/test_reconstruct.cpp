@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <iostream>
 #include <map>
+#include <random>
 #include <tuple>
 
 #include "basrelief/features.h"
@@ -484,6 +485,28 @@ TEST(Reconstruct, MultigridCoarseLevelsAreGalerkinProductsBitForBit) {
     }
     EXPECT_EQ(differing, 0) << "level " << level;
   }
+}
+
+// clamped_slope skips the floor's square root when n_z clears it (assembly.cpp): the slopes must
+// be those of the formula with the floor always taken, bit for bit, also near and below it.
+TEST(Reconstruct, ClampedSlopeEqualsTheFormulaWithTheFloor) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int differing = 0, checked = 0;
+  for (int k = 0; k < 20000; ++k) {
+    const double scale = std::pow(10.0, -12 + k % 14);  // n_z from 1e-12 to 10 of |n_xy|
+    for (const Eigen::Vector3d& n :
+         {Eigen::Vector3d(u(rng), u(rng), scale * u(rng)), Eigen::Vector3d(u(rng), u(rng), 0.0),
+          Eigen::Vector3d(u(rng), u(rng), 2e-9 * (1 + u(rng)))}) {
+      const double nz = std::max(n.z(), 1e-9 * n.norm() + 1e-300);
+      Eigen::Vector2d g(-n.x() / nz, -n.y() / nz);
+      if (g.norm() > 5.0) g *= 5.0 / g.norm();
+      const Eigen::Vector2d got = br::detail::clamped_slope(n, 5.0);
+      differing += got.x() != g.x() || got.y() != g.y();
+      ++checked;
+    }
+  }
+  EXPECT_EQ(differing, 0) << "of " << checked;
 }
 
 TEST(Reconstruct, DividerDividesExactly) {
