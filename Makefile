@@ -63,9 +63,7 @@ clean:
 	rm -rf $(BUILD) demo paper-report methods
 
 # AddressSanitizer + UndefinedBehaviorSanitizer build of everything, then the whole suite; the
-# first error stops the test that hit it. The CLI's heap reservation is skipped: under ASan its
-# 1.5 GiB block only costs (ASan poisons its shadow: +120 MB and +0.5 s a run, measured). The
-# install test is left to `make test`: it builds a consumer without the sanitizers against the
+# first error stops the test that hit it. The install test is left to `make test`: it builds a consumer without the sanitizers against the
 # instrumented library, which cannot load (the ASan runtime must come first).
 SANITIZE_BUILD ?= build-sanitize
 # gcc's "undefined" leaves out float-cast-overflow (a double too large for the integer it is cast
@@ -79,7 +77,7 @@ sanitize: deps
 	  -DCMAKE_CXX_FLAGS="$(SANITIZE_FLAGS)" \
 	  -DCMAKE_CXX_COMPILER_LAUNCHER=$(shell command -v ccache) >/dev/null
 	@cmake --build $(SANITIZE_BUILD) -j$(JOBS)
-	@cd $(SANITIZE_BUILD) && BASRELIEF_NO_HUGEPAGES=1 \
+	@cd $(SANITIZE_BUILD) && \
 	  ASAN_OPTIONS=halt_on_error=1:abort_on_error=0:detect_leaks=1:strict_string_checks=1 \
 	  UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
 	  ctest --output-on-failure -j2 -LE install
@@ -91,5 +89,5 @@ VALGRIND := valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-
   --show-possibly-lost=no
 .PHONY: valgrind
 valgrind: build
-	@cd $(BUILD) && BASRELIEF_NO_HUGEPAGES=1 BASRELIEF_TEST_CLI_WRAPPER="$(VALGRIND)" \
+	@cd $(BUILD) && BASRELIEF_TEST_CLI_WRAPPER="$(VALGRIND)" \
 	  ctest --output-on-failure -j$(JOBS) -R '^Cli(Outputs|Compare)?\.' --timeout 3000
