@@ -580,11 +580,13 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options)
     level.planar = full_grid_mesh(image, grid);
     level.planar.normals = Points3();  // the image's own: a fifth of the result's memory
     level.seconds.emplace_back("mesh", mesh.done());
-    // The plaque's vertex i is pixel i: its heights are the pixels' as they are.
+    // The plaque's vertex i is pixel i: its heights are the pixels' as they are. Copied, not
+    // moved: the solve's last allocation sits on top of the heap, and freeing it lets the
+    // mesh's arrays reuse the solve's memory (moved, the peak grew by 17 MB at 1024 px).
     if (grid.cutout)
       level.heights = heights_at_vertices(level.planar, pixel_heights, image.width, image.height);
     else
-      level.heights = std::move(pixel_heights);
+      level.heights = pixel_heights;
     pixel_heights = Eigen::VectorXd();
     record_solver_times(level);
     level.error_vs_full = zero_error(level.heights, image);
