@@ -93,6 +93,29 @@ TEST(Sampling, CutoutKeepsTheObjectAndAOnePixelRim) {
   }
 }
 
+// The normals are the pixels' (as doubles) at each vertex; without them (options.normals =
+// false) the mesh is otherwise the same, plaque or cut-out.
+TEST(Sampling, GridMeshNormalsAreThePixelsAndCanBeLeftOut) {
+  const br::NormalImage image = br::render_analytic_normals(br::spherical_cap(), 31, 23);
+  for (bool cutout : {false, true}) {
+    br::GridMeshOptions options;
+    options.cutout = cutout;
+    const br::PlanarMesh with = br::full_grid_mesh(image, options);
+    options.normals = false;
+    const br::PlanarMesh without = br::full_grid_mesh(image, options);
+    EXPECT_EQ(without.normals.rows(), 0);
+    ASSERT_EQ(with.normals.rows(), with.vertices.rows());
+    EXPECT_EQ(with.vertices, without.vertices);
+    EXPECT_EQ(with.triangles, without.triangles);
+    EXPECT_EQ(with.fixed, without.fixed);
+    for (Eigen::Index v = 0; v < with.vertices.rows(); ++v) {
+      const int c = static_cast<int>(with.vertices(v, 0)),
+                r = 23 - 1 - static_cast<int>(with.vertices(v, 1));
+      ASSERT_EQ(with.normals.row(v), image.normals[image.index(c, r)].cast<double>().transpose());
+    }
+  }
+}
+
 TEST(Sampling, ImagesWithoutObjectAreRejected) {
   br::NormalImage image = br::render_analytic_normals(br::spherical_cap(), 8, 8);
   std::fill(image.foreground.begin(), image.foreground.end(), 0);

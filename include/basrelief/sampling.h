@@ -20,6 +20,9 @@ struct GridMeshOptions {
   /// a plaque with the object raised from a flat ground).
   bool cutout = false;
   GridDiagonal diagonal = GridDiagonal::Rising;
+  /// Fill PlanarMesh::normals with the pixels' normals; false leaves them empty (a caller that
+  /// reads the image's own saves 24 bytes a pixel: 400 MB at 4096 x 4096).
+  bool normals = true;
 };
 
 /// The pixel grid as a planar mesh: a vertex at every pixel centre (METHOD.md's coordinates),

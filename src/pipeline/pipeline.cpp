@@ -577,8 +577,9 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options)
     const GridMeshOptions grid = grid_options(options, options.cutout);
     Eigen::VectorXd pixel_heights = solve_full_resolution(image, options, grid, level);
     Stage mesh(options, "mesh");
-    level.planar = full_grid_mesh(image, grid);
-    level.planar.normals = Points3();  // the image's own: a fifth of the result's memory
+    GridMeshOptions without_normals = grid;
+    without_normals.normals = false;  // the image's own: a fifth of the result's memory
+    level.planar = full_grid_mesh(image, without_normals);
     level.seconds.emplace_back("mesh", mesh.done());
     // The plaque's vertex i is pixel i: its heights are the pixels' as they are. Copied, not
     // moved: the solve's last allocation sits on top of the heap, and freeing it lets the

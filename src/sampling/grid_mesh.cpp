@@ -45,7 +45,8 @@ PlanarMesh full_grid_mesh(const NormalImage& image, const GridMeshOptions& optio
   };
 
   const std::size_t n = image.pixel_count();
-  std::vector<int> keep_vertex(n, options.cutout ? 0 : 1);
+  // A plaque keeps every pixel in order, so its vertex i is pixel i and needs no index maps.
+  std::vector<int> keep_vertex(options.cutout ? n : 0, 0);
   // Triangles in pixel indices; at most two per quad, compacted in place for a cut-out.
   Triangles triangles(2 * static_cast<Eigen::Index>(w - 1) * (h - 1), 3);
   Eigen::Index count_triangles = 0;
@@ -63,22 +64,23 @@ PlanarMesh full_grid_mesh(const NormalImage& image, const GridMeshOptions& optio
     }
   }
 
-  std::vector<int> new_index(n, -1);
-  int count = 0;
-  for (std::size_t i = 0; i < n; ++i)
-    if (keep_vertex[i]) new_index[i] = count++;
+  std::vector<int> new_index(options.cutout ? n : 0, -1);
+  int count = options.cutout ? 0 : static_cast<int>(n);
+  if (options.cutout)
+    for (std::size_t i = 0; i < n; ++i)
+      if (keep_vertex[i]) new_index[i] = count++;
 
   PlanarMesh mesh;
   mesh.vertices.resize(count, 2);
-  mesh.normals.resize(count, 3);
+  if (options.normals) mesh.normals.resize(count, 3);
   mesh.fixed.resize(static_cast<std::size_t>(count));
   for (int r = 0; r < h; ++r) {
     for (int c = 0; c < w; ++c) {
       const std::size_t i = image.index(c, r);
-      const int v = new_index[i];
+      const int v = options.cutout ? new_index[i] : static_cast<int>(i);
       if (v < 0) continue;
       mesh.vertices.row(v) << c + 0.5, h - r - 0.5;
-      mesh.normals.row(v) = image.normals[i].cast<double>().transpose();
+      if (options.normals) mesh.normals.row(v) = image.normals[i].cast<double>().transpose();
       mesh.fixed[static_cast<std::size_t>(v)] = image.foreground[i] ? 0 : 1;
     }
   }
