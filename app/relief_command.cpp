@@ -405,7 +405,7 @@ Input render_model_input(const ReliefCommand& cmd, Progress& progress) {
   return in;
 }
 
-Input read_depth_file(const ReliefCommand& cmd, Progress& progress) {
+Input read_depth_file(const ReliefCommand& cmd, const br::ImageFile& file) {
   Input in;
   in.is_depth = true;
   br::DepthLoadOptions load;
@@ -414,9 +414,7 @@ Input read_depth_file(const ReliefCommand& cmd, Progress& progress) {
   load.max_pixels = cmd.max_pixels;
   load.invert = cmd.invert;
   load.depth_scale = cmd.depth_scale;
-  progress.begin("load");
-  in.depth = br::load_depth_image(cmd.input, load, &in.depth_loaded);
-  in.seconds = progress.end();
+  in.depth = file.depth_image(load, &in.depth_loaded);
   read_layers(cmd, in, in.depth.width, in.depth.height);
   in.notes.push_back("background: " + in.depth_loaded.background_decision);
   in.notes.push_back("depth: background from " + in.depth_loaded.background_from + "; scale " +
@@ -430,7 +428,7 @@ Input read_depth_file(const ReliefCommand& cmd, Progress& progress) {
   return in;
 }
 
-Input read_normal_file(const ReliefCommand& cmd, Progress& progress) {
+Input read_normal_file(const ReliefCommand& cmd, const br::ImageFile& file) {
   Input in;
   br::LoadOptions load;
   load.background = br::parse_background(cmd.background);
@@ -439,9 +437,7 @@ Input read_normal_file(const ReliefCommand& cmd, Progress& progress) {
                                            : br::NormalY::Auto;
   load.mask_path = cmd.mask;
   load.max_pixels = cmd.max_pixels;
-  progress.begin("load");
-  in.normals = br::load_normal_image(cmd.input, load, &in.loaded);
-  in.seconds = progress.end();
+  in.normals = file.normal_image(load, &in.loaded);
   read_layers(cmd, in, in.normals.width, in.normals.height);
   in.notes.push_back("background: " + in.loaded.background_decision);
   for (const std::string& warning : in.loaded.warnings) in.notes.push_back("warning: " + warning);
@@ -457,9 +453,11 @@ Input read_normal_file(const ReliefCommand& cmd, Progress& progress) {
 Input read_input(const ReliefCommand& cmd, Progress& progress) {
   if (cmd.method == "schuller2014") return read_model_to_deform(cmd, progress);
   if (br::is_model_path(cmd.input)) return render_model_input(cmd, progress);
+  // Decoded once, then read as what it holds (the load stage times both).
+  progress.begin("load");
+  const br::ImageFile file(cmd.input, cmd.max_pixels);
   const bool is_depth = cmd.input_kind == "depth" ||
-                        (cmd.input_kind == "auto" &&
-                         br::image_kind(cmd.input, cmd.max_pixels) == br::ImageKind::Depth);
+                        (cmd.input_kind == "auto" && file.kind() == br::ImageKind::Depth);
   if (!is_depth && is_depth_method(cmd))
     throw br::InvalidInputError("--method " + cmd.method + " needs a depth image; '" + cmd.input +
                                 "' is read as normals (--input depth reads it as depth)");
@@ -468,7 +466,9 @@ Input read_input(const ReliefCommand& cmd, Progress& progress) {
     throw br::InvalidInputError(
         "--invert, --depth-scale, --blur and --gamma are for depth images; '" + cmd.input +
         "' is read as normals (--input depth reads it as depth)");
-  return is_depth ? read_depth_file(cmd, progress) : read_normal_file(cmd, progress);
+  Input in = is_depth ? read_depth_file(cmd, file) : read_normal_file(cmd, file);
+  in.seconds = progress.end();
+  return in;
 }
 
 std::string number(double v, int digits = 3) {

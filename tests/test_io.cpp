@@ -285,8 +285,8 @@ TEST(Io, AutoDetectsBothYConventions) {
 TEST(Io, TheLoadersCurlsAreSlopeCurlRmsOfBothReadings) {
   TempDir dir;
   br::NormalImage steep = br::render_analytic_normals(br::spherical_cap(0.45, 0.9), 80, 70);
-  for (const br::NormalImage& stored : {asymmetric_scene(96), flipped_y(asymmetric_scene(96)),
-                                        steep}) {
+  for (const br::NormalImage& stored :
+       {asymmetric_scene(96), flipped_y(asymmetric_scene(96)), steep}) {
     br::save_normal_image(dir.file("n.png"), stored, 16);
     br::LoadReport report;
     const br::NormalImage loaded = br::load_normal_image(dir.file("n.png"), {}, &report);
@@ -1111,6 +1111,51 @@ TEST(DepthIo, ImageKindTellsNormalsFromDepth) {
   // A grey picture saved as colour reads as depth; a colour one does not.
   EXPECT_NO_THROW(br::load_depth_image(dir.file("grey-rgb.png")));
   EXPECT_THROW(br::load_depth_image(dir.file("n.png")), br::InvalidInputError);
+}
+
+// ImageFile decodes once and reads as the loaders do: the same kind as image_kind, the same
+// images and reports as load_normal_image and load_depth_image, and their errors.
+TEST(DepthIo, AnImageFileReadsAsTheLoadersDo) {
+  TempDir dir;
+  const br::NormalImage normals = br::render_analytic_normals(br::gaussian_bump(), 16, 16);
+  br::save_normal_image(dir.file("n.png"), normals);
+  br::save_normal_image(dir.file("n.exr"), normals);
+  ASSERT_TRUE(cv::imwrite(dir.file("g.png"), depth_bump(16, 16, 0)));
+  ASSERT_TRUE(cv::imwrite(dir.file("g.tif"), depth_bump(16, 16, 0)));
+  cv::Mat grey_rgb;
+  cv::cvtColor(depth_bump(16, 16, 0), grey_rgb, cv::COLOR_GRAY2BGR);
+  ASSERT_TRUE(cv::imwrite(dir.file("grey-rgb.png"), grey_rgb));
+  for (const char* name : {"n.png", "n.exr", "g.png", "g.tif", "grey-rgb.png"}) {
+    const std::string path = dir.file(name);
+    const br::ImageFile file(path);
+    EXPECT_EQ(file.kind(), br::image_kind(path)) << name;
+    if (file.kind() == br::ImageKind::Normals) {
+      br::LoadReport once, twice;
+      const br::NormalImage a = file.normal_image({}, &once),
+                            b = br::load_normal_image(path, {}, &twice);
+      EXPECT_EQ(a.width, b.width) << name;
+      EXPECT_TRUE(a.normals == b.normals && a.foreground == b.foreground) << name;
+      EXPECT_EQ(once.background_decision, twice.background_decision) << name;
+      EXPECT_EQ(once.normal_y_decision, twice.normal_y_decision) << name;
+      EXPECT_THROW((void)file.depth_image(), br::InvalidInputError) << name;  // colour
+    } else {
+      br::DepthLoadOptions inverted;
+      inverted.invert = true;
+      br::DepthLoadReport once, twice;
+      const br::DepthImage a = file.depth_image(inverted, &once),
+                           b = br::load_depth_image(path, inverted, &twice);
+      EXPECT_TRUE(a.heights == b.heights && a.foreground == b.foreground) << name;
+      EXPECT_EQ(once.background_decision, twice.background_decision) << name;
+      EXPECT_EQ(once.bits, twice.bits) << name;
+    }
+  }
+  // The loaders' refusals: a grey PNG as normals, and the pixel limit of each read.
+  EXPECT_THROW((void)br::ImageFile(dir.file("g.png")).normal_image(), br::InvalidInputError);
+  br::LoadOptions small;
+  small.max_pixels = 100;
+  EXPECT_THROW((void)br::ImageFile(dir.file("n.png")).normal_image(small), br::InvalidInputError);
+  EXPECT_THROW(br::ImageFile(dir.file("n.png"), 100), br::InvalidInputError);
+  EXPECT_THROW(br::ImageFile(dir.file("missing.png")), br::IOError);
 }
 
 TEST(DepthIo, BadDepthInputsThrowClearErrors) {

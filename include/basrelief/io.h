@@ -7,6 +7,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <iosfwd>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -267,6 +268,35 @@ ImageKind image_kind(const std::uint8_t* data, std::size_t size,
                      std::size_t max_pixels = std::size_t{1} << 24);
 /// The same for a file.
 ImageKind image_kind(const std::string& path, std::size_t max_pixels = std::size_t{1} << 24);
+
+/// An image file decoded once, then read as what it holds. A front end that takes either kind
+/// would otherwise decode the file to tell which (image_kind) and again to read it: 25 ms of a
+/// 1024 px run.
+class ImageFile {
+ public:
+  /// Reads and decodes `path` (PNG, TIFF or EXR).
+  /// \throw IOError and InvalidInputError as load_depth_image, max_pixels included.
+  explicit ImageFile(const std::string& path, std::size_t max_pixels = std::size_t{1} << 24);
+  ~ImageFile();
+  ImageFile(ImageFile&&) noexcept;
+  ImageFile& operator=(ImageFile&&) noexcept;
+
+  /// What image_kind says of the file.
+  [[nodiscard]] ImageKind kind() const;
+  /// What load_normal_image(path, options, report) gives, without decoding again.
+  /// \throw as load_normal_image.
+  [[nodiscard]] NormalImage normal_image(const LoadOptions& options = {},
+                                         LoadReport* report = nullptr) const;
+  /// What load_depth_image(path, options, report) gives, without decoding again.
+  /// \throw as load_depth_image.
+  [[nodiscard]] DepthImage depth_image(const DepthLoadOptions& options = {},
+                                       DepthLoadReport* report = nullptr) const;
+
+  struct Impl;  ///< The decoded samples and header (src/io/image_input.h).
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
 
 /// Reads a triangle mesh (OBJ, PLY, STL, OFF, glTF/GLB) with Assimp, identical vertices joined.
 /// \throw IOError if unreadable; InvalidInputError if it has no triangles.

@@ -315,6 +315,42 @@ DepthImage depth_image_from_samples(const PixelSamples& samples, const DepthLoad
   return build_depth_image(view, name, options, rep);
 }
 
+ImageFile::ImageFile(const std::string& path, std::size_t max_pixels)
+    : impl_(std::make_unique<Impl>()) {
+  Impl& m = *impl_;
+  m.name = "'" + path + "'";
+  const std::vector<std::uint8_t> bytes = detail::read_file_bytes(path, m.name);
+  if (bytes.empty()) throw IOError("cannot read " + m.name + ": no bytes");
+  m.header = detail::read_image_header(bytes.data(), bytes.size(), m.name);
+  if (detail::exceeds(m.header.width, m.header.height, max_pixels))
+    throw InvalidInputError(
+        detail::too_many_pixels(m.name, m.header.width, m.header.height, max_pixels), "max_pixels");
+  m.decoded = detail::decode_image(bytes.data(), bytes.size(), m.name, false, max_pixels);
+}
+
+ImageFile::~ImageFile() = default;
+ImageFile::ImageFile(ImageFile&&) noexcept = default;
+ImageFile& ImageFile::operator=(ImageFile&&) noexcept = default;
+
+ImageKind ImageFile::kind() const {
+  const int colour_type = impl_->header.png_colour_type;
+  if (colour_type == 0 || colour_type == 4) return ImageKind::Depth;
+  return grey_colour(impl_->decoded) ? ImageKind::Depth : ImageKind::Normals;
+}
+
+DepthImage ImageFile::depth_image(const DepthLoadOptions& options, DepthLoadReport* report) const {
+  DepthLoadReport local;
+  DepthLoadReport& rep = report ? *report : local;
+  rep = DepthLoadReport{};
+  detail::check_mask_given_once(options);
+  const detail::ImageHeader& header = impl_->header;
+  if (detail::exceeds(header.width, header.height, options.max_pixels))
+    throw InvalidInputError(
+        detail::too_many_pixels(impl_->name, header.width, header.height, options.max_pixels),
+        "max_pixels");
+  return build_depth_image(detail::view_of(impl_->decoded), impl_->name, options, rep);
+}
+
 ImageKind image_kind(const std::uint8_t* data, std::size_t size, std::size_t max_pixels) {
   return kind_of_bytes(data, size, "the image", max_pixels);
 }

@@ -10,6 +10,17 @@
 #include "basrelief/io.h"
 #include "core/image_codec.h"
 
+namespace basrelief {
+
+/// An ImageFile's decoding: its name for messages ("'PATH'"), header and samples.
+struct ImageFile::Impl {
+  std::string name;
+  detail::ImageHeader header;
+  detail::DecodedImage decoded;
+};
+
+}  // namespace basrelief
+
 namespace basrelief::detail {
 
 /// Interleaved samples, whatever they came from (a decoded file, a caller's array): every image

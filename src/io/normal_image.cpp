@@ -230,16 +230,10 @@ NormalImage build_normal_image(const SampleView& px, const std::string& name,
   return image;
 }
 
-NormalImage decode_bytes(const std::uint8_t* data, std::size_t size, const std::string& name,
-                         const LoadOptions& options, LoadReport* report) {
-  LoadReport local;
-  LoadReport& rep = report ? *report : local;
-  rep = LoadReport{};
-  detail::check_mask_given_once(options);
-  if (data == nullptr || size == 0) throw IOError("cannot read " + name + ": no bytes");
-  const detail::ImageHeader header = detail::read_image_header(data, size, name);
-  // Grey PNGs are refused from the header, with the channels named. Checking the size there also
-  // refuses huge images before they are decoded.
+// Grey PNGs are refused from the header, with the channels named. Checking the size there also
+// refuses huge images before they are decoded.
+void check_normal_header(const detail::ImageHeader& header, const std::string& name,
+                         const LoadOptions& options) {
   if (header.png_colour_type == 0)
     throw InvalidInputError(name + " has 1 channel (greyscale); a normal image needs 3 (RGB)");
   if (header.png_colour_type == 4)
@@ -247,6 +241,16 @@ NormalImage decode_bytes(const std::uint8_t* data, std::size_t size, const std::
   if (exceeds(header.width, header.height, options.max_pixels))
     throw InvalidInputError(too_many_pixels(name, header.width, header.height, options.max_pixels),
                             "max_pixels");
+}
+
+NormalImage decode_bytes(const std::uint8_t* data, std::size_t size, const std::string& name,
+                         const LoadOptions& options, LoadReport* report) {
+  LoadReport local;
+  LoadReport& rep = report ? *report : local;
+  rep = LoadReport{};
+  detail::check_mask_given_once(options);
+  if (data == nullptr || size == 0) throw IOError("cannot read " + name + ": no bytes");
+  check_normal_header(detail::read_image_header(data, size, name), name, options);
   const DecodedImage decoded = detail::decode_image(data, size, name, false, options.max_pixels);
   const SampleView view = detail::view_of(decoded);
   return build_normal_image(view, name, options, rep);
@@ -290,6 +294,15 @@ NormalImage load_normal_image(const std::string& path, const LoadOptions& option
   detail::check_mask_given_once(options);
   const std::vector<std::uint8_t> bytes = detail::read_file_bytes(path, name);
   return decode_bytes(bytes.data(), bytes.size(), name, options, report);
+}
+
+NormalImage ImageFile::normal_image(const LoadOptions& options, LoadReport* report) const {
+  LoadReport local;
+  LoadReport& rep = report ? *report : local;
+  rep = LoadReport{};
+  detail::check_mask_given_once(options);
+  check_normal_header(impl_->header, impl_->name, options);
+  return build_normal_image(detail::view_of(impl_->decoded), impl_->name, options, rep);
 }
 
 NormalImage decode_normal_image(const std::uint8_t* data, std::size_t size,
