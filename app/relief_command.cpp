@@ -2,9 +2,12 @@
 
 #include "relief_command.h"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -44,6 +47,7 @@ struct ReliefCommand {
   br::Ji2014Options ji;
   std::string ji_outline = "zero", layers;
   bool adaptive_options_given = false;  // an option only the adaptive mesh uses (set after parsing)
+  bool threads_given = false;           // --threads (set after parsing)
   bool full = false, cutout = false, solid = false, quiet = false, compare_full = false,
        no_compare_full = false;
   double beta = 0.1, delta = 15.0, max_slope = 5.0;
@@ -534,6 +538,21 @@ int run_relief(const ReliefCommand& cmd) {
 
   Input input = read_input(cmd, progress);
   options.ji.layers = std::move(input.layers);
+  // Small images on one thread unless told otherwise: starting the second thread and its
+  // spinning between parallel stages cost more than they save below about 128 x 128 pixels
+  // (64 x 64: 22-26 ms on two threads, 17-20 ms on one; 256 x 256: 74 against 79 ms). The
+  // results do not depend on it.
+  constexpr std::size_t kOneThreadBelow = std::size_t{1} << 14;
+  const std::size_t pixels = input.is_model   ? 0
+                             : input.is_depth ? input.depth.pixel_count()
+                                              : input.normals.pixel_count();
+  struct ThreadCount {  // this run's; the next input of a batch starts from the process's
+    int before = omp_get_max_threads();
+    ~ThreadCount() { omp_set_num_threads(before); }
+  } restore;
+  if (!cmd.threads_given && !std::getenv("OMP_NUM_THREADS") && pixels > 0 &&
+      pixels < kOneThreadBelow)
+    omp_set_num_threads(1);
   // Refused from the image alone before anything is said, so that a refusal is one line.
   if (input.is_depth)
     br::validate(options, input.depth);
@@ -652,6 +671,7 @@ void note_given_options(const CLI::App& app, ReliefCommand& cmd) {
        {"--k", "--density-scale", "--cvt-iterations", "--seed", "--canny-low", "--canny-high",
         "--save-features", "--save-density", "--compare-full", "--facet-target"})
     if (app.count(name) > 0) cmd.adaptive_options_given = true;
+  cmd.threads_given = app.count("--threads") > 0;
 }
 
 int run_relief_for(const ReliefCommand& base, const std::string& input, const std::string& output,
