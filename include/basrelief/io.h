@@ -292,9 +292,8 @@ class ImageFile {
   [[nodiscard]] DepthImage depth_image(const DepthLoadOptions& options = {},
                                        DepthLoadReport* report = nullptr) const;
 
-  struct Impl;  ///< The decoded samples and header (src/io/image_input.h).
-
  private:
+  struct Impl;  // the decoded samples and header (src/io/image_input.h)
   std::unique_ptr<Impl> impl_;
 };
 
