@@ -66,13 +66,12 @@ Command add_studio_command(CLI::App& app, char** argv) {
       ->capture_default_str();
 #ifndef BASRELIEF_STUDIO_SERVER
   return {
-      studio, [argv] {
+      studio, [argv]() -> int {
         std::error_code error;
         const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", error);
         const std::string server = (self.parent_path() / "basrelief-studio").string();
         ::execv(server.c_str(), argv);
         throw IOError("cannot start the studio's server " + server + ": " + std::strerror(errno));
-        return 1;
       }};
 #else
   (void)argv;
