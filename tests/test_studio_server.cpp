@@ -15,7 +15,9 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -140,7 +142,7 @@ std::string encode_url(const std::string& text) {
 json create(httplib::Client& c, const json& params = json::object()) {
   const std::string path = "/api/session?params=" + encode_url(params.dump());
   auto res = c.Post(path.c_str(), example(), "application/octet-stream");
-  if (!res) throw std::runtime_error("no answer");
+  if (!res) throw std::runtime_error("create: no answer (" + httplib::to_string(res.error()) + ")");
   if (res->status != 201)
     throw std::runtime_error("create: " + std::to_string(res->status) + " " + res->body);
   return json::parse(res->body);
@@ -419,6 +421,17 @@ TEST(StudioServer, TwentyConcurrentSessions) {
   std::atomic<int> failures{0}, requests{0};
   std::atomic<long> peak{0};
   std::vector<std::string> first_meshes(20);
+  // What failed, said once each (a status and body, or httplib's error), for whoever reads it.
+  std::mutex said_mutex;
+  std::set<std::string> said;
+  const auto fail = [&](const std::string& what, const httplib::Result& res) {
+    ++failures;
+    const std::string text = what + ": " +
+                             (res ? std::to_string(res->status) + " " + res->body.substr(0, 200)
+                                  : "no response (" + httplib::to_string(res.error()) + ")");
+    std::lock_guard<std::mutex> lock(said_mutex);
+    if (said.insert(text).second) ADD_FAILURE() << text;
+  };
   std::vector<std::thread> tabs;
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
   for (int t = 0; t < 20; ++t)
@@ -440,11 +453,11 @@ TEST(StudioServer, TwentyConcurrentSessions) {
           for (const auto& [what, body] : posts) {
             auto res = c.Post(session_path(f, what).c_str(), body, "application/json");
             ++requests;
-            if (!res || res->status != 200) ++failures;
+            if (!res || res->status != 200) fail(what, res);
           }
           auto relief = c.Get(session_path(f, "/relief").c_str());
           ++requests;
-          if (!relief || relief->status != 200) ++failures;
+          if (!relief || relief->status != 200) fail("/relief", relief);
           long rss = studio.rss();
           for (long p = peak; rss > p && !peak.compare_exchange_weak(p, rss);) {
           }
