@@ -470,7 +470,10 @@ TEST(StudioServer, TwentyConcurrentSessions) {
     });
   for (std::thread& t : tabs) t.join();
   EXPECT_EQ(failures, 0) << requests << " requests";
-  for (const std::string& mesh : first_meshes) EXPECT_EQ(mesh, first_meshes.front());
+  for (std::size_t t = 0; t < first_meshes.size(); ++t)  // compared, not printed: megabytes
+    EXPECT_TRUE(first_meshes[t] == first_meshes.front())
+        << "tab " << t << "'s first mesh: " << first_meshes[t].size() << " bytes, tab 0's "
+        << first_meshes.front().size();
   EXPECT_FALSE(first_meshes.front().empty());
   // The janitor trims the heap within half a second of the sessions ending.
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));
