@@ -24,6 +24,7 @@ packages=(
   libgtest-dev         # tests
   libcpp-httplib-dev   # `basrelief studio`'s HTTP server
   chromium             # the studio's browser test (headless, driven by playwright-core)
+  iproute2             # tests: ss, the studio's listening backlog
   python3-dev python3-pybind11 python3-numpy python3-pytest  # the Python module and its tests
 )
 

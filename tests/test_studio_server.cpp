@@ -526,3 +526,22 @@ TEST(StudioServer, StopsWhenTerminatedRightAfterItStarts) {
     EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(20)) << "run " << i;
   }
 }
+
+// Twenty tabs opening at once overflowed httplib's listen backlog of 5, and a dropped
+// connection reached its client as a failed read (StudioServer.TwentyConcurrentSessions, now
+// and then). The listening socket's backlog is its Send-Q in `ss -ltn`.
+TEST(StudioServer, ListensWithABacklogForABurstOfTabs) {
+  if (std::system("command -v ss > /dev/null 2>&1") != 0) GTEST_SKIP() << "no ss (iproute2)";
+  Studio studio;
+  bt::TempDir dir;
+  const std::string out = dir.file("ss.txt");
+  ASSERT_EQ(
+      std::system(("ss -ltnH 'sport = :" + std::to_string(studio.port()) + "' > " + out).c_str()),
+      0);
+  std::ifstream in(out);
+  std::string state;
+  long received = -1, backlog = -1;
+  in >> state >> received >> backlog;
+  EXPECT_EQ(state, "LISTEN");
+  EXPECT_GE(backlog, 128) << "the listening socket's backlog";
+}

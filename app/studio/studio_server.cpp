@@ -1,6 +1,7 @@
 #include "studio_server.h"
 
 #include <malloc.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -33,6 +34,21 @@
 #include <httplib.h>
 
 namespace basrelief::studio {
+
+namespace {
+
+// httplib listens with a backlog of 5 (CPPHTTPLIB_LISTEN_BACKLOG, fixed when Debian built its
+// shared library). Twenty tabs opening at once overflowed it (TcpExtListenOverflows rose by
+// about 20 in the load test), and a connection dropped there reached its client as a failed
+// read ("create: no answer (Read)"). listen() again on the bound socket sets a larger one.
+class HttpServer : public httplib::Server {
+ public:
+  void widen_backlog() {
+    if (svr_sock_ != INVALID_SOCKET) ::listen(svr_sock_, SOMAXCONN);
+  }
+};
+
+}  // namespace
 
 namespace {
 
@@ -273,7 +289,7 @@ ReliefMesh read_model_bytes(const std::string& bytes, const std::string& ext) {
 
 struct Server::Impl {
   ServerOptions options;
-  httplib::Server http;
+  HttpServer http;
   std::mutex mutex;  // guards sessions, pending and used_bytes
   std::map<std::string, std::shared_ptr<Entry>> sessions;
   std::size_t pending = 0;     // sessions being built (counted against max_sessions)
@@ -696,6 +712,7 @@ int Server::bind() {
                                                                          : -1;
   if (port < 0)
     throw IOError("cannot listen on " + m.options.host + ":" + std::to_string(m.options.port));
+  m.http.widen_backlog();
   return port;
 }
 
