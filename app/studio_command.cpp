@@ -66,7 +66,8 @@ Command add_studio_command(CLI::App& app, char** argv) {
       ->capture_default_str();
 #ifndef BASRELIEF_STUDIO_SERVER
   return {
-      studio, [argv]() -> int {
+      // cmd holds what the options are parsed into: it must outlive the parser.
+      studio, [cmd, argv]() -> int {
         std::error_code error;
         const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", error);
         const std::string server = (self.parent_path() / "basrelief-studio").string();

@@ -54,7 +54,7 @@ class Divider {
     int q = static_cast<int>(static_cast<double>(s) * inverse_);  // off by at most one
     if (q * static_cast<long long>(d_) > s)
       --q;
-    else if ((q + 1) * static_cast<long long>(d_) <= s)
+    else if ((static_cast<long long>(q) + 1) * d_ <= s)  // q + 1 in 64 bits: q may be INT_MAX
       ++q;
     return q;
   }
