@@ -290,9 +290,9 @@ TEST(Reconstruct, SolverWithoutMeshCopyGivesTheSameHeights) {
     EXPECT_THROW(lean.solve(slopes, params.delta), br::InvalidInputError);
     br::PlanarMesh other = mesh;
     other.triangles.conservativeResize(mesh.triangles.rows() - 1, 3);
-    EXPECT_THROW(lean.solve(other, br::Points2(slopes.topRows(other.triangles.rows())),
-                            params.delta),
-                 br::InvalidInputError);
+    EXPECT_THROW(
+        lean.solve(other, br::Points2(slopes.topRows(other.triangles.rows())), params.delta),
+        br::InvalidInputError);
     // The copying solver takes the mesh too.
     EXPECT_TRUE(copying.solve(mesh, br::Points2(slopes), params.delta) == expected);
   }

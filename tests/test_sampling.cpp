@@ -320,7 +320,8 @@ TEST(AdaptiveMesh, FinalEnergyAndGivenDensityDoNotChangeTheMesh) {
   EXPECT_EQ(c.cvt_iterations, 2);
   ASSERT_EQ(c.cvt_energy.size(), 2u);
   EXPECT_EQ(c.cvt_energy[1], a.cvt_energy[1]);
-  EXPECT_FALSE(shorter.vertices.rows() == lent.vertices.rows() && shorter.vertices == lent.vertices);
+  EXPECT_FALSE(shorter.vertices.rows() == lent.vertices.rows() &&
+               shorter.vertices == lent.vertices);
   // A density of the wrong size is refused by both overloads.
   EXPECT_THROW(br::adaptive_mesh(image, std::vector<float>(10, 1.0f)), br::InvalidInputError);
   const std::vector<float> wrong(10, 1.0f);

@@ -69,10 +69,10 @@ struct AdaptiveMeshOptions {
 
 /// What adaptive_mesh did.
 struct AdaptiveMeshReport {
-  std::size_t sites = 0;           ///< Vertices of the mesh.
-  std::size_t anchors = 0;         ///< Sites fixed in place: the outline's pixels, image border.
-  double predicted_sites = 0;      ///< density_scale * sum(rho) over the meshed region.
-  int cvt_iterations = 0;          ///< Lloyd iterations done.
+  std::size_t sites = 0;       ///< Vertices of the mesh.
+  std::size_t anchors = 0;     ///< Sites fixed in place: the outline's pixels, image border.
+  double predicted_sites = 0;  ///< density_scale * sum(rho) over the meshed region.
+  int cvt_iterations = 0;      ///< Lloyd iterations done.
   /// sum rho |p - site(p)|^2 before each iteration, and after the last one when it stopped the
   /// relaxation or with AdaptiveMeshOptions::final_cvt_energy.
   std::vector<double> cvt_energy;

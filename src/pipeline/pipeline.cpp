@@ -4,6 +4,8 @@
 
 #include "basrelief/pipeline.h"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -13,8 +15,6 @@
 #include <optional>
 #include <stdexcept>
 #include <utility>
-
-#include <omp.h>
 
 #include "basrelief/geometry.h"
 
@@ -191,10 +191,10 @@ Eigen::VectorXd solve_heights(BlendingSolver& solver, const PlanarMesh& planar,
                               const NormalImage* image = nullptr,
                               const Points2* precomputed = nullptr) {
   Stage solve(options, "solve");
-  Eigen::VectorXd heights =
-      precomputed ? solver.solve(*precomputed, options.params.delta, options.progress)
-                  : solver.solve(target_slopes(planar, options, image), options.params.delta,
-                                 options.progress);
+  Eigen::VectorXd heights = precomputed
+                                ? solver.solve(*precomputed, options.params.delta, options.progress)
+                                : solver.solve(target_slopes(planar, options, image),
+                                               options.params.delta, options.progress);
   solve.done();
   level.solve = solver.report();
   return heights;
@@ -707,8 +707,8 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options)
     }
     {
       Stage solve(options, "solve");
-      level.heights = solver->solve(level.planar, std::move(slopes), options.params.delta,
-                                    options.progress);
+      level.heights =
+          solver->solve(level.planar, std::move(slopes), options.params.delta, options.progress);
       solve.done();
       level.solve = solver->report();
     }

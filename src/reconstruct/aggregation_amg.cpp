@@ -64,9 +64,9 @@ CsrMatrix build_rows(int rows, int cols, RowFn row) {
         m.start[static_cast<std::size_t>(i) + 1] = static_cast<int>(acc.touched.size());
         acc.clear();
       }
-    // The calling thread allocates the rows (master, not single; the loop above ends in a
-    // barrier): glibc gives each thread a heap arena of its own, and a worker's does not reuse
-    // what the caller's heap holds free.
+      // The calling thread allocates the rows (master, not single; the loop above ends in a
+      // barrier): glibc gives each thread a heap arena of its own, and a worker's does not reuse
+      // what the caller's heap holds free.
 #pragma omp master
     {
       for (int i = 0; i < rows; ++i) m.start[i + 1] += m.start[i];
@@ -224,8 +224,8 @@ CsrMatrix smoothed_interpolation(const CsrView& a, const std::vector<double>& d,
 // was the set-up's largest array (12 bytes a pixel at 4096 px): each block of coarse rows computes
 // instead the rows of A P that its rows of R read (fine rows near each other along the Z-order
 // numbering, few of them computed by two blocks), once per pass, into a buffer of its own. Each
-// row of A P and each sum over them is formed as the product of A and P row by row formed it, in the same order, so the
-// coarse matrix is the same to the last bit.
+// row of A P and each sum over them is formed as the product of A and P row by row formed it, in
+// the same order, so the coarse matrix is the same to the last bit.
 CsrMatrix galerkin(const CsrView& r, const CsrView& a, const CsrView& p) {
   struct ApRows {
     std::vector<int> slot;     // fine row -> its row in this buffer, -1 if not computed

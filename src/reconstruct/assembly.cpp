@@ -15,8 +15,7 @@ Eigen::Vector2d clamped_slope(const Eigen::Vector3d& n, double max_slope) {
   // only guards against degenerate input. |n| <= |n|_1, so when n_z clears twice the floor
   // taken with |n|_1 the floor cannot win and its square root is not needed (the same nz).
   const double l1 = std::abs(n.x()) + std::abs(n.y()) + std::abs(n.z());
-  const double nz =
-      n.z() > 2e-9 * l1 + 1e-300 ? n.z() : std::max(n.z(), 1e-9 * n.norm() + 1e-300);
+  const double nz = n.z() > 2e-9 * l1 + 1e-300 ? n.z() : std::max(n.z(), 1e-9 * n.norm() + 1e-300);
   Eigen::Vector2d g(-n.x() / nz, -n.y() / nz);
   const double len = g.norm();
   if (len > max_slope) g *= max_slope / len;

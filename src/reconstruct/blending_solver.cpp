@@ -78,7 +78,8 @@ struct BlendingSolver::Impl {
   Eigen::VectorXd solve_system(Eigen::VectorXd b, Clock::time_point t,
                                const ProgressCallback& progress) {
     Impl& m = *this;
-    if (m.gauge_free) b.array() -= b.mean();  // exact rhs is orthogonal to constants; drop round-off
+    if (m.gauge_free)
+      b.array() -= b.mean();  // exact rhs is orthogonal to constants; drop round-off
     Eigen::VectorXd x;
     if (m.ldlt) {
       x = m.ldlt->solve(b);
@@ -109,8 +110,7 @@ BlendingSolver::BlendingSolver(const PlanarMesh& mesh, const ReliefParams& param
   m.has_mesh_copy = true;
 }
 
-BlendingSolver::BlendingSolver(const PlanarMesh& mesh, const ReliefParams& params,
-                               WithoutMeshCopy)
+BlendingSolver::BlendingSolver(const PlanarMesh& mesh, const ReliefParams& params, WithoutMeshCopy)
     : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
   if (mesh.triangles.rows() == 0) throw InvalidInputError("the mesh has no triangles");
