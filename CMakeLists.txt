@@ -60,6 +60,8 @@ string(REGEX MATCH "^[0-9]+" LIB3MF_SOVERSION "${LIB3MF_VERSION}")
 find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
 find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
 find_library(SUITESPARSECONFIG_LIBRARY suitesparseconfig REQUIRED)
+# AMD (SuiteSparse, CHOLMOD's own dependency): the ordering of the adaptive meshes' LDL^T.
+find_library(AMD_LIBRARY amd REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 
@@ -93,6 +95,7 @@ add_library(basrelief SHARED
   src/reconstruct/conjugate_gradients.cpp
   src/reconstruct/grid_solve.cpp
   src/reconstruct/reconstruct.cpp
+  src/reconstruct/sparse_ldlt.cpp
   src/export/mesh_writer.cpp
   src/export/solid.cpp
   src/export/heightmap.cpp
@@ -125,9 +128,9 @@ target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
   PRIVATE ${OpenCV_LIBS} PNG::PNG PkgConfig::DEFLATE PkgConfig::TIFF OpenEXR::OpenEXR z embree CGAL::CGAL
     PkgConfig::FFTW3 ${CMAKE_DL_LIBS} OpenMP::OpenMP_CXX
-    nlohmann_json::nlohmann_json ${CHOLMOD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY})
-# CHOLMOD's headers are needed by the one file that factorises with it.
-set_source_files_properties(src/methods/schuller2014.cpp PROPERTIES
+    nlohmann_json::nlohmann_json ${CHOLMOD_LIBRARY} ${AMD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY})
+# SuiteSparse's headers are needed by the files that factorise or order with it.
+set_source_files_properties(src/methods/schuller2014.cpp src/reconstruct/sparse_ldlt.cpp PROPERTIES
   INCLUDE_DIRECTORIES ${CHOLMOD_INCLUDE_DIR})
 set_source_files_properties(src/export/mesh_writer.cpp PROPERTIES
   INCLUDE_DIRECTORIES "${LIB3MF_INCLUDE_DIRS}"

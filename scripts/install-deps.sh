@@ -15,7 +15,7 @@ packages=(
   zlib1g-dev           # PNG chunk checks before decoding
   unzip                # tests: unpacking 3MF files
   libfftw3-dev         # DCT for the fast Poisson preconditioner
-  libsuitesparse-dev   # CHOLMOD: the appearance-mimicking QP (schuller2014)
+  libsuitesparse-dev   # CHOLMOD: the appearance-mimicking QP (schuller2014); AMD: the adaptive meshes' LDL^T ordering
   lib3mf-dev libzip-dev  # 3MF output (the 3MF Consortium's library; its .pc links -lzip)
   libassimp-dev        # tests and bench: the reference reader the mesh parsers are checked against
   libembree-dev        # ray casting for rendering models (issue 4)

@@ -3,6 +3,7 @@
 #include <omp.h>
 
 #include <Eigen/Dense>
+#include <Eigen/SparseCholesky>
 #include <filesystem>
 #include <iostream>
 #include <map>
@@ -16,6 +17,7 @@
 #include "basrelief/sampling.h"
 #include "reconstruct/assembly.h"
 #include "reconstruct/multigrid.h"
+#include "reconstruct/sparse_ldlt.h"
 #include "test_helpers.h"
 
 namespace br = basrelief;
@@ -614,4 +616,152 @@ TEST(Reconstruct, AlgebraicMultigridMatchesDirectOnARealAdaptiveMesh) {
   const Eigen::VectorXd reference2 = direct.solve(slopes, 2 * params.delta);
   EXPECT_LT((z2 - reference2).cwiseAbs().maxCoeff(), 1e-9 * range);
   std::cerr << "re-solve iterations " << solver.report().iterations << "\n";
+}
+
+namespace {
+
+// A symmetric positive definite matrix on a w x h grid graph (random positive edge weights,
+// a positive diagonal excess), in full compressed rows, columns sorted.
+struct SparseSystem {
+  int n = 0;
+  std::vector<int> start, column;
+  std::vector<double> value;
+  br::detail::CsrView view() const { return {n, n, start.data(), column.data(), value.data()}; }
+  Eigen::VectorXd multiply(const Eigen::VectorXd& x) const {
+    Eigen::VectorXd y = Eigen::VectorXd::Zero(n);
+    for (int i = 0; i < n; ++i)
+      for (int p = start[i]; p < start[i + 1]; ++p) y[i] += value[p] * x[column[p]];
+    return y;
+  }
+};
+
+SparseSystem grid_system(int w, int h, double excess, unsigned seed) {
+  std::mt19937 random(seed);
+  std::uniform_real_distribution<double> weight(0.5, 2.0);
+  const int n = w * h;
+  std::vector<std::map<int, double>> rows(n);
+  auto edge = [&](int a, int b) {
+    const double c = weight(random);
+    rows[a][b] -= c;
+    rows[b][a] -= c;
+    rows[a][a] += c;
+    rows[b][b] += c;
+  };
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      if (x + 1 < w) edge(y * w + x, y * w + x + 1);
+      if (y + 1 < h) edge(y * w + x, (y + 1) * w + x);
+      if (x + 1 < w && y + 1 < h) edge(y * w + x, (y + 1) * w + x + 1);
+    }
+  SparseSystem s;
+  s.n = n;
+  s.start.push_back(0);
+  for (int i = 0; i < n; ++i) {
+    rows[i][i] += excess * (1 + i % 3);
+    for (const auto& [j, v] : rows[i]) {
+      s.column.push_back(j);
+      s.value.push_back(v);
+    }
+    s.start.push_back(static_cast<int>(s.column.size()));
+  }
+  return s;
+}
+
+}  // namespace
+
+// The factorisation of the adaptive meshes' systems (AMD ordering, up-looking LDL^T, two
+// subtrees on two threads) against a known solution and a dense solve.
+TEST(Reconstruct, SparseLdltSolvesKnownSystems) {
+  // Small: against Eigen's dense LDL^T of the same matrix.
+  {
+    const SparseSystem s = grid_system(7, 5, 0.01, 1);
+    Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(s.n, s.n);
+    for (int i = 0; i < s.n; ++i)
+      for (int p = s.start[i]; p < s.start[i + 1]; ++p) dense(i, s.column[p]) = s.value[p];
+    Eigen::VectorXd b(s.n);
+    for (int i = 0; i < s.n; ++i) b[i] = std::sin(1.0 + i);
+    const Eigen::VectorXd expected = dense.ldlt().solve(b);
+    const br::detail::SparseLdlt ldlt(s.view(), 0.0, false);
+    EXPECT_LT((ldlt.solve(b) - expected).cwiseAbs().maxCoeff(),
+              1e-10 * expected.cwiseAbs().maxCoeff());
+    EXPECT_GT(ldlt.factor_nonzeros(), 0u);
+  }
+  // Large enough for the two-thread split: a known x, b = A x; one and two threads bit for bit.
+  const SparseSystem s = grid_system(160, 150, 1e-4, 2);
+  Eigen::VectorXd x(s.n);
+  for (int i = 0; i < s.n; ++i) x[i] = std::cos(0.01 * i) + 0.001 * (i % 17);
+  const Eigen::VectorXd b = s.multiply(x);
+  const br::detail::SparseLdlt one(s.view(), 0.0, false);
+  const br::detail::SparseLdlt two(s.view(), 0.0, true);
+  EXPECT_EQ(one.parallel_share(), 0.0);
+  EXPECT_GT(two.parallel_share(), 0.2);  // the split was found and used
+  const Eigen::VectorXd z1 = one.solve(b), z2 = two.solve(b);
+  const double range = x.maxCoeff() - x.minCoeff();
+  EXPECT_LT((z1 - x).cwiseAbs().maxCoeff(), 1e-9 * range);
+  EXPECT_TRUE(z1 == z2);
+}
+
+// The shift of the first diagonal entry makes a Laplacian (constants in its null space)
+// definite; and a zero pivot is a SolverError, not garbage.
+TEST(Reconstruct, SparseLdltShiftAndSingularMatrix) {
+  SparseSystem s = grid_system(30, 20, 0.0, 3);  // a weighted Laplacian: singular
+  Eigen::VectorXd x(s.n);
+  for (int i = 0; i < s.n; ++i) x[i] = std::sin(0.05 * i);
+  x[0] = 0;  // the shifted system's solution for b = A x has z_0 = 0 when x_0 = 0
+  const Eigen::VectorXd b = s.multiply(x);
+  const br::detail::SparseLdlt shifted(s.view(), 1.0, true);
+  EXPECT_LT((shifted.solve(b) - x).cwiseAbs().maxCoeff(), 1e-9);
+  // [[1, 1], [1, 1]]: the second pivot is exactly 0.
+  const std::vector<int> start{0, 2, 4}, column{0, 1, 0, 1};
+  const std::vector<double> value{1, 1, 1, 1};
+  EXPECT_THROW(
+      br::detail::SparseLdlt({2, 2, start.data(), column.data(), value.data()}, 0.0, false),
+      br::SolverError);
+}
+
+// The armadillo's adaptive mesh at 1024 px and k = 5/9 (the size issue 14 times, 120k unknowns):
+// the direct solve's heights against Eigen's SimplicialLDLT (which the factorisation replaced)
+// within 1e-9 of their range, the same on one and two threads to the last bit.
+TEST(Reconstruct, SparseLdltMatchesEigenOnARealAdaptiveMesh) {
+  const std::string path = std::string(BASRELIEF_DATA_DIR) + "/models/armadillo.obj";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << path << " is not there";
+  br::RenderOptions render;
+  render.size = 1024;
+  const br::NormalImage image = br::render_model(br::read_mesh(path), render).image;
+  const std::vector<float> rho =
+      br::density_from_distance(br::feature_distance(br::detect_features(image)), 5.0 / 9.0);
+  const br::PlanarMesh mesh = br::adaptive_mesh(image, rho);
+  br::ReliefParams params;
+  const br::Points2 slopes = br::facet_target_slopes(mesh, image, params.max_slope);
+  br::BlendingSolver solver(mesh, params);  // Auto: the LDL^T below 300k unknowns
+  EXPECT_EQ(solver.report().solver, "ldlt");
+  EXPECT_GT(solver.report().unknowns, 100000u);
+  const Eigen::VectorXd z = solver.solve(slopes, params.delta);
+
+  const br::detail::NormalMatrix a =
+      br::detail::assemble_normal_matrix(mesh, params.energy, params.beta);
+  const Eigen::Map<const Eigen::SparseMatrix<double>> map(
+      a.size, a.size, static_cast<Eigen::Index>(a.nonzeros()), a.row_start.data(), a.columns.data(),
+      a.values.data());
+  const Eigen::SparseMatrix<double> copy = map;
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> eigen(copy);
+  ASSERT_EQ(eigen.info(), Eigen::Success);
+  const Eigen::VectorXd b =
+      br::detail::assemble_rhs(a, mesh, params.energy, slopes, params.beta, params.delta);
+  const Eigen::VectorXd x = eigen.solve(b);
+  Eigen::VectorXd reference = Eigen::VectorXd::Zero(mesh.vertices.rows());
+  for (int i = 0; i < a.size; ++i) reference[a.free_to_vertex[i]] = x[i];
+  const double range = reference.maxCoeff() - reference.minCoeff();
+  std::cerr << "max diff / range " << (z - reference).cwiseAbs().maxCoeff() / range << "\n";
+  EXPECT_LT((z - reference).cwiseAbs().maxCoeff(), 1e-9 * range);
+
+  const br::detail::SparseLdlt two(
+      {a.size, a.size, a.row_start.data(), a.columns.data(), a.values.data()}, 0.0, true);
+  EXPECT_GT(two.parallel_share(), 0.2);
+  const int before = omp_get_max_threads();
+  omp_set_num_threads(1);
+  br::BlendingSolver single(mesh, params);
+  const Eigen::VectorXd z1 = single.solve(slopes, params.delta);
+  omp_set_num_threads(before);
+  EXPECT_TRUE(z1 == z) << "threads: " << before;
 }

@@ -1,4 +1,5 @@
-#include <Eigen/SparseCholesky>
+#include <omp.h>
+
 #include <Eigen/SparseCore>
 #include <algorithm>
 #include <chrono>
@@ -11,6 +12,7 @@
 #include "reconstruct/conjugate_gradients.h"
 #include "reconstruct/dct_preconditioner.h"
 #include "reconstruct/multigrid.h"
+#include "reconstruct/sparse_ldlt.h"
 
 namespace basrelief {
 
@@ -48,7 +50,7 @@ struct BlendingSolver::Impl {
   double tolerance = 0;              // CG's relative residual to reach
   Eigen::VectorXd last_solution;     // AMG: the last solve's, the next one's start
   Eigen::VectorXd inverse_diagonal;  // Jacobi, when not on a lattice
-  std::unique_ptr<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>> ldlt;
+  std::unique_ptr<detail::SparseLdlt> ldlt;
   SolveReport report;
 
   void apply_preconditioner(const Eigen::VectorXd& r, Eigen::VectorXd& z) const {
@@ -185,21 +187,20 @@ BlendingSolver::BlendingSolver(const PlanarMesh& mesh, const ReliefParams& param
       m.report.solver = "cg-jacobi";
     }
   } else {
-    // Symmetric with full storage: the compressed rows are also valid compressed columns.
-    Eigen::Map<const Eigen::SparseMatrix<double>> a(
-        m.matrix.size, m.matrix.size, static_cast<Eigen::Index>(m.matrix.nonzeros()),
-        m.matrix.row_start.data(), m.matrix.columns.data(), m.matrix.values.data());
-    Eigen::SparseMatrix<double> copy = a;
+    // Singular when gauge-free (constants are a null vector). Adding e0 e0^T makes it definite,
+    // and for a right-hand side orthogonal to the constants the solution still solves the
+    // original system, with z_0 = 0. The diagonal is positive whenever vertex 0 has a facet.
+    double shift = 0;
     if (m.gauge_free) {
-      // Singular (constants are a null vector). Adding e0 e0^T makes it definite, and for a
-      // right-hand side orthogonal to the constants the solution still solves the original
-      // system, with z_0 = 0.
-      copy.coeffRef(0, 0) += copy.coeff(0, 0) > 0 ? copy.coeff(0, 0) : 1.0;
+      double d = 0;
+      for (int k = m.matrix.row_start[0]; k < m.matrix.row_start[1]; ++k)
+        if (m.matrix.columns[k] == 0) d = m.matrix.values[k];
+      shift = d > 0 ? d : 1.0;
     }
-    m.ldlt = std::make_unique<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>>();
-    m.ldlt->compute(copy);
-    if (m.ldlt->info() != Eigen::Success)
-      throw SolverError("the sparse factorisation failed (matrix not positive definite)");
+    const detail::CsrView a{m.matrix.size, m.matrix.size, m.matrix.row_start.data(),
+                            m.matrix.columns.data(), m.matrix.values.data()};
+    // Two threads when OpenMP allows two (the result is the same with one).
+    m.ldlt = std::make_unique<detail::SparseLdlt>(a, shift, omp_get_max_threads() > 1);
     m.report.solver = "ldlt";
   }
   m.report.factor_seconds = seconds_since(t);

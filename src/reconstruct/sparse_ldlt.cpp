@@ -1,0 +1,316 @@
+#include "reconstruct/sparse_ldlt.h"
+
+#include <amd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <exception>
+#include <new>
+#include <string>
+#include <system_error>
+#include <thread>
+
+#include "basrelief/types.h"
+
+namespace basrelief::detail {
+
+namespace {
+
+// The parallel split is searched by opening up to this many nodes of the elimination tree from
+// its roots (each search step is a sort of the open subtrees: cheap next to the factorisation).
+constexpr int kSplitSearchSteps = 400;
+// Two threads only when the second takes at least this share of the work's estimate (the
+// armadillo at 1024 px: 0.30); on smaller or chain-like trees the start of a thread would cost
+// more than it saves.
+constexpr double kMinParallelShare = 0.2;
+
+struct Split {
+  std::vector<signed char> label;  // per row: 0 or 1, the thread of its subtree; 2: after both
+  double parallel_share = 0;
+};
+
+// Greedy (largest first) assignment of subtrees of work w to two bins; returns the larger bin's
+// work and, when `bin` is given, each subtree's bin.
+double two_bins(const std::vector<int>& roots, const std::vector<double>& work,
+                std::vector<int>* bin) {
+  std::vector<int> order(roots.size());
+  for (std::size_t r = 0; r < roots.size(); ++r) order[r] = static_cast<int>(r);
+  std::sort(order.begin(), order.end(), [&](int x, int y) {
+    return work[roots[x]] > work[roots[y]] || (work[roots[x]] == work[roots[y]] && x < y);
+  });
+  double load[2] = {0, 0};
+  if (bin) bin->assign(roots.size(), 0);
+  for (int r : order) {
+    const int b = load[1] < load[0] ? 1 : 0;
+    load[b] += work[roots[r]];
+    if (bin) (*bin)[r] = b;
+  }
+  return std::max(load[0], load[1]);
+}
+
+// Two disjoint sets of subtrees of the elimination tree with about equal work, and the rows
+// above them: opens the heaviest subtree one step at a time from the roots and keeps the step at
+// which (rows above) + (larger set) is least.
+Split split_tree(const std::vector<int>& parent, const std::vector<double>& row_work) {
+  const int n = static_cast<int>(parent.size());
+  std::vector<double> work = row_work;  // of each subtree
+  std::vector<int> child_head(n, -1), next_sibling(n, -1);
+  std::vector<int> roots;
+  for (int k = 0; k < n; ++k) {
+    if (parent[k] >= 0) work[parent[k]] += work[k];  // the parent comes after its children
+  }
+  for (int k = n - 1; k >= 0; --k) {  // children lists in increasing order
+    if (parent[k] >= 0) {
+      next_sibling[k] = child_head[parent[k]];
+      child_head[parent[k]] = k;
+    } else {
+      roots.push_back(k);
+    }
+  }
+  double total = 0;
+  for (int r : roots) total += work[r];
+
+  std::vector<int> open = roots;  // the subtrees that may go to a thread
+  std::vector<int> above;         // rows opened: after both threads
+  double above_work = 0;
+  double best = above_work + two_bins(open, work, nullptr);
+  std::size_t best_above = 0;
+  for (int step = 0; step < kSplitSearchSteps && !open.empty(); ++step) {
+    const auto heaviest = std::max_element(open.begin(), open.end(), [&](int x, int y) {
+      return work[x] < work[y] || (work[x] == work[y] && x > y);
+    });
+    const int node = *heaviest;
+    open.erase(heaviest);
+    above.push_back(node);
+    above_work += row_work[node];
+    for (int c = child_head[node]; c >= 0; c = next_sibling[c]) open.push_back(c);
+    const double cost = above_work + two_bins(open, work, nullptr);
+    if (cost < best) {
+      best = cost;
+      best_above = above.size();
+    }
+  }
+  // Replay the best step.
+  above.resize(best_above);
+  Split split;
+  split.label.assign(n, -1);
+  for (int k : above) split.label[k] = 2;
+  std::vector<int> rest;
+  {
+    // The open subtrees at the best step: the roots and the children of opened rows, unopened.
+    std::vector<int> candidates = roots;
+    for (int k : above)
+      for (int c = child_head[k]; c >= 0; c = next_sibling[c]) candidates.push_back(c);
+    for (int c : candidates)
+      if (split.label[c] != 2) rest.push_back(c);
+  }
+  std::vector<int> bin;
+  const double larger = two_bins(rest, work, &bin);
+  for (std::size_t r = 0; r < rest.size(); ++r)
+    split.label[rest[r]] = static_cast<signed char>(bin[r]);
+  for (int k = n - 1; k >= 0; --k)
+    if (split.label[k] < 0) split.label[k] = split.label[parent[k]];  // the parent comes after
+  double parallel = 0;
+  for (int r : rest) parallel += work[r];
+  split.parallel_share = total > 0 ? (parallel - larger) / total : 0;
+  return split;
+}
+
+// Runs work(0) and work(1), the second on a thread of its own when `two`; rethrows the first
+// failure. A std::thread, not OpenMP: the factorisation runs inside the pipeline's two-thread
+// region (beside the facets' targets), where a nested OpenMP region would get one thread.
+template <typename Work>
+void in_two(bool two, Work&& work) {
+  std::exception_ptr failure;
+  std::thread other;
+  if (two) {
+    try {
+      other = std::thread([&] {
+        try {
+          work(1);
+        } catch (...) {
+          failure = std::current_exception();
+        }
+      });
+    } catch (const std::system_error&) {
+      two = false;
+    }
+  }
+  try {
+    work(0);
+    if (!two) work(1);
+  } catch (...) {
+    if (other.joinable()) other.join();
+    throw;
+  }
+  if (other.joinable()) other.join();
+  if (failure) std::rethrow_exception(failure);
+}
+
+}  // namespace
+
+SparseLdlt::SparseLdlt(const CsrView& a, double first_diagonal_shift, bool two_threads) {
+  const int n = a.rows;
+  n_ = n;
+  if (n == 0) {
+    column_start_.assign(1, 0);
+    return;
+  }
+
+  // Ordering: AMD on the pattern of a (both triangles given, so A + A^T is a's own).
+  perm_.resize(n);
+  double control[AMD_CONTROL], info[AMD_INFO];
+  amd_defaults(control);
+  const int status = amd_order(n, a.start, a.column, perm_.data(), control, info);
+  if (status == AMD_OUT_OF_MEMORY) throw std::bad_alloc();
+  if (status != AMD_OK && status != AMD_OK_BUT_JUMBLED)
+    throw SolverError("the sparse ordering failed (AMD status " + std::to_string(status) + ")");
+  std::vector<int> inverse(n);
+  for (int k = 0; k < n; ++k) inverse[perm_[k]] = k;
+
+  // The permuted matrix's lower triangle by rows, the diagonal included.
+  std::vector<int> lower_start(n + 1, 0);
+  for (int k = 0; k < n; ++k) {
+    const int row = perm_[k];
+    int count = 0;
+    for (int p = a.start[row]; p < a.start[row + 1]; ++p) count += inverse[a.column[p]] <= k;
+    lower_start[k + 1] = lower_start[k] + count;
+  }
+  std::vector<int> lower_column(lower_start[n]);
+  std::vector<double> lower_value(lower_start[n]);
+  for (int k = 0; k < n; ++k) {
+    const int row = perm_[k];
+    int q = lower_start[k];
+    for (int p = a.start[row]; p < a.start[row + 1]; ++p) {
+      const int j = inverse[a.column[p]];
+      if (j > k) continue;
+      lower_column[q] = j;
+      lower_value[q] = a.value[p] + (row == 0 && a.column[p] == 0 ? first_diagonal_shift : 0.0);
+      ++q;
+    }
+  }
+
+  // Symbolic: the elimination tree, each column's count, each row's work (the column entries
+  // its triangular solve runs over, plus one per column it reaches).
+  std::vector<int> parent(n), flag(n), fill(n, 0);
+  std::vector<double> row_work(n, 0);
+  for (int k = 0; k < n; ++k) {
+    parent[k] = -1;
+    flag[k] = k;
+    double w = 1;
+    for (int p = lower_start[k]; p < lower_start[k + 1]; ++p) {
+      for (int i = lower_column[p]; flag[i] != k; i = parent[i]) {
+        if (parent[i] == -1) parent[i] = k;
+        w += fill[i] + 1;
+        ++fill[i];
+        flag[i] = k;
+      }
+    }
+    row_work[k] = w;
+  }
+  column_start_.resize(n + 1);
+  column_start_[0] = 0;
+  for (int k = 0; k < n; ++k) column_start_[k + 1] = column_start_[k] + fill[k];
+  row_index_.resize(column_start_[n]);
+  value_.resize(column_start_[n]);
+  diagonal_.resize(n);
+
+  Split split;
+  bool two = false;
+  if (two_threads) {
+    split = split_tree(parent, row_work);
+    two = split.parallel_share >= kMinParallelShare;
+  }
+  if (two)
+    parallel_share_ = split.parallel_share;
+  else
+    split.label.assign(n, 0);
+
+  // Numeric, up-looking: row k of L solves L(0:k, 0:k) D y = a(0:k, k) over the rows its
+  // pattern reaches in the elimination tree. A row's reach lies within its own subtree, so the
+  // two subtrees' rows touch disjoint columns and workspaces.
+  std::fill(fill.begin(), fill.end(), 0);
+  struct Workspace {
+    std::vector<double> y;
+    std::vector<int> flag, pattern;
+  };
+  Workspace space[2];
+  int failed_row[2] = {-1, -1};
+  auto factor_rows = [&](int thread, int which) {
+    Workspace& s = space[thread];
+    if (s.y.empty()) {
+      s.y.assign(n, 0.0);
+      s.flag.assign(n, -1);
+      s.pattern.resize(n);
+    }
+    double* y = s.y.data();
+    int* mark = s.flag.data();
+    int* pattern = s.pattern.data();
+    for (int k = 0; k < n; ++k) {
+      if (split.label[k] != which) continue;
+      int top = n;
+      mark[k] = k;
+      for (int p = lower_start[k]; p < lower_start[k + 1]; ++p) {
+        const int j = lower_column[p];
+        y[j] += lower_value[p];
+        int len = 0;
+        for (int i = j; mark[i] != k; i = parent[i]) {
+          pattern[len++] = i;
+          mark[i] = k;
+        }
+        while (len > 0) pattern[--top] = pattern[--len];
+      }
+      double d = y[k];
+      y[k] = 0;
+      for (; top < n; ++top) {
+        const int i = pattern[top];
+        const double yi = y[i];
+        y[i] = 0;
+        const int end = column_start_[i] + fill[i];
+        for (int p = column_start_[i]; p < end; ++p) y[row_index_[p]] -= value_[p] * yi;
+        const double l = yi / diagonal_[i];
+        d -= l * yi;
+        row_index_[end] = k;
+        value_[end] = l;
+        ++fill[i];
+      }
+      // As Eigen's SimplicialLDLT, which this replaced: only a zero pivot stops it.
+      if (d == 0 || !std::isfinite(d)) {
+        failed_row[thread] = k;
+        return;
+      }
+      diagonal_[k] = d;
+    }
+  };
+  if (two) {
+    in_two(true, [&](int thread) { factor_rows(thread, thread); });
+    if (failed_row[0] < 0 && failed_row[1] < 0) factor_rows(0, 2);
+  } else {
+    factor_rows(0, 0);
+  }
+  if (failed_row[0] >= 0 || failed_row[1] >= 0)
+    throw SolverError("the sparse factorisation failed (matrix not positive definite)");
+}
+
+Eigen::VectorXd SparseLdlt::solve(const Eigen::VectorXd& b) const {
+  const int n = n_;
+  Eigen::VectorXd y(n);
+  for (int k = 0; k < n; ++k) y[k] = b[perm_[k]];
+  for (int j = 0; j < n; ++j) {
+    const double yj = y[j];
+    for (int p = column_start_[j]; p < column_start_[j + 1]; ++p)
+      y[row_index_[p]] -= value_[p] * yj;
+  }
+  for (int j = 0; j < n; ++j) y[j] /= diagonal_[j];
+  for (int j = n - 1; j >= 0; --j) {
+    double yj = y[j];
+    for (int p = column_start_[j]; p < column_start_[j + 1]; ++p)
+      yj -= value_[p] * y[row_index_[p]];
+    y[j] = yj;
+  }
+  Eigen::VectorXd x(n);
+  for (int k = 0; k < n; ++k) x[perm_[k]] = y[k];
+  return x;
+}
+
+}  // namespace basrelief::detail

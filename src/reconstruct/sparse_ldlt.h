@@ -1,0 +1,52 @@
+#pragma once
+// A sparse LDL^T factorisation for the blending systems of adaptive meshes: SuiteSparse's AMD
+// ordering, then an up-looking LDL^T (row by row, each row a sparse triangular solve along the
+// elimination tree) whose rows in two disjoint subtrees of the elimination tree are factorised on
+// two threads.
+//
+// Why not Eigen's SimplicialLDLT, which it replaces (the armadillo at 1024 px, k = 5/9: 120k
+// unknowns, 1.8e8 flops, 2.6M nonzeros in L): Eigen's own minimum-degree ordering took 0.10 s of
+// its 0.18 s, SuiteSparse's AMD gives the same fill in 0.045 s; and the rows of the two subtrees
+// are independent, so a second core takes about half of them. CHOLMOD's supernodal factorisation
+// (AMD, Debian's OpenBLAS) was slower than either on these matrices (0.23-0.25 s: the supernodes
+// of a planar mesh's factor are small, and its time went to page faults and bookkeeping, not to
+// the BLAS).
+//
+// The result does not depend on the thread count: every row is computed by the same operations
+// in the same order whichever thread computes it, and each column of L receives its entries in
+// increasing row order either way.
+
+#include <Eigen/Core>
+#include <vector>
+
+#include "reconstruct/aggregation_amg.h"  // CsrView
+
+namespace basrelief::detail {
+
+class SparseLdlt {
+ public:
+  /// Factorises the symmetric matrix `a` (full storage: both triangles, columns sorted in each
+  /// row), with `first_diagonal_shift` added to a(0, 0). `two_threads`: whether two disjoint
+  /// subtrees may be factorised at once (the result is the same).
+  /// \throw SolverError if a pivot is not positive (the matrix is not positive definite).
+  SparseLdlt(const CsrView& a, double first_diagonal_shift, bool two_threads);
+
+  /// x = A^-1 b (b: rows of a).
+  [[nodiscard]] Eigen::VectorXd solve(const Eigen::VectorXd& b) const;
+
+  /// Nonzeros of L below the diagonal.
+  [[nodiscard]] std::size_t factor_nonzeros() const { return row_index_.size(); }
+  /// Share of the estimated work that ran in the two subtrees (0 when on one thread).
+  [[nodiscard]] double parallel_share() const { return parallel_share_; }
+
+ private:
+  int n_ = 0;
+  std::vector<int> perm_;          // perm_[k]: the row of a at position k of the factor
+  std::vector<int> column_start_;  // L by columns: n + 1
+  std::vector<int> row_index_;
+  std::vector<double> value_;
+  std::vector<double> diagonal_;  // D
+  double parallel_share_ = 0;
+};
+
+}  // namespace basrelief::detail
