@@ -30,7 +30,7 @@ enum class SolverKind {
   /// algebraic (smoothed aggregation) on other meshes.
   Multigrid,
   Dct,     ///< Conjugate gradients preconditioned by a DCT Poisson solve (grids).
-  Direct,  ///< Sparse LDL^T factorisation (Eigen SimplicialLDLT), for any mesh.
+  Direct,  ///< Sparse LDL^T factorisation (AMD ordering; two threads where it splits), any mesh.
 };
 
 /// Where a facet's target slope comes from.
