@@ -182,10 +182,16 @@ PlanarMesh adaptive_mesh_of(const NormalImage& image, std::vector<float> rho,
       d.jx = unit_random(rng);
       d.jy = unit_random(rng);
     }
+    // Sorted as (u, draw) pairs rather than as indices compared through the draws: the same
+    // order up to ties of u, which do not matter (a draw's pixel depends on its u alone), without
+    // a cache miss per comparison.
+    std::vector<std::pair<double, std::uint32_t>> by_u(draws.size());
+    for (std::size_t k = 0; k < by_u.size(); ++k)
+      by_u[k] = {draws[k].u, static_cast<std::uint32_t>(k)};
+    std::sort(by_u.begin(), by_u.end());
     std::vector<std::uint32_t> order(draws.size());
-    for (std::size_t k = 0; k < order.size(); ++k) order[k] = static_cast<std::uint32_t>(k);
-    std::sort(order.begin(), order.end(),
-              [&](std::uint32_t a, std::uint32_t b) { return draws[a].u < draws[b].u; });
+    for (std::size_t k = 0; k < order.size(); ++k) order[k] = by_u[k].second;
+    std::vector<std::pair<double, std::uint32_t>>().swap(by_u);
     std::vector<std::size_t> pixel_of(draws.size());
     std::size_t i = 0, j = 0;  // current free pixel, its rank among the free pixels
     auto next_free = [&](std::size_t from) {
