@@ -17,8 +17,9 @@ namespace basrelief::detail {
 namespace {
 
 // The parallel split is searched by opening up to this many nodes of the elimination tree from
-// its roots (each search step is a sort of the open subtrees: cheap next to the factorisation).
-constexpr int kSplitSearchSteps = 400;
+// its roots (a heap operation each: cheap next to the factorisation). At 1024 px the best split
+// opens about 1000 (the second thread's share 0.41; 0.37 when stopped at 400).
+constexpr int kSplitSearchSteps = 4000;
 // Two threads only when the second takes at least this share of the work's estimate (the
 // armadillo at 1024 px: 0.30); on smaller or chain-like trees the start of a thread would cost
 // more than it saves.
@@ -51,9 +52,9 @@ double two_bins(const std::vector<int>& roots, const std::vector<double>& work,
 // Two disjoint sets of subtrees of the elimination tree with about equal work, and the rows
 // above them: opens the heaviest subtree one step at a time from the roots and keeps the step at
 // which (rows above) + (larger set) is least.
-Split split_tree(const std::vector<int>& parent, const std::vector<double>& row_work) {
+Split split_tree(const std::vector<int>& parent, const std::vector<double>& own_work) {
   const int n = static_cast<int>(parent.size());
-  std::vector<double> work = row_work;  // of each subtree
+  std::vector<double> work = own_work;  // of each subtree
   std::vector<int> child_head(n, -1), next_sibling(n, -1);
   std::vector<int> roots;
   for (int k = 0; k < n; ++k) {
@@ -70,21 +71,31 @@ Split split_tree(const std::vector<int>& parent, const std::vector<double>& row_
   double total = 0;
   for (int r : roots) total += work[r];
 
-  std::vector<int> open = roots;  // the subtrees that may go to a thread
-  std::vector<int> above;         // rows opened: after both threads
-  double above_work = 0;
-  double best = above_work + two_bins(open, work, nullptr);
+  // The open subtrees (those that may go to a thread) in a heap by work, heaviest on top. The
+  // larger set's work is estimated while searching as max(half the open work, the heaviest
+  // subtree), which the largest-first assignment made at the end comes close to.
+  auto lighter = [&](int x, int y) { return work[x] < work[y] || (work[x] == work[y] && x > y); };
+  std::vector<int> open = roots;
+  std::make_heap(open.begin(), open.end(), lighter);
+  std::vector<int> above;  // rows opened: after both threads
+  double above_work = 0, open_work = total;
+  auto estimate = [&] { return above_work + std::max(open_work / 2, work[open.front()]); };
+  double best = estimate();
   std::size_t best_above = 0;
   for (int step = 0; step < kSplitSearchSteps && !open.empty(); ++step) {
-    const auto heaviest = std::max_element(open.begin(), open.end(), [&](int x, int y) {
-      return work[x] < work[y] || (work[x] == work[y] && x > y);
-    });
-    const int node = *heaviest;
-    open.erase(heaviest);
+    std::pop_heap(open.begin(), open.end(), lighter);
+    const int node = open.back();
+    open.pop_back();
     above.push_back(node);
-    above_work += row_work[node];
-    for (int c = child_head[node]; c >= 0; c = next_sibling[c]) open.push_back(c);
-    const double cost = above_work + two_bins(open, work, nullptr);
+    above_work += own_work[node];
+    open_work -= work[node];
+    for (int c = child_head[node]; c >= 0; c = next_sibling[c]) {
+      open.push_back(c);
+      std::push_heap(open.begin(), open.end(), lighter);
+      open_work += work[c];
+    }
+    if (open.empty()) break;
+    const double cost = estimate();
     if (cost < best) {
       best = cost;
       best_above = above.size();
@@ -190,23 +201,21 @@ SparseLdlt::SparseLdlt(const CsrView& a, double first_diagonal_shift, bool two_t
     }
   }
 
-  // Symbolic: the elimination tree, each column's count, each row's work (the column entries
-  // its triangular solve runs over, plus one per column it reaches).
+  // Symbolic: the elimination tree, each column's count and its work (the entries the numeric
+  // phase runs over in it, plus one per row that reaches it).
   std::vector<int> parent(n), flag(n), fill(n, 0);
-  std::vector<double> row_work(n, 0);
+  std::vector<double> column_work(n, 0);
   for (int k = 0; k < n; ++k) {
     parent[k] = -1;
     flag[k] = k;
-    double w = 1;
     for (int p = lower_start[k]; p < lower_start[k + 1]; ++p) {
       for (int i = lower_column[p]; flag[i] != k; i = parent[i]) {
         if (parent[i] == -1) parent[i] = k;
-        w += fill[i] + 1;
+        column_work[i] += fill[i] + 1;
         ++fill[i];
         flag[i] = k;
       }
     }
-    row_work[k] = w;
   }
   column_start_.resize(n + 1);
   column_start_[0] = 0;
@@ -215,39 +224,53 @@ SparseLdlt::SparseLdlt(const CsrView& a, double first_diagonal_shift, bool two_t
   value_.resize(column_start_[n]);
   diagonal_.resize(n);
 
-  Split split;
-  bool two = false;
-  if (two_threads) {
-    split = split_tree(parent, row_work);
-    two = split.parallel_share >= kMinParallelShare;
-  }
-  if (two)
-    parallel_share_ = split.parallel_share;
-  else
-    split.label.assign(n, 0);
+  // The split is made whatever the thread count: the rows above the subtrees sum their parts in
+  // an order it sets, and one thread must give the bits two give.
+  Split split = split_tree(parent, column_work);
+  const bool split_used = split.parallel_share >= kMinParallelShare;
+  if (!split_used) split.label.assign(n, 0);
+  const bool two = two_threads && split_used;
+  parallel_share_ = two ? split.parallel_share : 0;
+  const signed char* label = split.label.data();
 
+  // AMD's order is nearly a postorder of the elimination tree, so each subtree's columns are
+  // nearly one range (at 1024 px the labels change 4 times along the rows) and the two threads
+  // write apart; postordering it exactly cost 0.015 s of copying and gained nothing measurable.
+  //
   // Numeric, up-looking: row k of L solves L(0:k, 0:k) D y = a(0:k, k) over the rows its
-  // pattern reaches in the elimination tree. A row's reach lies within its own subtree, so the
-  // two subtrees' rows touch disjoint columns and workspaces.
+  // pattern reaches in the elimination tree. A subtree's rows reach only its own columns, so
+  // the two subtrees' rows run at once. A row above them (label 2) is done in three parts: its
+  // columns in each subtree, by that subtree's thread (they need only that subtree's columns and
+  // the entries earlier rows above put there, which the same thread wrote), then, on one thread,
+  // its columns above, starting from the sum of the two parts' contributions.
   std::fill(fill.begin(), fill.end(), 0);
   struct Workspace {
     std::vector<double> y;
-    std::vector<int> flag, pattern;
+    std::vector<int> mark, pattern;
+    // Per row above the subtrees, in order: the rows above it touched, their contributions,
+    // and the pivot's.
+    std::vector<int> touched, touched_start{0};
+    std::vector<double> contribution, pivot_part;
   };
   Workspace space[2];
+  std::vector<int> own_entries(split_used ? n : 0);  // a subtree column's entries from its rows
   int failed_row[2] = {-1, -1};
-  auto factor_rows = [&](int thread, int which) {
-    Workspace& s = space[thread];
+  auto prepare = [&](Workspace& s) {
     if (s.y.empty()) {
       s.y.assign(n, 0.0);
-      s.flag.assign(n, -1);
+      s.mark.assign(n, -1);
       s.pattern.resize(n);
     }
+  };
+  // Rows of subtree `which` (or all rows, unsplit), then that subtree's parts of the rows above.
+  auto factor_subtree = [&](int which) {
+    Workspace& s = space[which];
+    prepare(s);
     double* y = s.y.data();
-    int* mark = s.flag.data();
+    int* mark = s.mark.data();
     int* pattern = s.pattern.data();
     for (int k = 0; k < n; ++k) {
-      if (split.label[k] != which) continue;
+      if (label[k] != which) continue;
       int top = n;
       mark[k] = k;
       for (int p = lower_start[k]; p < lower_start[k + 1]; ++p) {
@@ -276,17 +299,117 @@ SparseLdlt::SparseLdlt(const CsrView& a, double first_diagonal_shift, bool two_t
       }
       // As Eigen's SimplicialLDLT, which this replaced: only a zero pivot stops it.
       if (d == 0 || !std::isfinite(d)) {
-        failed_row[thread] = k;
+        failed_row[which] = k;
         return;
       }
       diagonal_[k] = d;
     }
+    if (!split_used) return;
+    for (int i = 0; i < n; ++i)
+      if (label[i] == which) own_entries[i] = fill[i];
+    for (int k = 0; k < n; ++k) {
+      if (label[k] != 2) continue;
+      int top = n;
+      for (int p = lower_start[k]; p < lower_start[k + 1]; ++p) {
+        const int j = lower_column[p];
+        if (label[j] != which) continue;
+        y[j] += lower_value[p];
+        int len = 0;
+        for (int i = j; label[i] == which && mark[i] != k; i = parent[i]) {
+          pattern[len++] = i;
+          mark[i] = k;
+        }
+        while (len > 0) pattern[--top] = pattern[--len];
+      }
+      double d = 0;
+      const std::size_t first = s.touched.size();
+      for (; top < n; ++top) {
+        const int i = pattern[top];
+        const double yi = y[i];
+        y[i] = 0;
+        const int own = column_start_[i] + own_entries[i], end = column_start_[i] + fill[i];
+        for (int p = column_start_[i]; p < own; ++p) y[row_index_[p]] -= value_[p] * yi;
+        for (int p = own; p < end; ++p) {  // rows above, before k
+          const int r = row_index_[p];
+          if (mark[r] != k) {
+            mark[r] = k;
+            s.touched.push_back(r);
+          }
+          y[r] -= value_[p] * yi;
+        }
+        const double l = yi / diagonal_[i];
+        d -= l * yi;
+        row_index_[end] = k;
+        value_[end] = l;
+        ++fill[i];
+      }
+      for (std::size_t t = first; t < s.touched.size(); ++t) {
+        s.contribution.push_back(y[s.touched[t]]);
+        y[s.touched[t]] = 0;
+      }
+      s.touched_start.push_back(static_cast<int>(s.touched.size()));
+      s.pivot_part.push_back(d);
+    }
   };
-  if (two) {
-    in_two(true, [&](int thread) { factor_rows(thread, thread); });
-    if (failed_row[0] < 0 && failed_row[1] < 0) factor_rows(0, 2);
+  // The rows above the subtrees, their columns above.
+  auto factor_above = [&] {
+    Workspace& s = space[0];
+    double* y = s.y.data();
+    int* mark = s.mark.data();
+    int* pattern = s.pattern.data();
+    std::size_t q = 0;  // the row's rank among the rows above
+    for (int k = 0; k < n; ++k) {
+      if (label[k] != 2) continue;
+      int top = n;
+      mark[k] = k;
+      auto reach = [&](int j) {
+        int len = 0;
+        for (int i = j; mark[i] != k; i = parent[i]) {
+          pattern[len++] = i;
+          mark[i] = k;
+        }
+        while (len > 0) pattern[--top] = pattern[--len];
+      };
+      for (int p = lower_start[k]; p < lower_start[k + 1]; ++p) {
+        const int j = lower_column[p];
+        if (label[j] != 2) continue;
+        y[j] += lower_value[p];
+        reach(j);
+      }
+      double d = y[k];
+      y[k] = 0;
+      for (const Workspace& part : space) {
+        for (int t = part.touched_start[q]; t < part.touched_start[q + 1]; ++t) {
+          y[part.touched[t]] += part.contribution[t];
+          reach(part.touched[t]);
+        }
+        d += part.pivot_part[q];
+      }
+      for (; top < n; ++top) {
+        const int i = pattern[top];
+        const double yi = y[i];
+        y[i] = 0;
+        const int end = column_start_[i] + fill[i];
+        for (int p = column_start_[i]; p < end; ++p) y[row_index_[p]] -= value_[p] * yi;
+        const double l = yi / diagonal_[i];
+        d -= l * yi;
+        row_index_[end] = k;
+        value_[end] = l;
+        ++fill[i];
+      }
+      if (d == 0 || !std::isfinite(d)) {
+        failed_row[0] = k;
+        return;
+      }
+      diagonal_[k] = d;
+      ++q;
+    }
+  };
+  if (split_used) {
+    in_two(two, factor_subtree);
+    if (failed_row[0] < 0 && failed_row[1] < 0) factor_above();
   } else {
-    factor_rows(0, 0);
+    factor_subtree(0);
   }
   if (failed_row[0] >= 0 || failed_row[1] >= 0)
     throw SolverError("the sparse factorisation failed (matrix not positive definite)");
