@@ -24,6 +24,9 @@ constexpr int kSplitSearchSteps = 4000;
 // armadillo at 1024 px: 0.30); on smaller or chain-like trees the start of a thread would cost
 // more than it saves.
 constexpr double kMinParallelShare = 0.2;
+// Below this many rows a second thread's start (tens of microseconds, three times) is not
+// worth it.
+constexpr int kParallelAbove = 20000;
 
 struct Split {
   std::vector<signed char> label;  // per row: 0 or 1, the thread of its subtree; 2: after both
@@ -179,44 +182,112 @@ SparseLdlt::SparseLdlt(const CsrView& a, double first_diagonal_shift, bool two_t
   std::vector<int> inverse(n);
   for (int k = 0; k < n; ++k) inverse[perm_[k]] = k;
 
-  // The permuted matrix's lower triangle by rows, the diagonal included.
+  two_threads = two_threads && n >= kParallelAbove;
+  // The permuted matrix's lower triangle by rows, the diagonal included; each half of the rows
+  // on a thread of its own when allowed.
+  const int middle = n / 2;
   std::vector<int> lower_start(n + 1, 0);
-  for (int k = 0; k < n; ++k) {
-    const int row = perm_[k];
-    int count = 0;
-    for (int p = a.start[row]; p < a.start[row + 1]; ++p) count += inverse[a.column[p]] <= k;
-    lower_start[k + 1] = lower_start[k] + count;
-  }
+  in_two(two_threads, [&](int half) {
+    for (int k = half ? middle : 0; k < (half ? n : middle); ++k) {
+      const int row = perm_[k];
+      int count = 0;
+      for (int p = a.start[row]; p < a.start[row + 1]; ++p) count += inverse[a.column[p]] <= k;
+      lower_start[k + 1] = count;
+    }
+  });
+  for (int k = 0; k < n; ++k) lower_start[k + 1] += lower_start[k];
   std::vector<int> lower_column(lower_start[n]);
   std::vector<double> lower_value(lower_start[n]);
-  for (int k = 0; k < n; ++k) {
-    const int row = perm_[k];
-    int q = lower_start[k];
-    for (int p = a.start[row]; p < a.start[row + 1]; ++p) {
-      const int j = inverse[a.column[p]];
-      if (j > k) continue;
-      lower_column[q] = j;
-      lower_value[q] = a.value[p] + (row == 0 && a.column[p] == 0 ? first_diagonal_shift : 0.0);
-      ++q;
-    }
-  }
-
-  // Symbolic: the elimination tree, each column's count and its work (the entries the numeric
-  // phase runs over in it, plus one per row that reaches it).
-  std::vector<int> parent(n), flag(n), fill(n, 0);
-  std::vector<double> column_work(n, 0);
-  for (int k = 0; k < n; ++k) {
-    parent[k] = -1;
-    flag[k] = k;
-    for (int p = lower_start[k]; p < lower_start[k + 1]; ++p) {
-      for (int i = lower_column[p]; flag[i] != k; i = parent[i]) {
-        if (parent[i] == -1) parent[i] = k;
-        column_work[i] += fill[i] + 1;
-        ++fill[i];
-        flag[i] = k;
+  in_two(two_threads, [&](int half) {
+    for (int k = half ? middle : 0; k < (half ? n : middle); ++k) {
+      const int row = perm_[k];
+      int q = lower_start[k];
+      for (int p = a.start[row]; p < a.start[row + 1]; ++p) {
+        const int j = inverse[a.column[p]];
+        if (j > k) continue;
+        lower_column[q] = j;
+        lower_value[q] = a.value[p] + (row == 0 && a.column[p] == 0 ? first_diagonal_shift : 0.0);
+        ++q;
       }
     }
+  });
+
+  // The elimination tree (Liu's algorithm: each row's entries climb to their subtrees' roots,
+  // with path compression), then each column's count of L. The counts are the expensive part
+  // (a climb per entry of L), so they are split as the numeric phase below is: the rows of two
+  // subtrees on two threads, then the rows above, their climbs into each subtree by that
+  // subtree's thread and the rest on one (a climb leaves a subtree where it enters the rows
+  // above: `enter`). This split weighs each row as 1 (the counts are not known yet).
+  std::vector<int> parent(n, -1), fill(n, 0);
+  {
+    std::vector<int> ancestor(n, -1);
+    for (int k = 0; k < n; ++k)
+      for (int p = lower_start[k]; p < lower_start[k + 1]; ++p) {
+        int r = lower_column[p];
+        if (r >= k) continue;
+        while (ancestor[r] >= 0 && ancestor[r] != k) {
+          const int next = ancestor[r];
+          ancestor[r] = k;
+          r = next;
+        }
+        if (ancestor[r] < 0) {
+          ancestor[r] = k;
+          parent[r] = k;
+        }
+      }
   }
+  std::vector<int> flag(n, -1), other_flag;
+  {
+    Split counting = split_tree(parent, std::vector<double>(n, 1.0));
+    const bool split = counting.parallel_share >= kMinParallelShare;
+    if (!split) counting.label.assign(n, 0);
+    const signed char* part = counting.label.data();
+    std::vector<int> enter(split ? n : 0, -1);
+    if (split)
+      for (int k = n - 1; k >= 0; --k)
+        if (part[k] != 2 && parent[k] >= 0)
+          enter[k] = part[parent[k]] == 2 ? parent[k] : enter[parent[k]];
+    if (split) other_flag.assign(n, -1);
+    auto count_subtree = [&](int which) {
+      int* mark = which ? other_flag.data() : flag.data();
+      for (int k = 0; k < n; ++k) {
+        if (part[k] == which) {
+          mark[k] = k;
+          for (int p = lower_start[k]; p < lower_start[k + 1]; ++p)
+            for (int i = lower_column[p]; mark[i] != k; i = parent[i]) {
+              ++fill[i];
+              mark[i] = k;
+            }
+        } else if (part[k] == 2) {
+          for (int p = lower_start[k]; p < lower_start[k + 1]; ++p)
+            for (int i = lower_column[p]; part[i] == which && mark[i] != k; i = parent[i]) {
+              ++fill[i];
+              mark[i] = k;
+            }
+        }
+      }
+    };
+    if (split) {
+      in_two(two_threads, count_subtree);
+      for (int k = 0; k < n; ++k) {
+        if (part[k] != 2) continue;
+        flag[k] = k;
+        for (int p = lower_start[k]; p < lower_start[k + 1]; ++p) {
+          const int j = lower_column[p];
+          for (int i = part[j] == 2 ? j : enter[j]; i >= 0 && flag[i] != k; i = parent[i]) {
+            ++fill[i];
+            flag[i] = k;
+          }
+        }
+      }
+    } else {
+      count_subtree(0);
+    }
+  }
+  // The numeric phase's work in column i: one pass over its entries so far for each of its
+  // rows, 1 + 2 + ... + count.
+  std::vector<double> column_work(n);
+  for (int i = 0; i < n; ++i) column_work[i] = 0.5 * fill[i] * (fill[i] + 1.0);
   column_start_.resize(n + 1);
   column_start_[0] = 0;
   for (int k = 0; k < n; ++k) column_start_[k + 1] = column_start_[k] + fill[k];
