@@ -59,7 +59,23 @@ string(REGEX MATCH "^[0-9]+" LIB3MF_SOVERSION "${LIB3MF_VERSION}")
 # neither CMake nor pkg-config files, so it is found by its header and libraries.
 find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
 find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
-find_library(SUITESPARSECONFIG_LIBRARY suitesparseconfig REQUIRED)
+find_library(FFTW3_LIBRARY fftw3 HINTS ${FFTW3_LIBRARY_DIRS} REQUIRED)
+find_library(EMBREE_LIBRARY embree3 REQUIRED)
+
+# Embree, FFTW and CHOLMOD are loaded by soname on their first call, not linked
+# (src/core/deferred_libraries.cpp says why): the soname of each library found here.
+function(basrelief_soname variable library)
+  get_filename_component(real "${library}" REALPATH)
+  get_filename_component(file "${real}" NAME)
+  string(REGEX MATCH "^lib[^.]+\\.so\\.[0-9]+" soname "${file}")
+  if(NOT soname)
+    message(FATAL_ERROR "cannot tell the soname of ${library} (${file})")
+  endif()
+  set(${variable} ${soname} PARENT_SCOPE)
+endfunction()
+basrelief_soname(EMBREE_SONAME ${EMBREE_LIBRARY})
+basrelief_soname(FFTW3_SONAME ${FFTW3_LIBRARY})
+basrelief_soname(CHOLMOD_SONAME ${CHOLMOD_LIBRARY})
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 
@@ -67,6 +83,7 @@ add_compile_options(-Wall -Wextra -Wpedantic)
 # OpenMP stay private dependencies of libbasrelief.so (see cmake/install.cmake).
 add_library(basrelief SHARED
   src/core/atomic_file.cpp
+  src/core/deferred_libraries.cpp
   src/core/image_codec.cpp
   src/core/png_codec.cpp
   src/core/tiff_codec.cpp
@@ -123,12 +140,19 @@ set_target_properties(basrelief PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
-  PRIVATE ${OpenCV_LIBS} PNG::PNG PkgConfig::DEFLATE PkgConfig::TIFF OpenEXR::OpenEXR z embree CGAL::CGAL
-    PkgConfig::FFTW3 ${CMAKE_DL_LIBS} OpenMP::OpenMP_CXX
-    nlohmann_json::nlohmann_json ${CHOLMOD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY})
-# CHOLMOD's headers are needed by the one file that factorises with it.
-set_source_files_properties(src/methods/schuller2014.cpp PROPERTIES
-  INCLUDE_DIRECTORIES ${CHOLMOD_INCLUDE_DIR})
+  PRIVATE ${OpenCV_LIBS} PNG::PNG PkgConfig::DEFLATE PkgConfig::TIFF OpenEXR::OpenEXR z CGAL::CGAL
+    ${CMAKE_DL_LIBS} OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json)
+# Headers only: the libraries are opened on first use (src/core/deferred_libraries.cpp).
+target_include_directories(basrelief PRIVATE ${CHOLMOD_INCLUDE_DIR} ${FFTW3_INCLUDE_DIRS}
+  $<TARGET_PROPERTY:embree,INTERFACE_INCLUDE_DIRECTORIES>)
+set_source_files_properties(src/core/deferred_libraries.cpp PROPERTIES COMPILE_DEFINITIONS
+  "BASRELIEF_EMBREE_SONAME=\"${EMBREE_SONAME}\";BASRELIEF_FFTW_SONAME=\"${FFTW3_SONAME}\";BASRELIEF_CHOLMOD_SONAME=\"${CHOLMOD_SONAME}\"")
+# Every symbol resolved at link time: a function of a deferred library without its forwarder
+# fails here, not in a user's run. (Not under libFuzzer: clang leaves the sanitizers' runtime to
+# the executable.)
+if(NOT BASRELIEF_FUZZ)
+  target_link_options(basrelief PRIVATE -Wl,--no-undefined)
+endif()
 set_source_files_properties(src/export/mesh_writer.cpp PROPERTIES
   INCLUDE_DIRECTORIES "${LIB3MF_INCLUDE_DIRS}"
   COMPILE_DEFINITIONS BASRELIEF_LIB3MF_SONAME="lib3MF.so.${LIB3MF_SOVERSION}")

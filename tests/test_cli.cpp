@@ -553,6 +553,33 @@ TEST(Cli, HelpAndVersionExitZero) {
   }
 }
 
+// Libraries only some stages use are opened when those stages first call them, not at start-up
+// (src/core/deferred_libraries.cpp, and lib3mf in mesh_writer.cpp): glibc's loader says which files
+// it loads under LD_DEBUG=files. Run without the test wrapper: valgrind would answer for itself.
+TEST(Cli, LoadsTheLibrariesOfFewStagesOnlyWhenTheyRun) {
+  TempDir dir;
+  auto loaded = [&](const std::string& args) {
+    const std::string err = dir.file("loader.txt");
+    const std::string command =
+        "LD_DEBUG=files " + std::string(BASRELIEF_CLI) + " " + args + " > /dev/null 2> " + err;
+    EXPECT_EQ(std::system(command.c_str()), 0) << args;
+    std::ifstream in(err);
+    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  };
+  const std::vector<std::string> deferred = {"file=libembree3", "file=libfftw3", "file=libcholmod",
+                                             "file=lib3MF"};
+  const std::string relief =
+      loaded("relief " + std::string(BASRELIEF_EXAMPLE) + " -o " + dir.file("a.stl") + " -q");
+  ASSERT_NE(relief.find("file=libpng16"), std::string::npos) << "LD_DEBUG said nothing";
+  for (const std::string& library : deferred)
+    EXPECT_EQ(relief.find(library), std::string::npos) << library << " loaded by a plain relief";
+  // And they are there when needed: the DCT preconditioner's FFTW, the 3MF writer's lib3mf.
+  const std::string dct = loaded("relief " + std::string(BASRELIEF_EXAMPLE) + " -o " +
+                                 dir.file("b.3mf") + " --mesh full --solver dct -q");
+  EXPECT_NE(dct.find("file=libfftw3"), std::string::npos);
+  EXPECT_NE(dct.find("file=lib3MF"), std::string::npos);
+}
+
 TEST(Cli, ParseErrorsPointAtTheirSubcommandsHelp) {
   // Regression: every parse error said "see basrelief relief --help", whatever the subcommand.
   TempDir logs;
