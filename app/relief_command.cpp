@@ -574,7 +574,10 @@ int run_relief(const ReliefCommand& cmd) {
   const br::ReliefResult result =
       input.is_model   ? br::make_relief(input.model, render_options(cmd.view), options)
       : input.is_depth ? br::make_relief(input.depth, options)
-                       : br::make_relief(input.normals, options);
+      // Given away unless the triangulation picture draws over it: 12 bytes a pixel less at the
+      // solve.
+      : cmd.save_triangulation.empty() ? br::make_relief(std::move(input.normals), options)
+                                       : br::make_relief(input.normals, options);
   const int width = result.width, height = result.height;
 
   if (!cmd.save_features.empty())

@@ -291,6 +291,37 @@ TEST(Pipeline, SameOptionsSameRelief) {
                a.planar.vertices == c.planar.vertices);
 }
 
+// The image given away (NormalImage&&) gets its normals freed before the solve: the same reliefs,
+// bit for bit, in every mode; the normals kept where the appearance is still to be measured.
+TEST(Pipeline, AnImageGivenAwayMakesTheSameReliefAndLosesItsNormals) {
+  br::ReliefOptions adaptive;
+  adaptive.levels = {br::parse_density_level("1/2"), br::parse_density_level("5/9")};
+  br::ReliefOptions full;
+  full.mesh = br::MeshMode::Full;
+  br::ReliefOptions error;
+  error.mesh = br::MeshMode::Error;
+  error.max_error_fraction = 0.01;
+  br::ReliefOptions measured = adaptive;
+  measured.measure_appearance = true;
+  for (const br::ReliefOptions* options : {&adaptive, &full, &error, &measured}) {
+    const br::ReliefResult kept = br::make_relief(medallion(), *options);
+    br::NormalImage given = medallion();
+    const br::ReliefResult spent = br::make_relief(std::move(given), *options);
+    ASSERT_EQ(kept.levels.size(), spent.levels.size());
+    for (std::size_t i = 0; i < kept.levels.size(); ++i) {
+      EXPECT_TRUE(kept.levels[i].relief.vertices == spent.levels[i].relief.vertices);
+      EXPECT_TRUE(kept.levels[i].relief.triangles == spent.levels[i].relief.triangles);
+    }
+    EXPECT_EQ(given.width, medallion().width);
+    EXPECT_EQ(given.foreground, medallion().foreground);
+    if (options == &measured) {
+      EXPECT_EQ(given.normals.size(), medallion().pixel_count());
+    } else if (options != &error) {  // error mode's planar mesh takes its normals after the solve
+      EXPECT_TRUE(given.normals.empty());
+    }
+  }
+}
+
 TEST(Pipeline, BadOptionsNameTheirParameter) {
   const std::vector<std::pair<std::string, std::function<void(br::ReliefOptions&)>>> cases = {
       {"beta", [](auto& o) { o.params.beta = -1; }},

@@ -253,6 +253,12 @@ double write_heightmap(std::ostream& out, const ReliefLevel& level, int width, i
 ///        SolverError if a valid problem does not solve.
 ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options = {});
 
+/// As above, for an image the caller no longer needs: its normals are freed as soon as no stage
+/// needs them (before the solve), which lowers the peak memory of an adaptive relief by 12 bytes
+/// a pixel. The same relief, bit for bit. On return `image` keeps its size and foreground; its
+/// normals may be empty.
+ReliefResult make_relief(NormalImage&& image, const ReliefOptions& options = {});
+
 /// Builds the relief of a depth image: the depth filters, then options.method's heights on the
 /// pixel grid (Direct, Weyrich2007, Sun2009), meshed as make_relief meshes the paper's
 /// full-resolution relief (Full or Error mode), with the same output scale, solid and figures.

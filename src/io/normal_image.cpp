@@ -95,11 +95,11 @@ NormalImage build_normal_image(const SampleView& px, const std::string& name,
   image.width = w;
   image.height = h;
   const std::size_t n = image.pixel_count();
-  // The channel values, in the background decision's own form (no second copy of the image).
-  std::vector<detail::Pixel<3>> encoded(n);
-  std::vector<float> alpha(ch == 4 ? n : 0);
-  // Channel values in [0,1] (or raw floats), read straight from the samples.
-  auto read = [&](auto sample, float scale) {
+  // The samples are read twice: once as the background decision's channel values, which are
+  // freed before the normals are made in a second pass. Held at once, the two arrays raised the
+  // load's peak, the run's highest at 4096 px in adaptive mode, by 12 bytes a pixel.
+  // `sink(i, e, alpha)` takes pixel i's channel values in [0,1] (or raw floats).
+  auto read = [&](auto sample, float scale, auto&& sink) {
     using T = decltype(sample);
     for (int r = 0; r < h; ++r) {
       const T* row = reinterpret_cast<const T*>(static_cast<const char*>(px.data) +
@@ -111,52 +111,55 @@ NormalImage build_normal_image(const SampleView& px, const std::string& name,
             Eigen::Vector3f(static_cast<float>(p[0]), static_cast<float>(p[1]),
                             static_cast<float>(p[2])) *
             scale;
-        encoded[i] = {e.x(), e.y(), e.z()};
-        if (ch == 4) alpha[i] = static_cast<float>(p[3]) * scale;
+        sink(i, e, ch == 4 ? static_cast<float>(p[3]) * scale : 0.0f);
       }
     }
   };
-  const bool is_float = px.type == SampleType::Float32 || px.type == SampleType::Float64;
+  auto read_all = [&](auto&& sink) {
+    switch (px.type) {
+      case SampleType::UInt8:
+        return read(std::uint8_t{}, 1.0f / 255.0f, sink);
+      case SampleType::UInt16:
+        return read(std::uint16_t{}, 1.0f / 65535.0f, sink);
+      case SampleType::Float32:
+        return read(float{}, 1.0f, sink);
+      case SampleType::Float64:
+        return read(double{}, 1.0f, sink);
+    }
+  };
   switch (px.type) {
     case SampleType::UInt8:
       rep.bits = 8;
-      read(std::uint8_t{}, 1.0f / 255.0f);
       break;
     case SampleType::UInt16:
       rep.bits = 16;
-      read(std::uint16_t{}, 1.0f / 65535.0f);
       break;
     case SampleType::Float32:
       rep.bits = 32;
-      read(float{}, 1.0f);
       break;
     case SampleType::Float64:
       rep.bits = 64;
-      read(double{}, 1.0f);
       break;
   }
+  const bool is_float = px.type == SampleType::Float32 || px.type == SampleType::Float64;
   bool any_negative = false;
-  if (is_float) {
-    for (std::size_t i = 0; i < n; ++i) {
-      const Eigen::Map<const Eigen::Vector3f> e(encoded[i].data());
-      if (!e.allFinite() || (ch == 4 && !std::isfinite(alpha[i])))
-        throw InvalidInputError(name + " has NaN or infinite values (pixel " +
-                                std::to_string(i % w) + ", " + std::to_string(i / w) + ")");
-      any_negative = any_negative || e.minCoeff() < -1e-3f;
-    }
-  }
-  // Float images are usually stored in [0,1] like integer ones, but some tools write the raw
-  // components in [-1,1]; a clearly negative value can only mean the latter.
-  const bool raw_components = is_float && (px.encoding == FloatEncoding::Components ||
-                                           (px.encoding == FloatEncoding::Auto && any_negative));
-  image.normals.resize(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    const Eigen::Map<const Eigen::Vector3f> e(encoded[i].data());
-    image.normals[i] =
-        raw_components ? Eigen::Vector3f(e) : Eigen::Vector3f((2.0f * e).array() - 1.0f);
-  }
-
   {
+    // The channel values, in the background decision's own form.
+    std::vector<detail::Pixel<3>> encoded(n);
+    std::vector<float> alpha(ch == 4 ? n : 0);
+    read_all([&](std::size_t i, const Eigen::Vector3f& e, float a) {
+      encoded[i] = {e.x(), e.y(), e.z()};
+      if (ch == 4) alpha[i] = a;
+    });
+    if (is_float) {
+      for (std::size_t i = 0; i < n; ++i) {
+        const Eigen::Map<const Eigen::Vector3f> e(encoded[i].data());
+        if (!e.allFinite() || (ch == 4 && !std::isfinite(alpha[i])))
+          throw InvalidInputError(name + " has NaN or infinite values (pixel " +
+                                  std::to_string(i % w) + ", " + std::to_string(i / w) + ")");
+        any_negative = any_negative || e.minCoeff() < -1e-3f;
+      }
+    }
     detail::BackgroundDecision bg =
         detail::decide_background(encoded, w, h,
                                   {options.background, detail::mask_source(options), alpha, false,
@@ -168,7 +171,14 @@ NormalImage build_normal_image(const SampleView& px, const std::string& name,
     rep.background_colour = std::move(bg.colour);
     rep.warnings = std::move(bg.warnings);
   }
-  std::vector<detail::Pixel<3>>().swap(encoded);
+  // Float images are usually stored in [0,1] like integer ones, but some tools write the raw
+  // components in [-1,1]; a clearly negative value can only mean the latter.
+  const bool raw_components = is_float && (px.encoding == FloatEncoding::Components ||
+                                           (px.encoding == FloatEncoding::Auto && any_negative));
+  image.normals.resize(n);
+  read_all([&](std::size_t i, const Eigen::Vector3f& e, float) {
+    image.normals[i] = raw_components ? e : Eigen::Vector3f((2.0f * e).array() - 1.0f);
+  });
 
   for (std::size_t i = 0; i < n; ++i) {
     Eigen::Vector3f& v = image.normals[i];

@@ -602,7 +602,12 @@ std::size_t estimate_peak_bytes(int width, int height, const ReliefOptions& opti
   return static_cast<std::size_t>(bytes + kFixed);
 }
 
-ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options) {
+namespace {
+
+// `spent_normals`: the caller's image's normals, when the caller gave the image away (the
+// NormalImage&& overload): freed once no stage needs them.
+ReliefResult relief_of_normals(const NormalImage& image, const ReliefOptions& options,
+                               std::vector<Eigen::Vector3f>* spent_normals) {
   validate(options);
   if (options.method == Method::Ji2014) {
     require_foreground(image);
@@ -625,6 +630,7 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options)
     // Solved before the mesh is built, so that the two are never held at once.
     const GridMeshOptions grid = grid_options(options, options.cutout);
     Eigen::VectorXd pixel_heights = solve_full_resolution(image, options, grid, level);
+    if (spent_normals && !options.measure_appearance) std::vector<Eigen::Vector3f>().swap(*spent_normals);
     Stage mesh(options, "mesh");
     GridMeshOptions without_normals = grid;
     without_normals.normals = false;  // the image's own: a fifth of the result's memory
@@ -699,8 +705,21 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options)
       solver.emplace(level.planar, options.params, BlendingSolver::WithoutMeshCopy{});
     };
     auto targets = [&] { slopes = target_slopes(level.planar, options, &image); };
+    // After the last level's targets the normals are needed only to measure the appearance. Given
+    // away, they are freed before the solver's set-up, whose peak they would otherwise raise by
+    // 12 bytes a pixel (the set-up's peak is the run's at 4096 px: 622 -> 450 MB of heap).
+    const bool spend_normals = spent_normals && &density == &options.levels.back() &&
+                               !options.measure_appearance;
+    auto spend = [&] {
+      if (spend_normals) std::vector<Eigen::Vector3f>().swap(*spent_normals);
+    };
     if (level.planar.vertices.rows() < kBesideFactorisationBelow) {
       run_both(build, targets);
+      spend();
+    } else if (spend_normals) {
+      targets();
+      spend();
+      build();
     } else {
       build();
       targets();
@@ -720,6 +739,16 @@ ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options)
   }
   result.features = std::move(field.features);
   return result;
+}
+
+}  // namespace
+
+ReliefResult make_relief(const NormalImage& image, const ReliefOptions& options) {
+  return relief_of_normals(image, options, nullptr);
+}
+
+ReliefResult make_relief(NormalImage&& image, const ReliefOptions& options) {
+  return relief_of_normals(image, options, &image.normals);
 }
 
 // ---------------------------------------------------------------------------------------------
