@@ -591,10 +591,12 @@ py::object relief(const py::object& normals, const py::object& mask, const py::k
 
   br::ReportContext context;
   const auto start = Clock::now();
-  const br::NormalImage image = image_from_array(normals, mask, call, context.load);
+  br::NormalImage image = image_from_array(normals, mask, call, context.load);
   context.seconds_before = {{"decode", seconds_since(start)}};
+  // The image is this call's own copy of the array: given away, its normals are freed before
+  // the solve.
   const br::ReliefResult result =
-      without_gil(&bridge, [&] { return br::make_relief(image, call.options); });
+      without_gil(&bridge, [&] { return br::make_relief(std::move(image), call.options); });
   context.seconds_after = {{"total", seconds_since(start)}};
   return reliefs_of(result, call, context);
 }
