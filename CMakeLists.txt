@@ -140,7 +140,7 @@ set_target_properties(basrelief PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
-  PRIVATE ${OpenCV_LIBS} PNG::PNG PkgConfig::DEFLATE PkgConfig::TIFF OpenEXR::OpenEXR z CGAL::CGAL
+  PRIVATE ${OpenCV_LIBS} PNG::PNG PkgConfig::DEFLATE PkgConfig::TIFF z CGAL::CGAL
     ${CMAKE_DL_LIBS} OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json)
 # Headers only: the libraries are opened on first use (src/core/deferred_libraries.cpp).
 target_include_directories(basrelief PRIVATE ${CHOLMOD_INCLUDE_DIR} ${FFTW3_INCLUDE_DIRS}
@@ -160,11 +160,26 @@ set_source_files_properties(src/export/mesh_writer.cpp PROPERTIES
 set_source_files_properties(src/export/solid.cpp src/sampling/adaptive_mesh.cpp src/sampling/error_mesh.cpp
   src/metrics/surface_distance.cpp PROPERTIES COMPILE_OPTIONS "-Wno-pedantic")
 
+# The OpenEXR module (src/core/exr_module.h says why it is a library of its own), opened by
+# libbasrelief from its own folder, else from the install's library folder.
+set(BASRELIEF_EXR_MODULE "libbasrelief_exr.so.${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}")
+add_library(basrelief_exr MODULE src/core/exr_module.cpp)
+set_target_properties(basrelief_exr PROPERTIES PREFIX "" SUFFIX "" OUTPUT_NAME ${BASRELIEF_EXR_MODULE}
+  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+target_include_directories(basrelief_exr PRIVATE src)
+target_link_libraries(basrelief_exr PRIVATE basrelief OpenEXR::OpenEXR)
+if(NOT BASRELIEF_FUZZ)
+  target_link_options(basrelief_exr PRIVATE -Wl,--no-undefined)
+endif()
+set_source_files_properties(src/core/image_codec.cpp PROPERTIES COMPILE_DEFINITIONS
+  "BASRELIEF_EXR_MODULE=\"${BASRELIEF_EXR_MODULE}\";BASRELIEF_MODULE_DIR=\"${CMAKE_INSTALL_FULL_LIBDIR}\"")
+
 # The subcommands, shared by `basrelief` and `basrelief-studio` (below).
 add_library(basrelief_commands OBJECT app/cli.cpp app/output_files.cpp app/relief_command.cpp
   app/render_command.cpp app/compare_command.cpp app/batch_command.cpp)
 target_link_libraries(basrelief_commands PUBLIC basrelief CLI11::CLI11 nlohmann_json::nlohmann_json
   OpenMP::OpenMP_CXX)
+add_dependencies(basrelief_commands basrelief_exr)  # every front end reads EXR through it
 add_executable(basrelief_cli app/main.cpp)
 set_target_properties(basrelief_cli PROPERTIES OUTPUT_NAME basrelief)
 target_link_libraries(basrelief_cli PRIVATE basrelief_commands)

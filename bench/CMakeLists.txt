@@ -30,6 +30,7 @@ add_dependencies(bench_direct basrelief_cli)
 
 # Mesh reading: basrelief's own parsers against Assimp (the reader they replaced).
 add_executable(bench_read bench_read.cpp)
+add_dependencies(bench_read basrelief_exr)
 target_link_libraries(bench_read PRIVATE basrelief assimp::assimp nlohmann_json::nlohmann_json)
 target_compile_definitions(bench_read PRIVATE
   BASRELIEF_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")

@@ -566,8 +566,9 @@ TEST(Cli, LoadsTheLibrariesOfFewStagesOnlyWhenTheyRun) {
     std::ifstream in(err);
     return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
   };
-  const std::vector<std::string> deferred = {"file=libembree3", "file=libfftw3", "file=libcholmod",
-                                             "file=lib3MF"};
+  const std::vector<std::string> deferred = {"file=libembree3", "file=libfftw3",
+                                             "file=libcholmod", "file=lib3MF",
+                                             "file=libOpenEXR", "libbasrelief_exr.so"};
   const std::string relief =
       loaded("relief " + std::string(BASRELIEF_EXAMPLE) + " -o " + dir.file("a.stl") + " -q");
   ASSERT_NE(relief.find("file=libpng16"), std::string::npos) << "LD_DEBUG said nothing";
@@ -578,6 +579,12 @@ TEST(Cli, LoadsTheLibrariesOfFewStagesOnlyWhenTheyRun) {
                                  dir.file("b.3mf") + " --mesh full --solver dct -q");
   EXPECT_NE(dct.find("file=libfftw3"), std::string::npos);
   EXPECT_NE(dct.find("file=lib3MF"), std::string::npos);
+  // Rendering: Embree; an EXR depth image: the OpenEXR module, and OpenEXR with it.
+  br::write_mesh(dir.file("ball.obj"), br::uv_sphere(16, 8));
+  const std::string render = loaded("render " + dir.file("ball.obj") + " -o " + dir.file("n.png") +
+                                    " --size 32 --depth " + dir.file("d.exr") + " -q");
+  for (const char* library : {"file=libembree3", "libbasrelief_exr.so", "file=libOpenEXR"})
+    EXPECT_NE(render.find(library), std::string::npos) << library;
 }
 
 TEST(Cli, ParseErrorsPointAtTheirSubcommandsHelp) {

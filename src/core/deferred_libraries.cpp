@@ -154,8 +154,7 @@ int cholmod_factorize_p(cholmod_sparse* a, double beta[2], int* fset, size_t fsi
                         cholmod_factor* l, cholmod_common* common) {
   return cholmod().cholmod_factorize_p(a, beta, fset, fsize, l, common);
 }
-cholmod_dense* cholmod_solve(int sys, cholmod_factor* l, cholmod_dense* b,
-                             cholmod_common* common) {
+cholmod_dense* cholmod_solve(int sys, cholmod_factor* l, cholmod_dense* b, cholmod_common* common) {
   return cholmod().cholmod_solve(sys, l, b, common);
 }
 int cholmod_free_factor(cholmod_factor** l, cholmod_common* common) {

@@ -630,7 +630,8 @@ ReliefResult relief_of_normals(const NormalImage& image, const ReliefOptions& op
     // Solved before the mesh is built, so that the two are never held at once.
     const GridMeshOptions grid = grid_options(options, options.cutout);
     Eigen::VectorXd pixel_heights = solve_full_resolution(image, options, grid, level);
-    if (spent_normals && !options.measure_appearance) std::vector<Eigen::Vector3f>().swap(*spent_normals);
+    if (spent_normals && !options.measure_appearance)
+      std::vector<Eigen::Vector3f>().swap(*spent_normals);
     Stage mesh(options, "mesh");
     GridMeshOptions without_normals = grid;
     without_normals.normals = false;  // the image's own: a fifth of the result's memory
@@ -708,8 +709,8 @@ ReliefResult relief_of_normals(const NormalImage& image, const ReliefOptions& op
     // After the last level's targets the normals are needed only to measure the appearance. Given
     // away, they are freed before the solver's set-up, whose peak they would otherwise raise by
     // 12 bytes a pixel (the set-up's peak is the run's at 4096 px: 622 -> 450 MB of heap).
-    const bool spend_normals = spent_normals && &density == &options.levels.back() &&
-                               !options.measure_appearance;
+    const bool spend_normals =
+        spent_normals && &density == &options.levels.back() && !options.measure_appearance;
     auto spend = [&] {
       if (spend_normals) std::vector<Eigen::Vector3f>().swap(*spent_normals);
     };
