@@ -59,9 +59,26 @@ string(REGEX MATCH "^[0-9]+" LIB3MF_SOVERSION "${LIB3MF_VERSION}")
 # neither CMake nor pkg-config files, so it is found by its header and libraries.
 find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
 find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
-find_library(SUITESPARSECONFIG_LIBRARY suitesparseconfig REQUIRED)
 # AMD (SuiteSparse, CHOLMOD's own dependency): the ordering of the adaptive meshes' LDL^T.
 find_library(AMD_LIBRARY amd REQUIRED)
+find_library(FFTW3_LIBRARY fftw3 HINTS ${FFTW3_LIBRARY_DIRS} REQUIRED)
+find_library(EMBREE_LIBRARY embree3 REQUIRED)
+
+# Embree, FFTW, CHOLMOD and AMD are loaded by soname on their first call, not linked
+# (src/core/deferred_libraries.cpp says why): the soname of each library found here.
+function(basrelief_soname variable library)
+  get_filename_component(real "${library}" REALPATH)
+  get_filename_component(file "${real}" NAME)
+  string(REGEX MATCH "^lib[^.]+\\.so\\.[0-9]+" soname "${file}")
+  if(NOT soname)
+    message(FATAL_ERROR "cannot tell the soname of ${library} (${file})")
+  endif()
+  set(${variable} ${soname} PARENT_SCOPE)
+endfunction()
+basrelief_soname(EMBREE_SONAME ${EMBREE_LIBRARY})
+basrelief_soname(FFTW3_SONAME ${FFTW3_LIBRARY})
+basrelief_soname(CHOLMOD_SONAME ${CHOLMOD_LIBRARY})
+basrelief_soname(AMD_SONAME ${AMD_LIBRARY})
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 
@@ -69,6 +86,7 @@ add_compile_options(-Wall -Wextra -Wpedantic)
 # OpenMP stay private dependencies of libbasrelief.so (see cmake/install.cmake).
 add_library(basrelief SHARED
   src/core/atomic_file.cpp
+  src/core/deferred_libraries.cpp
   src/core/image_codec.cpp
   src/core/png_codec.cpp
   src/core/tiff_codec.cpp
@@ -126,12 +144,19 @@ set_target_properties(basrelief PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
-  PRIVATE ${OpenCV_LIBS} PNG::PNG PkgConfig::DEFLATE PkgConfig::TIFF OpenEXR::OpenEXR z embree CGAL::CGAL
-    PkgConfig::FFTW3 ${CMAKE_DL_LIBS} OpenMP::OpenMP_CXX
-    nlohmann_json::nlohmann_json ${CHOLMOD_LIBRARY} ${AMD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY})
-# SuiteSparse's headers are needed by the files that factorise or order with it.
-set_source_files_properties(src/methods/schuller2014.cpp src/reconstruct/sparse_ldlt.cpp PROPERTIES
-  INCLUDE_DIRECTORIES ${CHOLMOD_INCLUDE_DIR})
+  PRIVATE ${OpenCV_LIBS} PNG::PNG PkgConfig::DEFLATE PkgConfig::TIFF z CGAL::CGAL
+    ${CMAKE_DL_LIBS} OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json)
+# Headers only: the libraries are opened on first use (src/core/deferred_libraries.cpp).
+target_include_directories(basrelief PRIVATE ${CHOLMOD_INCLUDE_DIR} ${FFTW3_INCLUDE_DIRS}
+  $<TARGET_PROPERTY:embree,INTERFACE_INCLUDE_DIRECTORIES>)
+set_source_files_properties(src/core/deferred_libraries.cpp PROPERTIES COMPILE_DEFINITIONS
+  "BASRELIEF_EMBREE_SONAME=\"${EMBREE_SONAME}\";BASRELIEF_FFTW_SONAME=\"${FFTW3_SONAME}\";BASRELIEF_CHOLMOD_SONAME=\"${CHOLMOD_SONAME}\";BASRELIEF_AMD_SONAME=\"${AMD_SONAME}\"")
+# Every symbol resolved at link time: a function of a deferred library without its forwarder
+# fails here, not in a user's run. (Not under libFuzzer: clang leaves the sanitizers' runtime to
+# the executable.)
+if(NOT BASRELIEF_FUZZ)
+  target_link_options(basrelief PRIVATE -Wl,--no-undefined)
+endif()
 set_source_files_properties(src/export/mesh_writer.cpp PROPERTIES
   INCLUDE_DIRECTORIES "${LIB3MF_INCLUDE_DIRS}"
   COMPILE_DEFINITIONS BASRELIEF_LIB3MF_SONAME="lib3MF.so.${LIB3MF_SOVERSION}")
@@ -139,11 +164,26 @@ set_source_files_properties(src/export/mesh_writer.cpp PROPERTIES
 set_source_files_properties(src/export/solid.cpp src/sampling/adaptive_mesh.cpp src/sampling/error_mesh.cpp
   src/metrics/surface_distance.cpp PROPERTIES COMPILE_OPTIONS "-Wno-pedantic")
 
+# The OpenEXR module (src/core/exr_module.h says why it is a library of its own), opened by
+# libbasrelief from its own folder, else from the install's library folder.
+set(BASRELIEF_EXR_MODULE "libbasrelief_exr.so.${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}")
+add_library(basrelief_exr MODULE src/core/exr_module.cpp)
+set_target_properties(basrelief_exr PROPERTIES PREFIX "" SUFFIX "" OUTPUT_NAME ${BASRELIEF_EXR_MODULE}
+  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+target_include_directories(basrelief_exr PRIVATE src)
+target_link_libraries(basrelief_exr PRIVATE basrelief OpenEXR::OpenEXR)
+if(NOT BASRELIEF_FUZZ)
+  target_link_options(basrelief_exr PRIVATE -Wl,--no-undefined)
+endif()
+set_source_files_properties(src/core/image_codec.cpp PROPERTIES COMPILE_DEFINITIONS
+  "BASRELIEF_EXR_MODULE=\"${BASRELIEF_EXR_MODULE}\";BASRELIEF_MODULE_DIR=\"${CMAKE_INSTALL_FULL_LIBDIR}\"")
+
 # The subcommands, shared by `basrelief` and `basrelief-studio` (below).
 add_library(basrelief_commands OBJECT app/cli.cpp app/output_files.cpp app/relief_command.cpp
   app/render_command.cpp app/compare_command.cpp app/batch_command.cpp)
 target_link_libraries(basrelief_commands PUBLIC basrelief CLI11::CLI11 nlohmann_json::nlohmann_json
   OpenMP::OpenMP_CXX)
+add_dependencies(basrelief_commands basrelief_exr)  # every front end reads EXR through it
 add_executable(basrelief_cli app/main.cpp)
 set_target_properties(basrelief_cli PROPERTIES OUTPUT_NAME basrelief)
 target_link_libraries(basrelief_cli PRIVATE basrelief_commands)
