@@ -85,6 +85,7 @@ add_library(basrelief SHARED
   src/core/atomic_file.cpp
   src/core/deferred_libraries.cpp
   src/core/image_codec.cpp
+  src/core/modules.cpp
   src/core/png_codec.cpp
   src/core/tiff_codec.cpp
   src/core/geometry.cpp
@@ -140,7 +141,7 @@ set_target_properties(basrelief PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
-  PRIVATE ${OpenCV_LIBS} PNG::PNG PkgConfig::DEFLATE PkgConfig::TIFF z CGAL::CGAL
+  PRIVATE PNG::PNG PkgConfig::DEFLATE PkgConfig::TIFF z CGAL::CGAL
     ${CMAKE_DL_LIBS} OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json)
 # Headers only: the libraries are opened on first use (src/core/deferred_libraries.cpp).
 target_include_directories(basrelief PRIVATE ${CHOLMOD_INCLUDE_DIR} ${FFTW3_INCLUDE_DIRS}
@@ -160,26 +161,39 @@ set_source_files_properties(src/export/mesh_writer.cpp PROPERTIES
 set_source_files_properties(src/export/solid.cpp src/sampling/adaptive_mesh.cpp src/sampling/error_mesh.cpp
   src/metrics/surface_distance.cpp PROPERTIES COMPILE_OPTIONS "-Wno-pedantic")
 
-# The OpenEXR module (src/core/exr_module.h says why it is a library of its own), opened by
-# libbasrelief from its own folder, else from the install's library folder.
-set(BASRELIEF_EXR_MODULE "libbasrelief_exr.so.${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}")
+# basrelief's modules (src/core/modules.h): the code that uses OpenEXR and OpenCV, each a library
+# of its own that libbasrelief opens from its own folder (else the install's library folder) when
+# a stage first needs it. Everything that runs libbasrelief depends on `basrelief_modules`.
+set(BASRELIEF_MODULE_SUFFIX ".so.${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}")
+set(BASRELIEF_EXR_MODULE "libbasrelief_exr${BASRELIEF_MODULE_SUFFIX}")
+set(BASRELIEF_OPENCV_MODULE "libbasrelief_cv${BASRELIEF_MODULE_SUFFIX}")
 add_library(basrelief_exr MODULE src/core/exr_module.cpp)
-set_target_properties(basrelief_exr PROPERTIES PREFIX "" SUFFIX "" OUTPUT_NAME ${BASRELIEF_EXR_MODULE}
-  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
-target_include_directories(basrelief_exr PRIVATE src)
 target_link_libraries(basrelief_exr PRIVATE basrelief OpenEXR::OpenEXR)
-if(NOT BASRELIEF_FUZZ)
-  target_link_options(basrelief_exr PRIVATE -Wl,--no-undefined)
-endif()
+set_target_properties(basrelief_exr PROPERTIES OUTPUT_NAME ${BASRELIEF_EXR_MODULE})
+add_library(basrelief_cv MODULE src/core/opencv_module.cpp src/export/triangulation_picture.cpp
+  src/metrics/heatmap_picture.cpp)
+target_link_libraries(basrelief_cv PRIVATE basrelief ${OpenCV_LIBS})
+set_target_properties(basrelief_cv PROPERTIES OUTPUT_NAME ${BASRELIEF_OPENCV_MODULE})
+foreach(module basrelief_exr basrelief_cv)
+  set_target_properties(${module} PROPERTIES PREFIX "" SUFFIX ""
+    LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  target_include_directories(${module} PRIVATE src)
+  if(NOT BASRELIEF_FUZZ)
+    target_link_options(${module} PRIVATE -Wl,--no-undefined)
+  endif()
+endforeach()
+add_custom_target(basrelief_modules DEPENDS basrelief_exr basrelief_cv)
 set_source_files_properties(src/core/image_codec.cpp PROPERTIES COMPILE_DEFINITIONS
-  "BASRELIEF_EXR_MODULE=\"${BASRELIEF_EXR_MODULE}\";BASRELIEF_MODULE_DIR=\"${CMAKE_INSTALL_FULL_LIBDIR}\"")
+  "BASRELIEF_EXR_MODULE=\"${BASRELIEF_EXR_MODULE}\"")
+set_source_files_properties(src/core/modules.cpp PROPERTIES COMPILE_DEFINITIONS
+  "BASRELIEF_MODULE_DIR=\"${CMAKE_INSTALL_FULL_LIBDIR}\";BASRELIEF_OPENCV_MODULE=\"${BASRELIEF_OPENCV_MODULE}\"")
 
 # The subcommands, shared by `basrelief` and `basrelief-studio` (below).
 add_library(basrelief_commands OBJECT app/cli.cpp app/output_files.cpp app/relief_command.cpp
   app/render_command.cpp app/compare_command.cpp app/batch_command.cpp)
 target_link_libraries(basrelief_commands PUBLIC basrelief CLI11::CLI11 nlohmann_json::nlohmann_json
   OpenMP::OpenMP_CXX)
-add_dependencies(basrelief_commands basrelief_exr)  # every front end reads EXR through it
+add_dependencies(basrelief_commands basrelief_modules)
 add_executable(basrelief_cli app/main.cpp)
 set_target_properties(basrelief_cli PROPERTIES OUTPUT_NAME basrelief)
 target_link_libraries(basrelief_cli PRIVATE basrelief_commands)

@@ -30,7 +30,6 @@ add_dependencies(bench_direct basrelief_cli)
 
 # Mesh reading: basrelief's own parsers against Assimp (the reader they replaced).
 add_executable(bench_read bench_read.cpp)
-add_dependencies(bench_read basrelief_exr)
 target_link_libraries(bench_read PRIVATE basrelief assimp::assimp nlohmann_json::nlohmann_json)
 target_compile_definitions(bench_read PRIVATE
   BASRELIEF_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
@@ -58,3 +57,9 @@ target_compile_definitions(bench_scale PRIVATE BASRELIEF_CLI="$<TARGET_FILE:basr
   BASRELIEF_BENCH_SCALE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/scale"
   BASRELIEF_PYTHON="${BASRELIEF_BENCH_PYTHON}")
 add_dependencies(bench_scale basrelief_cli)
+
+# The modules (src/core/modules.h) libbasrelief opens at run time: built before any benchmark.
+foreach(bench bench_full bench_adaptive bench_render bench_error bench_direct bench_read
+    bench_schuller basrelief_paper)
+  add_dependencies(${bench} basrelief_modules)
+endforeach()

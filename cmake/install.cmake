@@ -22,8 +22,8 @@ install(TARGETS basrelief EXPORT basrelief-targets
   ARCHIVE DESTINATION "${CMAKE_INSTALL_LIBDIR}"
   RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
 install(TARGETS ${_basrelief_programs} RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
-# Beside libbasrelief, where it looks for it first.
-install(TARGETS basrelief_exr LIBRARY DESTINATION "${CMAKE_INSTALL_LIBDIR}")
+# The modules, beside libbasrelief, where it looks for them first.
+install(TARGETS basrelief_exr basrelief_cv LIBRARY DESTINATION "${CMAKE_INSTALL_LIBDIR}")
 install(DIRECTORY "${PROJECT_SOURCE_DIR}/include/basrelief" DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}"
   FILES_MATCHING PATTERN "*.h")
 

@@ -33,7 +33,7 @@ set(BASRELIEF_PYTHON_INSTALL_DIR "${CMAKE_INSTALL_LIBDIR}/python3/dist-packages"
 set(_package_dir "${CMAKE_CURRENT_BINARY_DIR}/basrelief")
 # NO_EXTRAS: no link-time optimisation of the thin binding (the work is in libbasrelief.so).
 pybind11_add_module(_basrelief MODULE NO_EXTRAS basrelief_module.cpp)
-add_dependencies(_basrelief basrelief_exr)  # EXR arrays go through libbasrelief's module
+add_dependencies(_basrelief basrelief_modules)  # opened by libbasrelief at run time
 target_link_libraries(_basrelief PRIVATE basrelief)
 target_compile_definitions(_basrelief PRIVATE BASRELIEF_VERSION="${PROJECT_VERSION}")
 set_target_properties(_basrelief PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${_package_dir}")

@@ -61,10 +61,10 @@ gtest_discover_tests(basrelief_robustness_tests DISCOVERY_TIMEOUT 60 PROPERTIES 
 add_executable(basrelief_cli_output_tests test_cli_outputs.cpp ${PROJECT_SOURCE_DIR}/app/output_files.cpp)
 target_include_directories(basrelief_cli_output_tests PRIVATE ${PROJECT_SOURCE_DIR}/app)
 target_link_libraries(basrelief_cli_output_tests PRIVATE basrelief GTest::gtest_main)
-# EXR files are read and written through the OpenEXR module, which nothing links.
-add_dependencies(basrelief_tests basrelief_exr)
-add_dependencies(basrelief_robustness_tests basrelief_exr)
-add_dependencies(basrelief_cli_output_tests basrelief_exr)
+# The modules (src/core/modules.h), which nothing links.
+add_dependencies(basrelief_tests basrelief_modules)
+add_dependencies(basrelief_robustness_tests basrelief_modules)
+add_dependencies(basrelief_cli_output_tests basrelief_modules)
 target_compile_definitions(basrelief_cli_output_tests PRIVATE
   BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
   BASRELIEF_DATA_DIR="${BASRELIEF_DATA_DIR}"

@@ -566,19 +566,24 @@ TEST(Cli, LoadsTheLibrariesOfFewStagesOnlyWhenTheyRun) {
     std::ifstream in(err);
     return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
   };
-  const std::vector<std::string> deferred = {"file=libembree3", "file=libfftw3",
-                                             "file=libcholmod", "file=lib3MF",
-                                             "file=libOpenEXR", "libbasrelief_exr.so"};
+  const std::vector<std::string> deferred = {
+      "file=libembree3", "file=libfftw3",       "file=libcholmod",     "file=lib3MF",
+      "file=libOpenEXR", "libbasrelief_exr.so", "file=libopencv_core", "libbasrelief_cv.so"};
   const std::string relief =
       loaded("relief " + std::string(BASRELIEF_EXAMPLE) + " -o " + dir.file("a.stl") + " -q");
   ASSERT_NE(relief.find("file=libpng16"), std::string::npos) << "LD_DEBUG said nothing";
   for (const std::string& library : deferred)
     EXPECT_EQ(relief.find(library), std::string::npos) << library << " loaded by a plain relief";
-  // And they are there when needed: the DCT preconditioner's FFTW, the 3MF writer's lib3mf.
+  // And they are there when needed: the DCT preconditioner's FFTW, the 3MF writer's lib3mf,
+  // the adaptive mesh's feature lines' OpenCV module (and OpenCV).
   const std::string dct = loaded("relief " + std::string(BASRELIEF_EXAMPLE) + " -o " +
                                  dir.file("b.3mf") + " --mesh full --solver dct -q");
   EXPECT_NE(dct.find("file=libfftw3"), std::string::npos);
   EXPECT_NE(dct.find("file=lib3MF"), std::string::npos);
+  const std::string adaptive = loaded("relief " + std::string(BASRELIEF_EXAMPLE) + " -o " +
+                                      dir.file("c.stl") + " --mesh adaptive -q");
+  for (const char* library : {"libbasrelief_cv.so", "file=libopencv_core"})
+    EXPECT_NE(adaptive.find(library), std::string::npos) << library;
   // Rendering: Embree; an EXR depth image: the OpenEXR module, and OpenEXR with it.
   br::write_mesh(dir.file("ball.obj"), br::uv_sphere(16, 8));
   const std::string render = loaded("render " + dir.file("ball.obj") + " -o " + dir.file("n.png") +

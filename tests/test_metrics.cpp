@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <functional>
 #include <iostream>
+#include <opencv2/imgproc.hpp>
 #include <optional>
 
 #include "basrelief/features.h"
@@ -39,6 +40,44 @@ TEST(Metrics, HeightErrorOfAKnownOffset) {
   EXPECT_NEAR(e.rms, std::sqrt(sum / 40), 1e-12);
   EXPECT_NEAR(e.max, worst, 1e-12);
   EXPECT_EQ(e.pixels, 40u);
+}
+
+// The outline band (object pixels within 5 pixels of the background) is measured by hand; it must
+// be the one OpenCV's exact Euclidean distance transform gives: on a blob with a hole, notches and
+// single background pixels, a reference of 1 on the band and 0 inside makes rms_near_outline 1 and
+// rms_interior 0 exactly, and any pixel put on the wrong side moves one of them.
+TEST(Metrics, TheOutlineBandIsTheDistanceTransformsWithinFivePixels) {
+  const int w = 61, h = 47;
+  cv::Mat mask(h, w, CV_8U, cv::Scalar(0));
+  cv::circle(mask, {30, 23}, 20, 255, -1);
+  cv::circle(mask, {47, 10}, 9, 255, -1);
+  cv::circle(mask, {27, 21}, 4, 0, -1);           // a hole
+  cv::rectangle(mask, {5, 20}, {12, 22}, 0, -1);  // a notch
+  for (const cv::Point p : {cv::Point{40, 30}, cv::Point{18, 12}}) mask.at<uchar>(p) = 0;
+  cv::Mat distance;
+  cv::distanceTransform(mask, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+  std::vector<std::uint8_t> foreground(static_cast<std::size_t>(w) * h);
+  std::vector<double> reference(foreground.size(), 0);
+  std::size_t band = 0, inside = 0;
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const std::size_t i = static_cast<std::size_t>(r) * w + c;
+      foreground[i] = mask.at<uchar>(r, c) ? 1 : 0;
+      if (!foreground[i]) continue;
+      const bool near = distance.at<float>(r, c) <= 5.0f;
+      reference[i] = near ? 1 : 0;
+      (near ? band : inside) += 1;
+    }
+  ASSERT_GT(band, 100u);
+  ASSERT_GT(inside, 100u);
+  br::ReliefMesh ground;
+  ground.vertices.resize(4, 3);
+  ground.vertices << 0.5, 0.5, 0, w - 0.5, 0.5, 0, w - 0.5, h - 0.5, 0, 0.5, h - 0.5, 0;
+  ground.triangles.resize(2, 3);
+  ground.triangles << 0, 1, 2, 0, 2, 3;
+  const br::HeightError e = br::height_error(ground, reference, foreground, w, h);
+  EXPECT_EQ(e.rms_near_outline, 1.0);
+  EXPECT_EQ(e.rms_interior, 0.0);
 }
 
 namespace {

@@ -1,6 +1,5 @@
 #include "core/image_codec.h"
 
-#include <dlfcn.h>
 #include <zlib.h>
 
 #include <algorithm>
@@ -14,6 +13,7 @@
 
 #include "basrelief/types.h"
 #include "core/exr_module.h"
+#include "core/modules.h"
 #include "core/raster_codecs.h"
 
 namespace basrelief::detail {
@@ -321,26 +321,8 @@ std::string tidy_message(const char* message) {
 
 const ExrCodec& exr_codec(const std::string& purpose) {
   // A failed load throws and is tried again by the next call (the static stays unset).
-  static const ExrCodec& codec = [&]() -> const ExrCodec& {
-    std::string path = BASRELIEF_EXR_MODULE;
-    Dl_info self;
-    if (::dladdr(reinterpret_cast<void*>(&exr_codec), &self) && self.dli_fname) {
-      const fs::path beside = fs::path(self.dli_fname).parent_path() / BASRELIEF_EXR_MODULE;
-      std::error_code ec;
-      path = fs::exists(beside, ec)
-                 ? beside.string()
-                 : (fs::path(BASRELIEF_MODULE_DIR) / BASRELIEF_EXR_MODULE).string();
-    }
-    void* module = ::dlopen(path.c_str(), RTLD_NOW | RTLD_LOCAL);
-    if (!module)
-      throw IOError("cannot " + purpose + ": basrelief's OpenEXR module is missing (" +
-                    one_line(::dlerror()) + ")");
-    auto* entry = reinterpret_cast<decltype(&basrelief_exr_codec_v1)>(
-        ::dlsym(module, "basrelief_exr_codec_v1"));
-    if (!entry)
-      throw IOError("cannot " + purpose + ": " + path + " is not basrelief's OpenEXR module");
-    return *entry();
-  }();
+  static const ExrCodec& codec = *reinterpret_cast<decltype(&basrelief_exr_codec_v1)>(
+      module_entry(BASRELIEF_EXR_MODULE, "basrelief_exr_codec_v1", purpose, "OpenEXR"))();
   return codec;
 }
 

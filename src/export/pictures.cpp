@@ -1,13 +1,12 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <opencv2/core.hpp>
-#include <opencv2/imgproc.hpp>
 #include <ostream>
 
 #include "basrelief/export.h"
 #include "core/atomic_file.h"
-#include "core/cv_png.h"
+#include "core/image_codec.h"
+#include "core/opencv_module.h"
 
 namespace basrelief {
 
@@ -26,6 +25,28 @@ void require_pixels(int width, int height, std::size_t values, const char* what)
                             std::to_string(width) + " x " + std::to_string(height) + " pixels");
 }
 
+// A one-channel picture of 8 or 16 bits as a PNG.
+template <class Sample>
+void write_grey_png(std::ostream& out, int width, int height, const std::vector<Sample>& values,
+                    const std::string& what) {
+  detail::ImageSamples samples;
+  samples.width = width;
+  samples.height = height;
+  samples.channels = 1;
+  samples.depth = sizeof(Sample) == 2 ? detail::SampleDepth::U16 : detail::SampleDepth::U8;
+  samples.data = values.data();
+  samples.row_bytes = static_cast<std::size_t>(width) * sizeof(Sample);
+  detail::write_image(out, detail::FileFormat::Png, samples, what);
+}
+
+// OpenCV's saturate_cast to an unsigned integer type: rounded to nearest, ties to even, clamped
+// (the pictures' values, as they were when OpenCV drew them).
+template <class Sample>
+Sample saturate(double v) {
+  return static_cast<Sample>(
+      std::clamp<long>(std::lrint(v), 0, std::numeric_limits<Sample>::max()));
+}
+
 }  // namespace
 
 void write_triangulation_picture(std::ostream& out, const NormalImage& image,
@@ -36,37 +57,8 @@ void write_triangulation_picture(std::ostream& out, const NormalImage& image,
       (mesh.triangles.size() > 0 &&
        (mesh.triangles.minCoeff() < 0 || mesh.triangles.maxCoeff() >= mesh.vertices.rows())))
     throw InvalidInputError("the planar mesh's indices or flags do not match its vertices");
-  // Drawn enlarged so that triangles of a pixel or two stay visible.
-  const int scale = std::clamp(2048 / std::max(image.width, image.height), 1, 4);
-  cv::Mat base(image.height, image.width, CV_8UC3);
-  for (int r = 0; r < image.height; ++r)
-    for (int c = 0; c < image.width; ++c) {
-      const std::size_t i = image.index(c, r);
-      const Eigen::Vector3f e = image.foreground[i]
-                                    ? Eigen::Vector3f((image.normals[i].array() + 1) * 0.5f)
-                                    : Eigen::Vector3f(1, 1, 1);
-      // Faded so the edges stand out.
-      base.at<cv::Vec3b>(r, c) = cv::Vec3b(cv::saturate_cast<uchar>(255 * (0.5 + 0.5 * e.z())),
-                                           cv::saturate_cast<uchar>(255 * (0.5 + 0.5 * e.y())),
-                                           cv::saturate_cast<uchar>(255 * (0.5 + 0.5 * e.x())));
-    }
-  cv::Mat picture;
-  cv::resize(base, picture, cv::Size(), scale, scale, cv::INTER_NEAREST);
-  // Sub-pixel line positions (4 fractional bits) so that the drawing matches the mesh.
-  auto to_image = [&](int v) {
-    const double x = mesh.vertices(v, 0) * scale - 0.5,
-                 y = (image.height - mesh.vertices(v, 1)) * scale - 0.5;
-    return cv::Point(static_cast<int>(std::lround(x * 16)), static_cast<int>(std::lround(y * 16)));
-  };
-  for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f)
-    for (int k = 0; k < 3; ++k) {
-      const int a = mesh.triangles(f, k), b = mesh.triangles(f, (k + 1) % 3);
-      const bool object =
-          !mesh.fixed[static_cast<std::size_t>(a)] || !mesh.fixed[static_cast<std::size_t>(b)];
-      cv::line(picture, to_image(a), to_image(b),
-               object ? cv::Scalar(60, 30, 30) : cv::Scalar(170, 170, 170), 1, cv::LINE_AA, 4);
-    }
-  detail::write_png(out, picture, "the triangulation picture");
+  detail::opencv_ops("draw the triangulation picture")
+      .write_triangulation_picture(out, image, mesh);
 }
 
 void write_triangulation_picture(const std::string& path, const NormalImage& image,
@@ -79,11 +71,9 @@ void write_triangulation_picture(const std::string& path, const NormalImage& ima
 void write_mask_picture(std::ostream& out, int width, int height,
                         const std::vector<std::uint8_t>& mask) {
   require_pixels(width, height, mask.size(), "the mask");
-  cv::Mat picture(height, width, CV_8UC1);
-  for (int r = 0; r < height; ++r)
-    for (int c = 0; c < width; ++c)
-      picture.at<uchar>(r, c) = mask[static_cast<std::size_t>(r) * width + c] ? 0 : 255;
-  detail::write_png(out, picture, "the mask picture");
+  std::vector<std::uint8_t> picture(mask.size());
+  for (std::size_t i = 0; i < mask.size(); ++i) picture[i] = mask[i] ? 0 : 255;
+  write_grey_png(out, width, height, picture, "the mask picture");
 }
 
 void write_mask_picture(const std::string& path, int width, int height,
@@ -96,13 +86,10 @@ void write_mask_picture(const std::string& path, int width, int height,
 void write_field_picture(std::ostream& out, int width, int height,
                          const std::vector<float>& values) {
   require_pixels(width, height, values.size(), "the field");
-  cv::Mat picture(height, width, CV_8UC1);
-  for (int r = 0; r < height; ++r)
-    for (int c = 0; c < width; ++c)
-      picture.at<uchar>(r, c) = cv::saturate_cast<uchar>(
-          255.0f *
-          (1.0f - std::clamp(values[static_cast<std::size_t>(r) * width + c], 0.0f, 1.0f)));
-  detail::write_png(out, picture, "the field picture");
+  std::vector<std::uint8_t> picture(values.size());
+  for (std::size_t i = 0; i < values.size(); ++i)
+    picture[i] = saturate<std::uint8_t>(255.0f * (1.0f - std::clamp(values[i], 0.0f, 1.0f)));
+  write_grey_png(out, width, height, picture, "the field picture");
 }
 
 void write_field_picture(const std::string& path, int width, int height,
@@ -134,15 +121,12 @@ void write_depth_image(std::ostream& out, int width, int height, const std::vect
       top = std::max(top, depth[i]);
     }
   const double range = top > low ? static_cast<double>(top) - low : 0.0;
-  cv::Mat picture(height, width, CV_16UC1);
-  for (int r = 0; r < height; ++r)
-    for (int c = 0; c < width; ++c) {
-      const std::size_t i = static_cast<std::size_t>(r) * width + c;
-      const double t = range > 0 && std::isfinite(depth[i]) ? (depth[i] - low) / range : 1.0;
-      picture.at<std::uint16_t>(r, c) =
-          mask[i] ? cv::saturate_cast<std::uint16_t>(1.0 + 65534.0 * t) : 0;
-    }
-  detail::write_png(out, picture, "the depth image");
+  std::vector<std::uint16_t> picture(depth.size());
+  for (std::size_t i = 0; i < depth.size(); ++i) {
+    const double t = range > 0 && std::isfinite(depth[i]) ? (depth[i] - low) / range : 1.0;
+    picture[i] = mask[i] ? saturate<std::uint16_t>(1.0 + 65534.0 * t) : 0;
+  }
+  write_grey_png(out, width, height, picture, "the depth image");
 }
 
 void write_depth_image(const std::string& path, int width, int height,

@@ -3,9 +3,10 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
-#include <opencv2/core.hpp>
-#include <opencv2/imgproc.hpp>
+#include <cstdint>
 #include <stdexcept>
+
+#include "core/opencv_module.h"
 
 namespace basrelief {
 
@@ -14,6 +15,12 @@ namespace {
 // Sobel derivatives of the normal image are at most 8 in magnitude (unit normals); scaled by
 // this they fit the 16-bit integers cv::Canny takes for precomputed gradients.
 constexpr float kGradientScale = 1000.0f;
+
+// OpenCV's saturate_cast<short>(float): rounded to nearest, ties to even, then clamped. (For the
+// values here, |v| <= 8000 sqrt 2; OpenCV differs only beyond the range of int.)
+std::int16_t to_int16(float v) {
+  return static_cast<std::int16_t>(std::clamp<long>(std::lrint(v), -32768, 32767));
+}
 
 double percentile(std::vector<float> values, double p) {
   if (values.empty()) return 0;
@@ -31,60 +38,65 @@ FeatureMap detect_features(const NormalImage& image, const FeatureOptions& optio
   // (the replicated edge row at the image's top and bottom, as BORDER_REPLICATE gives): the same
   // values as over the whole image, without nine float planes of it (36 bytes a pixel); a band of a
   // million pixels keeps the number of calls (and of OpenCV thread-pool wake-ups) small.
-  cv::Mat gx(h, w, CV_16S), gy(h, w, CV_16S);
+  const detail::OpencvOps& cv = detail::opencv_ops("find the feature lines");
+  const std::size_t plane = static_cast<std::size_t>(w);
+  std::vector<std::int16_t> gx(image.pixel_count()), gy(image.pixel_count());
   std::vector<float> magnitudes;
   magnitudes.reserve(static_cast<std::size_t>(
       std::count(image.foreground.begin(), image.foreground.end(), std::uint8_t{1})));
   const int band = std::max(1, std::min(h, (1 << 20) / std::max(1, w)));
-  cv::Mat channels[3], dx[3], dy[3], best_m(band, w, CV_32F);
+  const std::size_t band_values = static_cast<std::size_t>(band + 2) * plane;
+  std::vector<float> channels[3], dx[3], dy[3], best_m(static_cast<std::size_t>(band) * plane);
+  for (int k = 0; k < 3; ++k) {
+    channels[k].resize(band_values);
+    dx[k].resize(band_values);
+    dy[k].resize(band_values);
+  }
   for (int r0 = 0; r0 < h; r0 += band) {
     const int rows = std::min(band, h - r0);
-    for (auto& c : channels) c.create(rows + 2, w, CV_32F);
 #pragma omp parallel for schedule(dynamic, 16)
     for (int k = 0; k < rows + 2; ++k) {
       const int r = std::clamp(r0 - 1 + k, 0, h - 1);
       for (int c = 0; c < w; ++c) {
         const Eigen::Vector3f& n = image.normals[image.index(c, r)];
-        for (int ch = 0; ch < 3; ++ch) channels[ch].at<float>(k, c) = n[ch];
+        for (int ch = 0; ch < 3; ++ch)
+          channels[ch][static_cast<std::size_t>(k) * plane + c] = n[ch];
       }
     }
-    for (int k = 0; k < 3; ++k) {
-      cv::Sobel(channels[k], dx[k], CV_32F, 1, 0, 3, 1, 0, cv::BORDER_REPLICATE);
-      cv::Sobel(channels[k], dy[k], CV_32F, 0, 1, 3, 1, 0, cv::BORDER_REPLICATE);
-    }
-    // Per pixel, the channel with the strongest gradient (METHOD.md stage 1).
+    for (int k = 0; k < 3; ++k)
+      cv.sobel(channels[k].data(), rows + 2, w, dx[k].data(), dy[k].data());
+      // Per pixel, the channel with the strongest gradient (METHOD.md stage 1).
 #pragma omp parallel for schedule(dynamic, 16)
     for (int k = 0; k < rows; ++k) {
       const int r = r0 + k;
       for (int c = 0; c < w; ++c) {
+        const std::size_t at = static_cast<std::size_t>(k + 1) * plane + c;
         int best = 0;
         float m_best = -1;
         for (int ch = 0; ch < 3; ++ch) {
-          const float m = dx[ch].at<float>(k + 1, c) * dx[ch].at<float>(k + 1, c) +
-                          dy[ch].at<float>(k + 1, c) * dy[ch].at<float>(k + 1, c);
+          const float m = dx[ch][at] * dx[ch][at] + dy[ch][at] * dy[ch][at];
           if (m > m_best) {
             m_best = m;
             best = ch;
           }
         }
-        const float sx = dx[best].at<float>(k + 1, c) * kGradientScale,
-                    sy = dy[best].at<float>(k + 1, c) * kGradientScale;
-        gx.at<std::int16_t>(r, c) = cv::saturate_cast<std::int16_t>(sx);
-        gy.at<std::int16_t>(r, c) = cv::saturate_cast<std::int16_t>(sy);
-        best_m.at<float>(k, c) = m_best;
+        const float sx = dx[best][at] * kGradientScale, sy = dy[best][at] * kGradientScale;
+        gx[image.index(c, r)] = to_int16(sx);
+        gy[image.index(c, r)] = to_int16(sy);
+        best_m[static_cast<std::size_t>(k) * plane + c] = m_best;
       }
     }
     for (int k = 0; k < rows; ++k)
       for (int c = 0; c < w; ++c)
         if (image.foreground[image.index(c, r0 + k)])
-          magnitudes.push_back(std::sqrt(best_m.at<float>(k, c)));
+          magnitudes.push_back(std::sqrt(best_m[static_cast<std::size_t>(k) * plane + c]));
   }
   for (int k = 0; k < 3; ++k) {
-    channels[k].release();
-    dx[k].release();
-    dy[k].release();
+    std::vector<float>().swap(channels[k]);
+    std::vector<float>().swap(dx[k]);
+    std::vector<float>().swap(dy[k]);
   }
-  best_m.release();
+  std::vector<float>().swap(best_m);
   FeatureMap out;
   out.width = w;
   out.height = h;
@@ -93,16 +105,15 @@ FeatureMap detect_features(const NormalImage& image, const FeatureOptions& optio
   out.canny_low = options.canny_low >= 0 ? options.canny_low
                                          : percentile(magnitudes, options.auto_low_percentile);
   if (out.canny_low > out.canny_high) std::swap(out.canny_low, out.canny_high);
-  cv::Mat edges;
+  std::vector<std::uint8_t> edges(image.pixel_count(), 0);
   if (out.canny_high > 0)
-    cv::Canny(gx, gy, edges, out.canny_low * kGradientScale, out.canny_high * kGradientScale, true);
-  else
-    edges = cv::Mat::zeros(h, w, CV_8U);
+    cv.canny(gx.data(), gy.data(), h, w, out.canny_low * kGradientScale,
+             out.canny_high * kGradientScale, edges.data());
   out.feature.assign(image.pixel_count(), 0);
   for (int r = 0; r < h; ++r)
     for (int c = 0; c < w; ++c) {
       const std::size_t i = image.index(c, r);
-      bool f = edges.at<std::uint8_t>(r, c) != 0 && image.foreground[i];
+      bool f = edges[i] != 0 && image.foreground[i];
       if (options.include_mask_boundary && image.foreground[i]) {
         const bool edge_of_mask =
             (c > 0 && !image.foreground[i - 1]) || (c + 1 < w && !image.foreground[i + 1]) ||
@@ -121,16 +132,10 @@ std::vector<float> distance_to(const std::vector<std::uint8_t>& targets, int wid
     std::fill(out.begin(), out.end(), static_cast<float>(width + height));
     return out;
   }
-  cv::Mat not_target(height, width, CV_8U);
-  for (int r = 0; r < height; ++r)
-    for (int c = 0; c < width; ++c)
-      not_target.at<std::uint8_t>(r, c) =
-          targets[static_cast<std::size_t>(r) * width + c] ? 0 : 255;
-  // Written straight into `out` (a matching destination is not reallocated).
-  cv::Mat distance(height, width, CV_32F, out.data());
-  cv::distanceTransform(not_target, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
-  if (distance.data != reinterpret_cast<uchar*>(out.data()))
-    throw std::logic_error("distance transform reallocated its output");
+  std::vector<std::uint8_t> not_target(targets.size());
+  for (std::size_t i = 0; i < targets.size(); ++i) not_target[i] = targets[i] ? 0 : 255;
+  detail::opencv_ops("measure the distance to the feature lines")
+      .distance(not_target.data(), height, width, out.data());
   return out;
 }
 

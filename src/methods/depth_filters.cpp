@@ -2,10 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <opencv2/core.hpp>
-#include <opencv2/imgproc.hpp>
 
 #include "basrelief/methods.h"
+#include "core/opencv_module.h"
 #include "methods/masked_blur.h"
 
 namespace basrelief {
@@ -21,18 +20,19 @@ std::vector<float> masked_gaussian(const std::vector<float>& values,
     for (std::size_t i = 0; i < n; ++i) out[i] = mask[i] ? values[i] : 0.0f;
     return out;
   }
-  cv::Mat weighted(height, width, CV_32F), weight(height, width, CV_32F);
+  std::vector<float> weighted(n), weight(n);
   for (std::size_t i = 0; i < n; ++i) {
-    weight.ptr<float>()[i] = mask[i] ? 1.0f : 0.0f;
-    weighted.ptr<float>()[i] = mask[i] ? values[i] : 0.0f;
+    weight[i] = mask[i] ? 1.0f : 0.0f;
+    weighted[i] = mask[i] ? values[i] : 0.0f;
   }
-  cv::Mat blurred_weighted, blurred_weight;
-  cv::GaussianBlur(weighted, blurred_weighted, cv::Size(0, 0), sigma, sigma, cv::BORDER_REPLICATE);
-  cv::GaussianBlur(weight, blurred_weight, cv::Size(0, 0), sigma, sigma, cv::BORDER_REPLICATE);
+  const OpencvOps& cv = opencv_ops("blur the depth");
+  std::vector<float> blurred_weighted(n), blurred_weight(n);
+  cv.gaussian_blur(weighted.data(), height, width, sigma, blurred_weighted.data());
+  cv.gaussian_blur(weight.data(), height, width, sigma, blurred_weight.data());
   for (std::size_t i = 0; i < n; ++i) {
-    const float wsum = blurred_weight.ptr<float>()[i];
+    const float wsum = blurred_weight[i];
     // Far from every masked pixel the kernel's tail underflows: nothing to average.
-    if (mask[i] && wsum > 1e-6f) out[i] = blurred_weighted.ptr<float>()[i] / wsum;
+    if (mask[i] && wsum > 1e-6f) out[i] = blurred_weighted[i] / wsum;
   }
   return out;
 }

@@ -7,16 +7,58 @@
 
 namespace basrelief {
 
+namespace {
+
+// The outline band: 1 where an object pixel has a background pixel within 5 pixels, centre to
+// centre. Exact, as the Euclidean distance transform it replaces (which measured to the nearest
+// background pixel, so that 1 is next to it): per row, the horizontal distance to the row's
+// nearest background pixel (capped past the radius), then for each pixel the rows within the
+// radius. By hand because the one distance transform at hand is OpenCV's, whose libraries cost
+// every error-mode run 8 M instructions of loading (core/opencv_module.h) for this one test.
+std::vector<std::uint8_t> near_background(const std::vector<std::uint8_t>& foreground, int width,
+                                          int height) {
+  constexpr int kRadius = 5, kFar = kRadius + 1;
+  const std::size_t w = static_cast<std::size_t>(width);
+  std::vector<std::uint8_t> across(foreground.size());
+  for (int r = 0; r < height; ++r) {
+    const std::uint8_t* in = foreground.data() + r * w;
+    std::uint8_t* out = across.data() + r * w;
+    int since = kFar;
+    for (int c = 0; c < width; ++c) {
+      since = in[c] ? std::min(since + 1, kFar) : 0;
+      out[c] = static_cast<std::uint8_t>(since);
+    }
+    since = kFar;
+    for (int c = width - 1; c >= 0; --c) {
+      since = in[c] ? std::min(since + 1, kFar) : 0;
+      out[c] = static_cast<std::uint8_t>(std::min<int>(out[c], since));
+    }
+  }
+  std::vector<std::uint8_t> near(foreground.size(), 0);
+  for (int r = 0; r < height; ++r)
+    for (int c = 0; c < width; ++c) {
+      const std::size_t i = r * w + c;
+      if (!foreground[i]) continue;
+      for (int dy = -kRadius; dy <= kRadius && !near[i]; ++dy) {
+        const int y = r + dy;
+        if (y < 0 || y >= height) continue;
+        const int dx = across[y * w + c];
+        near[i] = dx * dx + dy * dy <= kRadius * kRadius;
+      }
+    }
+  return near;
+}
+
+}  // namespace
+
 HeightError height_error(const ReliefMesh& relief, const std::vector<double>& reference,
                          const std::vector<std::uint8_t>& foreground, int width, int height) {
   const std::size_t n = static_cast<std::size_t>(width) * height;
   if (reference.size() != n || foreground.size() != n)
     throw InvalidInputError("height_error: reference and mask must have width * height values");
   const std::vector<double> z = sample_heights_at_pixels(relief, width, height, std::nan(""));
-  // Distance of each object pixel to the background, for the outline / interior split.
-  std::vector<std::uint8_t> background(n);
-  for (std::size_t i = 0; i < n; ++i) background[i] = foreground[i] ? 0 : 1;
-  const std::vector<float> distance = distance_to(background, width, height);
+  // The outline / interior split.
+  const std::vector<std::uint8_t> outline = near_background(foreground, width, height);
 
   HeightError e;
   double lo = 1e300, hi = -1e300;
@@ -39,8 +81,7 @@ HeightError height_error(const ReliefMesh& relief, const std::vector<double>& re
       const double d = std::abs(value - reference[i]) * scale;
       errors.push_back(d);
       sum += d * d;
-      // Distance transforms measure to the nearest zero pixel's centre: 1 next to background.
-      if (distance[i] <= 5.0f) {
+      if (outline[i]) {
         sum_near += d * d;
         ++near;
       } else {

@@ -85,14 +85,15 @@ file(WRITE "${source}" "${snippet}")
 run(WHAT "cmake --install" COMMAND "${CMAKE_COMMAND}" --install "${BUILD_DIR}" --prefix "${prefix}"
   --config "${CONFIG}")
 run(WHAT "the installed CLI" COMMAND "${prefix}/bin/basrelief" --version)
-# EXR goes through the OpenEXR module, which the installed library opens from its own folder:
-# a tetrahedron rendered to an EXR normal image, then made a relief.
+# EXR goes through the OpenEXR module and feature lines through the OpenCV module, which the
+# installed library opens from its own folder: a tetrahedron rendered to an EXR normal image, then
+# made an adaptive relief.
 file(WRITE "${WORK_DIR}/tetrahedron.obj"
   "v 0 0 1\nv 1 0 0\nv -0.5 0.87 0\nv -0.5 -0.87 0\nf 1 2 3\nf 1 3 4\nf 1 4 2\nf 2 4 3\n")
 run(WHAT "the installed CLI writing an EXR" COMMAND "${prefix}/bin/basrelief" render
   "${WORK_DIR}/tetrahedron.obj" -o "${WORK_DIR}/normals.exr" --size 48 -q)
 run(WHAT "the installed CLI reading an EXR" COMMAND "${prefix}/bin/basrelief" relief
-  "${WORK_DIR}/normals.exr" -o "${WORK_DIR}/exr.stl" -q)
+  "${WORK_DIR}/normals.exr" -o "${WORK_DIR}/exr.stl" --mesh adaptive -q)
 # The studio's server, when built, is installed beside the CLI, which starts it from there.
 if(EXISTS "${BUILD_DIR}/basrelief-studio")
   run(WHAT "the installed studio server" COMMAND "${prefix}/bin/basrelief-studio" --version)

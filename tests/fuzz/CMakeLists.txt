@@ -7,7 +7,7 @@ foreach(harness fuzz_model fuzz_mesh_roundtrip fuzz_normal_image fuzz_depth_imag
   add_executable(${harness} ${harness}.cpp)
   target_link_libraries(${harness} PRIVATE basrelief)
   target_link_options(${harness} PRIVATE -fsanitize=fuzzer)
-  add_dependencies(${harness} basrelief_exr)  # the EXR decoder, opened at run time
+  add_dependencies(${harness} basrelief_modules)  # opened by libbasrelief at run time
 endforeach()
 
 # The studio's request bodies: its parameter and stroke readers (app/studio/studio_params.cpp).
@@ -20,5 +20,5 @@ endif()
 find_package(OpenCV REQUIRED COMPONENTS core imgcodecs)  # seeds written by another encoder
 add_executable(make_fuzz_seeds make_fuzz_seeds.cpp)
 target_link_libraries(make_fuzz_seeds PRIVATE basrelief)
-add_dependencies(make_fuzz_seeds basrelief_exr)
+add_dependencies(make_fuzz_seeds basrelief_modules)
 target_link_libraries(make_fuzz_seeds PRIVATE ${OpenCV_LIBS} PkgConfig::TIFF)
