@@ -196,8 +196,9 @@ SparseLdlt::SparseLdlt(const CsrView& a, double first_diagonal_shift, bool two_t
     }
   });
   for (int k = 0; k < n; ++k) lower_start[k + 1] += lower_start[k];
-  std::vector<int> lower_column(lower_start[n]);
-  std::vector<double> lower_value(lower_start[n]);
+  // Uninitialised, as L's arrays below.
+  const std::unique_ptr<int[]> lower_column(new int[static_cast<std::size_t>(lower_start[n])]);
+  const std::unique_ptr<double[]> lower_value(new double[static_cast<std::size_t>(lower_start[n])]);
   in_two(two_threads, [&](int half) {
     for (int k = half ? middle : 0; k < (half ? n : middle); ++k) {
       const int row = perm_[k];
@@ -291,8 +292,9 @@ SparseLdlt::SparseLdlt(const CsrView& a, double first_diagonal_shift, bool two_t
   column_start_.resize(n + 1);
   column_start_[0] = 0;
   for (int k = 0; k < n; ++k) column_start_[k + 1] = column_start_[k] + fill[k];
-  row_index_.resize(column_start_[n]);
-  value_.resize(column_start_[n]);
+  factor_nonzeros_ = static_cast<std::size_t>(column_start_[n]);
+  row_index_.reset(new int[factor_nonzeros_]);
+  value_.reset(new double[factor_nonzeros_]);
   diagonal_.resize(n);
 
   // The split is made whatever the thread count: the rows above the subtrees sum their parts in

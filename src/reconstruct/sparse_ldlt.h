@@ -17,6 +17,7 @@
 // increasing row order either way.
 
 #include <Eigen/Core>
+#include <memory>
 #include <vector>
 
 #include "reconstruct/aggregation_amg.h"  // CsrView
@@ -35,7 +36,7 @@ class SparseLdlt {
   [[nodiscard]] Eigen::VectorXd solve(const Eigen::VectorXd& b) const;
 
   /// Nonzeros of L below the diagonal.
-  [[nodiscard]] std::size_t factor_nonzeros() const { return row_index_.size(); }
+  [[nodiscard]] std::size_t factor_nonzeros() const { return factor_nonzeros_; }
   /// Share of the estimated work that ran in the two subtrees (0 when on one thread).
   [[nodiscard]] double parallel_share() const { return parallel_share_; }
 
@@ -43,8 +44,12 @@ class SparseLdlt {
   int n_ = 0;
   std::vector<int> perm_;          // perm_[k]: the row of a at position k of the factor
   std::vector<int> column_start_;  // L by columns: n + 1
-  std::vector<int> row_index_;
-  std::vector<double> value_;
+  // Left uninitialised until the numeric phase writes them (value-initialised vectors cost a
+  // serial pass of zeros and its page faults, 0.014 s at 1024 px; written by the two threads,
+  // the pages are touched in parallel).
+  std::unique_ptr<int[]> row_index_;
+  std::unique_ptr<double[]> value_;
+  std::size_t factor_nonzeros_ = 0;
   std::vector<double> diagonal_;  // D
   double parallel_share_ = 0;
 };
