@@ -927,3 +927,81 @@ TEST(ErrorMesh, TinyAndThinImagesHoldTheBound) {
     }
   }
 }
+
+#include "sampling/cvt.h"
+
+// One Lloyd step against a brute-force one: every pixel's nearest site by scanning all sites
+// (ties to the lower index), the energy and each site's weighted sums in scan order. The bucket
+// search and the two threads' sums must give these exact bits (the sums were serial before).
+TEST(AdaptiveMesh, LloydStepEqualsABruteForceStepBitForBit) {
+  const int w = 61, h = 47;
+  std::mt19937_64 random(5);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  std::vector<float> rho(static_cast<std::size_t>(w) * h);
+  std::vector<std::uint8_t> region(rho.size()), active(rho.size(), 1);
+  for (std::size_t i = 0; i < rho.size(); ++i) {
+    rho[i] = static_cast<float>(0.05 + unit(random));
+    region[i] = (i % w) < 20 ? 0 : 1;
+    active[i] = i % 13 != 0;
+  }
+  br::detail::CvtSites sites;
+  for (int s = 0; s < 300; ++s) {
+    const double x = 0.5 + unit(random) * (w - 1), y = 0.5 + unit(random) * (h - 1);
+    sites.position.emplace_back(x, y);
+    const int c = std::min(w - 1, static_cast<int>(x)),
+              r = std::min(h - 1, static_cast<int>(h - y));
+    sites.region.push_back(region[static_cast<std::size_t>(r) * w + c]);
+    sites.movable.push_back(s % 7 != 0);
+  }
+  sites.position.push_back(sites.position[10]);  // a tie: the lower index wins
+  sites.region.push_back(sites.region[10]);
+  sites.movable.push_back(1);
+  const std::size_t n = sites.position.size();
+  std::vector<double> mass(n, 0), sx(n, 0), sy(n, 0);
+  double energy = 0;
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const std::size_t i = static_cast<std::size_t>(r) * w + c;
+      if (!active[i]) continue;
+      const float px = static_cast<float>(c + 0.5), py = static_cast<float>(h - r - 0.5);
+      int best = -1;
+      float best_d2 = 0;
+      for (std::size_t s = 0; s < n; ++s) {
+        const float dx = static_cast<float>(sites.position[s].x()) - px;
+        const float dy = static_cast<float>(sites.position[s].y()) - py;
+        const float d2 = dx * dx + dy * dy;
+        if (best < 0 || d2 < best_d2) {
+          best = static_cast<int>(s);
+          best_d2 = d2;
+        }
+      }
+      energy += rho[i] * static_cast<double>(best_d2);
+      if (sites.movable[best] && sites.region[best] == region[i]) {
+        mass[best] += rho[i];
+        sx[best] += rho[i] * (c + 0.5);
+        sy[best] += rho[i] * (h - r - 0.5);
+      }
+    }
+  std::vector<Eigen::Vector2d> expected = sites.position;
+  for (std::size_t s = 0; s < n; ++s) {
+    if (!sites.movable[s] || mass[s] <= 0) continue;
+    const Eigen::Vector2d centroid(sx[s] / mass[s], sy[s] / mass[s]);
+    const int c = std::clamp(static_cast<int>(centroid.x()), 0, w - 1);
+    const int r = std::clamp(static_cast<int>(h - centroid.y()), 0, h - 1);
+    const std::size_t i = static_cast<std::size_t>(r) * w + c;
+    if (active[i] && region[i] == sites.region[s]) expected[s] = centroid;
+  }
+  const int before = omp_get_max_threads();
+  for (int threads : {1, 2}) {
+    omp_set_num_threads(threads);
+    br::detail::CvtSites moved = sites;
+    const br::detail::CvtDomain domain{w, h, rho.data(), region.data(), active.data()};
+    const br::detail::LloydResult result =
+        br::detail::lloyd_relaxation(domain, moved, 1, 0.0, {}, false);
+    ASSERT_EQ(result.iterations, 1);
+    ASSERT_EQ(result.energies.size(), 1u);
+    EXPECT_EQ(result.energies[0], energy) << threads << " threads";
+    EXPECT_TRUE(moved.position == expected) << threads << " threads";
+  }
+  omp_set_num_threads(before);
+}
