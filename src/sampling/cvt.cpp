@@ -4,8 +4,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <exception>
-#include <optional>
 
 namespace basrelief::detail {
 
@@ -117,24 +115,7 @@ LloydResult lloyd_relaxation(const CvtDomain& domain, CvtSites& sites, int itera
 
   for (int it = 0; it <= iterations; ++it) {
     if (it == iterations && !energy_after_last) break;
-    // The two bucket grids at once (each a counting sort of every site); an exception may not
-    // leave an OpenMP region, so a failed allocation is carried out of it.
-    std::optional<SiteGrid> fine_grid, coarse_grid;
-    std::exception_ptr failed[2];
-#pragma omp parallel for num_threads(2) schedule(static, 1) if (omp_get_max_threads() >= 2)
-    for (int g = 0; g < 2; ++g) {
-      try {
-        if (g == 0)
-          fine_grid.emplace(sites.position, w, h, 2.0);
-        else
-          coarse_grid.emplace(sites.position, w, h, 16.0);
-      } catch (...) {
-        failed[g] = std::current_exception();
-      }
-    }
-    for (const std::exception_ptr& e : failed)
-      if (e) std::rethrow_exception(e);
-    const SiteGrid &fine = *fine_grid, &coarse = *coarse_grid;
+    const SiteGrid fine(sites.position, w, h, 2.0), coarse(sites.position, w, h, 16.0);
     std::fill(mass.begin(), mass.end(), 0.0);
     std::fill(sx.begin(), sx.end(), 0.0);
     std::fill(sy.begin(), sy.end(), 0.0);
