@@ -1,7 +1,5 @@
 #include "sampling/cvt.h"
 
-#include <omp.h>
-
 #include <algorithm>
 #include <cmath>
 
@@ -158,46 +156,22 @@ LloydResult lloyd_relaxation(const CvtDomain& domain, CvtSites& sites, int itera
           }
         }
       }
-      // The sums, in scan order for every site as before, on two threads: each takes the sites
-      // of one half of the numbering (Z-order: mostly one half of the image) and reads every
-      // pixel, the first also summing the energy; one thread does both halves in turn. Serial,
-      // this pass was about a tenth of the relaxation at 1024 px.
-      const int split = static_cast<int>(n / 2);
-      auto sum_sites = [&](int half) {
-        const int lo = half ? split : 0, hi = half ? static_cast<int>(n) : split;
-        double e = energy;  // the running sum goes on from the band before, as it did
-        for (int r = r0; r < r1; ++r) {
-          const double y = h - r - 0.5;
-          for (int c = 0; c < w; ++c) {
-            const std::size_t i = static_cast<std::size_t>(r) * w + c;
-            if (!domain.active[i]) continue;
-            const std::size_t l = static_cast<std::size_t>(r - r0) * w + c;
-            const int best = label[l];
-            const double weight = domain.rho[i];
-            if (half == 0) e += weight * static_cast<double>(label_d2[l]);
-            if (best >= lo && best < hi && sites.movable[best] &&
-                sites.region[best] == domain.region[i]) {
-              mass[best] += weight;
-              sx[best] += weight * (c + 0.5);
-              sy[best] += weight * y;
-            }
+      for (int r = r0; r < r1; ++r) {
+        const double y = h - r - 0.5;
+        for (int c = 0; c < w; ++c) {
+          const std::size_t i = static_cast<std::size_t>(r) * w + c;
+          if (!domain.active[i]) continue;
+          const std::size_t l = static_cast<std::size_t>(r - r0) * w + c;
+          const int best = label[l];
+          const double weight = domain.rho[i];
+          energy += weight * static_cast<double>(label_d2[l]);
+          if (sites.movable[best] && sites.region[best] == domain.region[i]) {
+            mass[best] += weight;
+            sx[best] += weight * (c + 0.5);
+            sy[best] += weight * y;
           }
         }
-        return e;
-      };
-      double running = energy;
-#pragma omp parallel num_threads(2) if (omp_get_max_threads() >= 2)
-      {
-        if (omp_get_num_threads() < 2) {
-          running = sum_sites(0);
-          sum_sites(1);
-        } else if (omp_get_thread_num() == 0) {
-          running = sum_sites(0);
-        } else {
-          sum_sites(1);
-        }
       }
-      energy = running;
     }
     energies.push_back(energy);
     if (after_iteration) after_iteration(static_cast<int>(energies.size()));
