@@ -183,35 +183,24 @@ SparseLdlt::SparseLdlt(const CsrView& a, double first_diagonal_shift, bool two_t
   for (int k = 0; k < n; ++k) inverse[perm_[k]] = k;
 
   two_threads = two_threads && n >= kParallelAbove;
-  // The permuted matrix's lower triangle by rows, the diagonal included; each half of the rows
-  // on a thread of its own when allowed.
-  const int middle = n / 2;
+  // The permuted matrix's lower triangle by rows, the diagonal included, in one pass into arrays
+  // as long as a's (left uninitialised, as L's arrays below: only what is written is touched).
+  // One thread: on two, the two passes this needs cost two more meetings of the threads, each a
+  // time slice on a loaded machine, for 0.005 s saved on a quiet one.
   std::vector<int> lower_start(n + 1, 0);
-  in_two(two_threads, [&](int half) {
-    for (int k = half ? middle : 0; k < (half ? n : middle); ++k) {
-      const int row = perm_[k];
-      int count = 0;
-      for (int p = a.start[row]; p < a.start[row + 1]; ++p) count += inverse[a.column[p]] <= k;
-      lower_start[k + 1] = count;
+  const std::unique_ptr<int[]> lower_column(new int[a.nonzeros()]);
+  const std::unique_ptr<double[]> lower_value(new double[a.nonzeros()]);
+  for (int k = 0, q = 0; k < n; ++k) {
+    const int row = perm_[k];
+    for (int p = a.start[row]; p < a.start[row + 1]; ++p) {
+      const int j = inverse[a.column[p]];
+      if (j > k) continue;
+      lower_column[q] = j;
+      lower_value[q] = a.value[p] + (row == 0 && a.column[p] == 0 ? first_diagonal_shift : 0.0);
+      ++q;
     }
-  });
-  for (int k = 0; k < n; ++k) lower_start[k + 1] += lower_start[k];
-  // Uninitialised, as L's arrays below.
-  const std::unique_ptr<int[]> lower_column(new int[static_cast<std::size_t>(lower_start[n])]);
-  const std::unique_ptr<double[]> lower_value(new double[static_cast<std::size_t>(lower_start[n])]);
-  in_two(two_threads, [&](int half) {
-    for (int k = half ? middle : 0; k < (half ? n : middle); ++k) {
-      const int row = perm_[k];
-      int q = lower_start[k];
-      for (int p = a.start[row]; p < a.start[row + 1]; ++p) {
-        const int j = inverse[a.column[p]];
-        if (j > k) continue;
-        lower_column[q] = j;
-        lower_value[q] = a.value[p] + (row == 0 && a.column[p] == 0 ? first_diagonal_shift : 0.0);
-        ++q;
-      }
-    }
-  });
+    lower_start[k + 1] = q;
+  }
 
   // The elimination tree (Liu's algorithm: each row's entries climb to their subtrees' roots,
   // with path compression), then each column's count of L. The counts are the expensive part
