@@ -20,12 +20,10 @@ namespace {
 // its roots (a heap operation each: cheap next to the factorisation). At 1024 px the best split
 // opens about 1000 (the second thread's share 0.41; 0.37 when stopped at 400).
 constexpr int kSplitSearchSteps = 4000;
-// Two threads only when the second takes at least this share of the work's estimate (the
-// armadillo at 1024 px: 0.30); on smaller or chain-like trees the start of a thread would cost
-// more than it saves.
+// The split is used only when the smaller set takes at least this share of the work's estimate
+// (the armadillo at 1024 px: 0.41); on chain-like trees a second thread would have little to do.
 constexpr double kMinParallelShare = 0.2;
-// Below this many rows a second thread's start (tens of microseconds, three times) is not
-// worth it.
+// Below this many rows a second thread's start (tens of microseconds, twice) is not worth it.
 constexpr int kParallelAbove = 20000;
 
 struct Split {
@@ -54,7 +52,7 @@ double two_bins(const std::vector<int>& roots, const std::vector<double>& work,
 
 // Two disjoint sets of subtrees of the elimination tree with about equal work, and the rows
 // above them: opens the heaviest subtree one step at a time from the roots and keeps the step at
-// which (rows above) + (larger set) is least.
+// which (work of the columns above) + (larger set) is least. `own_work`: each column's.
 Split split_tree(const std::vector<int>& parent, const std::vector<double>& own_work) {
   const int n = static_cast<int>(parent.size());
   std::vector<double> work = own_work;  // of each subtree

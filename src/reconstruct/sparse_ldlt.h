@@ -1,20 +1,22 @@
 #pragma once
 // A sparse LDL^T factorisation for the blending systems of adaptive meshes: SuiteSparse's AMD
 // ordering, then an up-looking LDL^T (row by row, each row a sparse triangular solve along the
-// elimination tree) whose rows in two disjoint subtrees of the elimination tree are factorised on
-// two threads.
+// elimination tree). The elimination tree is split into two sets of disjoint subtrees of about
+// equal work and the rows above them; the subtrees' rows are factorised on two threads, and so
+// are the rows above, each in three parts: its columns in either set by that set's thread, then
+// its columns above on one thread (the column counts are split the same way).
 //
 // Why not Eigen's SimplicialLDLT, which it replaces (the armadillo at 1024 px, k = 5/9: 120k
-// unknowns, 1.8e8 flops, 2.6M nonzeros in L): Eigen's own minimum-degree ordering took 0.10 s of
-// its 0.18 s, SuiteSparse's AMD gives the same fill in 0.045 s; and the rows of the two subtrees
-// are independent, so a second core takes about half of them. CHOLMOD's supernodal factorisation
-// (AMD, Debian's OpenBLAS) was slower than either on these matrices (0.23-0.25 s: the supernodes
-// of a planar mesh's factor are small, and its time went to page faults and bookkeeping, not to
-// the BLAS).
+// unknowns, 1.8e8 flops, 2.5M nonzeros in L): Eigen's own minimum-degree ordering took 0.10 s of
+// its 0.18 s, SuiteSparse's AMD gives the same fill in 0.048 s; and the subtrees' rows are
+// independent, so a second core takes 41% of the numeric work. CHOLMOD's supernodal
+// factorisation (AMD, Debian's OpenBLAS) was slower than either on these matrices (0.23-0.25 s:
+// the supernodes of a planar mesh's factor are small, and its time went to page faults and
+// bookkeeping, not to the BLAS).
 //
-// The result does not depend on the thread count: every row is computed by the same operations
-// in the same order whichever thread computes it, and each column of L receives its entries in
-// increasing row order either way.
+// The result does not depend on the thread count: the split depends on the matrix alone, every
+// part is computed by the same operations in the same order whichever thread runs it (one thread
+// runs them in turn), and each column of L receives its entries in increasing row order.
 
 #include <Eigen/Core>
 #include <memory>
@@ -27,8 +29,8 @@ namespace basrelief::detail {
 class SparseLdlt {
  public:
   /// Factorises the symmetric matrix `a` (full storage: both triangles, columns sorted in each
-  /// row), with `first_diagonal_shift` added to a(0, 0). `two_threads`: whether two disjoint
-  /// subtrees may be factorised at once (the result is the same).
+  /// row), with `first_diagonal_shift` added to a(0, 0). `two_threads`: whether the two sets
+  /// of subtrees may be factorised at once (the result is the same either way).
   /// \throw SolverError if a pivot is not positive (the matrix is not positive definite).
   SparseLdlt(const CsrView& a, double first_diagonal_shift, bool two_threads);
 
