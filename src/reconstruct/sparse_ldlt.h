@@ -31,7 +31,8 @@ class SparseLdlt {
   /// Factorises the symmetric matrix `a` (full storage: both triangles, columns sorted in each
   /// row), with `first_diagonal_shift` added to a(0, 0). `two_threads`: whether the two sets
   /// of subtrees may be factorised at once (the result is the same either way).
-  /// \throw SolverError if a pivot is not positive (the matrix is not positive definite).
+  /// \throw SolverError if a pivot is zero or not finite (as Eigen's SimplicialLDLT, which this
+  /// replaced, only those stop it).
   SparseLdlt(const CsrView& a, double first_diagonal_shift, bool two_threads);
 
   /// x = A^-1 b (b: rows of a).
@@ -39,7 +40,7 @@ class SparseLdlt {
 
   /// Nonzeros of L below the diagonal.
   [[nodiscard]] std::size_t factor_nonzeros() const { return factor_nonzeros_; }
-  /// Share of the estimated work that ran in the two subtrees (0 when on one thread).
+  /// The smaller set's share of the work's estimate when two threads ran, else 0.
   [[nodiscard]] double parallel_share() const { return parallel_share_; }
 
  private:
