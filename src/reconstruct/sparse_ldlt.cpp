@@ -3,6 +3,7 @@
 #include <amd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <exception>
 #include <new>
@@ -128,35 +129,37 @@ Split split_tree(const std::vector<int>& parent, const std::vector<double>& own_
   return split;
 }
 
-// Runs work(0) and work(1), the second on a thread of its own when `two`; rethrows the first
-// failure. A std::thread, not OpenMP: the factorisation runs inside the pipeline's two-thread
-// region (beside the facets' targets), where a nested OpenMP region would get one thread.
+// Runs work(0) and work(1), each once, on this thread and, when `two`, a second one: each
+// thread takes the next part not yet taken, so when the machine is loaded and the second thread
+// starts late, this one does both parts rather than wait for it (what a part computes does not
+// depend on the thread that runs it). Rethrows the first failure. A std::thread, not OpenMP: the
+// factorisation runs inside the pipeline's two-thread region (beside the facets' targets), where
+// a nested OpenMP region would get one thread.
 template <typename Work>
 void in_two(bool two, Work&& work) {
-  std::exception_ptr failure;
+  std::atomic<int> next{0};
+  std::exception_ptr failure[2];
+  auto take = [&] {
+    for (int part; (part = next.fetch_add(1)) < 2;) {
+      try {
+        work(part);
+      } catch (...) {
+        failure[part] = std::current_exception();
+      }
+    }
+  };
   std::thread other;
   if (two) {
     try {
-      other = std::thread([&] {
-        try {
-          work(1);
-        } catch (...) {
-          failure = std::current_exception();
-        }
-      });
+      other = std::thread(take);
     } catch (const std::system_error&) {
-      two = false;
+      // no second thread to be had: this one takes both parts
     }
   }
-  try {
-    work(0);
-    if (!two) work(1);
-  } catch (...) {
-    if (other.joinable()) other.join();
-    throw;
-  }
+  take();
   if (other.joinable()) other.join();
-  if (failure) std::rethrow_exception(failure);
+  for (const std::exception_ptr& e : failure)
+    if (e) std::rethrow_exception(e);
 }
 
 }  // namespace
