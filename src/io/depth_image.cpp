@@ -291,27 +291,8 @@ DepthImage depth_image_from_samples(const PixelSamples& samples, const DepthLoad
   if (samples.channels < 1 || samples.channels > 4)
     throw InvalidInputError(name + " has " + std::to_string(samples.channels) +
                             " channels; a depth image has 1 (grey) or 2 (grey + alpha)");
-  // Checked here, before the size below is computed from them.
-  if (detail::exceeds(samples.width, samples.height, options.max_pixels))
-    throw InvalidInputError(
-        detail::too_many_pixels(name, samples.width, samples.height, options.max_pixels),
-        "max_pixels");
-  const std::size_t row_bytes = static_cast<std::size_t>(samples.width) *
-                                static_cast<std::size_t>(samples.channels) *
-                                detail::sample_bytes(samples.type);
-  const std::size_t expected = row_bytes * static_cast<std::size_t>(samples.height);
-  if (samples.size_bytes != expected)
-    throw InvalidInputError(
-        name + " has " + std::to_string(samples.size_bytes) + " bytes of samples; " +
-        std::to_string(samples.width) + " x " + std::to_string(samples.height) + " x " +
-        std::to_string(samples.channels) + " samples take " + std::to_string(expected));
-  SampleView view;
-  view.data = samples.data;
-  view.row_bytes = row_bytes;
-  view.width = samples.width;
-  view.height = samples.height;
-  view.channels = samples.channels;
-  view.type = samples.type;
+  detail::SampleView view = detail::checked_sample_view(samples, name, options.max_pixels);
+  view.encoding = FloatEncoding::Auto;
   return build_depth_image(view, name, options, rep);
 }
 

@@ -118,6 +118,30 @@ void require_sample_grid(const PixelSamples& samples, const std::string& name) {
                             std::to_string(samples.height) + " pixels");
 }
 
+SampleView checked_sample_view(const PixelSamples& samples, const std::string& name,
+                               std::size_t max_pixels) {
+  require_sample_grid(samples, name);
+  if (exceeds(samples.width, samples.height, max_pixels))
+    throw InvalidInputError(too_many_pixels(name, samples.width, samples.height, max_pixels),
+                            "max_pixels");
+  SampleView view;
+  view.data = samples.data;
+  view.row_bytes = static_cast<std::size_t>(samples.width) *
+                   static_cast<std::size_t>(samples.channels) * sample_bytes(samples.type);
+  view.width = samples.width;
+  view.height = samples.height;
+  view.channels = samples.channels;
+  view.type = samples.type;
+  view.encoding = samples.float_encoding;
+  const std::size_t expected = view.row_bytes * static_cast<std::size_t>(samples.height);
+  if (samples.size_bytes != expected)
+    throw InvalidInputError(
+        name + " has " + std::to_string(samples.size_bytes) + " bytes of samples; " +
+        std::to_string(samples.width) + " x " + std::to_string(samples.height) + " x " +
+        std::to_string(samples.channels) + " samples take " + std::to_string(expected));
+  return view;
+}
+
 void check_mask_given_once(const MaskSource& mask) {
   const int ways =
       int{!mask.path.empty()} + int{!mask.file_bytes.empty()} + int{!mask.pixels.empty()};

@@ -71,6 +71,13 @@ void check_mask_given_once(const Options& options) {
 /// names the image in the message.
 void require_sample_grid(const PixelSamples& samples, const std::string& name);
 
+/// The samples as a view, after the checks every reader of caller-given samples makes: data, a
+/// positive size, at most `max_pixels` pixels (checked before any size is computed from them) and
+/// as many bytes as width x height x channels samples take. `samples.channels` must be positive.
+/// \throw InvalidInputError naming the image (`name`) and, for max_pixels, the parameter.
+SampleView checked_sample_view(const PixelSamples& samples, const std::string& name,
+                               std::size_t max_pixels);
+
 /// Flags 1 = object from the mask, which must be width x height; `image` names the image in
 /// messages ("the normal image").
 /// \throw InvalidInputError for a mask of another size; IOError if its file cannot be read.

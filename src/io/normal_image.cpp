@@ -328,31 +328,16 @@ NormalImage normal_image_from_samples(const PixelSamples& samples, const LoadOpt
   detail::check_mask_given_once(options);
   const std::string name = "the image";
   detail::require_sample_grid(samples, name);
-  if (samples.channels == 3 || samples.channels == 4) {
-    // Checked here, before the size below is computed from them.
-    if (exceeds(samples.width, samples.height, options.max_pixels))
-      throw InvalidInputError(
-          too_many_pixels(name, samples.width, samples.height, options.max_pixels), "max_pixels");
-    const std::size_t row_bytes = static_cast<std::size_t>(samples.width) *
-                                  static_cast<std::size_t>(samples.channels) *
-                                  detail::sample_bytes(samples.type);
-    const std::size_t expected = row_bytes * static_cast<std::size_t>(samples.height);
-    if (samples.size_bytes != expected)
-      throw InvalidInputError(
-          name + " has " + std::to_string(samples.size_bytes) + " bytes of samples; " +
-          std::to_string(samples.width) + " x " + std::to_string(samples.height) + " x " +
-          std::to_string(samples.channels) + " samples take " + std::to_string(expected));
-  }
+  // Any other count of channels is refused by build_normal_image, with its own message.
+  if (samples.channels == 3 || samples.channels == 4)
+    return build_normal_image(detail::checked_sample_view(samples, name, options.max_pixels), name,
+                              options, rep);
   SampleView view;
   view.data = samples.data;
-  view.row_bytes = static_cast<std::size_t>(samples.width) *
-                   static_cast<std::size_t>(std::max(samples.channels, 0)) *
-                   detail::sample_bytes(samples.type);
   view.width = samples.width;
   view.height = samples.height;
   view.channels = samples.channels;
   view.type = samples.type;
-  view.encoding = samples.float_encoding;
   return build_normal_image(view, name, options, rep);
 }
 
