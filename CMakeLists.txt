@@ -83,7 +83,6 @@ add_compile_options(-Wall -Wextra -Wpedantic)
 # OpenMP stay private dependencies of libbasrelief.so (see cmake/install.cmake).
 add_library(basrelief SHARED
   src/core/atomic_file.cpp
-  src/core/deferred_libraries.cpp
   src/core/image_codec.cpp
   src/core/modules.cpp
   src/core/png_codec.cpp
@@ -143,9 +142,18 @@ target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
   PRIVATE PNG::PNG PkgConfig::DEFLATE PkgConfig::TIFF z CGAL::CGAL
     ${CMAKE_DL_LIBS} OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json)
-# Headers only: the libraries are opened on first use (src/core/deferred_libraries.cpp).
+# Headers only: the libraries are opened on first use (src/core/deferred_libraries.cpp). Off,
+# they are linked as usual: `make sanitize` turns it off, because LeakSanitizer's tracer crashes
+# at exit (signal 11) in a process that opened Embree with dlopen (the same tests pass with
+# Embree loaded at start).
+option(BASRELIEF_DEFER_LIBRARIES "Open Embree, FFTW and CHOLMOD on first use instead of linking them" ON)
 target_include_directories(basrelief PRIVATE ${CHOLMOD_INCLUDE_DIR} ${FFTW3_INCLUDE_DIRS}
   $<TARGET_PROPERTY:embree,INTERFACE_INCLUDE_DIRECTORIES>)
+if(BASRELIEF_DEFER_LIBRARIES)
+  target_sources(basrelief PRIVATE src/core/deferred_libraries.cpp)
+else()
+  target_link_libraries(basrelief PRIVATE embree PkgConfig::FFTW3 ${CHOLMOD_LIBRARY})
+endif()
 set_source_files_properties(src/core/deferred_libraries.cpp PROPERTIES COMPILE_DEFINITIONS
   "BASRELIEF_EMBREE_SONAME=\"${EMBREE_SONAME}\";BASRELIEF_FFTW_SONAME=\"${FFTW3_SONAME}\";BASRELIEF_CHOLMOD_SONAME=\"${CHOLMOD_SONAME}\"")
 # Every symbol resolved at link time: a function of a deferred library without its forwarder

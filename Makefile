@@ -73,7 +73,7 @@ SANITIZE_FLAGS := -fsanitize=address,undefined,float-cast-overflow -fno-omit-fra
 .PHONY: sanitize
 sanitize: deps
 	@cmake -S . -B $(SANITIZE_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBASRELIEF_BENCH=OFF \
-	  -DBASRELIEF_PYTHON=OFF \
+	  -DBASRELIEF_PYTHON=OFF -DBASRELIEF_DEFER_LIBRARIES=OFF \
 	  -DCMAKE_CXX_FLAGS="$(SANITIZE_FLAGS)" \
 	  -DCMAKE_CXX_COMPILER_LAUNCHER=$(shell command -v ccache) >/dev/null
 	@cmake --build $(SANITIZE_BUILD) -j$(JOBS)

@@ -40,6 +40,7 @@ add_executable(basrelief_cli_tests test_cli.cpp test_cli_compare.cpp test_cli_in
   test_cli_schuller.cpp test_cli_ji2014.cpp)
 target_link_libraries(basrelief_cli_tests PRIVATE basrelief GTest::gtest_main nlohmann_json::nlohmann_json ${OpenCV_LIBS} z)
 target_compile_definitions(basrelief_cli_tests PRIVATE
+  BASRELIEF_DEFER_LIBRARIES=$<BOOL:${BASRELIEF_DEFER_LIBRARIES}>
   BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
   BASRELIEF_DATA_DIR="${BASRELIEF_DATA_DIR}"
   BASRELIEF_EXAMPLE="${PROJECT_SOURCE_DIR}/examples/medallion.png")

@@ -557,6 +557,7 @@ TEST(Cli, HelpAndVersionExitZero) {
 // (src/core/deferred_libraries.cpp, and lib3mf in mesh_writer.cpp): glibc's loader says which files
 // it loads under LD_DEBUG=files. Run without the test wrapper: valgrind would answer for itself.
 TEST(Cli, LoadsTheLibrariesOfFewStagesOnlyWhenTheyRun) {
+  if (!BASRELIEF_DEFER_LIBRARIES) GTEST_SKIP() << "built with BASRELIEF_DEFER_LIBRARIES=OFF";
   TempDir dir;
   auto loaded = [&](const std::string& args) {
     const std::string err = dir.file("loader.txt");
