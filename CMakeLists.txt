@@ -150,13 +150,13 @@ target_link_libraries(basrelief
 # they are linked as usual: `make sanitize` turns it off, because LeakSanitizer's tracer crashes
 # at exit (signal 11) in a process that opened Embree with dlopen (the same tests pass with
 # Embree loaded at start).
-option(BASRELIEF_DEFER_LIBRARIES "Open Embree, FFTW and CHOLMOD on first use instead of linking them" ON)
+option(BASRELIEF_DEFER_LIBRARIES "Open Embree, FFTW, CHOLMOD and AMD on first use instead of linking them" ON)
 target_include_directories(basrelief PRIVATE ${CHOLMOD_INCLUDE_DIR} ${FFTW3_INCLUDE_DIRS}
   $<TARGET_PROPERTY:embree,INTERFACE_INCLUDE_DIRECTORIES>)
 if(BASRELIEF_DEFER_LIBRARIES)
   target_sources(basrelief PRIVATE src/core/deferred_libraries.cpp)
 else()
-  target_link_libraries(basrelief PRIVATE embree PkgConfig::FFTW3 ${CHOLMOD_LIBRARY})
+  target_link_libraries(basrelief PRIVATE embree PkgConfig::FFTW3 ${CHOLMOD_LIBRARY} ${AMD_LIBRARY})
 endif()
 set_source_files_properties(src/core/deferred_libraries.cpp PROPERTIES COMPILE_DEFINITIONS
   "BASRELIEF_EMBREE_SONAME=\"${EMBREE_SONAME}\";BASRELIEF_FFTW_SONAME=\"${FFTW3_SONAME}\";BASRELIEF_CHOLMOD_SONAME=\"${CHOLMOD_SONAME}\";BASRELIEF_AMD_SONAME=\"${AMD_SONAME}\"")
