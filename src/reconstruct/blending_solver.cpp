@@ -1,5 +1,6 @@
 #include <omp.h>
 
+#include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
 #include <algorithm>
 #include <chrono>
@@ -34,6 +35,15 @@ constexpr int kAlgebraicAbove = 300000;
 // the same heights: measured on the armadillo at 1024 px, the heights' error is about ten times
 // the relative residual (1e-12 -> 3e-12 of the height range).
 constexpr double kAlgebraicTolerance = 1e-12;
+// Direct solves of this many unknowns and more use detail::SparseLdlt (SuiteSparse's AMD, two
+// threads; sparse_ldlt.h says why); smaller ones Eigen's SimplicialLDLT as before: as fast there,
+// and it spares a small relief the loading of AMD's library (3M instructions of a 64 x 64
+// relief's 41M), whose output stays as it was.
+constexpr int kOwnLdltAbove = 20000;
+// Direct solves of this many unknowns and more use detail::SparseLdlt (SuiteSparse's AMD, two
+// threads; sparse_ldlt.h says why); smaller ones, Eigen's SimplicialLDLT as before: as fast
+// there, and it spares a small relief the loading of AMD's library (3M instructions of a 64 x 64
+// relief's 41M), whose output stays as it was.
 
 }  // namespace
 
@@ -47,10 +57,11 @@ struct BlendingSolver::Impl {
   std::unique_ptr<detail::DctPreconditioner> dct;
   std::unique_ptr<detail::MultigridPreconditioner> multigrid;
   std::unique_ptr<detail::AggregationAmg> amg;
-  double tolerance = 0;              // CG's relative residual to reach
-  Eigen::VectorXd last_solution;     // AMG: the last solve's, the next one's start
-  Eigen::VectorXd inverse_diagonal;  // Jacobi, when not on a lattice
-  std::unique_ptr<detail::SparseLdlt> ldlt;
+  double tolerance = 0;                      // CG's relative residual to reach
+  Eigen::VectorXd last_solution;             // AMG: the last solve's, the next one's start
+  Eigen::VectorXd inverse_diagonal;          // Jacobi, when not on a lattice
+  std::unique_ptr<detail::SparseLdlt> ldlt;  // kOwnLdltAbove unknowns and more
+  std::unique_ptr<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>> small_ldlt;
   SolveReport report;
 
   void apply_preconditioner(const Eigen::VectorXd& r, Eigen::VectorXd& z) const {
@@ -83,8 +94,8 @@ struct BlendingSolver::Impl {
     if (m.gauge_free)
       b.array() -= b.mean();  // exact rhs is orthogonal to constants; drop round-off
     Eigen::VectorXd x;
-    if (m.ldlt) {
-      x = m.ldlt->solve(b);
+    if (m.ldlt || m.small_ldlt) {
+      x = m.ldlt ? m.ldlt->solve(b) : Eigen::VectorXd(m.small_ldlt->solve(b));
       m.report.iterations = 0;
       m.report.relative_residual = 0;
     } else {
@@ -197,10 +208,23 @@ BlendingSolver::BlendingSolver(const PlanarMesh& mesh, const ReliefParams& param
         if (m.matrix.columns[k] == 0) d = m.matrix.values[k];
       shift = d > 0 ? d : 1.0;
     }
-    const detail::CsrView a{m.matrix.size, m.matrix.size, m.matrix.row_start.data(),
-                            m.matrix.columns.data(), m.matrix.values.data()};
-    // Two threads when OpenMP allows two (the result is the same with one).
-    m.ldlt = std::make_unique<detail::SparseLdlt>(a, shift, omp_get_max_threads() > 1);
+    if (m.matrix.size >= kOwnLdltAbove) {
+      const detail::CsrView a{m.matrix.size, m.matrix.size, m.matrix.row_start.data(),
+                              m.matrix.columns.data(), m.matrix.values.data()};
+      // Two threads when OpenMP allows two (the result is the same with one).
+      m.ldlt = std::make_unique<detail::SparseLdlt>(a, shift, omp_get_max_threads() > 1);
+    } else {
+      // Symmetric with full storage: the compressed rows are also valid compressed columns.
+      Eigen::Map<const Eigen::SparseMatrix<double>> a(
+          m.matrix.size, m.matrix.size, static_cast<Eigen::Index>(m.matrix.nonzeros()),
+          m.matrix.row_start.data(), m.matrix.columns.data(), m.matrix.values.data());
+      Eigen::SparseMatrix<double> copy = a;
+      copy.coeffRef(0, 0) += shift;
+      m.small_ldlt = std::make_unique<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>>();
+      m.small_ldlt->compute(copy);
+      if (m.small_ldlt->info() != Eigen::Success)
+        throw SolverError("the sparse factorisation failed (matrix not positive definite)");
+    }
     m.report.solver = "ldlt";
   }
   m.report.factor_seconds = seconds_since(t);
