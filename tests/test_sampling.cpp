@@ -719,6 +719,26 @@ TEST(ErrorMesh, TheBoundHoldsExactlyOnHeightsFarFromZero) {
   }
 }
 
+// With a budget the last exact rescan looks only at triangles within the single-precision
+// rounding of the worst: the stated largest error must still be the exact one over every pixel,
+// also far from zero, where that rounding (6e-4 at 10^4) is about the errors themselves.
+TEST(ErrorMesh, ABudgetStatesTheExactLargestError) {
+  const int size = 96;
+  const std::vector<double> details = br::analytic_heights(br::medallion_scene(), size, size);
+  const double top = *std::max_element(details.begin(), details.end());
+  for (const double offset : {0.0, 1e4})
+    for (const std::size_t budget : {200u, 2000u, 8000u}) {
+      std::vector<double> heights(details.size());
+      for (std::size_t i = 0; i < details.size(); ++i) heights[i] = offset + 0.1 * details[i] / top;
+      br::ErrorMeshOptions options;
+      options.max_triangles = budget;
+      br::ErrorMeshReport report;
+      const br::ReliefMesh mesh = br::error_driven_mesh(heights, size, size, options, &report);
+      EXPECT_NEAR(report.max_error, max_error_over_pixels(mesh, heights, size, size), 1e-11)
+          << offset << " " << budget;
+    }
+}
+
 // Large images with a bound are meshed in two pieces beside a seam column (one a thread). The
 // pieces must join without a crack, keep the bound over every pixel (the seam's too) and cost
 // about the triangles of one piece.

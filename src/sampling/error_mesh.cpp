@@ -247,9 +247,22 @@ class GreedyMesher {
 
   /// Scans again in double precision the triangles not so scanned yet, and updates the heap:
   /// then every triangle's error is its exact largest one.
-  void rescan_exactly() {
+  void rescan_exactly() { rescan_exactly_from(-HUGE_VAL); }
+
+  /// The same for the last time (no insertion follows): only the triangles whose exact error
+  /// may reach the largest stored one, so that worst_error() is then the exact largest error as
+  /// after rescan_exactly(). A stored error is the exact one at a pixel of its triangle, so the
+  /// largest is a lower bound of the exact maximum; a triangle's exact error exceeds its stored
+  /// one by at most twice the single-precision pass's rounding, below `rounding`. On the armadillo
+  /// at 1024 px and 250k triangles the meshing took 8% fewer instructions (2.15 G -> 1.97 G).
+  void rescan_exactly_last(double rounding) {
+    rescan_exactly_from(heap_.empty() ? 0.0 : worst_error() - rounding);
+  }
+
+  /// Rescans the triangles whose stored error is at least `from`.
+  void rescan_exactly_from(double from) {
     for (std::size_t t = 0; t < triangle_count(); ++t) {
-      if (exact_[t]) continue;
+      if (exact_[t] || error_[t] < from) continue;
       const int i = static_cast<int>(t);
       const Scan s =
           scan(vertex_of_[3 * t], vertex_of_[3 * t + 1], vertex_of_[3 * t + 2], HUGE_VAL, true);
@@ -669,8 +682,9 @@ void in_two(bool two, Work&& work) {
 bool second_thread() { return omp_get_max_threads() > 1; }
 
 /// Greedy insertion until the bound or the budget; `progress` may be empty.
+/// `rounding`: a bound of twice the single-precision scans' rounding of an error.
 std::size_t refine(GreedyMesher& mesher, const ErrorMeshOptions& options,
-                   const ProgressCallback& progress) {
+                   const ProgressCallback& progress, double rounding) {
   // Progress: the larger of the share of the triangle budget used and the share of the way,
   // in log(error), from the first error down to the bound; reported in steps of about 1%.
   const double first_error = mesher.worst_error();
@@ -700,7 +714,13 @@ std::size_t refine(GreedyMesher& mesher, const ErrorMeshOptions& options,
       ++insertions;
       if ((insertions & 1023) == 0) report_progress(error);
     }
-    mesher.rescan_exactly();
+    // Without a bound, or with the budget spent, no insertion follows: only the worst
+    // error is still wanted.
+    if (!(options.max_error > 0) ||
+        (options.max_triangles > 0 && mesher.triangle_count() >= options.max_triangles))
+      mesher.rescan_exactly_last(rounding);
+    else
+      mesher.rescan_exactly();
     const bool within = !(options.max_error > 0) || mesher.worst_error() <= options.max_error;
     const bool full = options.max_triangles > 0 && mesher.triangle_count() >= options.max_triangles;
     if (within || full || mesher.empty()) break;
@@ -873,15 +893,24 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
   const std::size_t pixels = heights.size();
   const std::unique_ptr<float[]> coarse(new float[pixels]);
   bool exact[2] = {true, true};
+  double largest[2] = {0, 0};  // |height|
   in_two(second_thread() && pixels >= kErrorMeshPiecesMinPixels, [&](int half) {
     bool all = true;
+    double top = 0;
     for (std::size_t i = half == 0 ? 0 : pixels / 2; i < (half == 0 ? pixels / 2 : pixels); ++i) {
       coarse[i] = static_cast<float>(heights[i]);
       all &= static_cast<double>(coarse[i]) == heights[i];
+      top = std::max(top, std::abs(heights[i]));
     }
     exact[half] = all;
+    largest[half] = top;
   });
   const bool floats_exact = exact[0] && exact[1];
+  // A scan's terms (plane, its step times the pixel, height) are at most 2 max|height| in size
+  // and each of its five roundings in single precision at most 2^-24 of that: an error found in
+  // single precision is within 9 2^-24 max|height| of the exact one (and the double scan's own
+  // rounding is 2^-29 of that). Twice that, with room: 2^-17.
+  const double rounding = std::ldexp(std::max(largest[0], largest[1]), -17);
   ErrorMeshReport local;
   ErrorMeshReport& rep = report ? *report : local;
   rep = ErrorMeshReport{};
@@ -916,12 +945,12 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
   // One piece a thread; the pieces do not share anything they write, so the mesh does not
   // depend on the number of threads. Progress is the first piece's, told on the caller's thread.
   if (meshers.size() == 1)
-    insertions[0] = refine(meshers[0], options, options.progress);
+    insertions[0] = refine(meshers[0], options, options.progress, rounding);
   else
     in_two(second_thread(), [&](int i) {
       insertions[static_cast<std::size_t>(i)] =
           refine(meshers[static_cast<std::size_t>(i)], options,
-                 i == 0 ? options.progress : ProgressCallback{});
+                 i == 0 ? options.progress : ProgressCallback{}, rounding);
     });
   std::vector<const GreedyMesher*> parts;
   for (const GreedyMesher& m : meshers) {
