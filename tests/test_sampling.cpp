@@ -764,15 +764,56 @@ TEST(ErrorMesh, TwoPiecesJoinWithoutACrackWithinTheBound) {
     options.pieces = 2;
     EXPECT_EQ(br::error_driven_mesh(heights, w, h, options).triangles, two.triangles);
   }
-  // A budget is the whole mesh's: two pieces cannot share it out.
-  br::ErrorMeshOptions budget;
-  budget.max_triangles = 1000;
-  budget.pieces = 2;
-  EXPECT_THROW(br::error_driven_mesh(heights, w, h, budget), br::InvalidInputError);
-  budget.pieces = 3;
-  budget.max_triangles = 0;
-  budget.max_error = 1;
-  EXPECT_THROW(br::error_driven_mesh(heights, w, h, budget), br::InvalidInputError);
+  // A bound and a budget at once stay in one piece; a budget too small for the seam's share too.
+  br::ErrorMeshOptions both;
+  both.max_triangles = 100000;
+  both.max_error = 0.1;
+  both.pieces = 2;
+  EXPECT_THROW(br::error_driven_mesh(heights, w, h, both), br::InvalidInputError);
+  both.max_error = 0;
+  both.max_triangles = 20;
+  EXPECT_THROW(br::error_driven_mesh(heights, w, h, both), br::InvalidInputError);
+  both.pieces = 3;
+  both.max_triangles = 0;
+  both.max_error = 1;
+  EXPECT_THROW(br::error_driven_mesh(heights, w, h, both), br::InvalidInputError);
+}
+
+// A triangle budget in two pieces (the default on large images): the greedy insertion over both
+// pieces at once, always into the one whose worst error is the larger, until they have the
+// budget between them. Two threads run the pieces ahead of that merge and take back what went
+// past it: the mesh must be the one thread's to the bit, the count the budget's, the pieces
+// joined without a crack, the stated largest error the exact one, and about as close as one
+// piece's.
+TEST(ErrorMesh, ABudgetInTwoPiecesIsTheSameOnOneAndTwoThreads) {
+  const int w = 640, h = 480;
+  const std::vector<double> heights = br::analytic_heights(br::medallion_scene(), w, h);
+  const int before = omp_get_max_threads();
+  for (const br::ErrorMeshTriangulation rule : kRules)
+    for (const std::size_t budget : {4000u, 60000u}) {
+      br::ErrorMeshOptions options;
+      options.max_triangles = budget;
+      options.triangulation = rule;
+      br::ReliefMesh meshes[2];
+      br::ErrorMeshReport report;
+      for (int threads : {1, 2}) {
+        omp_set_num_threads(threads);
+        meshes[threads - 1] = br::error_driven_mesh(heights, w, h, options, &report);
+      }
+      omp_set_num_threads(before);
+      EXPECT_EQ(report.pieces, 2);
+      EXPECT_TRUE(meshes[0].vertices == meshes[1].vertices) << budget;
+      EXPECT_TRUE(meshes[0].triangles == meshes[1].triangles) << budget;
+      const auto n = static_cast<std::size_t>(meshes[1].triangles.rows());
+      EXPECT_TRUE(n == budget || n == budget + 1) << n;
+      expect_valid_plaque(meshes[1], w, h);
+      EXPECT_NEAR(report.max_error, max_error_over_pixels(meshes[1], heights, w, h), 1e-9);
+      options.pieces = 1;
+      br::ErrorMeshReport one;
+      br::error_driven_mesh(heights, w, h, options, &one);
+      EXPECT_EQ(one.pieces, 1);
+      EXPECT_LT(report.max_error, 1.25 * one.max_error) << budget;
+    }
 }
 
 // ---- the error mesher's inner loop (src/sampling/triangle_scan.h) ----

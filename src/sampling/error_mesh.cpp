@@ -15,11 +15,14 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <array>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <exception>
 #include <memory>
+#include <mutex>
 #include <system_error>
 #include <thread>
 
@@ -230,6 +233,12 @@ class GreedyMesher {
 
   /// Inserts the worst pixel of the worst triangle.
   void insert_worst() {
+    if (journaling_) {
+      marks_.push_back({journal_.size(), x_.size(), triangle_count()});
+      base_triangles_ = static_cast<int>(triangle_count());
+      ++stamp_now_;
+    }
+    ++insertions_;
     const int t = heap_[0];
     const int pixel = candidate_[static_cast<std::size_t>(t)];
     const int p = add_vertex(pixel % width_, height_ - 1 - pixel / width_);
@@ -273,6 +282,65 @@ class GreedyMesher {
       else
         heap_remove(i);
     }
+  }
+
+  [[nodiscard]] std::size_t insertions() const { return insertions_; }
+
+  /// Whether insertions keep what they change, so that undo_to can take them back.
+  void set_journaling(bool on) { journaling_ = on; }
+
+  /// The insertions up to the `kept`-th are final: what they changed need not be kept.
+  void keep(std::size_t kept) {
+    if (marks_.empty() || kept < first_marked_) return;
+    const std::size_t drop = std::min(kept - first_marked_ + 1, marks_.size());
+    if (drop == marks_.size()) {
+      marks_.clear();
+      journal_.clear();
+    } else if (drop >= 256) {  // now and then, not at every insertion
+      const std::size_t from = marks_[drop].journal;
+      journal_.erase(journal_.begin(), journal_.begin() + static_cast<std::ptrdiff_t>(from));
+      marks_.erase(marks_.begin(), marks_.begin() + static_cast<std::ptrdiff_t>(drop));
+      for (Mark& m : marks_) m.journal -= from;
+    } else {
+      return;
+    }
+    first_marked_ += drop;
+  }
+
+  /// Takes back the insertions after the `kept`-th (journaled, not kept): the triangulation, the
+  /// errors and the heap's order are then those after `kept` insertions.
+  void undo_to(std::size_t kept) {
+    if (kept >= insertions_) return;
+    const Mark mark = marks_.at(kept + 1 - first_marked_);  // the first one taken back
+    for (std::size_t e = journal_.size(); e-- > mark.journal;) {
+      const Record& r = journal_[e];
+      const auto ut = static_cast<std::size_t>(r.triangle);
+      for (int k = 0; k < 3; ++k) {
+        vertex_of_[3 * ut + k] = r.corners[k];
+        twin_[3 * ut + k] = r.twins[k];
+      }
+      error_[ut] = r.error;
+      candidate_[ut] = r.candidate;
+      scanned_[ut] = r.scanned;
+      exact_[ut] = r.exact;
+    }
+    x_.resize(mark.vertices);
+    y_.resize(mark.vertices);
+    z_.resize(mark.vertices);
+    for (auto* v : {&vertex_of_, &twin_}) v->resize(3 * mark.triangles);
+    for (auto* v : {&error_, &heap_key_}) v->resize(mark.triangles);
+    for (auto* v : {&candidate_, &heap_position_, &stamp_}) v->resize(mark.triangles);
+    for (auto* v : {&scanned_, &exact_, &pending_flag_}) v->resize(mark.triangles);
+    journal_.clear();
+    marks_.clear();
+    first_marked_ = kept + 1;
+    insertions_ = kept;
+    // The heap anew: its top (the largest error, then the lowest index) does not depend on the
+    // order of its array.
+    heap_.clear();
+    std::fill(heap_position_.begin(), heap_position_.end(), -1);
+    for (std::size_t t = 0; t < triangle_count(); ++t)
+      if (candidate_[t] >= 0 && error_[t] > 0) heap_update(static_cast<int>(t));
   }
 
   [[nodiscard]] std::size_t vertex_count() const { return x_.size(); }
@@ -339,12 +407,18 @@ class GreedyMesher {
     scanned_.push_back(0);
     exact_.push_back(0);
     pending_flag_.push_back(0);
+    stamp_.push_back(0);
     return t;
   }
 
   /// Triangle t becomes (a, b, c); t_ab, t_bc, t_ca: the twins of its edges (-1 on the hull).
   void set_triangle(int t, int a, int b, int c, int t_ab, int t_bc, int t_ca) {
     const int corners[3] = {a, b, c}, twins[3] = {t_ab, t_bc, t_ca};
+    if (journaling_) {
+      note(t);
+      for (const int g : twins)
+        if (g >= 0) note(g / 3);
+    }
     for (int k = 0; k < 3; ++k) {
       vertex_of_[3 * t + k] = corners[k];
       twin_[3 * t + k] = twins[k];
@@ -403,6 +477,7 @@ class GreedyMesher {
     return {error_[ut], candidate_[ut], true};
   }
   void store(int t, const Scan& s) {
+    if (journaling_) note(t);
     const auto ut = static_cast<std::size_t>(t);
     error_[ut] = s.error;
     candidate_[ut] = s.pixel;
@@ -558,6 +633,24 @@ class GreedyMesher {
     return result;
   }
 
+  /// Keeps triangle t as it was before this insertion, unless it is new or already kept.
+  void note(int t) {
+    const auto ut = static_cast<std::size_t>(t);
+    if (t >= base_triangles_ || stamp_[ut] == stamp_now_) return;
+    stamp_[ut] = stamp_now_;
+    Record r;
+    for (int k = 0; k < 3; ++k) {
+      r.corners[k] = vertex_of_[3 * ut + k];
+      r.twins[k] = twin_[3 * ut + k];
+    }
+    r.triangle = t;
+    r.error = error_[ut];
+    r.candidate = candidate_[ut];
+    r.scanned = scanned_[ut];
+    r.exact = exact_[ut];
+    journal_.push_back(r);
+  }
+
   /// Scans what changed and brings the heap up to date.
   void flush() {
     for (int t : pending_) {
@@ -638,6 +731,26 @@ class GreedyMesher {
   std::vector<int> candidate_, heap_position_;
   std::vector<std::uint8_t> scanned_, exact_, pending_flag_;
   std::vector<int> pending_, heap_, stack_;
+  std::size_t insertions_ = 0;
+  // The journal (set_journaling): each insertion's first change of each older triangle keeps
+  // what the triangle was; marks_[i] says where insertion first_marked_ + i began. Heap
+  // positions and keys are not kept: undo_to builds the heap anew.
+  struct Record {
+    int corners[3], twins[3];
+    int triangle, candidate;
+    double error;
+    std::uint8_t scanned, exact;
+  };
+  struct Mark {
+    std::size_t journal, vertices, triangles;
+  };
+  bool journaling_ = false;
+  int base_triangles_ = 0;  // the triangles before the current insertion
+  int stamp_now_ = 0;       // the current insertion's number in stamp_
+  std::vector<int> stamp_;  // per triangle: the insertion that last kept it
+  std::vector<Record> journal_;
+  std::vector<Mark> marks_;
+  std::size_t first_marked_ = 1;
 };
 
 }  // namespace
@@ -791,6 +904,191 @@ std::vector<int> seam_rows(std::span<const double> heights, int width, int heigh
   return rows;
 }
 
+/// The rows (counted up) of `count` seam vertices, the ends included (fewer if the column is
+/// exact with fewer): the column's heights as a polyline, each time split at the worst pixel of
+/// the worst span (the one-dimensional greedy insertion), in increasing order; `error`: the
+/// largest error left on the column.
+std::vector<int> seam_rows_by_count(std::span<const double> heights, int width, int height,
+                                    int column, std::size_t count, double& error) {
+  const auto h = [&](int row_up) {
+    return heights[static_cast<std::size_t>(height - 1 - row_up) * width + column];
+  };
+  struct Span {
+    double error;
+    int a, b, at;
+  };
+  const auto span = [&](int a, int b) {
+    Span s{0, a, b, -1};
+    for (int y = a + 1; y < b; ++y) {
+      const double t = static_cast<double>(y - a) / static_cast<double>(b - a);
+      const double e = std::abs(h(a) + (h(b) - h(a)) * t - h(y));
+      if (e > s.error) {
+        s.error = e;
+        s.at = y;
+      }
+    }
+    return s;
+  };
+  // The worst span first, the lower one of equals.
+  const auto after = [](const Span& s, const Span& t) {
+    return s.error < t.error || (s.error == t.error && s.a > t.a);
+  };
+  std::vector<int> rows = {0, height - 1};
+  std::vector<Span> spans = {span(0, height - 1)};
+  while (rows.size() < count && spans.front().at >= 0) {
+    std::pop_heap(spans.begin(), spans.end(), after);
+    const Span s = spans.back();
+    spans.pop_back();
+    rows.push_back(s.at);
+    for (const Span& part : {span(s.a, s.at), span(s.at, s.b)}) {
+      spans.push_back(part);
+      std::push_heap(spans.begin(), spans.end(), after);
+    }
+  }
+  error = std::max(error, spans.front().error);
+  std::sort(rows.begin(), rows.end());
+  return rows;
+}
+
+/// The seam's vertices for a budget of `budget` triangles: about as many as the budget's mesh
+/// has edges across a column of an even mesh (half the budget in vertices over width x height,
+/// sqrt(V height / width) of them along a column), times 1.5 so that the seam is rarely the
+/// worst place. Its share of the budget is about a hundredth at 250k triangles on the armadillo.
+std::size_t seam_count_for_budget(std::size_t budget, int width, int height) {
+  const double along = std::sqrt(0.5 * static_cast<double>(budget) * height / width);
+  return std::clamp<std::size_t>(static_cast<std::size_t>(std::lround(1.5 * along)), 2,
+                                 static_cast<std::size_t>(height));
+}
+
+/// A triangle budget shared by two pieces beside a fixed seam: the greedy insertion over both
+/// at once, which inserts into the piece whose worst error is the larger (the first piece on a
+/// tie) until the two have the budget between them. Insertions in one piece change nothing in
+/// the other, so each piece inserts what it would alone, and the whole is the merge of the two
+/// pieces' own greedy sequences by their worst errors. On two threads each piece runs ahead of
+/// the merge by up to kAhead insertions, keeping what each changes; the merge, made by whichever
+/// piece has news, says how far each piece's insertions are certain, and at the end the insertions
+/// past the merge's count are taken back. The meshes are those of one thread, the same bytes.
+/// Returns each piece's insertions. `pieces`: two.
+constexpr std::size_t kAhead = 1024;
+std::array<std::size_t, 2> refine_budget_in_two(GreedyMesher* pieces, std::size_t budget, bool two,
+                                                const ProgressCallback& progress) {
+  std::array<std::size_t, 2> count = {0, 0};
+  double reported = 0;
+  auto report_progress = [&](std::size_t triangles) {
+    const double f = std::min(0.99, static_cast<double>(triangles) / static_cast<double>(budget));
+    if (progress && f >= reported + 0.01) {
+      reported = f;
+      progress("error mesh", f);
+    }
+  };
+  // A piece's key: its worst error, or -1 once it has nothing left to insert.
+  const auto key = [](const GreedyMesher& m) { return m.empty() ? -1.0 : m.worst_error(); };
+  if (!two) {
+    for (;;) {
+      const std::size_t triangles = pieces[0].triangle_count() + pieces[1].triangle_count();
+      if (triangles >= budget) break;
+      const double a = key(pieces[0]), b = key(pieces[1]);
+      if (a < 0 && b < 0) break;
+      const int k = a >= b ? 0 : 1;
+      pieces[k].insert_worst();
+      if ((++count[static_cast<std::size_t>(k)] & 1023) == 0) report_progress(triangles);
+    }
+    return count;
+  }
+
+  // Each piece's record: after n insertions, its key and its triangles; `published` entries.
+  struct Record {
+    std::unique_ptr<double[]> key;
+    std::unique_ptr<std::size_t[]> triangles;
+    std::atomic<std::size_t> published{0};
+  };
+  Record records[2];
+  // Each insertion adds a triangle, and a piece stops before it alone has the budget.
+  for (Record& r : records) {
+    r.key.reset(new double[budget + 2]);
+    r.triangles.reset(new std::size_t[budget + 2]);
+  }
+  std::mutex merging;
+  std::size_t merged[2] = {0, 0};  // under `merging`
+  std::atomic<std::size_t> certain[2] = {0, 0};
+  std::atomic<int> state{0};  // 1: the merge has its counts; 2: a piece failed
+  std::atomic<int> waited_for{-1};
+  std::atomic<unsigned> epoch{0};
+  std::atomic<std::size_t> merged_triangles{0};
+  const auto advance = [&] {
+    const std::lock_guard<std::mutex> hold(merging);
+    bool moved = false;
+    while (state.load(std::memory_order_relaxed) == 0) {
+      const std::size_t p0 = records[0].published.load(std::memory_order_acquire),
+                        p1 = records[1].published.load(std::memory_order_acquire);
+      if (p0 == 0 || p1 == 0) break;
+      const std::size_t i = merged[0], j = merged[1];
+      const std::size_t triangles = records[0].triangles[i] + records[1].triangles[j];
+      const double a = records[0].key[i], b = records[1].key[j];
+      if (triangles >= budget || (a < 0 && b < 0)) {
+        state.store(1, std::memory_order_relaxed);
+        moved = true;
+        break;
+      }
+      const int k = a >= b ? 0 : 1;
+      if ((k == 0 ? p0 : p1) <= merged[k] + 1) {  // its next insertion is not made yet
+        waited_for.store(k, std::memory_order_relaxed);
+        break;
+      }
+      ++merged[k];
+      certain[k].store(merged[k], std::memory_order_relaxed);
+      merged_triangles.store(triangles, std::memory_order_relaxed);
+      moved = true;
+    }
+    if (moved) {
+      epoch.fetch_add(1, std::memory_order_release);
+      epoch.notify_all();
+    }
+  };
+  in_two(true, [&](int k) {
+    GreedyMesher& m = pieces[k];
+    Record& r = records[k];
+    const auto publish = [&] {
+      const std::size_t n = m.insertions();
+      r.key[n] = key(m);
+      r.triangles[n] = m.triangle_count();
+      r.published.store(n + 1, std::memory_order_release);
+    };
+    try {
+      m.set_journaling(true);
+      publish();
+      for (;;) {
+        const unsigned seen = epoch.load(std::memory_order_acquire);
+        if (state.load(std::memory_order_acquire) != 0) break;
+        const std::size_t done = m.insertions(), sure = certain[k].load(std::memory_order_relaxed);
+        m.keep(sure);
+        if (m.empty() || m.triangle_count() >= budget || done - sure >= kAhead) {
+          advance();  // what this piece has told may be what the merge waits for
+          if (epoch.load(std::memory_order_acquire) == seen) epoch.wait(seen);
+          continue;
+        }
+        m.insert_worst();
+        publish();
+        if (waited_for.load(std::memory_order_relaxed) == k || (m.insertions() & 15) == 0)
+          advance();
+        if (k == 0 && (m.insertions() & 1023) == 0)
+          report_progress(merged_triangles.load(std::memory_order_relaxed));
+      }
+    } catch (...) {
+      state.store(2);
+      epoch.fetch_add(1);
+      epoch.notify_all();
+      throw;
+    }
+  });
+  for (int k = 0; k < 2; ++k) {
+    pieces[k].set_journaling(false);
+    pieces[k].undo_to(merged[k]);
+    count[static_cast<std::size_t>(k)] = merged[k];
+  }
+  return count;
+}
+
 /// The pieces' triangles as one mesh: vertices at pixel centres (x right, y up), the first
 /// piece's in insertion order, then each further piece's that are not already there (those on
 /// the seam column, which the pieces share; -1 without one); triangles counter-clockwise, sorted.
@@ -871,15 +1169,22 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
                                 std::to_string(options.pieces) + ")",
                             "pieces");
   const bool bound_only = options.max_error > 0 && options.max_triangles == 0;
-  if (options.pieces == 2 && (!bound_only || width < 4))
+  const bool budget_only = !(options.max_error > 0) && options.max_triangles > 0;
+  // A budget's seam is its own share of the budget: the pieces start with twice its vertices'
+  // triangles, so two pieces take a budget of at least 8 times that.
+  const std::size_t seam_count =
+      budget_only ? seam_count_for_budget(options.max_triangles, width, height) : 0;
+  const bool budget_fits = budget_only && options.max_triangles >= 8 * seam_count;
+  if (options.pieces == 2 && (!(bound_only || budget_fits) || width < 4))
     throw InvalidInputError(
-        "an error mesh in two pieces needs a largest error without a triangle budget (the "
-        "budget is the whole mesh's) and an image at least 4 pixels wide",
+        "an error mesh in two pieces needs a largest error or a triangle budget, not both, a "
+        "budget of at least 8 triangles a seam vertex (" +
+            std::to_string(8 * seam_count) + " here), and an image at least 4 pixels wide",
         "pieces");
   const int pieces =
       options.pieces != 0
           ? options.pieces
-          : (bound_only && width >= 64 &&
+          : ((bound_only || budget_fits) && width >= 64 &&
                      static_cast<std::size_t>(width) * height >= kErrorMeshPiecesMinPixels
                  ? 2
                  : 1);
@@ -923,11 +1228,12 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
   } else {
     // Two pieces beside a seam column whose vertices both take: each piece's scans stop short
     // of the seam, so no insertion ever splits it, and its pixels are within the bound by the
-    // seam's own simplification.
+    // seam's own simplification (a budget: its share, seam_count_for_budget).
     const int column = seam_column(heights, width, height);
     seam = column;
     const std::vector<int> rows =
-        seam_rows(heights, width, height, column, options.max_error, rep.max_error);
+        budget_only ? seam_rows_by_count(heights, width, height, column, seam_count, rep.max_error)
+                    : seam_rows(heights, width, height, column, options.max_error, rep.max_error);
     const int right = width - 1, top = height - 1;
     std::vector<std::array<int, 2>> left_polygon = {{0, 0}};
     for (const int y : rows) left_polygon.push_back({column, y});
@@ -944,14 +1250,22 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
   std::vector<std::size_t> insertions(meshers.size(), 0);
   // One piece a thread; the pieces do not share anything they write, so the mesh does not
   // depend on the number of threads. Progress is the first piece's, told on the caller's thread.
-  if (meshers.size() == 1)
+  if (meshers.size() == 1) {
     insertions[0] = refine(meshers[0], options, options.progress, rounding);
-  else
+  } else if (budget_only) {
+    const std::array<std::size_t, 2> n = refine_budget_in_two(meshers.data(), options.max_triangles,
+                                                              second_thread(), options.progress);
+    for (int k = 0; k < 2; ++k) {
+      insertions[static_cast<std::size_t>(k)] = n[static_cast<std::size_t>(k)];
+      meshers[static_cast<std::size_t>(k)].rescan_exactly_last(rounding);
+    }
+  } else {
     in_two(second_thread(), [&](int i) {
       insertions[static_cast<std::size_t>(i)] =
           refine(meshers[static_cast<std::size_t>(i)], options,
                  i == 0 ? options.progress : ProgressCallback{}, rounding);
     });
+  }
   std::vector<const GreedyMesher*> parts;
   for (const GreedyMesher& m : meshers) {
     parts.push_back(&m);
