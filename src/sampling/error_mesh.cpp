@@ -231,12 +231,16 @@ class GreedyMesher {
   [[nodiscard]] double worst_error() const { return heap_.empty() ? 0.0 : heap_key_[heap_[0]]; }
   [[nodiscard]] std::size_t triangle_count() const { return vertex_of_.size() / 3; }
 
-  /// Inserts the worst pixel of the worst triangle.
-  void insert_worst() {
-    if (journaling_) {
+  /// Inserts the worst pixel of the worst triangle; with `journal`, so that undo_to can take it
+  /// back (without, every insertion before it must be kept).
+  void insert_worst(bool journal = false) {
+    journaling_ = journal;
+    if (journal) {
       marks_.push_back({journal_.size(), x_.size(), triangle_count()});
       base_triangles_ = static_cast<int>(triangle_count());
       ++stamp_now_;
+    } else {
+      first_marked_ = insertions_ + 2;  // marks_ is empty
     }
     ++insertions_;
     const int t = heap_[0];
@@ -286,9 +290,6 @@ class GreedyMesher {
 
   [[nodiscard]] std::size_t insertions() const { return insertions_; }
 
-  /// Whether insertions keep what they change, so that undo_to can take them back.
-  void set_journaling(bool on) { journaling_ = on; }
-
   /// The insertions up to the `kept`-th are final: what they changed need not be kept.
   void keep(std::size_t kept) {
     if (marks_.empty() || kept < first_marked_) return;
@@ -296,7 +297,7 @@ class GreedyMesher {
     if (drop == marks_.size()) {
       marks_.clear();
       journal_.clear();
-    } else if (drop >= 256) {  // now and then, not at every insertion
+    } else if (2 * marks_[drop].journal >= journal_.size()) {  // each record moved at most once
       const std::size_t from = marks_[drop].journal;
       journal_.erase(journal_.begin(), journal_.begin() + static_cast<std::ptrdiff_t>(from));
       marks_.erase(marks_.begin(), marks_.begin() + static_cast<std::ptrdiff_t>(drop));
@@ -732,7 +733,7 @@ class GreedyMesher {
   std::vector<std::uint8_t> scanned_, exact_, pending_flag_;
   std::vector<int> pending_, heap_, stack_;
   std::size_t insertions_ = 0;
-  // The journal (set_journaling): each insertion's first change of each older triangle keeps
+  // The journal (insert_worst(true)): each insertion's first change of each older triangle keeps
   // what the triangle was; marks_[i] says where insertion first_marked_ + i began. Heap
   // positions and keys are not kept: undo_to builds the heap anew.
   struct Record {
@@ -968,8 +969,10 @@ std::size_t seam_count_for_budget(std::size_t budget, int width, int height) {
 /// the merge by up to kAhead insertions, keeping what each changes; the merge, made by whichever
 /// piece has news, says how far each piece's insertions are certain, and at the end the insertions
 /// past the merge's count are taken back. The meshes are those of one thread, the same bytes.
+/// kAhead: about 12 ms of insertions at 1024 px, so that a piece goes on while the other's thread
+/// waits for a core (256, 1024, 8192 and 65536 took 0.22-0.27 s alike, the noise between runs).
 /// Returns each piece's insertions. `pieces`: two.
-constexpr std::size_t kAhead = 1024;
+constexpr std::size_t kAhead = 4096;
 std::array<std::size_t, 2> refine_budget_in_two(GreedyMesher* pieces, std::size_t budget, bool two,
                                                 const ProgressCallback& progress) {
   std::array<std::size_t, 2> count = {0, 0};
@@ -1012,7 +1015,10 @@ std::array<std::size_t, 2> refine_budget_in_two(GreedyMesher* pieces, std::size_
   std::size_t merged[2] = {0, 0};  // under `merging`
   std::atomic<std::size_t> certain[2] = {0, 0};
   std::atomic<int> state{0};  // 1: the merge has its counts; 2: a piece failed
-  std::atomic<int> waited_for{-1};
+  // Where the merge waits: (count << 1) | piece, waiting for that piece's insertion count + 1,
+  // which is then certain (a piece need not journal it).
+  constexpr std::uint64_t kNowhere = ~std::uint64_t{0};
+  std::atomic<std::uint64_t> waiting_at{kNowhere};
   std::atomic<unsigned> epoch{0};
   std::atomic<std::size_t> merged_triangles{0};
   const auto advance = [&] {
@@ -1032,7 +1038,8 @@ std::array<std::size_t, 2> refine_budget_in_two(GreedyMesher* pieces, std::size_
       }
       const int k = a >= b ? 0 : 1;
       if ((k == 0 ? p0 : p1) <= merged[k] + 1) {  // its next insertion is not made yet
-        waited_for.store(k, std::memory_order_relaxed);
+        waiting_at.store((std::uint64_t{merged[k]} << 1) | static_cast<unsigned>(k),
+                         std::memory_order_relaxed);
         break;
       }
       ++merged[k];
@@ -1055,22 +1062,24 @@ std::array<std::size_t, 2> refine_budget_in_two(GreedyMesher* pieces, std::size_
       r.published.store(n + 1, std::memory_order_release);
     };
     try {
-      m.set_journaling(true);
       publish();
       for (;;) {
         const unsigned seen = epoch.load(std::memory_order_acquire);
         if (state.load(std::memory_order_acquire) != 0) break;
-        const std::size_t done = m.insertions(), sure = certain[k].load(std::memory_order_relaxed);
+        const std::size_t done = m.insertions();
+        // The merge waits for this piece's next insertion: it is certain, and all before it.
+        const bool next_certain = waiting_at.load(std::memory_order_relaxed) ==
+                                  ((std::uint64_t{done} << 1) | static_cast<unsigned>(k));
+        const std::size_t sure = next_certain ? done : certain[k].load(std::memory_order_relaxed);
         m.keep(sure);
         if (m.empty() || m.triangle_count() >= budget || done - sure >= kAhead) {
           advance();  // what this piece has told may be what the merge waits for
           if (epoch.load(std::memory_order_acquire) == seen) epoch.wait(seen);
           continue;
         }
-        m.insert_worst();
+        m.insert_worst(!next_certain);
         publish();
-        if (waited_for.load(std::memory_order_relaxed) == k || (m.insertions() & 15) == 0)
-          advance();
+        if (next_certain || (m.insertions() & 15) == 0) advance();
         if (k == 0 && (m.insertions() & 1023) == 0)
           report_progress(merged_triangles.load(std::memory_order_relaxed));
       }
@@ -1082,7 +1091,6 @@ std::array<std::size_t, 2> refine_budget_in_two(GreedyMesher* pieces, std::size_
     }
   });
   for (int k = 0; k < 2; ++k) {
-    pieces[k].set_journaling(false);
     pieces[k].undo_to(merged[k]);
     count[static_cast<std::size_t>(k)] = merged[k];
   }
