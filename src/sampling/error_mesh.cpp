@@ -234,14 +234,20 @@ class GreedyMesher {
   /// Inserts the worst pixel of the worst triangle; with `journal`, so that undo_to can take it
   /// back (without, every insertion before it must be kept).
   void insert_worst(bool journal = false) {
-    journaling_ = journal;
     if (journal) {
-      marks_.push_back({journal_.size(), x_.size(), triangle_count()});
-      base_triangles_ = static_cast<int>(triangle_count());
-      ++stamp_now_;
+      begin_journal();
+      insert<true>();
     } else {
       first_marked_ = insertions_ + 2;  // marks_ is empty
+      insert<false>();
     }
+  }
+
+ private:
+  // J: with the journal, a template argument so that the loop without it is the code it was
+  // before the journal (a flag tested at run time cost 2.5% more instructions there).
+  template <bool J>
+  void insert() {
     ++insertions_;
     const int t = heap_[0];
     const int pixel = candidate_[static_cast<std::size_t>(t)];
@@ -252,12 +258,13 @@ class GreedyMesher {
     for (int k = 0; k < 3; ++k)
       if (o[k] == 0) on_edge = k;
     if (on_edge < 0)
-      split_triangle(t, p);
+      split_triangle<J>(t, p);
     else
-      split_edge(3 * t + on_edge, p);
-    flush();
+      split_edge<J>(3 * t + on_edge, p);
+    flush<J>();
   }
 
+ public:
   /// Scans again in double precision the triangles not so scanned yet, and updates the heap:
   /// then every triangle's error is its exact largest one.
   void rescan_exactly() { rescan_exactly_from(-HUGE_VAL); }
@@ -330,7 +337,7 @@ class GreedyMesher {
     z_.resize(mark.vertices);
     for (auto* v : {&vertex_of_, &twin_}) v->resize(3 * mark.triangles);
     for (auto* v : {&error_, &heap_key_}) v->resize(mark.triangles);
-    for (auto* v : {&candidate_, &heap_position_, &stamp_}) v->resize(mark.triangles);
+    for (auto* v : {&candidate_, &heap_position_}) v->resize(mark.triangles);
     for (auto* v : {&scanned_, &exact_, &pending_flag_}) v->resize(mark.triangles);
     journal_.clear();
     marks_.clear();
@@ -375,7 +382,7 @@ class GreedyMesher {
   }
 
   /// Twice the signed area of (a, b, c): > 0 counter-clockwise.
-  Int orient(int a, int b, int c) const {
+  [[gnu::always_inline]] Int orient(int a, int b, int c) const {
     const auto ua = static_cast<std::size_t>(a), ub = static_cast<std::size_t>(b),
                uc = static_cast<std::size_t>(c);
     return Int{x_[ub] - x_[ua]} * (y_[uc] - y_[ua]) - Int{y_[ub] - y_[ua]} * (x_[uc] - x_[ua]);
@@ -399,8 +406,10 @@ class GreedyMesher {
 
   int new_triangle() {
     const int t = static_cast<int>(triangle_count());
-    vertex_of_.insert(vertex_of_.end(), 3, -1);
-    twin_.insert(twin_.end(), 3, -1);
+    for (int k = 0; k < 3; ++k) {
+      vertex_of_.push_back(-1);
+      twin_.push_back(-1);
+    }
     error_.push_back(0);
     heap_key_.push_back(0);
     candidate_.push_back(-1);
@@ -408,18 +417,14 @@ class GreedyMesher {
     scanned_.push_back(0);
     exact_.push_back(0);
     pending_flag_.push_back(0);
-    stamp_.push_back(0);
     return t;
   }
 
   /// Triangle t becomes (a, b, c); t_ab, t_bc, t_ca: the twins of its edges (-1 on the hull).
+  template <bool J = false>
   void set_triangle(int t, int a, int b, int c, int t_ab, int t_bc, int t_ca) {
     const int corners[3] = {a, b, c}, twins[3] = {t_ab, t_bc, t_ca};
-    if (journaling_) {
-      note(t);
-      for (const int g : twins)
-        if (g >= 0) note(g / 3);
-    }
+    if constexpr (J) note(t, twins);
     for (int k = 0; k < 3; ++k) {
       vertex_of_[3 * t + k] = corners[k];
       twin_[3 * t + k] = twins[k];
@@ -434,17 +439,19 @@ class GreedyMesher {
     }
   }
 
+  template <bool J>
   void split_triangle(int t, int p) {
     const int a = vertex_of_[3 * t], b = vertex_of_[3 * t + 1], c = vertex_of_[3 * t + 2];
     const int t_ab = twin_[3 * t], t_bc = twin_[3 * t + 1], t_ca = twin_[3 * t + 2];
     const int t1 = new_triangle(), t2 = new_triangle();
-    set_triangle(t, a, b, p, t_ab, 3 * t1 + 2, 3 * t2 + 1);
-    set_triangle(t1, b, c, p, t_bc, 3 * t2 + 2, 3 * t + 1);
-    set_triangle(t2, c, a, p, t_ca, 3 * t + 2, 3 * t1 + 1);
-    legalize_from(3 * t, 3 * t1, 3 * t2);
+    set_triangle<J>(t, a, b, p, t_ab, 3 * t1 + 2, 3 * t2 + 1);
+    set_triangle<J>(t1, b, c, p, t_bc, 3 * t2 + 2, 3 * t + 1);
+    set_triangle<J>(t2, c, a, p, t_ca, 3 * t + 2, 3 * t1 + 1);
+    legalize_from<J>(3 * t, 3 * t1, 3 * t2);
   }
 
   /// p lies on halfedge e (a -> b) of triangle (a, b, c).
+  template <bool J>
   void split_edge(int e, int p) {
     const int t = e / 3;
     const int a = vertex_of_[e], b = vertex_of_[next(e)], c = vertex_of_[prev(e)];
@@ -452,33 +459,35 @@ class GreedyMesher {
     const int g = twin_[e];
     if (g < 0) {  // on the hull: two triangles
       const int t1 = new_triangle();
-      set_triangle(t, c, a, p, t_ca, -1, 3 * t1 + 1);
-      set_triangle(t1, b, c, p, t_bc, 3 * t + 2, -1);
-      legalize_from(3 * t, 3 * t1);
+      set_triangle<J>(t, c, a, p, t_ca, -1, 3 * t1 + 1);
+      set_triangle<J>(t1, b, c, p, t_bc, 3 * t + 2, -1);
+      legalize_from<J>(3 * t, 3 * t1);
       return;
     }
     const int u = g / 3;  // (b, a, d)
     const int d = vertex_of_[prev(g)];
     const int t_ad = twin_[next(g)], t_db = twin_[prev(g)];
     const int t2 = new_triangle(), t3 = new_triangle();
-    set_triangle(t, c, a, p, t_ca, 3 * u + 2, 3 * t2 + 1);
-    set_triangle(t2, b, c, p, t_bc, 3 * t + 2, 3 * t3 + 1);
-    set_triangle(u, a, d, p, t_ad, 3 * t3 + 2, 3 * t + 1);
-    set_triangle(t3, d, b, p, t_db, 3 * t2 + 2, 3 * u + 1);
-    legalize_from(3 * t, 3 * t2, 3 * u, 3 * t3);
+    set_triangle<J>(t, c, a, p, t_ca, 3 * u + 2, 3 * t2 + 1);
+    set_triangle<J>(t2, b, c, p, t_bc, 3 * t + 2, 3 * t3 + 1);
+    set_triangle<J>(u, a, d, p, t_ad, 3 * t3 + 2, 3 * t + 1);
+    set_triangle<J>(t3, d, b, p, t_db, 3 * t2 + 2, 3 * u + 1);
+    legalize_from<J>(3 * t, 3 * t2, 3 * u, 3 * t3);
   }
 
   /// The scan of triangle t, from its stored result when that is current.
-  Scan scan_of(int t) {
+  template <bool J = false>
+  [[gnu::always_inline]] Scan scan_of(int t) {
     const auto ut = static_cast<std::size_t>(t);
     if (!scanned_[ut]) {
       const Scan s = scan(vertex_of_[3 * t], vertex_of_[3 * t + 1], vertex_of_[3 * t + 2]);
-      store(t, s);
+      store<J>(t, s);
     }
     return {error_[ut], candidate_[ut], true};
   }
+  template <bool J = false>
   void store(int t, const Scan& s) {
-    if (journaling_) note(t);
+    if constexpr (J) note(t);
     const auto ut = static_cast<std::size_t>(t);
     error_[ut] = s.error;
     candidate_[ut] = s.pixel;
@@ -489,16 +498,17 @@ class GreedyMesher {
   /// (so the new vertex is the triangle's third corner), flipping where the rule says. Every
   /// flip gives the new vertex one more edge and none is ever removed, so this ends after at most
   /// as many flips as there are vertices, whatever the rule decides.
-  template <typename... Halfedges>
+  template <bool J = false, typename... Halfedges>
   void legalize_from(Halfedges... edges) {
     (stack_.push_back(edges), ...);
     while (!stack_.empty()) {
       const int h = stack_.back();
       stack_.pop_back();
-      legalize(h);
+      legalize<J>(h);
     }
   }
 
+  template <bool J>
   void legalize(int h) {
     const int g = twin_[h];
     if (g < 0) return;
@@ -510,7 +520,7 @@ class GreedyMesher {
     if (circle <= 0) {   // the Delaunay rule allows the edge; it may still not be the better one
       if (circle < 0 && rule_ == ErrorMeshTriangulation::Delaunay) return;
       if (orient(x, q, p) <= 0 || orient(q, y, p) <= 0) return;  // not a convex quadrilateral
-      const Scan scan_t = scan_of(t), scan_u = scan_of(u);
+      const Scan scan_t = scan_of<J>(t), scan_u = scan_of<J>(u);
       const double current = std::max(scan_t.error, scan_u.error);
       // Most flips are refused at the pixels that are the worst now: the flipped planes often do
       // no better there (never on the quadrilateral's outer edges, where the interpolation does
@@ -532,11 +542,11 @@ class GreedyMesher {
     }
     const int t_xq = twin_[next(g)], t_qy = twin_[prev(g)];
     const int t_yp = twin_[next(h)], t_px = twin_[prev(h)];
-    set_triangle(t, x, q, p, t_xq, 3 * u + 2, t_px);
-    set_triangle(u, q, y, p, t_qy, t_yp, 3 * t + 1);
+    set_triangle<J>(t, x, q, p, t_xq, 3 * u + 2, t_px);
+    set_triangle<J>(u, q, y, p, t_qy, t_yp, 3 * t + 1);
     if (circle <= 0) {  // scanned above
-      store(t, first);
-      store(u, second);
+      store<J>(t, first);
+      store<J>(u, second);
     }
     stack_.push_back(3 * t);
     stack_.push_back(3 * u);
@@ -634,11 +644,25 @@ class GreedyMesher {
     return result;
   }
 
+  // The journal's work, out of line.
+  [[gnu::noinline]] void begin_journal() {
+    marks_.push_back({journal_.size(), x_.size(), triangle_count()});
+    base_triangles_ = static_cast<int>(triangle_count());
+  }
+  /// Triangle t and its neighbours across `twins` (halfedges, -1 for none).
+  [[gnu::noinline]] void note(int t, const int (&twins)[3]) {
+    note(t);
+    for (const int g : twins)
+      if (g >= 0) note(g / 3);
+  }
   /// Keeps triangle t as it was before this insertion, unless it is new or already kept.
-  void note(int t) {
+  [[gnu::noinline]] void note(int t) {
     const auto ut = static_cast<std::size_t>(t);
-    if (t >= base_triangles_ || stamp_[ut] == stamp_now_) return;
-    stamp_[ut] = stamp_now_;
+    if (t >= base_triangles_) return;
+    // Already kept by this insertion? It keeps a dozen or so: a look is cheaper than a stamp per
+    // triangle, which cost the loop without a journal its inlining.
+    for (std::size_t e = marks_.back().journal; e < journal_.size(); ++e)
+      if (journal_[e].triangle == t) return;
     Record r;
     for (int k = 0; k < 3; ++k) {
       r.corners[k] = vertex_of_[3 * ut + k];
@@ -653,11 +677,12 @@ class GreedyMesher {
   }
 
   /// Scans what changed and brings the heap up to date.
+  template <bool J = false>
   void flush() {
     for (int t : pending_) {
       const auto ut = static_cast<std::size_t>(t);
       pending_flag_[ut] = 0;
-      scan_of(t);
+      scan_of<J>(t);
       if (candidate_[ut] >= 0 && error_[ut] > 0)
         heap_update(t);
       else
@@ -745,10 +770,7 @@ class GreedyMesher {
   struct Mark {
     std::size_t journal, vertices, triangles;
   };
-  bool journaling_ = false;
   int base_triangles_ = 0;  // the triangles before the current insertion
-  int stamp_now_ = 0;       // the current insertion's number in stamp_
-  std::vector<int> stamp_;  // per triangle: the insertion that last kept it
   std::vector<Record> journal_;
   std::vector<Mark> marks_;
   std::size_t first_marked_ = 1;
@@ -1206,15 +1228,18 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
   const std::size_t pixels = heights.size();
   const std::unique_ptr<float[]> coarse(new float[pixels]);
   bool exact[2] = {true, true};
-  double largest[2] = {0, 0};  // |height|
+  double largest[2] = {0, 0};  // |height|, for a budget's last rescan
+  const bool budget = options.max_triangles > 0;
   in_two(second_thread() && pixels >= kErrorMeshPiecesMinPixels, [&](int half) {
     bool all = true;
     double top = 0;
-    for (std::size_t i = half == 0 ? 0 : pixels / 2; i < (half == 0 ? pixels / 2 : pixels); ++i) {
+    const std::size_t from = half == 0 ? 0 : pixels / 2, to = half == 0 ? pixels / 2 : pixels;
+    for (std::size_t i = from; i < to; ++i) {
       coarse[i] = static_cast<float>(heights[i]);
       all &= static_cast<double>(coarse[i]) == heights[i];
-      top = std::max(top, std::abs(heights[i]));
     }
+    if (budget)
+      for (std::size_t i = from; i < to; ++i) top = std::max(top, std::abs(heights[i]));
     exact[half] = all;
     largest[half] = top;
   });
