@@ -683,10 +683,12 @@ TEST(Cli, OneAndTwoThreadsWriteTheSameBytes) {
     std::ifstream in(path, std::ios::binary);
     return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
   };
-  for (const char* mode : {"adaptive", "full", "error"}) {
+  // The last: a triangle budget, shared by the error mesh's two pieces on two threads.
+  for (const char* mode : {"adaptive", "full", "error", "error --triangles 40000"}) {
     std::string written[2];
     for (int threads = 1; threads <= 2; ++threads) {
-      const std::string mesh = out.file(std::string(mode) + std::to_string(threads) + ".ply");
+      const std::string mesh =
+          out.file(std::to_string(std::strlen(mode)) + std::to_string(threads) + ".ply");
       const CliRun r = relief(
           input + " -o " + mesh + " --mesh " + mode + " --threads " + std::to_string(threads),
           logs);
