@@ -130,10 +130,14 @@ struct ErrorMeshOptions {
   std::size_t max_triangles = 0;  ///< Stop once the mesh has this many triangles; 0 = off.
   bool cutout = false;            ///< Drop triangles that cover only background.
   ErrorMeshTriangulation triangulation = ErrorMeshTriangulation::DataDependent;
-  /// Pieces meshed side by side (one a thread), 1 or 2; 0 = automatic: 2 for a bound without a
-  /// budget on images of kErrorMeshPiecesMinPixels or more, else 1. Two pieces share a column of
-  /// vertices (the seam, simplified to the bound on its own), so the mesh is the same whatever
-  /// the number of threads, a few percent larger than in one piece and within the same bound.
+  /// Pieces meshed side by side (one a thread), 1 or 2; 0 = automatic: 2 for a bound or a budget
+  /// (not both) on images of kErrorMeshPiecesMinPixels or more, else 1. Two pieces share a column
+  /// of vertices (the seam: simplified to the bound on its own, or for a budget to its share,
+  /// 1.5 sqrt(budget / 2 * height / width) vertices), so the mesh is the same whatever the number
+  /// of threads: for a bound a few percent larger than in one piece and within the same bound;
+  /// for a budget the greedy insertion over both pieces at once (always into the piece whose
+  /// worst error is the larger, the first on a tie), the budget's count exactly (or one more) and
+  /// not the one piece's mesh. Two pieces take a budget of at least 8 triangles a seam vertex.
   int pieces = 0;
   /// Hears ("error mesh", fraction < 1): the larger of the triangles made over the budget and
   /// the logarithmic way from the first error down to the bound; the caller brackets the stage.

@@ -813,6 +813,35 @@ void in_two(bool two, Work&& work) {
   if (failure) std::rethrow_exception(failure);
 }
 
+/// Runs work(0) and work(1) at once, the second on a thread of its own, and returns true once
+/// both have (an exception from either is rethrown); returns false, having run neither, if no
+/// thread is to be had (work that waits for the other's must not run in turn).
+template <typename Work>
+bool on_two_threads(Work&& work) {
+  std::exception_ptr failure;
+  std::thread other;
+  try {
+    other = std::thread([&] {
+      try {
+        work(1);
+      } catch (...) {
+        failure = std::current_exception();
+      }
+    });
+  } catch (const std::system_error&) {
+    return false;
+  }
+  try {
+    work(0);
+  } catch (...) {
+    other.join();
+    throw;
+  }
+  other.join();
+  if (failure) std::rethrow_exception(failure);
+  return true;
+}
+
 /// Whether the meshing may take a second thread: OpenMP's thread count says (1 by
 /// OMP_NUM_THREADS=1 or omp_set_num_threads), as for the rest of the library.
 bool second_thread() { return omp_get_max_threads() > 1; }
@@ -1008,7 +1037,7 @@ std::array<std::size_t, 2> refine_budget_in_two(GreedyMesher* pieces, std::size_
   };
   // A piece's key: its worst error, or -1 once it has nothing left to insert.
   const auto key = [](const GreedyMesher& m) { return m.empty() ? -1.0 : m.worst_error(); };
-  if (!two) {
+  const auto in_turn = [&] {
     for (;;) {
       const std::size_t triangles = pieces[0].triangle_count() + pieces[1].triangle_count();
       if (triangles >= budget) break;
@@ -1019,7 +1048,8 @@ std::array<std::size_t, 2> refine_budget_in_two(GreedyMesher* pieces, std::size_
       if ((++count[static_cast<std::size_t>(k)] & 1023) == 0) report_progress(triangles);
     }
     return count;
-  }
+  };
+  if (!two) return in_turn();
 
   // Each piece's record: after n insertions, its key and its triangles; `published` entries.
   struct Record {
@@ -1074,7 +1104,7 @@ std::array<std::size_t, 2> refine_budget_in_two(GreedyMesher* pieces, std::size_
       epoch.notify_all();
     }
   };
-  in_two(true, [&](int k) {
+  const bool started = on_two_threads([&](int k) {
     GreedyMesher& m = pieces[k];
     Record& r = records[k];
     const auto publish = [&] {
@@ -1112,6 +1142,7 @@ std::array<std::size_t, 2> refine_budget_in_two(GreedyMesher* pieces, std::size_
       throw;
     }
   });
+  if (!started) return in_turn();  // nothing done yet
   for (int k = 0; k < 2; ++k) {
     pieces[k].undo_to(merged[k]);
     count[static_cast<std::size_t>(k)] = merged[k];
