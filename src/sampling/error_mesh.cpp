@@ -1005,7 +1005,9 @@ std::vector<int> seam_rows_by_count(std::span<const double> heights, int width, 
 /// The seam's vertices for a budget of `budget` triangles: about as many as the budget's mesh
 /// has edges across a column of an even mesh (half the budget in vertices over width x height,
 /// sqrt(V height / width) of them along a column), times 1.5 so that the seam is rarely the
-/// worst place. Its share of the budget is about a hundredth at 250k triangles on the armadillo.
+/// worst place. On the armadillo, dragon, Lucy and Nefertiti at 1024 px and budgets of 50k and
+/// 250k its largest error was 5-40 times below the mesh's (fewer would do; it is about a
+/// hundredth of the budget).
 std::size_t seam_count_for_budget(std::size_t budget, int width, int height) {
   const double along = std::sqrt(0.5 * static_cast<double>(budget) * height / width);
   return std::clamp<std::size_t>(static_cast<std::size_t>(std::lround(1.5 * along)), 2,
