@@ -59,7 +59,23 @@ string(REGEX MATCH "^[0-9]+" LIB3MF_SOVERSION "${LIB3MF_VERSION}")
 # neither CMake nor pkg-config files, so it is found by its header and libraries.
 find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
 find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
-find_library(SUITESPARSECONFIG_LIBRARY suitesparseconfig REQUIRED)
+find_library(FFTW3_LIBRARY fftw3 HINTS ${FFTW3_LIBRARY_DIRS} REQUIRED)
+find_library(EMBREE_LIBRARY embree3 REQUIRED)
+
+# Embree, FFTW and CHOLMOD are loaded by soname on their first call, not linked
+# (src/core/deferred_libraries.cpp says why): the soname of each library found here.
+function(basrelief_soname variable library)
+  get_filename_component(real "${library}" REALPATH)
+  get_filename_component(file "${real}" NAME)
+  string(REGEX MATCH "^lib[^.]+\\.so\\.[0-9]+" soname "${file}")
+  if(NOT soname)
+    message(FATAL_ERROR "cannot tell the soname of ${library} (${file})")
+  endif()
+  set(${variable} ${soname} PARENT_SCOPE)
+endfunction()
+basrelief_soname(EMBREE_SONAME ${EMBREE_LIBRARY})
+basrelief_soname(FFTW3_SONAME ${FFTW3_LIBRARY})
+basrelief_soname(CHOLMOD_SONAME ${CHOLMOD_LIBRARY})
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 
@@ -67,7 +83,9 @@ add_compile_options(-Wall -Wextra -Wpedantic)
 # OpenMP stay private dependencies of libbasrelief.so (see cmake/install.cmake).
 add_library(basrelief SHARED
   src/core/atomic_file.cpp
+  src/core/deferred_libraries.cpp
   src/core/image_codec.cpp
+  src/core/modules.cpp
   src/core/png_codec.cpp
   src/core/tiff_codec.cpp
   src/core/geometry.cpp
@@ -123,12 +141,19 @@ set_target_properties(basrelief PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
-  PRIVATE ${OpenCV_LIBS} PNG::PNG PkgConfig::DEFLATE PkgConfig::TIFF OpenEXR::OpenEXR z embree CGAL::CGAL
-    PkgConfig::FFTW3 ${CMAKE_DL_LIBS} OpenMP::OpenMP_CXX
-    nlohmann_json::nlohmann_json ${CHOLMOD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY})
-# CHOLMOD's headers are needed by the one file that factorises with it.
-set_source_files_properties(src/methods/schuller2014.cpp PROPERTIES
-  INCLUDE_DIRECTORIES ${CHOLMOD_INCLUDE_DIR})
+  PRIVATE PNG::PNG PkgConfig::DEFLATE PkgConfig::TIFF z CGAL::CGAL
+    ${CMAKE_DL_LIBS} OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json)
+# Headers only: the libraries are opened on first use (src/core/deferred_libraries.cpp).
+target_include_directories(basrelief PRIVATE ${CHOLMOD_INCLUDE_DIR} ${FFTW3_INCLUDE_DIRS}
+  $<TARGET_PROPERTY:embree,INTERFACE_INCLUDE_DIRECTORIES>)
+set_source_files_properties(src/core/deferred_libraries.cpp PROPERTIES COMPILE_DEFINITIONS
+  "BASRELIEF_EMBREE_SONAME=\"${EMBREE_SONAME}\";BASRELIEF_FFTW_SONAME=\"${FFTW3_SONAME}\";BASRELIEF_CHOLMOD_SONAME=\"${CHOLMOD_SONAME}\"")
+# Every symbol resolved at link time: a function of a deferred library without its forwarder
+# fails here, not in a user's run. (Not under libFuzzer: clang leaves the sanitizers' runtime to
+# the executable.)
+if(NOT BASRELIEF_FUZZ)
+  target_link_options(basrelief PRIVATE -Wl,--no-undefined)
+endif()
 set_source_files_properties(src/export/mesh_writer.cpp PROPERTIES
   INCLUDE_DIRECTORIES "${LIB3MF_INCLUDE_DIRS}"
   COMPILE_DEFINITIONS BASRELIEF_LIB3MF_SONAME="lib3MF.so.${LIB3MF_SOVERSION}")
@@ -136,11 +161,39 @@ set_source_files_properties(src/export/mesh_writer.cpp PROPERTIES
 set_source_files_properties(src/export/solid.cpp src/sampling/adaptive_mesh.cpp src/sampling/error_mesh.cpp
   src/metrics/surface_distance.cpp PROPERTIES COMPILE_OPTIONS "-Wno-pedantic")
 
+# basrelief's modules (src/core/modules.h): the code that uses OpenEXR and OpenCV, each a library
+# of its own that libbasrelief opens from its own folder (else the install's library folder) when
+# a stage first needs it. Everything that runs libbasrelief depends on `basrelief_modules`.
+set(BASRELIEF_MODULE_SUFFIX ".so.${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}")
+set(BASRELIEF_EXR_MODULE "libbasrelief_exr${BASRELIEF_MODULE_SUFFIX}")
+set(BASRELIEF_OPENCV_MODULE "libbasrelief_cv${BASRELIEF_MODULE_SUFFIX}")
+add_library(basrelief_exr MODULE src/core/exr_module.cpp)
+target_link_libraries(basrelief_exr PRIVATE basrelief OpenEXR::OpenEXR)
+set_target_properties(basrelief_exr PROPERTIES OUTPUT_NAME ${BASRELIEF_EXR_MODULE})
+add_library(basrelief_cv MODULE src/core/opencv_module.cpp src/export/triangulation_picture.cpp
+  src/metrics/heatmap_picture.cpp)
+target_link_libraries(basrelief_cv PRIVATE basrelief ${OpenCV_LIBS})
+set_target_properties(basrelief_cv PROPERTIES OUTPUT_NAME ${BASRELIEF_OPENCV_MODULE})
+foreach(module basrelief_exr basrelief_cv)
+  set_target_properties(${module} PROPERTIES PREFIX "" SUFFIX ""
+    LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  target_include_directories(${module} PRIVATE src)
+  if(NOT BASRELIEF_FUZZ)
+    target_link_options(${module} PRIVATE -Wl,--no-undefined)
+  endif()
+endforeach()
+add_custom_target(basrelief_modules DEPENDS basrelief_exr basrelief_cv)
+set_source_files_properties(src/core/image_codec.cpp PROPERTIES COMPILE_DEFINITIONS
+  "BASRELIEF_EXR_MODULE=\"${BASRELIEF_EXR_MODULE}\"")
+set_source_files_properties(src/core/modules.cpp PROPERTIES COMPILE_DEFINITIONS
+  "BASRELIEF_MODULE_DIR=\"${CMAKE_INSTALL_FULL_LIBDIR}\";BASRELIEF_OPENCV_MODULE=\"${BASRELIEF_OPENCV_MODULE}\"")
+
 # The subcommands, shared by `basrelief` and `basrelief-studio` (below).
 add_library(basrelief_commands OBJECT app/cli.cpp app/output_files.cpp app/relief_command.cpp
   app/render_command.cpp app/compare_command.cpp app/batch_command.cpp)
 target_link_libraries(basrelief_commands PUBLIC basrelief CLI11::CLI11 nlohmann_json::nlohmann_json
   OpenMP::OpenMP_CXX)
+add_dependencies(basrelief_commands basrelief_modules)
 add_executable(basrelief_cli app/main.cpp)
 set_target_properties(basrelief_cli PROPERTIES OUTPUT_NAME basrelief)
 target_link_libraries(basrelief_cli PRIVATE basrelief_commands)
