@@ -814,6 +814,28 @@ TEST(ErrorMesh, ABudgetInTwoPiecesIsTheSameOnOneAndTwoThreads) {
       EXPECT_EQ(one.pieces, 1);
       EXPECT_LT(report.max_error, 1.25 * one.max_error) << budget;
     }
+  // A budget beyond what the pixels hold (heights no plane fits): both pieces run out, and every
+  // pixel is a vertex once, on one thread and on two.
+  const int nw = 64, nh = 48;
+  std::vector<double> noise(nw * nh);
+  for (std::size_t i = 0; i < noise.size(); ++i)
+    noise[i] = std::abs(std::fmod(std::sin(static_cast<double>(i) * 12.9898) * 43758.5453, 1.0));
+  br::ErrorMeshOptions all;
+  all.max_triangles = 100000;
+  all.pieces = 2;
+  br::ReliefMesh meshes[2];
+  for (int threads : {1, 2}) {
+    omp_set_num_threads(threads);
+    br::ErrorMeshReport report;
+    meshes[threads - 1] = br::error_driven_mesh(noise, nw, nh, all, &report);
+    EXPECT_EQ(report.pieces, 2);
+    EXPECT_EQ(report.max_error, 0.0);
+  }
+  omp_set_num_threads(before);
+  EXPECT_EQ(meshes[1].vertices.rows(), nw * nh);
+  EXPECT_TRUE(meshes[0].vertices == meshes[1].vertices);
+  EXPECT_TRUE(meshes[0].triangles == meshes[1].triangles);
+  expect_valid_plaque(meshes[1], nw, nh);
 }
 
 // ---- the error mesher's inner loop (src/sampling/triangle_scan.h) ----
