@@ -404,7 +404,9 @@ class GreedyMesher {
     return ax * (by * cl - bl * cy) - ay * (bx * cl - bl * cx) + al * (bx * cy - by * cx);
   }
 
-  int new_triangle() {
+  // flatten: the vectors' push_back inlined (GCC left it out of line here: 29 M instructions of
+  // calls at 250k triangles).
+  [[gnu::flatten]] int new_triangle() {
     const int t = static_cast<int>(triangle_count());
     for (int k = 0; k < 3; ++k) {
       vertex_of_.push_back(-1);
@@ -422,7 +424,7 @@ class GreedyMesher {
 
   /// Triangle t becomes (a, b, c); t_ab, t_bc, t_ca: the twins of its edges (-1 on the hull).
   template <bool J = false>
-  void set_triangle(int t, int a, int b, int c, int t_ab, int t_bc, int t_ca) {
+  [[gnu::flatten]] void set_triangle(int t, int a, int b, int c, int t_ab, int t_bc, int t_ca) {
     const int corners[3] = {a, b, c}, twins[3] = {t_ab, t_bc, t_ca};
     if constexpr (J) note(t, twins);
     for (int k = 0; k < 3; ++k) {
