@@ -1026,9 +1026,10 @@ std::size_t seam_count_for_budget(std::size_t budget, int width, int height) {
 /// past the merge's count are taken back. The meshes are those of one thread, the same bytes.
 /// kAhead: about 12 ms of insertions at 1024 px, so that a piece goes on while the other's thread
 /// waits for a core (256, 1024, 8192 and 65536 took 0.22-0.27 s alike, the noise between runs).
-/// Returns each piece's insertions. `pieces`: two.
+/// Returns each piece's insertions. `pieces`: two; `pixels`: the image's.
 constexpr std::size_t kAhead = 4096;
-std::array<std::size_t, 2> refine_budget_in_two(GreedyMesher* pieces, std::size_t budget, bool two,
+std::array<std::size_t, 2> refine_budget_in_two(GreedyMesher* pieces, std::size_t budget,
+                                                std::size_t pixels, bool two,
                                                 const ProgressCallback& progress) {
   std::array<std::size_t, 2> count = {0, 0};
   double reported = 0;
@@ -1062,10 +1063,11 @@ std::array<std::size_t, 2> refine_budget_in_two(GreedyMesher* pieces, std::size_
     std::atomic<std::size_t> published{0};
   };
   Record records[2];
-  // Each insertion adds a triangle, and a piece stops before it alone has the budget.
+  // Each insertion adds a triangle and a pixel, and a piece stops before it alone has the budget.
+  const std::size_t entries = std::min(budget, pixels) + 2;
   for (Record& r : records) {
-    r.key.reset(new double[budget + 2]);
-    r.triangles.reset(new std::size_t[budget + 2]);
+    r.key.reset(new double[entries]);
+    r.triangles.reset(new std::size_t[entries]);
   }
   std::mutex merging;
   std::size_t merged[2] = {0, 0};  // under `merging`
@@ -1321,8 +1323,8 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
   if (meshers.size() == 1) {
     insertions[0] = refine(meshers[0], options, options.progress, rounding);
   } else if (budget_only) {
-    const std::array<std::size_t, 2> n = refine_budget_in_two(meshers.data(), options.max_triangles,
-                                                              second_thread(), options.progress);
+    const std::array<std::size_t, 2> n = refine_budget_in_two(
+        meshers.data(), options.max_triangles, pixels, second_thread(), options.progress);
     for (int k = 0; k < 2; ++k) {
       insertions[static_cast<std::size_t>(k)] = n[static_cast<std::size_t>(k)];
       meshers[static_cast<std::size_t>(k)].rescan_exactly_last(rounding);
