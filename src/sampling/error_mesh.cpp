@@ -15,11 +15,14 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <array>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <exception>
 #include <memory>
+#include <mutex>
 #include <system_error>
 #include <thread>
 
@@ -228,8 +231,24 @@ class GreedyMesher {
   [[nodiscard]] double worst_error() const { return heap_.empty() ? 0.0 : heap_key_[heap_[0]]; }
   [[nodiscard]] std::size_t triangle_count() const { return vertex_of_.size() / 3; }
 
-  /// Inserts the worst pixel of the worst triangle.
-  void insert_worst() {
+  /// Inserts the worst pixel of the worst triangle; with `journal`, so that undo_to can take it
+  /// back (without, every insertion before it must be kept).
+  void insert_worst(bool journal = false) {
+    if (journal) {
+      begin_journal();
+      insert<true>();
+    } else {
+      first_marked_ = insertions_ + 2;  // marks_ is empty
+      insert<false>();
+    }
+  }
+
+ private:
+  // J: with the journal, a template argument so that the loop without it is the code it was
+  // before the journal (a flag tested at run time cost 2.5% more instructions there).
+  template <bool J>
+  void insert() {
+    ++insertions_;
     const int t = heap_[0];
     const int pixel = candidate_[static_cast<std::size_t>(t)];
     const int p = add_vertex(pixel % width_, height_ - 1 - pixel / width_);
@@ -239,17 +258,31 @@ class GreedyMesher {
     for (int k = 0; k < 3; ++k)
       if (o[k] == 0) on_edge = k;
     if (on_edge < 0)
-      split_triangle(t, p);
+      split_triangle<J>(t, p);
     else
-      split_edge(3 * t + on_edge, p);
-    flush();
+      split_edge<J>(3 * t + on_edge, p);
+    flush<J>();
   }
 
+ public:
   /// Scans again in double precision the triangles not so scanned yet, and updates the heap:
   /// then every triangle's error is its exact largest one.
-  void rescan_exactly() {
+  void rescan_exactly() { rescan_exactly_from(-HUGE_VAL); }
+
+  /// The same for the last time (no insertion follows): only the triangles whose exact error
+  /// may reach the largest stored one, so that worst_error() is then the exact largest error as
+  /// after rescan_exactly(). A stored error is the exact one at a pixel of its triangle, so the
+  /// largest is a lower bound of the exact maximum; a triangle's exact error exceeds its stored
+  /// one by at most twice the single-precision pass's rounding, below `rounding`. On the armadillo
+  /// at 1024 px and 250k triangles the meshing took 8% fewer instructions (2.15 G -> 1.97 G).
+  void rescan_exactly_last(double rounding) {
+    rescan_exactly_from(heap_.empty() ? 0.0 : worst_error() - rounding);
+  }
+
+  /// Rescans the triangles whose stored error is at least `from`.
+  void rescan_exactly_from(double from) {
     for (std::size_t t = 0; t < triangle_count(); ++t) {
-      if (exact_[t]) continue;
+      if (exact_[t] || error_[t] < from) continue;
       const int i = static_cast<int>(t);
       const Scan s =
           scan(vertex_of_[3 * t], vertex_of_[3 * t + 1], vertex_of_[3 * t + 2], HUGE_VAL, true);
@@ -260,6 +293,62 @@ class GreedyMesher {
       else
         heap_remove(i);
     }
+  }
+
+  [[nodiscard]] std::size_t insertions() const { return insertions_; }
+
+  /// The insertions up to the `kept`-th are final: what they changed need not be kept.
+  void keep(std::size_t kept) {
+    if (marks_.empty() || kept < first_marked_) return;
+    const std::size_t drop = std::min(kept - first_marked_ + 1, marks_.size());
+    if (drop == marks_.size()) {
+      marks_.clear();
+      journal_.clear();
+    } else if (2 * marks_[drop].journal >= journal_.size()) {  // each record moved at most once
+      const std::size_t from = marks_[drop].journal;
+      journal_.erase(journal_.begin(), journal_.begin() + static_cast<std::ptrdiff_t>(from));
+      marks_.erase(marks_.begin(), marks_.begin() + static_cast<std::ptrdiff_t>(drop));
+      for (Mark& m : marks_) m.journal -= from;
+    } else {
+      return;
+    }
+    first_marked_ += drop;
+  }
+
+  /// Takes back the insertions after the `kept`-th (journaled, not kept): the triangulation, the
+  /// errors and the heap's order are then those after `kept` insertions.
+  void undo_to(std::size_t kept) {
+    if (kept >= insertions_) return;
+    const Mark mark = marks_.at(kept + 1 - first_marked_);  // the first one taken back
+    for (std::size_t e = journal_.size(); e-- > mark.journal;) {
+      const Record& r = journal_[e];
+      const auto ut = static_cast<std::size_t>(r.triangle);
+      for (int k = 0; k < 3; ++k) {
+        vertex_of_[3 * ut + k] = r.corners[k];
+        twin_[3 * ut + k] = r.twins[k];
+      }
+      error_[ut] = r.error;
+      candidate_[ut] = r.candidate;
+      scanned_[ut] = r.scanned;
+      exact_[ut] = r.exact;
+    }
+    x_.resize(mark.vertices);
+    y_.resize(mark.vertices);
+    z_.resize(mark.vertices);
+    for (auto* v : {&vertex_of_, &twin_}) v->resize(3 * mark.triangles);
+    for (auto* v : {&error_, &heap_key_}) v->resize(mark.triangles);
+    for (auto* v : {&candidate_, &heap_position_}) v->resize(mark.triangles);
+    for (auto* v : {&scanned_, &exact_, &pending_flag_}) v->resize(mark.triangles);
+    journal_.clear();
+    marks_.clear();
+    first_marked_ = kept + 1;
+    insertions_ = kept;
+    // The heap anew: its top (the largest error, then the lowest index) does not depend on the
+    // order of its array.
+    heap_.clear();
+    std::fill(heap_position_.begin(), heap_position_.end(), -1);
+    for (std::size_t t = 0; t < triangle_count(); ++t)
+      if (candidate_[t] >= 0 && error_[t] > 0) heap_update(static_cast<int>(t));
   }
 
   [[nodiscard]] std::size_t vertex_count() const { return x_.size(); }
@@ -293,7 +382,7 @@ class GreedyMesher {
   }
 
   /// Twice the signed area of (a, b, c): > 0 counter-clockwise.
-  Int orient(int a, int b, int c) const {
+  [[gnu::always_inline]] Int orient(int a, int b, int c) const {
     const auto ua = static_cast<std::size_t>(a), ub = static_cast<std::size_t>(b),
                uc = static_cast<std::size_t>(c);
     return Int{x_[ub] - x_[ua]} * (y_[uc] - y_[ua]) - Int{y_[ub] - y_[ua]} * (x_[uc] - x_[ua]);
@@ -315,10 +404,14 @@ class GreedyMesher {
     return ax * (by * cl - bl * cy) - ay * (bx * cl - bl * cx) + al * (bx * cy - by * cx);
   }
 
-  int new_triangle() {
+  // flatten: the vectors' push_back inlined (GCC left it out of line here: 29 M instructions of
+  // calls at 250k triangles).
+  [[gnu::flatten]] int new_triangle() {
     const int t = static_cast<int>(triangle_count());
-    vertex_of_.insert(vertex_of_.end(), 3, -1);
-    twin_.insert(twin_.end(), 3, -1);
+    for (int k = 0; k < 3; ++k) {
+      vertex_of_.push_back(-1);
+      twin_.push_back(-1);
+    }
     error_.push_back(0);
     heap_key_.push_back(0);
     candidate_.push_back(-1);
@@ -330,8 +423,10 @@ class GreedyMesher {
   }
 
   /// Triangle t becomes (a, b, c); t_ab, t_bc, t_ca: the twins of its edges (-1 on the hull).
-  void set_triangle(int t, int a, int b, int c, int t_ab, int t_bc, int t_ca) {
+  template <bool J = false>
+  [[gnu::flatten]] void set_triangle(int t, int a, int b, int c, int t_ab, int t_bc, int t_ca) {
     const int corners[3] = {a, b, c}, twins[3] = {t_ab, t_bc, t_ca};
+    if constexpr (J) note(t, twins);
     for (int k = 0; k < 3; ++k) {
       vertex_of_[3 * t + k] = corners[k];
       twin_[3 * t + k] = twins[k];
@@ -346,17 +441,19 @@ class GreedyMesher {
     }
   }
 
+  template <bool J>
   void split_triangle(int t, int p) {
     const int a = vertex_of_[3 * t], b = vertex_of_[3 * t + 1], c = vertex_of_[3 * t + 2];
     const int t_ab = twin_[3 * t], t_bc = twin_[3 * t + 1], t_ca = twin_[3 * t + 2];
     const int t1 = new_triangle(), t2 = new_triangle();
-    set_triangle(t, a, b, p, t_ab, 3 * t1 + 2, 3 * t2 + 1);
-    set_triangle(t1, b, c, p, t_bc, 3 * t2 + 2, 3 * t + 1);
-    set_triangle(t2, c, a, p, t_ca, 3 * t + 2, 3 * t1 + 1);
-    legalize_from(3 * t, 3 * t1, 3 * t2);
+    set_triangle<J>(t, a, b, p, t_ab, 3 * t1 + 2, 3 * t2 + 1);
+    set_triangle<J>(t1, b, c, p, t_bc, 3 * t2 + 2, 3 * t + 1);
+    set_triangle<J>(t2, c, a, p, t_ca, 3 * t + 2, 3 * t1 + 1);
+    legalize_from<J>(3 * t, 3 * t1, 3 * t2);
   }
 
   /// p lies on halfedge e (a -> b) of triangle (a, b, c).
+  template <bool J>
   void split_edge(int e, int p) {
     const int t = e / 3;
     const int a = vertex_of_[e], b = vertex_of_[next(e)], c = vertex_of_[prev(e)];
@@ -364,32 +461,35 @@ class GreedyMesher {
     const int g = twin_[e];
     if (g < 0) {  // on the hull: two triangles
       const int t1 = new_triangle();
-      set_triangle(t, c, a, p, t_ca, -1, 3 * t1 + 1);
-      set_triangle(t1, b, c, p, t_bc, 3 * t + 2, -1);
-      legalize_from(3 * t, 3 * t1);
+      set_triangle<J>(t, c, a, p, t_ca, -1, 3 * t1 + 1);
+      set_triangle<J>(t1, b, c, p, t_bc, 3 * t + 2, -1);
+      legalize_from<J>(3 * t, 3 * t1);
       return;
     }
     const int u = g / 3;  // (b, a, d)
     const int d = vertex_of_[prev(g)];
     const int t_ad = twin_[next(g)], t_db = twin_[prev(g)];
     const int t2 = new_triangle(), t3 = new_triangle();
-    set_triangle(t, c, a, p, t_ca, 3 * u + 2, 3 * t2 + 1);
-    set_triangle(t2, b, c, p, t_bc, 3 * t + 2, 3 * t3 + 1);
-    set_triangle(u, a, d, p, t_ad, 3 * t3 + 2, 3 * t + 1);
-    set_triangle(t3, d, b, p, t_db, 3 * t2 + 2, 3 * u + 1);
-    legalize_from(3 * t, 3 * t2, 3 * u, 3 * t3);
+    set_triangle<J>(t, c, a, p, t_ca, 3 * u + 2, 3 * t2 + 1);
+    set_triangle<J>(t2, b, c, p, t_bc, 3 * t + 2, 3 * t3 + 1);
+    set_triangle<J>(u, a, d, p, t_ad, 3 * t3 + 2, 3 * t + 1);
+    set_triangle<J>(t3, d, b, p, t_db, 3 * t2 + 2, 3 * u + 1);
+    legalize_from<J>(3 * t, 3 * t2, 3 * u, 3 * t3);
   }
 
   /// The scan of triangle t, from its stored result when that is current.
-  Scan scan_of(int t) {
+  template <bool J = false>
+  [[gnu::always_inline]] Scan scan_of(int t) {
     const auto ut = static_cast<std::size_t>(t);
     if (!scanned_[ut]) {
       const Scan s = scan(vertex_of_[3 * t], vertex_of_[3 * t + 1], vertex_of_[3 * t + 2]);
-      store(t, s);
+      store<J>(t, s);
     }
     return {error_[ut], candidate_[ut], true};
   }
+  template <bool J = false>
   void store(int t, const Scan& s) {
+    if constexpr (J) note(t);
     const auto ut = static_cast<std::size_t>(t);
     error_[ut] = s.error;
     candidate_[ut] = s.pixel;
@@ -400,16 +500,17 @@ class GreedyMesher {
   /// (so the new vertex is the triangle's third corner), flipping where the rule says. Every
   /// flip gives the new vertex one more edge and none is ever removed, so this ends after at most
   /// as many flips as there are vertices, whatever the rule decides.
-  template <typename... Halfedges>
+  template <bool J = false, typename... Halfedges>
   void legalize_from(Halfedges... edges) {
     (stack_.push_back(edges), ...);
     while (!stack_.empty()) {
       const int h = stack_.back();
       stack_.pop_back();
-      legalize(h);
+      legalize<J>(h);
     }
   }
 
+  template <bool J>
   void legalize(int h) {
     const int g = twin_[h];
     if (g < 0) return;
@@ -421,7 +522,7 @@ class GreedyMesher {
     if (circle <= 0) {   // the Delaunay rule allows the edge; it may still not be the better one
       if (circle < 0 && rule_ == ErrorMeshTriangulation::Delaunay) return;
       if (orient(x, q, p) <= 0 || orient(q, y, p) <= 0) return;  // not a convex quadrilateral
-      const Scan scan_t = scan_of(t), scan_u = scan_of(u);
+      const Scan scan_t = scan_of<J>(t), scan_u = scan_of<J>(u);
       const double current = std::max(scan_t.error, scan_u.error);
       // Most flips are refused at the pixels that are the worst now: the flipped planes often do
       // no better there (never on the quadrilateral's outer edges, where the interpolation does
@@ -443,11 +544,11 @@ class GreedyMesher {
     }
     const int t_xq = twin_[next(g)], t_qy = twin_[prev(g)];
     const int t_yp = twin_[next(h)], t_px = twin_[prev(h)];
-    set_triangle(t, x, q, p, t_xq, 3 * u + 2, t_px);
-    set_triangle(u, q, y, p, t_qy, t_yp, 3 * t + 1);
+    set_triangle<J>(t, x, q, p, t_xq, 3 * u + 2, t_px);
+    set_triangle<J>(u, q, y, p, t_qy, t_yp, 3 * t + 1);
     if (circle <= 0) {  // scanned above
-      store(t, first);
-      store(u, second);
+      store<J>(t, first);
+      store<J>(u, second);
     }
     stack_.push_back(3 * t);
     stack_.push_back(3 * u);
@@ -545,12 +646,45 @@ class GreedyMesher {
     return result;
   }
 
+  // The journal's work, out of line.
+  [[gnu::noinline]] void begin_journal() {
+    marks_.push_back({journal_.size(), x_.size(), triangle_count()});
+    base_triangles_ = static_cast<int>(triangle_count());
+  }
+  /// Triangle t and its neighbours across `twins` (halfedges, -1 for none).
+  [[gnu::noinline]] void note(int t, const int (&twins)[3]) {
+    note(t);
+    for (const int g : twins)
+      if (g >= 0) note(g / 3);
+  }
+  /// Keeps triangle t as it was before this insertion, unless it is new or already kept.
+  [[gnu::noinline]] void note(int t) {
+    const auto ut = static_cast<std::size_t>(t);
+    if (t >= base_triangles_) return;
+    // Already kept by this insertion? It keeps a dozen or so: a look is cheaper than a stamp per
+    // triangle, which cost the loop without a journal its inlining.
+    for (std::size_t e = marks_.back().journal; e < journal_.size(); ++e)
+      if (journal_[e].triangle == t) return;
+    Record r;
+    for (int k = 0; k < 3; ++k) {
+      r.corners[k] = vertex_of_[3 * ut + k];
+      r.twins[k] = twin_[3 * ut + k];
+    }
+    r.triangle = t;
+    r.error = error_[ut];
+    r.candidate = candidate_[ut];
+    r.scanned = scanned_[ut];
+    r.exact = exact_[ut];
+    journal_.push_back(r);
+  }
+
   /// Scans what changed and brings the heap up to date.
+  template <bool J = false>
   void flush() {
     for (int t : pending_) {
       const auto ut = static_cast<std::size_t>(t);
       pending_flag_[ut] = 0;
-      scan_of(t);
+      scan_of<J>(t);
       if (candidate_[ut] >= 0 && error_[ut] > 0)
         heap_update(t);
       else
@@ -625,6 +759,23 @@ class GreedyMesher {
   std::vector<int> candidate_, heap_position_;
   std::vector<std::uint8_t> scanned_, exact_, pending_flag_;
   std::vector<int> pending_, heap_, stack_;
+  std::size_t insertions_ = 0;
+  // The journal (insert_worst(true)): each insertion's first change of each older triangle keeps
+  // what the triangle was; marks_[i] says where insertion first_marked_ + i began. Heap
+  // positions and keys are not kept: undo_to builds the heap anew.
+  struct Record {
+    int corners[3], twins[3];
+    int triangle, candidate;
+    double error;
+    std::uint8_t scanned, exact;
+  };
+  struct Mark {
+    std::size_t journal, vertices, triangles;
+  };
+  int base_triangles_ = 0;  // the triangles before the current insertion
+  std::vector<Record> journal_;
+  std::vector<Mark> marks_;
+  std::size_t first_marked_ = 1;
 };
 
 }  // namespace
@@ -664,13 +815,43 @@ void in_two(bool two, Work&& work) {
   if (failure) std::rethrow_exception(failure);
 }
 
+/// Runs work(0) and work(1) at once, the second on a thread of its own, and returns true once
+/// both have (an exception from either is rethrown); returns false, having run neither, if no
+/// thread is to be had (work that waits for the other's must not run in turn).
+template <typename Work>
+bool on_two_threads(Work&& work) {
+  std::exception_ptr failure;
+  std::thread other;
+  try {
+    other = std::thread([&] {
+      try {
+        work(1);
+      } catch (...) {
+        failure = std::current_exception();
+      }
+    });
+  } catch (const std::system_error&) {
+    return false;
+  }
+  try {
+    work(0);
+  } catch (...) {
+    other.join();
+    throw;
+  }
+  other.join();
+  if (failure) std::rethrow_exception(failure);
+  return true;
+}
+
 /// Whether the meshing may take a second thread: OpenMP's thread count says (1 by
 /// OMP_NUM_THREADS=1 or omp_set_num_threads), as for the rest of the library.
 bool second_thread() { return omp_get_max_threads() > 1; }
 
 /// Greedy insertion until the bound or the budget; `progress` may be empty.
+/// `rounding`: a bound of twice the single-precision scans' rounding of an error.
 std::size_t refine(GreedyMesher& mesher, const ErrorMeshOptions& options,
-                   const ProgressCallback& progress) {
+                   const ProgressCallback& progress, double rounding) {
   // Progress: the larger of the share of the triangle budget used and the share of the way,
   // in log(error), from the first error down to the bound; reported in steps of about 1%.
   const double first_error = mesher.worst_error();
@@ -700,7 +881,13 @@ std::size_t refine(GreedyMesher& mesher, const ErrorMeshOptions& options,
       ++insertions;
       if ((insertions & 1023) == 0) report_progress(error);
     }
-    mesher.rescan_exactly();
+    // Without a bound, or with the budget spent, no insertion follows: only the worst
+    // error is still wanted.
+    if (!(options.max_error > 0) ||
+        (options.max_triangles > 0 && mesher.triangle_count() >= options.max_triangles))
+      mesher.rescan_exactly_last(rounding);
+    else
+      mesher.rescan_exactly();
     const bool within = !(options.max_error > 0) || mesher.worst_error() <= options.max_error;
     const bool full = options.max_triangles > 0 && mesher.triangle_count() >= options.max_triangles;
     if (within || full || mesher.empty()) break;
@@ -769,6 +956,204 @@ std::vector<int> seam_rows(std::span<const double> heights, int width, int heigh
   }
   std::sort(rows.begin(), rows.end());
   return rows;
+}
+
+/// The rows (counted up) of `count` seam vertices, the ends included (fewer if the column is
+/// exact with fewer): the column's heights as a polyline, each time split at the worst pixel of
+/// the worst span (the one-dimensional greedy insertion), in increasing order; `error`: the
+/// largest error left on the column.
+std::vector<int> seam_rows_by_count(std::span<const double> heights, int width, int height,
+                                    int column, std::size_t count, double& error) {
+  const auto h = [&](int row_up) {
+    return heights[static_cast<std::size_t>(height - 1 - row_up) * width + column];
+  };
+  struct Span {
+    double error;
+    int a, b, at;
+  };
+  const auto span = [&](int a, int b) {
+    Span s{0, a, b, -1};
+    for (int y = a + 1; y < b; ++y) {
+      const double t = static_cast<double>(y - a) / static_cast<double>(b - a);
+      const double e = std::abs(h(a) + (h(b) - h(a)) * t - h(y));
+      if (e > s.error) {
+        s.error = e;
+        s.at = y;
+      }
+    }
+    return s;
+  };
+  // The worst span first, the lower one of equals.
+  const auto after = [](const Span& s, const Span& t) {
+    return s.error < t.error || (s.error == t.error && s.a > t.a);
+  };
+  std::vector<int> rows = {0, height - 1};
+  std::vector<Span> spans = {span(0, height - 1)};
+  while (rows.size() < count && spans.front().at >= 0) {
+    std::pop_heap(spans.begin(), spans.end(), after);
+    const Span s = spans.back();
+    spans.pop_back();
+    rows.push_back(s.at);
+    for (const Span& part : {span(s.a, s.at), span(s.at, s.b)}) {
+      spans.push_back(part);
+      std::push_heap(spans.begin(), spans.end(), after);
+    }
+  }
+  error = std::max(error, spans.front().error);
+  std::sort(rows.begin(), rows.end());
+  return rows;
+}
+
+/// The seam's vertices for a budget of `budget` triangles: about as many as the budget's mesh
+/// has edges across a column of an even mesh (half the budget in vertices over width x height,
+/// sqrt(V height / width) of them along a column), times 1.5 so that the seam is rarely the
+/// worst place. On the armadillo, dragon, Lucy and Nefertiti at 1024 px and budgets of 50k and
+/// 250k its largest error was 5-40 times below the mesh's (fewer would do; it is about a
+/// hundredth of the budget).
+std::size_t seam_count_for_budget(std::size_t budget, int width, int height) {
+  const double along = std::sqrt(0.5 * static_cast<double>(budget) * height / width);
+  return std::clamp<std::size_t>(static_cast<std::size_t>(std::lround(1.5 * along)), 2,
+                                 static_cast<std::size_t>(height));
+}
+
+/// A triangle budget shared by two pieces beside a fixed seam: the greedy insertion over both
+/// at once, which inserts into the piece whose worst error is the larger (the first piece on a
+/// tie) until the two have the budget between them. Insertions in one piece change nothing in
+/// the other, so each piece inserts what it would alone, and the whole is the merge of the two
+/// pieces' own greedy sequences by their worst errors. On two threads each piece runs ahead of
+/// the merge by up to kAhead insertions, keeping what each changes; the merge, made by whichever
+/// piece has news, says how far each piece's insertions are certain, and at the end the insertions
+/// past the merge's count are taken back. The meshes are those of one thread, the same bytes.
+/// kAhead: about 12 ms of insertions at 1024 px, so that a piece goes on while the other's thread
+/// waits for a core (256, 1024, 8192 and 65536 took 0.22-0.27 s alike, the noise between runs).
+/// Returns each piece's insertions. `pieces`: two; `pixels`: the image's.
+constexpr std::size_t kAhead = 4096;
+std::array<std::size_t, 2> refine_budget_in_two(GreedyMesher* pieces, std::size_t budget,
+                                                std::size_t pixels, bool two,
+                                                const ProgressCallback& progress) {
+  std::array<std::size_t, 2> count = {0, 0};
+  double reported = 0;
+  auto report_progress = [&](std::size_t triangles) {
+    const double f = std::min(0.99, static_cast<double>(triangles) / static_cast<double>(budget));
+    if (progress && f >= reported + 0.01) {
+      reported = f;
+      progress("error mesh", f);
+    }
+  };
+  // A piece's key: its worst error, or -1 once it has nothing left to insert.
+  const auto key = [](const GreedyMesher& m) { return m.empty() ? -1.0 : m.worst_error(); };
+  const auto in_turn = [&] {
+    for (;;) {
+      const std::size_t triangles = pieces[0].triangle_count() + pieces[1].triangle_count();
+      if (triangles >= budget) break;
+      const double a = key(pieces[0]), b = key(pieces[1]);
+      if (a < 0 && b < 0) break;
+      const int k = a >= b ? 0 : 1;
+      pieces[k].insert_worst();
+      if ((++count[static_cast<std::size_t>(k)] & 1023) == 0) report_progress(triangles);
+    }
+    return count;
+  };
+  if (!two) return in_turn();
+
+  // Each piece's record: after n insertions, its key and its triangles; `published` entries.
+  struct Record {
+    std::unique_ptr<double[]> key;
+    std::unique_ptr<std::size_t[]> triangles;
+    std::atomic<std::size_t> published{0};
+  };
+  Record records[2];
+  // Each insertion adds a triangle and a pixel, and a piece stops before it alone has the budget.
+  const std::size_t entries = std::min(budget, pixels) + 2;
+  for (Record& r : records) {
+    r.key.reset(new double[entries]);
+    r.triangles.reset(new std::size_t[entries]);
+  }
+  std::mutex merging;
+  std::size_t merged[2] = {0, 0};  // under `merging`
+  std::atomic<std::size_t> certain[2] = {0, 0};
+  std::atomic<int> state{0};  // 1: the merge has its counts; 2: a piece failed
+  // Where the merge waits: (count << 1) | piece, waiting for that piece's insertion count + 1,
+  // which is then certain (a piece need not journal it).
+  constexpr std::uint64_t kNowhere = ~std::uint64_t{0};
+  std::atomic<std::uint64_t> waiting_at{kNowhere};
+  std::atomic<unsigned> epoch{0};
+  std::atomic<std::size_t> merged_triangles{0};
+  const auto advance = [&] {
+    const std::lock_guard<std::mutex> hold(merging);
+    bool moved = false;
+    while (state.load(std::memory_order_relaxed) == 0) {
+      const std::size_t p0 = records[0].published.load(std::memory_order_acquire),
+                        p1 = records[1].published.load(std::memory_order_acquire);
+      if (p0 == 0 || p1 == 0) break;
+      const std::size_t i = merged[0], j = merged[1];
+      const std::size_t triangles = records[0].triangles[i] + records[1].triangles[j];
+      const double a = records[0].key[i], b = records[1].key[j];
+      if (triangles >= budget || (a < 0 && b < 0)) {
+        state.store(1, std::memory_order_relaxed);
+        moved = true;
+        break;
+      }
+      const int k = a >= b ? 0 : 1;
+      if ((k == 0 ? p0 : p1) <= merged[k] + 1) {  // its next insertion is not made yet
+        waiting_at.store((std::uint64_t{merged[k]} << 1) | static_cast<unsigned>(k),
+                         std::memory_order_relaxed);
+        break;
+      }
+      ++merged[k];
+      certain[k].store(merged[k], std::memory_order_relaxed);
+      merged_triangles.store(triangles, std::memory_order_relaxed);
+      moved = true;
+    }
+    if (moved) {
+      epoch.fetch_add(1, std::memory_order_release);
+      epoch.notify_all();
+    }
+  };
+  const bool started = on_two_threads([&](int k) {
+    GreedyMesher& m = pieces[k];
+    Record& r = records[k];
+    const auto publish = [&] {
+      const std::size_t n = m.insertions();
+      r.key[n] = key(m);
+      r.triangles[n] = m.triangle_count();
+      r.published.store(n + 1, std::memory_order_release);
+    };
+    try {
+      publish();
+      for (;;) {
+        const unsigned seen = epoch.load(std::memory_order_acquire);
+        if (state.load(std::memory_order_acquire) != 0) break;
+        const std::size_t done = m.insertions();
+        // The merge waits for this piece's next insertion: it is certain, and all before it.
+        const bool next_certain = waiting_at.load(std::memory_order_relaxed) ==
+                                  ((std::uint64_t{done} << 1) | static_cast<unsigned>(k));
+        const std::size_t sure = next_certain ? done : certain[k].load(std::memory_order_relaxed);
+        m.keep(sure);
+        if (m.empty() || m.triangle_count() >= budget || done - sure >= kAhead) {
+          advance();  // what this piece has told may be what the merge waits for
+          if (epoch.load(std::memory_order_acquire) == seen) epoch.wait(seen);
+          continue;
+        }
+        m.insert_worst(!next_certain);
+        publish();
+        if (next_certain || (m.insertions() & 15) == 0) advance();
+        if (k == 0 && (m.insertions() & 1023) == 0)
+          report_progress(merged_triangles.load(std::memory_order_relaxed));
+      }
+    } catch (...) {
+      state.store(2);
+      epoch.fetch_add(1);
+      epoch.notify_all();
+      throw;
+    }
+  });
+  if (!started) return in_turn();  // nothing done yet
+  for (int k = 0; k < 2; ++k) {
+    pieces[k].undo_to(merged[k]);
+    count[static_cast<std::size_t>(k)] = merged[k];
+  }
+  return count;
 }
 
 /// The pieces' triangles as one mesh: vertices at pixel centres (x right, y up), the first
@@ -851,15 +1236,22 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
                                 std::to_string(options.pieces) + ")",
                             "pieces");
   const bool bound_only = options.max_error > 0 && options.max_triangles == 0;
-  if (options.pieces == 2 && (!bound_only || width < 4))
+  const bool budget_only = !(options.max_error > 0) && options.max_triangles > 0;
+  // A budget's seam is its own share of the budget: the pieces start with twice its vertices'
+  // triangles, so two pieces take a budget of at least 8 times that.
+  const std::size_t seam_count =
+      budget_only ? seam_count_for_budget(options.max_triangles, width, height) : 0;
+  const bool budget_fits = budget_only && options.max_triangles >= 8 * seam_count;
+  if (options.pieces == 2 && (!(bound_only || budget_fits) || width < 4))
     throw InvalidInputError(
-        "an error mesh in two pieces needs a largest error without a triangle budget (the "
-        "budget is the whole mesh's) and an image at least 4 pixels wide",
+        "an error mesh in two pieces needs a largest error or a triangle budget, not both, a "
+        "budget of at least 8 triangles a seam vertex (" +
+            std::to_string(8 * seam_count) + " here), and an image at least 4 pixels wide",
         "pieces");
   const int pieces =
       options.pieces != 0
           ? options.pieces
-          : (bound_only && width >= 64 &&
+          : ((bound_only || budget_fits) && width >= 64 &&
                      static_cast<std::size_t>(width) * height >= kErrorMeshPiecesMinPixels
                  ? 2
                  : 1);
@@ -873,15 +1265,27 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
   const std::size_t pixels = heights.size();
   const std::unique_ptr<float[]> coarse(new float[pixels]);
   bool exact[2] = {true, true};
+  double largest[2] = {0, 0};  // |height|, for a budget's last rescan
+  const bool budget = options.max_triangles > 0;
   in_two(second_thread() && pixels >= kErrorMeshPiecesMinPixels, [&](int half) {
     bool all = true;
-    for (std::size_t i = half == 0 ? 0 : pixels / 2; i < (half == 0 ? pixels / 2 : pixels); ++i) {
+    double top = 0;
+    const std::size_t from = half == 0 ? 0 : pixels / 2, to = half == 0 ? pixels / 2 : pixels;
+    for (std::size_t i = from; i < to; ++i) {
       coarse[i] = static_cast<float>(heights[i]);
       all &= static_cast<double>(coarse[i]) == heights[i];
     }
+    if (budget)
+      for (std::size_t i = from; i < to; ++i) top = std::max(top, std::abs(heights[i]));
     exact[half] = all;
+    largest[half] = top;
   });
   const bool floats_exact = exact[0] && exact[1];
+  // A scan's terms (plane, its step times the pixel, height) are at most 2 max|height| in size
+  // and each of its five roundings in single precision at most 2^-24 of that: an error found in
+  // single precision is within 9 2^-24 max|height| of the exact one (and the double scan's own
+  // rounding is 2^-29 of that). Twice that, with room: 2^-17.
+  const double rounding = std::ldexp(std::max(largest[0], largest[1]), -17);
   ErrorMeshReport local;
   ErrorMeshReport& rep = report ? *report : local;
   rep = ErrorMeshReport{};
@@ -894,11 +1298,12 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
   } else {
     // Two pieces beside a seam column whose vertices both take: each piece's scans stop short
     // of the seam, so no insertion ever splits it, and its pixels are within the bound by the
-    // seam's own simplification.
+    // seam's own simplification (a budget: its share, seam_count_for_budget).
     const int column = seam_column(heights, width, height);
     seam = column;
     const std::vector<int> rows =
-        seam_rows(heights, width, height, column, options.max_error, rep.max_error);
+        budget_only ? seam_rows_by_count(heights, width, height, column, seam_count, rep.max_error)
+                    : seam_rows(heights, width, height, column, options.max_error, rep.max_error);
     const int right = width - 1, top = height - 1;
     std::vector<std::array<int, 2>> left_polygon = {{0, 0}};
     for (const int y : rows) left_polygon.push_back({column, y});
@@ -915,14 +1320,22 @@ ReliefMesh error_driven_mesh(std::span<const double> heights, int width, int hei
   std::vector<std::size_t> insertions(meshers.size(), 0);
   // One piece a thread; the pieces do not share anything they write, so the mesh does not
   // depend on the number of threads. Progress is the first piece's, told on the caller's thread.
-  if (meshers.size() == 1)
-    insertions[0] = refine(meshers[0], options, options.progress);
-  else
+  if (meshers.size() == 1) {
+    insertions[0] = refine(meshers[0], options, options.progress, rounding);
+  } else if (budget_only) {
+    const std::array<std::size_t, 2> n = refine_budget_in_two(
+        meshers.data(), options.max_triangles, pixels, second_thread(), options.progress);
+    for (int k = 0; k < 2; ++k) {
+      insertions[static_cast<std::size_t>(k)] = n[static_cast<std::size_t>(k)];
+      meshers[static_cast<std::size_t>(k)].rescan_exactly_last(rounding);
+    }
+  } else {
     in_two(second_thread(), [&](int i) {
       insertions[static_cast<std::size_t>(i)] =
           refine(meshers[static_cast<std::size_t>(i)], options,
-                 i == 0 ? options.progress : ProgressCallback{});
+                 i == 0 ? options.progress : ProgressCallback{}, rounding);
     });
+  }
   std::vector<const GreedyMesher*> parts;
   for (const GreedyMesher& m : meshers) {
     parts.push_back(&m);
