@@ -719,6 +719,26 @@ TEST(ErrorMesh, TheBoundHoldsExactlyOnHeightsFarFromZero) {
   }
 }
 
+// With a budget the last exact rescan looks only at triangles within the single-precision
+// rounding of the worst: the stated largest error must still be the exact one over every pixel,
+// also far from zero, where that rounding (6e-4 at 10^4) is about the errors themselves.
+TEST(ErrorMesh, ABudgetStatesTheExactLargestError) {
+  const int size = 96;
+  const std::vector<double> details = br::analytic_heights(br::medallion_scene(), size, size);
+  const double top = *std::max_element(details.begin(), details.end());
+  for (const double offset : {0.0, 1e4})
+    for (const std::size_t budget : {200u, 2000u, 8000u}) {
+      std::vector<double> heights(details.size());
+      for (std::size_t i = 0; i < details.size(); ++i) heights[i] = offset + 0.1 * details[i] / top;
+      br::ErrorMeshOptions options;
+      options.max_triangles = budget;
+      br::ErrorMeshReport report;
+      const br::ReliefMesh mesh = br::error_driven_mesh(heights, size, size, options, &report);
+      EXPECT_NEAR(report.max_error, max_error_over_pixels(mesh, heights, size, size), 1e-11)
+          << offset << " " << budget;
+    }
+}
+
 // Large images with a bound are meshed in two pieces beside a seam column (one a thread). The
 // pieces must join without a crack, keep the bound over every pixel (the seam's too) and cost
 // about the triangles of one piece.
@@ -744,15 +764,78 @@ TEST(ErrorMesh, TwoPiecesJoinWithoutACrackWithinTheBound) {
     options.pieces = 2;
     EXPECT_EQ(br::error_driven_mesh(heights, w, h, options).triangles, two.triangles);
   }
-  // A budget is the whole mesh's: two pieces cannot share it out.
-  br::ErrorMeshOptions budget;
-  budget.max_triangles = 1000;
-  budget.pieces = 2;
-  EXPECT_THROW(br::error_driven_mesh(heights, w, h, budget), br::InvalidInputError);
-  budget.pieces = 3;
-  budget.max_triangles = 0;
-  budget.max_error = 1;
-  EXPECT_THROW(br::error_driven_mesh(heights, w, h, budget), br::InvalidInputError);
+  // A bound and a budget at once stay in one piece; a budget too small for the seam's share too.
+  br::ErrorMeshOptions both;
+  both.max_triangles = 100000;
+  both.max_error = 0.1;
+  both.pieces = 2;
+  EXPECT_THROW(br::error_driven_mesh(heights, w, h, both), br::InvalidInputError);
+  both.max_error = 0;
+  both.max_triangles = 20;
+  EXPECT_THROW(br::error_driven_mesh(heights, w, h, both), br::InvalidInputError);
+  both.pieces = 3;
+  both.max_triangles = 0;
+  both.max_error = 1;
+  EXPECT_THROW(br::error_driven_mesh(heights, w, h, both), br::InvalidInputError);
+}
+
+// A triangle budget in two pieces (the default on large images): the greedy insertion over both
+// pieces at once, always into the one whose worst error is the larger, until they have the
+// budget between them. Two threads run the pieces ahead of that merge and take back what went
+// past it: the mesh must be the one thread's to the bit, the count the budget's, the pieces
+// joined without a crack, the stated largest error the exact one, and about as close as one
+// piece's.
+TEST(ErrorMesh, ABudgetInTwoPiecesIsTheSameOnOneAndTwoThreads) {
+  const int w = 640, h = 480;
+  const std::vector<double> heights = br::analytic_heights(br::medallion_scene(), w, h);
+  const int before = omp_get_max_threads();
+  for (const br::ErrorMeshTriangulation rule : kRules)
+    for (const std::size_t budget : {4000u, 60000u}) {
+      br::ErrorMeshOptions options;
+      options.max_triangles = budget;
+      options.triangulation = rule;
+      br::ReliefMesh meshes[2];
+      br::ErrorMeshReport report;
+      for (int threads : {1, 2}) {
+        omp_set_num_threads(threads);
+        meshes[threads - 1] = br::error_driven_mesh(heights, w, h, options, &report);
+      }
+      omp_set_num_threads(before);
+      EXPECT_EQ(report.pieces, 2);
+      EXPECT_TRUE(meshes[0].vertices == meshes[1].vertices) << budget;
+      EXPECT_TRUE(meshes[0].triangles == meshes[1].triangles) << budget;
+      const auto n = static_cast<std::size_t>(meshes[1].triangles.rows());
+      EXPECT_TRUE(n == budget || n == budget + 1) << n;
+      expect_valid_plaque(meshes[1], w, h);
+      EXPECT_NEAR(report.max_error, max_error_over_pixels(meshes[1], heights, w, h), 1e-9);
+      options.pieces = 1;
+      br::ErrorMeshReport one;
+      br::error_driven_mesh(heights, w, h, options, &one);
+      EXPECT_EQ(one.pieces, 1);
+      EXPECT_LT(report.max_error, 1.25 * one.max_error) << budget;
+    }
+  // A budget beyond what the pixels hold (heights no plane fits): both pieces run out, and every
+  // pixel is a vertex once, on one thread and on two.
+  const int nw = 64, nh = 48;
+  std::vector<double> noise(nw * nh);
+  for (std::size_t i = 0; i < noise.size(); ++i)
+    noise[i] = std::abs(std::fmod(std::sin(static_cast<double>(i) * 12.9898) * 43758.5453, 1.0));
+  br::ErrorMeshOptions all;
+  all.max_triangles = 100000;
+  all.pieces = 2;
+  br::ReliefMesh meshes[2];
+  for (int threads : {1, 2}) {
+    omp_set_num_threads(threads);
+    br::ErrorMeshReport report;
+    meshes[threads - 1] = br::error_driven_mesh(noise, nw, nh, all, &report);
+    EXPECT_EQ(report.pieces, 2);
+    EXPECT_EQ(report.max_error, 0.0);
+  }
+  omp_set_num_threads(before);
+  EXPECT_EQ(meshes[1].vertices.rows(), nw * nh);
+  EXPECT_TRUE(meshes[0].vertices == meshes[1].vertices);
+  EXPECT_TRUE(meshes[0].triangles == meshes[1].triangles);
+  expect_valid_plaque(meshes[1], nw, nh);
 }
 
 // ---- the error mesher's inner loop (src/sampling/triangle_scan.h) ----
