@@ -86,7 +86,7 @@ sanitize: deps
 # build as `make test` makes it): an invalid read or write, a use of an uninitialised value or a
 # definite leak makes the run exit 99, which fails its test. About 40 times slower than the tests.
 VALGRIND := valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite \
-  --show-possibly-lost=no
+  --show-possibly-lost=no --suppressions=$(CURDIR)/tests/valgrind.supp
 .PHONY: valgrind
 valgrind: build
 	@cd $(BUILD) && BASRELIEF_TEST_CLI_WRAPPER="$(VALGRIND)" \
