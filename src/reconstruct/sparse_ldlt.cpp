@@ -325,6 +325,23 @@ SparseLdlt::SparseLdlt(const CsrView& a, double first_diagonal_shift, bool two_t
       s.pattern.resize(n);
     }
   };
+  // Row k's columns pattern[top..n), in order: each column's update of y, then L(k, i) stored
+  // and its share taken from the pivot d; returns what is left of d.
+  auto eliminate = [&](int k, int top, double* y, const int* pattern, double d) {
+    for (; top < n; ++top) {
+      const int i = pattern[top];
+      const double yi = y[i];
+      y[i] = 0;
+      const int end = column_start_[i] + fill[i];
+      for (int p = column_start_[i]; p < end; ++p) y[row_index_[p]] -= value_[p] * yi;
+      const double l = yi / diagonal_[i];
+      d -= l * yi;
+      row_index_[end] = k;
+      value_[end] = l;
+      ++fill[i];
+    }
+    return d;
+  };
   // Rows of subtree `which` (or all rows, unsplit), then that subtree's parts of the rows above.
   auto factor_subtree = [&](int which) {
     Workspace& s = space[which];
@@ -348,18 +365,7 @@ SparseLdlt::SparseLdlt(const CsrView& a, double first_diagonal_shift, bool two_t
       }
       double d = y[k];
       y[k] = 0;
-      for (; top < n; ++top) {
-        const int i = pattern[top];
-        const double yi = y[i];
-        y[i] = 0;
-        const int end = column_start_[i] + fill[i];
-        for (int p = column_start_[i]; p < end; ++p) y[row_index_[p]] -= value_[p] * yi;
-        const double l = yi / diagonal_[i];
-        d -= l * yi;
-        row_index_[end] = k;
-        value_[end] = l;
-        ++fill[i];
-      }
+      d = eliminate(k, top, y, pattern, d);
       // As Eigen's SimplicialLDLT, which this replaced: only a zero pivot stops it.
       if (d == 0 || !std::isfinite(d)) {
         failed_row[which] = k;
@@ -448,18 +454,7 @@ SparseLdlt::SparseLdlt(const CsrView& a, double first_diagonal_shift, bool two_t
         }
         d += part.pivot_part[q];
       }
-      for (; top < n; ++top) {
-        const int i = pattern[top];
-        const double yi = y[i];
-        y[i] = 0;
-        const int end = column_start_[i] + fill[i];
-        for (int p = column_start_[i]; p < end; ++p) y[row_index_[p]] -= value_[p] * yi;
-        const double l = yi / diagonal_[i];
-        d -= l * yi;
-        row_index_[end] = k;
-        value_[end] = l;
-        ++fill[i];
-      }
+      d = eliminate(k, top, y, pattern, d);
       if (d == 0 || !std::isfinite(d)) {
         failed_row[0] = k;
         return;
