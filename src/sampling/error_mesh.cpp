@@ -782,39 +782,6 @@ class GreedyMesher {
 
 namespace {
 
-/// Runs work(0) and work(1), the second on a thread of its own when `two` (else both in turn on
-/// this one), and returns once both have; an exception from either is rethrown. A std::thread
-/// rather than OpenMP: libgomp's idle threads spin for milliseconds after a parallel region and
-/// at its closing barrier, which on a loaded machine took 15% of a 1024 px run's CPU time (0.224
-/// s against 0.189 s with OMP_WAIT_POLICY=passive); a join sleeps.
-template <typename Work>
-void in_two(bool two, Work&& work) {
-  std::exception_ptr failure;
-  std::thread other;
-  if (two) {
-    try {
-      other = std::thread([&] {
-        try {
-          work(1);
-        } catch (...) {
-          failure = std::current_exception();
-        }
-      });
-    } catch (const std::system_error&) {  // no thread to be had: in turn
-      two = false;
-    }
-  }
-  try {
-    work(0);
-    if (!two) work(1);
-  } catch (...) {
-    if (other.joinable()) other.join();
-    throw;
-  }
-  if (other.joinable()) other.join();
-  if (failure) std::rethrow_exception(failure);
-}
-
 /// Runs work(0) and work(1) at once, the second on a thread of its own, and returns true once
 /// both have (an exception from either is rethrown); returns false, having run neither, if no
 /// thread is to be had (work that waits for the other's must not run in turn).
@@ -842,6 +809,18 @@ bool on_two_threads(Work&& work) {
   other.join();
   if (failure) std::rethrow_exception(failure);
   return true;
+}
+
+/// Runs work(0) and work(1), the second on a thread of its own when `two` (else both in turn on
+/// this one), and returns once both have; an exception from either is rethrown. A std::thread
+/// rather than OpenMP: libgomp's idle threads spin for milliseconds after a parallel region and
+/// at its closing barrier, which on a loaded machine took 15% of a 1024 px run's CPU time (0.224
+/// s against 0.189 s with OMP_WAIT_POLICY=passive); a join sleeps.
+template <typename Work>
+void in_two(bool two, Work&& work) {
+  if (two && on_two_threads(work)) return;
+  work(0);
+  work(1);
 }
 
 /// Whether the meshing may take a second thread: OpenMP's thread count says (1 by
