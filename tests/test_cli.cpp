@@ -569,7 +569,8 @@ TEST(Cli, LoadsTheLibrariesOfFewStagesOnlyWhenTheyRun) {
   };
   const std::vector<std::string> deferred = {
       "file=libembree3", "file=libfftw3",       "file=libcholmod",     "file=lib3MF",
-      "file=libOpenEXR", "libbasrelief_exr.so", "file=libopencv_core", "libbasrelief_cv.so"};
+      "file=libOpenEXR", "libbasrelief_exr.so", "file=libopencv_core", "libbasrelief_cv.so",
+      "file=libtiff",    "file=libgmp"};
   const std::string relief =
       loaded("relief " + std::string(BASRELIEF_EXAMPLE) + " -o " + dir.file("a.stl") + " -q");
   ASSERT_NE(relief.find("file=libpng16"), std::string::npos) << "LD_DEBUG said nothing";
@@ -585,12 +586,24 @@ TEST(Cli, LoadsTheLibrariesOfFewStagesOnlyWhenTheyRun) {
                                       dir.file("c.stl") + " --mesh adaptive -q");
   for (const char* library : {"libbasrelief_cv.so", "file=libopencv_core"})
     EXPECT_NE(adaptive.find(library), std::string::npos) << library;
+  // A solid's base: the constrained Delaunay triangulation of an outline on the pixel lattice,
+  // whose cocircular corners CGAL decides exactly, with GMP.
+  const std::string solid = loaded("relief " + std::string(BASRELIEF_EXAMPLE) + " -o " +
+                                   dir.file("d.stl") + " --solid -q");
+  EXPECT_NE(solid.find("file=libgmp"), std::string::npos);
   // Rendering: Embree; an EXR depth image: the OpenEXR module, and OpenEXR with it.
   br::write_mesh(dir.file("ball.obj"), br::uv_sphere(16, 8));
   const std::string render = loaded("render " + dir.file("ball.obj") + " -o " + dir.file("n.png") +
                                     " --size 32 --depth " + dir.file("d.exr") + " -q");
   for (const char* library : {"file=libembree3", "libbasrelief_exr.so", "file=libOpenEXR"})
     EXPECT_NE(render.find(library), std::string::npos) << library;
+  // A TIFF normal image, written and read: libtiff.
+  EXPECT_NE(loaded("render " + dir.file("ball.obj") + " -o " + dir.file("n.tif") + " --size 32 -q")
+                .find("file=libtiff"),
+            std::string::npos);
+  EXPECT_NE(loaded("relief " + dir.file("n.tif") + " -o " + dir.file("t.stl") + " -q")
+                .find("file=libtiff"),
+            std::string::npos);
 }
 
 TEST(Cli, ParseErrorsPointAtTheirSubcommandsHelp) {

@@ -1,8 +1,10 @@
-// Embree, FFTW, CHOLMOD and AMD loaded on their first call instead of at start-up.
+// Embree, FFTW, CHOLMOD, AMD, libtiff and GMP loaded on their first call instead of at start-up.
 //
 // Why: each is used by a few stages most runs never reach (Embree: render and schuller2014;
 // CHOLMOD: schuller2014; FFTW: the DCT preconditioner; AMD, opened with the first adaptive mesh's
-// or small grid's LDL^T, not by --version or a full-resolution grid), yet as NEEDED libraries the
+// or small grid's LDL^T, not by --version or a full-resolution grid; libtiff and its seven codec
+// libraries: TIFF files only; GMP: CGAL's exact predicates, when the filtered ones cannot decide),
+// yet as NEEDED libraries the
 // dynamic loader maps and relocates them (and CHOLMOD's METIS, LAPACK and gfortran) before `main`
 // in every run: 3.2 M of the 21 M instructions of `basrelief --version` (callgrind, an empty
 // program linked with and without them). glibc has no lazy loading of NEEDED libraries, so the
@@ -18,6 +20,7 @@
 
 #include <dlfcn.h>
 
+#include <cstdarg>
 #include <mutex>
 #include <string>
 
@@ -28,6 +31,8 @@
 #include <cholmod.h>
 #include <embree3/rtcore.h>
 #include <fftw3.h>
+#include <gmp.h>
+#include <tiffio.h>
 #pragma GCC visibility pop
 
 namespace basrelief::detail {
@@ -62,6 +67,20 @@ Function* symbol(void* library, const char* soname, const char* name) {
   X(cholmod_start) X(cholmod_finish) X(cholmod_analyze) X(cholmod_factorize_p)            \
   X(cholmod_solve) X(cholmod_free_factor) X(cholmod_free_dense)
 #define BASRELIEF_AMD_FUNCTIONS(X) X(amd_defaults) X(amd_order)
+// TIFFGetField, TIFFGetFieldDefaulted and TIFFSetField are variadic: they forward to the va_list
+// forms, which libtiff's own variadic functions call.
+#define BASRELIEF_TIFF_FUNCTIONS(X)                                                       \
+  X(TIFFClientOpenExt) X(TIFFClose) X(TIFFComputeTile) X(TIFFVGetField)                   \
+  X(TIFFVGetFieldDefaulted) X(TIFFVSetField) X(TIFFIsCODECConfigured) X(TIFFIsTiled)      \
+  X(TIFFNumberOfStrips) X(TIFFOpenOptionsAlloc) X(TIFFOpenOptionsFree)                    \
+  X(TIFFOpenOptionsSetErrorHandlerExtR) X(TIFFOpenOptionsSetMaxSingleMemAlloc)            \
+  X(TIFFOpenOptionsSetWarningHandlerExtR) X(TIFFReadEncodedStrip) X(TIFFReadEncodedTile)  \
+  X(TIFFTileSize64) X(TIFFWriteDirectory) X(TIFFWriteEncodedStrip)
+// The GMP functions CGAL's number types call out of line (gmp.h's macros name them __gmp*).
+#define BASRELIEF_GMP_FUNCTIONS(X)                                                        \
+  X(__gmpn_add_n) X(__gmpn_com) X(__gmpn_copyi) X(__gmpn_mul) X(__gmpn_sub_n)             \
+  X(__gmpq_add) X(__gmpq_clear) X(__gmpq_cmp) X(__gmpq_div) X(__gmpq_get_d) X(__gmpq_init) \
+  X(__gmpq_mul) X(__gmpq_set_d) X(__gmpq_sub) X(__gmpz_init_set) X(__gmpz_set) X(__gmpz_sub)
 // clang-format on
 
 struct Embree {
@@ -75,6 +94,12 @@ struct Cholmod {
 };
 struct Amd {
   BASRELIEF_AMD_FUNCTIONS(BASRELIEF_POINTER)
+};
+struct Tiff {
+  BASRELIEF_TIFF_FUNCTIONS(BASRELIEF_POINTER)
+};
+struct Gmp {
+  BASRELIEF_GMP_FUNCTIONS(BASRELIEF_POINTER)
 };
 
 // A failed load throws and is tried again by the next call (the statics stay unset).
@@ -122,6 +147,28 @@ const Amd& amd() {
   return loaded;
 }
 
+const Tiff& tiff() {
+  static const Tiff loaded = [] {
+    const char* soname = BASRELIEF_TIFF_SONAME;
+    void* library = open_library(soname, "read or write TIFF (libtiff)");
+    Tiff api;
+    BASRELIEF_TIFF_FUNCTIONS(BASRELIEF_LOOK_UP)
+    return api;
+  }();
+  return loaded;
+}
+
+const Gmp& gmp() {
+  static const Gmp loaded = [] {
+    const char* soname = BASRELIEF_GMP_SONAME;
+    void* library = open_library(soname, "decide a geometric predicate exactly (GMP)");
+    Gmp api;
+    BASRELIEF_GMP_FUNCTIONS(BASRELIEF_LOOK_UP)
+    return api;
+  }();
+  return loaded;
+}
+
 }  // namespace
 }  // namespace basrelief::detail
 
@@ -129,6 +176,8 @@ using basrelief::detail::amd;
 using basrelief::detail::cholmod;
 using basrelief::detail::embree;
 using basrelief::detail::fftw;
+using basrelief::detail::gmp;
+using basrelief::detail::tiff;
 
 #pragma GCC visibility push(hidden)
 extern "C" {
@@ -187,6 +236,95 @@ void amd_defaults(double control[]) { amd().amd_defaults(control); }
 int amd_order(int n, const int ap[], const int ai[], int p[], double control[], double info[]) {
   return amd().amd_order(n, ap, ai, p, control, info);
 }
+
+TIFF* TIFFClientOpenExt(const char* name, const char* mode, thandle_t handle,
+                        TIFFReadWriteProc read, TIFFReadWriteProc write, TIFFSeekProc seek,
+                        TIFFCloseProc close, TIFFSizeProc size, TIFFMapFileProc map,
+                        TIFFUnmapFileProc unmap, TIFFOpenOptions* options) {
+  return tiff().TIFFClientOpenExt(name, mode, handle, read, write, seek, close, size, map, unmap,
+                                  options);
+}
+void TIFFClose(TIFF* tif) { tiff().TIFFClose(tif); }
+uint32_t TIFFComputeTile(TIFF* tif, uint32_t x, uint32_t y, uint32_t z, uint16_t s) {
+  return tiff().TIFFComputeTile(tif, x, y, z, s);
+}
+int TIFFVGetField(TIFF* tif, uint32_t tag, va_list ap) { return tiff().TIFFVGetField(tif, tag, ap); }
+int TIFFVGetFieldDefaulted(TIFF* tif, uint32_t tag, va_list ap) {
+  return tiff().TIFFVGetFieldDefaulted(tif, tag, ap);
+}
+int TIFFVSetField(TIFF* tif, uint32_t tag, va_list ap) { return tiff().TIFFVSetField(tif, tag, ap); }
+int TIFFGetField(TIFF* tif, uint32_t tag, ...) {
+  va_list ap;
+  va_start(ap, tag);
+  const int got = tiff().TIFFVGetField(tif, tag, ap);
+  va_end(ap);
+  return got;
+}
+int TIFFGetFieldDefaulted(TIFF* tif, uint32_t tag, ...) {
+  va_list ap;
+  va_start(ap, tag);
+  const int got = tiff().TIFFVGetFieldDefaulted(tif, tag, ap);
+  va_end(ap);
+  return got;
+}
+int TIFFSetField(TIFF* tif, uint32_t tag, ...) {
+  va_list ap;
+  va_start(ap, tag);
+  const int set = tiff().TIFFVSetField(tif, tag, ap);
+  va_end(ap);
+  return set;
+}
+int TIFFIsCODECConfigured(uint16_t scheme) { return tiff().TIFFIsCODECConfigured(scheme); }
+int TIFFIsTiled(TIFF* tif) { return tiff().TIFFIsTiled(tif); }
+uint32_t TIFFNumberOfStrips(TIFF* tif) { return tiff().TIFFNumberOfStrips(tif); }
+TIFFOpenOptions* TIFFOpenOptionsAlloc(void) { return tiff().TIFFOpenOptionsAlloc(); }
+void TIFFOpenOptionsFree(TIFFOpenOptions* options) { tiff().TIFFOpenOptionsFree(options); }
+void TIFFOpenOptionsSetErrorHandlerExtR(TIFFOpenOptions* options, TIFFErrorHandlerExtR handler,
+                                        void* user_data) {
+  tiff().TIFFOpenOptionsSetErrorHandlerExtR(options, handler, user_data);
+}
+void TIFFOpenOptionsSetMaxSingleMemAlloc(TIFFOpenOptions* options, tmsize_t bytes) {
+  tiff().TIFFOpenOptionsSetMaxSingleMemAlloc(options, bytes);
+}
+void TIFFOpenOptionsSetWarningHandlerExtR(TIFFOpenOptions* options, TIFFErrorHandlerExtR handler,
+                                          void* user_data) {
+  tiff().TIFFOpenOptionsSetWarningHandlerExtR(options, handler, user_data);
+}
+tmsize_t TIFFReadEncodedStrip(TIFF* tif, uint32_t strip, void* buffer, tmsize_t size) {
+  return tiff().TIFFReadEncodedStrip(tif, strip, buffer, size);
+}
+tmsize_t TIFFReadEncodedTile(TIFF* tif, uint32_t tile, void* buffer, tmsize_t size) {
+  return tiff().TIFFReadEncodedTile(tif, tile, buffer, size);
+}
+uint64_t TIFFTileSize64(TIFF* tif) { return tiff().TIFFTileSize64(tif); }
+int TIFFWriteDirectory(TIFF* tif) { return tiff().TIFFWriteDirectory(tif); }
+tmsize_t TIFFWriteEncodedStrip(TIFF* tif, uint32_t strip, void* data, tmsize_t size) {
+  return tiff().TIFFWriteEncodedStrip(tif, strip, data, size);
+}
+
+mp_limb_t __gmpn_add_n(mp_ptr r, mp_srcptr a, mp_srcptr b, mp_size_t n) {
+  return gmp().__gmpn_add_n(r, a, b, n);
+}
+void __gmpn_com(mp_ptr r, mp_srcptr a, mp_size_t n) { gmp().__gmpn_com(r, a, n); }
+void __gmpn_copyi(mp_ptr r, mp_srcptr a, mp_size_t n) { gmp().__gmpn_copyi(r, a, n); }
+mp_limb_t __gmpn_mul(mp_ptr r, mp_srcptr a, mp_size_t na, mp_srcptr b, mp_size_t nb) {
+  return gmp().__gmpn_mul(r, a, na, b, nb);
+}
+mp_limb_t __gmpn_sub_n(mp_ptr r, mp_srcptr a, mp_srcptr b, mp_size_t n) {
+  return gmp().__gmpn_sub_n(r, a, b, n);
+}
+void __gmpq_add(mpq_ptr r, mpq_srcptr a, mpq_srcptr b) { gmp().__gmpq_add(r, a, b); }
+void __gmpq_clear(mpq_ptr q) { gmp().__gmpq_clear(q); }
+int __gmpq_cmp(mpq_srcptr a, mpq_srcptr b) { return gmp().__gmpq_cmp(a, b); }
+void __gmpq_div(mpq_ptr r, mpq_srcptr a, mpq_srcptr b) { gmp().__gmpq_div(r, a, b); }
+double __gmpq_get_d(mpq_srcptr q) { return gmp().__gmpq_get_d(q); }
+void __gmpq_init(mpq_ptr q) { gmp().__gmpq_init(q); }
+void __gmpq_mul(mpq_ptr r, mpq_srcptr a, mpq_srcptr b) { gmp().__gmpq_mul(r, a, b); }
+void __gmpq_set_d(mpq_ptr q, double d) { gmp().__gmpq_set_d(q, d); }
+void __gmpq_sub(mpq_ptr r, mpq_srcptr a, mpq_srcptr b) { gmp().__gmpq_sub(r, a, b); }
+void __gmpz_init_set(mpz_ptr r, mpz_srcptr a) { gmp().__gmpz_init_set(r, a); }
+void __gmpz_set(mpz_ptr r, mpz_srcptr a) { gmp().__gmpz_set(r, a); }
+void __gmpz_sub(mpz_ptr r, mpz_srcptr a, mpz_srcptr b) { gmp().__gmpz_sub(r, a, b); }
 
 }  // extern "C"
 #pragma GCC visibility pop
