@@ -6,44 +6,84 @@
 #include <sys/mman.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <array>
+#include <chrono>
 #include <cstdint>
 #include <cstdlib>
-#include <limits>
 #include <string_view>
 
 namespace basrelief::cli {
+
+// The first touch of a fresh 4 KiB page, in seconds: the median of 16 pages (about 0.2 ms where a
+// fault costs 12 us, 10 us where it costs 0.5).
+inline double small_page_fault_seconds() {
+  constexpr int kPages = 16;
+  const long page = ::sysconf(_SC_PAGESIZE);
+  void* block = ::mmap(nullptr, kPages * static_cast<std::size_t>(page), PROT_READ | PROT_WRITE,
+                       MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  if (block == MAP_FAILED) return 0;
+  std::array<double, kPages> seconds{};
+  for (int i = 0; i < kPages; ++i) {
+    volatile char* at = static_cast<char*>(block) + static_cast<std::size_t>(i) * page;
+    const auto start = std::chrono::steady_clock::now();
+    *at = 1;
+    seconds[i] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  }
+  ::munmap(block, kPages * static_cast<std::size_t>(page));
+  std::nth_element(seconds.begin(), seconds.begin() + kPages / 2, seconds.end());
+  return seconds[kPages / 2];
+}
 
 // Page faults are a large cost of a million-pixel run on the VMs we measured. Two remedies for
 // the process's heap:
 // - keep freed memory in the heap, so a buffer freed and allocated again is not faulted twice
 //   (always on);
 // - grow the heap once, untouched, and advise the kernel to back it with transparent huge pages
-//   (512 times fewer faults). Off unless BASRELIEF_HUGEPAGES=1: on the Firecracker VMs we run on,
-//   the balloon driver reports free 2 MiB blocks to the host, and the first touch of a reported
-//   block waits for the host (about 6 ms per huge page: 0.9 s for 150 MB, against 65 ms with
-//   4 KiB faults). Memory freed less than about 2 s earlier is not reported yet, so huge pages
-//   won in back-to-back runs and lost in one run in two otherwise; 4 KiB pages come from smaller
-//   free fragments, which the driver does not report. Measured with the 1024 px armadillo, 5
-//   interleaved runs a mode (2026-12-14): with huge pages 0.36-1.04 s full, 0.66-1.49 s adaptive;
-//   without, 0.42-0.50 s and 0.69-0.74 s.
+//   (512 times fewer faults), when a 4 KiB fault is slow: on by the measure below, forced with
+//   BASRELIEF_HUGEPAGES=1 or =0. Outputs do not depend on it, only the time does.
+// The two kinds of VM we have run on want opposite choices:
+// - Where a 4 KiB fault costs 11-15 us (Firecracker with PVM, 2026-12-14, session 8), huge pages
+//   halve large runs, cold (6 s idle before each) as well as back to back: the 1024 px armadillo
+//   full-resolution 0.53-0.98 s -> 0.29-0.44 s, the 4096 px one 9.6-12.2 s -> 6.2-7.4 s (3 cold
+//   runs each); a 64 x 64 relief is the same (19.1 ms).
+// - Where a 4 KiB fault costs about 0.4 us (65 ms for 150 MB), the balloon driver reports free
+//   2 MiB blocks to the host, and the first touch of a reported block waits for the host (about
+//   6 ms per huge page: 0.9 s for 150 MB). Memory freed less than about 2 s earlier is not
+//   reported yet, so huge pages won in back-to-back runs and lost in one run in two otherwise;
+//   4 KiB pages come from smaller free fragments, which the driver does not report. Measured with
+//   the 1024 px armadillo, 5 interleaved runs a mode (2026-12-14): with huge pages 0.36-1.04 s
+//   full, 0.66-1.49 s adaptive; without, 0.42-0.50 s and 0.69-0.74 s.
+// 3 us a fault lies between the two (and above bare metal's fraction of a microsecond).
+inline bool huge_pages_pay() {
+  if (const char* forced = std::getenv("BASRELIEF_HUGEPAGES"))
+    return std::string_view(forced) == "1";
+  return small_page_fault_seconds() > 3e-6;
+}
+
 inline void prepare_heap() {
-  // Blocks up to 2 GiB come from the heap and stay there when freed.
-  mallopt(M_MMAP_THRESHOLD, std::numeric_limits<int>::max());
-  mallopt(M_TRIM_THRESHOLD, std::numeric_limits<int>::max());
-  const char* huge_pages = std::getenv("BASRELIEF_HUGEPAGES");
-  if (!huge_pages || std::string_view(huge_pages) != "1") return;
-  // 1.5 GiB of address space: what a 2048 x 2048 full-resolution run peaks at.
-  constexpr std::size_t kReserve = std::size_t{3} << 29;
-  void* block = std::malloc(kReserve);
-  if (!block) return;
+  // Every block comes from the heap and stays there when freed (-1: no limit; INT_MAX would send
+  // blocks of 2 GiB or more to mappings of their own, and trim a free top that large).
+  mallopt(M_MMAP_THRESHOLD, -1);
+  mallopt(M_TRIM_THRESHOLD, -1);
+  if (!huge_pages_pay()) return;
+  // Address space only, until touched: half the memory, up to 8 GiB (an 8192 px error-mode run
+  // peaks at 6 GB); where the system refuses that much, no huge pages. The first 16 MiB keep
+  // 4 KiB pages: the first touch of a huge page costs 1-3 ms here, which small runs (`--version`
+  // and a 64 x 64 relief use 2-5 MB of heap) would pay for nothing.
   const long page = ::sysconf(_SC_PAGESIZE);
-  const auto begin =
-      (reinterpret_cast<std::uintptr_t>(block) + static_cast<std::uintptr_t>(page) - 1) &
-      ~(static_cast<std::uintptr_t>(page) - 1);
-  const auto end = (reinterpret_cast<std::uintptr_t>(block) + kReserve) &
-                   ~(static_cast<std::uintptr_t>(page) - 1);
-  if (end > begin) ::madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
-  std::free(block);  // stays in the heap (trim threshold above), advised, for what follows
+  const std::size_t memory = static_cast<std::size_t>(std::max(0L, ::sysconf(_SC_PHYS_PAGES))) *
+                             static_cast<std::size_t>(page);
+  const std::size_t reserve = std::min(memory / 2, std::size_t{8} << 30);
+  constexpr std::size_t kSmallPages = std::size_t{16} << 20;
+  if (reserve <= 2 * kSmallPages) return;
+  void* block = std::malloc(reserve);
+  if (!block) return;
+  const auto mask = ~(static_cast<std::uintptr_t>(page) - 1);
+  const auto begin = (reinterpret_cast<std::uintptr_t>(block) + kSmallPages) & mask;
+  const auto end = (reinterpret_cast<std::uintptr_t>(block) + reserve) & mask;
+  ::madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+  std::free(block);  // stays in the heap (no trimming), advised, for what follows
 }
 
 // The studio's heap: a server that runs for hours while sessions of hundreds of megabytes come
