@@ -44,6 +44,7 @@ bool advised(const Mapping& m) { return m.flags.find(" hg ") != std::string::npo
 }  // namespace
 
 TEST(Heap, HugePagesAdviseTheHeapPastItsFirst16MiBAndLargeFreedBlocksStay) {
+  if (!basrelief::cli::allocator_is_glibcs()) GTEST_SKIP() << "malloc is not glibc's here";
   ::setenv("BASRELIEF_HUGEPAGES", "1", 1);
   basrelief::cli::prepare_heap();
   char* block = static_cast<char*>(std::malloc(std::size_t{64} << 20));
@@ -67,6 +68,7 @@ TEST(Heap, HugePagesAdviseTheHeapPastItsFirst16MiBAndLargeFreedBlocksStay) {
 }
 
 TEST(Heap, HugePagesCanBeTurnedOff) {
+  if (!basrelief::cli::allocator_is_glibcs()) GTEST_SKIP() << "malloc is not glibc's here";
   ::setenv("BASRELIEF_HUGEPAGES", "0", 1);
   basrelief::cli::prepare_heap();
   char* block = static_cast<char*>(std::malloc(std::size_t{64} << 20));
