@@ -39,6 +39,23 @@ inline double small_page_fault_seconds() {
   return seconds[kPages / 2];
 }
 
+// False under AddressSanitizer or valgrind, whose allocators replace glibc's: mallopt does
+// nothing there, and the reserve below would be a real 8 GiB block (ASan writes 1 GiB of shadow
+// when it is freed).
+inline bool allocator_is_glibcs() {
+#if defined(__SANITIZE_ADDRESS__)
+  return false;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+  return false;
+#endif
+#endif
+#ifdef RUNNING_ON_VALGRIND
+  if (RUNNING_ON_VALGRIND) return false;
+#endif
+  return true;
+}
+
 // Page faults are a large cost of a million-pixel run on the VMs we measured. Two remedies for
 // the process's heap:
 // - keep freed memory in the heap, so a buffer freed and allocated again is not faulted twice
@@ -59,23 +76,6 @@ inline double small_page_fault_seconds() {
 //   the 1024 px armadillo, 5 interleaved runs a mode (2026-12-14): with huge pages 0.36-1.04 s
 //   full, 0.66-1.49 s adaptive; without, 0.42-0.50 s and 0.69-0.74 s.
 // 3 us a fault lies between the two (and above bare metal's fraction of a microsecond).
-// False under AddressSanitizer or valgrind, whose allocators replace glibc's: mallopt does
-// nothing there, and the reserve below would be a real 8 GiB block (ASan writes 1 GiB of shadow
-// when it is freed).
-inline bool allocator_is_glibcs() {
-#if defined(__SANITIZE_ADDRESS__)
-  return false;
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-  return false;
-#endif
-#endif
-#ifdef RUNNING_ON_VALGRIND
-  if (RUNNING_ON_VALGRIND) return false;
-#endif
-  return true;
-}
-
 inline bool huge_pages_pay() {
   if (!allocator_is_glibcs()) return false;
   if (const char* forced = std::getenv("BASRELIEF_HUGEPAGES"))

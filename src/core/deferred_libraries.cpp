@@ -248,11 +248,15 @@ void TIFFClose(TIFF* tif) { tiff().TIFFClose(tif); }
 uint32_t TIFFComputeTile(TIFF* tif, uint32_t x, uint32_t y, uint32_t z, uint16_t s) {
   return tiff().TIFFComputeTile(tif, x, y, z, s);
 }
-int TIFFVGetField(TIFF* tif, uint32_t tag, va_list ap) { return tiff().TIFFVGetField(tif, tag, ap); }
+int TIFFVGetField(TIFF* tif, uint32_t tag, va_list ap) {
+  return tiff().TIFFVGetField(tif, tag, ap);
+}
 int TIFFVGetFieldDefaulted(TIFF* tif, uint32_t tag, va_list ap) {
   return tiff().TIFFVGetFieldDefaulted(tif, tag, ap);
 }
-int TIFFVSetField(TIFF* tif, uint32_t tag, va_list ap) { return tiff().TIFFVSetField(tif, tag, ap); }
+int TIFFVSetField(TIFF* tif, uint32_t tag, va_list ap) {
+  return tiff().TIFFVSetField(tif, tag, ap);
+}
 int TIFFGetField(TIFF* tif, uint32_t tag, ...) {
   va_list ap;
   va_start(ap, tag);
