@@ -17,7 +17,9 @@ namespace {
 struct Mapping {
   std::string flags;
   bool heap = false;
+  std::uintptr_t bytes = 0;
 };
+// `address` null: the heap's first mapping.
 Mapping mapping_of(const void* address) {
   const auto at = reinterpret_cast<std::uintptr_t>(address);
   std::ifstream smaps("/proc/self/smaps");
@@ -29,8 +31,12 @@ Mapping mapping_of(const void* address) {
     char dash = 0;
     std::istringstream head(line);
     if (head >> std::hex >> begin >> dash >> end && dash == '-') {
-      inside = begin <= at && at < end;
-      if (inside) found.heap = line.find("[heap]") != std::string::npos;
+      const bool heap = line.find("[heap]") != std::string::npos;
+      inside = address ? begin <= at && at < end : heap;
+      if (inside) {
+        found.heap = heap;
+        found.bytes = end - begin;
+      }
     } else if (inside && line.rfind("VmFlags:", 0) == 0) {
       found.flags = line.substr(8) + " ";
       return found;
@@ -41,22 +47,30 @@ Mapping mapping_of(const void* address) {
 
 bool advised(const Mapping& m) { return m.flags.find(" hg ") != std::string::npos; }
 
+// prepare_heap with BASRELIEF_HUGEPAGES set to `choice`, then the mapping 48 MiB into a new
+// 64 MiB block (past the heap's first 16 MiB, which keep small pages).
+Mapping middle_of_a_block_after(const char* choice) {
+  ::setenv("BASRELIEF_HUGEPAGES", choice, 1);
+  basrelief::cli::prepare_heap();
+  char* block = static_cast<char*>(std::malloc(std::size_t{64} << 20));
+  if (!block) return {};
+  const Mapping middle = mapping_of(block + (std::size_t{48} << 20));
+  std::free(block);
+  return middle;
+}
+
 }  // namespace
 
 TEST(Heap, HugePagesAdviseTheHeapPastItsFirst16MiBAndLargeFreedBlocksStay) {
   if (!basrelief::cli::allocator_is_glibcs()) GTEST_SKIP() << "malloc is not glibc's here";
-  ::setenv("BASRELIEF_HUGEPAGES", "1", 1);
-  basrelief::cli::prepare_heap();
-  char* block = static_cast<char*>(std::malloc(std::size_t{64} << 20));
-  ASSERT_NE(block, nullptr);
-  const Mapping middle = mapping_of(block + (std::size_t{48} << 20));
+  const Mapping middle = middle_of_a_block_after("1");
   EXPECT_TRUE(middle.heap);
   EXPECT_TRUE(advised(middle)) << middle.flags;
   // The heap's first pages (where the test's own small blocks live) are not advised.
-  void* small = std::malloc(64);
-  EXPECT_FALSE(advised(mapping_of(small))) << mapping_of(small).flags;
-  std::free(small);
-  std::free(block);
+  const Mapping first = mapping_of(nullptr);
+  EXPECT_TRUE(first.heap);
+  EXPECT_FALSE(advised(first)) << first.flags;
+  EXPECT_GE(first.bytes, std::uintptr_t{16} << 20);
   // Regression: with glibc's limits at INT_MAX, a block of 2 GiB or more was a mapping of its own,
   // and freeing one trimmed the heap, huge-page advice and all. (Address space only: untouched.)
   void* const end = ::sbrk(0);
@@ -69,14 +83,9 @@ TEST(Heap, HugePagesAdviseTheHeapPastItsFirst16MiBAndLargeFreedBlocksStay) {
 
 TEST(Heap, HugePagesCanBeTurnedOff) {
   if (!basrelief::cli::allocator_is_glibcs()) GTEST_SKIP() << "malloc is not glibc's here";
-  ::setenv("BASRELIEF_HUGEPAGES", "0", 1);
-  basrelief::cli::prepare_heap();
-  char* block = static_cast<char*>(std::malloc(std::size_t{64} << 20));
-  ASSERT_NE(block, nullptr);
-  const Mapping middle = mapping_of(block + (std::size_t{48} << 20));
+  const Mapping middle = middle_of_a_block_after("0");
   EXPECT_TRUE(middle.heap);
   EXPECT_FALSE(advised(middle)) << middle.flags;
-  std::free(block);
 }
 
 TEST(Heap, AFaultIsTimed) {

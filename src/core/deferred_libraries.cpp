@@ -83,91 +83,36 @@ Function* symbol(void* library, const char* soname, const char* name) {
   X(__gmpq_mul) X(__gmpq_set_d) X(__gmpq_sub) X(__gmpz_init_set) X(__gmpz_set) X(__gmpz_sub)
 // clang-format on
 
-struct Embree {
-  BASRELIEF_EMBREE_FUNCTIONS(BASRELIEF_POINTER)
-};
-struct Fftw {
-  BASRELIEF_FFTW_FUNCTIONS(BASRELIEF_POINTER)
-};
-struct Cholmod {
-  BASRELIEF_CHOLMOD_FUNCTIONS(BASRELIEF_POINTER)
-};
-struct Amd {
-  BASRELIEF_AMD_FUNCTIONS(BASRELIEF_POINTER)
-};
-struct Tiff {
-  BASRELIEF_TIFF_FUNCTIONS(BASRELIEF_POINTER)
-};
-struct Gmp {
-  BASRELIEF_GMP_FUNCTIONS(BASRELIEF_POINTER)
-};
+// One library: a struct of its function pointers, and `loader()`, which opens the library and
+// looks them up on its first call. A failed load throws and is tried again by the next call (the
+// static stays unset).
+#define BASRELIEF_LIBRARY(loader, Api, soname_macro, purpose, FUNCTIONS) \
+  struct Api {                                                           \
+    FUNCTIONS(BASRELIEF_POINTER)                                         \
+  };                                                                     \
+  const Api& loader() {                                                  \
+    static const Api loaded = [] {                                       \
+      const char* soname = soname_macro;                                 \
+      void* library = open_library(soname, purpose);                     \
+      Api api;                                                           \
+      FUNCTIONS(BASRELIEF_LOOK_UP)                                       \
+      return api;                                                        \
+    }();                                                                 \
+    return loaded;                                                       \
+  }
 
-// A failed load throws and is tried again by the next call (the statics stay unset).
-const Embree& embree() {
-  static const Embree loaded = [] {
-    const char* soname = BASRELIEF_EMBREE_SONAME;
-    void* library = open_library(soname, "cast rays at the model (Embree)");
-    Embree api;
-    BASRELIEF_EMBREE_FUNCTIONS(BASRELIEF_LOOK_UP)
-    return api;
-  }();
-  return loaded;
-}
-
-const Fftw& fftw() {
-  static const Fftw loaded = [] {
-    const char* soname = BASRELIEF_FFTW_SONAME;
-    void* library = open_library(soname, "transform the grid (FFTW)");
-    Fftw api;
-    BASRELIEF_FFTW_FUNCTIONS(BASRELIEF_LOOK_UP)
-    return api;
-  }();
-  return loaded;
-}
-
-const Cholmod& cholmod() {
-  static const Cholmod loaded = [] {
-    const char* soname = BASRELIEF_CHOLMOD_SONAME;
-    void* library = open_library(soname, "factorise the sparse system (CHOLMOD)");
-    Cholmod api;
-    BASRELIEF_CHOLMOD_FUNCTIONS(BASRELIEF_LOOK_UP)
-    return api;
-  }();
-  return loaded;
-}
-
-const Amd& amd() {
-  static const Amd loaded = [] {
-    const char* soname = BASRELIEF_AMD_SONAME;
-    void* library = open_library(soname, "order the sparse system (AMD)");
-    Amd api;
-    BASRELIEF_AMD_FUNCTIONS(BASRELIEF_LOOK_UP)
-    return api;
-  }();
-  return loaded;
-}
-
-const Tiff& tiff() {
-  static const Tiff loaded = [] {
-    const char* soname = BASRELIEF_TIFF_SONAME;
-    void* library = open_library(soname, "read or write TIFF (libtiff)");
-    Tiff api;
-    BASRELIEF_TIFF_FUNCTIONS(BASRELIEF_LOOK_UP)
-    return api;
-  }();
-  return loaded;
-}
-
-const Gmp& gmp() {
-  static const Gmp loaded = [] {
-    const char* soname = BASRELIEF_GMP_SONAME;
-    void* library = open_library(soname, "decide a geometric predicate exactly (GMP)");
-    Gmp api;
-    BASRELIEF_GMP_FUNCTIONS(BASRELIEF_LOOK_UP)
-    return api;
-  }();
-  return loaded;
-}
+BASRELIEF_LIBRARY(embree, Embree, BASRELIEF_EMBREE_SONAME, "cast rays at the model (Embree)",
+                  BASRELIEF_EMBREE_FUNCTIONS)
+BASRELIEF_LIBRARY(fftw, Fftw, BASRELIEF_FFTW_SONAME, "transform the grid (FFTW)",
+                  BASRELIEF_FFTW_FUNCTIONS)
+BASRELIEF_LIBRARY(cholmod, Cholmod, BASRELIEF_CHOLMOD_SONAME,
+                  "factorise the sparse system (CHOLMOD)", BASRELIEF_CHOLMOD_FUNCTIONS)
+BASRELIEF_LIBRARY(amd, Amd, BASRELIEF_AMD_SONAME, "order the sparse system (AMD)",
+                  BASRELIEF_AMD_FUNCTIONS)
+BASRELIEF_LIBRARY(tiff, Tiff, BASRELIEF_TIFF_SONAME, "read or write TIFF (libtiff)",
+                  BASRELIEF_TIFF_FUNCTIONS)
+BASRELIEF_LIBRARY(gmp, Gmp, BASRELIEF_GMP_SONAME, "decide a geometric predicate exactly (GMP)",
+                  BASRELIEF_GMP_FUNCTIONS)
 
 }  // namespace
 }  // namespace basrelief::detail
