@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -174,7 +175,10 @@ std::array<double, 6> bounds_of(const std::string& path) {
          at = xml.find("<vertex ", at + 1))
       for (int k = 0; k < 3; ++k) {
         const std::string attribute = std::string(" ") + "xyz"[k] + "=\"";
-        const double v = std::stod(xml.substr(xml.find(attribute, at) + attribute.size()));
+        // strtod on the text in place: a substr here copied the rest of the file for each
+        // coordinate (quadratic; minutes under ASan).
+        const double v =
+            std::strtod(xml.c_str() + xml.find(attribute, at) + attribute.size(), nullptr);
         b[k] = std::min(b[k], v);
         b[k + 3] = std::max(b[k + 3], v);
       }

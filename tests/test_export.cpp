@@ -4,6 +4,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <set>
@@ -231,7 +232,8 @@ std::vector<double> attribute_values(const std::string& xml, const std::string& 
     const std::size_t end = xml.find('>', at);
     const std::size_t a = xml.find(" " + name + "=\"", at);
     if (a == std::string::npos || a > end) continue;
-    values.push_back(std::stod(xml.substr(a + name.size() + 3)));
+    // strtod in place: a substr copied the rest of the file for each value (quadratic).
+    values.push_back(std::strtod(xml.c_str() + a + name.size() + 3, nullptr));
   }
   return values;
 }
