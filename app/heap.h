@@ -92,7 +92,7 @@ inline void prepare_heap() {
   // Address space only, until touched: half the memory, up to 8 GiB (an 8192 px error-mode run
   // peaks at 6 GB); where the system refuses that much, no huge pages. The first 16 MiB keep
   // 4 KiB pages: the first touch of a huge page costs 1-3 ms here, which small runs (`--version`
-  // and a 64 x 64 relief use 2-5 MB of heap) would pay for nothing.
+  // and a 64 x 64 relief use 0.1 and 1.7 MB of heap) would pay for nothing.
   const long page = ::sysconf(_SC_PAGESIZE);
   const std::size_t memory = static_cast<std::size_t>(std::max(0L, ::sysconf(_SC_PHYS_PAGES))) *
                              static_cast<std::size_t>(page);
