@@ -64,10 +64,8 @@ find_library(AMD_LIBRARY amd REQUIRED)
 find_library(FFTW3_LIBRARY fftw3 HINTS ${FFTW3_LIBRARY_DIRS} REQUIRED)
 find_library(EMBREE_LIBRARY embree3 REQUIRED)
 find_library(TIFF_LIBRARY tiff HINTS ${TIFF_LIBRARY_DIRS} REQUIRED)
-# GMP: CGAL's exact number types (CGAL::CGAL links it, with MPFR and gmpxx, which basrelief does not call).
-find_library(GMP_LIBRARY gmp REQUIRED)
 
-# Embree, FFTW, CHOLMOD, AMD, libtiff and GMP are loaded by soname on their first call, not linked
+# Embree, FFTW, CHOLMOD, AMD and libtiff are loaded by soname on their first call, not linked
 # (src/core/deferred_libraries.cpp says why): the soname of each library found here.
 function(basrelief_soname variable library)
   get_filename_component(real "${library}" REALPATH)
@@ -83,15 +81,6 @@ basrelief_soname(FFTW3_SONAME ${FFTW3_LIBRARY})
 basrelief_soname(CHOLMOD_SONAME ${CHOLMOD_LIBRARY})
 basrelief_soname(AMD_SONAME ${AMD_LIBRARY})
 basrelief_soname(TIFF_SONAME ${TIFF_LIBRARY})
-basrelief_soname(GMP_SONAME ${GMP_LIBRARY})
-# CGAL's headers, definitions and options without its libraries: GMP is opened on first use.
-add_library(basrelief_cgal_headers INTERFACE)
-target_include_directories(basrelief_cgal_headers SYSTEM INTERFACE
-  $<TARGET_PROPERTY:CGAL::CGAL,INTERFACE_INCLUDE_DIRECTORIES>)
-target_compile_definitions(basrelief_cgal_headers INTERFACE
-  $<TARGET_PROPERTY:CGAL::CGAL,INTERFACE_COMPILE_DEFINITIONS>)
-target_compile_options(basrelief_cgal_headers INTERFACE
-  $<TARGET_PROPERTY:CGAL::CGAL,INTERFACE_COMPILE_OPTIONS>)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 
@@ -157,23 +146,23 @@ set_target_properties(basrelief PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 target_link_libraries(basrelief
   PUBLIC Eigen3::Eigen
-  PRIVATE PNG::PNG PkgConfig::DEFLATE z $<BUILD_INTERFACE:basrelief_cgal_headers>
+  PRIVATE PNG::PNG PkgConfig::DEFLATE z CGAL::CGAL
     ${CMAKE_DL_LIBS} OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json)
 # Headers only: the libraries are opened on first use (src/core/deferred_libraries.cpp). Off,
 # they are linked as usual: `make sanitize` turns it off, because LeakSanitizer's tracer crashes
 # at exit (signal 11) in a process that opened Embree with dlopen (the same tests pass with
 # Embree loaded at start).
-option(BASRELIEF_DEFER_LIBRARIES "Open Embree, FFTW, CHOLMOD, AMD, libtiff and GMP on first use instead of linking them" ON)
+option(BASRELIEF_DEFER_LIBRARIES "Open Embree, FFTW, CHOLMOD, AMD and libtiff on first use instead of linking them" ON)
 target_include_directories(basrelief PRIVATE ${CHOLMOD_INCLUDE_DIR} ${FFTW3_INCLUDE_DIRS}
   ${TIFF_INCLUDE_DIRS} $<TARGET_PROPERTY:embree,INTERFACE_INCLUDE_DIRECTORIES>)
 if(BASRELIEF_DEFER_LIBRARIES)
   target_sources(basrelief PRIVATE src/core/deferred_libraries.cpp)
 else()
   target_link_libraries(basrelief PRIVATE embree PkgConfig::FFTW3 ${CHOLMOD_LIBRARY} ${AMD_LIBRARY}
-    PkgConfig::TIFF ${GMP_LIBRARY})
+    PkgConfig::TIFF)
 endif()
 set_source_files_properties(src/core/deferred_libraries.cpp PROPERTIES COMPILE_DEFINITIONS
-  "BASRELIEF_EMBREE_SONAME=\"${EMBREE_SONAME}\";BASRELIEF_FFTW_SONAME=\"${FFTW3_SONAME}\";BASRELIEF_CHOLMOD_SONAME=\"${CHOLMOD_SONAME}\";BASRELIEF_AMD_SONAME=\"${AMD_SONAME}\";BASRELIEF_TIFF_SONAME=\"${TIFF_SONAME}\";BASRELIEF_GMP_SONAME=\"${GMP_SONAME}\"")
+  "BASRELIEF_EMBREE_SONAME=\"${EMBREE_SONAME}\";BASRELIEF_FFTW_SONAME=\"${FFTW3_SONAME}\";BASRELIEF_CHOLMOD_SONAME=\"${CHOLMOD_SONAME}\";BASRELIEF_AMD_SONAME=\"${AMD_SONAME}\";BASRELIEF_TIFF_SONAME=\"${TIFF_SONAME}\"")
 # Every symbol resolved at link time: a function of a deferred library without its forwarder
 # fails here, not in a user's run. (Not under libFuzzer: clang leaves the sanitizers' runtime to
 # the executable.)

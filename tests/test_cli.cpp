@@ -570,7 +570,7 @@ TEST(Cli, LoadsTheLibrariesOfFewStagesOnlyWhenTheyRun) {
   const std::vector<std::string> deferred = {
       "file=libembree3", "file=libfftw3",       "file=libcholmod",     "file=lib3MF",
       "file=libOpenEXR", "libbasrelief_exr.so", "file=libopencv_core", "libbasrelief_cv.so",
-      "file=libtiff",    "file=libgmp"};
+      "file=libtiff"};
   const std::string relief =
       loaded("relief " + std::string(BASRELIEF_EXAMPLE) + " -o " + dir.file("a.stl") + " -q");
   ASSERT_NE(relief.find("file=libpng16"), std::string::npos) << "LD_DEBUG said nothing";
@@ -586,11 +586,6 @@ TEST(Cli, LoadsTheLibrariesOfFewStagesOnlyWhenTheyRun) {
                                       dir.file("c.stl") + " --mesh adaptive -q");
   for (const char* library : {"libbasrelief_cv.so", "file=libopencv_core"})
     EXPECT_NE(adaptive.find(library), std::string::npos) << library;
-  // A solid's base: the constrained Delaunay triangulation of an outline on the pixel lattice,
-  // whose cocircular corners CGAL decides exactly, with GMP.
-  const std::string solid = loaded("relief " + std::string(BASRELIEF_EXAMPLE) + " -o " +
-                                   dir.file("d.stl") + " --solid -q");
-  EXPECT_NE(solid.find("file=libgmp"), std::string::npos);
   // Rendering: Embree; an EXR depth image: the OpenEXR module, and OpenEXR with it.
   br::write_mesh(dir.file("ball.obj"), br::uv_sphere(16, 8));
   const std::string render = loaded("render " + dir.file("ball.obj") + " -o " + dir.file("n.png") +

@@ -1,10 +1,9 @@
-// Embree, FFTW, CHOLMOD, AMD, libtiff and GMP loaded on their first call instead of at start-up.
+// Embree, FFTW, CHOLMOD, AMD and libtiff loaded on their first call instead of at start-up.
 //
 // Why: each is used by a few stages most runs never reach (Embree: render and schuller2014;
 // CHOLMOD: schuller2014; FFTW: the DCT preconditioner; AMD, opened with the first adaptive mesh's
 // or small grid's LDL^T, not by --version or a full-resolution grid; libtiff and its seven codec
-// libraries: TIFF files only; GMP: CGAL's exact predicates, when the filtered ones cannot decide),
-// yet as NEEDED libraries the
+// libraries: TIFF files only), yet as NEEDED libraries the
 // dynamic loader maps and relocates them (and CHOLMOD's METIS, LAPACK and gfortran) before `main`
 // in every run: 3.2 M of the 21 M instructions of `basrelief --version` (callgrind, an empty
 // program linked with and without them). glibc has no lazy loading of NEEDED libraries, so the
@@ -31,7 +30,6 @@
 #include <cholmod.h>
 #include <embree3/rtcore.h>
 #include <fftw3.h>
-#include <gmp.h>
 #include <tiffio.h>
 #pragma GCC visibility pop
 
@@ -76,11 +74,6 @@ Function* symbol(void* library, const char* soname, const char* name) {
   X(TIFFOpenOptionsSetErrorHandlerExtR) X(TIFFOpenOptionsSetMaxSingleMemAlloc)            \
   X(TIFFOpenOptionsSetWarningHandlerExtR) X(TIFFReadEncodedStrip) X(TIFFReadEncodedTile)  \
   X(TIFFTileSize64) X(TIFFWriteDirectory) X(TIFFWriteEncodedStrip)
-// The GMP functions CGAL's number types call out of line (gmp.h's macros name them __gmp*).
-#define BASRELIEF_GMP_FUNCTIONS(X)                                                        \
-  X(__gmpn_add_n) X(__gmpn_com) X(__gmpn_copyi) X(__gmpn_mul) X(__gmpn_sub_n)             \
-  X(__gmpq_add) X(__gmpq_clear) X(__gmpq_cmp) X(__gmpq_div) X(__gmpq_get_d) X(__gmpq_init) \
-  X(__gmpq_mul) X(__gmpq_set_d) X(__gmpq_sub) X(__gmpz_init_set) X(__gmpz_set) X(__gmpz_sub)
 // clang-format on
 
 // One library: a struct of its function pointers, and `loader()`, which opens the library and
@@ -111,9 +104,6 @@ BASRELIEF_LIBRARY(amd, Amd, BASRELIEF_AMD_SONAME, "order the sparse system (AMD)
                   BASRELIEF_AMD_FUNCTIONS)
 BASRELIEF_LIBRARY(tiff, Tiff, BASRELIEF_TIFF_SONAME, "read or write TIFF (libtiff)",
                   BASRELIEF_TIFF_FUNCTIONS)
-BASRELIEF_LIBRARY(gmp, Gmp, BASRELIEF_GMP_SONAME, "decide a geometric predicate exactly (GMP)",
-                  BASRELIEF_GMP_FUNCTIONS)
-
 }  // namespace
 }  // namespace basrelief::detail
 
@@ -121,7 +111,6 @@ using basrelief::detail::amd;
 using basrelief::detail::cholmod;
 using basrelief::detail::embree;
 using basrelief::detail::fftw;
-using basrelief::detail::gmp;
 using basrelief::detail::tiff;
 
 #pragma GCC visibility push(hidden)
@@ -250,30 +239,6 @@ int TIFFWriteDirectory(TIFF* tif) { return tiff().TIFFWriteDirectory(tif); }
 tmsize_t TIFFWriteEncodedStrip(TIFF* tif, uint32_t strip, void* data, tmsize_t size) {
   return tiff().TIFFWriteEncodedStrip(tif, strip, data, size);
 }
-
-mp_limb_t __gmpn_add_n(mp_ptr r, mp_srcptr a, mp_srcptr b, mp_size_t n) {
-  return gmp().__gmpn_add_n(r, a, b, n);
-}
-void __gmpn_com(mp_ptr r, mp_srcptr a, mp_size_t n) { gmp().__gmpn_com(r, a, n); }
-void __gmpn_copyi(mp_ptr r, mp_srcptr a, mp_size_t n) { gmp().__gmpn_copyi(r, a, n); }
-mp_limb_t __gmpn_mul(mp_ptr r, mp_srcptr a, mp_size_t na, mp_srcptr b, mp_size_t nb) {
-  return gmp().__gmpn_mul(r, a, na, b, nb);
-}
-mp_limb_t __gmpn_sub_n(mp_ptr r, mp_srcptr a, mp_srcptr b, mp_size_t n) {
-  return gmp().__gmpn_sub_n(r, a, b, n);
-}
-void __gmpq_add(mpq_ptr r, mpq_srcptr a, mpq_srcptr b) { gmp().__gmpq_add(r, a, b); }
-void __gmpq_clear(mpq_ptr q) { gmp().__gmpq_clear(q); }
-int __gmpq_cmp(mpq_srcptr a, mpq_srcptr b) { return gmp().__gmpq_cmp(a, b); }
-void __gmpq_div(mpq_ptr r, mpq_srcptr a, mpq_srcptr b) { gmp().__gmpq_div(r, a, b); }
-double __gmpq_get_d(mpq_srcptr q) { return gmp().__gmpq_get_d(q); }
-void __gmpq_init(mpq_ptr q) { gmp().__gmpq_init(q); }
-void __gmpq_mul(mpq_ptr r, mpq_srcptr a, mpq_srcptr b) { gmp().__gmpq_mul(r, a, b); }
-void __gmpq_set_d(mpq_ptr q, double d) { gmp().__gmpq_set_d(q, d); }
-void __gmpq_sub(mpq_ptr r, mpq_srcptr a, mpq_srcptr b) { gmp().__gmpq_sub(r, a, b); }
-void __gmpz_init_set(mpz_ptr r, mpz_srcptr a) { gmp().__gmpz_init_set(r, a); }
-void __gmpz_set(mpz_ptr r, mpz_srcptr a) { gmp().__gmpz_set(r, a); }
-void __gmpz_sub(mpz_ptr r, mpz_srcptr a, mpz_srcptr b) { gmp().__gmpz_sub(r, a, b); }
 
 }  // extern "C"
 #pragma GCC visibility pop
