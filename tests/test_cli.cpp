@@ -568,9 +568,9 @@ TEST(Cli, LoadsTheLibrariesOfFewStagesOnlyWhenTheyRun) {
     return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
   };
   const std::vector<std::string> deferred = {
-      "file=libembree3", "file=libfftw3",       "file=libcholmod",     "file=lib3MF",
-      "file=libOpenEXR", "libbasrelief_exr.so", "file=libopencv_core", "libbasrelief_cv.so",
-      "file=libtiff"};
+      "file=libembree3",     "file=libfftw3",      "file=libcholmod",
+      "file=lib3MF",         "file=libOpenEXR",    "libbasrelief_exr.so",
+      "file=libopencv_core", "libbasrelief_cv.so", "file=libtiff"};
   const std::string relief =
       loaded("relief " + std::string(BASRELIEF_EXAMPLE) + " -o " + dir.file("a.stl") + " -q");
   ASSERT_NE(relief.find("file=libpng16"), std::string::npos) << "LD_DEBUG said nothing";
