@@ -67,7 +67,10 @@ inline bool allocator_is_glibcs() {
 // - Where a 4 KiB fault costs 11-15 us (Firecracker with PVM, 2026-12-14, session 8), huge pages
 //   halve large runs, cold (6 s idle before each) as well as back to back: the 1024 px armadillo
 //   full-resolution 0.53-0.98 s -> 0.29-0.44 s, the 4096 px one 9.6-12.2 s -> 6.2-7.4 s (3 cold
-//   runs each); a 64 x 64 relief is the same (19.1 ms).
+//   runs each); a 64 x 64 relief 20.5-23.1 ms -> 17.0-21.9 ms (back to back, 2026-12-14,
+//   session 9), once its first blocks got huge pages too (prepare_heap); `--version` the same.
+//   The first touch of a huge page costs 0.13 ms here, and 2.6-3.5 ms one time in three or
+//   four; 512 first touches of 4 KiB pages cost 5.8 ms.
 // - Where a 4 KiB fault costs about 0.4 us (65 ms for 150 MB), the balloon driver reports free
 //   2 MiB blocks to the host, and the first touch of a reported block waits for the host (about
 //   6 ms per huge page: 0.9 s for 150 MB). Memory freed less than about 2 s earlier is not
@@ -83,6 +86,10 @@ inline bool huge_pages_pay() {
   return small_page_fault_seconds() > 3e-6;
 }
 
+// prepare_heap's never-touched block below the first huge page (a variable, so that the compiler
+// does not elide a block nothing reads).
+inline void* heap_padding = nullptr;
+
 inline void prepare_heap() {
   // Every block comes from the heap and stays there when freed (-1: no limit; INT_MAX would send
   // blocks of 2 GiB or more to mappings of their own, and trim a free top that large).
@@ -90,19 +97,33 @@ inline void prepare_heap() {
   mallopt(M_TRIM_THRESHOLD, -1);
   if (!huge_pages_pay()) return;
   // Address space only, until touched: half the memory, up to 8 GiB (an 8192 px error-mode run
-  // peaks at 6 GB); where the system refuses that much, no huge pages. The first 16 MiB keep
-  // 4 KiB pages: the first touch of a huge page costs 1-3 ms here, which small runs (`--version`
-  // and a 64 x 64 relief use 0.1 and 1.7 MB of heap) would pay for nothing.
+  // peaks at 6 GB); where the system refuses that much, no huge pages.
   const long page = ::sysconf(_SC_PAGESIZE);
   const std::size_t memory = static_cast<std::size_t>(std::max(0L, ::sysconf(_SC_PHYS_PAGES))) *
                              static_cast<std::size_t>(page);
   const std::size_t reserve = std::min(memory / 2, std::size_t{8} << 30);
-  constexpr std::size_t kSmallPages = std::size_t{16} << 20;
-  if (reserve <= 2 * kSmallPages) return;
+  constexpr std::uintptr_t kHugePage = std::uintptr_t{2} << 20;
+  if (reserve <= 8 * kHugePage) return;
   void* block = std::malloc(reserve);
   if (!block) return;
+  // The kernel backs with a huge page only a whole aligned 2 MiB of which nothing is touched yet,
+  // so what follows should start on such a boundary: a never-touched block (kept for the life of
+  // the process) fills the heap up to it. Without it, the first 0-2 MiB of what follows (the heap's
+  // start is random) would take 4 KiB faults: all of a 64 x 64 relief's 1.7 MB in most runs,
+  // about 300 faults at 11-15 us.
+  // glibc's chunk of a request n is (n + 23) rounded down to 16 bytes, after a 16-byte header, so
+  // a request of gap - 16 ends exactly on the boundary.
+  const auto at = reinterpret_cast<std::uintptr_t>(block);
+  std::uintptr_t boundary = (at + kHugePage - 1) & ~(kHugePage - 1);
+  if (boundary - at < 32) boundary += kHugePage;
+  std::free(block);
+  heap_padding = std::malloc(boundary - at - 16);
+  block = std::malloc(reserve);
+  if (!block) return;
+  // Advise from the block's first page in case the padding came from elsewhere (a free block of
+  // that size): then only the advice's first 2 MiB lose huge pages.
   const auto mask = ~(static_cast<std::uintptr_t>(page) - 1);
-  const auto begin = (reinterpret_cast<std::uintptr_t>(block) + kSmallPages) & mask;
+  const auto begin = (reinterpret_cast<std::uintptr_t>(block) + page - 1) & mask;
   const auto end = (reinterpret_cast<std::uintptr_t>(block) + reserve) & mask;
   ::madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
   std::free(block);  // stays in the heap (no trimming), advised, for what follows

@@ -47,30 +47,31 @@ Mapping mapping_of(const void* address) {
 
 bool advised(const Mapping& m) { return m.flags.find(" hg ") != std::string::npos; }
 
-// prepare_heap with BASRELIEF_HUGEPAGES set to `choice`, then the mapping 48 MiB into a new
-// 64 MiB block (past the heap's first 16 MiB, which keep small pages).
-Mapping middle_of_a_block_after(const char* choice) {
+// prepare_heap with BASRELIEF_HUGEPAGES set to `choice`, then the mapping that holds the first
+// byte of the next 1 MiB block, the kind of block a small run allocates first.
+Mapping first_block_after(const char* choice) {
   ::setenv("BASRELIEF_HUGEPAGES", choice, 1);
   basrelief::cli::prepare_heap();
-  char* block = static_cast<char*>(std::malloc(std::size_t{64} << 20));
+  char* block = static_cast<char*>(std::malloc(std::size_t{1} << 20));
   if (!block) return {};
-  const Mapping middle = mapping_of(block + (std::size_t{48} << 20));
+  const Mapping first = mapping_of(block);
   std::free(block);
-  return middle;
+  return first;
 }
 
 }  // namespace
 
-TEST(Heap, HugePagesAdviseTheHeapPastItsFirst16MiBAndLargeFreedBlocksStay) {
+// Regression: the heap's first 16 MiB after the set-up kept 4 KiB pages, and a 64 x 64 relief,
+// all of whose 1.7 MB lay there, paid about 300 faults at 11-15 us each.
+TEST(Heap, HugePagesAdviseTheHeapFromItsFirstBlockOnAndLargeFreedBlocksStay) {
   if (!basrelief::cli::allocator_is_glibcs()) GTEST_SKIP() << "malloc is not glibc's here";
-  const Mapping middle = middle_of_a_block_after("1");
-  EXPECT_TRUE(middle.heap);
-  EXPECT_TRUE(advised(middle)) << middle.flags;
-  // The heap's first pages (where the test's own small blocks live) are not advised.
-  const Mapping first = mapping_of(nullptr);
-  EXPECT_TRUE(first.heap);
-  EXPECT_FALSE(advised(first)) << first.flags;
-  EXPECT_GE(first.bytes, std::uintptr_t{16} << 20);
+  const Mapping first_block = first_block_after("1");
+  EXPECT_TRUE(first_block.heap);
+  EXPECT_TRUE(advised(first_block)) << first_block.flags;
+  // The heap's first pages (where the test's own earlier blocks live) are not advised.
+  const Mapping start = mapping_of(nullptr);
+  EXPECT_TRUE(start.heap);
+  EXPECT_FALSE(advised(start)) << start.flags;
   // Regression: with glibc's limits at INT_MAX, a block of 2 GiB or more was a mapping of its own,
   // and freeing one trimmed the heap, huge-page advice and all. (Address space only: untouched.)
   void* const end = ::sbrk(0);
@@ -83,9 +84,15 @@ TEST(Heap, HugePagesAdviseTheHeapPastItsFirst16MiBAndLargeFreedBlocksStay) {
 
 TEST(Heap, HugePagesCanBeTurnedOff) {
   if (!basrelief::cli::allocator_is_glibcs()) GTEST_SKIP() << "malloc is not glibc's here";
-  const Mapping middle = middle_of_a_block_after("0");
-  EXPECT_TRUE(middle.heap);
-  EXPECT_FALSE(advised(middle)) << middle.flags;
+  // In a fresh process ("threadsafe" runs the test binary again): advice given by an earlier
+  // test in this process would stay, in a forked child too.
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  EXPECT_EXIT(
+      {
+        const Mapping first_block = first_block_after("0");
+        std::_Exit(first_block.heap && !advised(first_block) ? 0 : 1);
+      },
+      ::testing::ExitedWithCode(0), "");
 }
 
 TEST(Heap, AFaultIsTimed) {
