@@ -6,7 +6,9 @@
 // The parent never calls the library itself: OpenMP's and Embree's thread pools do not survive
 // a fork, and anything the parent allocated would count in every child's peak memory. So inputs
 // are prepared in children too (run_in_child), and the parent only forks, reads and prints.
+#include <fcntl.h>
 #include <malloc.h>
+#include <spawn.h>
 #include <sys/mman.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -273,15 +275,18 @@ inline ProcessRun run_process(const std::vector<std::string>& argv) {
   for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
   args.push_back(nullptr);
   std::fflush(nullptr);
+  posix_spawn_file_actions_t quiet;
+  posix_spawn_file_actions_init(&quiet);
+  posix_spawn_file_actions_addopen(&quiet, STDOUT_FILENO, "/dev/null", O_WRONLY, 0);
+  posix_spawn_file_actions_addopen(&quiet, STDERR_FILENO, "/dev/null", O_WRONLY, 0);
+  // posix_spawn (vfork-like), not fork: a forked child first copies the bench's page tables, a
+  // cost the command does not have when a shell starts it.
   const auto start = Clock::now();
-  const pid_t pid = ::fork();
-  if (pid < 0) throw std::system_error(errno, std::generic_category(), "fork");
-  if (pid == 0) {
-    if (!std::freopen("/dev/null", "w", stdout) || !std::freopen("/dev/null", "w", stderr))
-      ::_exit(126);
-    ::execv(args[0], args.data());
-    ::_exit(127);
-  }
+  pid_t pid = 0;
+  const int spawned = ::posix_spawn(&pid, args[0], &quiet, nullptr, args.data(), environ);
+  posix_spawn_file_actions_destroy(&quiet);
+  if (spawned != 0)
+    throw std::system_error(spawned, std::generic_category(), "posix_spawn " + argv.front());
   int status = 0;
   rusage usage{};
   while (::wait4(pid, &status, 0, &usage) < 0 && errno == EINTR) {
@@ -292,6 +297,8 @@ inline ProcessRun run_process(const std::vector<std::string>& argv) {
     throw std::runtime_error("'" + argv.front() + "' " + exit_text(status));
   run.cpu = static_cast<double>(usage.ru_utime.tv_sec + usage.ru_stime.tv_sec) +
             1e-6 * static_cast<double>(usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
+  // Linux counts into it the peak of what the child was before its exec (here the bench, 4 MB
+  // when the start-up rows run): a bound from above for the smallest commands.
   run.peak_kb = usage.ru_maxrss;
   return run;
 }
