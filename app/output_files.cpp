@@ -14,6 +14,7 @@
 #include <sstream>
 #include <string_view>
 
+#include "basrelief/export.h"
 #include "basrelief/types.h"
 
 namespace basrelief::cli {
@@ -179,13 +180,14 @@ void OutputFiles::commit() {
   for (std::size_t i = 0; i < outputs_.size(); ++i) {
     Output& o = outputs_[i];
     if (!o.staged || o.to_stdout) continue;
-    fs::rename(o.staging, o.target, ec);
-    if (ec) {
+    try {
+      replace_file(o.staging, o.target);
+    } catch (const IOError&) {  // "cannot write '<target>': <why>"
       for (std::size_t j = i; j < outputs_.size(); ++j)
         if (outputs_[j].staged && !outputs_[j].to_stdout) fs::remove(outputs_[j].staging, ec);
       committed_ = true;
       unregister_all();
-      throw IOError("cannot write the " + o.what + " '" + o.target + "': " + ec.message());
+      throw;
     }
     o.staged = false;
   }

@@ -5,7 +5,9 @@
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <opencv2/imgcodecs.hpp>
 #include <set>
 #include <sstream>
@@ -510,4 +512,48 @@ TEST(Export, StlOfManyRoundsEqualsTheRecordByRecordFormat) {
   }
   ASSERT_EQ(written.str().size(), 84u + 50u * nf);
   EXPECT_TRUE(written.str() == expected);
+}
+
+namespace {
+std::string contents(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+void put_file(const std::string& path, const std::string& text) {
+  std::ofstream(path, std::ios::binary) << text;
+}
+int files_in(const std::string& folder) {
+  int n = 0;
+  for ([[maybe_unused]] const auto& entry : std::filesystem::directory_iterator(folder)) ++n;
+  return n;
+}
+}  // namespace
+
+// replace_file exchanges the new file with an existing one and unlinks the old: the target holds
+// the new bytes, and neither the old file nor the temporary name is left.
+TEST(Export, ReplacingAFileLeavesTheNewOneAndNothingElse) {
+  TempDir dir;
+  put_file(dir.file("out.stl"), "old contents, longer than the new");
+  put_file(dir.file(".out.stl.part"), "new");
+  br::replace_file(dir.file(".out.stl.part"), dir.file("out.stl"));
+  EXPECT_EQ(contents(dir.file("out.stl")), "new");
+  EXPECT_FALSE(std::filesystem::exists(dir.file(".out.stl.part")));
+  EXPECT_EQ(files_in(dir.path().string()), 1);
+  // No file there yet: a rename.
+  put_file(dir.file(".b.part"), "b");
+  br::replace_file(dir.file(".b.part"), dir.file("b.stl"));
+  EXPECT_EQ(contents(dir.file("b.stl")), "b");
+  EXPECT_EQ(files_in(dir.path().string()), 2);
+}
+
+// A folder in the way is not exchanged (the file would take its place): an error, and both stay.
+TEST(Export, ReplacingAFolderIsAnErrorThatLeavesBoth) {
+  TempDir dir;
+  std::filesystem::create_directory(dir.file("out.stl"));
+  put_file(dir.file("out.stl/inside"), "kept");
+  put_file(dir.file(".out.stl.part"), "new");
+  EXPECT_THROW(br::replace_file(dir.file(".out.stl.part"), dir.file("out.stl")), br::IOError);
+  EXPECT_TRUE(std::filesystem::is_directory(dir.file("out.stl")));
+  EXPECT_EQ(contents(dir.file("out.stl/inside")), "kept");
+  EXPECT_EQ(contents(dir.file(".out.stl.part")), "new");
 }

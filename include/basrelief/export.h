@@ -17,6 +17,14 @@
 
 namespace basrelief {
 
+/// Moves the finished file `from` onto `to` in one step: a reader of `to` sees the old file or
+/// the new one, never neither. A regular file at `to` is exchanged with `from` (renameat2's
+/// RENAME_EXCHANGE) and then unlinked: a plain rename over it makes ext4 write the new file's data
+/// out before the rename returns (its auto_da_alloc), which cost a 1.4 GB STL 1.5-5 s (4096 px,
+/// full resolution). The data reaches the disk later, as the system flushes (nothing is synced).
+/// \throw IOError when `from` cannot be moved there (`to` a folder, another file system...).
+void replace_file(const std::string& from, const std::string& to);
+
 /// Output units. Zero means "leave as is".
 struct OutputScale {
   /// Rescale z so the highest point is at this height (in mm when width_mm is set, else pixels).
