@@ -38,6 +38,10 @@ find_package(PNG REQUIRED)
 # EXR is read and written with OpenEXR itself: OpenCV refuses EXR unless an environment variable
 # is set, which a library must not do.
 find_package(OpenEXR 3 REQUIRED CONFIG)
+# CGAL's exact fallback with Boost.Multiprecision (headers) instead of GMP: basrelief only uses
+# the kernel with exact predicates and inexact constructions, whose exact path runs in the rare
+# near-degenerate cases, and GMP would be one more shared library loaded by every run.
+set(CGAL_DISABLE_GMP ON)
 find_package(CGAL REQUIRED)
 find_package(assimp REQUIRED)  # tests and bench_read only: the reference the mesh readers are checked against
 find_package(embree 3 REQUIRED)

@@ -586,6 +586,12 @@ TEST(Cli, LoadsTheLibrariesOfFewStagesOnlyWhenTheyRun) {
                                       dir.file("c.stl") + " --mesh adaptive -q");
   for (const char* library : {"libbasrelief_cv.so", "file=libopencv_core"})
     EXPECT_NE(adaptive.find(library), std::string::npos) << library;
+  // CGAL's Delaunay triangulation (adaptive) and constrained one (a solid) without GMP: CGAL's
+  // exact fallback is Boost.Multiprecision's (CMakeLists.txt).
+  const std::string solid = loaded("relief " + std::string(BASRELIEF_EXAMPLE) + " -o " +
+                                   dir.file("s.stl") + " --mesh adaptive --solid --base 1 -q");
+  for (const std::string* run : {&relief, &adaptive, &solid})
+    EXPECT_EQ(run->find("file=libgmp"), std::string::npos);
   // Rendering: Embree; an EXR depth image: the OpenEXR module, and OpenEXR with it.
   br::write_mesh(dir.file("ball.obj"), br::uv_sphere(16, 8));
   const std::string render = loaded("render " + dir.file("ball.obj") + " -o " + dir.file("n.png") +
