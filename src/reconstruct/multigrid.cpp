@@ -233,6 +233,15 @@ CsrOwned galerkin(const CsrRows& a, const Interpolation& p, const Interpolation&
   // Parallel by the work (the fine nonzeros), not the coarse rows: the second level's product
   // (21.7k coarse rows at 1024 px, under kParallelMin) took 16 ms on one thread.
   const bool parallel = blocks > 1 && a.start[a.rows] >= 4 * kParallelMin;
+  // Each block's room is made here, by the calling thread: made by the worker that runs the block
+  // (which depends on timing), it came from that worker's arena or from the main heap, and the
+  // holes left after the copy below differed from run to run (the 4096 px full grid peaked at
+  // 1.57-1.90 GB on two threads, 1.56 GB on one).
+  for (int block = 0; block < blocks; ++block) {
+    const int rows = std::min(nc, (block + 1) * kRowBlock) - block * kRowBlock;
+    block_columns[block].reserve(static_cast<std::size_t>(rows) * 9);
+    block_values[block].reserve(static_cast<std::size_t>(rows) * 9);
+  }
 #pragma omp parallel if (parallel)
   {
     std::vector<double> acc;  // made when first needed
@@ -242,8 +251,6 @@ CsrOwned galerkin(const CsrRows& a, const Interpolation& p, const Interpolation&
       std::vector<int>& inner = block_columns[block];
       std::vector<double>& values = block_values[block];
       const int first = block * kRowBlock, last = std::min(nc, first + kRowBlock);
-      inner.reserve(static_cast<std::size_t>(last - first) * 9);
-      values.reserve(static_cast<std::size_t>(last - first) * 9);
       for (int row = first; row < last; ++row) {
         if (memo && is_standard(row)) {
           const std::size_t at = inner.size();
