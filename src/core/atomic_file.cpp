@@ -9,7 +9,6 @@
 #include <algorithm>
 #include <atomic>
 #include <cctype>
-#include <cerrno>
 #include <filesystem>
 #include <fstream>
 
@@ -26,28 +25,6 @@ std::string lower_extension(const std::string& path) {
                  [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   return ext;
 }
-
-}  // namespace basrelief::detail
-
-namespace basrelief {
-
-void replace_file(const std::string& from, const std::string& to) {
-  // Only over a regular file: exchanged with a folder, `from` would take the folder's place.
-  struct stat existing {};
-  if (::lstat(to.c_str(), &existing) == 0 && S_ISREG(existing.st_mode) &&
-      ::renameat2(AT_FDCWD, from.c_str(), AT_FDCWD, to.c_str(), RENAME_EXCHANGE) == 0) {
-    ::unlink(from.c_str());  // the old file, now under the temporary name
-    return;
-  }
-  // No file there, or a file system without the exchange (EINVAL): a rename as before.
-  std::error_code ec;
-  std::filesystem::rename(from, to, ec);
-  if (ec) throw IOError("cannot write '" + to + "': " + ec.message());
-}
-
-}  // namespace basrelief
-
-namespace basrelief::detail {
 
 void write_file_atomically(const std::string& path,
                            const std::function<void(std::ostream&)>& write) {
@@ -78,3 +55,21 @@ void write_file_atomically(const std::string& path,
 }
 
 }  // namespace basrelief::detail
+
+namespace basrelief {
+
+void replace_file(const std::string& from, const std::string& to) {
+  // Only over a regular file: exchanged with a folder, `from` would take the folder's place.
+  struct stat existing {};
+  if (::lstat(to.c_str(), &existing) == 0 && S_ISREG(existing.st_mode) &&
+      ::renameat2(AT_FDCWD, from.c_str(), AT_FDCWD, to.c_str(), RENAME_EXCHANGE) == 0) {
+    ::unlink(from.c_str());  // the old file, now under the temporary name
+    return;
+  }
+  // No file there, or a file system without the exchange (EINVAL): a rename as before.
+  std::error_code ec;
+  std::filesystem::rename(from, to, ec);
+  if (ec) throw IOError("cannot write '" + to + "': " + ec.message());
+}
+
+}  // namespace basrelief
