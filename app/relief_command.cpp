@@ -322,6 +322,8 @@ br::ReliefOptions relief_options(const ReliefCommand& cmd) {
                         (cmd.compare_full || (!cmd.report.empty() && !cmd.no_compare_full));
   o.keep_density = !cmd.save_density.empty();
   o.measure_appearance = !cmd.report.empty();
+  // Only the heightmap and the triangulation picture are made from the planar mesh.
+  o.keep_planar_mesh = !cmd.heightmap.empty() || !cmd.save_triangulation.empty();
   br::apply_front_end_defaults(o, output_units(cmd) == "mm");
   return o;
 }

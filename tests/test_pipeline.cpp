@@ -84,6 +84,35 @@ TEST(Pipeline, FullResolutionHeightsAreTheMeshRoutesBitForBit) {
   }
 }
 
+// keep_planar_mesh = false gives the planar mesh's arrays to the relief: the relief and every
+// figure must be those of a run that keeps it (the object facets are counted on the planar mesh,
+// so before it is given away), and the planar mesh is left empty, as documented.
+TEST(Pipeline, GivingThePlanarMeshAwayChangesNothingElse) {
+  for (br::MeshMode mode : {br::MeshMode::Full, br::MeshMode::Error, br::MeshMode::Adaptive})
+    for (bool solid : {false, true}) {
+      br::ReliefOptions options;
+      options.mesh = mode;
+      options.cutout = !solid;
+      options.solid = solid;
+      if (mode == br::MeshMode::Error) options.triangles = 3000;
+      options.levels = {br::DensityLevel{0.5, ""}};
+      const br::ReliefResult kept = br::make_relief(medallion(), options);
+      options.keep_planar_mesh = false;
+      const br::ReliefResult given = br::make_relief(medallion(), options);
+      const br::ReliefLevel &a = kept.levels.at(0), &b = given.levels.at(0);
+      EXPECT_TRUE(a.relief.vertices == b.relief.vertices);
+      EXPECT_TRUE(a.relief.triangles == b.relief.triangles);
+      EXPECT_TRUE(a.heights == b.heights);
+      EXPECT_GT(a.stats.object_facets, 0u);
+      EXPECT_EQ(a.stats.object_facets, b.stats.object_facets);
+      EXPECT_EQ(a.stats.object_facet_ratio, b.stats.object_facet_ratio);
+      EXPECT_EQ(static_cast<std::size_t>(a.planar.triangles.rows()), a.stats.facets);
+      EXPECT_EQ(b.planar.vertices.rows(), 0);
+      EXPECT_EQ(b.planar.triangles.rows(), 0);
+      EXPECT_TRUE(b.planar.fixed.empty());
+    }
+}
+
 TEST(Pipeline, PeakMemoryEstimateIsLinearAndGrowsWithTheObject) {
   for (br::MeshMode mode : {br::MeshMode::Full, br::MeshMode::Error, br::MeshMode::Adaptive}) {
     br::ReliefOptions options;

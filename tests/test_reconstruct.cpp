@@ -572,6 +572,33 @@ TEST(Reconstruct, GridSolveFallsBackToTheMeshForOtherSolvers) {
   EXPECT_THROW(br::reconstruct_grid_heights(empty, params), br::InvalidInputError);
 }
 
+// normals_read is the caller's moment to free the normals (the pipeline does, before the
+// multigrid's set-up): it must come once, on both routes, and nothing may read the normals after
+// it. The callback turns every normal sideways; read afterwards, they would change the heights.
+TEST(Reconstruct, GridSolveReadsNoNormalAfterSayingSo) {
+  for (br::SolverKind solver : {br::SolverKind::Multigrid, br::SolverKind::Direct})
+    for (bool cutout : {false, true}) {
+      const br::NormalImage original =
+          br::render_analytic_normals(br::medallion_scene(), 120, 111);
+      br::ReliefParams params;
+      params.solver = solver;
+      br::GridMeshOptions grid;
+      grid.cutout = cutout;
+      const Eigen::VectorXd expected = br::reconstruct_grid_heights(original, params, grid);
+      br::NormalImage image = original;
+      int calls = 0;
+      const Eigen::VectorXd heights =
+          br::reconstruct_grid_heights(image, params, grid, nullptr, {}, [&] {
+            ++calls;
+            std::fill(image.normals.begin(), image.normals.end(),
+                      Eigen::Vector3f(0.6f, 0.0f, 0.8f));
+          });
+      EXPECT_EQ(calls, 1);
+      EXPECT_TRUE(heights == expected) << "solver " << static_cast<int>(solver) << " cutout "
+                                       << cutout;
+    }
+}
+
 // The adaptive mesh of a real render at the pipeline's defaults (k = 5/9): the algebraic
 // multigrid CG that Auto picks on large adaptive meshes must give the direct solve's heights
 // within 1e-9 of their range (it replaced the LDL^T there; issue 14).

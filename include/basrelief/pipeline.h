@@ -135,6 +135,12 @@ struct ReliefOptions {
   /// State each level's appearance error (ReliefLevel::appearance): about a tenth of a run's CPU
   /// time, so on request (the CLI asks with --report).
   bool measure_appearance = false;
+  /// Keep each level's planar mesh (ReliefLevel::planar) beside its relief. False gives the planar
+  /// mesh's arrays to the relief as it is made and leaves ReliefLevel::planar empty, for callers
+  /// that use only the relief: then nothing is drawn or rasterised from the planar mesh
+  /// (write_heightmap of the level, the triangulation picture). A full-resolution relief is then
+  /// held once instead of twice: 24 bytes a pixel less at the output's peak.
+  bool keep_planar_mesh = true;
 
   /// Called from the long stages (stage name, fraction done in [0, 1]); may be empty. Called on
   /// the thread that called make_relief.

@@ -4,6 +4,7 @@
 /// mesh whose facets follow their target normals, pulled toward delta with strength beta, with
 /// background vertices held at 0. The whole method is one sparse linear least-squares solve.
 
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -144,16 +145,22 @@ Eigen::VectorXd reconstruct_heights(const PlanarMesh& mesh, const ReliefParams& 
 /// from the facets around its pixel) and in linear time, rows in parallel. Multigrid CG (what
 /// SolverKind::Auto picks on large grids); other solvers and small systems go through the mesh.
 /// Returns width * height heights by pixel index (row-major from the top row), 0 on background.
-/// `progress` hears ("solve", fraction) as in BlendingSolver::solve.
+/// `progress` hears ("solve", fraction) as in BlendingSolver::solve. `normals_read`, when given,
+/// is called once image.normals has been read for the last time, before the multigrid's set-up
+/// (the solve's peak): a caller that owns the normals can free them there (image.foreground is
+/// read to the end).
 /// \throw InvalidInputError for an image smaller than 2 x 2, without foreground, with normals of
 /// the wrong size, or for max_slope <= 0 or beta < 0; SolverError as BlendingSolver::solve.
 Eigen::VectorXd reconstruct_grid_heights(const NormalImage& image, const ReliefParams& params,
                                          const GridMeshOptions& grid = {},
                                          SolveReport* report = nullptr,
-                                         const ProgressCallback& progress = {});
+                                         const ProgressCallback& progress = {},
+                                         const std::function<void()>& normals_read = {});
 
 /// The relief mesh: the planar mesh's vertices lifted to `heights`, same triangles.
 ReliefMesh lift(const PlanarMesh& mesh, const Eigen::VectorXd& heights);
+/// The same, taking the mesh's triangles instead of copying them (and freeing the rest of it).
+ReliefMesh lift(PlanarMesh&& mesh, const Eigen::VectorXd& heights);
 
 /// The energy of Eq. 5 (or the gradient energy) of given heights, for tests and diagnostics.
 double blending_energy(const PlanarMesh& mesh, const ReliefParams& params,

@@ -202,11 +202,13 @@ Eigen::VectorXd solve_heights(BlendingSolver& solver, const PlanarMesh& planar,
 
 // The full-resolution solve, from the image without the grid mesh (reconstruct_grid_heights:
 // the same heights, in a third of the memory). Heights by pixel index.
+// `normals_read`: called once the solve no longer reads the normals.
 Eigen::VectorXd solve_full_resolution(const NormalImage& image, const ReliefOptions& options,
-                                      const GridMeshOptions& grid, ReliefLevel& level) {
+                                      const GridMeshOptions& grid, ReliefLevel& level,
+                                      const std::function<void()>& normals_read = {}) {
   Stage solve(options, "solve");
-  Eigen::VectorXd heights =
-      reconstruct_grid_heights(image, options.params, grid, &level.solve, options.progress);
+  Eigen::VectorXd heights = reconstruct_grid_heights(image, options.params, grid, &level.solve,
+                                                     options.progress, normals_read);
   solve.done();
   return heights;
 }
@@ -339,7 +341,9 @@ void check_written_relief(const ReliefMesh& relief, const ReliefOptions& options
 void finish_level(const NormalImage& image, const ReliefOptions& options,
                   const GridFacetCount& full_count, const std::vector<double>* full_heights,
                   ReliefLevel& level) {
-  ReliefMesh relief = lift(level.planar, level.heights);
+  const std::size_t object_facets = count_object_facets(level.planar);
+  ReliefMesh relief = options.keep_planar_mesh ? lift(level.planar, level.heights)
+                                               : lift(std::move(level.planar), level.heights);
   if (options.measure_appearance) {
     const auto appearance_start = Clock::now();
     level.appearance = appearance_error(relief, image, AppearanceOptions{.keep_field = false});
@@ -365,7 +369,7 @@ void finish_level(const NormalImage& image, const ReliefOptions& options,
   MeshStats& stats = level.stats;
   stats.vertices = static_cast<std::size_t>(relief.vertices.rows());
   stats.facets = static_cast<std::size_t>(relief.triangles.rows());
-  stats.object_facets = count_object_facets(level.planar);
+  stats.object_facets = object_facets;
   stats.full_facets = full_count.facets;
   stats.full_object_facets = full_count.object_facets;
   stats.facet_ratio = static_cast<double>(stats.facets) / static_cast<double>(full_count.facets);
@@ -629,9 +633,12 @@ ReliefResult relief_of_normals(const NormalImage& image, const ReliefOptions& op
     ReliefLevel level;
     // Solved before the mesh is built, so that the two are never held at once.
     const GridMeshOptions grid = grid_options(options, options.cutout);
-    Eigen::VectorXd pixel_heights = solve_full_resolution(image, options, grid, level);
-    if (spent_normals && !options.measure_appearance)
-      std::vector<Eigen::Vector3f>().swap(*spent_normals);
+    // Given away, the normals are freed before the multigrid's set-up, the solve's peak, which
+    // they would raise by 12 bytes a pixel.
+    Eigen::VectorXd pixel_heights = solve_full_resolution(image, options, grid, level, [&] {
+      if (spent_normals && !options.measure_appearance)
+        std::vector<Eigen::Vector3f>().swap(*spent_normals);
+    });
     Stage mesh(options, "mesh");
     GridMeshOptions without_normals = grid;
     without_normals.normals = false;  // the image's own: a fifth of the result's memory

@@ -15,7 +15,11 @@ Eigen::VectorXd conjugate_gradients(const CsrRows& a, const Preconditioner& prec
   report.iterations = 0;
   report.relative_residual = 0;
   if (b_norm == 0) return x;
-  Eigen::VectorXd r = std::move(b), z, p, q(r.size());
+  // z and q share one vector: A p is dead once the residual is updated, before the next
+  // preconditioning writes z, and z is dead once p is updated, before the next product. One
+  // vector of the unknowns' size less (42 MB at 4096 px), the same operations.
+  Eigen::VectorXd r = std::move(b), p, zq(r.size());
+  Eigen::VectorXd &z = zq, &q = zq;
   if (start) {
     x = *start;
     multiply(a, x.data(), q.data());

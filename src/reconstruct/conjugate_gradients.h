@@ -16,6 +16,8 @@ namespace basrelief::detail {
 /// route picks LDL^T).
 inline constexpr int kDirectBelow = 20000;
 
+/// z = M r. z comes in holding other values (it is also CG's A p): a preconditioner must not read
+/// them.
 using Preconditioner = std::function<void(const Eigen::VectorXd& r, Eigen::VectorXd& z)>;
 
 /// x with |A x - b| < tolerance |b| from x = 0, or from *start when given (no iteration when

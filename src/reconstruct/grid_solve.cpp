@@ -201,7 +201,8 @@ struct Stencils {
 
 Eigen::VectorXd reconstruct_grid_heights(const NormalImage& image, const ReliefParams& params,
                                          const GridMeshOptions& options, SolveReport* report,
-                                         const ProgressCallback& progress) {
+                                         const ProgressCallback& progress,
+                                         const std::function<void()>& normals_read) {
   const int w = image.width, h = image.height;
   if (w < 2 || h < 2) throw InvalidInputError("the image must be at least 2 x 2 pixels");
   if (image.normals.size() != image.pixel_count() || image.foreground.size() != image.pixel_count())
@@ -255,7 +256,11 @@ Eigen::VectorXd reconstruct_grid_heights(const NormalImage& image, const ReliefP
   const bool multigrid =
       lattice && (params.solver == SolverKind::Multigrid ||
                   (params.solver == SolverKind::Auto && n >= detail::kDirectBelow));
-  if (!multigrid) return through_mesh(image, params, options, report);
+  if (!multigrid) {
+    Eigen::VectorXd heights = through_mesh(image, params, options, report);
+    if (normals_read) normals_read();
+    return heights;
+  }
 
   // Rows. A row's entry (i, j) sums K over the facets holding both pixels, in facet order, and
   // its diagonal sums over every facet around i: the values depend on which facets exist (the
@@ -296,17 +301,8 @@ Eigen::VectorXd reconstruct_grid_heights(const NormalImage& image, const ReliefP
   figures.assemble_seconds = seconds_since(t);
   const bool gauge_free = params.beta == 0 && n == vertices;
 
-  t = Clock::now();
-  std::vector<int> site(static_cast<std::size_t>(n));
-  for (int i = 0; i < n; ++i) {
-    const int r = stencils.by_width(a.free_to_vertex[i]), c = a.free_to_vertex[i] - r * w;
-    site[static_cast<std::size_t>(i)] = (r1 - r) * lattice_w + (c - c0);
-  }
-  const detail::CsrRows view{n, n, a.row_start.data(), a.columns.data(), a.values.data()};
-  const detail::MultigridPreconditioner preconditioner(view, site, lattice_w, lattice_h);
-  std::vector<int>().swap(site);
-  figures.factor_seconds = seconds_since(t);
-
+  // The right-hand side before the multigrid's set-up, the solve's peak: the normals and the
+  // pixels' numbering are read for the last time here, and the caller can free the normals.
   t = Clock::now();
   Eigen::VectorXd b(n);
   const bool shift = params.beta != 0 && params.delta != 0;
@@ -357,7 +353,22 @@ Eigen::VectorXd reconstruct_grid_heights(const NormalImage& image, const ReliefP
     }
   }
   if (gauge_free) b.array() -= b.mean();
-  std::vector<int>().swap(a.vertex_to_free);  // not needed while CG runs
+  std::vector<int>().swap(a.vertex_to_free);
+  const double rhs_seconds = seconds_since(t);
+  if (normals_read) normals_read();
+
+  t = Clock::now();
+  std::vector<int> site(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    const int r = stencils.by_width(a.free_to_vertex[i]), c = a.free_to_vertex[i] - r * w;
+    site[static_cast<std::size_t>(i)] = (r1 - r) * lattice_w + (c - c0);
+  }
+  const detail::CsrRows view{n, n, a.row_start.data(), a.columns.data(), a.values.data()};
+  const detail::MultigridPreconditioner preconditioner(view, site, lattice_w, lattice_h);
+  std::vector<int>().swap(site);
+  figures.factor_seconds = seconds_since(t);
+
+  t = Clock::now();
   Eigen::VectorXd x = detail::conjugate_gradients(
       view,
       [&](const Eigen::VectorXd& r, Eigen::VectorXd& z) {
@@ -369,7 +380,7 @@ Eigen::VectorXd reconstruct_grid_heights(const NormalImage& image, const ReliefP
   if (gauge_free) x.array() -= x.minCoeff();
   Eigen::VectorXd heights = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(pixels));
   for (int i = 0; i < n; ++i) heights[a.free_to_vertex[i]] = x[i];
-  figures.solve_seconds = seconds_since(t);
+  figures.solve_seconds = rhs_seconds + seconds_since(t);
   if (report) *report = figures;
   return heights;
 }

@@ -154,6 +154,21 @@ ReliefMesh lift(const PlanarMesh& mesh, const Eigen::VectorXd& heights) {
   return relief;
 }
 
+ReliefMesh lift(PlanarMesh&& mesh, const Eigen::VectorXd& heights) {
+  if (heights.size() != mesh.vertices.rows())
+    throw InvalidInputError("heights do not match the mesh's vertices");
+  PlanarMesh taken = std::move(mesh);
+  mesh = PlanarMesh();  // a moved-from mesh is empty, as the caller is told
+  taken.normals = Points3();
+  std::vector<std::uint8_t>().swap(taken.fixed);
+  ReliefMesh relief;
+  relief.vertices.resize(taken.vertices.rows(), 3);
+  relief.vertices.leftCols<2>() = taken.vertices;
+  relief.vertices.col(2) = heights;
+  relief.triangles = std::move(taken.triangles);
+  return relief;
+}
+
 double blending_energy(const PlanarMesh& mesh, const ReliefParams& params,
                        const Eigen::VectorXd& heights) {
   // Written from the definitions (METHOD.md), independently of the assembly, so tests can check
