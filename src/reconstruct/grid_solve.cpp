@@ -11,6 +11,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
+#include <iterator>
 
 #include "basrelief/reconstruct.h"
 #include "basrelief/sampling.h"
@@ -280,18 +282,23 @@ Eigen::VectorXd reconstruct_grid_heights(const NormalImage& image, const ReliefP
     a.row_start[i + 1] = size;
   }
   for (int i = 0; i < n; ++i) a.row_start[i + 1] += a.row_start[i];
-  a.columns.resize(static_cast<std::size_t>(a.row_start[n]));
-  a.values.resize(a.columns.size());
+  // Each value is entry e of a class's stencil: stored as the code 7 * class + e (CsrRows).
+  std::vector<double> table(std::size(stencils.classes) * 7, 0.0);
+  for (std::size_t k = 0; k < std::size(stencils.classes); ++k)
+    std::copy_n(stencils.classes[k].value, 7, table.begin() + static_cast<std::ptrdiff_t>(7 * k));
+  std::vector<std::uint8_t> codes(static_cast<std::size_t>(a.row_start[n]));
+  a.columns.resize(codes.size());
 #pragma omp parallel for schedule(static)
   for (int i = 0; i < n; ++i) {
     const int u = a.free_to_vertex[i];
     const Stencil& st = stencils.of(u);
+    const int first_code = 7 * static_cast<int>(&st - stencils.classes);
     std::size_t at = static_cast<std::size_t>(a.row_start[i]);
     for (int e = 0; e < st.size; ++e) {
       const int v = u + st.offset[e];
       if (!fg[v]) continue;
       a.columns[at] = a.vertex_to_free[v];  // increasing with v: the row stays sorted
-      a.values[at++] = st.value[e];
+      codes[at++] = static_cast<std::uint8_t>(first_code + e);
     }
   }
   SolveReport figures;
@@ -363,7 +370,9 @@ Eigen::VectorXd reconstruct_grid_heights(const NormalImage& image, const ReliefP
     const int r = stencils.by_width(a.free_to_vertex[i]), c = a.free_to_vertex[i] - r * w;
     site[static_cast<std::size_t>(i)] = (r1 - r) * lattice_w + (c - c0);
   }
-  const detail::CsrRows view{n, n, a.row_start.data(), a.columns.data(), a.values.data()};
+  detail::CsrRows view{n, n, a.row_start.data(), a.columns.data()};
+  view.codes = codes.data();
+  view.table = table.data();
   const detail::MultigridPreconditioner preconditioner(view, site, lattice_w, lattice_h);
   std::vector<int>().swap(site);
   figures.factor_seconds = seconds_since(t);

@@ -11,12 +11,14 @@
 namespace basrelief::detail {
 
 void multiply(const CsrRows& a, const double* x, double* y) {
+  with_values(a, [&](auto values) {
 #pragma omp parallel for schedule(static) if (a.rows >= kParallelMin)
-  for (int i = 0; i < a.rows; ++i) {
-    double s = 0;
-    for (int k = a.start[i]; k < a.start[i + 1]; ++k) s += a.values[k] * x[a.columns[k]];
-    y[i] = s;
-  }
+    for (int i = 0; i < a.rows; ++i) {
+      double s = 0;
+      for (int k = a.start[i]; k < a.start[i + 1]; ++k) s += values[k] * x[a.columns[k]];
+      y[i] = s;
+    }
+  });
 }
 
 namespace {
@@ -140,7 +142,7 @@ std::vector<std::uint8_t> standard_rows(const CsrRows& a, const std::vector<int>
   std::vector<std::uint64_t> bits(static_cast<std::size_t>(size));
   for (int e = 0; e < size; ++e) {
     offset[e] = site[a.columns[a.start[ref] + e]] - site[ref];
-    bits[e] = std::bit_cast<std::uint64_t>(a.values[a.start[ref] + e]);
+    bits[e] = std::bit_cast<std::uint64_t>(a.value(a.start[ref] + e));
   }
 #pragma omp parallel for schedule(static) if (a.rows >= kParallelMin)
   for (int i = 0; i < a.rows; ++i) {
@@ -149,7 +151,7 @@ std::vector<std::uint8_t> standard_rows(const CsrRows& a, const std::vector<int>
     for (int e = 0; e < size && same; ++e) {
       const int k = a.start[i] + e;
       same = site[a.columns[k]] - site[i] == offset[e] &&
-             std::bit_cast<std::uint64_t>(a.values[k]) == bits[e];
+             std::bit_cast<std::uint64_t>(a.value(k)) == bits[e];
     }
     standard[i] = same ? 1 : 0;
   }
@@ -198,7 +200,7 @@ CsrOwned galerkin(const CsrRows& a, const Interpolation& p, const Interpolation&
       const double wi = pt.values[e];
       for (int f = a.start[i]; f < a.start[i + 1]; ++f) {
         const int j = a.columns[f];
-        const double v = wi * a.values[f];
+        const double v = wi * a.value(f);
         for (int g = p.start[j]; g < p.start[j + 1]; ++g) {
           const int col = p.columns[g];
           if (mark[col] != row) {
@@ -292,7 +294,7 @@ std::vector<double> inverse_diagonal(const CsrRows& a) {
     const int* first = a.columns + a.start[i];
     const int* last = a.columns + a.start[i + 1];
     const int* at = std::lower_bound(first, last, i);
-    const double diagonal = at != last && *at == i ? a.values[at - a.columns] : 0.0;
+    const double diagonal = at != last && *at == i ? a.value(at - a.columns) : 0.0;
     d[i] = diagonal > 0 ? 1.0 / diagonal : 0.0;
   }
   return d;
@@ -300,46 +302,52 @@ std::vector<double> inverse_diagonal(const CsrRows& a) {
 
 // One Gauss-Seidel sweep on a x = b, forward or backward. Sequential by nature: the smoother's
 // order is what makes the V-cycle symmetric, and a coloured one would change every result.
-void gauss_seidel(const CsrRows& a, const std::vector<double>& inv_diag, const Eigen::VectorXd& b,
-                  Eigen::VectorXd& x, bool forward) {
+template <class Values>
+void gauss_seidel(const CsrRows& a, Values values, const std::vector<double>& inv_diag,
+                  const Eigen::VectorXd& b, Eigen::VectorXd& x, bool forward) {
   const int n = a.rows;
   for (int k = 0; k < n; ++k) {
     const int i = forward ? k : n - 1 - k;
     double s = b[i];
     const int first = a.start[i], size = a.start[i + 1] - first;
     const int* c = a.columns + first;
-    const double* v = a.values + first;
+    const auto v = [&](int e) { return values[first + e]; };
     // The lattice's full rows (7 entries on the finest level, 9 on the coarser ones) with the
     // diagonal in the middle, unrolled: the same subtractions in the same order, without the
     // loop's test of every column (a tenth of the sweeps' time at 1024 px, perf).
     if (size == 7 && c[3] == i) {
-      s -= v[0] * x[c[0]];
-      s -= v[1] * x[c[1]];
-      s -= v[2] * x[c[2]];
-      s -= v[4] * x[c[4]];
-      s -= v[5] * x[c[5]];
-      s -= v[6] * x[c[6]];
+      s -= v(0) * x[c[0]];
+      s -= v(1) * x[c[1]];
+      s -= v(2) * x[c[2]];
+      s -= v(4) * x[c[4]];
+      s -= v(5) * x[c[5]];
+      s -= v(6) * x[c[6]];
     } else if (size == 9 && c[4] == i) {
-      s -= v[0] * x[c[0]];
-      s -= v[1] * x[c[1]];
-      s -= v[2] * x[c[2]];
-      s -= v[3] * x[c[3]];
-      s -= v[5] * x[c[5]];
-      s -= v[6] * x[c[6]];
-      s -= v[7] * x[c[7]];
-      s -= v[8] * x[c[8]];
+      s -= v(0) * x[c[0]];
+      s -= v(1) * x[c[1]];
+      s -= v(2) * x[c[2]];
+      s -= v(3) * x[c[3]];
+      s -= v(5) * x[c[5]];
+      s -= v(6) * x[c[6]];
+      s -= v(7) * x[c[7]];
+      s -= v(8) * x[c[8]];
     } else {
       for (int e = 0; e < size; ++e)
-        if (c[e] != i) s -= v[e] * x[c[e]];
+        if (c[e] != i) s -= v(e) * x[c[e]];
     }
     x[i] = s * inv_diag[i];
   }
+}
+void gauss_seidel(const CsrRows& a, const std::vector<double>& inv_diag, const Eigen::VectorXd& b,
+                  Eigen::VectorXd& x, bool forward) {
+  with_values(a, [&](auto values) { gauss_seidel(a, values, inv_diag, b, x, forward); });
 }
 
 // The forward sweep from x = 0: the columns after i still hold 0, and subtracting a_ij * 0
 // leaves s as it is (but for the sign of a zero s, which no non-zero result depends on), so each
 // row stops at its diagonal. Half the terms of a V-cycle's first sweep, and x needs no zeroing.
-void gauss_seidel_from_zero(const CsrRows& a, const std::vector<double>& inv_diag,
+template <class Values>
+void gauss_seidel_from_zero(const CsrRows& a, Values values, const std::vector<double>& inv_diag,
                             const Eigen::VectorXd& b, Eigen::VectorXd& x) {
   const int n = a.rows;
   x.resize(n);
@@ -347,21 +355,25 @@ void gauss_seidel_from_zero(const CsrRows& a, const std::vector<double>& inv_dia
     double s = b[i];
     const int first = a.start[i], size = a.start[i + 1] - first;
     const int* c = a.columns + first;
-    const double* v = a.values + first;
+    const auto v = [&](int e) { return values[first + e]; };
     if (size == 7 && c[3] == i) {
-      s -= v[0] * x[c[0]];
-      s -= v[1] * x[c[1]];
-      s -= v[2] * x[c[2]];
+      s -= v(0) * x[c[0]];
+      s -= v(1) * x[c[1]];
+      s -= v(2) * x[c[2]];
     } else if (size == 9 && c[4] == i) {
-      s -= v[0] * x[c[0]];
-      s -= v[1] * x[c[1]];
-      s -= v[2] * x[c[2]];
-      s -= v[3] * x[c[3]];
+      s -= v(0) * x[c[0]];
+      s -= v(1) * x[c[1]];
+      s -= v(2) * x[c[2]];
+      s -= v(3) * x[c[3]];
     } else {
-      for (int e = 0; e < size && c[e] < i; ++e) s -= v[e] * x[c[e]];
+      for (int e = 0; e < size && c[e] < i; ++e) s -= v(e) * x[c[e]];
     }
     x[i] = s * inv_diag[i];
   }
+}
+void gauss_seidel_from_zero(const CsrRows& a, const std::vector<double>& inv_diag,
+                            const Eigen::VectorXd& b, Eigen::VectorXd& x) {
+  with_values(a, [&](auto values) { gauss_seidel_from_zero(a, values, inv_diag, b, x); });
 }
 
 Eigen::SparseMatrix<double> to_eigen(const CsrRows& a) {
@@ -369,7 +381,7 @@ Eigen::SparseMatrix<double> to_eigen(const CsrRows& a) {
   m.resizeNonZeros(a.start[a.rows]);
   std::copy(a.start, a.start + a.rows + 1, m.outerIndexPtr());
   std::copy(a.columns, a.columns + a.start[a.rows], m.innerIndexPtr());
-  std::copy(a.values, a.values + a.start[a.rows], m.valuePtr());
+  for (int k = 0; k < a.start[a.rows]; ++k) m.valuePtr()[k] = a.value(k);
   return m;
 }
 
@@ -395,12 +407,14 @@ struct MultigridPreconditioner::Impl {
     const double* xs = solution.data();
     double* residual = level.residual.data();
     const CsrRows a = level.a;
+    with_values(a, [&](auto values) {
 #pragma omp parallel for schedule(static) if (n >= kParallelMin)
-    for (int i = 0; i < n; ++i) {
-      double s = 0;  // (A x)_i summed as multiply() sums it, then subtracted: b - A x
-      for (int k = a.start[i]; k < a.start[i + 1]; ++k) s += a.values[k] * xs[a.columns[k]];
-      residual[i] = b[i] - s;
-    }
+      for (int i = 0; i < n; ++i) {
+        double s = 0;  // (A x)_i summed as multiply() sums it, then subtracted: b - A x
+        for (int k = a.start[i]; k < a.start[i + 1]; ++k) s += values[k] * xs[a.columns[k]];
+        residual[i] = b[i] - s;
+      }
+    });
     coarse.b.resize(coarse.a.rows);
     const Interpolation& pt = level.restriction;
     double* coarse_b = coarse.b.data();

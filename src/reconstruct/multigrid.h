@@ -15,18 +15,43 @@
 // copy: at full resolution it is the largest array of the solve), coarse levels and P are owned.
 
 #include <Eigen/Core>
+#include <cstddef>
+#include <cstdint>
 #include <memory>
 #include <vector>
 
 namespace basrelief::detail {
 
-/// Compressed rows, columns sorted within each row; borrowed arrays.
+/// Compressed rows, columns sorted within each row; borrowed arrays. Entry k's value is
+/// values[k], or table[codes[k]] when codes is set: the pixel grid's finest matrix has at most 63
+/// distinct values (the seven entries of nine border classes), so one byte names each, an eighth
+/// of the bytes of the solve's largest array (257 MB less at 4096 px) and of the smoother's reads.
 struct CsrRows {
   int rows = 0, cols = 0;
-  const int* start = nullptr;      // rows + 1
-  const int* columns = nullptr;    // start[rows]
-  const double* values = nullptr;  // start[rows]
+  const int* start = nullptr;           // rows + 1
+  const int* columns = nullptr;         // start[rows]
+  const double* values = nullptr;       // start[rows], or null with codes
+  const std::uint8_t* codes = nullptr;  // start[rows]
+  const double* table = nullptr;        // the values codes name
+  [[nodiscard]] double value(std::ptrdiff_t k) const { return codes ? table[codes[k]] : values[k]; }
 };
+
+/// The two ways of storing values, as arrays (v[k]): the hot loops are compiled for each
+/// (with_values) instead of testing codes at every entry.
+struct PlainValues {
+  const double* values;
+  double operator[](std::ptrdiff_t k) const { return values[k]; }
+};
+struct CodedValues {
+  const std::uint8_t* codes;
+  const double* table;
+  double operator[](std::ptrdiff_t k) const { return table[codes[k]]; }
+};
+template <class F>
+decltype(auto) with_values(const CsrRows& a, F&& f) {
+  if (a.codes) return f(CodedValues{a.codes, a.table});
+  return f(PlainValues{a.values});
+}
 
 /// Compressed rows, owned. Value float for the interpolation, whose weights (1, 1/2, 1/4) are
 /// exact in single precision: half the bytes, the same products.
