@@ -575,16 +575,19 @@ std::size_t estimate_peak_bytes(int width, int height, const ReliefOptions& opti
   if (object > pixels) throw InvalidInputError("more object pixels than pixels");
   // Bytes per pixel and per object pixel (an unknown of the full-resolution system), from what
   // each stage holds (measured with heaptrack on the armadillo at 1024 px: see the commit).
-  // The full-resolution solve: the image (12), the pixel-to-unknown map (4); per unknown the
-  // matrix (7 entries of 12 bytes and the row starts), the multigrid hierarchy (about 130: P,
-  // P^T, the coarse operators), CG's five vectors and the unknown's pixel and area (about 55).
-  const double solve = 16 * pixels + 272 * object;
-  // The image, the grid mesh without normals (41), the heights (8) and the relief (48); a solid
-  // adds its copy of the relief and the walls.
+  // The full-resolution solve: the image (12, unless given away), the pixel-to-unknown map (4);
+  // per unknown the matrix (7 entries of 5 bytes, coded, and the row starts), the multigrid
+  // hierarchy (about 130: P, P^T, the coarse operators), CG's four vectors and the unknown's
+  // pixel and area (about 47).
+  const double solve = 16 * pixels + 215 * object;
+  // The image (12), the heights (8) and the relief (48), with the grid mesh without normals (41)
+  // when it is kept, else its vertices while the relief is made (16); a solid adds its copy of
+  // the relief and the walls.
   // With measure_appearance (the CLI's --report) the metric's per-pixel fields come on top of
   // the result (measured +41 B/px at 4096 px).
   const double appearance = options.measure_appearance ? 48 * pixels : 0.0;
-  const double full_result = (109 + (options.solid ? 60 : 0)) * pixels + appearance;
+  const double full_result =
+      ((options.keep_planar_mesh ? 109 : 84) + (options.solid ? 60 : 0)) * pixels + appearance;
   // Error mode after the solve: the image, the heights twice (the solve's and the metrics'
   // reference) and the error mesher's per-pixel state.
   const double error_mesh = (12 + 16 + 40) * pixels + appearance;
