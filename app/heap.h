@@ -16,8 +16,6 @@
 #include <cstdint>
 #include <cstdlib>
 #include <string_view>
-#include <system_error>
-#include <thread>
 
 namespace basrelief::cli {
 
@@ -91,8 +89,6 @@ inline bool huge_pages_pay() {
 // prepare_heap's never-touched block below the first huge page (a variable, so that the compiler
 // does not elide a block nothing reads).
 inline void* heap_padding = nullptr;
-// prepare_heap's advised reserve, which stays in the heap (no trimming): prefault_heap's range.
-inline std::uintptr_t heap_reserve_begin = 0, heap_reserve_end = 0;
 
 inline void prepare_heap() {
   // Every block comes from the heap and stays there when freed (-1: no limit; INT_MAX would send
@@ -131,32 +127,6 @@ inline void prepare_heap() {
   const auto end = (reinterpret_cast<std::uintptr_t>(block) + reserve) & mask;
   ::madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
   std::free(block);  // stays in the heap (no trimming), advised, for what follows
-  heap_reserve_begin = begin;
-  heap_reserve_end = end;
-}
-
-// Touches the first `bytes` of prepare_heap's reserve from a thread of its own, ahead of the run
-// that will use them. Where huge pages pay, the first touch of fresh memory is most of what a
-// large run has to wait for beyond its arithmetic (36% of the 4096 px full-resolution run's
-// samples in clear_page, perf), and the serial parts of the stages leave the second core idle.
-// Measured with the 4096 px armadillo, full resolution, between the bench's other runs
-// (2026-12-14, session 10): 1.1 GB touched ahead, 3.24-3.73 s against 3.79-4.65 s without.
-// Each 4 KiB page gets an atomic add of 0: the page is backed and what it holds does not change,
-// whatever the run stores there meanwhile (the run's stores and the atomic read-modify-write are
-// ordered by the cache's coherence, and no byte outside the process's own heap is touched).
-// The thread is detached: it ends with its range or with the process.
-inline void prefault_heap(std::size_t bytes) {
-  if (heap_reserve_end == 0 || bytes == 0) return;
-  const std::uintptr_t begin = heap_reserve_begin;
-  const std::uintptr_t end = begin + std::min(bytes, heap_reserve_end - begin);
-  try {
-    std::thread([begin, end] {
-      for (std::uintptr_t at = begin; at < end; at += 4096)
-        __atomic_fetch_add(reinterpret_cast<unsigned char*>(at), 0, __ATOMIC_RELAXED);
-    }).detach();
-  } catch (const std::system_error&) {
-    // No thread to spare: the run touches its memory itself, as without.
-  }
 }
 
 // The studio's heap: a server that runs for hours while sessions of hundreds of megabytes come

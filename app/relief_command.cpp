@@ -18,7 +18,6 @@
 #include "basrelief/render.h"
 #include "basrelief/report.h"
 #include "cli.h"
-#include "heap.h"
 #include "output_files.h"
 
 namespace basrelief::cli {
@@ -115,36 +114,21 @@ std::string gigabytes(std::size_t bytes) {
 }
 
 // Refuses, before the relief is built, an image whose relief would not fit: the library's
-// estimate against --max-memory or the memory available now. Returns the estimate.
-std::size_t require_memory(const ReliefCommand& cmd, const br::ReliefOptions& options, int width,
-                           int height, const std::vector<std::uint8_t>& foreground) {
+// estimate against --max-memory or the memory available now.
+void require_memory(const ReliefCommand& cmd, const br::ReliefOptions& options, int width,
+                    int height, const std::vector<std::uint8_t>& foreground) {
+  const std::size_t have =
+      cmd.max_memory.empty() ? available_memory() : parse_bytes(cmd.max_memory);
+  if (have == 0) return;  // unknown: nothing to compare with
   const auto object =
       static_cast<std::size_t>(std::count(foreground.begin(), foreground.end(), std::uint8_t{1}));
   const std::size_t need = br::estimate_peak_bytes(width, height, options, object);
-  const std::size_t have =
-      cmd.max_memory.empty() ? available_memory() : parse_bytes(cmd.max_memory);
-  if (have == 0) return need;  // unknown: nothing to compare with
   if (need > have)
     throw br::InvalidInputError(
         "the relief of this " + std::to_string(width) + " x " + std::to_string(height) +
             " image needs about " + gigabytes(need) + " of memory, more than the " +
             gigabytes(have) + (cmd.max_memory.empty() ? " available" : " allowed"),
         "max_memory");
-  return need;
-}
-
-// A large run's heap touched ahead (cli::prefault_heap), on a second core when the run may use
-// one. Three quarters of the estimate: for full-resolution and error-driven meshes it lies within
-// 30% of the heap measured (4096 px full: 1.42 GB estimated, 1.06 GB of heap), and touching more
-// than the run uses would only raise its peak. Not for adaptive meshes, whose estimate is a loose
-// bound (100 bytes a pixel, 37 measured at 4096 px), nor for small runs, whose memory is mostly
-// the libraries' and the heap a previous run freed.
-void touch_heap_ahead(const br::ReliefOptions& options, std::size_t estimate) {
-  constexpr std::size_t kLargeRun = std::size_t{256} << 20;
-  if (options.mesh == br::MeshMode::Adaptive || estimate < kLargeRun ||
-      omp_get_max_threads() < 2)
-    return;
-  cli::prefault_heap(estimate / 4 * 3);
 }
 
 std::vector<std::string> split_list(const std::string& text) {
@@ -579,11 +563,10 @@ int run_relief(const ReliefCommand& cmd) {
   // A model for schuller2014 goes to the library whole (its image is rendered there): no image
   // to estimate from here.
   if (!input.is_model && input.is_depth)
-    touch_heap_ahead(options, require_memory(cmd, options, input.depth.width,
-                                             input.depth.height, input.depth.foreground));
+    require_memory(cmd, options, input.depth.width, input.depth.height, input.depth.foreground);
   else if (!input.is_model)
-    touch_heap_ahead(options, require_memory(cmd, options, input.normals.width,
-                                             input.normals.height, input.normals.foreground));
+    require_memory(cmd, options, input.normals.width, input.normals.height,
+                   input.normals.foreground);
   for (const std::string& note : input.notes) progress.note(note);
   if (!cmd.width_mm && output_units(cmd) == "mm")
     progress.note("units: mm, " + number(br::kDefaultWidthMm) + " mm wide (" +

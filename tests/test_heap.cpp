@@ -1,18 +1,13 @@
 // The command's heap (app/heap.h): huge pages where they are asked for, and freed memory that
 // stays in the heap, whatever its size.
 #include <gtest/gtest.h>
-#include <sys/mman.h>
 #include <unistd.h>
 
-#include <chrono>
 #include <cstdint>
-#include <cstring>
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
 #include <string>
-#include <thread>
-#include <vector>
 
 #include "heap.h"
 
@@ -104,44 +99,4 @@ TEST(Heap, AFaultIsTimed) {
   const double seconds = basrelief::cli::small_page_fault_seconds();
   EXPECT_GT(seconds, 0.0);
   EXPECT_LT(seconds, 0.01);
-}
-
-// prefault_heap backs the reserve ahead of the run from a thread of its own, and must not change
-// a byte: the run writes there meanwhile. A block's first half is rewritten while the thread
-// runs, its second half never touched by the test: afterwards the first half holds the last
-// pattern, the second half zeros, and every page of it is resident.
-TEST(Heap, MemoryTouchedAheadIsBackedAndUnchanged) {
-  if (!basrelief::cli::allocator_is_glibcs()) GTEST_SKIP() << "malloc is not glibc's here";
-  GTEST_FLAG_SET(death_test_style, "threadsafe");
-  EXPECT_EXIT(
-      {
-        ::setenv("BASRELIEF_HUGEPAGES", "1", 1);
-        basrelief::cli::prepare_heap();
-        if (basrelief::cli::heap_reserve_end == 0) std::_Exit(2);
-        constexpr std::size_t kHalf = std::size_t{32} << 20;
-        auto* block = static_cast<unsigned char*>(std::malloc(2 * kHalf));
-        const auto at = reinterpret_cast<std::uintptr_t>(block);
-        if (!block || at < basrelief::cli::heap_reserve_begin) std::_Exit(3);
-        std::memset(block, 0x5a, kHalf);
-        basrelief::cli::prefault_heap(at + 2 * kHalf - basrelief::cli::heap_reserve_begin);
-        for (int round = 0; round < 8; ++round)
-          std::memset(block, round % 2 ? 0x5a : 0xa5, kHalf);  // ends with 0x5a
-        const long page = ::sysconf(_SC_PAGESIZE);
-        const auto first = (at + kHalf + page - 1) & ~static_cast<std::uintptr_t>(page - 1);
-        const auto last = (at + 2 * kHalf) & ~static_cast<std::uintptr_t>(page - 1);
-        std::vector<unsigned char> resident((last - first) / page);
-        bool backed = false;
-        for (int wait = 0; wait < 2000 && !backed; ++wait) {
-          if (::mincore(reinterpret_cast<void*>(first), last - first, resident.data()) != 0)
-            std::_Exit(4);
-          backed = true;
-          for (unsigned char r : resident) backed = backed && (r & 1);
-          if (!backed) std::this_thread::sleep_for(std::chrono::milliseconds(10));
-        }
-        if (!backed) std::_Exit(5);
-        for (std::size_t i = 0; i < kHalf; ++i)
-          if (block[i] != 0x5a || block[kHalf + i] != 0) std::_Exit(6);
-        std::_Exit(0);
-      },
-      ::testing::ExitedWithCode(0), "");
 }
