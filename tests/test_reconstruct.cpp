@@ -578,8 +578,7 @@ TEST(Reconstruct, GridSolveFallsBackToTheMeshForOtherSolvers) {
 TEST(Reconstruct, GridSolveReadsNoNormalAfterSayingSo) {
   for (br::SolverKind solver : {br::SolverKind::Multigrid, br::SolverKind::Direct})
     for (bool cutout : {false, true}) {
-      const br::NormalImage original =
-          br::render_analytic_normals(br::medallion_scene(), 120, 111);
+      const br::NormalImage original = br::render_analytic_normals(br::medallion_scene(), 120, 111);
       br::ReliefParams params;
       params.solver = solver;
       br::GridMeshOptions grid;
@@ -594,8 +593,8 @@ TEST(Reconstruct, GridSolveReadsNoNormalAfterSayingSo) {
                       Eigen::Vector3f(0.6f, 0.0f, 0.8f));
           });
       EXPECT_EQ(calls, 1);
-      EXPECT_TRUE(heights == expected) << "solver " << static_cast<int>(solver) << " cutout "
-                                       << cutout;
+      EXPECT_TRUE(heights == expected)
+          << "solver " << static_cast<int>(solver) << " cutout " << cutout;
     }
 }
 
