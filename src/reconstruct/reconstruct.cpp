@@ -96,6 +96,15 @@ void require_slope_inputs(const NormalImage& image, double max_slope) {
     throw InvalidInputError("the normal image's normals do not match its size");
 }
 
+Points3 lifted_vertices(const Points2& vertices, const Eigen::VectorXd& heights) {
+  if (heights.size() != vertices.rows())
+    throw InvalidInputError("heights do not match the mesh's vertices");
+  Points3 lifted(vertices.rows(), 3);
+  lifted.leftCols<2>() = vertices;
+  lifted.col(2) = heights;
+  return lifted;
+}
+
 }  // namespace
 
 Points2 facet_target_slopes(const PlanarMesh& mesh, double max_slope) {
@@ -144,29 +153,17 @@ Eigen::VectorXd reconstruct_heights(const PlanarMesh& mesh, const ReliefParams& 
 }
 
 ReliefMesh lift(const PlanarMesh& mesh, const Eigen::VectorXd& heights) {
-  if (heights.size() != mesh.vertices.rows())
-    throw InvalidInputError("heights do not match the mesh's vertices");
-  ReliefMesh relief;
-  relief.vertices.resize(mesh.vertices.rows(), 3);
-  relief.vertices.leftCols<2>() = mesh.vertices;
-  relief.vertices.col(2) = heights;
-  relief.triangles = mesh.triangles;
-  return relief;
+  return {lifted_vertices(mesh.vertices, heights), mesh.triangles};
 }
 
 ReliefMesh lift(PlanarMesh&& mesh, const Eigen::VectorXd& heights) {
-  if (heights.size() != mesh.vertices.rows())
-    throw InvalidInputError("heights do not match the mesh's vertices");
   PlanarMesh taken = std::move(mesh);
   mesh = PlanarMesh();  // a moved-from mesh is empty, as the caller is told
   taken.normals = Points3();
   std::vector<std::uint8_t>().swap(taken.fixed);
-  ReliefMesh relief;
-  relief.vertices.resize(taken.vertices.rows(), 3);
-  relief.vertices.leftCols<2>() = taken.vertices;
-  relief.vertices.col(2) = heights;
-  relief.triangles = std::move(taken.triangles);
-  return relief;
+  Points3 vertices = lifted_vertices(taken.vertices, heights);
+  taken.vertices = Points2();
+  return {std::move(vertices), std::move(taken.triangles)};
 }
 
 double blending_energy(const PlanarMesh& mesh, const ReliefParams& params,
