@@ -129,6 +129,16 @@ inline void prepare_heap() {
   std::free(block);  // stays in the heap (no trimming), advised, for what follows
 }
 
+// Once the relief is made, before its files are written: the heap's free blocks go back to the
+// system. prepare_heap keeps freed memory for the run's own reuse, but nothing reuses it after the
+// solve, and a large mesh's page cache (1.4 GB for a 4096 px full-resolution STL) would otherwise
+// take fresh pages, whose first touch is what the heap's set-up avoids elsewhere. With the STL
+// writer's overlap, in rounds like bench_scale's (FFT, adaptive, full, error; 4 and 5 a variant,
+// 2026-12-14): the 4096 px full run's median 4.72 -> 4.07 s and 4.13 -> 3.89 s.
+inline void release_free_heap() {
+  if (allocator_is_glibcs()) ::malloc_trim(0);
+}
+
 // The studio's heap: a server that runs for hours while sessions of hundreds of megabytes come
 // and go must give their memory back. glibc raises its mmap threshold each time a large block is
 // freed, after which large arrays come from the heap and fragment it; a fixed threshold keeps

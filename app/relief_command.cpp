@@ -18,6 +18,7 @@
 #include "basrelief/render.h"
 #include "basrelief/report.h"
 #include "cli.h"
+#include "heap.h"
 #include "output_files.h"
 
 namespace basrelief::cli {
@@ -573,7 +574,7 @@ int run_relief(const ReliefCommand& cmd) {
                   (cmd.units.empty() ? "the default for " + format_name(mesh_format(cmd))
                                      : std::string("--units mm")) +
                   "; --width-mm sets the width, --units px keeps pixels)");
-  const br::ReliefResult result =
+  br::ReliefResult result =
       input.is_model   ? br::make_relief(input.model, render_options(cmd.view), options)
       : input.is_depth ? br::make_relief(input.depth, options)
       // Given away unless the triangulation picture draws over it: 12 bytes a pixel less at the
@@ -581,6 +582,13 @@ int run_relief(const ReliefCommand& cmd) {
       : cmd.save_triangulation.empty() ? br::make_relief(std::move(input.normals), options)
                                        : br::make_relief(input.normals, options);
   const int width = result.width, height = result.height;
+  // What the outputs below do not read goes back to the system before they are written, so that
+  // the page cache of a large mesh takes pages that are still backed instead of fresh ones: the
+  // heights (only the heightmap reads them; 115 MB at 4096 px) and the heap's free blocks (the
+  // solve's, 0.4 GB there).
+  if (cmd.heightmap.empty())
+    for (br::ReliefLevel& level : result.levels) level.heights = Eigen::VectorXd();
+  release_free_heap();
 
   if (!cmd.save_features.empty())
     files.write(cmd.save_features, [&](std::ostream& out) {

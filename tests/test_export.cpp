@@ -514,6 +514,38 @@ TEST(Export, StlOfManyRoundsEqualsTheRecordByRecordFormat) {
   EXPECT_TRUE(written.str() == expected);
 }
 
+// A stream that stops taking bytes part way (a full disk) while the next round is formatted:
+// the failure reaches the caller as an exception, whether the stream throws it or only sets its
+// state, and nothing is written after the failed block.
+TEST(Export, StlWriteThatFailsPartWayThrowsToTheCaller) {
+  br::ReliefMesh mesh;
+  const int nv = 100, nf = 600000;  // five rounds of eight chunks
+  mesh.vertices.resize(nv, 3);
+  for (int v = 0; v < nv; ++v) mesh.vertices.row(v) << v, v * 0.5, v % 7;
+  mesh.triangles.resize(nf, 3);
+  for (int f = 0; f < nf; ++f) mesh.triangles.row(f) << f % nv, (f + 1) % nv, (f + 2) % nv;
+  struct Full : std::streambuf {
+    std::size_t taken = 0, room = 10'000'000;
+    int_type overflow(int_type c) override {
+      if (taken >= room) return traits_type::eof();
+      ++taken;
+      return c;
+    }
+    std::streamsize xsputn(const char*, std::streamsize n) override {
+      if (taken + static_cast<std::size_t>(n) > room) return 0;
+      taken += static_cast<std::size_t>(n);
+      return n;
+    }
+  };
+  for (const bool throws : {false, true}) {
+    Full full;
+    std::ostream out(&full);
+    if (throws) out.exceptions(std::ios::badbit | std::ios::failbit);
+    EXPECT_ANY_THROW(br::write_mesh(out, mesh, br::MeshFormat::Stl)) << throws;
+    EXPECT_LE(full.taken, full.room);
+  }
+}
+
 namespace {
 std::string contents(const std::string& path) {
   std::ifstream in(path, std::ios::binary);

@@ -100,3 +100,36 @@ TEST(Heap, AFaultIsTimed) {
   EXPECT_GT(seconds, 0.0);
   EXPECT_LT(seconds, 0.01);
 }
+
+namespace {
+std::size_t resident_bytes() {
+  std::ifstream statm("/proc/self/statm");
+  std::size_t size = 0, resident = 0;
+  statm >> size >> resident;
+  return resident * static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
+}
+}  // namespace
+
+// Before the mesh is written, the heap's free blocks go back to the system (the file's page cache
+// takes them): a freed block that prepare_heap keeps in the heap is resident until then.
+TEST(Heap, FreeBlocksGoBackBeforeALargeWrite) {
+  if (!basrelief::cli::allocator_is_glibcs()) GTEST_SKIP() << "malloc is not glibc's here";
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  EXPECT_EXIT(
+      {
+        ::setenv("BASRELIEF_HUGEPAGES", "0", 1);
+        basrelief::cli::prepare_heap();
+        constexpr std::size_t kBytes = std::size_t{64} << 20;
+        char* block = static_cast<char*>(std::malloc(kBytes));
+        char* after = static_cast<char*>(std::malloc(4096));  // the block is not the heap's top
+        if (!block || !after) std::_Exit(2);
+        for (std::size_t i = 0; i < kBytes; i += 4096) block[i] = 1;
+        std::free(block);
+        const std::size_t kept = resident_bytes();
+        basrelief::cli::release_free_heap();
+        const std::size_t released = resident_bytes();
+        std::free(after);
+        std::_Exit(kept > released + (kBytes * 3) / 4 ? 0 : 1);
+      },
+      ::testing::ExitedWithCode(0), "");
+}

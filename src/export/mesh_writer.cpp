@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
+#include <exception>
 #include <ostream>
 
 #include "basrelief/export.h"
@@ -23,8 +24,9 @@ namespace {
 // Buffered binary output: streams of millions of small writes are slow through ostream::write.
 class ByteSink {
  public:
+  // No flush on destruction: the writer flushes when it is done, and a stream that throws would
+  // end the process from a destructor run while an exception unwinds.
   explicit ByteSink(std::ostream& out) : out_(out) { buffer_.reserve(kSize); }
-  ~ByteSink() { flush(); }
   template <class T>
   void put(const T& value) {
     const char* p = reinterpret_cast<const char*>(&value);
@@ -57,9 +59,11 @@ class ByteSink {
   std::size_t written_ = 0;
 };
 
-// One 50-byte STL record per triangle. Records are formatted in parallel, a round of chunks at a
-// time into buffers of their own, and written in order: the same bytes for any number of threads,
-// and never more than a round's buffers (6.5 MB) besides the mesh.
+// One 50-byte STL record per triangle. Chunks of records are formatted in parallel into buffers of
+// their own and written in order, a round of chunks at a time, while the next round is formatted:
+// the write (the kernel's copy into the page cache, 0.5-2 s of a 4096 px full-resolution run's
+// 1.4 GB on our VM) then hides the formatting instead of waiting for it. The same bytes for any
+// number of threads, and never more than two rounds' buffers (13 MB) besides the mesh.
 void write_stl(ByteSink& sink, const ReliefMesh& mesh) {
   char header[80] = {};
   std::strncpy(header, "binary STL written by basrelief", sizeof header - 1);
@@ -68,39 +72,58 @@ void write_stl(ByteSink& sink, const ReliefMesh& mesh) {
   sink.put(static_cast<std::uint32_t>(nf));
   constexpr std::size_t kRecord = 50;
   constexpr Eigen::Index kChunk = Eigen::Index{1} << 14;  // 0.8 MB of records
-  constexpr int kChunksPerRound = 8;
-  std::vector<std::vector<char>> buffers(kChunksPerRound);
-  for (Eigen::Index first = 0; first < nf; first += kChunk * kChunksPerRound) {
-    const int chunks = static_cast<int>(
-        std::min<Eigen::Index>(kChunksPerRound, (nf - first + kChunk - 1) / kChunk));
-#pragma omp parallel for schedule(dynamic, 1)
-    for (int chunk = 0; chunk < chunks; ++chunk) {
-      const Eigen::Index begin = first + chunk * kChunk, end = std::min(nf, begin + kChunk);
-      std::vector<char>& buffer = buffers[static_cast<std::size_t>(chunk)];
-      buffer.resize(static_cast<std::size_t>(end - begin) * kRecord);
-      char* out = buffer.data();
-      for (Eigen::Index f = begin; f < end; ++f) {
-        const Eigen::Vector3d a = mesh.vertices.row(mesh.triangles(f, 0));
-        const Eigen::Vector3d b = mesh.vertices.row(mesh.triangles(f, 1));
-        const Eigen::Vector3d c = mesh.vertices.row(mesh.triangles(f, 2));
-        Eigen::Vector3d n = (b - a).cross(c - a);
-        const double len = n.norm();
-        if (len > 0) n /= len;
-        for (const Eigen::Vector3d& v : {n, a, b, c})
-          for (int k = 0; k < 3; ++k) {
-            const auto value = static_cast<float>(v[k]);
-            std::memcpy(out, &value, sizeof value);
-            out += sizeof value;
-          }
-        const std::uint16_t attributes = 0;
-        std::memcpy(out, &attributes, sizeof attributes);
-        out += sizeof attributes;
-      }
+  constexpr Eigen::Index kRound = 8;
+  const Eigen::Index chunks = (nf + kChunk - 1) / kChunk;
+  std::vector<std::vector<char>> buffers(2 * kRound);
+  auto format = [&](Eigen::Index chunk, std::vector<char>& buffer) {
+    const Eigen::Index begin = chunk * kChunk, end = std::min(nf, begin + kChunk);
+    buffer.resize(static_cast<std::size_t>(end - begin) * kRecord);
+    char* out = buffer.data();
+    for (Eigen::Index f = begin; f < end; ++f) {
+      const Eigen::Vector3d a = mesh.vertices.row(mesh.triangles(f, 0));
+      const Eigen::Vector3d b = mesh.vertices.row(mesh.triangles(f, 1));
+      const Eigen::Vector3d c = mesh.vertices.row(mesh.triangles(f, 2));
+      Eigen::Vector3d n = (b - a).cross(c - a);
+      const double len = n.norm();
+      if (len > 0) n /= len;
+      for (const Eigen::Vector3d& v : {n, a, b, c})
+        for (int k = 0; k < 3; ++k) {
+          const auto value = static_cast<float>(v[k]);
+          std::memcpy(out, &value, sizeof value);
+          out += sizeof value;
+        }
+      const std::uint16_t attributes = 0;
+      std::memcpy(out, &attributes, sizeof attributes);
+      out += sizeof attributes;
     }
-    for (int chunk = 0; chunk < chunks; ++chunk)
-      sink.put_block(buffers[static_cast<std::size_t>(chunk)].data(),
-                     buffers[static_cast<std::size_t>(chunk)].size());
+  };
+  // Rounds of kRound chunks in two sets of buffers: thread 0 writes round r while the others
+  // format round r + 1 (thread 0 joins them when its write is done).
+  const Eigen::Index rounds = (chunks + kRound - 1) / kRound;
+  auto round_chunks = [&](Eigen::Index round) { return std::min(kRound, chunks - round * kRound); };
+  auto buffer_of = [&](Eigen::Index chunk) -> std::vector<char>& {
+    return buffers[static_cast<std::size_t>(chunk % (2 * kRound))];
+  };
+  // A stream with exceptions turned on may throw from a write: carried out of the parallel region
+  // (where it would end the process) and thrown after it.
+  std::exception_ptr failure;
+  for (Eigen::Index round = -1; round < rounds && !failure; ++round) {
+    const Eigen::Index next = round + 1 < rounds ? round_chunks(round + 1) : 0;
+#pragma omp parallel if (next > 1)
+    {
+#pragma omp master
+      if (round >= 0) try {
+          for (Eigen::Index c = round * kRound; c < round * kRound + round_chunks(round); ++c)
+            sink.put_block(buffer_of(c).data(), buffer_of(c).size());
+        } catch (...) {
+          failure = std::current_exception();
+        }
+#pragma omp for schedule(dynamic, 1) nowait
+      for (Eigen::Index c = (round + 1) * kRound; c < (round + 1) * kRound + next; ++c)
+        format(c, buffer_of(c));
+    }
   }
+  if (failure) std::rethrow_exception(failure);
 }
 
 void write_ply(ByteSink& sink, const ReliefMesh& mesh) {
