@@ -133,8 +133,10 @@ inline void prepare_heap() {
 // system. prepare_heap keeps freed memory for the run's own reuse, but nothing reuses it after the
 // solve, and a large mesh's page cache (1.4 GB for a 4096 px full-resolution STL) would otherwise
 // take fresh pages, whose first touch is what the heap's set-up avoids elsewhere. With the STL
-// writer's overlap, in rounds like bench_scale's (FFT, adaptive, full, error; 4 and 5 a variant,
-// 2026-12-14): the 4096 px full run's median 4.72 -> 4.07 s and 4.13 -> 3.89 s.
+// writer's overlap and the heights dropped (relief_command.cpp), in rounds like bench_scale's
+// (FFT, adaptive, full, error; 6 a build, 2026-12-14): the 4096 px full run's median
+// 4.01 -> 3.70 s. Alone, in 5 such rounds, it was no faster (4.13 -> 4.42 s): the measure is
+// noisy at that level, and its benefit depends on what the run before left free.
 inline void release_free_heap() {
   if (allocator_is_glibcs()) ::malloc_trim(0);
 }
