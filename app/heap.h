@@ -16,6 +16,9 @@
 #include <cstdint>
 #include <cstdlib>
 #include <string_view>
+#include <system_error>
+#include <thread>
+#include <vector>
 
 namespace basrelief::cli {
 
@@ -89,6 +92,8 @@ inline bool huge_pages_pay() {
 // prepare_heap's never-touched block below the first huge page (a variable, so that the compiler
 // does not elide a block nothing reads).
 inline void* heap_padding = nullptr;
+// Whether prepare_heap advised huge pages, i.e. found a fault slow.
+inline bool heap_faults_are_slow = false;
 
 inline void prepare_heap() {
   // Every block comes from the heap and stays there when freed (-1: no limit; INT_MAX would send
@@ -126,6 +131,7 @@ inline void prepare_heap() {
   const auto begin = (reinterpret_cast<std::uintptr_t>(block) + page - 1) & mask;
   const auto end = (reinterpret_cast<std::uintptr_t>(block) + reserve) & mask;
   ::madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+  heap_faults_are_slow = true;
   std::free(block);  // stays in the heap (no trimming), advised, for what follows
 }
 
@@ -139,6 +145,36 @@ inline void prepare_heap() {
 // noisy at that level, and its benefit depends on what the run before left free.
 inline void release_free_heap() {
   if (allocator_is_glibcs()) ::malloc_trim(0);
+}
+
+// Faults in the heap's next `bytes` (a block from its top, freed again: it stays in the heap) on
+// `threads` threads at once, where prepare_heap found faults slow, for a run that is known to
+// touch that much. On such a VM the host backs each fresh page at its first touch, and two cores
+// do that in about half the time of one (814 MB: 0.58-0.81 s on two threads, 1.25 s on one,
+// 2026-12-14), while the stages that allocate touch their memory from one thread, mostly (a
+// vector's zeroing, the Galerkin product's arrays, the CG's vectors). Touching more than the run
+// uses would only add to its peak, so the caller asks for a lower bound.
+inline void fault_in_heap(std::size_t bytes, int threads) {
+  constexpr std::size_t kPage = 4096, kWorthFrom = std::size_t{64} << 20;
+  if (!heap_faults_are_slow || threads < 2 || bytes < kWorthFrom) return;
+  auto* block = static_cast<volatile unsigned char*>(std::malloc(bytes));
+  if (!block) return;
+  const std::size_t pages = bytes / kPage;
+  auto touch = [&](int part) {
+    const std::size_t first = pages * part / threads, last = pages * (part + 1) / threads;
+    for (std::size_t page = first; page < last; ++page) block[page * kPage] = 0;
+  };
+  std::vector<std::thread> helpers;
+  for (int part = 1; part < threads; ++part) {
+    try {
+      helpers.emplace_back(touch, part);
+    } catch (const std::system_error&) {  // no thread to be had: touched here instead
+      touch(part);
+    }
+  }
+  touch(0);
+  for (std::thread& helper : helpers) helper.join();
+  std::free(const_cast<unsigned char*>(block));
 }
 
 // The studio's heap: a server that runs for hours while sessions of hundreds of megabytes come

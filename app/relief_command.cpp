@@ -115,21 +115,35 @@ std::string gigabytes(std::size_t bytes) {
 }
 
 // Refuses, before the relief is built, an image whose relief would not fit: the library's
-// estimate against --max-memory or the memory available now.
-void require_memory(const ReliefCommand& cmd, const br::ReliefOptions& options, int width,
-                    int height, const std::vector<std::uint8_t>& foreground) {
-  const std::size_t have =
-      cmd.max_memory.empty() ? available_memory() : parse_bytes(cmd.max_memory);
-  if (have == 0) return;  // unknown: nothing to compare with
+// estimate against --max-memory or the memory available now. Returns the estimate.
+std::size_t require_memory(const ReliefCommand& cmd, const br::ReliefOptions& options, int width,
+                           int height, const std::vector<std::uint8_t>& foreground) {
   const auto object =
       static_cast<std::size_t>(std::count(foreground.begin(), foreground.end(), std::uint8_t{1}));
   const std::size_t need = br::estimate_peak_bytes(width, height, options, object);
+  const std::size_t have =
+      cmd.max_memory.empty() ? available_memory() : parse_bytes(cmd.max_memory);
+  if (have == 0) return need;  // unknown: nothing to compare with
   if (need > have)
     throw br::InvalidInputError(
         "the relief of this " + std::to_string(width) + " x " + std::to_string(height) +
             " image needs about " + gigabytes(need) + " of memory, more than the " +
             gigabytes(have) + (cmd.max_memory.empty() ? " available" : " allowed"),
         "max_memory");
+  return need;
+}
+
+// How much of the heap a full-resolution relief of a normal image (the paper's method) surely
+// touches beyond the image it holds already, for fault_in_heap (heap.h): 0.6 of the per-pixel
+// part of `need` (estimate_peak_bytes; within about 15% where it was calibrated, and the image
+// holds 13 bytes a pixel of it). At 4096 px that is 814 MB of the run's 1.21 GB, which it still
+// raised to 1.29 GB. In rounds like bench_scale's (FFT, adaptive, full, error; 2026-12-14), the
+// 4096 px full run's median went 4.42 -> 3.75 s (6 rounds) and 3.98 -> 3.83 s (5); the error
+// mode, whose solve is the same, showed no gain (8.72 -> 8.86 s, 8.50 -> 9.36 s), so it is not
+// done there.
+std::size_t full_resolution_first_touches(const br::ReliefOptions& options, std::size_t need) {
+  const std::size_t fixed = br::estimate_peak_bytes(1, 1, options, 0);
+  return need > fixed ? static_cast<std::size_t>(0.6 * static_cast<double>(need - fixed)) : 0;
 }
 
 std::vector<std::string> split_list(const std::string& text) {
@@ -563,11 +577,14 @@ int run_relief(const ReliefCommand& cmd) {
     br::validate(options, input.normals);
   // A model for schuller2014 goes to the library whole (its image is rendered there): no image
   // to estimate from here.
-  if (!input.is_model && input.is_depth)
+  if (!input.is_model && input.is_depth) {
     require_memory(cmd, options, input.depth.width, input.depth.height, input.depth.foreground);
-  else if (!input.is_model)
-    require_memory(cmd, options, input.normals.width, input.normals.height,
-                   input.normals.foreground);
+  } else if (!input.is_model) {
+    const std::size_t need = require_memory(cmd, options, input.normals.width,
+                                            input.normals.height, input.normals.foreground);
+    if (options.mesh == br::MeshMode::Full && options.method == br::Method::Paper)
+      fault_in_heap(full_resolution_first_touches(options, need), omp_get_max_threads());
+  }
   for (const std::string& note : input.notes) progress.note(note);
   if (!cmd.width_mm && output_units(cmd) == "mm")
     progress.note("units: mm, " + number(br::kDefaultWidthMm) + " mm wide (" +

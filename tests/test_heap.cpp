@@ -133,3 +133,41 @@ TEST(Heap, FreeBlocksGoBackBeforeALargeWrite) {
       },
       ::testing::ExitedWithCode(0), "");
 }
+
+// Where faults are slow, a full-resolution run's first touches are made on two threads before it
+// starts (fault_in_heap): the pages are resident afterwards, and the run's next large block is
+// made of them instead of fresh ones. Where faults are fast, or on one thread, nothing is touched.
+TEST(Heap, FaultingInTheHeapLeavesItsNextBlocksResident) {
+  if (!basrelief::cli::allocator_is_glibcs()) GTEST_SKIP() << "malloc is not glibc's here";
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  constexpr std::size_t kBytes = std::size_t{128} << 20, kSlack = std::size_t{8} << 20;
+  EXPECT_EXIT(
+      {
+        ::setenv("BASRELIEF_HUGEPAGES", "1", 1);
+        basrelief::cli::prepare_heap();
+        if (!basrelief::cli::heap_faults_are_slow) std::_Exit(2);
+        const std::size_t before = resident_bytes();
+        basrelief::cli::fault_in_heap(kBytes, 2);
+        const std::size_t faulted = resident_bytes();
+        if (faulted < before + kBytes - kSlack) std::_Exit(3);
+        char* block = static_cast<char*>(std::malloc(kBytes / 2));
+        if (!block) std::_Exit(4);
+        for (std::size_t i = 0; i < kBytes / 2; i += 4096) block[i] = 1;
+        const std::size_t used = resident_bytes();
+        std::free(block);
+        std::_Exit(used < faulted + kSlack ? 0 : 5);
+      },
+      ::testing::ExitedWithCode(0), "");
+  for (const char* choice : {"0", "1"})
+    EXPECT_EXIT(
+        {
+          ::setenv("BASRELIEF_HUGEPAGES", choice, 1);
+          basrelief::cli::prepare_heap();
+          const std::size_t before = resident_bytes();
+          // Fast faults: nothing to gain; slow ones on one thread: the run touches them as fast.
+          basrelief::cli::fault_in_heap(kBytes, choice[0] == '0' ? 2 : 1);
+          std::_Exit(resident_bytes() < before + kSlack ? 0 : 1);
+        },
+        ::testing::ExitedWithCode(0), "")
+        << "BASRELIEF_HUGEPAGES=" << choice;
+}
