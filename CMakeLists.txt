@@ -95,6 +95,7 @@ add_library(basrelief SHARED
   src/core/image_codec.cpp
   src/core/modules.cpp
   src/core/png_codec.cpp
+  src/core/first_touch.cpp
   src/core/tiff_codec.cpp
   src/core/geometry.cpp
   src/core/ray_scene.cpp

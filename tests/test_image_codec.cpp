@@ -10,6 +10,7 @@
 #include <zlib.h>
 
 #include <algorithm>
+#include <vector>
 #include <cfloat>
 #include <cmath>
 #include <csetjmp>
@@ -23,6 +24,7 @@
 #include <sstream>
 
 #include "basrelief/io.h"
+#include "core/first_touch.h"
 #include "core/image_codec.h"
 #include "core/raster_codecs.h"
 #include "test_helpers.h"
@@ -814,4 +816,28 @@ TEST(ImageCodec, CommonPngsReadBackAsWrittenWithEveryFilterAndManyIdats) {
         bad_crc, cut})
     EXPECT_FALSE(bd::decode_common_png(other.data(), other.size(), "it", kNoLimit).has_value());
   EXPECT_TRUE(bd::decode_common_png(grey8.data(), grey8.size(), "it", kNoLimit).has_value());
+}
+
+// touch_pages writes a zero byte at the start of every 4 KiB page of the range, the last partial
+// page's included, and nothing else; on all threads above 8 MB.
+TEST(FirstTouch, TouchPagesZeroesTheFirstByteOfEachPageOnly) {
+  for (const std::size_t bytes :
+       {std::size_t{1}, std::size_t{4097}, std::size_t{9} << 20, (std::size_t{9} << 20) + 123}) {
+    std::vector<std::uint8_t> buffer(bytes + 1, 0xab);
+    basrelief::detail::touch_pages(buffer.data(), bytes);
+    std::size_t wrong = 0;
+    for (std::size_t i = 0; i < bytes; ++i) wrong += buffer[i] != (i % 4096 == 0 ? 0 : 0xab);
+    EXPECT_EQ(wrong, 0u) << bytes;
+    EXPECT_EQ(buffer[bytes], 0xab) << bytes;  // past the range
+  }
+}
+
+// The allocator leaves value-initialised elements alone, but constructs with the values given.
+TEST(FirstTouch, DefaultInitVectorsKeepTheValuesTheyAreGiven) {
+  std::vector<int, basrelief::detail::DefaultInitAllocator<int>> v(1000, 7);
+  v.push_back(8);
+  v.resize(1005);
+  ASSERT_EQ(v.size(), 1005u);
+  EXPECT_EQ(std::count(v.begin(), v.begin() + 1000, 7), 1000);
+  EXPECT_EQ(v[1000], 8);
 }

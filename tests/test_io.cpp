@@ -6,8 +6,10 @@
 #include <ImfOutputFile.h>
 #include <ImfTiledOutputFile.h>
 #include <gtest/gtest.h>
+#include <omp.h>
 
 #include <Eigen/Geometry>
+#include <cstring>
 #include <fstream>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -247,6 +249,35 @@ TEST(Io, SixteenBitPngRoundTripKeepsNormalsAndMask) {
   EXPECT_EQ(report.background_from, "alpha");
   EXPECT_EQ(back.foreground, image.foreground);
   EXPECT_LT(max_angle_deg(image, back), 0.01);
+}
+
+// Above 64k pixels the samples are read on all threads (and the common PNG's buffer touched on
+// all first): the image is the same, bit for bit, as on one thread, and the same as saved.
+TEST(Io, ALargeImageReadsTheSameOnOneThreadAndOnTwo) {
+  TempDir dir;
+  const br::NormalImage image = asymmetric_scene(320);
+  ASSERT_GE(image.pixel_count(), std::size_t{1} << 16);
+  for (int bits : {8, 16}) {
+    const std::string path = dir.file("n" + std::to_string(bits) + ".png");
+    br::save_normal_image(path, image, bits);
+    br::LoadOptions options;
+    options.normal_y = br::NormalY::Up;
+    const int before = omp_get_max_threads();
+    omp_set_num_threads(1);
+    br::LoadReport one_report, two_report;
+    const br::NormalImage one = br::load_normal_image(path, options, &one_report);
+    omp_set_num_threads(2);
+    const br::NormalImage two = br::load_normal_image(path, options, &two_report);
+    omp_set_num_threads(before);
+    ASSERT_EQ(one.normals.size(), two.normals.size()) << bits;
+    EXPECT_EQ(0, std::memcmp(one.normals.data(), two.normals.data(),
+                             one.normals.size() * sizeof(Eigen::Vector3f)))
+        << bits;
+    EXPECT_EQ(one.foreground, two.foreground) << bits;
+    EXPECT_EQ(one.foreground, image.foreground) << bits;
+    EXPECT_EQ(one_report.repaired_pixels, two_report.repaired_pixels) << bits;
+    EXPECT_LT(max_angle_deg(image, two), bits == 16 ? 0.01 : 0.5) << bits;
+  }
 }
 
 TEST(Io, EightBitAndExrRoundTrips) {

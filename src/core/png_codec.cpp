@@ -18,6 +18,7 @@
 #include <optional>
 
 #include "basrelief/types.h"
+#include "core/first_touch.h"
 #include "core/raster_codecs.h"
 
 namespace basrelief::detail {
@@ -166,21 +167,23 @@ std::optional<DecodedImage> decode_common_png(const std::uint8_t* data, std::siz
   const std::size_t bytes_per_pixel = static_cast<std::size_t>(channels * bits / 8);
   const std::size_t row_bytes = static_cast<std::size_t>(width) * bytes_per_pixel;
   const std::size_t filtered = image_bytes(row_bytes + 1, height);
-  auto pixels = std::make_shared<std::vector<std::uint8_t>>(filtered);
+  // libdeflate writes every byte, from one thread: the pages are touched on all threads first.
+  const std::shared_ptr<std::uint8_t[]> pixels = std::make_shared_for_overwrite<std::uint8_t[]>(filtered);
+  touch_pages(pixels.get(), filtered);
   const std::uint8_t* in = idats == 1 ? only_idat : compressed.data();
   const std::size_t in_size = idats == 1 ? only_idat_size : compressed.size();
   Decompressor inflater;
   if (!inflater.d) throw std::bad_alloc();
   std::size_t used = 0, produced = 0;
-  if (libdeflate_zlib_decompress_ex(inflater.d, in, in_size, pixels->data(), filtered, &used,
+  if (libdeflate_zlib_decompress_ex(inflater.d, in, in_size, pixels.get(), filtered, &used,
                                     &produced) != LIBDEFLATE_SUCCESS ||
       used != in_size || produced != filtered)
     return std::nullopt;
   // Unfiltered in place: row r's samples move forward over its filter byte and the rows before.
-  std::uint8_t* out = pixels->data();
+  std::uint8_t* out = pixels.get();
   const std::size_t bpp = bytes_per_pixel;
   for (std::int64_t r = 0; r < height; ++r) {
-    const std::uint8_t* src = pixels->data() + static_cast<std::size_t>(r) * (row_bytes + 1);
+    const std::uint8_t* src = pixels.get() + static_cast<std::size_t>(r) * (row_bytes + 1);
     const int filter = src[0];
     ++src;
     std::uint8_t* row = out + static_cast<std::size_t>(r) * row_bytes;
@@ -222,10 +225,10 @@ std::optional<DecodedImage> decode_common_png(const std::uint8_t* data, std::siz
         return std::nullopt;  // libpng's "bad adaptive filter value"
     }
   }
-  pixels->resize(image_bytes(row_bytes, height));
   if (bits == 16 && kLittleEndian) {  // PNG stores big-endian
-    const std::size_t samples = pixels->size() / 2;
-    for (std::size_t i = 0; i < samples; ++i) {
+    const auto samples = static_cast<std::ptrdiff_t>(image_bytes(row_bytes, height) / 2);
+#pragma omp parallel for schedule(static) if (samples >= (std::ptrdiff_t{1} << 20))
+    for (std::ptrdiff_t i = 0; i < samples; ++i) {
       std::uint16_t v;
       std::memcpy(&v, out + 2 * i, 2);
       v = static_cast<std::uint16_t>(v << 8 | v >> 8);
@@ -237,7 +240,7 @@ std::optional<DecodedImage> decode_common_png(const std::uint8_t* data, std::siz
   image.height = static_cast<int>(height);
   image.channels = channels;
   image.depth = bits == 16 ? SampleDepth::U16 : SampleDepth::U8;
-  image.data = pixels->data();
+  image.data = pixels.get();
   image.row_bytes = row_bytes;
   image.owner = pixels;
   return image;

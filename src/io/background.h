@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -34,8 +35,9 @@ struct BorderValue {
   [[nodiscard]] bool holds_border() const { return 4 * count >= border; }
 };
 
-template <std::size_t N>
-BorderValue<N> most_frequent_border_value(const std::vector<Pixel<N>>& px, int w, int h) {
+template <std::size_t N, class Allocator>
+BorderValue<N> most_frequent_border_value(const std::vector<Pixel<N>, Allocator>& px, int w,
+                                          int h) {
   std::vector<Pixel<N>> border;
   for (std::size_t i : border_ring(w, h)) border.push_back(px[i]);
   std::sort(border.begin(), border.end());
@@ -59,8 +61,8 @@ BorderValue<N> most_frequent_border_value(const std::vector<Pixel<N>>& px, int w
 /// below it are searched for runs to go on from. The set is the connected region whatever the
 /// order; a stack of single pixels, each split into row and column by a division, took 4.7 ms of
 /// a 1024 px depth image's 24 ms load.
-template <std::size_t N>
-std::size_t clear_border_region(const std::vector<Pixel<N>>& px, int w, int h,
+template <std::size_t N, class Allocator>
+std::size_t clear_border_region(const std::vector<Pixel<N>, Allocator>& px, int w, int h,
                                 const Pixel<N>& value, std::vector<std::uint8_t>& fg) {
   const auto wide = static_cast<std::size_t>(w);
   const auto clearable = [&](std::size_t i) { return fg[i] && px[i] == value; };
@@ -115,7 +117,7 @@ struct BackgroundDecision {
 struct BackgroundInputs {
   const Background& background;
   MaskSource mask;
-  const std::vector<float>& alpha;  ///< Empty without alpha; else in [0, 1].
+  std::span<const float> alpha;  ///< Empty without alpha; else in [0, 1].
   bool has_nan = false;             ///< Depth: some values are NaN.
   /// Channel values times `unit` are in [0, 1] (for matching a given colour).
   double unit = 1;
@@ -131,8 +133,8 @@ std::string describe_value(const float* values, std::size_t n, double shown);
 /// \throw InvalidInputError for a mode that contradicts the mask (given or missing).
 void check_background_mode(const BackgroundInputs& in);
 
-template <std::size_t N>
-BackgroundDecision decide_background(const std::vector<Pixel<N>>& px, int w, int h,
+template <std::size_t N, class Allocator>
+BackgroundDecision decide_background(const std::vector<Pixel<N>, Allocator>& px, int w, int h,
                                      const BackgroundInputs& in) {
   check_background_mode(in);
   const std::size_t n = px.size();

@@ -8,6 +8,7 @@
 
 #include "basrelief/io.h"
 #include "core/atomic_file.h"
+#include "core/first_touch.h"
 #include "core/image_codec.h"
 #include "io/background.h"
 #include "io/image_input.h"
@@ -15,6 +16,9 @@
 namespace basrelief {
 
 namespace {
+
+// Pixels from which the samples are read on all threads.
+constexpr std::size_t kParallelFrom = std::size_t{1} << 16;
 
 using detail::DecodedImage;
 using detail::exceeds;
@@ -101,6 +105,9 @@ NormalImage build_normal_image(const SampleView& px, const std::string& name,
   // `sink(i, e, alpha)` takes pixel i's channel values in [0,1] (or raw floats).
   auto read = [&](auto sample, float scale, auto&& sink) {
     using T = decltype(sample);
+    // Each pixel's sink writes its own elements only; in parallel, the first touch of the
+    // arrays (12-16 bytes a pixel) is made on every thread.
+#pragma omp parallel for schedule(static) if (static_cast<std::size_t>(w) * h >= kParallelFrom)
     for (int r = 0; r < h; ++r) {
       const T* row = reinterpret_cast<const T*>(static_cast<const char*>(px.data) +
                                                 static_cast<std::size_t>(r) * px.row_bytes);
@@ -145,8 +152,9 @@ NormalImage build_normal_image(const SampleView& px, const std::string& name,
   bool any_negative = false;
   {
     // The channel values, in the background decision's own form.
-    std::vector<detail::Pixel<3>> encoded(n);
-    std::vector<float> alpha(ch == 4 ? n : 0);
+    // Left uninitialised by their constructors: the reading below writes every element.
+    std::vector<detail::Pixel<3>, detail::DefaultInitAllocator<detail::Pixel<3>>> encoded(n);
+    std::vector<float, detail::DefaultInitAllocator<float>> alpha(ch == 4 ? n : 0);
     read_all([&](std::size_t i, const Eigen::Vector3f& e, float a) {
       encoded[i] = {e.x(), e.y(), e.z()};
       if (ch == 4) alpha[i] = a;
