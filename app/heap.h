@@ -16,9 +16,6 @@
 #include <cstdint>
 #include <cstdlib>
 #include <string_view>
-#include <system_error>
-#include <thread>
-#include <vector>
 
 namespace basrelief::cli {
 
@@ -160,20 +157,13 @@ inline void fault_in_heap(std::size_t bytes, int threads) {
   auto* block = static_cast<volatile unsigned char*>(std::malloc(bytes));
   if (!block) return;
   const std::size_t pages = bytes / kPage;
-  auto touch = [&](int part) {
-    const std::size_t first = pages * part / threads, last = pages * (part + 1) / threads;
-    for (std::size_t page = first; page < last; ++page) block[page * kPage] = 0;
-  };
-  std::vector<std::thread> helpers;
-  for (int part = 1; part < threads; ++part) {
-    try {
-      helpers.emplace_back(touch, part);
-    } catch (const std::system_error&) {  // no thread to be had: touched here instead
-      touch(part);
-    }
-  }
-  touch(0);
-  for (std::thread& helper : helpers) helper.join();
+  // The run's own OpenMP threads: a thread started for it got a heap arena of its own, after
+  // which the 2048 px full grid peaked at 457 MB instead of 301 (the mesh's arrays no longer went
+  // where the solve's had been), and the 8192 px one at 5.7 GB instead of 4.4.
+#if defined(_OPENMP)
+#pragma omp parallel for schedule(static) num_threads(threads)
+#endif
+  for (std::size_t page = 0; page < pages; ++page) block[page * kPage] = 0;
   std::free(const_cast<unsigned char*>(block));
 }
 

@@ -136,11 +136,11 @@ std::size_t require_memory(const ReliefCommand& cmd, const br::ReliefOptions& op
 // How much of the heap a full-resolution relief of a normal image (the paper's method) surely
 // touches beyond the image it holds already, for fault_in_heap (heap.h): 0.6 of the per-pixel
 // part of `need` (estimate_peak_bytes; within about 15% where it was calibrated, and the image
-// holds 13 bytes a pixel of it). At 4096 px that is 814 MB of the run's 1.21 GB, which it still
-// raised to 1.29 GB. In rounds like bench_scale's (FFT, adaptive, full, error; 2026-12-14), the
-// 4096 px full run's median went 4.42 -> 3.75 s (6 rounds) and 3.98 -> 3.83 s (5); the error
-// mode, whose solve is the same, showed no gain (8.72 -> 8.86 s, 8.50 -> 9.36 s), so it is not
-// done there.
+// holds 13 bytes a pixel of it). At 4096 px that is 814 MB of the run's 1.21 GB peak, which it
+// leaves as it was (2048 px: 0.30 GB, 8192 px: 4.7 GB; see fault_in_heap on the threads). In
+// rounds like bench_scale's (FFT, adaptive, full, error; 2026-12-14), the 4096 px full run's
+// median went 4.42 -> 3.75 s (6 rounds) and 3.98 -> 3.83 s (5); the error mode, whose solve is the
+// same, showed no gain (8.72 -> 8.86 s, 8.50 -> 9.36 s), so it is not done there.
 std::size_t full_resolution_first_touches(const br::ReliefOptions& options, std::size_t need) {
   const std::size_t fixed = br::estimate_peak_bytes(1, 1, options, 0);
   return need > fixed ? static_cast<std::size_t>(0.6 * static_cast<double>(need - fixed)) : 0;

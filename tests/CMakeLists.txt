@@ -39,7 +39,8 @@ gtest_discover_tests(basrelief_tests DISCOVERY_TIMEOUT 60)
 add_executable(basrelief_cli_tests test_cli.cpp test_cli_compare.cpp test_cli_inputs.cpp
   test_cli_schuller.cpp test_cli_ji2014.cpp test_heap.cpp)
 target_include_directories(basrelief_cli_tests PRIVATE ${PROJECT_SOURCE_DIR}/app)
-target_link_libraries(basrelief_cli_tests PRIVATE basrelief GTest::gtest_main nlohmann_json::nlohmann_json ${OpenCV_LIBS} z)
+target_link_libraries(basrelief_cli_tests PRIVATE basrelief GTest::gtest_main nlohmann_json::nlohmann_json ${OpenCV_LIBS} z
+  OpenMP::OpenMP_CXX)  # heap.h faults pages in on OpenMP threads
 target_compile_definitions(basrelief_cli_tests PRIVATE
   BASRELIEF_DEFER_LIBRARIES=$<BOOL:${BASRELIEF_DEFER_LIBRARIES}>
   BASRELIEF_CLI="$<TARGET_FILE:basrelief_cli>"
