@@ -580,8 +580,8 @@ int run_relief(const ReliefCommand& cmd) {
   if (!input.is_model && input.is_depth) {
     require_memory(cmd, options, input.depth.width, input.depth.height, input.depth.foreground);
   } else if (!input.is_model) {
-    const std::size_t need = require_memory(cmd, options, input.normals.width,
-                                            input.normals.height, input.normals.foreground);
+    const std::size_t need = require_memory(cmd, options, input.normals.width, input.normals.height,
+                                            input.normals.foreground);
     if (options.mesh == br::MeshMode::Full && options.method == br::Method::Paper)
       fault_in_heap(full_resolution_first_touches(options, need), omp_get_max_threads());
   }

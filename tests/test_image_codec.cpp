@@ -10,7 +10,6 @@
 #include <zlib.h>
 
 #include <algorithm>
-#include <vector>
 #include <cfloat>
 #include <cmath>
 #include <csetjmp>
@@ -22,6 +21,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <random>
 #include <sstream>
+#include <vector>
 
 #include "basrelief/io.h"
 #include "core/first_touch.h"

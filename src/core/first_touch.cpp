@@ -10,7 +10,8 @@ void touch_pages(void* data, std::size_t bytes) {
   auto* at = static_cast<volatile std::uint8_t*>(data);
   const auto pages = static_cast<std::ptrdiff_t>((bytes + kPage - 1) / kPage);
 #pragma omp parallel for schedule(static) if (bytes >= kParallelFrom)
-  for (std::ptrdiff_t page = 0; page < pages; ++page) at[static_cast<std::size_t>(page) * kPage] = 0;
+  for (std::ptrdiff_t page = 0; page < pages; ++page)
+    at[static_cast<std::size_t>(page) * kPage] = 0;
 }
 
 }  // namespace basrelief::detail

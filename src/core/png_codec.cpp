@@ -168,7 +168,8 @@ std::optional<DecodedImage> decode_common_png(const std::uint8_t* data, std::siz
   const std::size_t row_bytes = static_cast<std::size_t>(width) * bytes_per_pixel;
   const std::size_t filtered = image_bytes(row_bytes + 1, height);
   // libdeflate writes every byte, from one thread: the pages are touched on all threads first.
-  const std::shared_ptr<std::uint8_t[]> pixels = std::make_shared_for_overwrite<std::uint8_t[]>(filtered);
+  const std::shared_ptr<std::uint8_t[]> pixels =
+      std::make_shared_for_overwrite<std::uint8_t[]>(filtered);
   touch_pages(pixels.get(), filtered);
   const std::uint8_t* in = idats == 1 ? only_idat : compressed.data();
   const std::size_t in_size = idats == 1 ? only_idat_size : compressed.size();

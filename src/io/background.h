@@ -118,7 +118,7 @@ struct BackgroundInputs {
   const Background& background;
   MaskSource mask;
   std::span<const float> alpha;  ///< Empty without alpha; else in [0, 1].
-  bool has_nan = false;             ///< Depth: some values are NaN.
+  bool has_nan = false;          ///< Depth: some values are NaN.
   /// Channel values times `unit` are in [0, 1] (for matching a given colour).
   double unit = 1;
   /// Channel values times `shown` are what messages show (255 for [0, 1] channels).

@@ -107,7 +107,7 @@ NormalImage build_normal_image(const SampleView& px, const std::string& name,
     using T = decltype(sample);
     // Each pixel's sink writes its own elements only; in parallel, the first touch of the
     // arrays (12-16 bytes a pixel) is made on every thread.
-#pragma omp parallel for schedule(static) if (static_cast<std::size_t>(w) * h >= kParallelFrom)
+#pragma omp parallel for schedule(static) if (n >= kParallelFrom)
     for (int r = 0; r < h; ++r) {
       const T* row = reinterpret_cast<const T*>(static_cast<const char*>(px.data) +
                                                 static_cast<std::size_t>(r) * px.row_bytes);
